@@ -1,0 +1,25 @@
+//! # freerotor
+//!
+//! Attitude–vibration coupling of spinning spacecraft and rotors, after G. Genta, C. Delprete and
+//! E. Busa, *Some considerations on the basic assumptions in rotordynamics* (J. Sound Vib.).
+//!
+//! The physics is described once ([`system::System`]: bodies from [`body`], connection elements
+//! from [`element`]) and evaluated in several formulations: nonlinear (Appendix A in full),
+//! semi-linearized (elements linear in relative coordinates) and linearized (constant spin, in
+//! [`fixed_rotor`] and [`linear`]). Integration is in [`integrate`]; configuration files in
+//! [`config`]; reports and plots in [`report`] and [`plot`].
+
+#![warn(missing_docs)]
+
+pub mod body;
+pub mod element;
+pub mod integrate;
+pub mod paper;
+pub mod scalar;
+pub mod system;
+pub mod fixed_rotor;
+pub mod linalg;
+pub mod config;
+pub mod plot;
+pub mod report;
+pub mod reproduce;

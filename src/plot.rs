@@ -1,0 +1,124 @@
+//! SVG line plots (plotters' SVG backend): several panels per figure, several series per panel.
+
+use plotters::prelude::*;
+use std::path::Path;
+
+/// One curve.
+#[derive(Clone, Debug)]
+pub struct Series {
+    /// Legend label.
+    pub label: String,
+    /// Abscissae.
+    pub x: Vec<f64>,
+    /// Ordinates.
+    pub y: Vec<f64>,
+    /// Dashed (true) or solid.
+    pub dashed: bool,
+}
+
+/// One panel of a figure.
+#[derive(Clone, Debug)]
+pub struct Panel {
+    /// Panel title.
+    pub title: String,
+    /// Abscissa label with unit.
+    pub x_label: String,
+    /// Ordinate label with unit.
+    pub y_label: String,
+    /// Curves.
+    pub series: Vec<Series>,
+}
+
+const PALETTE: [RGBColor; 6] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+    RGBColor(255, 127, 14),
+    RGBColor(23, 190, 207),
+];
+
+fn range(vals: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for v in vals.filter(|v| v.is_finite()) {
+        lo = lo.min(v);
+        hi = hi.max(v);
+    }
+    if !lo.is_finite() {
+        return (0.0, 1.0);
+    }
+    if hi - lo <= 1e-300 + 1e-12 * hi.abs() {
+        let d = if hi.abs() > 0.0 { 0.05 * hi.abs() } else { 1.0 };
+        return (lo - d, hi + d);
+    }
+    let pad = 0.05 * (hi - lo);
+    (lo - pad, hi + pad)
+}
+
+/// Writes a figure of `panels` laid out in `cols` columns to `path` (SVG).
+pub fn write_svg(path: &Path, title: &str, panels: &[Panel], cols: usize) -> std::io::Result<()> {
+    let cols = cols.max(1);
+    let rows = panels.len().div_ceil(cols);
+    let (w, h) = (560 * cols as u32, 380 * rows as u32 + 40);
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (w, h)).into_drawing_area();
+        let err = |e: String| std::io::Error::other(e);
+        root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
+        let root = root
+            .titled(title, ("sans-serif", 22))
+            .map_err(|e| err(e.to_string()))?;
+        let areas = root.split_evenly((rows, cols));
+        for (panel, area) in panels.iter().zip(areas.iter()) {
+            let (x0, x1) = range(panel.series.iter().flat_map(|s| s.x.iter().copied()));
+            let (y0, y1) = range(panel.series.iter().flat_map(|s| s.y.iter().copied()));
+            let mut chart = ChartBuilder::on(area)
+                .caption(&panel.title, ("sans-serif", 16))
+                .margin(12)
+                .x_label_area_size(40)
+                .y_label_area_size(70)
+                .build_cartesian_2d(x0..x1, y0..y1)
+                .map_err(|e| err(e.to_string()))?;
+            chart
+                .configure_mesh()
+                .x_desc(panel.x_label.as_str())
+                .y_desc(panel.y_label.as_str())
+                .y_label_formatter(&|v| format!("{v:.3e}"))
+                .light_line_style(RGBColor(235, 235, 235))
+                .draw()
+                .map_err(|e| err(e.to_string()))?;
+            for (i, s) in panel.series.iter().enumerate() {
+                let color = PALETTE[i % PALETTE.len()];
+                let pts: Vec<(f64, f64)> = s
+                    .x
+                    .iter()
+                    .zip(&s.y)
+                    .filter(|(a, b)| a.is_finite() && b.is_finite())
+                    .map(|(a, b)| (*a, *b))
+                    .collect();
+                let style = ShapeStyle::from(&color).stroke_width(if s.dashed { 1 } else { 2 });
+                let series = if s.dashed {
+                    chart.draw_series(DashedLineSeries::new(pts, 6, 4, style))
+                } else {
+                    chart.draw_series(LineSeries::new(pts, style))
+                };
+                series
+                    .map_err(|e| err(e.to_string()))?
+                    .label(s.label.clone())
+                    .legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
+                    });
+            }
+            if panel.series.len() > 1 {
+                chart
+                    .configure_series_labels()
+                    .background_style(WHITE.mix(0.85))
+                    .border_style(BLACK)
+                    .draw()
+                    .map_err(|e| err(e.to_string()))?;
+            }
+        }
+        root.present().map_err(|e| err(e.to_string()))?;
+    }
+    crate::report::write_atomic(path, svg.as_bytes())
+}

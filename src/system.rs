@@ -1,0 +1,312 @@
+//! A system of rigid bodies joined by springs and dampers, and its right-hand sides.
+//!
+//! The state vector of a system of `n` bodies is `y = [q (6n), q̇ (6n), W]`: the generalized
+//! coordinates of every body (see [`crate::body`]), their rates, and the work `W` dissipated by
+//! the dampers since the start (so that `T + U + W` is an invariant of every run).
+
+use crate::body::{Kinematics, RigidBody, COORD_NAMES};
+use crate::element::{Damper, Spring, Wrenches};
+use crate::scalar::Scalar;
+use nalgebra::Vector3;
+
+/// Which equations of motion to evaluate.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Formulation {
+    /// Appendix A in full: large displacements and rotations, spin free to vary.
+    Nonlinear,
+    /// Nonlinear body motion, elements linear in the relative coordinates.
+    SemiLinear,
+}
+
+/// Bodies and connection elements: the one description every model is a view of.
+#[derive(Clone, Debug, Default)]
+pub struct System {
+    /// The rigid bodies.
+    pub bodies: Vec<RigidBody>,
+    /// The springs.
+    pub springs: Vec<Spring>,
+    /// The dampers.
+    pub dampers: Vec<Damper>,
+}
+
+/// Scratch space of one right-hand-side evaluation (allocated once per run).
+#[derive(Clone, Debug)]
+pub struct Workspace<T: Scalar> {
+    kin: Vec<Kinematics<T>>,
+    wrench: Wrenches<T>,
+}
+
+impl<T: Scalar> Workspace<T> {
+    /// Workspace for `n` bodies.
+    pub fn new(n: usize) -> Self {
+        let z = [T::re(0.0); 6];
+        Self {
+            kin: vec![Kinematics::new(&z, &z); n],
+            wrench: Wrenches::zeros(n),
+        }
+    }
+}
+
+/// External wrench on one body: force (inertial) and torque about the centre of mass (inertial).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ExternalWrench {
+    /// Force, N, inertial axes.
+    pub force_n: Vector3<f64>,
+    /// Torque about the centre of mass, N m, inertial axes.
+    pub torque_n_m: Vector3<f64>,
+}
+
+impl System {
+    /// Number of bodies.
+    pub fn n_bodies(&self) -> usize {
+        self.bodies.len()
+    }
+    /// Number of generalized coordinates (6 per body).
+    pub fn n_dof(&self) -> usize {
+        6 * self.bodies.len()
+    }
+    /// Length of the state vector (`2 n_dof + 1`).
+    pub fn state_len(&self) -> usize {
+        2 * self.n_dof() + 1
+    }
+    /// Index of a body by name.
+    pub fn body_index(&self, name: &str) -> Option<usize> {
+        self.bodies.iter().position(|b| b.name == name)
+    }
+    /// Whether any element is attached to the ground.
+    pub fn is_grounded(&self) -> bool {
+        self.springs.iter().any(|s| s.a.body().is_none() || s.b.body().is_none())
+            || self.dampers.iter().any(|s| s.a.body().is_none() || s.b.body().is_none())
+    }
+
+    /// CSV column names of the state (`t` excluded): `<body>.<coord>`, then rates, then `W`.
+    pub fn state_names(&self) -> Vec<String> {
+        let mut v = Vec::with_capacity(self.state_len());
+        for b in &self.bodies {
+            for c in COORD_NAMES {
+                v.push(format!("{}.{}", b.name, c));
+            }
+        }
+        for b in &self.bodies {
+            for c in COORD_NAMES {
+                v.push(format!("{}.{}_dot", b.name, c));
+            }
+        }
+        v.push("dissipated_work".into());
+        v
+    }
+
+    /// Fills the kinematics of every body from `y`.
+    #[inline]
+    fn kinematics<T: Scalar>(&self, y: &[T], ws: &mut Workspace<T>) {
+        let nd = self.n_dof();
+        for i in 0..self.bodies.len() {
+            ws.kin[i] = Kinematics::new(&y[6 * i..6 * i + 6], &y[nd + 6 * i..nd + 6 * i + 6]);
+        }
+    }
+
+    /// Element wrenches at the current kinematics; returns the dissipated power.
+    #[inline]
+    fn element_wrenches<T: Scalar>(&self, form: Formulation, ws: &mut Workspace<T>) -> T {
+        ws.wrench.clear();
+        let mut power = T::re(0.0);
+        match form {
+            Formulation::Nonlinear => {
+                for s in &self.springs {
+                    s.add_exact(&ws.kin, &mut ws.wrench);
+                }
+                for d in &self.dampers {
+                    power += d.add_exact(&ws.kin, &mut ws.wrench);
+                }
+            }
+            Formulation::SemiLinear => {
+                for s in &self.springs {
+                    s.add_semi(&ws.kin, &mut ws.wrench);
+                }
+                for d in &self.dampers {
+                    power += d.add_semi(&ws.kin, &mut ws.wrench);
+                }
+            }
+        }
+        power
+    }
+
+    /// The right-hand side `dy = f(y)`, with optional external wrenches per body.
+    #[inline]
+    pub fn rhs<T: Scalar>(
+        &self,
+        form: Formulation,
+        y: &[T],
+        dy: &mut [T],
+        ext: Option<&[ExternalWrench]>,
+        ws: &mut Workspace<T>,
+    ) {
+        let nd = self.n_dof();
+        self.kinematics(y, ws);
+        let power = self.element_wrenches(form, ws);
+        if let Some(ext) = ext {
+            for (i, e) in ext.iter().enumerate() {
+                ws.wrench.force[i] += crate::scalar::vre(&e.force_n);
+                ws.wrench.torque[i] += crate::scalar::vre(&e.torque_n_m);
+            }
+        }
+        dy[..nd].copy_from_slice(&y[nd..2 * nd]);
+        for (i, b) in self.bodies.iter().enumerate() {
+            let q = &y[6 * i..6 * i + 6];
+            let qd = &y[nd + 6 * i..nd + 6 * i + 6];
+            b.accelerations(
+                q,
+                qd,
+                &ws.kin[i],
+                &ws.wrench.force[i],
+                &ws.wrench.torque[i],
+                &mut dy[nd + 6 * i..nd + 6 * i + 6],
+            );
+        }
+        dy[2 * nd] = power;
+    }
+
+    /// Generalized forces of the elements, `Q` (length `n_dof`), at coordinates `q`, rates `qd`.
+    pub fn generalized_forces<T: Scalar>(
+        &self,
+        form: Formulation,
+        q: &[T],
+        qd: &[T],
+        springs: bool,
+        dampers: bool,
+    ) -> Vec<T> {
+        let n = self.bodies.len();
+        let kin: Vec<Kinematics<T>> = (0..n)
+            .map(|i| Kinematics::new(&q[6 * i..6 * i + 6], &qd[6 * i..6 * i + 6]))
+            .collect();
+        let mut w = Wrenches::zeros(n);
+        for s in self.springs.iter().filter(|_| springs) {
+            match form {
+                Formulation::Nonlinear => s.add_exact(&kin, &mut w),
+                Formulation::SemiLinear => s.add_semi(&kin, &mut w),
+            }
+        }
+        for d in self.dampers.iter().filter(|_| dampers) {
+            match form {
+                Formulation::Nonlinear => d.add_exact(&kin, &mut w),
+                Formulation::SemiLinear => d.add_semi(&kin, &mut w),
+            };
+        }
+        let mut out = Vec::with_capacity(6 * n);
+        for i in 0..n {
+            out.extend_from_slice(&crate::body::generalized_from_wrench(
+                &kin[i],
+                &w.force[i],
+                &w.torque[i],
+            ));
+        }
+        out
+    }
+
+    /// Energies at state `y`: (kinetic, potential) in J, for the given formulation.
+    pub fn energies(&self, form: Formulation, y: &[f64]) -> (f64, f64) {
+        let mut ws = Workspace::<f64>::new(self.bodies.len());
+        self.kinematics(y, &mut ws);
+        let t: f64 = self
+            .bodies
+            .iter()
+            .zip(&ws.kin)
+            .map(|(b, k)| b.kinetic_energy(k))
+            .sum();
+        let u: f64 = self
+            .springs
+            .iter()
+            .map(|s| match form {
+                Formulation::Nonlinear => s.energy(&ws.kin),
+                Formulation::SemiLinear => s.energy_semi(&ws.kin),
+            })
+            .sum();
+        (t, u)
+    }
+
+    /// Total angular momentum about the inertial origin, kg m²/s.
+    pub fn angular_momentum(&self, y: &[f64]) -> Vector3<f64> {
+        let mut ws = Workspace::<f64>::new(self.bodies.len());
+        self.kinematics(y, &mut ws);
+        self.bodies
+            .iter()
+            .zip(&ws.kin)
+            .map(|(b, k)| b.angular_momentum(k))
+            .sum()
+    }
+
+    /// Angular momentum about the system's centre of mass, kg m²/s.
+    pub fn angular_momentum_cm(&self, y: &[f64]) -> Vector3<f64> {
+        let nd = self.n_dof();
+        let mut mtot = 0.0;
+        let mut rc = Vector3::zeros();
+        let mut vc = Vector3::zeros();
+        for (i, b) in self.bodies.iter().enumerate() {
+            mtot += b.mass_kg;
+            rc += b.mass_kg * Vector3::new(y[6 * i], y[6 * i + 1], y[6 * i + 2]);
+            vc += b.mass_kg * Vector3::new(y[nd + 6 * i], y[nd + 6 * i + 1], y[nd + 6 * i + 2]);
+        }
+        rc /= mtot;
+        vc /= mtot;
+        self.angular_momentum(y) - mtot * rc.cross(&vc)
+    }
+}
+
+/// A [`System`] in one formulation, as a [`crate::integrate::Dynamics`] to integrate.
+#[derive(Debug)]
+pub struct Model<'a> {
+    /// The system.
+    pub system: &'a System,
+    /// Nonlinear or semi-linearized.
+    pub form: Formulation,
+    /// Runs stop when any |φy| exceeds this, rad (the coordinates are singular at 90°).
+    pub phi_y_limit_rad: f64,
+    /// Constant external wrenches per body (empty: none).
+    pub external: Vec<ExternalWrench>,
+    ws: std::cell::RefCell<Workspace<f64>>,
+}
+
+impl<'a> Model<'a> {
+    /// The system in formulation `form`, with the default singularity guard of 85°.
+    pub fn new(system: &'a System, form: Formulation) -> Self {
+        Self {
+            system,
+            form,
+            phi_y_limit_rad: 85f64.to_radians(),
+            external: Vec::new(),
+            ws: std::cell::RefCell::new(Workspace::new(system.n_bodies())),
+        }
+    }
+}
+
+impl crate::integrate::Dynamics for Model<'_> {
+    fn dim(&self) -> usize {
+        self.system.state_len()
+    }
+    fn rhs(&self, _t: f64, y: &[f64], dy: &mut [f64]) {
+        let ext = if self.external.is_empty() {
+            None
+        } else {
+            Some(self.external.as_slice())
+        };
+        self.system
+            .rhs(self.form, y, dy, ext, &mut self.ws.borrow_mut());
+    }
+    fn check(&self, t: f64, y: &[f64]) -> Option<String> {
+        for (i, b) in self.system.bodies.iter().enumerate() {
+            let phi_y = y[6 * i + 4];
+            if phi_y.abs() >= self.phi_y_limit_rad {
+                return Some(format!(
+                    "coordinate singularity: body `{}` reached |phi_y| = {:.3} deg at t = {:.6} s \
+                     (limit {:.3} deg; the angles of Appendix A are singular at 90 deg)",
+                    b.name,
+                    phi_y.abs().to_degrees(),
+                    t,
+                    self.phi_y_limit_rad.to_degrees()
+                ));
+            }
+        }
+        None
+    }
+}
