@@ -31,21 +31,8 @@ pub enum ConfigError {
         message: String,
     },
     /// A value out of its allowed range.
-    #[error("{path}:{line}: key `{key}` = {value}: {reason} (allowed: {allowed})")]
-    Invalid {
-        /// File path.
-        path: String,
-        /// Line number, 1-based.
-        line: usize,
-        /// Dotted key path.
-        key: String,
-        /// The value as written.
-        value: String,
-        /// What is wrong.
-        reason: String,
-        /// The allowed range.
-        allowed: String,
-    },
+    #[error("{}:{}: key `{}` = {}: {} (allowed: {})", .0.path, .0.line, .0.key, .0.value, .0.reason, .0.allowed)]
+    Invalid(Box<Invalid>),
     /// A required key is absent (reported by validation, for keys optional in the raw form).
     #[error("{path}: missing key `{key}` ({hint})")]
     Missing {
@@ -56,6 +43,23 @@ pub enum ConfigError {
         /// What to write.
         hint: String,
     },
+}
+
+/// Details of a value out of range.
+#[derive(Debug)]
+pub struct Invalid {
+    /// File path.
+    pub path: String,
+    /// Line number, 1-based.
+    pub line: usize,
+    /// Dotted key path.
+    pub key: String,
+    /// The value as written.
+    pub value: String,
+    /// What is wrong.
+    pub reason: String,
+    /// The allowed range.
+    pub allowed: String,
 }
 
 /// Raw mirror of a configuration file.
@@ -175,14 +179,14 @@ impl Ctx<'_> {
         reason: &str,
         allowed: &str,
     ) -> ConfigError {
-        ConfigError::Invalid {
+        ConfigError::Invalid(Box::new(Invalid {
             path: self.path.into(),
             line: self.line(v.span().start),
             key: key.into(),
             value: v.get_ref().to_string(),
             reason: reason.into(),
             allowed: allowed.into(),
-        }
+        }))
     }
 
     /// A finite number, or an error naming the key.
@@ -369,7 +373,7 @@ fn validate(ctx: &Ctx, raw: RawConfig) -> Result<Config, ConfigError> {
         }
     }
     if sim.sample_dt_s > sim.duration_s {
-        return Err(ConfigError::Invalid {
+        return Err(ConfigError::Invalid(Box::new(Invalid {
             path: ctx.path.into(),
             line: raw
                 .simulation
@@ -381,7 +385,7 @@ fn validate(ctx: &Ctx, raw: RawConfig) -> Result<Config, ConfigError> {
             value: sim.sample_dt_s.to_string(),
             reason: "longer than the simulated time".into(),
             allowed: "0 < sample_dt_s <= duration_s".into(),
-        });
+        })));
     }
     Ok(Config {
         title: raw.title.unwrap_or_default(),

@@ -230,7 +230,11 @@ impl FixedRotor {
         let (m, jt, jp) = (self.mass_kg, self.jt_kg_m2, self.jp_kg_m2);
         // z ∝ e^{st}: det([m s² + C11 s + K11, C12 s + K12], [C21 s + K21,
         //                 Jt s² + (C22 − i Jp ω) s + K22]) = 0
-        let a = [C64::new(m, 0.0), C64::new(c[(0, 0)], 0.0), C64::new(k[(0, 0)], 0.0)];
+        let a = [
+            C64::new(m, 0.0),
+            C64::new(c[(0, 0)], 0.0),
+            C64::new(k[(0, 0)], 0.0),
+        ];
         let b = [
             C64::new(jt, 0.0),
             C64::new(c[(1, 1)], -jp * omega),
@@ -296,7 +300,10 @@ impl Dynamics for LinearFixedRotor {
         dy[9] = -(r.jp_kg_m2 * w * pyd - c[(1, 0)] * uyd + c[(1, 1)] * pxd - k[(1, 0)] * uy
             + k[(1, 1)] * px)
             / r.jt_kg_m2;
-        dy[10] = -(-r.jp_kg_m2 * w * pxd + c[(1, 0)] * uxd + c[(1, 1)] * pyd + k[(1, 0)] * ux
+        dy[10] = -(-r.jp_kg_m2 * w * pxd
+            + c[(1, 0)] * uxd
+            + c[(1, 1)] * pyd
+            + k[(1, 0)] * ux
             + k[(1, 1)] * py)
             / r.jt_kg_m2;
         dy[11] = if self.drag {

@@ -174,4 +174,3 @@ pub fn integrate<D: Dynamics>(
     }
     Ok(traj)
 }
-

@@ -12,14 +12,14 @@
 #![warn(missing_docs)]
 
 pub mod body;
-pub mod element;
-pub mod integrate;
-pub mod paper;
-pub mod scalar;
-pub mod system;
-pub mod fixed_rotor;
-pub mod linalg;
 pub mod config;
+pub mod element;
+pub mod fixed_rotor;
+pub mod integrate;
+pub mod linalg;
+pub mod paper;
 pub mod plot;
 pub mod report;
 pub mod reproduce;
+pub mod scalar;
+pub mod system;

@@ -73,7 +73,12 @@ fn polish(p: &[C64], mut x: C64) -> C64 {
 
 fn aberth(p: &[C64]) -> Vec<C64> {
     let n = p.len() - 1;
-    let r0 = p.iter().skip(1).map(|c| (c / p[0]).norm()).fold(0.0, f64::max) + 1.0;
+    let r0 = p
+        .iter()
+        .skip(1)
+        .map(|c| (c / p[0]).norm())
+        .fold(0.0, f64::max)
+        + 1.0;
     let mut z: Vec<C64> = (0..n)
         .map(|k| C64::from_polar(r0, 0.4 + 2.0 * std::f64::consts::PI * k as f64 / n as f64))
         .collect();

@@ -184,9 +184,8 @@ fn run(cli: Cli) -> Result<()> {
                 }
                 cfg.speed_rad_s = s;
             }
-            let out = out.unwrap_or_else(|| {
-                Path::new("out").join(config.file_stem().unwrap_or_default())
-            });
+            let out = out
+                .unwrap_or_else(|| Path::new("out").join(config.file_stem().unwrap_or_default()));
             simulate(&cfg, model, &out, format)
         }
         Cmd::Reproduce { what, out, format } => match what {
@@ -241,7 +240,14 @@ fn modes(cfg: &Config, speeds: &[f64], format: Format) -> Result<()> {
         let zd = 2.0 * r.stiffness_n_m;
         let wn = (zd / r.mass_kg).sqrt();
         let zeta = 2.0 * r.damping_n_s_m / (2.0 * r.mass_kg * wn);
-        table.push((w, 4, wn * (1.0 - zeta * zeta).sqrt(), zeta * wn, "axial", zeta));
+        table.push((
+            w,
+            4,
+            wn * (1.0 - zeta * zeta).sqrt(),
+            zeta * wn,
+            "axial",
+            zeta,
+        ));
     }
     match format {
         Format::Text => {
@@ -261,7 +267,10 @@ fn modes(cfg: &Config, speeds: &[f64], format: Format) -> Result<()> {
             println!("  torsional: none (the rotor is free to spin)");
             println!("critical speeds ({def}):");
             for c in &crit {
-                println!("  {c:10.4} rad/s  ({:.1} rpm)", c * 30.0 / std::f64::consts::PI);
+                println!(
+                    "  {c:10.4} rad/s  ({:.1} rpm)",
+                    c * 30.0 / std::f64::consts::PI
+                );
             }
             for &w in speeds {
                 println!("whirl speeds at {w} rad/s (lambda = frequency + i decay rate):");
@@ -295,7 +304,10 @@ fn modes(cfg: &Config, speeds: &[f64], format: Format) -> Result<()> {
         Format::Csv => {
             println!("speed_rad_s,mode,frequency_rad_s,decay_rate_1_s,kind,damping_ratio");
             for t in &table {
-                println!("{},{},{:.9e},{:.9e},{},{:.9e}", t.0, t.1, t.2, t.3, t.4, t.5);
+                println!(
+                    "{},{},{:.9e},{:.9e},{},{:.9e}",
+                    t.0, t.1, t.2, t.3, t.4, t.5
+                );
             }
         }
     }
@@ -361,7 +373,12 @@ fn simulate(cfg: &Config, model: ModelArg, out: &Path, format: Format) -> Result
         ModelArg::LinearDrag => "linear-drag",
     };
     let svg = out.join("fixed_rotor.svg");
-    write_svg(&svg, &format!("fixed rotor, {label}"), &fixed_panels(&[(label, &traj)]), 2)?;
+    write_svg(
+        &svg,
+        &format!("fixed rotor, {label}"),
+        &fixed_panels(&[(label, &traj)]),
+        2,
+    )?;
     let m = reproduce::fixed_metrics(&traj, cfg.speed_rad_s.max(1e-300));
     let e0 = extra[2].1[0] + traj.y[0][12];
     let e1 = extra[2].1.last().copied().unwrap_or(e0) + traj.last()[12];
@@ -386,16 +403,28 @@ fn simulate(cfg: &Config, model: ModelArg, out: &Path, format: Format) -> Result
             }
         }
         Format::Text => {
-            println!("{label} run: {} samples, {} right-hand-side evaluations", traj.t.len(), traj.n_eval);
+            println!(
+                "{label} run: {} samples, {} right-hand-side evaluations",
+                traj.t.len(),
+                traj.n_eval
+            );
             println!("  max orbit radius of G: {:.6e} m", m.orbit_radius_m);
             println!("  speed loss dw/w:       {:.6e}", m.dw_over_w);
             println!("  max |Z|:               {:.6e} m", m.z_max_m);
-            println!("  energy + dissipated work drift: {:.3e} (relative)", summary["energy_plus_dissipated_work_drift_rel"].as_f64().unwrap_or(f64::NAN));
+            println!(
+                "  energy + dissipated work drift: {:.3e} (relative)",
+                summary["energy_plus_dissipated_work_drift_rel"]
+                    .as_f64()
+                    .unwrap_or(f64::NAN)
+            );
             println!("  wrote {} and {}", csv.display(), svg.display());
         }
     }
     if let Some((t, msg)) = &traj.stopped {
-        bail!("run stopped at t = {t} s: {msg} (samples up to then are in {})", csv.display());
+        bail!(
+            "run stopped at t = {t} s: {msg} (samples up to then are in {})",
+            csv.display()
+        );
     }
     Ok(())
 }
@@ -451,8 +480,14 @@ fn fig2(out: &Path, format: Format) -> Result<()> {
         2,
     )?;
     let names = r.system().state_names();
-    write_atomic(&out.join("fig2_nonlinear.csv"), trajectory_csv(&nl, &names, &[]).as_bytes())?;
-    write_atomic(&out.join("fig2_linear.csv"), trajectory_csv(&lin, &names, &[]).as_bytes())?;
+    write_atomic(
+        &out.join("fig2_nonlinear.csv"),
+        trajectory_csv(&nl, &names, &[]).as_bytes(),
+    )?;
+    write_atomic(
+        &out.join("fig2_linear.csv"),
+        trajectory_csv(&lin, &names, &[]).as_bytes(),
+    )?;
     let zr = nl.y.iter().map(|y| y[2].abs()).fold(0.0, f64::max)
         / nl.y.iter().map(|y| y[0].hypot(y[1])).fold(0.0, f64::max);
     let summary = json!({
@@ -465,8 +500,15 @@ fn fig2(out: &Path, format: Format) -> Result<()> {
         Format::Json => println!("{}", serde_json::to_string_pretty(&summary)?),
         _ => {
             println!("wrote {}", svg.display());
-            println!("final spin speed: nonlinear {:.3} rad/s, linear+drag {:.3} rad/s", nl.last()[11], lin.last()[11]);
-            println!("max axial / max lateral amplitude (nonlinear): {:.3}% (paper: about 0.26%)", 100.0 * zr);
+            println!(
+                "final spin speed: nonlinear {:.3} rad/s, linear+drag {:.3} rad/s",
+                nl.last()[11],
+                lin.last()[11]
+            );
+            println!(
+                "max axial / max lateral amplitude (nonlinear): {:.3}% (paper: about 0.26%)",
+                100.0 * zr
+            );
         }
     }
     Ok(())

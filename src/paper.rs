@@ -39,8 +39,7 @@ pub fn a10_lhs(j: [f64; 3], q: &[f64], qd: &[f64], qdd: &[f64]) -> [f64; 3] {
         + 2.0 * d * st * ct * dth * dphy
         + (d * (ct * ct - st * st) - jz) * cy * dth * dphx
         + (jx * ct * ct + jy * st * st - jz) * cy * sy * dphx * dphx;
-    let l3 = jp * ddth + jp * sy * ddphx
-        - (d * (ct * ct - st * st) - jz) * cy * dphy * dphx
+    let l3 = jp * ddth + jp * sy * ddphx - (d * (ct * ct - st * st) - jz) * cy * dphy * dphx
         + d * st * ct * cy * cy * dphx * dphx
         - d * st * ct * dphy * dphy;
     [l1, l2, l3]

@@ -38,6 +38,36 @@ const PALETTE: [RGBColor; 6] = [
     RGBColor(23, 190, 207),
 ];
 
+/// Points drawn per curve at most; longer curves keep each bucket's minimum and maximum, so
+/// fast oscillations keep their envelope.
+const MAX_POINTS: usize = 6000;
+
+fn decimate(pts: Vec<(f64, f64)>, max: usize) -> Vec<(f64, f64)> {
+    if pts.len() <= max {
+        return pts;
+    }
+    let buckets = max / 2;
+    let per = pts.len().div_ceil(buckets);
+    let mut out = Vec::with_capacity(2 * buckets + 2);
+    for chunk in pts.chunks(per) {
+        let (mut lo, mut hi) = (0, 0);
+        for (i, p) in chunk.iter().enumerate() {
+            if p.1 < chunk[lo].1 {
+                lo = i;
+            }
+            if p.1 > chunk[hi].1 {
+                hi = i;
+            }
+        }
+        let (a, b) = if lo < hi { (lo, hi) } else { (hi, lo) };
+        out.push(chunk[a]);
+        if b != a {
+            out.push(chunk[b]);
+        }
+    }
+    out
+}
+
 fn range(vals: impl Iterator<Item = f64>) -> (f64, f64) {
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
     for v in vals.filter(|v| v.is_finite()) {
@@ -89,13 +119,14 @@ pub fn write_svg(path: &Path, title: &str, panels: &[Panel], cols: usize) -> std
                 .map_err(|e| err(e.to_string()))?;
             for (i, s) in panel.series.iter().enumerate() {
                 let color = PALETTE[i % PALETTE.len()];
-                let pts: Vec<(f64, f64)> = s
-                    .x
-                    .iter()
-                    .zip(&s.y)
-                    .filter(|(a, b)| a.is_finite() && b.is_finite())
-                    .map(|(a, b)| (*a, *b))
-                    .collect();
+                let pts = decimate(
+                    s.x.iter()
+                        .zip(&s.y)
+                        .filter(|(a, b)| a.is_finite() && b.is_finite())
+                        .map(|(a, b)| (*a, *b))
+                        .collect(),
+                    MAX_POINTS,
+                );
                 let style = ShapeStyle::from(&color).stroke_width(if s.dashed { 1 } else { 2 });
                 let series = if s.dashed {
                     chart.draw_series(DashedLineSeries::new(pts, 6, 4, style))
@@ -112,6 +143,7 @@ pub fn write_svg(path: &Path, title: &str, panels: &[Panel], cols: usize) -> std
             if panel.series.len() > 1 {
                 chart
                     .configure_series_labels()
+                    .position(SeriesLabelPosition::UpperRight)
                     .background_style(WHITE.mix(0.85))
                     .border_style(BLACK)
                     .draw()

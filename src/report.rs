@@ -67,7 +67,14 @@ pub struct Row {
 
 impl Row {
     /// A row; `rel_diff` computed from `paper` and `value`.
-    pub fn new(table: &str, case: &str, quantity: &str, model: &str, paper: Option<f64>, value: f64) -> Self {
+    pub fn new(
+        table: &str,
+        case: &str,
+        quantity: &str,
+        model: &str,
+        paper: Option<f64>,
+        value: f64,
+    ) -> Self {
         let rel_diff = paper.filter(|p| *p != 0.0).map(|p| (value - p) / p.abs());
         Self {
             table: table.into(),
@@ -107,7 +114,10 @@ pub fn rows_text(rows: &[Row]) -> String {
         "table", "case", "quantity", "model", "paper", "freerotor", "rel.diff"
     );
     for r in rows {
-        let p = r.paper.map(|x| format!("{x:.4e}")).unwrap_or_else(|| "-".into());
+        let p = r
+            .paper
+            .map(|x| format!("{x:.4e}"))
+            .unwrap_or_else(|| "-".into());
         let d = r
             .rel_diff
             .map(|x| format!("{:+.2}%", 100.0 * x))

@@ -46,7 +46,11 @@ pub const TABLE1: [(f64, f64, [f64; 6]); 6] = [
     (1e-6, 9000.0, [28.8, 28.8, 0.94e-6, 1.12e-6, 0.0, 1.14e-4]),
     (1e-6, 9200.0, [42.6, 42.6, 2.11e-6, 2.35e-6, 0.0, 3.07e-4]),
     (100e-6, 9000.0, [2880.0, 2880.0, 6.8e-3, 7.7e-3, 0.0, 1.14]),
-    (100e-6, 9200.0, [4260.0, 4260.0, 21.1e-3, 23.5e-3, 0.0, 3.08]),
+    (
+        100e-6,
+        9200.0,
+        [4260.0, 4260.0, 21.1e-3, 23.5e-3, 0.0, 3.08],
+    ),
     (1e-3, 9000.0, [28800.0, 28800.0, 0.074, 0.074, 0.0, 114.0]),
     (1e-3, 9200.0, [45500.0, 44200.0, 0.094, 0.108, 0.0, 308.0]),
 ];
@@ -89,20 +93,41 @@ pub fn table1(opts: &SimOptions) -> Result<Vec<Row>, IntegrateError> {
                 })
             })
             .collect();
-        handles.into_iter().map(|h| h.join().expect("worker")).collect()
+        handles
+            .into_iter()
+            .map(|h| h.join().expect("worker"))
+            .collect()
     });
     let mut rows = Vec::new();
     for ((eps, rpm, paper), res) in TABLE1.iter().zip(results) {
         let (lin, nl) = res?;
         let case = format!("eps={}um,{}rpm", eps * 1e6, rpm);
         let q = [
-            ("orbit_radius_um", lin.orbit_radius_m * 1e6, nl.orbit_radius_m * 1e6),
+            (
+                "orbit_radius_um",
+                lin.orbit_radius_m * 1e6,
+                nl.orbit_radius_m * 1e6,
+            ),
             ("dw_over_w_1s", lin.dw_over_w, nl.dw_over_w),
             ("z_max_um", lin.z_max_m * 1e6, nl.z_max_m * 1e6),
         ];
         for (i, (name, vl, vn)) in q.iter().enumerate() {
-            rows.push(Row::new("table1", &case, name, "linear", Some(paper[2 * i]), *vl));
-            rows.push(Row::new("table1", &case, name, "nonlinear", Some(paper[2 * i + 1]), *vn));
+            rows.push(Row::new(
+                "table1",
+                &case,
+                name,
+                "linear",
+                Some(paper[2 * i]),
+                *vl,
+            ));
+            rows.push(Row::new(
+                "table1",
+                &case,
+                name,
+                "nonlinear",
+                Some(paper[2 * i + 1]),
+                *vn,
+            ));
         }
     }
     Ok(rows)

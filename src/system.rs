@@ -76,8 +76,13 @@ impl System {
     }
     /// Whether any element is attached to the ground.
     pub fn is_grounded(&self) -> bool {
-        self.springs.iter().any(|s| s.a.body().is_none() || s.b.body().is_none())
-            || self.dampers.iter().any(|s| s.a.body().is_none() || s.b.body().is_none())
+        self.springs
+            .iter()
+            .any(|s| s.a.body().is_none() || s.b.body().is_none())
+            || self
+                .dampers
+                .iter()
+                .any(|s| s.a.body().is_none() || s.b.body().is_none())
     }
 
     /// CSV column names of the state (`t` excluded): `<body>.<coord>`, then rates, then `W`.
@@ -194,9 +199,9 @@ impl System {
             };
         }
         let mut out = Vec::with_capacity(6 * n);
-        for i in 0..n {
+        for (i, k) in kin.iter().enumerate() {
             out.extend_from_slice(&crate::body::generalized_from_wrench(
-                &kin[i],
+                k,
                 &w.force[i],
                 &w.torque[i],
             ));

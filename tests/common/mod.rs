@@ -1,0 +1,95 @@
+//! Reference models shared by tests: (system, exact answer) pairs and random states.
+#![allow(dead_code)]
+
+use freerotor::body::RigidBody;
+use freerotor::element::{Anchor, Damper, DampingFrame, Spring};
+use freerotor::system::System;
+use nalgebra::Vector3;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// Seeded generator.
+pub fn rng(seed: u64) -> ChaCha8Rng {
+    ChaCha8Rng::seed_from_u64(seed)
+}
+
+/// A random large-angle state of `n` bodies (|φy| < 1.2 rad).
+pub fn random_state(r: &mut ChaCha8Rng, n: usize) -> (Vec<f64>, Vec<f64>) {
+    let mut q = Vec::new();
+    let mut qd = Vec::new();
+    for _ in 0..n {
+        q.extend([
+            r.gen_range(-0.1..0.1),
+            r.gen_range(-0.1..0.1),
+            r.gen_range(-0.1..0.1),
+            r.gen_range(-1.5..1.5),
+            r.gen_range(-1.2..1.2),
+            r.gen_range(-6.0..6.0),
+        ]);
+        qd.extend([
+            r.gen_range(-3.0..3.0),
+            r.gen_range(-3.0..3.0),
+            r.gen_range(-3.0..3.0),
+            r.gen_range(-50.0..50.0),
+            r.gen_range(-50.0..50.0),
+            r.gen_range(-1000.0..1000.0),
+        ]);
+    }
+    (q, qd)
+}
+
+/// Two non-axisymmetric bodies, with springs and dampers of every kind at off-axis points,
+/// including ground elements and dampers rotating with either body or fixed in space.
+pub fn mixed_system() -> System {
+    let mut s = System::default();
+    s.bodies.push(RigidBody {
+        name: "a".into(),
+        mass_kg: 3.0,
+        inertia_kg_m2: [0.02, 0.03, 0.04],
+    });
+    s.bodies.push(RigidBody {
+        name: "b".into(),
+        mass_kg: 2.0,
+        inertia_kg_m2: [0.015, 0.01, 0.02],
+    });
+    let pts = [
+        Vector3::new(0.1, -0.05, 0.2),
+        Vector3::new(-0.07, 0.12, -0.03),
+        Vector3::new(0.0, 0.0, 0.25),
+    ];
+    for (i, p) in pts.iter().enumerate() {
+        let q = p + Vector3::new(0.01, 0.02 * i as f64, -0.015);
+        s.springs.push(Spring {
+            name: format!("s{i}"),
+            a: Anchor::Body(0, *p),
+            b: Anchor::Body(1, q),
+            stiffness_n_m: 1e4 * (i + 1) as f64,
+        });
+        let frame = match i {
+            0 => DampingFrame::Body(0),
+            1 => DampingFrame::Body(1),
+            _ => DampingFrame::Inertial,
+        };
+        s.dampers.push(Damper {
+            name: format!("d{i}"),
+            a: Anchor::Body(0, *p),
+            b: Anchor::Body(1, q),
+            damping_n_s_m: 10.0 * (i + 1) as f64,
+            frame,
+        });
+    }
+    s.springs.push(Spring {
+        name: "g".into(),
+        a: Anchor::Body(1, Vector3::new(0.05, 0.0, -0.1)),
+        b: Anchor::Ground(Vector3::new(0.0, 0.02, -0.1)),
+        stiffness_n_m: 5e3,
+    });
+    s.dampers.push(Damper {
+        name: "gd".into(),
+        a: Anchor::Ground(Vector3::new(0.0, 0.02, -0.1)),
+        b: Anchor::Body(0, Vector3::new(0.05, 0.0, -0.1)),
+        damping_n_s_m: 7.0,
+        frame: DampingFrame::Inertial,
+    });
+    s
+}
