@@ -6,7 +6,7 @@
 //! The physics is described once ([`system::System`]: bodies from [`body`], connection elements
 //! from [`element`]) and evaluated in several formulations: nonlinear (Appendix A in full),
 //! semi-linearized (elements linear in relative coordinates) and linearized (constant spin, in
-//! [`fixed_rotor`] and [`linear`]). Integration is in [`integrate`]; configuration files in
+//! [`fixed_rotor`]). Integration is in [`integrate`]; configuration files in
 //! [`config`]; reports and plots in [`report`] and [`plot`].
 
 #![warn(missing_docs)]

@@ -126,9 +126,13 @@ enum Target {
 fn main() {
     let cli = Cli::parse();
     if let Err(e) = run(cli) {
-        eprintln!("error: {e}");
+        let head = e.to_string();
+        eprintln!("error: {head}");
         for cause in e.chain().skip(1) {
-            eprintln!("  caused by: {cause}");
+            let c = cause.to_string();
+            if !head.contains(&c) {
+                eprintln!("  caused by: {c}");
+            }
         }
         std::process::exit(2);
     }

@@ -40,8 +40,8 @@ pub fn fixed_metrics(traj: &Trajectory, w0: f64) -> FixedRunMetrics {
     }
 }
 
-/// The six rows of Table 1: (ε [m], speed [rpm], paper values
-/// `[r_lin, r_nl (µm), dw_lin, dw_nl, z_lin, z_nl (µm)]`).
+/// The six rows of Table 1: (ε in m, speed in rpm, paper values
+/// `r_lin, r_nl` (µm), `dw_lin, dw_nl`, `z_lin, z_nl` (µm)).
 pub const TABLE1: [(f64, f64, [f64; 6]); 6] = [
     (1e-6, 9000.0, [28.8, 28.8, 0.94e-6, 1.12e-6, 0.0, 1.14e-4]),
     (1e-6, 9200.0, [42.6, 42.6, 2.11e-6, 2.35e-6, 0.0, 3.07e-4]),
