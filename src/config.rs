@@ -4,8 +4,13 @@
 //!
 //! The keys and their units are documented in `docs/config.md`.
 
+use crate::body::{RigidBody, COORD_NAMES};
+use crate::element::{Anchor, Damper, DampingFrame, Spring};
 use crate::fixed_rotor::FixedRotor;
 use crate::integrate::SimOptions;
+use crate::system::System;
+use nalgebra::Vector3;
+use serde::de::{Deserializer, MapAccess, Visitor};
 use serde::Deserialize;
 use std::path::Path;
 use thiserror::Error;
@@ -70,6 +75,15 @@ pub struct RawConfig {
     pub title: Option<String>,
     /// The section 2 rotor.
     pub fixed_rotor: Option<RawFixedRotor>,
+    /// `[[body]]`: the rigid bodies of a general system.
+    #[serde(default)]
+    pub body: Vec<RawBody>,
+    /// `[[spring]]`: springs of a general system.
+    #[serde(default)]
+    pub spring: Vec<RawSpring>,
+    /// `[[damper]]`: dampers of a general system.
+    #[serde(default)]
+    pub damper: Vec<RawDamper>,
     /// Initial conditions.
     pub initial: Option<RawInitial>,
     /// Integration settings.
@@ -98,9 +112,123 @@ pub struct RawFixedRotor {
     pub eccentricity_m: Spanned<f64>,
 }
 
-/// `[initial]`.
+/// `[[body]]`: one rigid body, given either by `jt_kg_m2` + `jp_kg_m2` (axisymmetric) or by
+/// `inertia_kg_m2 = [jx, jy, jz]` (principal moments about the body axes).
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
+pub struct RawBody {
+    /// Unique name (used by anchors, frames, `[initial.<name>]` and output columns).
+    pub name: Spanned<String>,
+    /// kg
+    pub mass_kg: Spanned<f64>,
+    /// Transversal moment, kg m².
+    pub jt_kg_m2: Option<Spanned<f64>>,
+    /// Polar moment, kg m².
+    pub jp_kg_m2: Option<Spanned<f64>>,
+    /// Principal moments `[Jx, Jy, Jz]`, kg m².
+    pub inertia_kg_m2: Option<Spanned<[Spanned<f64>; 3]>>,
+}
+
+/// One end of an element: `{ body = "name", point_m = [x, y, z] }` (body coordinates) or
+/// `{ ground = true, point_m = [x, y, z] }` (inertial coordinates).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawAnchor {
+    /// The body the point belongs to.
+    pub body: Option<Spanned<String>>,
+    /// `true` for a point fixed in the inertial frame.
+    pub ground: Option<Spanned<bool>>,
+    /// m
+    pub point_m: [Spanned<f64>; 3],
+}
+
+/// `[[spring]]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawSpring {
+    /// Element name (default `spring<i>`).
+    pub name: Option<Spanned<String>>,
+    /// First end.
+    pub a: Spanned<RawAnchor>,
+    /// Second end.
+    pub b: Spanned<RawAnchor>,
+    /// N/m
+    pub stiffness_n_m: Spanned<f64>,
+}
+
+/// `[[damper]]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawDamper {
+    /// Element name (default `damper<i>`).
+    pub name: Option<Spanned<String>>,
+    /// First end.
+    pub a: Spanned<RawAnchor>,
+    /// Second end.
+    pub b: Spanned<RawAnchor>,
+    /// N s/m
+    pub damping_n_s_m: Spanned<f64>,
+    /// `"inertial"` (non-rotating damping) or the name of one of the two bodies (rotating
+    /// damping, dissipation in that body's frame).
+    pub frame: Spanned<String>,
+}
+
+/// `[initial.<body>]`: initial coordinates and rates of one body (SI: m, rad, m/s, rad/s).
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+#[allow(non_snake_case)]
+pub struct RawBodyInitial {
+    /// m
+    pub X: Option<Spanned<f64>>,
+    /// m
+    pub Y: Option<Spanned<f64>>,
+    /// m
+    pub Z: Option<Spanned<f64>>,
+    /// rad
+    pub phi_x: Option<Spanned<f64>>,
+    /// rad
+    pub phi_y: Option<Spanned<f64>>,
+    /// rad
+    pub theta: Option<Spanned<f64>>,
+    /// m/s
+    pub X_dot: Option<Spanned<f64>>,
+    /// m/s
+    pub Y_dot: Option<Spanned<f64>>,
+    /// m/s
+    pub Z_dot: Option<Spanned<f64>>,
+    /// rad/s
+    pub phi_x_dot: Option<Spanned<f64>>,
+    /// rad/s
+    pub phi_y_dot: Option<Spanned<f64>>,
+    /// rad/s
+    pub theta_dot: Option<Spanned<f64>>,
+    /// Spin rate in rpm (instead of `theta_dot`).
+    pub theta_dot_rpm: Option<Spanned<f64>>,
+}
+
+impl RawBodyInitial {
+    /// The coordinates then the rates, in state order ([`COORD_NAMES`], then `_dot`).
+    fn entries(&self) -> [&Option<Spanned<f64>>; 12] {
+        [
+            &self.X,
+            &self.Y,
+            &self.Z,
+            &self.phi_x,
+            &self.phi_y,
+            &self.theta,
+            &self.X_dot,
+            &self.Y_dot,
+            &self.Z_dot,
+            &self.phi_x_dot,
+            &self.phi_y_dot,
+            &self.theta_dot,
+        ]
+    }
+}
+
+/// `[initial]`: the fixed rotor's `speed_rad_s` / `speed_rpm` / `start`, or one
+/// `[initial.<body>]` table per body of a general system.
+#[derive(Debug, Default)]
 pub struct RawInitial {
     /// Initial spin speed, rad/s.
     pub speed_rad_s: Option<Spanned<f64>>,
@@ -108,6 +236,38 @@ pub struct RawInitial {
     pub speed_rpm: Option<Spanned<f64>>,
     /// `"steady"` (on the linear steady whirl orbit) or `"rest"` (centred, only spinning).
     pub start: Option<Spanned<String>>,
+    /// `[initial.<body>]` tables, in file order, keyed by the (spanned) body name.
+    pub bodies: Vec<(Spanned<String>, RawBodyInitial)>,
+}
+
+impl<'de> Deserialize<'de> for RawInitial {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> Visitor<'de> for V {
+            type Value = RawInitial;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str(
+                    "a table with speed_rad_s, speed_rpm, start, or one table per body name",
+                )
+            }
+            fn visit_map<A: MapAccess<'de>>(self, mut m: A) -> Result<RawInitial, A::Error> {
+                let mut r = RawInitial::default();
+                while let Some(k) = m.next_key::<Spanned<String>>()? {
+                    match k.get_ref().as_str() {
+                        "speed_rad_s" => r.speed_rad_s = Some(m.next_value()?),
+                        "speed_rpm" => r.speed_rpm = Some(m.next_value()?),
+                        "start" => r.start = Some(m.next_value()?),
+                        _ => {
+                            let v = m.next_value()?;
+                            r.bodies.push((k, v));
+                        }
+                    }
+                }
+                Ok(r)
+            }
+        }
+        d.deserialize_map(V)
+    }
 }
 
 /// `[simulation]`.
@@ -151,6 +311,12 @@ pub struct Config {
     pub sim: SimOptions,
     /// Singularity guard, rad.
     pub phi_y_limit_rad: f64,
+    /// The general system of `[[body]]`, `[[spring]]` and `[[damper]]` tables, when the file
+    /// describes one (body names resolved to indices).
+    pub system: Option<System>,
+    /// Initial state of [`Config::system`], in the layout of [`System::state_names`] (entries not
+    /// given in `[initial.<body>]` are 0; the final dissipated work is 0).
+    pub initial_state: Option<Vec<f64>>,
 }
 
 /// Validation context: the file name and text, to turn spans into lines.
@@ -184,6 +350,25 @@ impl Ctx<'_> {
             line: self.line(v.span().start),
             key: key.into(),
             value: v.get_ref().to_string(),
+            reason: reason.into(),
+            allowed: allowed.into(),
+        }))
+    }
+
+    /// A range error at a byte span, with the offending value already formatted.
+    pub fn invalid_at(
+        &self,
+        key: &str,
+        span: std::ops::Range<usize>,
+        value: &str,
+        reason: &str,
+        allowed: &str,
+    ) -> ConfigError {
+        ConfigError::Invalid(Box::new(Invalid {
+            path: self.path.into(),
+            line: self.line(span.start),
+            key: key.into(),
+            value: value.into(),
             reason: reason.into(),
             allowed: allowed.into(),
         }))
@@ -298,16 +483,64 @@ fn validate(ctx: &Ctx, raw: RawConfig) -> Result<Config, ConfigError> {
             })
         }
     };
-    if fixed_rotor.is_none() {
+    if fixed_rotor.is_some() {
+        let stray = raw
+            .body
+            .first()
+            .map(|b| ("body[0]", b.name.span()))
+            .or(raw.spring.first().map(|s| ("spring[0]", s.a.span())))
+            .or(raw.damper.first().map(|d| ("damper[0]", d.a.span())));
+        if let Some((key, span)) = stray {
+            return Err(ctx.invalid_at(
+                key,
+                span.clone(),
+                ctx.src.get(span).unwrap_or(""),
+                "a file describes either the [fixed_rotor] or a system of [[body]], \
+                 [[spring]] and [[damper]] tables, not both",
+                "either [fixed_rotor] or [[body]]",
+            ));
+        }
+    } else if raw.body.is_empty() {
         return Err(ConfigError::Missing {
             path: ctx.path.into(),
             key: "fixed_rotor".into(),
-            hint: "this version reads `[fixed_rotor]` systems; see docs/config.md".into(),
+            hint: "a file needs either [fixed_rotor] or [[body]] (with [[spring]] and \
+                   [[damper]] tables); see docs/config.md"
+                .into(),
         });
     }
     let (speed, start) = match &raw.initial {
         None => (0.0, Start::Steady),
+        Some(i) if fixed_rotor.is_none() => {
+            let stray = [
+                (
+                    "initial.speed_rad_s",
+                    i.speed_rad_s.as_ref().map(|v| v.span()),
+                ),
+                ("initial.speed_rpm", i.speed_rpm.as_ref().map(|v| v.span())),
+                ("initial.start", i.start.as_ref().map(|v| v.span())),
+            ];
+            if let Some((key, Some(span))) = stray.into_iter().find(|(_, s)| s.is_some()) {
+                return Err(ctx.invalid_at(
+                    key,
+                    span.clone(),
+                    ctx.src.get(span).unwrap_or(""),
+                    "applies to a [fixed_rotor] only",
+                    "for [[body]] systems, per-body tables [initial.<body name>] with \
+                     X, Y, Z, phi_x, phi_y, theta, X_dot, ..., theta_dot, theta_dot_rpm",
+                ));
+            }
+            (0.0, Start::Steady)
+        }
         Some(i) => {
+            if let Some((k, _)) = i.bodies.first() {
+                return Err(ctx.invalid(
+                    &format!("initial.{}", k.get_ref()),
+                    k,
+                    "per-body initial conditions need [[body]] tables",
+                    "for a [fixed_rotor]: initial.speed_rad_s, initial.speed_rpm, initial.start",
+                ));
+            }
             let speed = match (&i.speed_rad_s, &i.speed_rpm) {
                 (Some(_), Some(r)) => {
                     return Err(ctx.invalid(
@@ -387,6 +620,17 @@ fn validate(ctx: &Ctx, raw: RawConfig) -> Result<Config, ConfigError> {
             allowed: "0 < sample_dt_s <= duration_s".into(),
         })));
     }
+    let (system, initial_state, speed) = if raw.body.is_empty() {
+        (None, None, speed)
+    } else {
+        let system = validate_system(ctx, &raw)?;
+        let y0 = validate_initial(ctx, &system, raw.initial.as_ref(), phi_lim)?;
+        let nd = system.n_dof();
+        let spin = (0..system.n_bodies())
+            .map(|i| y0[nd + 6 * i + 5].abs())
+            .fold(0.0, f64::max);
+        (Some(system), Some(y0), spin)
+    };
     Ok(Config {
         title: raw.title.unwrap_or_default(),
         fixed_rotor,
@@ -394,5 +638,289 @@ fn validate(ctx: &Ctx, raw: RawConfig) -> Result<Config, ConfigError> {
         start,
         sim,
         phi_y_limit_rad: phi_lim,
+        system,
+        initial_state,
     })
+}
+
+/// The bodies and elements of a `[[body]]` file.
+fn validate_system(ctx: &Ctx, raw: &RawConfig) -> Result<System, ConfigError> {
+    let mut sys = System::default();
+    for (i, b) in raw.body.iter().enumerate() {
+        let key = format!("body[{i}]");
+        let name = b.name.get_ref();
+        if name.trim().is_empty() {
+            return Err(ctx.invalid(
+                &format!("{key}.name"),
+                &b.name,
+                "empty name",
+                "a non-empty, unique name",
+            ));
+        }
+        if let Some(j) = sys.body_index(name) {
+            return Err(ctx.invalid(
+                &format!("{key}.name"),
+                &b.name,
+                &format!("duplicate body name (also body[{j}])"),
+                "a unique name for every [[body]]",
+            ));
+        }
+        let m = ctx.positive(&format!("{key}.mass_kg"), &b.mass_kg)?;
+        let both = "either jt_kg_m2 and jp_kg_m2 (axisymmetric), or inertia_kg_m2 = [jx, jy, jz]";
+        let j = match (&b.jt_kg_m2, &b.jp_kg_m2, &b.inertia_kg_m2) {
+            (Some(jt), Some(jp), None) => {
+                let jt = ctx.positive(&format!("{key}.jt_kg_m2"), jt)?;
+                let jpv = ctx.positive(&format!("{key}.jp_kg_m2"), jp)?;
+                check_triangle(ctx, &format!("{key}.jp_kg_m2"), jp, [jt, jt, jpv])?;
+                [jt, jt, jpv]
+            }
+            (None, None, Some(arr)) => {
+                let mut j = [0.0; 3];
+                for (k, v) in arr.get_ref().iter().enumerate() {
+                    j[k] = ctx.positive(&format!("{key}.inertia_kg_m2[{k}]"), v)?;
+                }
+                check_triangle(ctx, &format!("{key}.inertia_kg_m2"), &arr.get_ref()[0], j)?;
+                j
+            }
+            (_, _, Some(arr)) => {
+                return Err(ctx.invalid_at(
+                    &format!("{key}.inertia_kg_m2"),
+                    arr.span(),
+                    ctx.src.get(arr.span()).unwrap_or(""),
+                    "the moments of inertia are given twice",
+                    both,
+                ))
+            }
+            (Some(v), None, None) | (None, Some(v), None) => {
+                let k = if b.jt_kg_m2.is_some() {
+                    "jt_kg_m2"
+                } else {
+                    "jp_kg_m2"
+                };
+                return Err(ctx.invalid(
+                    &format!("{key}.{k}"),
+                    v,
+                    "jt_kg_m2 and jp_kg_m2 go together",
+                    both,
+                ));
+            }
+            (None, None, None) => {
+                return Err(ctx.invalid(
+                    &format!("{key}.name"),
+                    &b.name,
+                    "the body has no moments of inertia",
+                    both,
+                ))
+            }
+        };
+        sys.bodies.push(RigidBody {
+            name: name.clone(),
+            mass_kg: m,
+            inertia_kg_m2: j,
+        });
+    }
+    let names = sys
+        .bodies
+        .iter()
+        .map(|b| format!("\"{}\"", b.name))
+        .collect::<Vec<_>>()
+        .join(", ");
+    for (i, s) in raw.spring.iter().enumerate() {
+        let key = format!("spring[{i}]");
+        let (a, b) = element_ends(ctx, &key, &s.a, &s.b, &sys, &names)?;
+        let k = ctx.non_negative(&format!("{key}.stiffness_n_m"), &s.stiffness_n_m)?;
+        sys.springs.push(Spring {
+            name: s
+                .name
+                .as_ref()
+                .map_or_else(|| format!("spring{i}"), |n| n.get_ref().clone()),
+            a,
+            b,
+            stiffness_n_m: k,
+        });
+    }
+    for (i, d) in raw.damper.iter().enumerate() {
+        let key = format!("damper[{i}]");
+        let (a, b) = element_ends(ctx, &key, &d.a, &d.b, &sys, &names)?;
+        let c = ctx.non_negative(&format!("{key}.damping_n_s_m"), &d.damping_n_s_m)?;
+        let fkey = format!("{key}.frame");
+        let frame = match d.frame.get_ref().as_str() {
+            "inertial" => DampingFrame::Inertial,
+            f => {
+                let Some(j) = sys.body_index(f) else {
+                    return Err(ctx.invalid(
+                        &fkey,
+                        &d.frame,
+                        "no [[body]] of that name",
+                        &format!("\"inertial\" or one of the damper's bodies ({names})"),
+                    ));
+                };
+                if a.body() != Some(j) && b.body() != Some(j) {
+                    return Err(ctx.invalid(
+                        &fkey,
+                        &d.frame,
+                        "a rotating damper dissipates in the frame of one of the two bodies it \
+                         joins",
+                        "\"inertial\" or the body of anchor `a` or `b`",
+                    ));
+                }
+                DampingFrame::Body(j)
+            }
+        };
+        sys.dampers.push(Damper {
+            name: d
+                .name
+                .as_ref()
+                .map_or_else(|| format!("damper{i}"), |n| n.get_ref().clone()),
+            a,
+            b,
+            damping_n_s_m: c,
+            frame,
+        });
+    }
+    Ok(sys)
+}
+
+/// Both ends of an element; they may not be on the same body, nor both on the ground.
+fn element_ends(
+    ctx: &Ctx,
+    key: &str,
+    a: &Spanned<RawAnchor>,
+    b: &Spanned<RawAnchor>,
+    sys: &System,
+    names: &str,
+) -> Result<(Anchor, Anchor), ConfigError> {
+    let aa = anchor(ctx, &format!("{key}.a"), a, sys, names)?;
+    let bb = anchor(ctx, &format!("{key}.b"), b, sys, names)?;
+    let same = match (aa.body(), bb.body()) {
+        (Some(i), Some(j)) if i == j => {
+            Some(format!("joins body `{}` to itself", sys.bodies[i].name))
+        }
+        (None, None) => Some("joins the ground to the ground".to_string()),
+        _ => None,
+    };
+    if let Some(why) = same {
+        return Err(ctx.invalid_at(
+            &format!("{key}.b"),
+            b.span(),
+            ctx.src.get(b.span()).unwrap_or(""),
+            &format!("the element {why}"),
+            "two different bodies, or a body and the ground",
+        ));
+    }
+    Ok((aa, bb))
+}
+
+/// One end of an element.
+fn anchor(
+    ctx: &Ctx,
+    key: &str,
+    a: &Spanned<RawAnchor>,
+    sys: &System,
+    names: &str,
+) -> Result<Anchor, ConfigError> {
+    let r = a.get_ref();
+    let mut p = Vector3::zeros();
+    for (i, v) in r.point_m.iter().enumerate() {
+        p[i] = ctx.finite(&format!("{key}.point_m[{i}]"), v)?;
+    }
+    let one = "exactly one of body = \"<name>\" or ground = true";
+    match (&r.body, &r.ground) {
+        (Some(b), None) => match sys.body_index(b.get_ref()) {
+            Some(i) => Ok(Anchor::Body(i, p)),
+            None => Err(ctx.invalid(
+                &format!("{key}.body"),
+                b,
+                "no [[body]] of that name",
+                &format!("one of the [[body]] names: {names}"),
+            )),
+        },
+        (None, Some(g)) if *g.get_ref() => Ok(Anchor::Ground(p)),
+        (None, Some(g)) => Err(ctx.invalid(
+            &format!("{key}.ground"),
+            g,
+            "`ground = false` names no anchor",
+            one,
+        )),
+        (Some(_), Some(_)) => Err(ctx.invalid_at(
+            key,
+            a.span(),
+            ctx.src.get(a.span()).unwrap_or(""),
+            "an anchor is on a body or on the ground, not both",
+            one,
+        )),
+        (None, None) => Err(ctx.invalid_at(
+            key,
+            a.span(),
+            ctx.src.get(a.span()).unwrap_or(""),
+            "the anchor names neither a body nor the ground",
+            one,
+        )),
+    }
+}
+
+/// The initial state of a `[[body]]` system from its `[initial.<body>]` tables.
+fn validate_initial(
+    ctx: &Ctx,
+    sys: &System,
+    init: Option<&RawInitial>,
+    phi_lim: f64,
+) -> Result<Vec<f64>, ConfigError> {
+    let mut y = vec![0.0; sys.state_len()];
+    let nd = sys.n_dof();
+    let Some(init) = init else { return Ok(y) };
+    let mut seen = vec![false; sys.n_bodies()];
+    for (name, b) in &init.bodies {
+        let key = format!("initial.{}", name.get_ref());
+        let Some(i) = sys.body_index(name.get_ref()) else {
+            let names: Vec<_> = sys.bodies.iter().map(|b| b.name.as_str()).collect();
+            return Err(ctx.invalid(
+                &key,
+                name,
+                "no [[body]] of that name",
+                &format!("[initial.<name>] for the bodies {}", names.join(", ")),
+            ));
+        };
+        // TOML itself rejects a table given twice; this guards `initial.body1` vs `"body1"`.
+        if std::mem::replace(&mut seen[i], true) {
+            return Err(ctx.invalid(&key, name, "given twice", "one table per body"));
+        }
+        for (k, v) in b.entries().into_iter().enumerate() {
+            let Some(v) = v else { continue };
+            let c = if k < 6 {
+                COORD_NAMES[k].to_string()
+            } else {
+                format!("{}_dot", COORD_NAMES[k - 6])
+            };
+            let x = ctx.finite(&format!("{key}.{c}"), v)?;
+            if k == 4 && x.abs() >= phi_lim {
+                return Err(ctx.invalid(
+                    &format!("{key}.{c}"),
+                    v,
+                    "the angles of Appendix A are singular at 90 degrees",
+                    &format!(
+                        "|phi_y| < simulation.phi_y_limit_deg = {} deg ({phi_lim} rad)",
+                        phi_lim.to_degrees()
+                    ),
+                ));
+            }
+            y[if k < 6 { 6 * i + k } else { nd + 6 * i + k - 6 }] = x;
+        }
+        if let Some(r) = &b.theta_dot_rpm {
+            if let Some(w) = &b.theta_dot {
+                return Err(ctx.invalid(
+                    &format!("{key}.theta_dot_rpm"),
+                    r,
+                    &format!(
+                        "the spin rate is already given as theta_dot = {}",
+                        w.get_ref()
+                    ),
+                    "either theta_dot (rad/s) or theta_dot_rpm",
+                ));
+            }
+            y[nd + 6 * i + 5] =
+                ctx.finite(&format!("{key}.theta_dot_rpm"), r)? * std::f64::consts::PI / 30.0;
+        }
+    }
+    Ok(y)
 }

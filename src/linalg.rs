@@ -106,3 +106,40 @@ fn aberth(p: &[C64]) -> Vec<C64> {
 pub fn real_eigenvalues(a: &DMatrix<f64>) -> Vec<C64> {
     a.complex_eigenvalues().iter().copied().collect()
 }
+
+/// Eigenvalues and eigenvectors (columns) of a real square matrix, by `faer`'s dense
+/// nonsymmetric eigendecomposition (Hessenberg reduction and shifted QR with aggressive early
+/// deflation). Returns `None` if the iteration does not converge.
+pub fn real_eigen(a: &DMatrix<f64>) -> Option<(Vec<C64>, Vec<Vec<C64>>)> {
+    let n = a.nrows();
+    let m = faer::Mat::<f64>::from_fn(n, n, |i, j| a[(i, j)]);
+    let e = m.eigen().ok()?;
+    let s = e.S();
+    let u = e.U();
+    let vals: Vec<C64> = (0..n)
+        .map(|i| {
+            let z = s.column_vector()[i];
+            C64::new(z.re, z.im)
+        })
+        .collect();
+    let vecs: Vec<Vec<C64>> = (0..n)
+        .map(|j| {
+            (0..n)
+                .map(|i| {
+                    let z = u[(i, j)];
+                    C64::new(z.re, z.im)
+                })
+                .collect()
+        })
+        .collect();
+    Some((vals, vecs))
+}
+
+/// Eigenvalues only (see [`real_eigen`]).
+pub fn real_eigenvalues_faer(a: &DMatrix<f64>) -> Option<Vec<C64>> {
+    let n = a.nrows();
+    let m = faer::Mat::<f64>::from_fn(n, n, |i, j| a[(i, j)]);
+    m.eigenvalues()
+        .ok()
+        .map(|v| v.into_iter().map(|z| C64::new(z.re, z.im)).collect())
+}

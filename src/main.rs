@@ -472,6 +472,8 @@ fn fig2(out: &Path, format: Format) -> Result<()> {
             ..Default::default()
         },
         phi_y_limit_rad: 85f64.to_radians(),
+        system: None,
+        initial_state: None,
     };
     let nl = run_fixed(&cfg, &r, ModelArg::Nonlinear)?;
     let lin = run_fixed(&cfg, &r, ModelArg::LinearDrag)?;

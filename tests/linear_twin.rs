@@ -1,0 +1,60 @@
+//! Linearized twin-body free rotor: analytic matrices against the complex-step linearization of
+//! the nonlinear model.
+
+use freerotor::linear::{eigenvalues, numerical_state_matrix, LinearModel};
+use freerotor::system::Formulation;
+use freerotor::twin::paper_case;
+use num_complex::Complex64 as C64;
+
+/// Matches two spectra. The rigid-body eigenvalues are zero with Jordan blocks (free rotor:
+/// positions grow linearly under constant velocity), which rounding splits by about
+/// `sqrt(eps) * |A|`; those are matched as a cluster: the same number below `1e-7 |λ|max` in each.
+fn match_eigs(a: &[C64], b: &[C64], tol: f64) {
+    assert_eq!(a.len(), b.len());
+    let scale = a.iter().map(|v| v.norm()).fold(0.0, f64::max);
+    let zero = 1e-7 * scale;
+    let za = a.iter().filter(|v| v.norm() < zero).count();
+    let zb = b.iter().filter(|v| v.norm() < zero).count();
+    assert_eq!(za, zb, "different numbers of rigid-body eigenvalues");
+    let a: Vec<C64> = a.iter().copied().filter(|v| v.norm() >= zero).collect();
+    let b: Vec<C64> = b.iter().copied().filter(|v| v.norm() >= zero).collect();
+    let mut used = vec![false; b.len()];
+    for x in &a {
+        let (j, d) = b
+            .iter()
+            .enumerate()
+            .filter(|(j, _)| !used[*j])
+            .map(|(j, y)| (j, (x - y).norm()))
+            .min_by(|p, q| p.1.total_cmp(&q.1))
+            .unwrap();
+        used[j] = true;
+        assert!(
+            d <= tol * x.norm(),
+            "eigenvalue {x} unmatched: nearest differs by {d:e}"
+        );
+    }
+}
+
+#[test]
+fn analytic_linearization_equals_numerical_all_cases_several_speeds() {
+    for case in 1..=4 {
+        let sys = paper_case(case);
+        for omega in [0.0, 150.0, 1000.0, 2500.0] {
+            let lm = LinearModel::new(&sys, omega).unwrap();
+            let aa = lm.state_matrix();
+            let an = numerical_state_matrix(&sys, Formulation::Nonlinear, omega);
+            let diff = (&aa - &an).amax() / an.amax();
+            assert!(
+                diff < 1e-12,
+                "case {case} at {omega}: matrices differ by {diff:e}"
+            );
+            let ea = eigenvalues(&aa);
+            let en = eigenvalues(&an);
+            match_eigs(&ea, &en, 1e-8);
+            // semi-linearized model: the same linearization
+            let asl = numerical_state_matrix(&sys, Formulation::SemiLinear, omega);
+            let diff = (&asl - &an).amax() / an.amax();
+            assert!(diff < 1e-12, "semi-linear case {case} at {omega}: {diff:e}");
+        }
+    }
+}
