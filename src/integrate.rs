@@ -128,11 +128,15 @@ pub fn integrate<D: Dynamics>(
         stop: &stop_cell,
         bad: &bad_cell,
     };
-    let t_end = t0 + opts.duration_s;
+    // Integrate half a sample past the end so that every requested sample, the last included,
+    // comes from the interior dense output (ode_solvers' end-point sample reuses the previous
+    // step's interpolant and is wrong); samples past `t_end` are dropped below.
+    let n_samples = (opts.duration_s / opts.sample_dt_s + 1e-9).floor() as usize;
+    let t_stop = t0 + (n_samples as f64 + 0.5) * opts.sample_dt_s;
     let mut solver = ode_solvers::Dop853::from_param(
         ad,
         t0,
-        t_end,
+        t_stop,
         opts.sample_dt_s,
         DVector::from_column_slice(y0),
         opts.rtol,
@@ -141,7 +145,7 @@ pub fn integrate<D: Dynamics>(
         0.0,
         0.333,
         6.0,
-        opts.duration_s.abs(),
+        (t_stop - t0).abs(),
         0.0,
         opts.max_steps,
         u32::MAX,
@@ -162,6 +166,11 @@ pub fn integrate<D: Dynamics>(
     // solout sees the state after dense output of the step was pushed; drop samples past a stop.
     drop(solver);
     let (bad, stop) = (bad_cell.into_inner(), stop_cell.into_inner());
+    let last_t = t0 + n_samples as f64 * opts.sample_dt_s;
+    while traj.t.len() > 1 && *traj.t.last().unwrap() > last_t + 1e-9 * opts.sample_dt_s {
+        traj.t.pop();
+        traj.y.pop();
+    }
     if let Some(tb) = bad {
         return Err(IntegrateError::NonFinite { t_s: tb });
     }

@@ -14,6 +14,7 @@
 pub mod body;
 pub mod config;
 pub mod element;
+pub mod figures;
 pub mod fixed_rotor;
 pub mod integrate;
 pub mod linalg;

@@ -83,6 +83,8 @@ pub struct LinearModel {
     pub k: DMatrix<f64>,
     /// Circulatory matrix from rotating damping (proportional to the speed).
     pub kc: DMatrix<f64>,
+    /// Dissipated power as a quadratic form of `x = [q, q̇]`: `P = xᵀ D x`.
+    pub diss: DMatrix<f64>,
 }
 
 fn point_jacobians(
@@ -135,6 +137,7 @@ impl LinearModel {
         let mut k = DMatrix::zeros(nd, nd);
         let mut c = DMatrix::zeros(nd, nd);
         let mut kc = DMatrix::zeros(nd, nd);
+        let mut diss = DMatrix::zeros(2 * nd, 2 * nd);
         let tol = 1e-12;
         for s in &sys.springs {
             let (ja, _, ra, _) = point_jacobians(sys, &s.a, theta0, omega);
@@ -175,7 +178,11 @@ impl LinearModel {
                 let ezm = DMatrix::from_iterator(3, 3, ez.iter().copied());
                 dq -= ezm * &d;
             }
-            kc += d.transpose() * dq * dmp.damping_n_s_m;
+            kc += d.transpose() * &dq * dmp.damping_n_s_m;
+            let mut w = DMatrix::zeros(3, 2 * nd);
+            w.view_mut((0, 0), (3, nd)).copy_from(&dq);
+            w.view_mut((0, nd), (3, nd)).copy_from(&d);
+            diss += w.transpose() * w * dmp.damping_n_s_m;
         }
         Ok(Self {
             omega_rad_s: omega,
@@ -184,6 +191,7 @@ impl LinearModel {
             c,
             k,
             kc,
+            diss,
         })
     }
 
@@ -555,20 +563,56 @@ pub fn modes_of(sys: &System, lm: &LinearModel, omega: f64) -> Result<ModeSet, L
     Ok(out)
 }
 
-/// Undamped natural frequencies at standstill of each kind, rad/s (non-zero, ascending).
+/// Undamped natural frequencies at standstill of each kind, rad/s (non-zero, ascending): the
+/// square roots of the positive eigenvalues of `M⁻¹K` on the lateral plane (`X, φy`, split into
+/// translational and rotational by the mode shape), axial (`Z`) and torsional (`ψ`) coordinates.
 pub fn natural_frequencies(sys: &System) -> Result<Vec<(ModeKind, f64)>, LinearError> {
-    let mut undamped = sys.clone();
-    undamped.dampers.clear();
-    let ms = modes(&undamped, 0.0)?;
-    let mut v: Vec<(ModeKind, f64)> = ms
-        .modes
-        .iter()
-        .filter(|m| m.direction != Direction::Backward)
-        .map(|m| (m.kind, m.frequency_rad_s))
-        .collect();
-    v.sort_by(|a, b| (a.0 as u8, a.1).partial_cmp(&(b.0 as u8, b.1)).unwrap());
-    v.dedup_by(|a, b| a.0 == b.0 && (a.1 - b.1).abs() < 1e-9 * b.1.abs());
-    Ok(v)
+    let lm = LinearModel::new(sys, 0.0)?;
+    let n = sys.n_bodies();
+    let plane: Vec<usize> = (0..n).flat_map(|b| [0, 4].map(|k| coord(b, k))).collect();
+    let ax: Vec<usize> = (0..n).map(|b| coord(b, 2)).collect();
+    let tor: Vec<usize> = (0..n).map(|b| coord(b, 5)).collect();
+    let mut out = Vec::new();
+    for (family, idx) in [(0, plane), (1, ax), (2, tor)] {
+        let m = sub(&lm.m, &idx);
+        let k = sub(&lm.k, &idx);
+        let minv = DMatrix::from_diagonal(&m.diagonal().map(|v| 1.0 / v));
+        let a = &minv * &k;
+        let (vals, vecs) = crate::linalg::real_eigen(&a).ok_or(LinearError::NoConvergence)?;
+        let scale = vals
+            .iter()
+            .map(|v| v.norm())
+            .fold(0.0, f64::max)
+            .max(1e-300);
+        for (mu, v) in vals.into_iter().zip(vecs) {
+            if mu.re <= 1e-9 * scale {
+                continue;
+            }
+            let kind = match family {
+                0 => {
+                    let (mut tr, mut rot) = (0.0, 0.0);
+                    for (j, &c) in idx.iter().enumerate() {
+                        let e = m[(j, j)] * v[j].norm_sqr();
+                        if c % 6 < 3 {
+                            tr += e;
+                        } else {
+                            rot += e;
+                        }
+                    }
+                    if tr >= rot {
+                        ModeKind::Translational
+                    } else {
+                        ModeKind::Rotational
+                    }
+                }
+                1 => ModeKind::Axial,
+                _ => ModeKind::Torsional,
+            };
+            out.push((kind, mu.re.sqrt()));
+        }
+    }
+    out.sort_by(|a, b| (a.0 as u8, a.1).partial_cmp(&(b.0 as u8, b.1)).unwrap());
+    Ok(out)
 }
 
 /// Undamped critical speeds: spin speeds ω at which a forward lateral whirl speed equals ω.
@@ -646,4 +690,46 @@ fn crit_from(
     }
     out.sort_by(|a, b| a.1.total_cmp(&b.1));
     out
+}
+
+/// The linearized model as a time-domain [`crate::integrate::Dynamics`] in the system's state
+/// layout `[q, q̇, W]`: the spin angles are `θ = Ωt + ψ`, the spin rates `Ω + ψ̇`.
+#[derive(Clone, Debug)]
+pub struct LinearSim {
+    /// The matrices.
+    pub model: LinearModel,
+    a: DMatrix<f64>,
+}
+
+impl LinearSim {
+    /// The linearized `sys` at spin speed `omega`.
+    pub fn new(sys: &System, omega: f64) -> Result<Self, LinearError> {
+        let model = LinearModel::new(sys, omega)?;
+        let a = model.state_matrix();
+        Ok(Self { model, a })
+    }
+}
+
+impl crate::integrate::Dynamics for LinearSim {
+    fn dim(&self) -> usize {
+        self.a.nrows() + 1
+    }
+    fn rhs(&self, t: f64, y: &[f64], dy: &mut [f64]) {
+        let n2 = self.a.nrows();
+        let nd = n2 / 2;
+        let w = self.model.omega_rad_s;
+        let mut x = DVector::from_column_slice(&y[..n2]);
+        for i in (5..nd).step_by(6) {
+            x[i] -= w * t;
+            x[nd + i] -= w;
+        }
+        let xd = &self.a * &x;
+        for i in 0..n2 {
+            dy[i] = xd[i];
+        }
+        for i in (5..nd).step_by(6) {
+            dy[i] += w;
+        }
+        dy[n2] = (x.transpose() * &self.model.diss * &x)[(0, 0)];
+    }
 }

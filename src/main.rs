@@ -12,6 +12,8 @@ use freerotor::system::{Formulation, Model};
 use serde_json::json;
 use std::path::{Path, PathBuf};
 
+mod free_cmd;
+
 #[derive(Parser)]
 #[command(
     name = "freerotor",
@@ -33,7 +35,7 @@ struct Cli {
 }
 
 #[derive(Clone, Copy, ValueEnum, PartialEq, Eq)]
-enum Format {
+pub(crate) enum Format {
     Text,
     Json,
     Csv,
@@ -43,9 +45,11 @@ enum Format {
 enum ModelArg {
     /// Appendix A in full (eq. 1 with the exact element forces)
     Nonlinear,
-    /// Eq. (2): small motion, constant spin
+    /// Nonlinear body motion, elements linear in the relative coordinates (bodies only)
+    SemiLinear,
+    /// Small motion about steady spin, constant spin (eq. 2 for the fixed rotor)
     Linear,
-    /// Eq. (2) with the rotordynamic drag of eq. (3): the spin decays
+    /// Eq. (2) with the rotordynamic drag of eq. (3): the spin decays (fixed rotor only)
     LinearDrag,
 }
 
@@ -94,6 +98,10 @@ enum Cmd {
         /// Initial spin speed, rpm (overrides [initial])
         #[arg(long, value_name = "RPM", conflicts_with = "speed")]
         speed_rpm: Option<f64>,
+        /// Initial-state override for systems of bodies, BODY.COORD=VALUE (repeatable), e.g.
+        /// --set body1.phi_y=0.1 --set body2.theta_dot=1000
+        #[arg(long = "set", value_name = "BODY.COORD=VALUE")]
+        sets: Vec<String>,
         /// Output folder (created); default out/<config name>
         #[arg(long, value_name = "DIR")]
         out: Option<PathBuf>,
@@ -121,6 +129,22 @@ enum Target {
     Table1,
     /// Figure 2: fixed rotor, eps = 1 mm from 1000 rad/s, nonlinear vs linear
     Fig2,
+    /// Table 3: twin-body free rotors, translational modes
+    Table3,
+    /// Table 4: twin-body free rotors, rotational modes
+    Table4,
+    /// Figure 4: case 1, three models
+    Fig4,
+    /// Figure 5: case 2, three models
+    Fig5,
+    /// Figure 6: case 2, initial conditions divided by 10
+    Fig6,
+    /// Figure 7: case 3, three models
+    Fig7,
+    /// Figure 8: case 4, three models
+    Fig8,
+    /// Figure 9: case 2 at large amplitude
+    Fig9,
 }
 
 fn main() {
@@ -154,6 +178,9 @@ fn run(cli: Cli) -> Result<()> {
                     bail!("--speed {s}: not a finite number (allowed: finite spin speeds)");
                 }
             }
+            if let Some(sys) = &cfg.system {
+                return free_cmd::modes(sys, &w, format);
+            }
             modes(&cfg, &w, format)
         }
         Cmd::Simulate {
@@ -164,6 +191,7 @@ fn run(cli: Cli) -> Result<()> {
             eccentricity,
             speed,
             speed_rpm,
+            sets,
             out,
             format,
         } => {
@@ -190,6 +218,23 @@ fn run(cli: Cli) -> Result<()> {
             }
             let out = out
                 .unwrap_or_else(|| Path::new("out").join(config.file_stem().unwrap_or_default()));
+            if let Some(sys) = cfg.system.clone() {
+                if eccentricity.is_some() || speed.is_some() || speed_rpm.is_some() {
+                    bail!("--eccentricity/--speed apply to [fixed_rotor] files; use --set BODY.theta_dot=... for systems of bodies");
+                }
+                let m = match model {
+                    ModelArg::Nonlinear => "nonlinear",
+                    ModelArg::SemiLinear => "semi-linear",
+                    ModelArg::Linear => "linear",
+                    ModelArg::LinearDrag => {
+                        bail!("--model linear-drag applies to the fixed rotor only")
+                    }
+                };
+                return free_cmd::simulate(&cfg, &sys, m, &sets, &out, format);
+            }
+            if !sets.is_empty() {
+                bail!("--set applies to systems of bodies; for [fixed_rotor] files use --eccentricity and --speed");
+            }
             simulate(&cfg, model, &out, format)
         }
         Cmd::Reproduce { what, out, format } => match what {
@@ -198,6 +243,14 @@ fn run(cli: Cli) -> Result<()> {
                 print_rows(&rows, format)
             }
             Target::Fig2 => fig2(&out, format),
+            Target::Table3 => free_cmd::tables(3, format),
+            Target::Table4 => free_cmd::tables(4, format),
+            Target::Fig4 => free_cmd::figure("fig4", &out, format),
+            Target::Fig5 => free_cmd::figure("fig5", &out, format),
+            Target::Fig6 => free_cmd::figure("fig6", &out, format),
+            Target::Fig7 => free_cmd::figure("fig7", &out, format),
+            Target::Fig8 => free_cmd::figure("fig8", &out, format),
+            Target::Fig9 => free_cmd::figure("fig9", &out, format),
         },
     }
 }
@@ -329,7 +382,7 @@ fn run_fixed(cfg: &Config, r: &FixedRotor, model: ModelArg) -> Result<Trajectory
         }
     };
     let traj = match model {
-        ModelArg::Nonlinear => {
+        ModelArg::Nonlinear | ModelArg::SemiLinear => {
             let sys = r.system();
             let mut m = Model::new(&sys, Formulation::Nonlinear);
             m.phi_y_limit_rad = cfg.phi_y_limit_rad;
@@ -373,6 +426,7 @@ fn simulate(cfg: &Config, model: ModelArg, out: &Path, format: Format) -> Result
     write_atomic(&csv, trajectory_csv(&traj, &names, &extra).as_bytes())?;
     let label = match model {
         ModelArg::Nonlinear => "nonlinear",
+        ModelArg::SemiLinear => "semi-linear",
         ModelArg::Linear => "linear",
         ModelArg::LinearDrag => "linear-drag",
     };

@@ -113,7 +113,13 @@ pub fn write_svg(path: &Path, title: &str, panels: &[Panel], cols: usize) -> std
                 .configure_mesh()
                 .x_desc(panel.x_label.as_str())
                 .y_desc(panel.y_label.as_str())
-                .y_label_formatter(&|v| format!("{v:.3e}"))
+                .y_label_formatter(&|v| {
+                    if v.abs() <= 1e-9 * (y1 - y0).abs() {
+                        "0".to_string()
+                    } else {
+                        format!("{v:.3e}")
+                    }
+                })
                 .light_line_style(RGBColor(235, 235, 235))
                 .draw()
                 .map_err(|e| err(e.to_string()))?;

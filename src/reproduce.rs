@@ -132,3 +132,281 @@ pub fn table1(opts: &SimOptions) -> Result<Vec<Row>, IntegrateError> {
     }
     Ok(rows)
 }
+
+/// A printed number of the paper with its precision (from the way it is printed).
+#[derive(Clone, Copy, Debug)]
+pub struct Printed {
+    /// Value.
+    pub value: f64,
+    /// Half a unit of the last printed digit.
+    pub half_unit: f64,
+}
+
+impl Printed {
+    /// Parses a printed number such as `"18.1"`, `"1.15e-8"`, `"14 140"`.
+    pub fn parse(s: &str) -> Self {
+        let t: String = s.chars().filter(|c| !c.is_whitespace()).collect();
+        let value: f64 = t.parse().expect("printed number");
+        let (mant, exp) = match t.find(['e', 'E']) {
+            Some(i) => (&t[..i], t[i + 1..].parse::<i32>().unwrap_or(0)),
+            None => (t.as_str(), 0),
+        };
+        // digits after the point; for an integer, trailing zeros are not significant ("1550")
+        let decimals = match mant.find('.') {
+            Some(i) => (mant.len() - i - 1) as i32,
+            None => -((mant.len() - mant.trim_end_matches('0').len()) as i32),
+        };
+        Self {
+            value,
+            half_unit: 0.5 * 10f64.powi(exp - decimals),
+        }
+    }
+    /// Whether `x` rounds to the printed value.
+    pub fn agrees(&self, x: f64) -> bool {
+        (x - self.value).abs() <= self.half_unit * (1.0 + 1e-9)
+    }
+}
+
+/// Table 3 as printed: per case `[λn = ω_cr, Re λ(0), Im λ(0), Re λB, Im λB, Re λF, Im λF]`
+/// (backward whirl printed with a positive frequency).
+pub const TABLE3: [[&str; 7]; 4] = [
+    ["1550", "1549", "18.1", "1549", "29.8", "1549", "6.4"],
+    ["34.64", "34.64", "0.41", "36.38", "11.5", "36.38", "-10.7"],
+    ["1550", "1549", "19.13", "1549", "31.7", "1549", "6.8"],
+    ["48.99", "48.99", "0.68", "50.78", "14.1", "50.78", "-12.7"],
+];
+
+/// Table 4 as printed: per case `[λn, λnt, ω_cr (or "-"), Re λ(0), Im λ(0), Re λB, Im λB,
+/// Re λF1, Im λF1, Re λF2, Im λF2]`.
+pub const TABLE4: [[&str; 11]; 4] = [
+    [
+        "14140", "11751", "-", "14071", "1414", "13360", "1442", "1450", "1.15e-8", "14815", "1386",
+    ],
+    [
+        "316", "263", "-", "315", "31.6", "65.5", "42.6", "1425", "3.9", "1541", "16.6",
+    ],
+    [
+        "11751", "14140", "21213", "11692", "1175", "11352", "1241", "690", "-1.49e-9", "12043",
+        "1109",
+    ],
+    [
+        "372", "447", "671", "369.8", "37.2", "163", "85", "687", "-0.44", "857", "-10.3",
+    ],
+];
+
+/// A comparison row with the printed precision's verdict.
+#[derive(Clone, Debug)]
+pub struct Checked {
+    /// The row.
+    pub row: Row,
+    /// Whether freerotor's value rounds to the printed one (None where the paper prints none).
+    pub agrees: Option<bool>,
+}
+
+fn checked(table: &str, case: &str, q: &str, printed: &str, value: f64) -> Checked {
+    if printed == "-" {
+        return Checked {
+            row: Row::new(table, case, q, "linear", None, value),
+            agrees: None,
+        };
+    }
+    let p = Printed::parse(printed);
+    Checked {
+        row: Row::new(table, case, q, "linear", Some(p.value), value),
+        agrees: Some(p.agrees(value)),
+    }
+}
+
+/// The linear-analysis results of one twin-body case used by Tables 3 and 4.
+#[derive(Clone, Debug)]
+pub struct TwinLinear {
+    /// Undamped natural frequencies at standstill.
+    pub natural: Vec<(crate::linear::ModeKind, f64)>,
+    /// Undamped critical speeds.
+    pub critical: Vec<(crate::linear::ModeKind, f64)>,
+    /// Modes at standstill.
+    pub at0: crate::linear::ModeSet,
+    /// Modes at 1000 rad/s.
+    pub at1000: crate::linear::ModeSet,
+}
+
+/// Linear analysis of `sys` at 0 and 1000 rad/s.
+pub fn twin_linear(sys: &crate::system::System) -> Result<TwinLinear, crate::linear::LinearError> {
+    use crate::linear::{critical_speeds, modes, natural_frequencies};
+    Ok(TwinLinear {
+        natural: natural_frequencies(sys)?,
+        critical: critical_speeds(sys)?,
+        at0: modes(sys, 0.0)?,
+        at1000: modes(sys, 1000.0)?,
+    })
+}
+
+fn pick(
+    ms: &crate::linear::ModeSet,
+    kind: crate::linear::ModeKind,
+    dir: crate::linear::Direction,
+) -> Vec<&crate::linear::Mode> {
+    let mut v: Vec<_> = ms
+        .modes
+        .iter()
+        .filter(|m| m.kind == kind && m.direction == dir)
+        .collect();
+    v.sort_by(|a, b| a.frequency_rad_s.abs().total_cmp(&b.frequency_rad_s.abs()));
+    v
+}
+
+/// Tables 3 and 4 for the four cases of Table 2 as printed: every printed number beside
+/// freerotor's.
+pub fn tables34() -> Result<(Vec<Checked>, Vec<Checked>), crate::linear::LinearError> {
+    tables34_with(&crate::twin::TABLE2)
+}
+
+/// Tables 3 and 4 computed with the given Table 2 data (for what-if checks).
+pub fn tables34_with(
+    data: &[crate::twin::TwinData; 4],
+) -> Result<(Vec<Checked>, Vec<Checked>), crate::linear::LinearError> {
+    use crate::linear::{Direction as D, ModeKind as K};
+    let (mut t3, mut t4) = (Vec::new(), Vec::new());
+    for case in 1..=4 {
+        let sys = data[case - 1].system();
+        let r = twin_linear(&sys)?;
+        let c = format!("case{case}");
+        let nat = |k: K| {
+            r.natural
+                .iter()
+                .filter(|x| x.0 == k)
+                .map(|x| x.1)
+                .collect::<Vec<_>>()
+        };
+        let p3 = TABLE3[case - 1];
+        let tr0 = pick(&r.at0, K::Translational, D::Forward);
+        let trb = pick(&r.at1000, K::Translational, D::Backward);
+        let trf = pick(&r.at1000, K::Translational, D::Forward);
+        let crit_tr: Vec<f64> = r
+            .critical
+            .iter()
+            .filter(|x| x.0 == K::Translational)
+            .map(|x| x.1)
+            .collect();
+        let mut push3 = |q: &str, p: &str, v: Option<f64>| {
+            if let Some(v) = v {
+                t3.push(checked("table3", &c, q, p, v));
+            }
+        };
+        push3(
+            "lambda_n_rad_s",
+            p3[0],
+            nat(K::Translational).first().copied(),
+        );
+        push3("omega_cr_rad_s", p3[0], crit_tr.first().copied());
+        push3(
+            "lambda0_re_rad_s",
+            p3[1],
+            tr0.first().map(|m| m.frequency_rad_s),
+        );
+        push3(
+            "lambda0_im_1_s",
+            p3[2],
+            tr0.first().map(|m| m.decay_rate_1_s),
+        );
+        push3(
+            "lambdaB_re_abs_rad_s",
+            p3[3],
+            trb.first().map(|m| m.frequency_rad_s.abs()),
+        );
+        push3(
+            "lambdaB_im_1_s",
+            p3[4],
+            trb.first().map(|m| m.decay_rate_1_s),
+        );
+        push3(
+            "lambdaF_re_rad_s",
+            p3[5],
+            trf.first().map(|m| m.frequency_rad_s),
+        );
+        push3(
+            "lambdaF_im_1_s",
+            p3[6],
+            trf.first().map(|m| m.decay_rate_1_s),
+        );
+        let p4 = TABLE4[case - 1];
+        let rot0 = pick(&r.at0, K::Rotational, D::Forward);
+        let rotb = pick(&r.at1000, K::Rotational, D::Backward);
+        let rotf = pick(&r.at1000, K::Rotational, D::Forward);
+        let crit_rot: Vec<f64> = r
+            .critical
+            .iter()
+            .filter(|x| x.0 == K::Rotational)
+            .map(|x| x.1)
+            .collect();
+        let mut push4 = |q: &str, p: &str, v: Option<f64>| {
+            if let Some(v) = v {
+                t4.push(checked("table4", &c, q, p, v));
+            }
+        };
+        push4("lambda_n_rad_s", p4[0], nat(K::Rotational).first().copied());
+        push4("lambda_nt_rad_s", p4[1], nat(K::Torsional).first().copied());
+        if p4[2] == "-" {
+            // the paper prints no rotational critical speed: count ours
+            t4.push(Checked {
+                row: Row::new(
+                    "table4",
+                    &c,
+                    "omega_cr_count",
+                    "linear",
+                    Some(0.0),
+                    crit_rot.len() as f64,
+                ),
+                agrees: Some(crit_rot.is_empty()),
+            });
+        } else if let Some(v) = crit_rot.first() {
+            t4.push(checked("table4", &c, "omega_cr_rad_s", p4[2], *v));
+        }
+        let mut push4 = |q: &str, p: &str, v: Option<f64>| {
+            if let Some(v) = v {
+                t4.push(checked("table4", &c, q, p, v));
+            }
+        };
+        push4(
+            "lambda0_re_rad_s",
+            p4[3],
+            rot0.first().map(|m| m.frequency_rad_s),
+        );
+        push4(
+            "lambda0_im_1_s",
+            p4[4],
+            rot0.first().map(|m| m.decay_rate_1_s),
+        );
+        push4(
+            "lambdaB_re_abs_rad_s",
+            p4[5],
+            rotb.first().map(|m| m.frequency_rad_s.abs()),
+        );
+        push4(
+            "lambdaB_im_1_s",
+            p4[6],
+            rotb.first().map(|m| m.decay_rate_1_s),
+        );
+        push4(
+            "lambdaF1_re_rad_s",
+            p4[7],
+            rotf.first().map(|m| m.frequency_rad_s),
+        );
+        push4(
+            "lambdaF1_im_1_s",
+            p4[8],
+            rotf.first().map(|m| m.decay_rate_1_s),
+        );
+        push4(
+            "lambdaF2_re_rad_s",
+            p4[9],
+            rotf.get(1).map(|m| m.frequency_rad_s),
+        );
+        push4(
+            "lambdaF2_im_1_s",
+            p4[10],
+            rotf.get(1).map(|m| m.decay_rate_1_s),
+        );
+    }
+    Ok((t3, t4))
+}

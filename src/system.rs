@@ -315,3 +315,38 @@ impl crate::integrate::Dynamics for Model<'_> {
         None
     }
 }
+
+/// Invariants and energies of one state.
+#[derive(Clone, Copy, Debug, serde::Serialize)]
+pub struct Diagnostics {
+    /// Kinetic energy, J.
+    pub kinetic_j: f64,
+    /// Potential energy, J.
+    pub potential_j: f64,
+    /// Work dissipated since the start, J.
+    pub dissipated_j: f64,
+    /// Angular momentum about the centre of mass, kg m²/s, inertial axes.
+    pub momentum_cm: [f64; 3],
+}
+
+impl Diagnostics {
+    /// Total energy `T + U`, J.
+    pub fn total_j(&self) -> f64 {
+        self.kinetic_j + self.potential_j
+    }
+}
+
+impl System {
+    /// Energies, dissipated work and angular momentum at state `y` (formulation `form` decides
+    /// the potential: exact or semi-linearized).
+    pub fn diagnostics(&self, form: Formulation, y: &[f64]) -> Diagnostics {
+        let (t, u) = self.energies(form, y);
+        let h = self.angular_momentum_cm(y);
+        Diagnostics {
+            kinetic_j: t,
+            potential_j: u,
+            dissipated_j: y[2 * self.n_dof()],
+            momentum_cm: [h.x, h.y, h.z],
+        }
+    }
+}

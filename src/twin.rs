@@ -163,6 +163,29 @@ impl TwinData {
     }
 }
 
+impl TwinData {
+    /// The same rotor with the damping coefficients re-derived from the paper's design rule
+    /// (section 3.2: damping ratio ζ = 0.1 of the rotational flexural and torsional vibrations
+    /// at standstill): `c_t = 2ζ J_p,red ω_nt / (4 b²)` with `ω_nt = sqrt(4 k_t b² / J_p,red)`,
+    /// then `c` from `Γ = 2(c a² + c_t b²) = 2ζ J_t,red λ_n`, `λ_n = sqrt(χ / J_t,red)`.
+    /// Table 2 prints these values rounded to three digits.
+    pub fn with_design_damping(&self, zeta: f64) -> Self {
+        let red = |a: [f64; 2]| a[0] * a[1] / (a[0] + a[1]);
+        let (jp, jt) = (red(self.jp_kg_m2), red(self.jt_kg_m2));
+        let (a, b, k) = (self.a_m, self.a_m, self.k_n_m);
+        let wnt = (4.0 * k * b * b / jp).sqrt();
+        let ct = 2.0 * zeta * jp * wnt / (4.0 * b * b);
+        let chi = 2.0 * (k * a * a + k * b * b);
+        let gamma = 2.0 * zeta * jt * (chi / jt).sqrt();
+        let c = (gamma / 2.0 - ct * b * b) / (a * a);
+        Self {
+            c_n_s_m: c,
+            ct_n_s_m: ct,
+            ..*self
+        }
+    }
+}
+
 /// The system of Table 2 case `n` (1-based).
 pub fn paper_case(n: usize) -> System {
     TABLE2[n - 1].system()
