@@ -88,6 +88,9 @@ pub struct RawConfig {
     pub initial: Option<RawInitial>,
     /// Integration settings.
     pub simulation: Option<RawSimulation>,
+    /// `[control]`: controllers and actuators, read and validated by
+    /// [`crate::control`] (its own raw mirror, with spans).
+    pub control: Option<serde::de::IgnoredAny>,
 }
 
 /// `[fixed_rotor]`.

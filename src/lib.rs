@@ -26,3 +26,4 @@ pub mod reproduce;
 pub mod scalar;
 pub mod system;
 pub mod twin;
+pub mod control;

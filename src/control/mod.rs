@@ -1,0 +1,1 @@
+//! Closed loop: sensors, controllers, actuators and the active non-rotating damper.
