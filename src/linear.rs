@@ -52,12 +52,6 @@ pub enum LinearError {
     /// The eigenvalue iteration did not converge.
     #[error("the eigenvalue iteration did not converge")]
     NoConvergence,
-    /// Lateral, axial and torsional motions are coupled in the linear model.
-    #[error("the lateral, axial and torsional motions are coupled in the linearized model (relative coupling {rel:.2e}); the modal classification needs them apart")]
-    Coupled {
-        /// Largest relative coupling entry.
-        rel: f64,
-    },
     /// An element is stretched or moving in the reference state.
     #[error("element `{element}` is {what} in the reference state of steady spin; the reference is not a steady motion")]
     NotSteady {
@@ -454,6 +448,22 @@ pub fn modes(sys: &System, omega: f64) -> Result<ModeSet, LinearError> {
 
 /// As [`modes`], for given matrices.
 pub fn modes_of(sys: &System, lm: &LinearModel, omega: f64) -> Result<ModeSet, LinearError> {
+    modes_impl(sys, lm, omega, false)
+}
+
+/// As [`modes_of`], always in the general real formulation on all coordinates (the one used
+/// when lateral, axial and torsional motions are coupled); for decoupled systems at non-zero
+/// speed it must give the same modes as the block formulation (tested).
+pub fn modes_general(sys: &System, lm: &LinearModel, omega: f64) -> Result<ModeSet, LinearError> {
+    modes_impl(sys, lm, omega, true)
+}
+
+fn modes_impl(
+    sys: &System,
+    lm: &LinearModel,
+    omega: f64,
+    force_general: bool,
+) -> Result<ModeSet, LinearError> {
     let n = sys.n_bodies();
     let lat: Vec<usize> = (0..n)
         .flat_map(|b| [0, 1, 3, 4].map(|k| coord(b, k)))
@@ -461,17 +471,25 @@ pub fn modes_of(sys: &System, lm: &LinearModel, omega: f64) -> Result<ModeSet, L
     let ax: Vec<usize> = (0..n).map(|b| coord(b, 2)).collect();
     let tor: Vec<usize> = (0..n).map(|b| coord(b, 5)).collect();
     let cpl = coupling(lm, &[lat.clone(), ax.clone(), tor.clone()]);
-    if cpl > 1e-10 {
-        return Err(LinearError::Coupled { rel: cpl });
-    }
     let mut out = ModeSet {
         speed_rad_s: omega,
         modes: Vec::new(),
         rigid_body: RigidCounts::default(),
     };
     let plane: Vec<usize> = (0..n).flat_map(|b| [0, 4].map(|k| coord(b, k))).collect();
-    let lateral_idx = if omega == 0.0 { &plane } else { &lat };
-    for (family, idx) in [(0usize, lateral_idx), (1, &ax), (2, &tor)] {
+    let all: Vec<usize> = (0..6 * n).collect();
+    // Decoupled (the usual axisymmetric case): three sub-problems. Coupled (an element layout
+    // that couples lateral, axial and torsional motion): the general real formulation on all
+    // coordinates, each mode classified by where its kinetic energy is.
+    let general = force_general || cpl > 1e-10;
+    let blocks: Vec<(usize, &Vec<usize>)> = if general {
+        vec![(3, &all)]
+    } else if omega == 0.0 {
+        vec![(0, &plane), (1, &ax), (2, &tor)]
+    } else {
+        vec![(0, &lat), (1, &ax), (2, &tor)]
+    };
+    for (family0, idx) in blocks {
         let a = block_state(lm, idx);
         let nb = idx.len();
         let masses: Vec<f64> = idx.iter().map(|&i| lm.m[(i, i)]).collect();
@@ -479,6 +497,21 @@ pub fn modes_of(sys: &System, lm: &LinearModel, omega: f64) -> Result<ModeSet, L
         let (eig, vecs) = crate::linalg::real_eigen(&a).ok_or(LinearError::NoConvergence)?;
         let scale = eig.iter().map(|v| v.norm()).fold(0.0, f64::max).max(1.0);
         for (s, v) in eig.into_iter().zip(vecs) {
+            let v = &v[..nb];
+            // family of this mode: the block's, or (general formulation) the dominant one
+            let family = if family0 < 3 {
+                family0
+            } else {
+                let e = |k: &[usize]| -> f64 {
+                    idx.iter()
+                        .enumerate()
+                        .filter(|(_, &c)| k.contains(&(c % 6)))
+                        .map(|(j, _)| masses[j] * v[j].norm_sqr())
+                        .sum()
+                };
+                let f = [e(&[0, 1, 3, 4]), e(&[2]), e(&[5])];
+                (0..3).max_by(|a, b| f[*a].total_cmp(&f[*b])).unwrap()
+            };
             if s.norm() < 1e-7 * scale {
                 match family {
                     0 => out.rigid_body.lateral += 1,
@@ -487,29 +520,30 @@ pub fn modes_of(sys: &System, lm: &LinearModel, omega: f64) -> Result<ModeSet, L
                 }
                 continue;
             }
-            let v = &v[..nb];
             let l = whirl_speed(s);
             let (kind, direction) = if family == 0 {
                 let (mut tr, mut rot, mut zp, mut wp) = (0.0, 0.0, 0.0, 0.0);
                 let i = C64::new(0.0, 1.0);
                 for (j, &c) in idx.iter().enumerate() {
                     let e = masses[j] * v[j].norm_sqr();
-                    if c % 6 < 3 {
-                        tr += e;
-                    } else {
-                        rot += e;
+                    match c % 6 {
+                        0 | 1 => tr += e,
+                        3 | 4 => rot += e,
+                        _ => {}
                     }
                 }
-                if omega != 0.0 {
-                    // idx per body: X, Y, φx, φy
+                if omega != 0.0 || general {
+                    // per body: X, Y, φx, φy positions within idx
+                    let pos = |c: usize| idx.iter().position(|&x| x == c).unwrap();
                     for b in 0..n {
-                        let o = 4 * b;
-                        let z = v[o] + i * v[o + 1];
-                        let w = v[o] - i * v[o + 1];
-                        let pz = v[o + 3] - i * v[o + 2];
-                        let pw = v[o + 3] + i * v[o + 2];
-                        zp += masses[o] * z.norm_sqr() + masses[o + 2] * pz.norm_sqr();
-                        wp += masses[o] * w.norm_sqr() + masses[o + 2] * pw.norm_sqr();
+                        let (ix, iy, ipx, ipy) =
+                            (pos(6 * b), pos(6 * b + 1), pos(6 * b + 3), pos(6 * b + 4));
+                        let z = v[ix] + i * v[iy];
+                        let w = v[ix] - i * v[iy];
+                        let pz = v[ipy] - i * v[ipx];
+                        let pw = v[ipy] + i * v[ipx];
+                        zp += masses[ix] * z.norm_sqr() + masses[ipx] * pz.norm_sqr();
+                        wp += masses[ix] * w.norm_sqr() + masses[ipx] * pw.norm_sqr();
                     }
                     if wp > zp {
                         continue; // the conjugate image of a circular whirl
@@ -551,7 +585,7 @@ pub fn modes_of(sys: &System, lm: &LinearModel, omega: f64) -> Result<ModeSet, L
             });
         }
     }
-    if omega != 0.0 {
+    if omega != 0.0 || general {
         // zero eigenvalues of the real lateral problem count both conjugate images
         out.rigid_body.lateral /= 2;
     }

@@ -58,3 +58,36 @@ fn analytic_linearization_equals_numerical_all_cases_several_speeds() {
         }
     }
 }
+
+#[test]
+fn general_real_formulation_equals_block_formulation() {
+    use freerotor::linear::{modes_general, modes_of};
+    for case in 1..=4 {
+        let sys = paper_case(case);
+        for omega in [300.0, 1000.0] {
+            let lm = LinearModel::new(&sys, omega).unwrap();
+            let a = modes_of(&sys, &lm, omega).unwrap();
+            let b = modes_general(&sys, &lm, omega).unwrap();
+            assert_eq!(a.modes.len(), b.modes.len(), "case {case} at {omega}");
+            for (x, y) in a.modes.iter().zip(&b.modes) {
+                assert_eq!((x.kind, x.direction), (y.kind, y.direction));
+                let (lx, ly) = (
+                    C64::new(x.frequency_rad_s, x.decay_rate_1_s),
+                    C64::new(y.frequency_rad_s, y.decay_rate_1_s),
+                );
+                assert!((lx - ly).norm() <= 1e-8 * lx.norm(), "{lx} vs {ly}");
+            }
+        }
+    }
+}
+
+#[test]
+fn non_axisymmetric_body_is_refused_with_a_reason() {
+    let mut sys = paper_case(1);
+    sys.bodies[0].inertia_kg_m2 = [0.010, 0.011, 0.015];
+    let e = freerotor::linear::modes(&sys, 1000.0).unwrap_err();
+    assert!(
+        e.to_string().contains("body1") && e.to_string().contains("time-periodic"),
+        "{e}"
+    );
+}
