@@ -13,6 +13,7 @@
 
 pub mod body;
 pub mod config;
+pub mod control;
 pub mod element;
 pub mod figures;
 pub mod fixed_rotor;
@@ -26,4 +27,3 @@ pub mod reproduce;
 pub mod scalar;
 pub mod system;
 pub mod twin;
-pub mod control;

@@ -95,6 +95,7 @@ fn point_jacobians(
         Anchor::Body(b, p) => {
             let (s, c) = theta0.sin_cos();
             let rho = Vector3::new(c * p.x - s * p.y, s * p.x + c * p.y, p.z);
+            let base = sys.rest_position(*b);
             let ez = Vector3::z();
             let sk = -crate::scalar::skew(&rho);
             let vq: Matrix3<f64> = (ez * rho.transpose() - rho * ez.transpose()) * omega;
@@ -105,7 +106,7 @@ fn point_jacobians(
                     v[(r, 6 * b + 3 + cidx)] = vq[(r, cidx)];
                 }
             }
-            (j, v, rho, omega * ez.cross(&rho))
+            (j, v, base + rho, omega * ez.cross(&(base + rho)))
         }
     }
 }
@@ -234,6 +235,10 @@ pub fn reference_state(sys: &System, omega: f64, theta0: f64) -> Vec<f64> {
     let nd = sys.n_dof();
     let mut y = vec![0.0; sys.state_len()];
     for i in 0..sys.n_bodies() {
+        let r = sys.rest_position(i);
+        y[6 * i] = r.x;
+        y[6 * i + 1] = r.y;
+        y[6 * i + 2] = r.z;
         y[6 * i + 5] = theta0;
         y[nd + 6 * i + 5] = omega;
     }

@@ -28,6 +28,10 @@ pub struct System {
     pub springs: Vec<Spring>,
     /// The dampers.
     pub dampers: Vec<Damper>,
+    /// Positions of the centres of mass in the undeflected reference state, m, inertial (one per
+    /// body; empty means all at the origin). The linearized model is built about this state
+    /// spinning about the Z axis; bodies of a chain sit at different heights along it.
+    pub rest_positions_m: Vec<Vector3<f64>>,
 }
 
 /// Scratch space of one right-hand-side evaluation (allocated once per run).
@@ -58,6 +62,11 @@ pub struct ExternalWrench {
 }
 
 impl System {
+    /// Reference position of body `i` (see [`System::rest_positions_m`]).
+    pub fn rest_position(&self, i: usize) -> Vector3<f64> {
+        self.rest_positions_m.get(i).copied().unwrap_or_else(Vector3::zeros)
+    }
+
     /// Number of bodies.
     pub fn n_bodies(&self) -> usize {
         self.bodies.len()
