@@ -12,11 +12,13 @@
 #![warn(missing_docs)]
 
 pub mod body;
+pub mod campbell;
 pub mod config;
 pub mod control;
 pub mod element;
 pub mod figures;
 pub mod fixed_rotor;
+pub mod html;
 pub mod integrate;
 pub mod linalg;
 pub mod linear;
@@ -25,5 +27,6 @@ pub mod plot;
 pub mod report;
 pub mod reproduce;
 pub mod scalar;
+pub mod study;
 pub mod system;
 pub mod twin;

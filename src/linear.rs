@@ -206,6 +206,33 @@ impl LinearModel {
         Ok(a)
     }
 
+    /// The same system at another spin speed: `K` and `C` do not depend on the speed, `G` and
+    /// `K_c` are proportional to it (so one build serves a whole Campbell diagram).
+    pub fn at_speed(&self, omega: f64) -> Self {
+        let r = if self.omega_rad_s != 0.0 {
+            omega / self.omega_rad_s
+        } else {
+            0.0
+        };
+        let nd = self.m.nrows();
+        let mut diss = self.diss.clone();
+        for i in 0..2 * nd {
+            for j in 0..2 * nd {
+                let p = (i < nd) as i32 + (j < nd) as i32;
+                diss[(i, j)] *= r.powi(p);
+            }
+        }
+        Self {
+            omega_rad_s: omega,
+            m: self.m.clone(),
+            g: &self.g * r,
+            c: self.c.clone(),
+            k: self.k.clone(),
+            kc: &self.kc * r,
+            diss,
+        }
+    }
+
     /// First-order state matrix `A` of `ẋ = A x`, `x = [q, q̇]`.
     pub fn state_matrix(&self) -> DMatrix<f64> {
         let n = self.m.nrows();
@@ -661,6 +688,17 @@ pub fn natural_frequencies(sys: &System) -> Result<Vec<(ModeKind, f64)>, LinearE
 /// `M_eff = diag(m, J_t − J_p)` per body: the positive eigenvalues `ω²` of `M_eff⁻¹ K` (zero ones
 /// are rigid-body motions). Returns (kind of the critical mode, speed), ascending.
 pub fn critical_speeds(sys: &System) -> Result<Vec<(ModeKind, f64)>, LinearError> {
+    critical_speeds_order(sys, 1.0)
+}
+
+/// Undamped critical speeds for excitation order `k`: spin speeds ω at which a lateral whirl
+/// speed equals `k ω` (`k = 1`: synchronous forward whirl; negative `k`: backward). With
+/// `λ = kω` the undamped complex equation becomes `(K − ω² (k² M − k J_p-terms)) x = 0`, i.e.
+/// `M_eff = diag(k² m, k² J_t − k J_p)` per body.
+pub fn critical_speeds_order(
+    sys: &System,
+    k_order: f64,
+) -> Result<Vec<(ModeKind, f64)>, LinearError> {
     let mut undamped = sys.clone();
     undamped.dampers.clear();
     let l1 = LinearModel::new(&undamped, 0.0)?;
@@ -675,8 +713,8 @@ pub fn critical_speeds(sys: &System) -> Result<Vec<(ModeKind, f64)>, LinearError
     let mut meff = DMatrix::<f64>::zeros(2 * n, 2 * n);
     for (j, b) in sys.bodies.iter().enumerate() {
         let [jt, _, jp] = b.inertia_kg_m2;
-        meff[(j, j)] = b.mass_kg;
-        meff[(n + j, n + j)] = jt - jp;
+        meff[(j, j)] = k_order * k_order * b.mass_kg;
+        meff[(n + j, n + j)] = k_order * k_order * jt - k_order * jp;
     }
     let mut out = Vec::new();
     if (0..2 * n).any(|i| meff[(i, i)].abs() < 1e-12 * meff[(i, i)].abs().max(1.0)) {

@@ -13,6 +13,7 @@ use serde_json::json;
 use std::path::{Path, PathBuf};
 
 mod free_cmd;
+mod report_cmd;
 
 #[derive(Parser)]
 #[command(
@@ -109,6 +110,31 @@ enum Cmd {
         #[arg(long, value_enum, default_value_t = Format::Text)]
         format: Format,
     },
+    /// Batch stability-margin report of a study (default: the built-in study of the paper's
+    /// four free rotors, 0-2000 rad/s).
+    ///
+    /// Writes report.json, modes.csv (one row per point, speed and mode branch) and a
+    /// self-contained index.html (Campbell diagrams, decay rates with the unstable region
+    /// shaded and the thresholds marked, a stability map for two swept parameters, and the
+    /// margins against the requirements) into the output folder. Each analysed point is saved
+    /// at once under points/: a study started again skips finished points. Exit status 3 when a
+    /// required margin fails, so pipelines can gate on it.
+    #[command(args_conflicts_with_subcommands = true)]
+    Report {
+        #[command(subcommand)]
+        merge: Option<ReportSub>,
+        /// Study file (config/*.study.toml); omit for the built-in default study
+        study: Option<PathBuf>,
+        /// Output folder; default out/<study name>
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
+        /// Compute only every N-th point starting at K (1-based), e.g. --shard 1/2
+        #[arg(long, value_name = "K/N")]
+        shard: Option<String>,
+        /// Summary format on standard output
+        #[arg(long, value_enum, default_value_t = Format::Text)]
+        format: Format,
+    },
     /// Reproduces a table or figure of the paper beside the printed values.
     Reproduce {
         /// What to reproduce
@@ -118,6 +144,21 @@ enum Cmd {
         #[arg(long, value_name = "DIR", default_value = "out")]
         out: PathBuf,
         /// Output format
+        #[arg(long, value_enum, default_value_t = Format::Text)]
+        format: Format,
+    },
+}
+
+#[derive(Subcommand)]
+enum ReportSub {
+    /// Joins the folders of shards (`--shard K/N` runs) into one report.
+    Merge {
+        /// Shard output folders
+        dirs: Vec<PathBuf>,
+        /// Folder of the joined report
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+        /// Summary format on standard output
         #[arg(long, value_enum, default_value_t = Format::Text)]
         format: Format,
     },
@@ -149,6 +190,26 @@ enum Target {
 
 fn main() {
     let cli = Cli::parse();
+    if let Cmd::Report {
+        merge,
+        study,
+        out,
+        shard,
+        format,
+    } = &cli.cmd
+    {
+        let r = match merge {
+            Some(ReportSub::Merge { dirs, out, format }) => report_cmd::merge(dirs, out, *format),
+            None => report_cmd::report(study.as_deref(), out.clone(), shard.as_deref(), *format),
+        };
+        match r {
+            Ok(code) => std::process::exit(code),
+            Err(e) => {
+                eprintln!("error: {e}");
+                std::process::exit(2);
+            }
+        }
+    }
     if let Err(e) = run(cli) {
         let head = e.to_string();
         eprintln!("error: {head}");
@@ -237,6 +298,7 @@ fn run(cli: Cli) -> Result<()> {
             }
             simulate(&cfg, model, &out, format)
         }
+        Cmd::Report { .. } => unreachable!("handled in main"),
         Cmd::Reproduce { what, out, format } => match what {
             Target::Table1 => {
                 let rows = reproduce::table1(&reproduce::table1_options())?;
