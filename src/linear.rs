@@ -440,6 +440,81 @@ fn coupling(lm: &LinearModel, groups: &[Vec<usize>]) -> f64 {
     worst
 }
 
+/// In the real lateral formulation a circular whirl whose forward and backward images coincide
+/// (non-gyroscopic isotropic modes) gives a double eigenvalue whose eigenvectors mix the
+/// co-rotating (`z`) and counter-rotating (`w`) components arbitrarily. For every cluster of
+/// equal eigenvalues this keeps the independent co-rotating projections
+/// (`X' = (X + iY)/2, Y' = −iX'`, `φy' = (φy − iφx)/2, φx' = iφy'`), one per whirl.
+fn split_degenerate(
+    idx: &[usize],
+    masses: &[f64],
+    eig: Vec<C64>,
+    vecs: Vec<Vec<C64>>,
+    nb: usize,
+) -> (Vec<C64>, Vec<Vec<C64>>) {
+    let scale = eig.iter().map(|v| v.norm()).fold(0.0, f64::max).max(1.0);
+    let pos = |c: usize| idx.iter().position(|&x| x == c);
+    let i = C64::new(0.0, 1.0);
+    let project = |v: &[C64]| -> Vec<C64> {
+        let mut u = v.to_vec();
+        for b in 0..idx.iter().map(|c| c / 6).max().map_or(0, |m| m + 1) {
+            if let (Some(ix), Some(iy), Some(ipx), Some(ipy)) =
+                (pos(6 * b), pos(6 * b + 1), pos(6 * b + 3), pos(6 * b + 4))
+            {
+                let x = (v[ix] + i * v[iy]) * 0.5;
+                let py = (v[ipy] - i * v[ipx]) * 0.5;
+                u[ix] = x;
+                u[iy] = -i * x;
+                u[ipy] = py;
+                u[ipx] = i * py;
+            }
+        }
+        u
+    };
+    let dot =
+        |a: &[C64], b: &[C64]| -> C64 { (0..nb).map(|j| a[j].conj() * b[j] * masses[j]).sum() };
+    let (mut e_out, mut v_out) = (Vec::new(), Vec::new());
+    let mut taken = vec![false; eig.len()];
+    for k in 0..eig.len() {
+        if taken[k] {
+            continue;
+        }
+        let g: Vec<usize> = (k..eig.len())
+            .filter(|&j| !taken[j] && (eig[j] - eig[k]).norm() <= 1e-7 * scale)
+            .collect();
+        for &j in &g {
+            taken[j] = true;
+        }
+        if g.len() == 1 {
+            e_out.push(eig[g[0]]);
+            v_out.push(vecs[g[0]].clone());
+            continue;
+        }
+        let mut basis: Vec<Vec<C64>> = Vec::new();
+        for &j in &g {
+            let v = &vecs[j];
+            let n0 = dot(v, v).re.sqrt();
+            let mut u = project(v);
+            for q in &basis {
+                let c = dot(q, &u) / dot(q, q);
+                for (x, y) in u.iter_mut().zip(q) {
+                    *x -= c * y;
+                }
+            }
+            if dot(&u, &u).re.sqrt() > 0.1 * n0 {
+                basis.push(u);
+            }
+        }
+        for u in basis {
+            e_out.push(eig[g[0]]);
+            let mut full = u;
+            full.resize(vecs[g[0]].len(), C64::new(0.0, 0.0));
+            v_out.push(full);
+        }
+    }
+    (e_out, v_out)
+}
+
 /// Share of a block eigenvector's kinetic energy in motion relative to the bodies' weighted
 /// mean, for coordinates `idx` with masses `m`, grouped by coordinate kind `kinds`.
 fn relative_share(v: &[C64], m: &[f64], kinds: &[usize]) -> f64 {
@@ -524,9 +599,14 @@ fn modes_impl(
     for (family0, idx) in blocks {
         let a = block_state(lm, idx);
         let nb = idx.len();
-        let masses: Vec<f64> = idx.iter().map(|&i| lm.m[(i, i)]).collect();
         let kinds: Vec<usize> = idx.iter().map(|&i| i % 6).collect();
         let (eig, vecs) = crate::linalg::real_eigen(&a).ok_or(LinearError::NoConvergence)?;
+        let masses: Vec<f64> = idx.iter().map(|&i| lm.m[(i, i)]).collect();
+        let (eig, vecs) = if family0 == 0 && omega != 0.0 || family0 == 3 {
+            split_degenerate(idx, &masses, eig, vecs, nb)
+        } else {
+            (eig, vecs)
+        };
         let scale = eig.iter().map(|v| v.norm()).fold(0.0, f64::max).max(1.0);
         for (s, v) in eig.into_iter().zip(vecs) {
             let v = &v[..nb];

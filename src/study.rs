@@ -187,6 +187,20 @@ fn fnv(bytes: &[u8]) -> u64 {
     h
 }
 
+/// Rounds to 12 significant digits (grids computed through logarithms then print as 1000, not
+/// 999.9999999999998).
+fn round_sig(x: f64) -> f64 {
+    if x == 0.0 || !x.is_finite() {
+        return x;
+    }
+    let e = x.abs().log10().floor() as i32;
+    if !(-280..=280).contains(&e) {
+        return x;
+    }
+    let f = 10f64.powi(11 - e);
+    (x * f).round() / f
+}
+
 fn grid(from: f64, to: f64, n: usize, log: bool) -> Vec<f64> {
     if n == 1 {
         return vec![from];
@@ -194,11 +208,11 @@ fn grid(from: f64, to: f64, n: usize, log: bool) -> Vec<f64> {
     (0..n)
         .map(|i| {
             let t = i as f64 / (n - 1) as f64;
-            if log {
+            round_sig(if log {
                 (from.ln() + t * (to.ln() - from.ln())).exp()
             } else {
                 from + t * (to - from)
-            }
+            })
         })
         .collect()
 }

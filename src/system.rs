@@ -64,7 +64,10 @@ pub struct ExternalWrench {
 impl System {
     /// Reference position of body `i` (see [`System::rest_positions_m`]).
     pub fn rest_position(&self, i: usize) -> Vector3<f64> {
-        self.rest_positions_m.get(i).copied().unwrap_or_else(Vector3::zeros)
+        self.rest_positions_m
+            .get(i)
+            .copied()
+            .unwrap_or_else(Vector3::zeros)
     }
 
     /// Number of bodies.
