@@ -1,1 +1,111 @@
-fn main() {}
+//! Benchmarks of issue 5: one QP step of the active damper (4 and 8 actuators), and a 2 s
+//! closed-loop run of the twin-body rotor with control at 1 kHz.
+//!
+//! Before criterion runs, the QP step is also timed 10 000 times per layout and the median and
+//! 99th percentile printed (criterion reports means and confidence intervals, not tails).
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use freerotor::control::closed_loop::{channels, run_channels, LoopOptions};
+use freerotor::control::config::load_with_control;
+use freerotor::control::damper::{ActiveDamper, DamperSpec};
+use nalgebra::DVector;
+use rand::{Rng, SeedableRng};
+use std::hint::black_box;
+use std::path::Path;
+
+/// The damper of the case-2 study (4 actuators) and the axial-point damper of case 4 (8).
+fn damper(case: usize) -> DamperSpec {
+    let (_, spec) =
+        load_with_control(Path::new(&format!("config/closed_loop_case{case}.toml"))).unwrap();
+    let spec = spec.unwrap();
+    spec.dampers.into_iter().last().unwrap()
+}
+
+/// Targets of a slowly turning whirl with noise, large enough to make limits bind at times.
+fn targets(n: usize, dim: usize, scale: f64) -> Vec<DVector<f64>> {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+    (0..n)
+        .map(|k| {
+            let a = 0.96 * k as f64;
+            DVector::from_fn(dim, |i, _| {
+                let base = match i % 3 {
+                    0 => a.cos(),
+                    1 => a.sin(),
+                    _ => 0.0,
+                };
+                scale * (base + 0.3 * rng.gen_range(-1.0..1.0))
+            })
+        })
+        .collect()
+}
+
+fn percentiles(case: usize, label: &str) {
+    let spec = damper(case);
+    let dim = 3 * spec.points().0.len();
+    let scale = 0.8 * spec.actuators[0].max_n;
+    let mut d = ActiveDamper::new(spec).unwrap();
+    let ts = targets(10_000, dim, scale);
+    let mut times = Vec::with_capacity(ts.len());
+    for t in &ts {
+        let t0 = std::time::Instant::now();
+        black_box(d.solve_for(t));
+        times.push(t0.elapsed().as_secs_f64() * 1e6);
+    }
+    times.sort_by(f64::total_cmp);
+    let p = |q: f64| times[((times.len() - 1) as f64 * q) as usize];
+    println!(
+        "qp_step/{label}: 10000 solves: median {:.1} us, p90 {:.1} us, p99 {:.1} us, max {:.1} us; \
+         fallbacks {}",
+        p(0.5),
+        p(0.9),
+        p(0.99),
+        times.last().unwrap(),
+        d.fallback_count
+    );
+}
+
+fn qp(c: &mut Criterion) {
+    percentiles(2, "4_actuators");
+    percentiles(4, "8_actuators");
+    for (case, label) in [(2, "4_actuators"), (4, "8_actuators")] {
+        let spec = damper(case);
+        let dim = 3 * spec.points().0.len();
+        let scale = 0.8 * spec.actuators[0].max_n;
+        let mut d = ActiveDamper::new(spec).unwrap();
+        let ts = targets(1000, dim, scale);
+        let mut k = 0;
+        c.bench_function(&format!("qp_step/{label}"), |b| {
+            b.iter(|| {
+                k = (k + 1) % ts.len();
+                black_box(d.solve_for(&ts[k]))
+            })
+        });
+    }
+}
+
+fn closed_loop(c: &mut Criterion) {
+    let mut g = c.benchmark_group("closed_loop");
+    g.sample_size(10);
+    for case in [2, 4] {
+        let (cfg, spec) =
+            load_with_control(Path::new(&format!("config/closed_loop_case{case}.toml"))).unwrap();
+        let (sys, spec) = (cfg.system.unwrap(), spec.unwrap());
+        let y0 = cfg.initial_state.unwrap();
+        let opts = LoopOptions {
+            duration_s: 2.0,
+            rtol: cfg.sim.rtol,
+            atol: cfg.sim.atol,
+            ..LoopOptions::default()
+        };
+        g.bench_function(format!("twin_case{case}_2s_1kHz"), |b| {
+            b.iter(|| {
+                let mut ch = channels(&spec).unwrap();
+                black_box(run_channels(&sys, &y0, &mut ch, &opts).unwrap())
+            })
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, qp, closed_loop);
+criterion_main!(benches);

@@ -239,7 +239,10 @@ fn follow(
     Ok(best.map(|(_, m, s)| (m, s)))
 }
 
-/// Bisection on `g(ω)` along a branch between grid speeds `a` (value `ga`) and `b`.
+/// Root of `g(ω)` along a branch between grid speeds `a` (value `ga`) and `b` (value `gb`), by
+/// the Illinois variant of regula falsi (superlinear, keeps the bracket), to a relative bracket
+/// width of 1e-9 or a vanishing `g`; the eigenproblem is re-solved at every trial speed and the
+/// branch followed by MAC from the bracket end on its side.
 #[allow(clippy::too_many_arguments)]
 fn bisect(
     sys: &System,
@@ -248,26 +251,42 @@ fn bisect(
     kind: ModeKind,
     dir: Direction,
     (mut a, mut ga): (f64, f64),
-    mut b: f64,
+    (mut b, mut gb): (f64, f64),
     g: &dyn Fn(&Mode, f64) -> f64,
 ) -> Result<(f64, f64), LinearError> {
     let mut freq = f64::NAN;
-    for _ in 0..80 {
+    let mut side = 0i32;
+    for _ in 0..100 {
         if (b - a).abs() <= 1e-9 * b.abs().max(a.abs()).max(1e-300) {
             break;
         }
-        let mid = 0.5 * (a + b);
-        let Some((m, sh)) = follow(sys, lm1, &shape, kind, dir, mid)? else {
+        let mut x = b - gb * (b - a) / (gb - ga);
+        if !x.is_finite() || x <= a.min(b) || x >= a.max(b) {
+            x = 0.5 * (a + b);
+        }
+        let Some((m, sh)) = follow(sys, lm1, &shape, kind, dir, x)? else {
             break;
         };
-        let gm = g(&m, mid);
+        let gx = g(&m, x);
         freq = m.frequency_rad_s;
-        if gm.signum() == ga.signum() {
-            a = mid;
-            ga = gm;
+        if gx == 0.0 {
+            return Ok((x, freq));
+        }
+        if gx.signum() == ga.signum() {
+            a = x;
+            ga = gx;
             shape = sh;
+            if side == -1 {
+                gb *= 0.5;
+            }
+            side = -1;
         } else {
-            b = mid;
+            b = x;
+            gb = gx;
+            if side == 1 {
+                ga *= 0.5;
+            }
+            side = 1;
         }
     }
     Ok((0.5 * (a + b), freq))
@@ -333,7 +352,7 @@ fn locate(
                         br.kind,
                         br.direction,
                         (w0, d0),
-                        w1,
+                        (w1, d1),
                         &|m, _| m.decay_rate_1_s,
                     )?;
                     thresholds.push(Crossing {
@@ -359,7 +378,7 @@ fn locate(
                                 br.kind,
                                 br.direction,
                                 (w0, g0),
-                                w1,
+                                (w1, g1),
                                 &|m, w| m.frequency_rad_s - k * w,
                             )?;
                             critical.push(Crossing {

@@ -408,3 +408,117 @@ pub fn tables(which: u8, format: Format) -> Result<()> {
     }
     Ok(())
 }
+
+/// `freerotor simulate` for a configuration with `[control]`: the closed loop (nonlinear or
+/// semi-linearized plant) beside the same run open loop.
+pub fn simulate_closed(
+    cfg: &Config,
+    sys: &System,
+    spec: &freerotor::control::config::ControlSpec,
+    model: &str,
+    sets: &[String],
+    out: &Path,
+    format: Format,
+) -> Result<()> {
+    use freerotor::control::closed_loop::{
+        relative_lateral_amplitude, run_channels, write_outputs, LoopOptions,
+    };
+    let form = form_of(model).ok_or_else(|| {
+        anyhow::anyhow!("--model {model}: a closed loop runs the nonlinear or semi-linear plant")
+    })?;
+    let mut y0 = cfg
+        .initial_state
+        .clone()
+        .unwrap_or_else(|| vec![0.0; sys.state_len()]);
+    apply_sets(sys, &mut y0, sets)?;
+    let opts = LoopOptions {
+        duration_s: cfg.sim.duration_s,
+        open_loop_dt_s: cfg.sim.sample_dt_s,
+        rtol: cfg.sim.rtol,
+        atol: cfg.sim.atol,
+        form,
+        phi_y_limit_rad: cfg.phi_y_limit_rad,
+    };
+    let closed = freerotor::control::run_closed_loop(sys, &y0, spec, &opts)?;
+    let open = run_channels(sys, &y0, &mut [], &opts)?;
+    let other = spec
+        .dampers
+        .first()
+        .map(|d| d.other)
+        .unwrap_or(spec.carrier);
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    write_outputs(
+        out,
+        "closed_loop",
+        sys,
+        &closed,
+        Some(&open),
+        (spec.carrier, other),
+    )?;
+    let amp = |r: &freerotor::control::closed_loop::ClosedLoopResult| {
+        let a = relative_lateral_amplitude(sys, &r.traj, spec.carrier, other);
+        (
+            a.first().copied().unwrap_or(0.0),
+            a.last().copied().unwrap_or(0.0),
+        )
+    };
+    let ((o0, o1), (c0, c1)) = (amp(&open), amp(&closed));
+    let solve: Vec<f64> = closed
+        .qp_solve_s
+        .iter()
+        .flatten()
+        .copied()
+        .filter(|x| x.is_finite())
+        .collect();
+    let mut sorted = solve.clone();
+    sorted.sort_by(|a, b| a.total_cmp(b));
+    let pct = |p: f64| {
+        sorted
+            .get(((sorted.len() as f64 - 1.0) * p) as usize)
+            .copied()
+            .unwrap_or(f64::NAN)
+    };
+    let v = serde_json::json!({
+        "model": model,
+        "relative_whirl_open_loop_m": [o0, o1],
+        "relative_whirl_closed_loop_m": [c0, c1],
+        "qp_solves": solve.len(),
+        "qp_fallbacks": closed.fallback_counts,
+        "qp_solve_median_s": pct(0.5),
+        "qp_solve_p99_s": pct(0.99),
+        "rhs_evaluations_closed": closed.n_eval,
+        "csv": out.join("closed_loop.csv").display().to_string(),
+        "svg": out.join("closed_loop.svg").display().to_string(),
+        "stopped": closed.stopped.as_ref().map(|s| s.1.clone()),
+    });
+    match format {
+        Format::Json => println!("{}", serde_json::to_string_pretty(&v)?),
+        Format::Csv => {
+            println!("key,value");
+            for (k, x) in v.as_object().unwrap() {
+                println!("{k},{x}");
+            }
+        }
+        Format::Text => {
+            println!("closed loop ({model} plant), {} s:", cfg.sim.duration_s);
+            println!("  relative whirl amplitude, open loop:   {o0:.3e} m -> {o1:.3e} m");
+            println!("  relative whirl amplitude, closed loop: {c0:.3e} m -> {c1:.3e} m");
+            println!(
+                "  QP: {} solves, median {:.1} us, p99 {:.1} us, fallbacks {:?}",
+                solve.len(),
+                pct(0.5) * 1e6,
+                pct(0.99) * 1e6,
+                closed.fallback_counts
+            );
+            println!(
+                "  wrote {} and {}",
+                v["csv"].as_str().unwrap_or(""),
+                v["svg"].as_str().unwrap_or("")
+            );
+        }
+    }
+    if let Some((t, msg)) = &closed.stopped {
+        bail!("closed-loop run stopped at t = {t} s: {msg}");
+    }
+    Ok(())
+}

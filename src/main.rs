@@ -291,6 +291,13 @@ fn run(cli: Cli) -> Result<()> {
                         bail!("--model linear-drag applies to the fixed rotor only")
                     }
                 };
+                if let (_, Some(spec)) = freerotor::control::config::load_with_control(&config)? {
+                    if spec.enabled {
+                        return free_cmd::simulate_closed(
+                            &cfg, &sys, &spec, m, &sets, &out, format,
+                        );
+                    }
+                }
                 return free_cmd::simulate(&cfg, &sys, m, &sets, &out, format);
             }
             if !sets.is_empty() {

@@ -5,7 +5,7 @@
 //! the operating speed and the required margins. Every point of the sweep grid is analysed
 //! ([`crate::campbell`]) and written at once, atomically, to `points/p#####.json` in the output
 //! folder; a study started again skips the points already there, so an interrupted study loses
-//! no finished work. `--shard K/N` computes every N-th point; [`assemble`] joins the point files
+//! no finished work. `--shard K/N` computes every N-th point; [`collect`] and [`write_report`] join the point files
 //! of one or several folders into `report.json`, `modes.csv` and `index.html`.
 
 use crate::campbell::{campbell, Campbell};

@@ -1,1 +1,100 @@
 //! Closed loop: sensors, controllers, actuators and the active non-rotating damper.
+//!
+//! The paper's point for free rotors (section 3, Table 3 case 2: `λ_F = 36.38 − 10.7i` at
+//! 1000 rad/s) is that damping which rotates with the bodies destabilizes supercritical whirl,
+//! while non-rotating damping stabilizes it. On a spacecraft every part spins, so this module
+//! builds an *active* damper that synthesizes non-rotating damping while it physically rotates,
+//! an attitude controller beside it, and the sampled closed loop around the nonlinear plant.
+//!
+//! * [`sensor`]: what a real sensor gives (carrier attitude and body rates, relative displacement
+//!   and velocity of the damper points in carrier axes, the spin angle), with seeded noise and a
+//!   delay of whole samples.
+//! * [`attitude`]: spin-axis pointing and nutation damping on the carrier, torque-limited.
+//! * [`damper`]: the active damper; each step solves a QP with Clarabel (set up once, data
+//!   updated in place).
+//! * [`closed_loop`]: the sampled loop (each controller at its own rate, zero-order hold) around
+//!   [`crate::system::System`], and its outputs.
+//! * [`analysis`]: the closed loop linearized about steady spin, continuous and discrete time
+//!   (zero-order hold), with whirl speeds and margins.
+//! * [`config`]: the `[control]` section of a configuration file.
+//!
+//! Every controller implements [`Controller`]. The equations are in `docs/control.md`.
+
+pub mod analysis;
+pub mod attitude;
+pub mod closed_loop;
+pub mod config;
+pub mod damper;
+pub mod rng;
+pub mod sensor;
+
+use crate::body::Kinematics;
+use crate::system::ExternalWrench;
+pub use closed_loop::{run_closed_loop, ClosedLoopResult};
+use sensor::{Measurement, SensorPoint};
+use thiserror::Error;
+
+/// Errors of the control layer.
+#[derive(Debug, Error)]
+pub enum ControlError {
+    /// The QP could not be set up (the data are inconsistent).
+    #[error("damper `{damper}`: the QP could not be set up: {message}")]
+    QpSetup {
+        /// Damper name.
+        damper: String,
+        /// Solver message.
+        message: String,
+    },
+    /// The controllers cannot be linearized about steady spin.
+    #[error("closed-loop linearization: {0}")]
+    NotLinearizable(String),
+    /// The linear model of the plant failed.
+    #[error(transparent)]
+    Linear(#[from] crate::linear::LinearError),
+    /// The integrator failed.
+    #[error(transparent)]
+    Integrate(#[from] crate::integrate::IntegrateError),
+    /// Configuration error.
+    #[error(transparent)]
+    Config(#[from] crate::config::ConfigError),
+    /// Output files.
+    #[error("cannot write `{path}`: {source}")]
+    Io {
+        /// File path.
+        path: String,
+        /// Cause.
+        source: std::io::Error,
+    },
+}
+
+/// What one controller step did, for the logs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepInfo {
+    /// Outcome of the QP, for controllers that solve one.
+    pub qp: Option<damper::QpOutcome>,
+    /// Wall-clock time of the step's solve, s (0 when nothing was solved).
+    pub solve_time_s: f64,
+}
+
+/// A sampled controller: reads a [`Measurement`] at its own rate, holds its command (zero-order
+/// hold in its actuators' frame) and applies it to the plant between samples.
+pub trait Controller {
+    /// Name used in outputs.
+    fn name(&self) -> &str;
+    /// Sample rate, Hz.
+    fn rate_hz(&self) -> f64;
+    /// Delay of the measurement used at each step, in whole samples of this controller.
+    fn delay_samples(&self) -> usize;
+    /// The body whose attitude and rates the sensor reports (the carrier).
+    fn carrier(&self) -> usize;
+    /// Relative-motion points the sensor must measure.
+    fn sensor_points(&self) -> Vec<SensorPoint>;
+    /// Computes and holds a new command from a (delayed, noisy) measurement.
+    fn step(&mut self, t_s: f64, m: &Measurement) -> StepInfo;
+    /// The held command (units in [`Controller::command_names`]).
+    fn command(&self) -> &[f64];
+    /// Names of the command components, with units (CSV columns).
+    fn command_names(&self) -> Vec<String>;
+    /// Adds the wrenches of the held command at the current kinematics to `ext`.
+    fn apply(&self, kin: &[Kinematics<f64>], ext: &mut [ExternalWrench]);
+}

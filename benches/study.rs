@@ -1,0 +1,109 @@
+//! Campbell diagrams: the twin-body rotor at 10 000 speeds, a 50-body chain at 200 speeds, and
+//! the cost per speed beside a plain dense real eigen-solve of the same state matrix.
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use freerotor::body::RigidBody;
+use freerotor::campbell::campbell;
+use freerotor::element::{Anchor, Damper, DampingFrame, Spring};
+use freerotor::linear::LinearModel;
+use freerotor::system::System;
+use nalgebra::Vector3;
+use std::hint::black_box;
+
+/// A free chain of `n` segments along the spin axis joined by Figure-3 joints.
+fn chain(n: usize) -> System {
+    let (h, m, jt, jp) = (0.1, 2.0, 0.004, 0.005);
+    let mut s = System::default();
+    for i in 0..n {
+        s.bodies
+            .push(RigidBody::axisymmetric(&format!("seg{}", i + 1), m, jt, jp));
+        s.rest_positions_m
+            .push(Vector3::new(0.0, 0.0, i as f64 * h));
+    }
+    let a = 0.04;
+    for i in 0..n - 1 {
+        let top = Vector3::new(0.0, 0.0, h / 2.0);
+        let bot = Vector3::new(0.0, 0.0, -h / 2.0);
+        for (k, off, c) in [
+            (1e5, Vector3::new(0.0, 0.0, a), 2.0),
+            (1e5, Vector3::new(0.0, 0.0, -a), 2.0),
+            (1e5, Vector3::new(a, 0.0, 0.0), 1.5),
+            (1e5, Vector3::new(-a, 0.0, 0.0), 1.5),
+            (1e5, Vector3::new(0.0, a, 0.0), 1.5),
+            (1e5, Vector3::new(0.0, -a, 0.0), 1.5),
+        ] {
+            let (pa, pb) = (Anchor::Body(i, top + off), Anchor::Body(i + 1, bot + off));
+            s.springs.push(Spring {
+                name: format!("k{i}"),
+                a: pa.clone(),
+                b: pb.clone(),
+                stiffness_n_m: k,
+            });
+            s.dampers.push(Damper {
+                name: format!("c{i}"),
+                a: pa,
+                b: pb,
+                damping_n_s_m: c,
+                frame: DampingFrame::Body(i),
+            });
+        }
+    }
+    s
+}
+
+fn bench(c: &mut Criterion) {
+    let twin = freerotor::twin::paper_case(2);
+    let speeds: Vec<f64> = (0..10_000).map(|i| i as f64 * 0.2).collect();
+    let cb = campbell(&twin, &speeds, &[1.0]).unwrap();
+    eprintln!(
+        "twin Campbell: {} branches, {} thresholds",
+        cb.branches.len(),
+        cb.thresholds.len()
+    );
+    let mut g = c.benchmark_group("campbell");
+    g.sample_size(10);
+    g.bench_function("twin_case2_10000_speeds", |b| {
+        b.iter(|| campbell(black_box(&twin), black_box(&speeds), &[1.0]).unwrap())
+    });
+    g.finish();
+    // the 50-body chain takes seconds per diagram: timed directly (three runs) rather than
+    // with criterion's sampling
+    let ch = chain(50);
+    let sp200: Vec<f64> = (0..200).map(|i| i as f64 * 0.5).collect();
+    let mut times = Vec::new();
+    for _ in 0..3 {
+        let t0 = std::time::Instant::now();
+        let cb = black_box(campbell(black_box(&ch), black_box(&sp200), &[1.0]).unwrap());
+        times.push(t0.elapsed().as_secs_f64());
+        eprintln!(
+            "chain50 Campbell at 200 speeds: {:.3} s ({} branches, {} thresholds, {} critical)",
+            times.last().unwrap(),
+            cb.branches.len(),
+            cb.thresholds.len(),
+            cb.critical.len()
+        );
+    }
+    times.sort_by(|a, b| a.total_cmp(b));
+    eprintln!("chain50 Campbell at 200 speeds: median {:.3} s", times[1]);
+    // cost per speed: freerotor's modes (block formulation, eigenvectors, classification) vs a
+    // plain dense real eigen-solve (eigenvalues only) of the full state matrix
+    let mut g = c.benchmark_group("per_speed");
+    for (name, sys) in [("twin", twin.clone()), ("chain50", ch.clone())] {
+        let lm = LinearModel::new(&sys, 1.0).unwrap();
+        let at = lm.at_speed(50.0);
+        let a = at.state_matrix();
+        g.bench_function(format!("{name}_freerotor_modes"), |b| {
+            b.iter(|| freerotor::linear::modes_of(black_box(&sys), black_box(&at), 50.0).unwrap())
+        });
+        g.bench_function(format!("{name}_dense_real_eigenvalues"), |b| {
+            b.iter(|| freerotor::linalg::real_eigenvalues_faer(black_box(&a)).unwrap())
+        });
+        g.bench_function(format!("{name}_nalgebra_eigenvalues"), |b| {
+            b.iter(|| black_box(&a).complex_eigenvalues())
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

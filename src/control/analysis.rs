@@ -1,0 +1,528 @@
+//! The closed loop linearized about steady spin (constraints inactive).
+//!
+//! About the reference of [`crate::linear`] (every body spinning at `Ω` about `Z`, reference
+//! spin angle 0 so that the carrier frame coincides with the inertial frame), each controller is
+//! a linear map from the plant state `x = [q, q̇]` to a vector `g` of inertial forces or torques:
+//!
+//! * **damper** (per point `p` on the spin axis): the target is
+//!   `f_p = −c_nr (D_p q̇ + ΔV_p q) + c_x (D_p q̇ + (ΔV_p − Ω[e_z]× D_p) q)` with
+//!   `D_p = J_b − J_a` and `ΔV_p = V_b − V_a` the point Jacobians of [`crate::linear`] (the
+//!   inertial and the carrier-frame relative velocity); the unconstrained QP returns
+//!   `g = L₁ f + L₂ g_prev`, `L₁ = B (BᵀWB + αI)⁺ BᵀW`, `L₂ = σ B (BᵀWB + αI)⁺ B⁺`, with
+//!   `α = ρ` in continuous time and `α = ρ + σ`, `L₂` active, in discrete time. The forces enter
+//!   as `Q = Σ_p D_pᵀ g_p`. `L₁` and `L₂` must commute with rotations about the spin axis
+//!   (an axisymmetric actuator layout), else the loop is time-periodic and is refused.
+//! * **attitude**: `τ_x = −k_p s φy_a − k_d φ̇x_a`, `τ_y = k_p s φx_a − k_d φ̇y_a` on the carrier
+//!   `a` (`s` the spin sense), `Q_rot,a = τ`.
+//!
+//! With `compensate_hold` the damper's discrete-time target is turned by `R3(Ω T (d + ½))`
+//! (`d` the configured delay; extra delay added by [`delay_margins`] is not compensated).
+//!
+//! *Continuous time* (ideal: no sampling, no delay): the gains enter the matrices,
+//! `C_cl = C − ∂Q/∂q̇`, `K_c,cl = K_c − ∂Q/∂q`, and [`crate::linear::modes_of`] gives the
+//! classified closed-loop whirl speeds.
+//!
+//! *Discrete time* with zero-order hold: the state is augmented with each controller's held
+//! output `g_c` and its delay line (`d_c` past targets). Between samples
+//! `ẋ = A x + Σ B_c g_c` and `ġ_c = S_c g_c`, where `S_c = Ω [e_z]×` for the damper (its forces
+//! are held in the carrier frame, which turns) and `0` for the attitude torque (held in inertial
+//! axes); delayed targets turn with the carrier likewise. At a sample of controller `c` its
+//! output and delay line reset. With periods `T_c = n_c T₀` the monodromy matrix over the
+//! hyperperiod `T_h = lcm(n_c) T₀` is the ordered product of `exp(A_aug T₀)` and the resets; its
+//! eigenvalues `μ` give `s = ln μ / T_h` (frequencies aliased modulo `2π/T_h`; decay rates
+//! exact). Eigenvalues within `1e-6` of 1 are the free rotor's rigid-body motions.
+
+use super::config::ControlSpec;
+use super::damper::DamperSpec;
+use super::ControlError;
+use crate::linear::{modes_of, whirl_speed, LinearModel, ModeSet};
+use crate::system::System;
+use nalgebra::{DMatrix, Matrix3, Vector3};
+use num_complex::Complex64 as C64;
+
+/// One controller as a linear map.
+#[derive(Clone, Debug)]
+pub struct LinearController {
+    /// Name.
+    pub name: String,
+    /// Target map `y = F x` (`n_out × 2 n_dof`).
+    pub f: DMatrix<f64>,
+    /// Output map of continuous time, `g = L₁ y`.
+    pub l1_cont: DMatrix<f64>,
+    /// Output map of discrete time, `g_k = L₁ y + L₂ g_{k−1}`.
+    pub l1_disc: DMatrix<f64>,
+    /// Smoothing map `L₂` of discrete time.
+    pub l2_disc: DMatrix<f64>,
+    /// Generator of the held output between samples.
+    pub s: DMatrix<f64>,
+    /// Generalized forces `Q = B_q g` (`n_dof × n_out`).
+    pub bq: DMatrix<f64>,
+    /// Sample period, s.
+    pub period_s: f64,
+    /// Delay, samples.
+    pub delay_samples: usize,
+}
+
+fn point_jacobians(
+    nd: usize,
+    body: usize,
+    p: &Vector3<f64>,
+    omega: f64,
+) -> (DMatrix<f64>, DMatrix<f64>) {
+    // reference spin angle 0: lever arm ρ = p
+    let rho = *p;
+    let ez = Vector3::z();
+    let sk = -crate::scalar::skew(&rho);
+    let vq: Matrix3<f64> = (ez * rho.transpose() - rho * ez.transpose()) * omega;
+    let mut j = DMatrix::zeros(3, nd);
+    let mut v = DMatrix::zeros(3, nd);
+    for r in 0..3 {
+        j[(r, 6 * body + r)] = 1.0;
+        for c in 0..3 {
+            j[(r, 6 * body + 3 + c)] = sk[(r, c)];
+            v[(r, 6 * body + 3 + c)] = vq[(r, c)];
+        }
+    }
+    (j, v)
+}
+
+fn blockdiag_rot(p: usize, angle: f64) -> DMatrix<f64> {
+    let (s, c) = angle.sin_cos();
+    let mut r = DMatrix::zeros(3 * p, 3 * p);
+    for k in 0..p {
+        let o = 3 * k;
+        r[(o, o)] = c;
+        r[(o, o + 1)] = s;
+        r[(o + 1, o)] = -s;
+        r[(o + 1, o + 1)] = c;
+        r[(o + 2, o + 2)] = 1.0;
+    }
+    r
+}
+
+/// `L₁` and `L₂` of a damper for effort weight `alpha` (and smoothing `sigma`).
+pub fn qp_maps(d: &DamperSpec, alpha: f64, sigma: f64) -> (DMatrix<f64>, DMatrix<f64>) {
+    let b = d.b_matrix();
+    let m = b.ncols();
+    let w = DMatrix::from_diagonal(&d.w_diag());
+    let h = b.transpose() * &w * &b + DMatrix::identity(m, m) * alpha;
+    let hp = h
+        .clone()
+        .pseudo_inverse(1e-12 * h.amax().max(1e-300))
+        .expect("svd");
+    let l1 = &b * &hp * b.transpose() * &w;
+    let l2 = if sigma > 0.0 {
+        let bp = b.clone().pseudo_inverse(1e-12).expect("svd");
+        &b * &hp * bp * sigma
+    } else {
+        DMatrix::zeros(b.nrows(), b.nrows())
+    };
+    (l1, l2)
+}
+
+fn check_axisym(name: &str, m: &DMatrix<f64>, p: usize) -> Result<(), ControlError> {
+    let r = blockdiag_rot(p, 0.731);
+    let d = (&r * m * r.transpose() - m).amax();
+    if d > 1e-9 * m.amax().max(1e-300) {
+        return Err(ControlError::NotLinearizable(format!(
+            "damper `{name}`: the actuator layout is not symmetric about the spin axis (the \
+             closed loop is time-periodic)"
+        )));
+    }
+    Ok(())
+}
+
+/// The linear maps of every controller of `spec` about steady spin at `omega` (rad/s), with
+/// `c_nr` of every damper multiplied by `c_scale`.
+pub fn linear_controllers(
+    sys: &System,
+    spec: &ControlSpec,
+    omega: f64,
+    c_scale: f64,
+) -> Result<Vec<LinearController>, ControlError> {
+    let nd = sys.n_dof();
+    let mut out = Vec::new();
+    if let Some(a) = &spec.attitude {
+        if (a.direction - Vector3::z()).norm() > 1e-12 {
+            return Err(ControlError::NotLinearizable(
+                "the attitude command must be the spin axis +Z of the reference state".into(),
+            ));
+        }
+        let c = a.carrier;
+        let s = if omega < 0.0 { -1.0 } else { 1.0 };
+        let mut f = DMatrix::zeros(3, 2 * nd);
+        f[(0, 6 * c + 4)] = -a.kp_n_m * s;
+        f[(0, nd + 6 * c + 3)] = -a.kd_n_m_s;
+        f[(1, 6 * c + 3)] = a.kp_n_m * s;
+        f[(1, nd + 6 * c + 4)] = -a.kd_n_m_s;
+        let mut bq = DMatrix::zeros(nd, 3);
+        for r in 0..3 {
+            bq[(6 * c + 3 + r, r)] = 1.0;
+        }
+        out.push(LinearController {
+            name: "attitude".into(),
+            f,
+            l1_cont: DMatrix::identity(3, 3),
+            l1_disc: DMatrix::identity(3, 3),
+            l2_disc: DMatrix::zeros(3, 3),
+            s: DMatrix::zeros(3, 3),
+            bq,
+            period_s: 1.0 / a.rate_hz,
+            delay_samples: a.delay_samples,
+        });
+    }
+    for d in &spec.dampers {
+        let (pts, _) = d.points();
+        if pts.iter().any(|p| p.x.abs() > 1e-12 || p.y.abs() > 1e-12) {
+            return Err(ControlError::NotLinearizable(format!(
+                "damper `{}`: actuator points off the spin axis make the linearized loop \
+                 time-periodic",
+                d.name
+            )));
+        }
+        let np = pts.len();
+        let mut f = DMatrix::zeros(3 * np, 2 * nd);
+        let mut bq = DMatrix::zeros(nd, 3 * np);
+        let c_nr = d.c_nr_n_s_m * c_scale;
+        let c_x = d.cancel_rotating_n_s_m;
+        let ez = crate::scalar::skew(&Vector3::z()) * omega;
+        let ezm = DMatrix::from_iterator(3, 3, ez.iter().copied());
+        for (k, p) in pts.iter().enumerate() {
+            let (ja, va) = point_jacobians(nd, d.carrier, p, omega);
+            let (jb, vb) = point_jacobians(nd, d.other, p, omega);
+            let dj = &jb - &ja;
+            let dv = &vb - &va;
+            let dv_rot = &dv - &ezm * &dj;
+            let fq = &dv * (-c_nr) + &dv_rot * c_x;
+            let fqd = &dj * (c_x - c_nr);
+            f.view_mut((3 * k, 0), (3, nd)).copy_from(&fq);
+            f.view_mut((3 * k, nd), (3, nd)).copy_from(&fqd);
+            bq.view_mut((0, 3 * k), (nd, 3)).copy_from(&dj.transpose());
+        }
+        let (l1c, _) = qp_maps(d, d.rho, 0.0);
+        let (mut l1d, l2d) = qp_maps(d, d.rho + d.sigma, d.sigma);
+        for m in [&l1c, &l1d, &l2d] {
+            check_axisym(&d.name, m, np)?;
+        }
+        if d.compensate_hold {
+            // the target is turned by R3(Ω T (d + ½)) before the solve
+            let turn = omega * (d.delay_samples as f64 + 0.5) / d.rate_hz;
+            l1d = &l1d * blockdiag_rot(np, turn);
+        }
+        let mut s = DMatrix::zeros(3 * np, 3 * np);
+        for k in 0..np {
+            // d/dt of a vector fixed in the carrier frame, inertial components: Ω e_z × g
+            s[(3 * k, 3 * k + 1)] = -omega;
+            s[(3 * k + 1, 3 * k)] = omega;
+        }
+        out.push(LinearController {
+            name: d.name.clone(),
+            f,
+            l1_cont: l1c,
+            l1_disc: l1d,
+            l2_disc: l2d,
+            s,
+            bq,
+            period_s: 1.0 / d.rate_hz,
+            delay_samples: d.delay_samples,
+        });
+    }
+    Ok(out)
+}
+
+/// The continuous-time closed-loop matrices (ideal controllers) at `omega`.
+pub fn closed_loop_model(
+    sys: &System,
+    spec: &ControlSpec,
+    omega: f64,
+    c_scale: f64,
+) -> Result<LinearModel, ControlError> {
+    let mut lm = LinearModel::new(sys, omega)?;
+    let nd = sys.n_dof();
+    for c in linear_controllers(sys, spec, omega, c_scale)? {
+        let k = &c.bq * &c.l1_cont * &c.f; // Q = k x
+        lm.kc -= k.view((0, 0), (nd, nd));
+        lm.c -= k.view((0, nd), (nd, nd));
+    }
+    Ok(lm)
+}
+
+/// Continuous-time closed-loop modes at `omega`.
+pub fn closed_loop_modes(
+    sys: &System,
+    spec: &ControlSpec,
+    omega: f64,
+) -> Result<ModeSet, ControlError> {
+    let lm = closed_loop_model(sys, spec, omega, 1.0)?;
+    Ok(modes_of(sys, &lm, omega)?)
+}
+
+fn gcd(a: u64, b: u64) -> u64 {
+    if b == 0 {
+        a
+    } else {
+        gcd(b, a % b)
+    }
+}
+
+/// The monodromy matrix of the sampled loop over its hyperperiod, and the hyperperiod (s).
+/// `extra_delay[c]` adds samples of delay to controller `c`.
+pub fn monodromy(
+    sys: &System,
+    spec: &ControlSpec,
+    omega: f64,
+    c_scale: f64,
+    extra_delay: &[usize],
+) -> Result<(DMatrix<f64>, f64), ControlError> {
+    let lm = LinearModel::new(sys, omega)?;
+    let a = lm.state_matrix();
+    let nd = sys.n_dof();
+    let nx = 2 * nd;
+    let mut ctrls = linear_controllers(sys, spec, omega, c_scale)?;
+    for (c, e) in ctrls.iter_mut().zip(extra_delay) {
+        c.delay_samples += e;
+    }
+    if ctrls.is_empty() {
+        return Err(ControlError::NotLinearizable("no controllers".into()));
+    }
+    let t0 = ctrls
+        .iter()
+        .map(|c| c.period_s)
+        .fold(f64::INFINITY, f64::min);
+    let mut ticks = Vec::new();
+    for c in &ctrls {
+        let r = c.period_s / t0;
+        if (r - r.round()).abs() > 1e-9 * r {
+            return Err(ControlError::NotLinearizable(format!(
+                "the control periods are not commensurate ({} s against {} s)",
+                c.period_s, t0
+            )));
+        }
+        ticks.push(r.round() as u64);
+    }
+    let hyper = ticks.iter().fold(1u64, |l, &n| l / gcd(l, n) * n);
+    if hyper > 10_000 {
+        return Err(ControlError::NotLinearizable(
+            "the hyperperiod of the control rates exceeds 10000 base periods".into(),
+        ));
+    }
+    // augmented state layout
+    let mut off = Vec::new();
+    let mut n = nx;
+    for c in &ctrls {
+        off.push(n);
+        n += c.f.nrows() * (1 + c.delay_samples);
+    }
+    let mut gen = DMatrix::zeros(n, n);
+    gen.view_mut((0, 0), (nx, nx)).copy_from(&a);
+    let minv = DMatrix::from_diagonal(&lm.m.diagonal().map(|v| 1.0 / v));
+    for (c, &o) in ctrls.iter().zip(&off) {
+        let no = c.f.nrows();
+        let bx = &minv * &c.bq;
+        gen.view_mut((nd, o), (nd, no)).copy_from(&bx);
+        for blk in 0..=c.delay_samples {
+            gen.view_mut((o + blk * no, o + blk * no), (no, no))
+                .copy_from(&c.s);
+        }
+    }
+    let e = (gen * t0).exp();
+    let resets: Vec<DMatrix<f64>> = ctrls
+        .iter()
+        .zip(&off)
+        .map(|(c, &o)| {
+            let no = c.f.nrows();
+            let d = c.delay_samples;
+            let mut r = DMatrix::identity(n, n);
+            // clear the controller's rows
+            r.view_mut((o, 0), (no * (1 + d), n)).fill(0.0);
+            if d == 0 {
+                let lf = &c.l1_disc * &c.f;
+                r.view_mut((o, 0), (no, nx)).copy_from(&lf);
+            } else {
+                let last = o + d * no;
+                r.view_mut((o, last), (no, no)).copy_from(&c.l1_disc);
+                for i in (2..=d).rev() {
+                    r.view_mut((o + i * no, o + (i - 1) * no), (no, no))
+                        .fill_with_identity();
+                }
+                r.view_mut((o + no, 0), (no, nx)).copy_from(&c.f);
+            }
+            let cur = r.view((o, o), (no, no)) + &c.l2_disc;
+            r.view_mut((o, o), (no, no)).copy_from(&cur);
+            r
+        })
+        .collect();
+    let mut phi = DMatrix::identity(n, n);
+    for j in 0..hyper {
+        for (ci, &nt) in ticks.iter().enumerate() {
+            if j % nt == 0 {
+                phi = &resets[ci] * phi;
+            }
+        }
+        phi = &e * phi;
+    }
+    Ok((phi, hyper as f64 * t0))
+}
+
+/// A closed-loop eigenvalue of the sampled loop.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DiscreteMode {
+    /// Eigenvalue of the monodromy matrix.
+    pub mu: C64,
+    /// Whirl speed `λ = Im s − i Re s` of `s = ln μ / T_h`: frequency (aliased), rad/s, and
+    /// decay rate, 1/s.
+    pub lambda: C64,
+}
+
+/// Non-rigid eigenvalues of the sampled loop (sorted by decay rate, least stable first).
+pub fn discrete_modes(
+    sys: &System,
+    spec: &ControlSpec,
+    omega: f64,
+    c_scale: f64,
+    extra_delay: &[usize],
+) -> Result<Vec<DiscreteMode>, ControlError> {
+    let (phi, th) = monodromy(sys, spec, omega, c_scale, extra_delay)?;
+    let eig = crate::linalg::real_eigenvalues_faer(&phi)
+        .ok_or_else(|| ControlError::NotLinearizable("eigenvalues did not converge".into()))?;
+    let mut out: Vec<DiscreteMode> = eig
+        .into_iter()
+        .filter(|mu| (mu - C64::new(1.0, 0.0)).norm() > 1e-6 && mu.norm() > 1e-300)
+        .map(|mu| DiscreteMode {
+            mu,
+            lambda: whirl_speed(mu.ln() / th),
+        })
+        .collect();
+    out.sort_by(|a, b| a.lambda.im.total_cmp(&b.lambda.im));
+    Ok(out)
+}
+
+/// Least decay rate of the non-rigid modes (negative: unstable), 1/s; continuous time when
+/// `discrete` is false.
+pub fn least_decay(
+    sys: &System,
+    spec: &ControlSpec,
+    omega: f64,
+    c_scale: f64,
+    discrete: bool,
+    extra_delay: &[usize],
+) -> Result<f64, ControlError> {
+    if discrete {
+        Ok(discrete_modes(sys, spec, omega, c_scale, extra_delay)?
+            .first()
+            .map(|m| m.lambda.im)
+            .unwrap_or(f64::INFINITY))
+    } else {
+        let lm = closed_loop_model(sys, spec, omega, c_scale)?;
+        Ok(modes_of(sys, &lm, omega)?
+            .modes
+            .iter()
+            .map(|m| m.decay_rate_1_s)
+            .fold(f64::INFINITY, f64::min))
+    }
+}
+
+/// The range of the multiplier `κ` of every damper's `c_nr` that keeps the loop stable,
+/// searched on `[1e-4, 1e4]` (bounds at the ends of that interval mean "at least as far").
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StableRange {
+    /// Smallest stable multiplier (0 when stable down to zero damping).
+    pub lower: f64,
+    /// Largest stable multiplier.
+    pub upper: f64,
+    /// Whether the configured value (`κ = 1`) is stable.
+    pub nominal_stable: bool,
+}
+
+/// Stability range of the `c_nr` multiplier, continuous or discrete time.
+pub fn c_nr_range(
+    sys: &System,
+    spec: &ControlSpec,
+    omega: f64,
+    discrete: bool,
+) -> Result<StableRange, ControlError> {
+    let nc = spec.dampers.len() + spec.attitude.is_some() as usize;
+    let none = vec![0usize; nc];
+    let stable = |k: f64| -> Result<bool, ControlError> {
+        Ok(least_decay(sys, spec, omega, k, discrete, &none)? > 0.0)
+    };
+    let nominal = stable(1.0)?;
+    if !nominal {
+        return Ok(StableRange {
+            lower: f64::NAN,
+            upper: f64::NAN,
+            nominal_stable: false,
+        });
+    }
+    let edge = |mut good: f64, mut bad: f64| -> Result<f64, ControlError> {
+        for _ in 0..40 {
+            let mid = (good * bad).sqrt();
+            if stable(mid)? {
+                good = mid;
+            } else {
+                bad = mid;
+            }
+            if (bad / good - 1.0).abs() < 1e-6 {
+                break;
+            }
+        }
+        Ok(good)
+    };
+    // walk down and up in steps of a quarter decade
+    let step = 10f64.powf(0.25);
+    let mut lo = 1.0;
+    let lower = loop {
+        let next = lo / step;
+        if next < 1e-4 {
+            break if stable(0.0)? { 0.0 } else { lo };
+        }
+        if !stable(next)? {
+            break edge(lo, next)?;
+        }
+        lo = next;
+    };
+    let mut hi = 1.0;
+    let upper = loop {
+        let next = hi * step;
+        if next > 1e4 {
+            break hi;
+        }
+        if !stable(next)? {
+            break edge(hi, next)?;
+        }
+        hi = next;
+    };
+    Ok(StableRange {
+        lower,
+        upper,
+        nominal_stable: true,
+    })
+}
+
+/// Delay margin of each controller in whole samples: the largest extra delay (others
+/// unchanged) that keeps the sampled loop stable, searched up to `max_extra`. `None` when the
+/// nominal loop is unstable.
+pub fn delay_margins(
+    sys: &System,
+    spec: &ControlSpec,
+    omega: f64,
+    max_extra: usize,
+) -> Result<Vec<(String, Option<usize>, f64)>, ControlError> {
+    let ctrls = linear_controllers(sys, spec, omega, 1.0)?;
+    let nc = ctrls.len();
+    let mut out = Vec::new();
+    for (ci, c) in ctrls.iter().enumerate() {
+        let mut extra = vec![0usize; nc];
+        let mut margin = None;
+        for e in 0..=max_extra {
+            extra[ci] = e;
+            if least_decay(sys, spec, omega, 1.0, true, &extra)? > 0.0 {
+                margin = Some(e);
+            } else {
+                break;
+            }
+        }
+        out.push((c.name.clone(), margin, c.period_s));
+    }
+    Ok(out)
+}

@@ -1,0 +1,553 @@
+//! The sampled closed loop around the nonlinear plant, and its outputs.
+//!
+//! Each controller runs at its own rate: controller `c` samples at `t = k T_c`. Between two
+//! consecutive sample instants of any controller the plant (a [`System`] in one
+//! [`Formulation`]) is integrated by DOP853 (`ode_solvers`, the integrator of
+//! [`crate::integrate`]) while every
+//! controller holds its command (zero-order hold in its actuators' frame: the damper's forces
+//! stay fixed in the carrier frame and turn with it, the attitude torque stays fixed in inertial
+//! axes). At a sample instant the due controllers read their sensor (noise and delay applied)
+//! and update their commands; the state, the held commands, the QP status and the solve time
+//! are logged at every instant.
+//!
+//! The segments call `ode_solvers::Dop853` directly, with sparse output and the segment's end
+//! as the integration end (the last accepted step lands on it exactly), carrying the step size
+//! from one segment to the next. [`crate::integrate::integrate`] would restart the step-size
+//! selection at every sample and integrate half a sample past each end for its dense output;
+//! `tests/closed_loop.rs` checks that both give the same states.
+
+use super::config::ControlSpec;
+use super::sensor::Sensor;
+use super::{ControlError, Controller};
+use crate::body::Kinematics;
+use crate::integrate::{integrate, Dynamics, IntegrateError, SimOptions, Trajectory};
+use crate::system::{ExternalWrench, Formulation, System, Workspace};
+use nalgebra::DVector;
+use std::cell::RefCell;
+use std::path::Path;
+
+/// A controller with its own sensor channel.
+pub struct Channel {
+    /// The controller.
+    pub controller: Box<dyn Controller>,
+    /// Its sensor.
+    pub sensor: Sensor,
+}
+
+impl std::fmt::Debug for Channel {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Channel")
+            .field("controller", &self.controller.name())
+            .finish()
+    }
+}
+
+/// Settings of a closed-loop run.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LoopOptions {
+    /// Simulated time, s.
+    pub duration_s: f64,
+    /// Output interval when no controller is active (open loop), s.
+    pub open_loop_dt_s: f64,
+    /// Relative tolerance of the integrator.
+    pub rtol: f64,
+    /// Absolute tolerance of the integrator.
+    pub atol: f64,
+    /// Formulation of the plant.
+    pub form: Formulation,
+    /// Singularity guard, rad.
+    pub phi_y_limit_rad: f64,
+}
+
+impl Default for LoopOptions {
+    fn default() -> Self {
+        Self {
+            duration_s: 2.0,
+            open_loop_dt_s: 1e-3,
+            rtol: 1e-9,
+            atol: 1e-12,
+            form: Formulation::Nonlinear,
+            phi_y_limit_rad: 85f64.to_radians(),
+        }
+    }
+}
+
+/// Everything a closed-loop run produced.
+#[derive(Clone, Debug, Default)]
+pub struct ClosedLoopResult {
+    /// State at every sample instant (and the initial state).
+    pub traj: Trajectory,
+    /// Names of the command columns.
+    pub command_names: Vec<String>,
+    /// Held commands after each instant's updates, one row per sample of `traj`.
+    pub commands: Vec<Vec<f64>>,
+    /// Names of the QP columns (one status and one solve time per damper).
+    pub qp_names: Vec<String>,
+    /// QP status code ([`super::damper::QpStatus::code`]) per damper and row (NaN where the
+    /// damper did not sample at that instant).
+    pub qp_status: Vec<Vec<f64>>,
+    /// QP solve time per damper and row, s (NaN where the damper did not sample).
+    pub qp_solve_s: Vec<Vec<f64>>,
+    /// Number of QP steps that used the fallback command, per damper.
+    pub fallback_counts: Vec<u64>,
+    /// Number of controller steps, per controller.
+    pub steps: Vec<u64>,
+    /// Right-hand-side evaluations of the integrator.
+    pub n_eval: u64,
+    /// Why the run stopped early, if it did.
+    pub stopped: Option<(f64, String)>,
+}
+
+/// The plant with the held commands of every controller applied.
+struct Plant<'a> {
+    system: &'a System,
+    form: Formulation,
+    phi_y_limit_rad: f64,
+    channels: &'a [Channel],
+    scratch: &'a RefCell<Scratch>,
+}
+
+struct Scratch {
+    kin: Vec<Kinematics<f64>>,
+    ext: Vec<ExternalWrench>,
+    ws: Workspace<f64>,
+}
+
+impl Scratch {
+    fn new(n: usize) -> Self {
+        let z = [0.0; 6];
+        Self {
+            kin: vec![Kinematics::new(&z, &z); n],
+            ext: vec![ExternalWrench::default(); n],
+            ws: Workspace::new(n),
+        }
+    }
+}
+
+fn fill_kinematics(sys: &System, y: &[f64], kin: &mut [Kinematics<f64>]) {
+    let nd = sys.n_dof();
+    for (i, k) in kin.iter_mut().enumerate() {
+        *k = Kinematics::new(&y[6 * i..6 * i + 6], &y[nd + 6 * i..nd + 6 * i + 6]);
+    }
+}
+
+impl Dynamics for Plant<'_> {
+    fn dim(&self) -> usize {
+        self.system.state_len()
+    }
+    fn rhs(&self, _t: f64, y: &[f64], dy: &mut [f64]) {
+        let mut s = self.scratch.borrow_mut();
+        let Scratch { kin, ext, ws } = &mut *s;
+        fill_kinematics(self.system, y, kin);
+        ext.iter_mut().for_each(|e| *e = ExternalWrench::default());
+        for c in self.channels {
+            c.controller.apply(kin, ext);
+        }
+        self.system.rhs(self.form, y, dy, Some(ext), ws);
+    }
+    fn check(&self, t: f64, y: &[f64]) -> Option<String> {
+        for (i, b) in self.system.bodies.iter().enumerate() {
+            let phi_y = y[6 * i + 4];
+            if phi_y.abs() >= self.phi_y_limit_rad {
+                return Some(format!(
+                    "coordinate singularity: body `{}` reached |phi_y| = {:.3} deg at t = {:.6} s",
+                    b.name,
+                    phi_y.abs().to_degrees(),
+                    t
+                ));
+            }
+        }
+        None
+    }
+}
+
+struct Segment {
+    y: Vec<f64>,
+    n_eval: u64,
+    h_next: f64,
+    stopped: Option<(f64, String)>,
+}
+
+struct SegAdapter<'a, 'b> {
+    plant: &'a Plant<'b>,
+    stop: Option<(f64, String)>,
+    bad: Option<f64>,
+}
+
+impl ode_solvers::System<f64, DVector<f64>> for SegAdapter<'_, '_> {
+    fn system(&self, t: f64, y: &DVector<f64>, dy: &mut DVector<f64>) {
+        self.plant.rhs(t, y.as_slice(), dy.as_mut_slice());
+    }
+    fn solout(&mut self, t: f64, y: &DVector<f64>, _dy: &DVector<f64>) -> bool {
+        if y.iter().any(|v| !v.is_finite()) {
+            self.bad = Some(t);
+            return true;
+        }
+        if let Some(msg) = self.plant.check(t, y.as_slice()) {
+            self.stop = Some((t, msg));
+            return true;
+        }
+        false
+    }
+}
+
+/// Integrates one hold segment `[t0, t1]` from `y0`; `h0` is the initial step (0: automatic).
+fn segment(
+    plant: &Plant,
+    t0: f64,
+    t1: f64,
+    y0: &[f64],
+    opts: &LoopOptions,
+    h0: f64,
+) -> Result<Segment, ControlError> {
+    let ad = SegAdapter {
+        plant,
+        stop: None,
+        bad: None,
+    };
+    let mut solver = ode_solvers::Dop853::from_param(
+        ad,
+        t0,
+        t1,
+        t1 - t0,
+        DVector::from_column_slice(y0),
+        opts.rtol,
+        opts.atol,
+        0.9,
+        0.0,
+        0.333,
+        6.0,
+        t1 - t0,
+        h0.min(t1 - t0),
+        50_000_000,
+        u32::MAX,
+        ode_solvers::dop_shared::OutputType::Sparse,
+    );
+    let stats = solver
+        .integrate()
+        .map_err(|e| IntegrateError::Solver(e.to_string()))?;
+    let (ts, ys) = solver.results().get();
+    // the step before the (truncated) last one is the step-size estimate for the next segment
+    let h_next = if ts.len() >= 3 {
+        ts[ts.len() - 2] - ts[ts.len() - 3]
+    } else {
+        0.0
+    };
+    let y = ys
+        .last()
+        .map(|v| v.as_slice().to_vec())
+        .unwrap_or_else(|| y0.to_vec());
+    let end = ts.last().copied().unwrap_or(t0);
+    drop(solver);
+    // the adapter was moved into the solver: re-check the end state for the stop reasons
+    if y.iter().any(|v| !v.is_finite()) {
+        return Err(IntegrateError::NonFinite { t_s: end }.into());
+    }
+    let stopped = plant.check(end, &y).map(|m| (end, m));
+    if stopped.is_none() && (end - t1).abs() > 1e-9 * (t1 - t0).max(1e-300) {
+        return Err(IntegrateError::Solver(format!("segment [{t0}, {t1}] ended at {end}")).into());
+    }
+    Ok(Segment {
+        y,
+        n_eval: stats.num_eval as u64,
+        h_next,
+        stopped,
+    })
+}
+
+/// Builds the channels (controllers with their sensors) of a control specification.
+pub fn channels(spec: &ControlSpec) -> Result<Vec<Channel>, ControlError> {
+    let mut out = Vec::new();
+    let mut k = 0u64;
+    let mut push = |c: Box<dyn Controller>, out: &mut Vec<Channel>| {
+        let mut noise = spec.noise;
+        noise.seed = noise.seed.wrapping_add(k.wrapping_mul(0x9E37_79B9));
+        k += 1;
+        let sensor = Sensor::new(c.carrier(), c.sensor_points(), noise, c.delay_samples());
+        out.push(Channel {
+            controller: c,
+            sensor,
+        });
+    };
+    if let Some(a) = &spec.attitude {
+        push(
+            Box::new(super::attitude::AttitudeController::new(a.clone())),
+            &mut out,
+        );
+    }
+    for d in &spec.dampers {
+        push(
+            Box::new(super::damper::ActiveDamper::new(d.clone())?),
+            &mut out,
+        );
+    }
+    Ok(out)
+}
+
+/// Runs the closed loop of `channels` around `sys` from `y0` (state layout of
+/// [`System::state_names`]). With no channels, an open-loop run sampled every
+/// `opts.open_loop_dt_s`.
+pub fn run_channels(
+    sys: &System,
+    y0: &[f64],
+    channels: &mut [Channel],
+    opts: &LoopOptions,
+) -> Result<ClosedLoopResult, ControlError> {
+    let scratch = RefCell::new(Scratch::new(sys.n_bodies()));
+    let mut res = ClosedLoopResult::default();
+    for c in channels.iter() {
+        res.command_names.extend(c.controller.command_names());
+    }
+    let damper_idx: Vec<usize> = channels
+        .iter()
+        .enumerate()
+        .filter(|(_, c)| !c.controller.sensor_points().is_empty())
+        .map(|(i, _)| i)
+        .collect();
+    for &i in &damper_idx {
+        let n = channels[i].controller.name().to_string();
+        res.qp_names.push(format!("{n}.qp_status"));
+        res.qp_names.push(format!("{n}.qp_solve_s"));
+    }
+    res.fallback_counts = vec![0; damper_idx.len()];
+    res.steps = vec![0; channels.len()];
+    if channels.is_empty() {
+        let plant = Plant {
+            system: sys,
+            form: opts.form,
+            phi_y_limit_rad: opts.phi_y_limit_rad,
+            channels,
+            scratch: &scratch,
+        };
+        let so = SimOptions {
+            duration_s: opts.duration_s,
+            sample_dt_s: opts.open_loop_dt_s,
+            rtol: opts.rtol,
+            atol: opts.atol,
+            ..SimOptions::default()
+        };
+        let traj = integrate(&plant, 0.0, y0, &so)?;
+        res.commands = vec![Vec::new(); traj.t.len()];
+        res.n_eval = traj.n_eval;
+        res.stopped = traj.stopped.clone();
+        res.traj = traj;
+        return Ok(res);
+    }
+    let periods: Vec<f64> = channels
+        .iter()
+        .map(|c| 1.0 / c.controller.rate_hz())
+        .collect();
+    let mut k_next = vec![0u64; channels.len()];
+    let mut t = 0.0;
+    let mut y = y0.to_vec();
+    let t_end = opts.duration_s;
+    let tol = 1e-9 * periods.iter().cloned().fold(f64::INFINITY, f64::min);
+    let mut h_guess = 0.0;
+    loop {
+        // sample the due controllers
+        {
+            let mut s = scratch.borrow_mut();
+            fill_kinematics(sys, &y, &mut s.kin);
+            let mut st = vec![f64::NAN; damper_idx.len()];
+            let mut sv = vec![f64::NAN; damper_idx.len()];
+            for (ci, c) in channels.iter_mut().enumerate() {
+                if (k_next[ci] as f64 * periods[ci] - t).abs() > tol {
+                    continue;
+                }
+                k_next[ci] += 1;
+                res.steps[ci] += 1;
+                let carrier = c.controller.carrier();
+                let m = c.sensor.sample(t, &y[6 * carrier..6 * carrier + 6], &s.kin);
+                let info = c.controller.step(t, m);
+                if let Some(q) = info.qp {
+                    if let Some(di) = damper_idx.iter().position(|&d| d == ci) {
+                        st[di] = q.status.code() as f64;
+                        sv[di] = info.solve_time_s;
+                        if q.fallback {
+                            res.fallback_counts[di] += 1;
+                        }
+                    }
+                }
+            }
+            res.traj.t.push(t);
+            res.traj.y.push(y.clone());
+            let mut cmd = Vec::with_capacity(res.command_names.len());
+            for c in channels.iter() {
+                cmd.extend_from_slice(c.controller.command());
+            }
+            res.commands.push(cmd);
+            res.qp_status.push(st);
+            res.qp_solve_s.push(sv);
+        }
+        if t >= t_end - tol {
+            break;
+        }
+        let t_next = k_next
+            .iter()
+            .zip(&periods)
+            .map(|(k, p)| *k as f64 * p)
+            .fold(f64::INFINITY, f64::min)
+            .min(t_end);
+        let plant = Plant {
+            system: sys,
+            form: opts.form,
+            phi_y_limit_rad: opts.phi_y_limit_rad,
+            channels,
+            scratch: &scratch,
+        };
+        let seg = segment(&plant, t, t_next, &y, opts, h_guess)?;
+        res.n_eval += seg.n_eval;
+        if let Some(stop) = seg.stopped {
+            res.stopped = Some(stop);
+            break;
+        }
+        y.copy_from_slice(&seg.y);
+        h_guess = seg.h_next;
+        t = t_next;
+    }
+    Ok(res)
+}
+
+/// Runs the closed loop of a control specification (see [`run_channels`]).
+pub fn run_closed_loop(
+    sys: &System,
+    y0: &[f64],
+    spec: &ControlSpec,
+    opts: &LoopOptions,
+) -> Result<ClosedLoopResult, ControlError> {
+    let mut ch = channels(spec)?;
+    run_channels(sys, y0, &mut ch, opts)
+}
+
+/// Amplitude of the relative lateral motion of the centres of mass of bodies `a` and `b`,
+/// `|(X_b − X_a, Y_b − Y_a)|`, m, per row of a trajectory.
+pub fn relative_lateral_amplitude(sys: &System, traj: &Trajectory, a: usize, b: usize) -> Vec<f64> {
+    let _ = sys;
+    traj.y
+        .iter()
+        .map(|y| {
+            let dx = y[6 * b] - y[6 * a];
+            let dy = y[6 * b + 1] - y[6 * a + 1];
+            (dx * dx + dy * dy).sqrt()
+        })
+        .collect()
+}
+
+/// Amplitude of the relative tilt of bodies `a` and `b`, `|(φx_b − φx_a, φy_b − φy_a)|`, rad.
+pub fn relative_tilt_amplitude(traj: &Trajectory, a: usize, b: usize) -> Vec<f64> {
+    traj.y
+        .iter()
+        .map(|y| {
+            let dx = y[6 * b + 3] - y[6 * a + 3];
+            let dy = y[6 * b + 4] - y[6 * a + 4];
+            (dx * dx + dy * dy).sqrt()
+        })
+        .collect()
+}
+
+/// Writes `<stem>.csv` (state, commands, QP status and solve time per step) and `<stem>.svg`
+/// (relative whirl amplitude of the first damper's bodies, open against closed loop when an
+/// open-loop run is given, and the commands) into `dir`.
+pub fn write_outputs(
+    dir: &Path,
+    stem: &str,
+    sys: &System,
+    closed: &ClosedLoopResult,
+    open: Option<&ClosedLoopResult>,
+    bodies: (usize, usize),
+) -> Result<(), ControlError> {
+    use crate::plot::{write_svg, Panel, Series};
+    use crate::report::{trajectory_csv, write_atomic};
+    let io = |p: &Path| {
+        let p = p.display().to_string();
+        move |e| ControlError::Io { path: p, source: e }
+    };
+    let mut extra: Vec<(String, Vec<f64>)> = Vec::new();
+    for (j, n) in closed.command_names.iter().enumerate() {
+        extra.push((n.clone(), closed.commands.iter().map(|r| r[j]).collect()));
+    }
+    for (d, pair) in closed.qp_names.chunks(2).enumerate() {
+        extra.push((
+            pair[0].clone(),
+            closed.qp_status.iter().map(|r| r[d]).collect(),
+        ));
+        extra.push((
+            pair[1].clone(),
+            closed.qp_solve_s.iter().map(|r| r[d]).collect(),
+        ));
+    }
+    let csv = trajectory_csv(&closed.traj, &sys.state_names(), &extra);
+    let p = dir.join(format!("{stem}.csv"));
+    write_atomic(&p, csv.as_bytes()).map_err(io(&p))?;
+    let (a, b) = bodies;
+    let mut amp = vec![Series {
+        label: "closed loop".into(),
+        x: closed.traj.t.clone(),
+        y: relative_lateral_amplitude(sys, &closed.traj, a, b),
+        dashed: false,
+    }];
+    let mut tilt = vec![Series {
+        label: "closed loop".into(),
+        x: closed.traj.t.clone(),
+        y: relative_tilt_amplitude(&closed.traj, a, b),
+        dashed: false,
+    }];
+    if let Some(o) = open {
+        amp.push(Series {
+            label: "open loop".into(),
+            x: o.traj.t.clone(),
+            y: relative_lateral_amplitude(sys, &o.traj, a, b),
+            dashed: true,
+        });
+        tilt.push(Series {
+            label: "open loop".into(),
+            x: o.traj.t.clone(),
+            y: relative_tilt_amplitude(&o.traj, a, b),
+            dashed: true,
+        });
+    }
+    let log = |v: Vec<Series>| -> Vec<Series> {
+        v.into_iter()
+            .map(|mut s| {
+                s.y = s.y.iter().map(|v| v.max(1e-300).log10()).collect();
+                s
+            })
+            .collect()
+    };
+    let mut panels = vec![
+        Panel {
+            title: "relative lateral whirl of the centres of mass".into(),
+            x_label: "t [s]".into(),
+            y_label: "log10 amplitude [m]".into(),
+            series: log(amp),
+        },
+        Panel {
+            title: "relative tilt".into(),
+            x_label: "t [s]".into(),
+            y_label: "log10 amplitude [rad]".into(),
+            series: log(tilt),
+        },
+    ];
+    let cmd: Vec<Series> = closed
+        .command_names
+        .iter()
+        .enumerate()
+        .map(|(j, n)| Series {
+            label: n.clone(),
+            x: closed.traj.t.clone(),
+            y: closed.commands.iter().map(|r| r[j]).collect(),
+            dashed: false,
+        })
+        .collect();
+    if !cmd.is_empty() {
+        panels.push(Panel {
+            title: "commands".into(),
+            x_label: "t [s]".into(),
+            y_label: "N, N m".into(),
+            series: cmd,
+        });
+    }
+    let p = dir.join(format!("{stem}.svg"));
+    write_svg(&p, "closed loop against open loop", &panels, 1).map_err(io(&p))?;
+    Ok(())
+}

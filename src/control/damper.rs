@@ -1,0 +1,654 @@
+//! The active non-rotating damper: actuators between the carrier and another body, commanded by
+//! a QP solved with Clarabel at every control step.
+//!
+//! Actuator `j` pushes with force `u_j` (N) along the unit direction `d_j`, fixed in the carrier
+//! frame, at body point `p_j` (the same coordinates on both bodies): `+u_j Rᵀd_j` on the other
+//! body at `P_b`, `−u_j Rᵀd_j` on the carrier at `P_a`. Stacking the distinct points, the forces
+//! on the other body in carrier axes are `F = B u` (`B` is `3P × m`, constant).
+//!
+//! The target is the force of a passive *non-rotating* damper of coefficient `c_nr` at each
+//! point (eq. A34: dissipation of the relative velocity seen in the inertial frame), optionally
+//! cancelling the passive rotating damping of coefficient `c_x`:
+//!
+//! ```text
+//! f_nr,p = −c_nr (ṙ_p + Ω × r_p) + c_x ṙ_p          (carrier axes, force on the other body)
+//! ```
+//!
+//! and each step solves
+//!
+//! ```text
+//! minimize   ‖B u − f_nr‖²_W + ρ ‖u‖² + σ ‖u − u_prev‖²
+//! subject to max(u_min, u_prev − ṡ T) ≤ u ≤ min(u_max, u_prev + ṡ T),   ‖u‖₂ ≤ F_total
+//! ```
+//!
+//! With `compensate_hold`, `f_nr` is turned about the carrier's `z` axis by `R3(Ω_z T (d + ½))`
+//! before the solve, to cancel the mean turn of the carrier during the delay and the hold.
+//!
+//! (`W = diag(w_x, w_y, w_z)` at every point, `ṡ` the slew-rate limits, `T` the control period),
+//! in Clarabel's form `½ uᵀ P u + qᵀ u` with `P = 2 (BᵀWB + (ρ + σ) I)` (constant, never
+//! updated) and `q = −2 (BᵀW f_nr + σ u_prev)`; box rows `A = [I; −I]` only for the finite bounds,
+//! and the second-order cone `(F_total, u)` when the budget is finite. The solver is built once
+//! with presolve off; each step updates `q` and `b` in place (`update_q`, `update_b`) and solves.
+//!
+//! Every [`SolverStatus`] is handled: `Solved` is used as is; `AlmostSolved` is used after
+//! projection onto the bounds and the budget; every other status (and a non-finite target)
+//! holds the previous command, which satisfies every constraint of the step, and counts.
+
+use super::sensor::{Measurement, SensorPoint};
+use super::{ControlError, Controller, StepInfo};
+use crate::body::Kinematics;
+use crate::element::{anchor_state, Anchor};
+use crate::system::ExternalWrench;
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+use nalgebra::{DMatrix, DVector, Vector3};
+
+/// One actuator.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ActuatorSpec {
+    /// Name used in outputs.
+    pub name: String,
+    /// Point of action, body coordinates on both bodies, m.
+    pub point_m: Vector3<f64>,
+    /// Unit direction, carrier axes.
+    pub direction: Vector3<f64>,
+    /// Lower force limit, N (may be `−∞`).
+    pub min_n: f64,
+    /// Upper force limit, N (may be `+∞`).
+    pub max_n: f64,
+    /// Slew-rate limit `|u_k − u_{k−1}| ≤ ṡ T`, N/s (may be `+∞`).
+    pub slew_n_s: f64,
+}
+
+/// Settings of an active damper.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DamperSpec {
+    /// Name used in outputs.
+    pub name: String,
+    /// The body carrying the actuators (their directions are fixed in its frame).
+    pub carrier: usize,
+    /// The other body.
+    pub other: usize,
+    /// The actuators.
+    pub actuators: Vec<ActuatorSpec>,
+    /// Synthesized non-rotating damping `c_nr`, N s/m.
+    pub c_nr_n_s_m: f64,
+    /// Passive rotating damping to cancel, `c_x`, N s/m (0: none).
+    pub cancel_rotating_n_s_m: f64,
+    /// Effort weight `ρ`, dimensionless (relative to the force-error weight).
+    pub rho: f64,
+    /// Smoothing weight `σ`, dimensionless.
+    pub sigma: f64,
+    /// Force-error weights `W` along the carrier x, y, z axes.
+    pub weights: [f64; 3],
+    /// Budget `‖u‖₂ ≤ F_total`, N (infinite: none).
+    pub f_total_n: f64,
+    /// Sample rate, Hz.
+    pub rate_hz: f64,
+    /// Measurement delay, samples.
+    pub delay_samples: usize,
+    /// Clarabel iteration limit.
+    pub qp_max_iter: u32,
+    /// Pre-rotate the target about the carrier's spin axis by `Ω_z T (d + ½)` (measured `Ω_z`,
+    /// period `T`, delay `d` samples), so that the force held fixed in the turning carrier
+    /// points, at mid-hold, where the target pointed in inertial space when it was measured.
+    pub compensate_hold: bool,
+}
+
+impl DamperSpec {
+    /// The distinct actuator points and, per actuator, the index of its point.
+    pub fn points(&self) -> (Vec<Vector3<f64>>, Vec<usize>) {
+        let mut pts: Vec<Vector3<f64>> = Vec::new();
+        let mut of = Vec::with_capacity(self.actuators.len());
+        for a in &self.actuators {
+            let i = match pts.iter().position(|p| (p - a.point_m).norm() <= 1e-12) {
+                Some(i) => i,
+                None => {
+                    pts.push(a.point_m);
+                    pts.len() - 1
+                }
+            };
+            of.push(i);
+        }
+        (pts, of)
+    }
+
+    /// The allocation matrix `B` (`3P × m`, carrier axes).
+    pub fn b_matrix(&self) -> DMatrix<f64> {
+        let (pts, of) = self.points();
+        let mut b = DMatrix::zeros(3 * pts.len(), self.actuators.len());
+        for (j, a) in self.actuators.iter().enumerate() {
+            for r in 0..3 {
+                b[(3 * of[j] + r, j)] = a.direction[r];
+            }
+        }
+        b
+    }
+
+    /// The stacked weight `W` (`3P` diagonal entries).
+    pub fn w_diag(&self) -> DVector<f64> {
+        let p = self.points().0.len();
+        DVector::from_fn(3 * p, |i, _| self.weights[i % 3])
+    }
+
+    /// The target force `f_nr` (stacked over the points, carrier axes, on the other body) from a
+    /// measurement whose sensor points are [`DamperSpec::sensor_points`].
+    pub fn target(&self, m: &Measurement, out: &mut DVector<f64>) {
+        let p = m.rel_disp_m.len();
+        let (s, c) = if self.compensate_hold {
+            let turn = m.rate_body_rad_s.z * (self.delay_samples as f64 + 0.5) / self.rate_hz;
+            turn.sin_cos()
+        } else {
+            (0.0, 1.0)
+        };
+        for i in 0..p {
+            let w = m.inertial_rel_vel(i);
+            let f0 = -w * self.c_nr_n_s_m + m.rel_vel_m_s[i] * self.cancel_rotating_n_s_m;
+            // R3(turn) f0: the carrier-frame components the target will have after the turn
+            let f = Vector3::new(c * f0.x + s * f0.y, -s * f0.x + c * f0.y, f0.z);
+            for r in 0..3 {
+                out[3 * i + r] = f[r];
+            }
+        }
+    }
+
+    /// The sensor points (the distinct actuator points).
+    pub fn sensor_points(&self) -> Vec<SensorPoint> {
+        self.points()
+            .0
+            .into_iter()
+            .map(|p| SensorPoint {
+                other: self.other,
+                point_m: p,
+            })
+            .collect()
+    }
+}
+
+/// Status of one QP step, as Clarabel reported it (or `InvalidInput` when the target was not
+/// finite and no solve was attempted).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum QpStatus {
+    /// Solved to full accuracy.
+    Solved,
+    /// Solved to reduced accuracy.
+    AlmostSolved,
+    /// Primal infeasible.
+    PrimalInfeasible,
+    /// Dual infeasible.
+    DualInfeasible,
+    /// Primal infeasible (reduced accuracy).
+    AlmostPrimalInfeasible,
+    /// Dual infeasible (reduced accuracy).
+    AlmostDualInfeasible,
+    /// Iteration limit.
+    MaxIterations,
+    /// Time limit.
+    MaxTime,
+    /// Numerical error.
+    NumericalError,
+    /// Lack of progress.
+    InsufficientProgress,
+    /// Stopped by a callback.
+    CallbackTerminated,
+    /// Not solved.
+    Unsolved,
+    /// The target was not finite; no solve attempted.
+    InvalidInput,
+}
+
+impl QpStatus {
+    /// All statuses, in code order.
+    pub const ALL: [QpStatus; 13] = [
+        QpStatus::Solved,
+        QpStatus::AlmostSolved,
+        QpStatus::PrimalInfeasible,
+        QpStatus::DualInfeasible,
+        QpStatus::AlmostPrimalInfeasible,
+        QpStatus::AlmostDualInfeasible,
+        QpStatus::MaxIterations,
+        QpStatus::MaxTime,
+        QpStatus::NumericalError,
+        QpStatus::InsufficientProgress,
+        QpStatus::CallbackTerminated,
+        QpStatus::Unsolved,
+        QpStatus::InvalidInput,
+    ];
+
+    /// Numeric code for CSV output (index in [`QpStatus::ALL`]).
+    pub fn code(self) -> usize {
+        Self::ALL.iter().position(|s| *s == self).unwrap_or(0)
+    }
+
+    fn from_clarabel(s: SolverStatus) -> Self {
+        match s {
+            SolverStatus::Solved => QpStatus::Solved,
+            SolverStatus::AlmostSolved => QpStatus::AlmostSolved,
+            SolverStatus::PrimalInfeasible => QpStatus::PrimalInfeasible,
+            SolverStatus::DualInfeasible => QpStatus::DualInfeasible,
+            SolverStatus::AlmostPrimalInfeasible => QpStatus::AlmostPrimalInfeasible,
+            SolverStatus::AlmostDualInfeasible => QpStatus::AlmostDualInfeasible,
+            SolverStatus::MaxIterations => QpStatus::MaxIterations,
+            SolverStatus::MaxTime => QpStatus::MaxTime,
+            SolverStatus::NumericalError => QpStatus::NumericalError,
+            SolverStatus::InsufficientProgress => QpStatus::InsufficientProgress,
+            SolverStatus::CallbackTerminated => QpStatus::CallbackTerminated,
+            SolverStatus::Unsolved => QpStatus::Unsolved,
+        }
+    }
+}
+
+/// Outcome of one QP step.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct QpOutcome {
+    /// Solver status.
+    pub status: QpStatus,
+    /// Whether the fallback command (hold the previous one) was used.
+    pub fallback: bool,
+    /// Interior-point iterations.
+    pub iterations: u32,
+}
+
+/// Row layout of the constraint matrix.
+#[derive(Clone, Debug)]
+struct Rows {
+    upper: Vec<Option<usize>>,
+    lower: Vec<Option<usize>>,
+    soc: Option<usize>,
+    n: usize,
+}
+
+/// The active damper (a [`Controller`]).
+pub struct ActiveDamper {
+    /// Settings.
+    pub spec: DamperSpec,
+    b: DMatrix<f64>,
+    btw: DMatrix<f64>,
+    rows: Rows,
+    solver: DefaultSolver<f64>,
+    dt_s: f64,
+    point_of: Vec<usize>,
+    points: Vec<Vector3<f64>>,
+    f: DVector<f64>,
+    q: Vec<f64>,
+    bvec: Vec<f64>,
+    u: Vec<f64>,
+    lb: Vec<f64>,
+    ub: Vec<f64>,
+    /// Steps per status (index [`QpStatus::code`]).
+    pub status_counts: [u64; 13],
+    /// Steps that used the fallback command.
+    pub fallback_count: u64,
+    /// Steps that updated the QP data in place and solved.
+    pub solves: u64,
+}
+
+impl std::fmt::Debug for ActiveDamper {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ActiveDamper")
+            .field("spec", &self.spec)
+            .field("u", &self.u)
+            .field("status_counts", &self.status_counts)
+            .field("fallback_count", &self.fallback_count)
+            .finish()
+    }
+}
+
+fn clarabel_settings(max_iter: u32) -> DefaultSettings<f64> {
+    DefaultSettings {
+        verbose: false,
+        presolve_enable: false,
+        input_sparse_dropzeros: false,
+        max_iter,
+        ..DefaultSettings::default()
+    }
+}
+
+impl ActiveDamper {
+    /// Builds the damper and its QP (once). The initial command is zero; zero must lie within
+    /// the force limits (checked by the configuration).
+    pub fn new(spec: DamperSpec) -> Result<Self, ControlError> {
+        let m = spec.actuators.len();
+        let b = spec.b_matrix();
+        let w = spec.w_diag();
+        let btw = b.transpose() * DMatrix::from_diagonal(&w);
+        let h = &btw * &b + DMatrix::identity(m, m) * (spec.rho + spec.sigma);
+        // P: upper triangle, dense (every entry kept, so the pattern never changes)
+        let mut colptr = vec![0usize];
+        let mut rowval = Vec::new();
+        let mut nzval = Vec::new();
+        for j in 0..m {
+            for i in 0..=j {
+                rowval.push(i);
+                nzval.push(2.0 * h[(i, j)]);
+            }
+            colptr.push(rowval.len());
+        }
+        let p = CscMatrix::new(m, m, colptr, rowval, nzval);
+        let mut rows = Rows {
+            upper: vec![None; m],
+            lower: vec![None; m],
+            soc: None,
+            n: 0,
+        };
+        for (j, a) in spec.actuators.iter().enumerate() {
+            if a.max_n.is_finite() || a.slew_n_s.is_finite() {
+                rows.upper[j] = Some(rows.n);
+                rows.n += 1;
+            }
+        }
+        for (j, a) in spec.actuators.iter().enumerate() {
+            if a.min_n.is_finite() || a.slew_n_s.is_finite() {
+                rows.lower[j] = Some(rows.n);
+                rows.n += 1;
+            }
+        }
+        let n_box = rows.n;
+        if spec.f_total_n.is_finite() {
+            rows.soc = Some(rows.n);
+            rows.n += m + 1;
+        }
+        let mut colptr = vec![0usize];
+        let mut rowval = Vec::new();
+        let mut nzval = Vec::new();
+        for j in 0..m {
+            if let Some(r) = rows.upper[j] {
+                rowval.push(r);
+                nzval.push(1.0);
+            }
+            if let Some(r) = rows.lower[j] {
+                rowval.push(r);
+                nzval.push(-1.0);
+            }
+            if let Some(r) = rows.soc {
+                rowval.push(r + 1 + j);
+                nzval.push(-1.0);
+            }
+            colptr.push(rowval.len());
+        }
+        let a_mat = CscMatrix::new(rows.n, m, colptr, rowval, nzval);
+        let mut cones = Vec::new();
+        if n_box > 0 {
+            cones.push(SupportedConeT::NonnegativeConeT(n_box));
+        }
+        if rows.soc.is_some() {
+            cones.push(SupportedConeT::SecondOrderConeT(m + 1));
+        }
+        let mut bvec = vec![0.0; rows.n];
+        if let Some(r) = rows.soc {
+            bvec[r] = spec.f_total_n;
+        }
+        let dt_s = 1.0 / spec.rate_hz;
+        let mut lb = vec![0.0; m];
+        let mut ub = vec![0.0; m];
+        let u = vec![0.0; m];
+        fill_bounds(&spec, &u, dt_s, &mut lb, &mut ub);
+        for j in 0..m {
+            if let Some(r) = rows.upper[j] {
+                bvec[r] = ub[j];
+            }
+            if let Some(r) = rows.lower[j] {
+                bvec[r] = -lb[j];
+            }
+        }
+        let q = vec![0.0; m];
+        let solver = DefaultSolver::new(
+            &p,
+            &q,
+            &a_mat,
+            &bvec,
+            &cones,
+            clarabel_settings(spec.qp_max_iter),
+        )
+        .map_err(|e| ControlError::QpSetup {
+            damper: spec.name.clone(),
+            message: e.to_string(),
+        })?;
+        if !solver.is_data_update_allowed() {
+            return Err(ControlError::QpSetup {
+                damper: spec.name.clone(),
+                message: "Clarabel does not allow in-place data updates for this problem".into(),
+            });
+        }
+        let (points, point_of) = spec.points();
+        let f = DVector::zeros(3 * points.len());
+        Ok(Self {
+            spec,
+            b,
+            btw,
+            rows,
+            solver,
+            dt_s,
+            point_of,
+            points,
+            f,
+            q,
+            bvec,
+            u,
+            lb,
+            ub,
+            status_counts: [0; 13],
+            fallback_count: 0,
+            solves: 0,
+        })
+    }
+
+    /// The allocation matrix `B`.
+    pub fn b_matrix(&self) -> &DMatrix<f64> {
+        &self.b
+    }
+
+    /// The bounds of the last step: (lower, upper) per actuator, N.
+    pub fn last_bounds(&self) -> (&[f64], &[f64]) {
+        (&self.lb, &self.ub)
+    }
+
+    /// The last target `f_nr` (stacked, carrier axes), N.
+    pub fn last_target(&self) -> &DVector<f64> {
+        &self.f
+    }
+
+    /// The force `B u` of the held command (stacked, carrier axes), N.
+    pub fn force(&self) -> DVector<f64> {
+        &self.b * DVector::from_column_slice(&self.u)
+    }
+
+    /// Replaces the solver's iteration limit (for tests that force failures and for tuning).
+    pub fn set_max_iter(&mut self, max_iter: u32) -> Result<(), ControlError> {
+        self.solver
+            .update_settings(clarabel_settings(max_iter))
+            .map_err(|e| ControlError::QpSetup {
+                damper: self.spec.name.clone(),
+                message: e.to_string(),
+            })
+    }
+
+    /// One QP step for the target already in `self.f`.
+    fn solve_step(&mut self) -> QpOutcome {
+        let m = self.u.len();
+        fill_bounds(&self.spec, &self.u, self.dt_s, &mut self.lb, &mut self.ub);
+        if self.f.iter().any(|v| !v.is_finite()) {
+            return QpOutcome {
+                status: QpStatus::InvalidInput,
+                fallback: true,
+                iterations: 0,
+            };
+        }
+        // q = −2 (BᵀW f + σ u_prev)
+        let g = &self.btw * &self.f;
+        for j in 0..m {
+            self.q[j] = -2.0 * (g[j] + self.spec.sigma * self.u[j]);
+        }
+        for j in 0..m {
+            if let Some(r) = self.rows.upper[j] {
+                self.bvec[r] = self.ub[j];
+            }
+            if let Some(r) = self.rows.lower[j] {
+                self.bvec[r] = -self.lb[j];
+            }
+        }
+        let upd = self
+            .solver
+            .update_q(&self.q)
+            .and_then(|_| self.solver.update_b(&self.bvec));
+        if upd.is_err() {
+            return QpOutcome {
+                status: QpStatus::Unsolved,
+                fallback: true,
+                iterations: 0,
+            };
+        }
+        self.solver.solve();
+        self.solves += 1;
+        let sol = &self.solver.solution;
+        let status = QpStatus::from_clarabel(sol.status);
+        let iterations = sol.iterations;
+        match status {
+            QpStatus::Solved => {
+                self.u.copy_from_slice(&sol.x[..m]);
+                QpOutcome {
+                    status,
+                    fallback: false,
+                    iterations,
+                }
+            }
+            QpStatus::AlmostSolved => {
+                let mut cand = sol.x[..m].to_vec();
+                let ok = project(&mut cand, &self.lb, &self.ub, self.spec.f_total_n);
+                if ok {
+                    self.u.copy_from_slice(&cand);
+                }
+                QpOutcome {
+                    status,
+                    fallback: !ok,
+                    iterations,
+                }
+            }
+            QpStatus::PrimalInfeasible
+            | QpStatus::DualInfeasible
+            | QpStatus::AlmostPrimalInfeasible
+            | QpStatus::AlmostDualInfeasible
+            | QpStatus::MaxIterations
+            | QpStatus::MaxTime
+            | QpStatus::NumericalError
+            | QpStatus::InsufficientProgress
+            | QpStatus::CallbackTerminated
+            | QpStatus::Unsolved
+            | QpStatus::InvalidInput => QpOutcome {
+                status,
+                fallback: true,
+                iterations,
+            },
+        }
+    }
+
+    /// Solves one step for an explicit target (stacked, carrier axes) and returns the outcome;
+    /// the new command is [`Controller::command`]. Used by the benchmarks and the tests.
+    pub fn solve_for(&mut self, target: &DVector<f64>) -> QpOutcome {
+        self.f.copy_from(target);
+        let out = self.solve_step();
+        self.record(out);
+        out
+    }
+
+    fn record(&mut self, out: QpOutcome) {
+        self.status_counts[out.status.code()] += 1;
+        if out.fallback {
+            self.fallback_count += 1;
+        }
+    }
+}
+
+/// Effective bounds of a step: the force limits intersected with the slew limits.
+fn fill_bounds(spec: &DamperSpec, u_prev: &[f64], dt_s: f64, lb: &mut [f64], ub: &mut [f64]) {
+    for (j, a) in spec.actuators.iter().enumerate() {
+        let s = a.slew_n_s * dt_s;
+        let (mut l, mut h) = (a.min_n.max(u_prev[j] - s), a.max_n.min(u_prev[j] + s));
+        if l > h {
+            // the previous command lies outside the limits (cannot happen from a feasible start)
+            let c = u_prev[j].clamp(a.min_n, a.max_n);
+            l = c;
+            h = c;
+        }
+        lb[j] = l;
+        ub[j] = h;
+    }
+}
+
+/// Projects `u` onto the box and then the ball; false if the result leaves the box.
+fn project(u: &mut [f64], lb: &[f64], ub: &[f64], f_total: f64) -> bool {
+    for j in 0..u.len() {
+        u[j] = u[j].clamp(lb[j], ub[j]);
+    }
+    let n = u.iter().map(|v| v * v).sum::<f64>().sqrt();
+    if n > f_total {
+        let s = f_total / n;
+        u.iter_mut().for_each(|v| *v *= s);
+    }
+    u.iter()
+        .zip(lb.iter().zip(ub))
+        .all(|(v, (l, h))| *v >= *l - 1e-12 && *v <= *h + 1e-12)
+        && u.iter().all(|v| v.is_finite())
+}
+
+impl Controller for ActiveDamper {
+    fn name(&self) -> &str {
+        &self.spec.name
+    }
+    fn rate_hz(&self) -> f64 {
+        self.spec.rate_hz
+    }
+    fn delay_samples(&self) -> usize {
+        self.spec.delay_samples
+    }
+    fn carrier(&self) -> usize {
+        self.spec.carrier
+    }
+    fn sensor_points(&self) -> Vec<SensorPoint> {
+        self.spec.sensor_points()
+    }
+    fn step(&mut self, _t_s: f64, m: &Measurement) -> StepInfo {
+        let t0 = std::time::Instant::now();
+        let mut f = std::mem::replace(&mut self.f, DVector::zeros(0));
+        self.spec.target(m, &mut f);
+        self.f = f;
+        let out = self.solve_step();
+        self.record(out);
+        StepInfo {
+            qp: Some(out),
+            solve_time_s: t0.elapsed().as_secs_f64(),
+        }
+    }
+    fn command(&self) -> &[f64] {
+        &self.u
+    }
+    fn command_names(&self) -> Vec<String> {
+        self.spec
+            .actuators
+            .iter()
+            .map(|a| format!("{}.{}_n", self.spec.name, a.name))
+            .collect()
+    }
+    fn apply(&self, kin: &[Kinematics<f64>], ext: &mut [ExternalWrench]) {
+        let (ia, ib) = (self.spec.carrier, self.spec.other);
+        let rt = kin[ia].r.transpose();
+        for (k, p) in self.points.iter().enumerate() {
+            let mut fb = Vector3::zeros();
+            for (j, a) in self.spec.actuators.iter().enumerate() {
+                if self.point_of[j] == k {
+                    fb += a.direction * self.u[j];
+                }
+            }
+            if fb == Vector3::zeros() {
+                continue;
+            }
+            let f = rt * fb; // inertial, on the other body
+            let sa = anchor_state(&Anchor::Body(ia, *p), kin);
+            let sb = anchor_state(&Anchor::Body(ib, *p), kin);
+            ext[ib].force_n += f;
+            ext[ib].torque_n_m += sb.lever.cross(&f);
+            ext[ia].force_n -= f;
+            ext[ia].torque_n_m -= sa.lever.cross(&f);
+        }
+    }
+}
