@@ -10,9 +10,9 @@
 //! so each branch stays continuous in frequency).
 //!
 //! Instability thresholds (a decay rate crossing zero along a branch) and critical speeds (a
-//! whirl speed crossing `k ω` along a forward branch) are bracketed on the grid and located by
-//! bisection to a relative width of 1e-9, re-solving the eigenproblem at each trial speed and
-//! following the branch by MAC.
+//! whirl speed crossing `k ω` along a forward branch with damping ratio at most 0.3) are
+//! bracketed on the grid and located by regula falsi (Illinois) to a relative width of 1e-9,
+//! re-solving the eigenproblem at each trial speed and following the branch by MAC.
 
 use crate::linear::{modes_of, Direction, LinearError, LinearModel, Mode, ModeKind};
 use crate::system::System;
@@ -365,7 +365,17 @@ fn locate(
                     });
                 }
             }
-            if br.direction == Direction::Forward && family(br.kind) == 0 {
+            // critical speeds matter for whirls that can resonate: skip heavily damped modes
+            // (ζ > 0.3 at either end), whose frequency may hug k ω without a resonance
+            let zeta = |j: usize| {
+                let (f, d) = (br.frequency_rad_s[j], br.decay_rate_1_s[j]);
+                d.abs() / f.hypot(d).max(1e-300)
+            };
+            if br.direction == Direction::Forward
+                && family(br.kind) == 0
+                && zeta(p - 1) <= 0.3
+                && zeta(p) <= 0.3
+            {
                 for &k in orders {
                     let g0 = br.frequency_rad_s[p - 1] - k * w0;
                     let g1 = br.frequency_rad_s[p] - k * w1;

@@ -84,6 +84,9 @@ pub struct RawConfig {
     /// `[[damper]]`: dampers of a general system.
     #[serde(default)]
     pub damper: Vec<RawDamper>,
+    /// `[chain]`: a chain of rigid segments (and an optional carrier) generated from a compact
+    /// description; may be combined with `[[body]]`, `[[spring]]` and `[[damper]]` tables.
+    pub chain: Option<RawChain>,
     /// Initial conditions.
     pub initial: Option<RawInitial>,
     /// Integration settings.
@@ -130,6 +133,70 @@ pub struct RawBody {
     pub jp_kg_m2: Option<Spanned<f64>>,
     /// Principal moments `[Jx, Jy, Jz]`, kg m².
     pub inertia_kg_m2: Option<Spanned<[Spanned<f64>; 3]>>,
+    /// Rest position of the centre of mass `[x, y, z]`, m, inertial (default the origin).
+    pub position_m: Option<[Spanned<f64>; 3]>,
+}
+
+/// `[chain]`: `n_segments` equal rigid segments along the spin axis `z`, joined by Figure 3
+/// joints, with an optional carrier below segment 1.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawChain {
+    /// Number of segments, 1 ..= 10000.
+    pub n_segments: Spanned<i64>,
+    /// Segment names are `<prefix>1` … `<prefix>N` (default `"seg"`).
+    pub name_prefix: Option<Spanned<String>>,
+    /// Length of the whole chain along `z`, m.
+    pub length_m: Spanned<f64>,
+    /// Mass of the whole chain, kg.
+    pub total_mass_kg: Spanned<f64>,
+    /// Polar moment of the whole chain, kg m².
+    pub total_jp_kg_m2: Spanned<f64>,
+    /// Transversal moment of the whole chain about its own centre of mass, kg m² (default: mass
+    /// spread uniformly along the length).
+    pub total_jt_kg_m2: Option<Spanned<f64>>,
+    /// `[chain.joint]`: the joint between consecutive segments.
+    pub joint: RawJoint,
+    /// `[chain.carrier]`: optional rigid carrier below segment 1.
+    pub carrier: Option<RawCarrier>,
+}
+
+/// `[chain.joint]` (and `[chain.carrier.joint]`): the Figure 3 layout at an interface.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawJoint {
+    /// Stiffness of each of the two axial-position springs (interface ± a along z), N/m.
+    pub k_n_m: Spanned<f64>,
+    /// Stiffness of each of the four radial springs (interface + (±b,0,0), (0,±b,0)), N/m.
+    pub kt_n_m: Spanned<f64>,
+    /// m
+    pub a_m: Spanned<f64>,
+    /// m
+    pub b_m: Spanned<f64>,
+    /// Damper beside each `k` spring, N s/m.
+    pub c_n_s_m: Spanned<f64>,
+    /// Damper beside each `k_t` spring, N s/m.
+    pub ct_n_s_m: Spanned<f64>,
+    /// `"lower"` (default), `"upper"` or `"inertial"`: where the dampers dissipate.
+    pub frame: Option<Spanned<String>>,
+}
+
+/// `[chain.carrier]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawCarrier {
+    /// Body name (default `"carrier"`).
+    pub name: Option<Spanned<String>>,
+    /// kg
+    pub mass_kg: Spanned<f64>,
+    /// kg m²
+    pub jt_kg_m2: Spanned<f64>,
+    /// kg m²
+    pub jp_kg_m2: Spanned<f64>,
+    /// Distance from the carrier's centre of mass to its interface with segment 1, m.
+    pub half_length_m: Spanned<f64>,
+    /// The carrier–segment 1 joint (default: the same as `[chain.joint]`).
+    pub joint: Option<RawJoint>,
 }
 
 /// One end of an element: `{ body = "name", point_m = [x, y, z] }` (body coordinates) or
@@ -239,6 +306,10 @@ pub struct RawInitial {
     pub speed_rpm: Option<Spanned<f64>>,
     /// `"steady"` (on the linear steady whirl orbit) or `"rest"` (centred, only spinning).
     pub start: Option<Spanned<String>>,
+    /// Spin rate of every body of a `[[body]]` / `[chain]` system, rad/s.
+    pub theta_dot: Option<Spanned<f64>>,
+    /// Spin rate of every body, rpm (instead of `theta_dot`).
+    pub theta_dot_rpm: Option<Spanned<f64>>,
     /// `[initial.<body>]` tables, in file order, keyed by the (spanned) body name.
     pub bodies: Vec<(Spanned<String>, RawBodyInitial)>,
 }
@@ -250,7 +321,8 @@ impl<'de> Deserialize<'de> for RawInitial {
             type Value = RawInitial;
             fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
                 f.write_str(
-                    "a table with speed_rad_s, speed_rpm, start, or one table per body name",
+                    "a table with speed_rad_s, speed_rpm, start, theta_dot, theta_dot_rpm, or one \
+                     table per body name",
                 )
             }
             fn visit_map<A: MapAccess<'de>>(self, mut m: A) -> Result<RawInitial, A::Error> {
@@ -260,6 +332,8 @@ impl<'de> Deserialize<'de> for RawInitial {
                         "speed_rad_s" => r.speed_rad_s = Some(m.next_value()?),
                         "speed_rpm" => r.speed_rpm = Some(m.next_value()?),
                         "start" => r.start = Some(m.next_value()?),
+                        "theta_dot" => r.theta_dot = Some(m.next_value()?),
+                        "theta_dot_rpm" => r.theta_dot_rpm = Some(m.next_value()?),
                         _ => {
                             let v = m.next_value()?;
                             r.bodies.push((k, v));
@@ -317,8 +391,10 @@ pub struct Config {
     /// The general system of `[[body]]`, `[[spring]]` and `[[damper]]` tables, when the file
     /// describes one (body names resolved to indices).
     pub system: Option<System>,
-    /// Initial state of [`Config::system`], in the layout of [`System::state_names`] (entries not
-    /// given in `[initial.<body>]` are 0; the final dissipated work is 0).
+    /// Initial state of [`Config::system`], in the layout of [`System::state_names`]: `X, Y, Z`
+    /// are the rest positions ([`System::rest_positions_m`]) plus the offsets given in
+    /// `[initial.<body>]`; spin rates from `[initial] theta_dot` unless a body gives its own;
+    /// entries not given are 0, and so is the final dissipated work.
     pub initial_state: Option<Vec<f64>>,
 }
 
@@ -492,23 +568,27 @@ fn validate(ctx: &Ctx, raw: RawConfig) -> Result<Config, ConfigError> {
             .first()
             .map(|b| ("body[0]", b.name.span()))
             .or(raw.spring.first().map(|s| ("spring[0]", s.a.span())))
-            .or(raw.damper.first().map(|d| ("damper[0]", d.a.span())));
+            .or(raw.damper.first().map(|d| ("damper[0]", d.a.span())))
+            .or(raw
+                .chain
+                .as_ref()
+                .map(|c| ("chain.n_segments", c.n_segments.span())));
         if let Some((key, span)) = stray {
             return Err(ctx.invalid_at(
                 key,
                 span.clone(),
                 ctx.src.get(span).unwrap_or(""),
                 "a file describes either the [fixed_rotor] or a system of [[body]], \
-                 [[spring]] and [[damper]] tables, not both",
-                "either [fixed_rotor] or [[body]]",
+                 [[spring]] and [[damper]] tables and/or a [chain], not both",
+                "either [fixed_rotor] or [[body]] / [chain]",
             ));
         }
-    } else if raw.body.is_empty() {
+    } else if raw.body.is_empty() && raw.chain.is_none() {
         return Err(ConfigError::Missing {
             path: ctx.path.into(),
             key: "fixed_rotor".into(),
             hint: "a file needs either [fixed_rotor] or [[body]] (with [[spring]] and \
-                   [[damper]] tables); see docs/config.md"
+                   [[damper]] tables) and/or a [chain]; see docs/config.md"
                 .into(),
         });
     }
@@ -529,13 +609,31 @@ fn validate(ctx: &Ctx, raw: RawConfig) -> Result<Config, ConfigError> {
                     span.clone(),
                     ctx.src.get(span).unwrap_or(""),
                     "applies to a [fixed_rotor] only",
-                    "for [[body]] systems, per-body tables [initial.<body name>] with \
+                    "for [[body]] / [chain] systems, initial.theta_dot or initial.theta_dot_rpm \
+                     (spin of every body) and per-body tables [initial.<body name>] with \
                      X, Y, Z, phi_x, phi_y, theta, X_dot, ..., theta_dot, theta_dot_rpm",
                 ));
             }
             (0.0, Start::Steady)
         }
         Some(i) => {
+            let spin = i
+                .theta_dot
+                .as_ref()
+                .map(|v| ("initial.theta_dot", v.span()));
+            let spin = spin.or(i
+                .theta_dot_rpm
+                .as_ref()
+                .map(|v| ("initial.theta_dot_rpm", v.span())));
+            if let Some((key, span)) = spin {
+                return Err(ctx.invalid_at(
+                    key,
+                    span.clone(),
+                    ctx.src.get(span).unwrap_or(""),
+                    "the spin of every body applies to [[body]] / [chain] systems",
+                    "for a [fixed_rotor]: initial.speed_rad_s, initial.speed_rpm, initial.start",
+                ));
+            }
             if let Some((k, _)) = i.bodies.first() {
                 return Err(ctx.invalid(
                     &format!("initial.{}", k.get_ref()),
@@ -623,7 +721,7 @@ fn validate(ctx: &Ctx, raw: RawConfig) -> Result<Config, ConfigError> {
             allowed: "0 < sample_dt_s <= duration_s".into(),
         })));
     }
-    let (system, initial_state, speed) = if raw.body.is_empty() {
+    let (system, initial_state, speed) = if raw.body.is_empty() && raw.chain.is_none() {
         (None, None, speed)
     } else {
         let system = validate_system(ctx, &raw)?;
@@ -648,7 +746,11 @@ fn validate(ctx: &Ctx, raw: RawConfig) -> Result<Config, ConfigError> {
 
 /// The bodies and elements of a `[[body]]` file.
 fn validate_system(ctx: &Ctx, raw: &RawConfig) -> Result<System, ConfigError> {
-    let mut sys = System::default();
+    let mut sys = match &raw.chain {
+        Some(c) => validate_chain(ctx, c)?,
+        None => System::default(),
+    };
+    let n_chain = sys.n_bodies();
     for (i, b) in raw.body.iter().enumerate() {
         let key = format!("body[{i}]");
         let name = b.name.get_ref();
@@ -661,11 +763,16 @@ fn validate_system(ctx: &Ctx, raw: &RawConfig) -> Result<System, ConfigError> {
             ));
         }
         if let Some(j) = sys.body_index(name) {
+            let also = if j < n_chain {
+                "a body of the [chain]".to_string()
+            } else {
+                format!("body[{}]", j - n_chain)
+            };
             return Err(ctx.invalid(
                 &format!("{key}.name"),
                 &b.name,
-                &format!("duplicate body name (also body[{j}])"),
-                "a unique name for every [[body]]",
+                &format!("duplicate body name (also {also})"),
+                "a unique name for every [[body]] and [chain] body",
             ));
         }
         let m = ctx.positive(&format!("{key}.mass_kg"), &b.mass_kg)?;
@@ -716,18 +823,20 @@ fn validate_system(ctx: &Ctx, raw: &RawConfig) -> Result<System, ConfigError> {
                 ))
             }
         };
+        let mut r = Vector3::zeros();
+        if let Some(p) = &b.position_m {
+            for (k, v) in p.iter().enumerate() {
+                r[k] = ctx.finite(&format!("{key}.position_m[{k}]"), v)?;
+            }
+        }
         sys.bodies.push(RigidBody {
             name: name.clone(),
             mass_kg: m,
             inertia_kg_m2: j,
         });
+        sys.rest_positions_m.push(r);
     }
-    let names = sys
-        .bodies
-        .iter()
-        .map(|b| format!("\"{}\"", b.name))
-        .collect::<Vec<_>>()
-        .join(", ");
+    let names = name_list(&sys, true);
     for (i, s) in raw.spring.iter().enumerate() {
         let key = format!("spring[{i}]");
         let (a, b) = element_ends(ctx, &key, &s.a, &s.b, &sys, &names)?;
@@ -780,6 +889,247 @@ fn validate_system(ctx: &Ctx, raw: &RawConfig) -> Result<System, ConfigError> {
             damping_n_s_m: c,
             frame,
         });
+    }
+    Ok(sys)
+}
+
+/// The body names of `sys` for messages (`"a", "b"`, or without quotes), shortened to the first
+/// and last few when there are many (a long chain).
+fn name_list(sys: &System, quoted: bool) -> String {
+    let q = |n: &str| {
+        if quoted {
+            format!("\"{n}\"")
+        } else {
+            n.to_string()
+        }
+    };
+    let n = sys.n_bodies();
+    let names: Vec<String> = if n <= 12 {
+        sys.bodies.iter().map(|b| q(&b.name)).collect()
+    } else {
+        let mut v: Vec<String> = sys.bodies[..5].iter().map(|b| q(&b.name)).collect();
+        v.push(format!("… ({} more) …", n - 8));
+        v.extend(sys.bodies[n - 3..].iter().map(|b| q(&b.name)));
+        v
+    };
+    names.join(", ")
+}
+
+/// The Figure 3 joint of a `[chain.joint]` table, validated.
+struct Joint {
+    k: f64,
+    kt: f64,
+    a: f64,
+    b: f64,
+    c: f64,
+    ct: f64,
+    frame: JointFrame,
+}
+
+/// Where the dampers of a chain joint dissipate.
+#[derive(Clone, Copy)]
+enum JointFrame {
+    Lower,
+    Upper,
+    Inertial,
+}
+
+fn validate_joint(ctx: &Ctx, key: &str, j: &RawJoint) -> Result<Joint, ConfigError> {
+    let k = |n: &str| format!("{key}.{n}");
+    let frame = match &j.frame {
+        None => JointFrame::Lower,
+        Some(f) => match f.get_ref().as_str() {
+            "lower" => JointFrame::Lower,
+            "upper" => JointFrame::Upper,
+            "inertial" => JointFrame::Inertial,
+            _ => {
+                return Err(ctx.invalid(
+                    &k("frame"),
+                    f,
+                    "unknown damping frame",
+                    "\"lower\" (rotating with the lower body), \"upper\" or \"inertial\"",
+                ))
+            }
+        },
+    };
+    Ok(Joint {
+        k: ctx.non_negative(&k("k_n_m"), &j.k_n_m)?,
+        kt: ctx.non_negative(&k("kt_n_m"), &j.kt_n_m)?,
+        a: ctx.positive(&k("a_m"), &j.a_m)?,
+        b: ctx.positive(&k("b_m"), &j.b_m)?,
+        c: ctx.non_negative(&k("c_n_s_m"), &j.c_n_s_m)?,
+        ct: ctx.non_negative(&k("ct_n_s_m"), &j.ct_n_s_m)?,
+        frame,
+    })
+}
+
+/// Adds the six springs and six dampers of joint `j` between bodies `lower` and `upper` at the
+/// inertial height `z_i` of their interface (rest positions already in `sys`).
+fn add_joint(sys: &mut System, j: &Joint, lower: usize, upper: usize, z_i: f64) {
+    let (a, b) = (j.a, j.b);
+    let pts = [
+        ("k_top", Vector3::new(0.0, 0.0, a), j.k, j.c),
+        ("k_bottom", Vector3::new(0.0, 0.0, -a), j.k, j.c),
+        ("kt_x+", Vector3::new(b, 0.0, 0.0), j.kt, j.ct),
+        ("kt_x-", Vector3::new(-b, 0.0, 0.0), j.kt, j.ct),
+        ("kt_y+", Vector3::new(0.0, b, 0.0), j.kt, j.ct),
+        ("kt_y-", Vector3::new(0.0, -b, 0.0), j.kt, j.ct),
+    ];
+    let lever = |i: usize| Vector3::new(0.0, 0.0, z_i - sys.rest_position(i).z);
+    let (la, lb) = (lever(lower), lever(upper));
+    let frame = match j.frame {
+        JointFrame::Lower => DampingFrame::Body(lower),
+        JointFrame::Upper => DampingFrame::Body(upper),
+        JointFrame::Inertial => DampingFrame::Inertial,
+    };
+    let tag = format!("{}-{}", sys.bodies[lower].name, sys.bodies[upper].name);
+    for (name, p, k, c) in pts {
+        sys.springs.push(Spring {
+            name: format!("{tag}.{name}"),
+            a: Anchor::Body(lower, p + la),
+            b: Anchor::Body(upper, p + lb),
+            stiffness_n_m: k,
+        });
+        sys.dampers.push(Damper {
+            name: format!("{tag}.{}", name.replacen('k', "c", 1)),
+            a: Anchor::Body(lower, p + la),
+            b: Anchor::Body(upper, p + lb),
+            damping_n_s_m: c,
+            frame,
+        });
+    }
+}
+
+/// The bodies, joints and rest positions of a `[chain]`: segment `i` (1-based) of length
+/// `L/N` centred at `z_i = (i − ½) L/N` (the chain's lower end at `z = 0`), mass `M/N`, polar
+/// moment `J_p/N`, transversal moment `J_t,i = J_p/(2N) + (M/N)(L/N)²/12` (a body of revolution
+/// with its mass spread uniformly along its length, whatever the cross-section) unless
+/// `total_jt_kg_m2` is given; the carrier's centre of mass at `z = −half_length_m`.
+fn validate_chain(ctx: &Ctx, c: &RawChain) -> Result<System, ConfigError> {
+    let n = *c.n_segments.get_ref();
+    if !(1..=10_000).contains(&n) {
+        return Err(ctx.invalid(
+            "chain.n_segments",
+            &c.n_segments,
+            "the number of segments is out of range",
+            "1 ..= 10000",
+        ));
+    }
+    let nf = n as f64;
+    let n = n as usize;
+    let prefix = match &c.name_prefix {
+        None => "seg".to_string(),
+        Some(p) if p.get_ref().trim().is_empty() => {
+            return Err(ctx.invalid(
+                "chain.name_prefix",
+                p,
+                "empty prefix",
+                "a non-empty prefix (segments are named <prefix>1 ... <prefix>N)",
+            ))
+        }
+        Some(p) => p.get_ref().clone(),
+    };
+    let len = ctx.positive("chain.length_m", &c.length_m)?;
+    let mass = ctx.positive("chain.total_mass_kg", &c.total_mass_kg)?;
+    let jp = ctx.positive("chain.total_jp_kg_m2", &c.total_jp_kg_m2)?;
+    let (ls, ms, jps) = (len / nf, mass / nf, jp / nf);
+    // parallel-axis part of the chain's transversal moment about its own centre of mass
+    let spread = mass * len * len * (nf * nf - 1.0) / (12.0 * nf * nf);
+    let jts = match &c.total_jt_kg_m2 {
+        None => jps / 2.0 + ms * ls * ls / 12.0,
+        Some(v) => {
+            let jt = ctx.positive("chain.total_jt_kg_m2", v)?;
+            let jts = (jt - spread) / nf;
+            let least = spread + jp / 2.0;
+            if jts * 2.0 < jps * (1.0 - 1e-12) {
+                return Err(ctx.invalid(
+                    "chain.total_jt_kg_m2",
+                    v,
+                    &format!(
+                        "the segment moments derived from it, J_t = {jts:.6e} and J_p = \
+                         {jps:.6e} kg m^2, violate the triangle inequality (J_p > 2 J_t): \
+                         increase total_jt_kg_m2 to at least {least:.6e}, decrease \
+                         total_jp_kg_m2, or leave total_jt_kg_m2 out (uniform chain)"
+                    ),
+                    &format!(">= total_jp_kg_m2/2 + M L^2 (N^2 - 1)/(12 N^2) = {least:.6e} kg m^2"),
+                ));
+            }
+            jts
+        }
+    };
+    check_triangle(
+        ctx,
+        "chain.total_jp_kg_m2",
+        &c.total_jp_kg_m2,
+        [jts, jts, jps],
+    )?;
+    let joint = validate_joint(ctx, "chain.joint", &c.joint)?;
+    let mut sys = System::default();
+    let mut first = 0;
+    let mut carrier_joint = None;
+    if let Some(cr) = &c.carrier {
+        let name = match &cr.name {
+            None => "carrier".to_string(),
+            Some(nm) if nm.get_ref().trim().is_empty() => {
+                return Err(ctx.invalid("chain.carrier.name", nm, "empty name", "a non-empty name"))
+            }
+            Some(nm) => {
+                let clash = nm
+                    .get_ref()
+                    .strip_prefix(prefix.as_str())
+                    .and_then(|d| d.parse::<usize>().ok())
+                    .filter(|i| (1..=n).contains(i) && *nm.get_ref() == format!("{prefix}{i}"));
+                if clash.is_some() {
+                    return Err(ctx.invalid(
+                        "chain.carrier.name",
+                        nm,
+                        "the carrier has the name of a segment",
+                        &format!("a name other than {prefix}1 ... {prefix}{n}"),
+                    ));
+                }
+                nm.get_ref().clone()
+            }
+        };
+        let m = ctx.positive("chain.carrier.mass_kg", &cr.mass_kg)?;
+        let jt = ctx.positive("chain.carrier.jt_kg_m2", &cr.jt_kg_m2)?;
+        let jpc = ctx.positive("chain.carrier.jp_kg_m2", &cr.jp_kg_m2)?;
+        check_triangle(ctx, "chain.carrier.jp_kg_m2", &cr.jp_kg_m2, [jt, jt, jpc])?;
+        let h = ctx.positive("chain.carrier.half_length_m", &cr.half_length_m)?;
+        carrier_joint = match &cr.joint {
+            None => None,
+            Some(j) => Some(validate_joint(ctx, "chain.carrier.joint", j)?),
+        };
+        sys.bodies.push(RigidBody::axisymmetric(&name, m, jt, jpc));
+        sys.rest_positions_m.push(Vector3::new(0.0, 0.0, -h));
+        first = 1;
+    }
+    for i in 0..n {
+        sys.bodies.push(RigidBody::axisymmetric(
+            &format!("{prefix}{}", i + 1),
+            ms,
+            jts,
+            jps,
+        ));
+        sys.rest_positions_m
+            .push(Vector3::new(0.0, 0.0, (i as f64 + 0.5) * ls));
+    }
+    if first == 1 {
+        add_joint(
+            &mut sys,
+            carrier_joint.as_ref().unwrap_or(&joint),
+            0,
+            1,
+            0.0,
+        );
+    }
+    for i in 0..n - 1 {
+        add_joint(
+            &mut sys,
+            &joint,
+            first + i,
+            first + i + 1,
+            (i + 1) as f64 * ls,
+        );
     }
     Ok(sys)
 }
@@ -862,7 +1212,8 @@ fn anchor(
     }
 }
 
-/// The initial state of a `[[body]]` system from its `[initial.<body>]` tables.
+/// The initial state of a `[[body]]` / `[chain]` system: the rest positions, the common spin of
+/// `[initial] theta_dot`, then the `[initial.<body>]` tables (positions as offsets from rest).
 fn validate_initial(
     ctx: &Ctx,
     sys: &System,
@@ -871,17 +1222,40 @@ fn validate_initial(
 ) -> Result<Vec<f64>, ConfigError> {
     let mut y = vec![0.0; sys.state_len()];
     let nd = sys.n_dof();
+    for i in 0..sys.n_bodies() {
+        let r = sys.rest_position(i);
+        y[6 * i..6 * i + 3].copy_from_slice(r.as_slice());
+    }
     let Some(init) = init else { return Ok(y) };
+    let spin = match (&init.theta_dot, &init.theta_dot_rpm) {
+        (Some(_), Some(r)) => {
+            return Err(ctx.invalid(
+                "initial.theta_dot_rpm",
+                r,
+                "the spin of every body is already given as initial.theta_dot",
+                "either theta_dot (rad/s) or theta_dot_rpm",
+            ))
+        }
+        (Some(w), None) => Some(ctx.finite("initial.theta_dot", w)?),
+        (None, Some(r)) => {
+            Some(ctx.finite("initial.theta_dot_rpm", r)? * std::f64::consts::PI / 30.0)
+        }
+        (None, None) => None,
+    };
+    if let Some(w) = spin {
+        for i in 0..sys.n_bodies() {
+            y[nd + 6 * i + 5] = w;
+        }
+    }
     let mut seen = vec![false; sys.n_bodies()];
     for (name, b) in &init.bodies {
         let key = format!("initial.{}", name.get_ref());
         let Some(i) = sys.body_index(name.get_ref()) else {
-            let names: Vec<_> = sys.bodies.iter().map(|b| b.name.as_str()).collect();
             return Err(ctx.invalid(
                 &key,
                 name,
-                "no [[body]] of that name",
-                &format!("[initial.<name>] for the bodies {}", names.join(", ")),
+                "no [[body]] or [chain] body of that name",
+                &format!("[initial.<name>] for the bodies {}", name_list(sys, false)),
             ));
         };
         // TOML itself rejects a table given twice; this guards `initial.body1` vs `"body1"`.
@@ -907,7 +1281,12 @@ fn validate_initial(
                     ),
                 ));
             }
-            y[if k < 6 { 6 * i + k } else { nd + 6 * i + k - 6 }] = x;
+            // positions are offsets from the rest position
+            if k < 3 {
+                y[6 * i + k] += x;
+            } else {
+                y[if k < 6 { 6 * i + k } else { nd + 6 * i + k - 6 }] = x;
+            }
         }
         if let Some(r) = &b.theta_dot_rpm {
             if let Some(w) = &b.theta_dot {
