@@ -367,7 +367,7 @@ section{{margin-top:28px}} svg{{border:1px solid #eee;margin:4px}}</style></head
         fmt(r.study.operating_rad_s),
         verdict
     );
-    s.push_str(r#"<h2>Margins at the operating speed</h2><table id="margins"><tr><th>point</th><th>least decay rate [1/s]</th><th>weakest mode</th><th>least damping ratio</th><th>instability threshold [rad/s]</th><th>threshold / operating</th><th>requirements</th></tr>"#);
+    s.push_str(r#"<h2>Margins at the operating speed</h2><table id="margins"><tr><th>point</th><th>least decay rate [1/s]</th><th>weakest mode</th><th>least damping ratio</th><th>instability threshold [rad/s]</th><th>threshold / operating</th><th>closed loop: least decay [1/s] (sampled)</th><th>requirements</th></tr>"#);
     for p in &r.points {
         let m = &p.margins;
         let checks = if m.checks.is_empty() {
@@ -389,7 +389,7 @@ section{{margin-top:28px}} svg{{border:1px solid #eee;margin:4px}}</style></head
         };
         let _ = write!(
             s,
-            r#"<tr><td class="l">{}</td><td>{:.4e}</td><td class="l">{}</td><td>{:.4e}</td><td>{}</td><td>{}</td><td class="l">{}</td></tr>"#,
+            r#"<tr><td class="l">{}</td><td>{:.4e}</td><td class="l">{}</td><td>{:.4e}</td><td>{}</td><td>{}</td><td class="l">{}</td><td class="l">{}</td></tr>"#,
             esc(&p.label),
             m.min_decay_rate_1_s,
             esc(&m.weakest_mode),
@@ -399,6 +399,15 @@ section{{margin-top:28px}} svg{{border:1px solid #eee;margin:4px}}</style></head
                 .unwrap_or_else(|| "none in range".into()),
             m.threshold_ratio
                 .map(|t| format!("{t:.4}"))
+                .unwrap_or_else(|| "-".into()),
+            m.closed_loop
+                .as_ref()
+                .map(|c| format!(
+                    "{:.4e} ({:.4e}), {}",
+                    c.min_decay_rate_1_s,
+                    c.sampled_min_decay_rate_1_s,
+                    esc(&c.weakest_mode)
+                ))
                 .unwrap_or_else(|| "-".into()),
             checks
         );

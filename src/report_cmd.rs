@@ -99,6 +99,15 @@ fn summary(
                         .map(|x| format!("{x:.4}"))
                         .unwrap_or_else(|| "-".into())
                 );
+                if let Some(c) = &m.closed_loop {
+                    println!(
+                        "{:<34} {:>+14.5e} {:<26} closed loop at the operating speed (sampled: {:+.5e})",
+                        "",
+                        c.min_decay_rate_1_s,
+                        c.weakest_mode,
+                        c.sampled_min_decay_rate_1_s
+                    );
+                }
             }
             if let Some(c) = computed {
                 println!(

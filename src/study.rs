@@ -612,8 +612,16 @@ impl Study {
 
     /// The system of point `i`.
     pub fn system(&self, i: usize) -> Result<System, StudyError> {
+        Ok(self.system_and_control(i)?.0)
+    }
+
+    /// The system of point `i` and its controllers (`[control]` of the base, if any).
+    pub fn system_and_control(
+        &self,
+        i: usize,
+    ) -> Result<(System, Option<crate::control::config::ControlSpec>), StudyError> {
         match &self.source {
-            Source::Builtin(v) => Ok(v[i].1.clone()),
+            Source::Builtin(v) => Ok((v[i].1.clone(), None)),
             Source::File { path, text } => {
                 let mut t: toml::Table = toml::from_str(text).map_err(|e| StudyError::Parse {
                     path: path.display().to_string(),
@@ -624,13 +632,19 @@ impl Study {
                 }
                 let s = toml::to_string(&t).map_err(|e| StudyError::Mismatch(e.to_string()))?;
                 let label = format!("{} with {}", path.display(), self.label(i));
-                let cfg = config::parse(&label, &s).map_err(|e| StudyError::Point {
+                let point_err = |e| StudyError::Point {
                     index: i,
                     params: self.label(i),
                     source: Box::new(e),
-                })?;
-                cfg.system
-                    .ok_or_else(|| StudyError::Mismatch("no system".into()))
+                };
+                let cfg = config::parse(&label, &s).map_err(point_err)?;
+                let sys = cfg
+                    .system
+                    .ok_or_else(|| StudyError::Mismatch("no system".into()))?;
+                let spec = crate::control::config::parse_control(&label, &s, &sys)
+                    .map_err(point_err)?
+                    .filter(|c| c.enabled);
+                Ok((sys, spec))
             }
         }
     }
@@ -667,10 +681,27 @@ pub struct Margins {
     pub threshold_rad_s: Option<f64>,
     /// `threshold / operating` (None: no threshold in the range).
     pub threshold_ratio: Option<f64>,
-    /// Pass/fail of each requirement: (name, required, actual, pass).
+    /// With controllers in the study: the closed loop at the operating speed.
+    pub closed_loop: Option<ClosedLoopMargins>,
+    /// Pass/fail of each requirement: (name, required, actual, pass). With controllers, the
+    /// decay-rate and damping-ratio requirements apply to the closed loop (the sampled loop for
+    /// the decay rate), the threshold to the plant.
     pub checks: Vec<(String, f64, f64, bool)>,
     /// All requirements pass.
     pub pass: bool,
+}
+
+/// Closed-loop margins at the operating speed (constraints inactive).
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct ClosedLoopMargins {
+    /// Least decay rate, continuous-time (ideal) controllers, 1/s.
+    pub min_decay_rate_1_s: f64,
+    /// Least damping ratio, continuous time.
+    pub min_damping_ratio: f64,
+    /// The weakest closed-loop mode.
+    pub weakest_mode: String,
+    /// Least decay rate of the sampled loop (zero-order hold at the control rates), 1/s.
+    pub sampled_min_decay_rate_1_s: f64,
 }
 
 /// Result of one point.
@@ -699,9 +730,17 @@ fn kind_name(k: ModeKind) -> &'static str {
     }
 }
 
+fn dir_name(d: Direction) -> &'static str {
+    match d {
+        Direction::Forward => "forward",
+        Direction::Backward => "backward",
+        Direction::None => "",
+    }
+}
+
 /// Analyses point `i`.
 pub fn analyse(study: &Study, i: usize) -> Result<PointResult, StudyError> {
-    let sys = study.system(i)?;
+    let (sys, control) = study.system_and_control(i)?;
     let lin = |e| StudyError::Linear {
         index: i,
         source: e,
@@ -743,18 +782,63 @@ pub fn analyse(study: &Study, i: usize) -> Result<PointResult, StudyError> {
         threshold
     };
     let ratio = threshold.map(|t| t / study.operating_rad_s);
+    let closed_loop = match &control {
+        None => None,
+        Some(spec) => {
+            use crate::control::analysis::{closed_loop_modes, least_decay};
+            let ctl = |e: crate::control::ControlError| {
+                StudyError::Mismatch(format!("point {i}: closed loop: {e}"))
+            };
+            let cl = closed_loop_modes(&sys, spec, study.operating_rad_s).map_err(ctl)?;
+            let w = cl
+                .modes
+                .iter()
+                .min_by(|a, b| a.decay_rate_1_s.total_cmp(&b.decay_rate_1_s));
+            Some(ClosedLoopMargins {
+                min_decay_rate_1_s: w.map(|m| m.decay_rate_1_s).unwrap_or(f64::INFINITY),
+                min_damping_ratio: cl
+                    .modes
+                    .iter()
+                    .map(|m| m.damping_ratio)
+                    .fold(f64::INFINITY, f64::min),
+                weakest_mode: w
+                    .map(|m| {
+                        format!("{} {}", kind_name(m.kind), dir_name(m.direction))
+                            .trim()
+                            .to_string()
+                    })
+                    .unwrap_or_default(),
+                sampled_min_decay_rate_1_s: least_decay(
+                    &sys,
+                    spec,
+                    study.operating_rad_s,
+                    1.0,
+                    true,
+                    &[],
+                )
+                .map_err(ctl)?,
+            })
+        }
+    };
     let r = &study.requirements;
     let mut checks = Vec::new();
+    let (decay_req, zeta_req) = match &closed_loop {
+        Some(c) => (
+            c.sampled_min_decay_rate_1_s.min(c.min_decay_rate_1_s),
+            c.min_damping_ratio,
+        ),
+        None => (min_decay, min_zeta),
+    };
     if let Some(req) = r.min_decay_rate_1_s {
         checks.push((
             "min_decay_rate_1_s".into(),
             req,
-            min_decay,
-            min_decay >= req,
+            decay_req,
+            decay_req >= req,
         ));
     }
     if let Some(req) = r.min_damping_ratio {
-        checks.push(("min_damping_ratio".into(), req, min_zeta, min_zeta >= req));
+        checks.push(("min_damping_ratio".into(), req, zeta_req, zeta_req >= req));
     }
     if let Some(req) = r.min_threshold_ratio {
         // no threshold in the range proves the margin only if the range reaches far enough
@@ -778,19 +862,12 @@ pub fn analyse(study: &Study, i: usize) -> Result<PointResult, StudyError> {
             min_damping_ratio: min_zeta,
             weakest_mode: weakest
                 .map(|m| {
-                    format!(
-                        "{} {}",
-                        kind_name(m.kind),
-                        match m.direction {
-                            Direction::Forward => "forward",
-                            Direction::Backward => "backward",
-                            Direction::None => "",
-                        }
-                    )
-                    .trim()
-                    .to_string()
+                    format!("{} {}", kind_name(m.kind), dir_name(m.direction))
+                        .trim()
+                        .to_string()
                 })
                 .unwrap_or_default(),
+            closed_loop,
             threshold_rad_s: threshold,
             threshold_ratio: ratio,
             checks,

@@ -376,3 +376,34 @@ fn html_report_opens_in_headless_chromium_with_its_plots() {
     assert!(dom.contains("FAIL") && dom.contains("PASS"));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn study_with_controllers_reports_open_and_closed_loop_side_by_side() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/closed_loop_case2.study.toml");
+    let st = freerotor::study::load(&path).unwrap();
+    assert_eq!(st.n_points(), 3);
+    let r: Vec<_> = (0..3).map(|i| analyse(&st, i).unwrap()).collect();
+    for p in &r {
+        // the plant (open loop) is the same at every point: unstable at 1000 rad/s
+        assert!(
+            (p.margins.min_decay_rate_1_s + 10.7265).abs() < 1e-3,
+            "{}",
+            p.margins.min_decay_rate_1_s
+        );
+    }
+    let cl: Vec<_> = r
+        .iter()
+        .map(|p| p.margins.closed_loop.clone().expect("closed-loop margins"))
+        .collect();
+    // c_nr = 0: the controller adds nothing, closed loop = open loop
+    assert!((cl[0].min_decay_rate_1_s - r[0].margins.min_decay_rate_1_s).abs() < 1e-9);
+    // more non-rotating damping, more decay; the default c_nr = 500 stabilizes the rotor,
+    // continuous and sampled
+    assert!(cl[1].min_decay_rate_1_s > cl[0].min_decay_rate_1_s);
+    assert!(cl[2].min_decay_rate_1_s > 0.0 && cl[2].sampled_min_decay_rate_1_s > 0.0);
+    // the requirement (decay >= 0) is checked on the closed loop
+    assert_eq!(
+        r.iter().map(|p| p.margins.pass).collect::<Vec<_>>(),
+        [false, false, true]
+    );
+}
