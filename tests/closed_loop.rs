@@ -232,18 +232,36 @@ fn load(case: usize) -> (freerotor::config::Config, ControlSpec) {
 /// continuous and sampled (1 kHz, zero-order hold).
 #[test]
 fn issue_5_paper_table3_closed_loop_linear_stability() {
-    for (case, paper) in [(2, -10.7), (4, -12.7)] {
+    for case in [2, 4] {
         let (cfg, spec) = load(case);
         let sys = cfg.system.unwrap();
         let open = modes(&sys, OMEGA).unwrap();
         let ft = forward_translational(&open);
-        // Table 3 prints −10.7 (case 2); case 4's printed −12.7 uses the printed c, c_t that
-        // do not add up to the printed C (README), and we get −11.46: check the sign and size
-        let tol = if case == 2 { 0.05 } else { 1.5 };
+        // the plant of the config file is Table 2's rotor: same decay as the reference model
+        let reference = forward_translational(&modes(&paper_case(case), OMEGA).unwrap());
         assert!(
-            (ft - paper).abs() < tol,
-            "case {case}: open-loop forward decay {ft}"
+            (ft - reference).abs() <= 1e-9 * reference.abs(),
+            "case {case}: {ft} vs {reference}"
         );
+        assert!(
+            ft < 0.0,
+            "case {case}: open loop must be unstable, decay {ft}"
+        );
+        if case == 2 {
+            // Table 3 prints −10.7: agreement to the printed digit
+            assert!(
+                (ft - paper).abs() <= 0.05,
+                "case 2: open-loop forward decay {ft}"
+            );
+        } else {
+            // Table 3's −12.7 for case 4 was computed with c and c_t swapped (docs/validation.md,
+            // test paper_table3_case4_was_computed_with_c_and_ct_swapped); with Table 2 as
+            // printed the decay is −11.462 1/s
+            assert!(
+                (ft - (-11.462)).abs() < 5e-4,
+                "case 4: open-loop forward decay {ft}"
+            );
+        }
         let cl = closed_loop_modes(&sys, &spec, OMEGA).unwrap();
         let worst = cl
             .modes
