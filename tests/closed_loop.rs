@@ -250,7 +250,7 @@ fn issue_5_paper_table3_closed_loop_linear_stability() {
         if case == 2 {
             // Table 3 prints −10.7: agreement to the printed digit
             assert!(
-                (ft - paper).abs() <= 0.05,
+                (ft + 10.7).abs() <= 0.05,
                 "case 2: open-loop forward decay {ft}"
             );
         } else {
