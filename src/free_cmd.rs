@@ -4,7 +4,7 @@ use anyhow::{bail, Context, Result};
 use freerotor::config::Config;
 use freerotor::figures::{self, ModelRun};
 use freerotor::integrate::integrate;
-use freerotor::linear::{self, Direction, ModeKind};
+use freerotor::linear;
 use freerotor::plot::write_svg;
 use freerotor::report::{trajectory_csv, write_atomic};
 use freerotor::reproduce::{self, Checked};
@@ -13,23 +13,6 @@ use serde_json::json;
 use std::path::Path;
 
 use crate::Format;
-
-fn kind_name(k: ModeKind) -> &'static str {
-    match k {
-        ModeKind::Translational => "translational",
-        ModeKind::Rotational => "rotational",
-        ModeKind::Axial => "axial",
-        ModeKind::Torsional => "torsional",
-    }
-}
-
-fn dir_name(d: Direction) -> &'static str {
-    match d {
-        Direction::Forward => "forward",
-        Direction::Backward => "backward",
-        Direction::None => "-",
-    }
-}
 
 /// `freerotor modes` for a system of bodies.
 pub fn modes(sys: &System, speeds: &[f64], format: Format) -> Result<()> {
@@ -47,7 +30,7 @@ pub fn modes(sys: &System, speeds: &[f64], format: Format) -> Result<()> {
             for (k, f) in &nat {
                 println!(
                     "  {:<13} {f:12.4} rad/s  ({:.4} Hz)",
-                    kind_name(*k),
+                    k.name(),
                     f / std::f64::consts::TAU
                 );
             }
@@ -58,7 +41,7 @@ pub fn modes(sys: &System, speeds: &[f64], format: Format) -> Result<()> {
             for (k, c) in &crit {
                 println!(
                     "  {:<13} {c:12.4} rad/s  ({:.1} rpm)",
-                    kind_name(*k),
+                    k.name(),
                     c * 30.0 / std::f64::consts::PI
                 );
             }
@@ -75,8 +58,8 @@ pub fn modes(sys: &System, speeds: &[f64], format: Format) -> Result<()> {
                     };
                     println!(
                         "  {:<13} {:<8} {:14.4} {:+14.6e}i 1/s  zeta = {:+.5}  relative motion {:>5.1}%{flag}",
-                        kind_name(m.kind),
-                        dir_name(m.direction),
+                        m.kind.name(),
+                        m.direction.name(),
                         m.frequency_rad_s,
                         m.decay_rate_1_s,
                         m.damping_ratio,
@@ -92,8 +75,8 @@ pub fn modes(sys: &System, speeds: &[f64], format: Format) -> Result<()> {
         Format::Json => println!(
             "{}",
             serde_json::to_string_pretty(&json!({
-                "natural_frequencies": nat.iter().map(|(k, f)| json!({"kind": kind_name(*k), "rad_s": f})).collect::<Vec<_>>(),
-                "critical_speeds": crit.iter().map(|(k, f)| json!({"kind": kind_name(*k), "rad_s": f})).collect::<Vec<_>>(),
+                "natural_frequencies": nat.iter().map(|(k, f)| json!({"kind": k.name(), "rad_s": f})).collect::<Vec<_>>(),
+                "critical_speeds": crit.iter().map(|(k, f)| json!({"kind": k.name(), "rad_s": f})).collect::<Vec<_>>(),
                 "critical_speed_definition": def,
                 "speeds": sets,
             }))?
@@ -105,8 +88,8 @@ pub fn modes(sys: &System, speeds: &[f64], format: Format) -> Result<()> {
                     println!(
                         "{},{},{},{:.12e},{:.12e},{:.12e},{:.6e}",
                         s.speed_rad_s,
-                        kind_name(m.kind),
-                        dir_name(m.direction),
+                        m.kind.name(),
+                        m.direction.name(),
                         m.frequency_rad_s,
                         m.decay_rate_1_s,
                         m.damping_ratio,

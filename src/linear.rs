@@ -316,6 +316,18 @@ pub enum ModeKind {
     Torsional,
 }
 
+impl ModeKind {
+    /// Lower-case name, as written in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            ModeKind::Translational => "translational",
+            ModeKind::Rotational => "rotational",
+            ModeKind::Axial => "axial",
+            ModeKind::Torsional => "torsional",
+        }
+    }
+}
+
 /// Whirl direction.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -326,6 +338,17 @@ pub enum Direction {
     Backward,
     /// Axial and torsional modes (no whirl).
     None,
+}
+
+impl Direction {
+    /// Lower-case name, as written in reports (`none` for axial and torsional modes).
+    pub fn name(self) -> &'static str {
+        match self {
+            Direction::Forward => "forward",
+            Direction::Backward => "backward",
+            Direction::None => "none",
+        }
+    }
 }
 
 /// One mode of the linearized system.
@@ -479,9 +502,14 @@ fn split_degenerate(
         if taken[k] {
             continue;
         }
-        let g: Vec<usize> = (k..eig.len())
-            .filter(|&j| !taken[j] && (eig[j] - eig[k]).norm() <= 1e-7 * scale)
-            .collect();
+        // zero (rigid-body) eigenvalues are counted, not classified: leave them as they are
+        let g: Vec<usize> = if eig[k].norm() < 1e-7 * scale {
+            vec![k]
+        } else {
+            (k..eig.len())
+                .filter(|&j| !taken[j] && (eig[j] - eig[k]).norm() <= 1e-7 * scale)
+                .collect()
+        };
         for &j in &g {
             taken[j] = true;
         }

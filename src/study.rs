@@ -721,20 +721,11 @@ pub struct PointResult {
     pub margins: Margins,
 }
 
-fn kind_name(k: ModeKind) -> &'static str {
-    match k {
-        ModeKind::Translational => "translational",
-        ModeKind::Rotational => "rotational",
-        ModeKind::Axial => "axial",
-        ModeKind::Torsional => "torsional",
-    }
-}
-
-fn dir_name(d: Direction) -> &'static str {
-    match d {
-        Direction::Forward => "forward",
-        Direction::Backward => "backward",
-        Direction::None => "",
+/// "rotational forward", "axial", …
+fn mode_label(m: &crate::linear::Mode) -> String {
+    match m.direction {
+        Direction::None => m.kind.name().to_string(),
+        d => format!("{} {}", m.kind.name(), d.name()),
     }
 }
 
@@ -801,13 +792,7 @@ pub fn analyse(study: &Study, i: usize) -> Result<PointResult, StudyError> {
                     .iter()
                     .map(|m| m.damping_ratio)
                     .fold(f64::INFINITY, f64::min),
-                weakest_mode: w
-                    .map(|m| {
-                        format!("{} {}", kind_name(m.kind), dir_name(m.direction))
-                            .trim()
-                            .to_string()
-                    })
-                    .unwrap_or_default(),
+                weakest_mode: w.map(mode_label).unwrap_or_default(),
                 sampled_min_decay_rate_1_s: least_decay(
                     &sys,
                     spec,
@@ -860,13 +845,7 @@ pub fn analyse(study: &Study, i: usize) -> Result<PointResult, StudyError> {
         margins: Margins {
             min_decay_rate_1_s: min_decay,
             min_damping_ratio: min_zeta,
-            weakest_mode: weakest
-                .map(|m| {
-                    format!("{} {}", kind_name(m.kind), dir_name(m.direction))
-                        .trim()
-                        .to_string()
-                })
-                .unwrap_or_default(),
+            weakest_mode: weakest.map(mode_label).unwrap_or_default(),
             closed_loop,
             threshold_rad_s: threshold,
             threshold_ratio: ratio,
@@ -1095,7 +1074,7 @@ pub fn modes_csv(r: &Report) -> String {
                     label,
                     p.campbell.speeds_rad_s[si],
                     b.id,
-                    kind_name(b.kind),
+                    b.kind.name(),
                     dir,
                     f,
                     d,

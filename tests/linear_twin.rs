@@ -91,3 +91,26 @@ fn non_axisymmetric_body_is_refused_with_a_reason() {
         "{e}"
     );
 }
+
+#[test]
+fn rigid_body_eigenvalues_of_the_free_rotor_are_counted_apart() {
+    // a free twin rotor: lateral translation of the centre of mass (position and velocity),
+    // axial translation (2), free spin (2); in the lateral plane at standstill also the rigid
+    // tilt (2); spinning, the complex lateral problem keeps one zero for the tilt of the spin
+    // axis (a steady new direction of the angular momentum)
+    for case in 1..=4 {
+        let sys = paper_case(case);
+        let r0 = freerotor::linear::modes(&sys, 0.0).unwrap().rigid_body;
+        assert_eq!(
+            (r0.lateral, r0.axial, r0.torsional),
+            (4, 2, 2),
+            "case {case} at rest"
+        );
+        let r1 = freerotor::linear::modes(&sys, 1000.0).unwrap().rigid_body;
+        assert_eq!(
+            (r1.lateral, r1.axial, r1.torsional),
+            (3, 2, 2),
+            "case {case} spinning"
+        );
+    }
+}
