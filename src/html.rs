@@ -275,22 +275,46 @@ pub fn stability_map_svg(r: &Report) -> Option<String> {
         .iter()
         .map(|p| p.margins.min_decay_rate_1_s)
         .collect();
-    let vmax = vals.iter().map(|v| v.abs()).fold(1e-12, f64::max);
+    // stable and unstable cells are scaled apart (their decay rates may differ by orders of
+    // magnitude), each on a log scale over its own range
+    let range = |pos: bool| {
+        let v: Vec<f64> = vals
+            .iter()
+            .filter(|x| (**x > 0.0) == pos && **x != 0.0)
+            .map(|x| x.abs().log10())
+            .collect();
+        (
+            v.iter().cloned().fold(f64::INFINITY, f64::min),
+            v.iter().cloned().fold(f64::NEG_INFINITY, f64::max),
+        )
+    };
+    let (stable_range, unstable_range) = (range(true), range(false));
     let (gw, gh) = ((W - ML - MR) / nb as f64, (H - MT - MB) / na as f64);
     let mut s = open_svg("stability-map");
     let _ = write!(
         s,
-        r##"<text x="{:.0}" y="18" font-size="14" text-anchor="middle">Stability map: least decay rate at {} rad/s (blue stable, red unstable)</text>"##,
+        r##"<text x="{:.0}" y="18" font-size="14" text-anchor="middle">Stability map: least decay rate at {} rad/s (blue stable, red unstable; log shades)</text>"##,
         W / 2.0,
         fmt(r.study.operating_rad_s)
     );
     for p in &r.points {
         let (ia, ib) = (p.index / nb, p.index % nb);
-        let v = p.margins.min_decay_rate_1_s / vmax;
-        let (red, blue) = if v < 0.0 {
-            (255.0, 255.0 * (1.0 + v))
+        let d = p.margins.min_decay_rate_1_s;
+        let (lo, hi) = if d < 0.0 {
+            unstable_range
         } else {
-            (255.0 * (1.0 - v), 255.0)
+            stable_range
+        };
+        // intensity 0.35 (weakest of its kind) .. 1 (strongest)
+        let t = if d == 0.0 || hi <= lo {
+            1.0
+        } else {
+            0.35 + 0.65 * (d.abs().log10() - lo) / (hi - lo)
+        };
+        let (red, blue) = if d < 0.0 {
+            (255.0, 255.0 * (1.0 - t))
+        } else {
+            (255.0 * (1.0 - t), 255.0)
         };
         let g = red.min(blue);
         let _ = write!(
