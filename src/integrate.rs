@@ -114,6 +114,40 @@ impl<D: Dynamics> ode_solvers::System<f64, DVector<f64>> for Adapter<'_, D> {
     }
 }
 
+/// A DOP853 solver with freerotor's step-size control (Hairer's defaults: safety 0.9, step
+/// ratio between 0.333 and 6, no PI term, the whole span as largest step), shared by
+/// [`integrate`] and the closed loop. `h0 = 0` lets the solver choose the first step.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn dop853<F: ode_solvers::System<f64, DVector<f64>>>(
+    f: F,
+    (t0, t1): (f64, f64),
+    dx: f64,
+    y0: &[f64],
+    (rtol, atol): (f64, f64),
+    h0: f64,
+    max_steps: u32,
+    out: ode_solvers::dop_shared::OutputType,
+) -> ode_solvers::Dop853<f64, DVector<f64>, F> {
+    ode_solvers::Dop853::from_param(
+        f,
+        t0,
+        t1,
+        dx,
+        DVector::from_column_slice(y0),
+        rtol,
+        atol,
+        0.9,
+        0.0,
+        0.333,
+        6.0,
+        (t1 - t0).abs(),
+        h0,
+        max_steps,
+        u32::MAX,
+        out,
+    )
+}
+
 /// Integrates `model` from `y0` at `t0` over `opts.duration_s`, sampled every `opts.sample_dt_s`.
 pub fn integrate<D: Dynamics>(
     model: &D,
@@ -133,22 +167,14 @@ pub fn integrate<D: Dynamics>(
     // step's interpolant and is wrong); samples past `t_end` are dropped below.
     let n_samples = (opts.duration_s / opts.sample_dt_s + 1e-9).floor() as usize;
     let t_stop = t0 + (n_samples as f64 + 0.5) * opts.sample_dt_s;
-    let mut solver = ode_solvers::Dop853::from_param(
+    let mut solver = dop853(
         ad,
-        t0,
-        t_stop,
+        (t0, t_stop),
         opts.sample_dt_s,
-        DVector::from_column_slice(y0),
-        opts.rtol,
-        opts.atol,
-        0.9,
-        0.0,
-        0.333,
-        6.0,
-        (t_stop - t0).abs(),
+        y0,
+        (opts.rtol, opts.atol),
         0.0,
         opts.max_steps,
-        u32::MAX,
         ode_solvers::dop_shared::OutputType::Dense,
     );
     let stats = solver

@@ -16,9 +16,11 @@ use freerotor::element::{Anchor, Damper, DampingFrame};
 use freerotor::linear::{eigenvalues, modes, Direction, LinearModel, ModeKind};
 use freerotor::twin::paper_case;
 use nalgebra::{DVector, Vector3};
-use num_complex::Complex64 as C64;
 use rand::{Rng, SeedableRng};
 use std::path::Path;
+
+mod common;
+use common::match_eigs;
 
 const OMEGA: f64 = 1000.0;
 
@@ -152,32 +154,6 @@ fn issue_5_qp_lateral_layout_gives_projected_force() {
         assert!(f[2].abs() < 1e-9 * want.norm());
         let rel = (got.xy() - want.xy()).norm() / want.xy().norm();
         assert!(rel < 1e-6, "{rel:e}");
-    }
-}
-
-/// Spectra matched one to one (rigid-body cluster apart, as in tests/linear_twin.rs).
-fn match_eigs(a: &[C64], b: &[C64], tol: f64) {
-    assert_eq!(a.len(), b.len());
-    let scale = a.iter().map(|v| v.norm()).fold(0.0, f64::max);
-    let zero = 1e-7 * scale;
-    let a: Vec<C64> = a.iter().copied().filter(|v| v.norm() >= zero).collect();
-    let b: Vec<C64> = b.iter().copied().filter(|v| v.norm() >= zero).collect();
-    assert_eq!(
-        a.len(),
-        b.len(),
-        "different numbers of rigid-body eigenvalues"
-    );
-    let mut used = vec![false; b.len()];
-    for x in &a {
-        let (j, d) = b
-            .iter()
-            .enumerate()
-            .filter(|(j, _)| !used[*j])
-            .map(|(j, y)| (j, (x - y).norm()))
-            .min_by(|p, q| p.1.total_cmp(&q.1))
-            .unwrap();
-        used[j] = true;
-        assert!(d <= tol * x.norm(), "eigenvalue {x} unmatched: {d:e}");
     }
 }
 

@@ -6,34 +6,8 @@ use freerotor::system::Formulation;
 use freerotor::twin::paper_case;
 use num_complex::Complex64 as C64;
 
-/// Matches two spectra. The rigid-body eigenvalues are zero with Jordan blocks (free rotor:
-/// positions grow linearly under constant velocity), which rounding splits by about
-/// `sqrt(eps) * |A|`; those are matched as a cluster: the same number below `1e-7 |λ|max` in each.
-fn match_eigs(a: &[C64], b: &[C64], tol: f64) {
-    assert_eq!(a.len(), b.len());
-    let scale = a.iter().map(|v| v.norm()).fold(0.0, f64::max);
-    let zero = 1e-7 * scale;
-    let za = a.iter().filter(|v| v.norm() < zero).count();
-    let zb = b.iter().filter(|v| v.norm() < zero).count();
-    assert_eq!(za, zb, "different numbers of rigid-body eigenvalues");
-    let a: Vec<C64> = a.iter().copied().filter(|v| v.norm() >= zero).collect();
-    let b: Vec<C64> = b.iter().copied().filter(|v| v.norm() >= zero).collect();
-    let mut used = vec![false; b.len()];
-    for x in &a {
-        let (j, d) = b
-            .iter()
-            .enumerate()
-            .filter(|(j, _)| !used[*j])
-            .map(|(j, y)| (j, (x - y).norm()))
-            .min_by(|p, q| p.1.total_cmp(&q.1))
-            .unwrap();
-        used[j] = true;
-        assert!(
-            d <= tol * x.norm(),
-            "eigenvalue {x} unmatched: nearest differs by {d:e}"
-        );
-    }
-}
+mod common;
+use common::match_eigs;
 
 #[test]
 fn analytic_linearization_equals_numerical_all_cases_several_speeds() {

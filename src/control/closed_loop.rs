@@ -205,22 +205,14 @@ fn segment(
         stop: None,
         bad: None,
     };
-    let mut solver = ode_solvers::Dop853::from_param(
+    let mut solver = crate::integrate::dop853(
         ad,
-        t0,
-        t1,
+        (t0, t1),
         t1 - t0,
-        DVector::from_column_slice(y0),
-        opts.rtol,
-        opts.atol,
-        0.9,
-        0.0,
-        0.333,
-        6.0,
-        t1 - t0,
+        y0,
+        (opts.rtol, opts.atol),
         h0.min(t1 - t0),
         50_000_000,
-        u32::MAX,
         ode_solvers::dop_shared::OutputType::Sparse,
     );
     let stats = solver

@@ -5,6 +5,7 @@ use freerotor::body::RigidBody;
 use freerotor::element::{Anchor, Damper, DampingFrame, Spring};
 use freerotor::system::System;
 use nalgebra::Vector3;
+use num_complex::Complex64 as C64;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -92,4 +93,33 @@ pub fn mixed_system() -> System {
         frame: DampingFrame::Inertial,
     });
     s
+}
+
+/// Matches two spectra. The rigid-body eigenvalues are zero with Jordan blocks (free rotor:
+/// positions grow linearly under constant velocity), which rounding splits by about
+/// `sqrt(eps) * |A|`; those are matched as a cluster: the same number below `1e-7 |λ|max` in each.
+pub fn match_eigs(a: &[C64], b: &[C64], tol: f64) {
+    assert_eq!(a.len(), b.len());
+    let scale = a.iter().map(|v| v.norm()).fold(0.0, f64::max);
+    let zero = 1e-7 * scale;
+    let za = a.iter().filter(|v| v.norm() < zero).count();
+    let zb = b.iter().filter(|v| v.norm() < zero).count();
+    assert_eq!(za, zb, "different numbers of rigid-body eigenvalues");
+    let a: Vec<C64> = a.iter().copied().filter(|v| v.norm() >= zero).collect();
+    let b: Vec<C64> = b.iter().copied().filter(|v| v.norm() >= zero).collect();
+    let mut used = vec![false; b.len()];
+    for x in &a {
+        let (j, d) = b
+            .iter()
+            .enumerate()
+            .filter(|(j, _)| !used[*j])
+            .map(|(j, y)| (j, (x - y).norm()))
+            .min_by(|p, q| p.1.total_cmp(&q.1))
+            .unwrap();
+        used[j] = true;
+        assert!(
+            d <= tol * x.norm(),
+            "eigenvalue {x} unmatched: nearest differs by {d:e}"
+        );
+    }
 }
