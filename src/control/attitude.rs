@@ -116,4 +116,11 @@ impl Controller for AttitudeController {
     fn apply(&self, _kin: &[Kinematics<f64>], ext: &mut [ExternalWrench]) {
         ext[self.spec.carrier].torque_n_m += Vector3::from(self.torque);
     }
+    fn hold(&mut self, command: &[f64]) -> Result<(), String> {
+        let t: [f64; 3] = command
+            .try_into()
+            .map_err(|_| format!("attitude torque: {} values, expected 3", command.len()))?;
+        self.torque = t;
+        Ok(())
+    }
 }

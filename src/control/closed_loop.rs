@@ -124,7 +124,8 @@ impl Scratch {
     }
 }
 
-fn fill_kinematics(sys: &System, y: &[f64], kin: &mut [Kinematics<f64>]) {
+/// Fills the kinematics of every body of `sys` from the state `y`.
+pub fn fill_kinematics(sys: &System, y: &[f64], kin: &mut [Kinematics<f64>]) {
     let nd = sys.n_dof();
     for (i, k) in kin.iter_mut().enumerate() {
         *k = Kinematics::new(&y[6 * i..6 * i + 6], &y[nd + 6 * i..nd + 6 * i + 6]);
@@ -285,25 +286,8 @@ pub fn run_channels(
     channels: &mut [Channel],
     opts: &LoopOptions,
 ) -> Result<ClosedLoopResult, ControlError> {
-    let scratch = RefCell::new(Scratch::new(sys.n_bodies()));
-    let mut res = ClosedLoopResult::default();
-    for c in channels.iter() {
-        res.command_names.extend(c.controller.command_names());
-    }
-    let damper_idx: Vec<usize> = channels
-        .iter()
-        .enumerate()
-        .filter(|(_, c)| !c.controller.sensor_points().is_empty())
-        .map(|(i, _)| i)
-        .collect();
-    for &i in &damper_idx {
-        let n = channels[i].controller.name().to_string();
-        res.qp_names.push(format!("{n}.qp_status"));
-        res.qp_names.push(format!("{n}.qp_solve_s"));
-    }
-    res.fallback_counts = vec![0; damper_idx.len()];
-    res.steps = vec![0; channels.len()];
     if channels.is_empty() {
+        let scratch = RefCell::new(Scratch::new(sys.n_bodies()));
         let plant = Plant {
             system: sys,
             form: opts.form,
@@ -319,85 +303,230 @@ pub fn run_channels(
             ..SimOptions::default()
         };
         let traj = integrate(&plant, 0.0, y0, &so)?;
-        res.commands = vec![Vec::new(); traj.t.len()];
-        res.n_eval = traj.n_eval;
-        res.stopped = traj.stopped.clone();
-        res.traj = traj;
+        let res = ClosedLoopResult {
+            commands: vec![Vec::new(); traj.t.len()],
+            n_eval: traj.n_eval,
+            stopped: traj.stopped.clone(),
+            traj,
+            ..ClosedLoopResult::default()
+        };
         return Ok(res);
     }
-    let periods: Vec<f64> = channels
-        .iter()
-        .map(|c| 1.0 / c.controller.rate_hz())
-        .collect();
-    let mut k_next = vec![0u64; channels.len()];
-    let mut t = 0.0;
-    let mut y = y0.to_vec();
-    let t_end = opts.duration_s;
-    let tol = 1e-9 * periods.iter().cloned().fold(f64::INFINITY, f64::min);
-    let mut h_guess = 0.0;
+    let mut st = Stepper::new(sys, y0, channels, opts.clone());
     loop {
-        // sample the due controllers
-        {
-            let mut s = scratch.borrow_mut();
-            fill_kinematics(sys, &y, &mut s.kin);
-            let mut st = vec![f64::NAN; damper_idx.len()];
-            let mut sv = vec![f64::NAN; damper_idx.len()];
-            for (ci, c) in channels.iter_mut().enumerate() {
-                if (k_next[ci] as f64 * periods[ci] - t).abs() > tol {
-                    continue;
-                }
-                k_next[ci] += 1;
-                res.steps[ci] += 1;
-                let carrier = c.controller.carrier();
-                let m = c.sensor.sample(t, &y[6 * carrier..6 * carrier + 6], &s.kin);
-                let info = c.controller.step(t, m);
-                if let Some(q) = info.qp {
-                    if let Some(di) = damper_idx.iter().position(|&d| d == ci) {
-                        st[di] = q.status.code() as f64;
-                        sv[di] = info.solve_time_s;
-                        if q.fallback {
-                            res.fallback_counts[di] += 1;
-                        }
+        st.sample();
+        if !st.advance()? {
+            break;
+        }
+    }
+    Ok(st.finish())
+}
+
+/// The sampled closed loop one instant at a time: [`Stepper::sample`] runs the controllers due
+/// at the current instant and logs it, [`Stepper::advance`] integrates the plant to the next
+/// instant. [`run_channels`] is `sample`, `advance`, `sample`, … to the end; the ROS 2 plant
+/// (`freerotor ros`) uses the same two calls with commands from outside held in between, so
+/// both produce the same trajectory.
+///
+/// A channel marked *external* ([`Stepper::set_external`]) does not step its controller at its
+/// instants: it keeps the command given to [`Controller::hold`], which the caller sets before
+/// [`Stepper::sample`].
+pub struct Stepper<'s, 'c> {
+    sys: &'s System,
+    channels: &'c mut [Channel],
+    opts: LoopOptions,
+    scratch: RefCell<Scratch>,
+    periods: Vec<f64>,
+    k_next: Vec<u64>,
+    external: Vec<bool>,
+    damper_idx: Vec<usize>,
+    tol: f64,
+    t: f64,
+    y: Vec<f64>,
+    h_guess: f64,
+    res: ClosedLoopResult,
+}
+
+impl<'s, 'c> Stepper<'s, 'c> {
+    /// A loop at `t = 0`, state `y0`, every channel stepping its own controller.
+    ///
+    /// # Panics
+    /// If `channels` is empty (an open loop has no sample instants: use [`run_channels`]).
+    pub fn new(sys: &'s System, y0: &[f64], channels: &'c mut [Channel], opts: LoopOptions) -> Self {
+        assert!(!channels.is_empty(), "a stepper needs at least one channel");
+        let mut res = ClosedLoopResult::default();
+        for c in channels.iter() {
+            res.command_names.extend(c.controller.command_names());
+        }
+        let damper_idx: Vec<usize> = channels
+            .iter()
+            .enumerate()
+            .filter(|(_, c)| !c.controller.sensor_points().is_empty())
+            .map(|(i, _)| i)
+            .collect();
+        for &i in &damper_idx {
+            let n = channels[i].controller.name().to_string();
+            res.qp_names.push(format!("{n}.qp_status"));
+            res.qp_names.push(format!("{n}.qp_solve_s"));
+        }
+        res.fallback_counts = vec![0; damper_idx.len()];
+        res.steps = vec![0; channels.len()];
+        let periods: Vec<f64> = channels
+            .iter()
+            .map(|c| 1.0 / c.controller.rate_hz())
+            .collect();
+        let tol = 1e-9 * periods.iter().cloned().fold(f64::INFINITY, f64::min);
+        let n = channels.len();
+        Self {
+            sys,
+            channels,
+            opts,
+            scratch: RefCell::new(Scratch::new(sys.n_bodies())),
+            periods,
+            k_next: vec![0; n],
+            external: vec![false; n],
+            damper_idx,
+            tol,
+            t: 0.0,
+            y: y0.to_vec(),
+            h_guess: 0.0,
+            res,
+        }
+    }
+
+    /// Marks channel `i` as driven from outside (or not).
+    pub fn set_external(&mut self, i: usize, external: bool) {
+        self.external[i] = external;
+    }
+
+    /// The current instant, s.
+    pub fn t(&self) -> f64 {
+        self.t
+    }
+
+    /// The state at the current instant.
+    pub fn y(&self) -> &[f64] {
+        &self.y
+    }
+
+    /// The channels.
+    pub fn channels(&self) -> &[Channel] {
+        self.channels
+    }
+
+    /// The channels, to hold commands of external ones.
+    pub fn channels_mut(&mut self) -> &mut [Channel] {
+        self.channels
+    }
+
+    /// The log so far.
+    pub fn result(&self) -> &ClosedLoopResult {
+        &self.res
+    }
+
+    /// Whether channel `i` samples at the current instant.
+    pub fn is_due(&self, i: usize) -> bool {
+        (self.k_next[i] as f64 * self.periods[i] - self.t).abs() <= self.tol
+    }
+
+    /// Whether the run has reached its end (no further [`Stepper::advance`]).
+    pub fn at_end(&self) -> bool {
+        self.t >= self.opts.duration_s - self.tol || self.res.stopped.is_some()
+    }
+
+    /// Runs the controllers due now (external ones keep their held command) and logs the
+    /// instant: state, held commands, QP status and solve time.
+    pub fn sample(&mut self) {
+        let mut s = self.scratch.borrow_mut();
+        fill_kinematics(self.sys, &self.y, &mut s.kin);
+        let nd = self.damper_idx.len();
+        let mut st = vec![f64::NAN; nd];
+        let mut sv = vec![f64::NAN; nd];
+        for ci in 0..self.channels.len() {
+            if !self.is_due(ci) {
+                continue;
+            }
+            self.k_next[ci] += 1;
+            self.res.steps[ci] += 1;
+            if self.external[ci] {
+                continue;
+            }
+            let c = &mut self.channels[ci];
+            let carrier = c.controller.carrier();
+            let m = c
+                .sensor
+                .sample(self.t, &self.y[6 * carrier..6 * carrier + 6], &s.kin);
+            let info = c.controller.step(self.t, m);
+            if let Some(q) = info.qp {
+                if let Some(di) = self.damper_idx.iter().position(|&d| d == ci) {
+                    st[di] = q.status.code() as f64;
+                    sv[di] = info.solve_time_s;
+                    if q.fallback {
+                        self.res.fallback_counts[di] += 1;
                     }
                 }
             }
-            res.traj.t.push(t);
-            res.traj.y.push(y.clone());
-            let mut cmd = Vec::with_capacity(res.command_names.len());
-            for c in channels.iter() {
-                cmd.extend_from_slice(c.controller.command());
-            }
-            res.commands.push(cmd);
-            res.qp_status.push(st);
-            res.qp_solve_s.push(sv);
         }
-        if t >= t_end - tol {
-            break;
+        self.res.traj.t.push(self.t);
+        self.res.traj.y.push(self.y.clone());
+        let mut cmd = Vec::with_capacity(self.res.command_names.len());
+        for c in self.channels.iter() {
+            cmd.extend_from_slice(c.controller.command());
         }
-        let t_next = k_next
+        self.res.commands.push(cmd);
+        self.res.qp_status.push(st);
+        self.res.qp_solve_s.push(sv);
+    }
+
+    /// Integrates the plant, with the held commands, to the next sample instant. Returns
+    /// `Ok(false)` (and does nothing) at the end of the run or once it stopped; a stop reason
+    /// (the singularity guard) is kept in the result.
+    pub fn advance(&mut self) -> Result<bool, ControlError> {
+        if self.at_end() {
+            return Ok(false);
+        }
+        let t_next = self
+            .k_next
             .iter()
-            .zip(&periods)
+            .zip(&self.periods)
             .map(|(k, p)| *k as f64 * p)
             .fold(f64::INFINITY, f64::min)
-            .min(t_end);
+            .min(self.opts.duration_s);
         let plant = Plant {
-            system: sys,
-            form: opts.form,
-            phi_y_limit_rad: opts.phi_y_limit_rad,
-            channels,
-            scratch: &scratch,
+            system: self.sys,
+            form: self.opts.form,
+            phi_y_limit_rad: self.opts.phi_y_limit_rad,
+            channels: self.channels,
+            scratch: &self.scratch,
         };
-        let seg = segment(&plant, t, t_next, &y, opts, h_guess)?;
-        res.n_eval += seg.n_eval;
+        let seg = segment(&plant, self.t, t_next, &self.y, &self.opts, self.h_guess)?;
+        self.res.n_eval += seg.n_eval;
         if let Some(stop) = seg.stopped {
-            res.stopped = Some(stop);
-            break;
+            self.res.stopped = Some(stop);
+            return Ok(false);
         }
-        y.copy_from_slice(&seg.y);
-        h_guess = seg.h_next;
-        t = t_next;
+        self.y.copy_from_slice(&seg.y);
+        self.h_guess = seg.h_next;
+        self.t = t_next;
+        Ok(true)
     }
-    Ok(res)
+
+    /// The plant's right-hand side at the current state with the held commands applied.
+    pub fn derivative(&self, dy: &mut [f64]) {
+        let plant = Plant {
+            system: self.sys,
+            form: self.opts.form,
+            phi_y_limit_rad: self.opts.phi_y_limit_rad,
+            channels: self.channels,
+            scratch: &self.scratch,
+        };
+        plant.rhs(self.t, &self.y, dy);
+    }
+
+    /// The log of the run.
+    pub fn finish(self) -> ClosedLoopResult {
+        self.res
+    }
 }
 
 /// Runs the closed loop of a control specification (see [`run_channels`]).

@@ -651,4 +651,16 @@ impl Controller for ActiveDamper {
             ext[ia].torque_n_m -= sa.lever.cross(&f);
         }
     }
+    fn hold(&mut self, command: &[f64]) -> Result<(), String> {
+        if command.len() != self.u.len() {
+            return Err(format!(
+                "damper `{}`: {} forces, expected {} (one per actuator)",
+                self.spec.name,
+                command.len(),
+                self.u.len()
+            ));
+        }
+        self.u.copy_from_slice(command);
+        Ok(())
+    }
 }

@@ -25,6 +25,7 @@ pub mod attitude;
 pub mod closed_loop;
 pub mod config;
 pub mod damper;
+pub mod external;
 pub mod rng;
 pub mod sensor;
 
@@ -97,4 +98,11 @@ pub trait Controller {
     fn command_names(&self) -> Vec<String>;
     /// Adds the wrenches of the held command at the current kinematics to `ext`.
     fn apply(&self, kin: &[Kinematics<f64>], ext: &mut [ExternalWrench]);
+    /// Holds a command computed elsewhere (an external controller over ROS 2) in place of
+    /// the next [`Controller::step`]; same layout as [`Controller::command`]. The default
+    /// refuses: a controller that cannot be driven from outside says so.
+    fn hold(&mut self, command: &[f64]) -> Result<(), String> {
+        let _ = command;
+        Err(format!("controller `{}` cannot be driven from outside", self.name()))
+    }
 }
