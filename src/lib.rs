@@ -26,6 +26,7 @@ pub mod paper;
 pub mod plot;
 pub mod report;
 pub mod reproduce;
+pub mod ros;
 pub mod scalar;
 pub mod study;
 pub mod system;

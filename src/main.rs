@@ -14,6 +14,7 @@ use std::path::{Path, PathBuf};
 
 mod free_cmd;
 mod report_cmd;
+mod ros_cmd;
 
 #[derive(Parser)]
 #[command(
@@ -73,6 +74,31 @@ enum Cmd {
         /// Output format
         #[arg(long, value_enum, default_value_t = Format::Text)]
         format: Format,
+    },
+    /// Runs a free-rotor configuration as a ROS 2 node: state out, commands in.
+    ///
+    /// Publishes per body sensor_msgs/Imu (<body>/imu) and nav_msgs/Odometry (<body>/odom),
+    /// sensor_msgs/JointState with the relative coordinates of connected bodies (joint_states)
+    /// and with the generalized state (state), rosgraph_msgs/Clock (/clock) and
+    /// diagnostic_msgs/DiagnosticArray (/diagnostics). With --external, takes the attitude
+    /// controller's wrench (geometry_msgs/WrenchStamped on cmd/wrench) and each damper's
+    /// actuator forces (std_msgs/Float64MultiArray on cmd/<damper>) from outside, in place of
+    /// the built-in controllers. Honours ROS_DOMAIN_ID, ROS_LOCALHOST_ONLY=1 and
+    /// ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST. Writes trajectory.csv and summary.json into
+    /// --out. See docs/ros2.md and launch_free/README.md.
+    #[command(after_help = "Examples:\n  \
+freerotor ros config/closed_loop_case2.toml --check          the plan: topics, QoS, controllers\n  \
+freerotor ros config/closed_loop_case2.toml --external all & freerotor-controller config/closed_loop_case2.toml\n  \
+freerotor ros config/twin_case2.toml --mode realtime --rate 500 --duration inf\n\n\
+DDS discovery uses UDP multicast: on shared machines run inside an isolated network namespace.")]
+    Ros {
+        /// Configuration file (TOML) with [[body]] tables, optionally [control]
+        config: PathBuf,
+        /// Plant equations
+        #[arg(long, value_enum, default_value_t = ModelArg::Nonlinear)]
+        model: ModelArg,
+        #[command(flatten)]
+        args: freerotor::ros::RosArgs,
     },
     /// Integrates a configuration in time; writes a CSV time history and SVG plots.
     ///
@@ -243,6 +269,20 @@ fn run(cli: Cli) -> Result<()> {
                 return free_cmd::modes(sys, &w, format);
             }
             modes(&cfg, &w, format)
+        }
+        Cmd::Ros {
+            config,
+            model,
+            args,
+        } => {
+            let m = match model {
+                ModelArg::Nonlinear => "nonlinear",
+                ModelArg::SemiLinear => "semi-linear",
+                ModelArg::Linear | ModelArg::LinearDrag => {
+                    bail!("--model: the ROS 2 plant runs the nonlinear or semi-linear model")
+                }
+            };
+            ros_cmd::ros(&config, m, &args)
         }
         Cmd::Simulate {
             config,

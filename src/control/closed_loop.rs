@@ -352,7 +352,12 @@ impl<'s, 'c> Stepper<'s, 'c> {
     ///
     /// # Panics
     /// If `channels` is empty (an open loop has no sample instants: use [`run_channels`]).
-    pub fn new(sys: &'s System, y0: &[f64], channels: &'c mut [Channel], opts: LoopOptions) -> Self {
+    pub fn new(
+        sys: &'s System,
+        y0: &[f64],
+        channels: &'c mut [Channel],
+        opts: LoopOptions,
+    ) -> Self {
         assert!(!channels.is_empty(), "a stepper needs at least one channel");
         let mut res = ClosedLoopResult::default();
         for c in channels.iter() {

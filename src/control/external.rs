@@ -56,10 +56,17 @@ impl Controller for HeldWrench {
         &self.wrench
     }
     fn command_names(&self) -> Vec<String> {
-        ["force_x_n", "force_y_n", "force_z_n", "torque_x_n_m", "torque_y_n_m", "torque_z_n_m"]
-            .iter()
-            .map(|c| format!("{}.{c}", self.name))
-            .collect()
+        [
+            "force_x_n",
+            "force_y_n",
+            "force_z_n",
+            "torque_x_n_m",
+            "torque_y_n_m",
+            "torque_z_n_m",
+        ]
+        .iter()
+        .map(|c| format!("{}.{c}", self.name))
+        .collect()
     }
     fn apply(&self, _kin: &[Kinematics<f64>], ext: &mut [ExternalWrench]) {
         let w = &self.wrench;

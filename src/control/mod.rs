@@ -103,6 +103,9 @@ pub trait Controller {
     /// refuses: a controller that cannot be driven from outside says so.
     fn hold(&mut self, command: &[f64]) -> Result<(), String> {
         let _ = command;
-        Err(format!("controller `{}` cannot be driven from outside", self.name()))
+        Err(format!(
+            "controller `{}` cannot be driven from outside",
+            self.name()
+        ))
     }
 }

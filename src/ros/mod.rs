@@ -1,0 +1,806 @@
+//! The free-rotor plant as a ROS 2 node (`freerotor ros`), and what an external controller
+//! needs to talk to it.
+//!
+//! This module is the part that does not need DDS: the message layouts ([`msg`]), the plan of
+//! a node (topic names after the namespace and the remappings, QoS, which controllers are
+//! external: [`Plan`]), and the checks every incoming command passes before it can reach the
+//! plant ([`check_wrench`], [`check_array`]). The DDS side (cargo feature `ros2`, through the
+//! `ros2-client` crate) is [`node`] for the plant and [`client`] for external controllers.
+//! `docs/ros2.md` describes the topics, the two modes and the conventions.
+
+pub mod msg;
+
+#[cfg(feature = "ros2")]
+pub mod client;
+#[cfg(feature = "ros2")]
+pub mod node;
+
+use serde::Serialize;
+use std::collections::BTreeMap;
+
+/// How the plant advances.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Mode {
+    /// One control period only once the commands for it have arrived; `/clock` published.
+    Lockstep,
+    /// Paced by the wall clock, holding the last command; a watchdog zeroes stale commands.
+    Realtime,
+}
+
+/// The clock incoming stamps are compared with.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum StampClock {
+    /// The plant's simulated time (what it publishes on `/clock`; `use_sim_time` nodes).
+    Sim,
+    /// The system (wall) clock, nanoseconds since the Unix epoch.
+    System,
+}
+
+/// QoS of the published state topics.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum StateQos {
+    /// Reliable, volatile, keep last 10 (ROS 2 default).
+    Reliable,
+    /// ROS 2 sensor-data QoS: best effort, volatile, keep last 5.
+    SensorData,
+}
+
+/// A topic of the node.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct TopicPlan {
+    /// Name in the node's code (relative unless it starts with `/`).
+    pub key: String,
+    /// Fully qualified name after namespace and remapping.
+    pub name: String,
+    /// ROS 2 type, `package/msg/Type`.
+    pub msg_type: String,
+    /// `publish` or `subscribe`.
+    pub direction: &'static str,
+    /// QoS in words.
+    pub qos: String,
+}
+
+/// Errors of the ROS 2 layer.
+#[derive(Debug, thiserror::Error)]
+pub enum RosError {
+    /// A command-line value is invalid.
+    #[error("{option}: {message}")]
+    Option {
+        /// The option.
+        option: String,
+        /// What is wrong and what is allowed.
+        message: String,
+    },
+    /// The DDS layer failed.
+    #[error("ROS 2: {0}")]
+    Dds(String),
+    /// A lockstep peer did not answer.
+    #[error("lockstep: {0}")]
+    Timeout(String),
+    /// The closed loop failed.
+    #[error(transparent)]
+    Control(#[from] crate::control::ControlError),
+    /// Writing the outputs failed.
+    #[error("cannot write `{path}`: {source}")]
+    Io {
+        /// The path.
+        path: String,
+        /// The cause.
+        source: std::io::Error,
+    },
+}
+
+fn opt_err(option: &str, message: impl Into<String>) -> RosError {
+    RosError::Option {
+        option: option.to_string(),
+        message: message.into(),
+    }
+}
+
+/// Whether `s` is a valid ROS 2 name token (`[A-Za-z_][A-Za-z0-9_]*`, no `__`).
+pub fn is_token(s: &str) -> bool {
+    let mut c = s.chars();
+    matches!(c.next(), Some(ch) if ch.is_ascii_alphabetic() || ch == '_')
+        && s.chars().all(|ch| ch.is_ascii_alphanumeric() || ch == '_')
+        && !s.contains("__")
+}
+
+/// A body or damper name made a ROS 2 name token: characters outside `[A-Za-z0-9_]` become
+/// `_`, a leading digit gets a `_` before it.
+pub fn token_of(name: &str) -> String {
+    let mut t: String = name
+        .chars()
+        .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
+        .collect();
+    while t.contains("__") {
+        t = t.replace("__", "_");
+    }
+    if t.is_empty() || t.starts_with(|c: char| c.is_ascii_digit()) {
+        t.insert(0, 'n');
+    }
+    t
+}
+
+/// Checks a namespace (`/` or `/a/b`).
+pub fn check_namespace(ns: &str) -> Result<String, RosError> {
+    if ns == "/" {
+        return Ok(ns.to_string());
+    }
+    let body = ns.strip_prefix('/').unwrap_or(ns);
+    let body = body.strip_suffix('/').unwrap_or(body);
+    if body.split('/').all(is_token) {
+        Ok(format!("/{body}"))
+    } else {
+        Err(opt_err(
+            "--namespace",
+            format!(
+                "`{ns}` is not a ROS 2 namespace: `/` or `/a/b` with tokens [A-Za-z_][A-Za-z0-9_]*"
+            ),
+        ))
+    }
+}
+
+/// Parses `FROM:=TO` remappings.
+pub fn parse_remaps(remaps: &[String]) -> Result<BTreeMap<String, String>, RosError> {
+    let mut out = BTreeMap::new();
+    for r in remaps {
+        let (from, to) = r.split_once(":=").ok_or_else(|| {
+            opt_err(
+                "--remap",
+                format!("`{r}`: expected FROM:=TO, e.g. joint_states:=/plant/joints"),
+            )
+        })?;
+        for part in [from, to] {
+            let body = part.trim_start_matches('/');
+            if body.is_empty() || !body.split('/').all(is_token) {
+                return Err(opt_err(
+                    "--remap",
+                    format!("`{r}`: `{part}` is not a topic name (tokens [A-Za-z_][A-Za-z0-9_]* joined by `/`)"),
+                ));
+            }
+        }
+        out.insert(from.to_string(), to.to_string());
+    }
+    Ok(out)
+}
+
+/// Resolves a topic key under a namespace, then applies the remappings (matched on the key or
+/// on the resolved name).
+pub fn resolve(key: &str, namespace: &str, remaps: &BTreeMap<String, String>) -> String {
+    let full = |k: &str| {
+        if k.starts_with('/') {
+            k.to_string()
+        } else if namespace == "/" {
+            format!("/{k}")
+        } else {
+            format!("{namespace}/{k}")
+        }
+    };
+    let resolved = full(key);
+    match remaps.get(key).or_else(|| remaps.get(&resolved)) {
+        Some(to) => full(to),
+        None => resolved,
+    }
+}
+
+/// The topic keys of a system: per body `<body>/imu` and `<body>/odom`, and the shared ones.
+pub mod keys {
+    /// Generalized state (`sensor_msgs/msg/JointState`: coordinates and rates of every body).
+    pub const STATE: &str = "state";
+    /// Relative coordinates between connected bodies.
+    pub const JOINTS: &str = "joint_states";
+    /// Simulated time.
+    pub const CLOCK: &str = "/clock";
+    /// Diagnostics.
+    pub const DIAGNOSTICS: &str = "/diagnostics";
+    /// External wrench on the carrier.
+    pub const WRENCH: &str = "cmd/wrench";
+    /// IMU of a body.
+    pub fn imu(body: &str) -> String {
+        format!("{}/imu", super::token_of(body))
+    }
+    /// Odometry of a body.
+    pub fn odom(body: &str) -> String {
+        format!("{}/odom", super::token_of(body))
+    }
+    /// Actuator forces of a damper.
+    pub fn damper(name: &str) -> String {
+        format!("cmd/{}", super::token_of(name))
+    }
+}
+
+/// Everything the node will do, resolved from the configuration and the command line; printed
+/// by `freerotor ros --check`.
+#[derive(Clone, Debug, Serialize)]
+pub struct Plan {
+    /// Node name.
+    pub node_name: String,
+    /// Namespace.
+    pub namespace: String,
+    /// Mode.
+    pub mode: Mode,
+    /// Control (publishing) rate, Hz.
+    pub rate_hz: f64,
+    /// Simulated duration, s (infinite: until stopped).
+    pub duration_s: f64,
+    /// DDS domain (`ROS_DOMAIN_ID`).
+    pub domain_id: u16,
+    /// DDS restricted to the loopback interface (`ROS_LOCALHOST_ONLY=1` or
+    /// `ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`).
+    pub localhost_only: bool,
+    /// Built-in controllers that run in the plant.
+    pub builtin: Vec<String>,
+    /// Controllers whose commands come over ROS 2.
+    pub external: Vec<String>,
+    /// Age after which a held external command is zeroed (real time), s.
+    pub stale_after_s: f64,
+    /// Stamps older than this are rejected, s.
+    pub max_stamp_age_s: f64,
+    /// Stamps further ahead than this are rejected, s.
+    pub max_stamp_lead_s: f64,
+    /// Clock the stamps are compared with.
+    pub stamp_clock: StampClock,
+    /// Topics.
+    pub topics: Vec<TopicPlan>,
+}
+
+impl Plan {
+    /// The resolved name of a topic key.
+    pub fn topic(&self, key: &str) -> &str {
+        self.topics
+            .iter()
+            .find(|t| t.key == key)
+            .map(|t| t.name.as_str())
+            .unwrap_or("")
+    }
+}
+
+/// Reads `ROS_DOMAIN_ID` (0 when unset) and whether discovery is restricted to localhost.
+pub fn ros_env() -> Result<(u16, bool), RosError> {
+    let domain = match std::env::var("ROS_DOMAIN_ID") {
+        Ok(s) if !s.trim().is_empty() => s
+            .trim()
+            .parse::<u16>()
+            .ok()
+            .filter(|d| *d <= 232)
+            .ok_or_else(|| {
+                opt_err(
+                    "ROS_DOMAIN_ID",
+                    format!("`{s}`: expected an integer in 0..=232"),
+                )
+            })?,
+        _ => 0,
+    };
+    let localhost = std::env::var("ROS_LOCALHOST_ONLY")
+        .map(|v| v.trim() == "1")
+        .unwrap_or(false)
+        || std::env::var("ROS_AUTOMATIC_DISCOVERY_RANGE")
+            .map(|v| v.trim().eq_ignore_ascii_case("LOCALHOST"))
+            .unwrap_or(false);
+    Ok((domain, localhost))
+}
+
+/// Why an incoming command was rejected.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Reject {
+    /// A NaN or infinite value.
+    NonFinite,
+    /// An array of the wrong length.
+    WrongLength,
+    /// A stamp ahead of the plant's clock by more than the allowed lead.
+    FromFuture,
+    /// A stamp older than the allowed age.
+    TooOld,
+    /// A wrench in a frame other than `world` or the carrier's.
+    UnknownFrame,
+}
+
+impl Reject {
+    /// All reasons, in report order.
+    pub const ALL: [Reject; 5] = [
+        Reject::NonFinite,
+        Reject::WrongLength,
+        Reject::FromFuture,
+        Reject::TooOld,
+        Reject::UnknownFrame,
+    ];
+
+    /// Snake-case name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Reject::NonFinite => "non_finite",
+            Reject::WrongLength => "wrong_length",
+            Reject::FromFuture => "from_future",
+            Reject::TooOld => "too_old",
+            Reject::UnknownFrame => "unknown_frame",
+        }
+    }
+}
+
+/// Limits for stamps, in nanoseconds of the stamp clock.
+#[derive(Clone, Copy, Debug)]
+pub struct StampLimits {
+    /// Oldest accepted age.
+    pub max_age_ns: i64,
+    /// Largest accepted lead.
+    pub max_lead_ns: i64,
+}
+
+/// Checks a wrench command against the plant's clock `now_ns`; returns
+/// `[F; T]` in inertial (world) axes. `carrier_frame` is the carrier's frame id, `r_carrier`
+/// its world → body rotation (a wrench given in body axes is turned into world axes).
+pub fn check_wrench(
+    m: &msg::WrenchStamped,
+    now_ns: i64,
+    limits: StampLimits,
+    carrier_frame: &str,
+    r_carrier: &nalgebra::Matrix3<f64>,
+) -> Result<[f64; 6], Reject> {
+    let f = m.wrench.force.to_array();
+    let t = m.wrench.torque.to_array();
+    if f.iter().chain(&t).any(|v| !v.is_finite()) {
+        return Err(Reject::NonFinite);
+    }
+    let stamp = m.header.stamp.nanos();
+    if stamp > now_ns + limits.max_lead_ns {
+        return Err(Reject::FromFuture);
+    }
+    if stamp < now_ns - limits.max_age_ns {
+        return Err(Reject::TooOld);
+    }
+    let frame = m.header.frame_id.trim_start_matches('/');
+    let (f, t) = if frame.is_empty() || frame == "world" {
+        (nalgebra::Vector3::from(f), nalgebra::Vector3::from(t))
+    } else if frame == carrier_frame {
+        let rt = r_carrier.transpose();
+        (
+            rt * nalgebra::Vector3::from(f),
+            rt * nalgebra::Vector3::from(t),
+        )
+    } else {
+        return Err(Reject::UnknownFrame);
+    };
+    Ok([f.x, f.y, f.z, t.x, t.y, t.z])
+}
+
+/// Checks an actuator-force command of a damper with `n` actuators.
+pub fn check_array(m: &msg::Float64MultiArray, n: usize) -> Result<Vec<f64>, Reject> {
+    if m.data.len() != n {
+        return Err(Reject::WrongLength);
+    }
+    if m.data.iter().any(|v| !v.is_finite()) {
+        return Err(Reject::NonFinite);
+    }
+    Ok(m.data.clone())
+}
+
+/// Rejected commands, per input and reason.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct RejectCounts(pub BTreeMap<String, BTreeMap<&'static str, u64>>);
+
+impl RejectCounts {
+    /// Counts one rejection.
+    pub fn add(&mut self, input: &str, r: Reject) {
+        *self
+            .0
+            .entry(input.to_string())
+            .or_default()
+            .entry(r.name())
+            .or_default() += 1;
+    }
+
+    /// Total over every input and reason.
+    pub fn total(&self) -> u64 {
+        self.0.values().flat_map(|m| m.values()).sum()
+    }
+}
+
+/// Percentiles `p` (0..=1) of samples, by the nearest-rank rule on the sorted values.
+pub fn percentile(sorted: &[f64], p: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    let i = ((sorted.len() as f64 - 1.0) * p).round() as usize;
+    sorted[i.min(sorted.len() - 1)]
+}
+
+/// Command-line settings of `freerotor ros` (the plant node).
+#[derive(Clone, Debug, clap::Args)]
+pub struct RosArgs {
+    /// Lockstep (deterministic, waits for each period's commands) or real time (wall clock).
+    #[arg(long, value_enum, default_value = "lockstep")]
+    pub mode: Mode,
+    /// Control rate, Hz: one state publication and one command per period
+    /// [default: the fastest controller of the configuration, else 1000]
+    #[arg(long)]
+    pub rate: Option<f64>,
+    /// Simulated time, s; `inf` runs until stopped [default: the configuration's duration]
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// Node name.
+    #[arg(long, default_value = "freerotor_plant")]
+    pub node_name: String,
+    /// Namespace of the node's relative topics.
+    #[arg(long, default_value = "/")]
+    pub namespace: String,
+    /// Topic remapping FROM:=TO (repeatable), e.g. `--remap joint_states:=/sc/joints`.
+    #[arg(long = "remap", value_name = "FROM:=TO")]
+    pub remaps: Vec<String>,
+    /// Switch a built-in controller off and take its commands over ROS 2: `attitude`, a
+    /// damper's name, or `all` (repeatable).
+    #[arg(long = "external", value_name = "CONTROLLER")]
+    pub external: Vec<String>,
+    /// QoS of the published state topics (the generalized `state` topic used by lockstep
+    /// controllers stays reliable).
+    #[arg(long, value_enum, default_value = "reliable")]
+    pub state_qos: StateQos,
+    /// Real time: a held external command older than this is zeroed (watchdog), s.
+    #[arg(long, default_value_t = 0.05)]
+    pub stale_after: f64,
+    /// Reject command stamps older than this, s.
+    #[arg(long, default_value_t = 0.5)]
+    pub max_stamp_age: f64,
+    /// Reject command stamps ahead of the plant's clock by more than this, s.
+    #[arg(long, default_value_t = 0.001)]
+    pub max_stamp_lead: f64,
+    /// Clock the command stamps are compared with.
+    #[arg(long, value_enum, default_value = "sim")]
+    pub stamp_clock: StampClock,
+    /// Seconds to wait for the external controllers to be discovered, and (lockstep) for each
+    /// period's commands.
+    #[arg(long, default_value_t = 30.0)]
+    pub timeout: f64,
+    /// Real time: run the stepping thread under SCHED_FIFO at this priority (1-99; needs
+    /// CAP_SYS_NICE or `ulimit -r`), with memory locked when allowed; the DDS threads keep the
+    /// normal policy.
+    #[arg(long, value_name = "1-99")]
+    pub rt_priority: Option<i32>,
+    /// Folder for the trajectory (CSV) and the run summary (JSON).
+    #[arg(long, default_value = "out/ros")]
+    pub out: std::path::PathBuf,
+    /// Print the plan (topics, QoS, controllers) as JSON and exit without starting DDS.
+    #[arg(long)]
+    pub check: bool,
+}
+
+/// The plan of the plant node for a system, its control specification and the command line.
+pub fn plan(
+    sys: &crate::system::System,
+    spec: Option<&crate::control::config::ControlSpec>,
+    default_duration_s: f64,
+    args: &RosArgs,
+) -> Result<Plan, RosError> {
+    let namespace = check_namespace(&args.namespace)?;
+    if !is_token(&args.node_name) {
+        return Err(opt_err(
+            "--node-name",
+            format!("`{}`: a token [A-Za-z_][A-Za-z0-9_]*", args.node_name),
+        ));
+    }
+    let remaps = parse_remaps(&args.remaps)?;
+    let mut builtin = Vec::new();
+    if let Some(s) = spec {
+        if s.attitude.is_some() {
+            builtin.push("attitude".to_string());
+        }
+        builtin.extend(s.dampers.iter().map(|d| d.name.clone()));
+    }
+    let mut external = Vec::new();
+    for e in &args.external {
+        if e == "all" {
+            external.push("attitude".to_string());
+            if let Some(s) = spec {
+                external.extend(s.dampers.iter().map(|d| d.name.clone()));
+            }
+        } else if e == "attitude" || spec.is_some_and(|s| s.dampers.iter().any(|d| &d.name == e)) {
+            external.push(e.clone());
+        } else {
+            let dampers: Vec<&str> = spec
+                .map(|s| s.dampers.iter().map(|d| d.name.as_str()).collect())
+                .unwrap_or_default();
+            return Err(opt_err(
+                "--external",
+                format!(
+                    "`{e}` names no controller; allowed: attitude, all{}",
+                    dampers.iter().map(|d| format!(", {d}")).collect::<String>()
+                ),
+            ));
+        }
+    }
+    external.sort();
+    external.dedup();
+    builtin.retain(|b| !external.contains(b));
+    let fastest = spec
+        .map(|s| {
+            s.attitude
+                .iter()
+                .map(|a| a.rate_hz)
+                .chain(s.dampers.iter().map(|d| d.rate_hz))
+                .fold(0.0, f64::max)
+        })
+        .filter(|r| *r > 0.0)
+        .unwrap_or(1000.0);
+    let rate_hz = args.rate.unwrap_or(fastest);
+    if !(rate_hz.is_finite() && rate_hz > 0.0 && rate_hz <= 100_000.0) {
+        return Err(opt_err(
+            "--rate",
+            format!("{rate_hz}: allowed 0 < rate <= 100000 Hz"),
+        ));
+    }
+    let duration_s = args.duration.unwrap_or(default_duration_s);
+    if duration_s.is_nan() || duration_s <= 0.0 {
+        return Err(opt_err(
+            "--duration",
+            format!("{duration_s}: allowed > 0 s (or inf)"),
+        ));
+    }
+    if duration_s.is_infinite() && args.mode == Mode::Lockstep && external.is_empty() {
+        return Err(opt_err(
+            "--duration",
+            "inf in lockstep with no external controller would run flat out forever; give a duration",
+        ));
+    }
+    for (opt, v) in [
+        ("--stale-after", args.stale_after),
+        ("--max-stamp-age", args.max_stamp_age),
+        ("--timeout", args.timeout),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(opt_err(opt, format!("{v}: allowed > 0 s")));
+        }
+    }
+    if let Some(p) = args.rt_priority {
+        if !(1..=99).contains(&p) {
+            return Err(opt_err("--rt-priority", format!("{p}: allowed 1..=99")));
+        }
+    }
+    if !(args.max_stamp_lead.is_finite() && args.max_stamp_lead >= 0.0) {
+        return Err(opt_err(
+            "--max-stamp-lead",
+            format!("{}: allowed >= 0 s", args.max_stamp_lead),
+        ));
+    }
+    let (domain_id, localhost_only) = ros_env()?;
+    let state_qos = match args.state_qos {
+        StateQos::Reliable => "reliable, volatile, keep last 10",
+        StateQos::SensorData => "best effort, volatile, keep last 5 (sensor data)",
+    };
+    let reliable = "reliable, volatile, keep last 10";
+    let mut topics = Vec::new();
+    let mut push = |key: String, ty: &str, dir: &'static str, qos: &str| {
+        topics.push(TopicPlan {
+            name: resolve(&key, &namespace, &remaps),
+            key,
+            msg_type: ty.to_string(),
+            direction: dir,
+            qos: qos.to_string(),
+        });
+    };
+    for b in &sys.bodies {
+        push(
+            keys::imu(&b.name),
+            "sensor_msgs/msg/Imu",
+            "publish",
+            state_qos,
+        );
+        push(
+            keys::odom(&b.name),
+            "nav_msgs/msg/Odometry",
+            "publish",
+            state_qos,
+        );
+    }
+    push(
+        keys::JOINTS.into(),
+        "sensor_msgs/msg/JointState",
+        "publish",
+        state_qos,
+    );
+    push(
+        keys::STATE.into(),
+        "sensor_msgs/msg/JointState",
+        "publish",
+        reliable,
+    );
+    push(
+        keys::CLOCK.into(),
+        "rosgraph_msgs/msg/Clock",
+        "publish",
+        reliable,
+    );
+    push(
+        keys::DIAGNOSTICS.into(),
+        "diagnostic_msgs/msg/DiagnosticArray",
+        "publish",
+        reliable,
+    );
+    for e in &external {
+        if e == "attitude" {
+            push(
+                keys::WRENCH.into(),
+                "geometry_msgs/msg/WrenchStamped",
+                "subscribe",
+                reliable,
+            );
+        } else {
+            push(
+                keys::damper(e),
+                "std_msgs/msg/Float64MultiArray",
+                "subscribe",
+                reliable,
+            );
+        }
+    }
+    let mut seen = BTreeMap::new();
+    for t in &topics {
+        if let Some(k) = seen.insert(t.name.clone(), t.key.clone()) {
+            return Err(opt_err(
+                "--remap",
+                format!("`{}` and `{}` both resolve to `{}`", k, t.key, t.name),
+            ));
+        }
+    }
+    Ok(Plan {
+        node_name: args.node_name.clone(),
+        namespace,
+        mode: args.mode,
+        rate_hz,
+        duration_s,
+        domain_id,
+        localhost_only,
+        builtin,
+        external,
+        stale_after_s: args.stale_after,
+        max_stamp_age_s: args.max_stamp_age,
+        max_stamp_lead_s: args.max_stamp_lead,
+        stamp_clock: args.stamp_clock,
+        topics,
+    })
+}
+
+/// The plant's channels for a plan: the built-in controllers of `spec` in the order of
+/// [`crate::control::closed_loop::channels`] (so their noise seeds are those of an in-process
+/// run), the attitude controller replaced by a held wrench when it is external, external
+/// dampers at the plan's rate; when nothing samples at the plan's rate a zero wrench keeps the
+/// period grid. Returns the channels and which are external.
+pub fn plant_channels(
+    spec: Option<&crate::control::config::ControlSpec>,
+    plan: &Plan,
+) -> Result<(Vec<crate::control::closed_loop::Channel>, Vec<bool>), RosError> {
+    use crate::control::closed_loop::{channels, Channel};
+    use crate::control::external::HeldWrench;
+    use crate::control::sensor::Sensor;
+    let held = |carrier: usize| {
+        let c = HeldWrench::new("wrench", plan.rate_hz, carrier);
+        Channel {
+            sensor: Sensor::new(carrier, Vec::new(), Default::default(), 0),
+            controller: Box::new(c),
+        }
+    };
+    let Some(spec) = spec else {
+        let ext = plan.external.iter().any(|e| e == "attitude");
+        return Ok((vec![held(0)], vec![ext]));
+    };
+    let mut spec = spec.clone();
+    for d in spec.dampers.iter_mut() {
+        if plan.external.contains(&d.name) {
+            d.rate_hz = plan.rate_hz;
+        }
+    }
+    let ext_att = plan.external.iter().any(|e| e == "attitude");
+    let mut ch = channels(&spec)?;
+    let mut external = Vec::with_capacity(ch.len());
+    let mut k = 0;
+    if spec.attitude.is_some() {
+        if ext_att {
+            ch[0] = held(spec.carrier);
+        }
+        external.push(ext_att);
+        k = 1;
+    }
+    for d in &spec.dampers {
+        external.push(plan.external.contains(&d.name));
+        k += 1;
+    }
+    debug_assert_eq!(k, ch.len());
+    if spec.attitude.is_none() && ext_att {
+        ch.insert(0, held(spec.carrier));
+        external.insert(0, true);
+    }
+    let on_grid = ch
+        .iter()
+        .any(|c| (c.controller.rate_hz() - plan.rate_hz).abs() <= 1e-9 * plan.rate_hz);
+    if !on_grid || ch.is_empty() {
+        ch.push(held(spec.carrier));
+        external.push(false);
+    }
+    Ok((ch, external))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_resolve_under_namespace_and_remaps() {
+        let r =
+            parse_remaps(&["joint_states:=joints".into(), "/clock:=/sim/clock".into()]).unwrap();
+        assert_eq!(resolve("body1/imu", "/", &r), "/body1/imu");
+        assert_eq!(resolve("body1/imu", "/sc", &r), "/sc/body1/imu");
+        assert_eq!(resolve("joint_states", "/sc", &r), "/sc/joints");
+        assert_eq!(resolve("/clock", "/sc", &r), "/sim/clock");
+        assert!(parse_remaps(&["a=b".into()]).is_err());
+        assert!(parse_remaps(&["a:=b c".into()]).is_err());
+        assert_eq!(check_namespace("sc/").unwrap(), "/sc");
+        assert!(check_namespace("/1x").is_err());
+        assert_eq!(token_of("kt_x+"), "kt_x_");
+        assert_eq!(token_of("2nd body"), "n2nd_body");
+    }
+
+    #[test]
+    fn malformed_commands_are_rejected() {
+        let lim = StampLimits {
+            max_age_ns: 500_000_000,
+            max_lead_ns: 1_000_000,
+        };
+        let r = nalgebra::Matrix3::identity();
+        let mut w = msg::WrenchStamped::default();
+        w.header.stamp = msg::Time::from_nanos(2_000_000_000);
+        let now = 2_000_000_000;
+        assert!(check_wrench(&w, now, lim, "body1", &r).is_ok());
+        w.wrench.torque.y = f64::NAN;
+        assert_eq!(
+            check_wrench(&w, now, lim, "body1", &r),
+            Err(Reject::NonFinite)
+        );
+        w.wrench.torque.y = 0.0;
+        w.wrench.force.x = f64::INFINITY;
+        assert_eq!(
+            check_wrench(&w, now, lim, "body1", &r),
+            Err(Reject::NonFinite)
+        );
+        w.wrench.force.x = 1.0;
+        w.header.stamp = msg::Time::from_nanos(now + 2_000_000);
+        assert_eq!(
+            check_wrench(&w, now, lim, "body1", &r),
+            Err(Reject::FromFuture)
+        );
+        w.header.stamp = msg::Time::from_nanos(now - 600_000_000);
+        assert_eq!(check_wrench(&w, now, lim, "body1", &r), Err(Reject::TooOld));
+        w.header.stamp = msg::Time::from_nanos(now);
+        w.header.frame_id = "elsewhere".into();
+        assert_eq!(
+            check_wrench(&w, now, lim, "body1", &r),
+            Err(Reject::UnknownFrame)
+        );
+        let a = msg::Float64MultiArray::vector("actuator", vec![1.0, 2.0, 3.0]);
+        assert_eq!(check_array(&a, 4), Err(Reject::WrongLength));
+        assert_eq!(check_array(&a, 3), Ok(vec![1.0, 2.0, 3.0]));
+        let b = msg::Float64MultiArray::vector("actuator", vec![1.0, f64::NAN, 3.0]);
+        assert_eq!(check_array(&b, 3), Err(Reject::NonFinite));
+    }
+
+    #[test]
+    fn a_body_frame_wrench_turns_into_world_axes() {
+        let lim = StampLimits {
+            max_age_ns: 1,
+            max_lead_ns: 1,
+        };
+        // body frame turned by +90 deg about z: world x is body -y
+        let r = nalgebra::Rotation3::from_axis_angle(
+            &nalgebra::Vector3::z_axis(),
+            0.5 * std::f64::consts::PI,
+        )
+        .matrix()
+        .transpose();
+        let mut w = msg::WrenchStamped::default();
+        w.header.frame_id = "body1".into();
+        w.wrench.force.x = 1.0;
+        let out = check_wrench(&w, 0, lim, "body1", &r).unwrap();
+        assert!((out[0] - 0.0).abs() < 1e-15 && (out[1] - 1.0).abs() < 1e-15);
+    }
+}

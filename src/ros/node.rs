@@ -1,0 +1,833 @@
+//! The plant node (`freerotor ros`): the closed loop of [`crate::control::closed_loop::Stepper`]
+//! with the external controllers' commands taken from ROS 2 topics, in lockstep or in real
+//! time.
+//!
+//! Each period, at the instant `t_k = k / rate`:
+//! * *lockstep*: the node publishes the state at `t_k` (and `/clock = t_k`), then waits until
+//!   every external controller has sent its command for `t_k` (a wrench stamped `t_k`, the next
+//!   valid actuator array), holds them, samples the built-in controllers and integrates to
+//!   `t_{k+1}`. The trajectory is the in-process closed loop's, step for step.
+//! * *real time*: the node sleeps to the wall-clock deadline `T₀ + k / rate`, takes every
+//!   command that arrived, holds the latest valid one of each controller, zeroes any older
+//!   than `--stale-after` (the watchdog), publishes and integrates. A period whose work ends
+//!   after the next deadline is a *missed period*.
+//!
+//! Every incoming command passes [`super::check_wrench`] / [`super::check_array`]; a rejected
+//! one is counted, reported in the diagnostics and never held.
+
+use super::client::{drain, publish, reliable_qos, state_qos, RosNode, Waker};
+use super::msg::{self, Header, RosMessage, Time};
+use super::{
+    check_array, check_wrench, keys, Mode, Plan, RejectCounts, RosError, StampClock, StampLimits,
+};
+use crate::body::Kinematics;
+use crate::control::closed_loop::{Channel, LoopOptions, Stepper};
+use crate::element::{Anchor, Relative};
+use crate::report::write_atomic;
+use crate::system::{Formulation, System};
+use nalgebra::Vector3;
+use ros2_client::Publisher;
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+/// What a plant run did, written to `summary.json`.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct Summary {
+    /// Mode.
+    pub mode: String,
+    /// Control rate, Hz.
+    pub rate_hz: f64,
+    /// Periods run (state publications).
+    pub periods: u64,
+    /// Simulated time reached, s.
+    pub sim_time_s: f64,
+    /// Wall-clock time of the stepping (discovery excluded), s.
+    pub wall_s: f64,
+    /// Periods per wall-clock second.
+    pub periods_per_s: f64,
+    /// Real time: periods whose work ended after the next deadline.
+    pub missed_periods: u64,
+    /// Real time: lateness of the period starts behind their deadlines, µs (50th, 99th
+    /// percentile, maximum).
+    pub lateness_us: [f64; 3],
+    /// Accepted commands per input.
+    pub accepted: BTreeMap<String, u64>,
+    /// Rejected commands per input and reason.
+    pub rejected: RejectCounts,
+    /// Lockstep: valid wrenches stamped for an earlier period, ignored.
+    pub late: u64,
+    /// Samples that did not decode.
+    pub undecodable: u64,
+    /// Real time: times the watchdog zeroed a stale command, per input.
+    pub watchdog_zeroed: BTreeMap<String, u64>,
+    /// Real time: whether each input was stale at the end.
+    pub stale_at_end: BTreeMap<String, bool>,
+    /// QP fallbacks of the built-in dampers.
+    pub qp_fallbacks: Vec<u64>,
+    /// Why the run stopped early, if it did.
+    pub stopped: Option<String>,
+}
+
+/// A command as it arrived, before the checks.
+enum Raw {
+    Wrench(msg::WrenchStamped),
+    Array(msg::Float64MultiArray),
+}
+
+/// A subscription of the I/O thread.
+enum Input {
+    Wrench(ros2_client::Subscription<msg::WrenchStamped>),
+    Array(ros2_client::Subscription<msg::Float64MultiArray>),
+}
+
+/// An external command input, as the stepping thread sees it.
+struct External {
+    name: String,
+    channel: usize,
+    n: usize,
+    last_ok: Option<Instant>,
+    stale: bool,
+}
+
+/// What the stepping thread asks the I/O thread to publish.
+enum ToIo {
+    State {
+        stamp: Time,
+        y: Vec<f64>,
+        dy: Vec<f64>,
+        diag: Option<msg::DiagnosticArray>,
+    },
+    Stop,
+}
+
+/// Pairs of connected bodies (by the springs and dampers), in order of first appearance.
+fn body_pairs(sys: &System) -> Vec<(usize, usize)> {
+    let mut out = Vec::new();
+    let ends = sys
+        .springs
+        .iter()
+        .map(|s| (&s.a, &s.b))
+        .chain(sys.dampers.iter().map(|d| (&d.a, &d.b)));
+    for (a, b) in ends {
+        if let (Anchor::Body(i, _), Anchor::Body(j, _)) = (a, b) {
+            let p = ((*i).min(*j), (*i).max(*j));
+            if p.0 != p.1 && !out.contains(&p) {
+                out.push(p);
+            }
+        }
+    }
+    out
+}
+
+struct Outputs {
+    imu: Vec<Publisher<msg::Imu>>,
+    odom: Vec<Publisher<msg::Odometry>>,
+    joints: Publisher<msg::JointState>,
+    state: Publisher<msg::JointState>,
+    clock: Publisher<msg::Clock>,
+    diag: Publisher<msg::DiagnosticArray>,
+    pairs: Vec<(usize, usize)>,
+    joint_names: Vec<String>,
+    coord_names: Vec<String>,
+    frames: Vec<String>,
+}
+
+fn header(stamp: Time, frame: &str) -> Header {
+    Header {
+        stamp,
+        frame_id: frame.to_string(),
+    }
+}
+
+impl Outputs {
+    fn new(
+        node: &mut RosNode,
+        sys: &System,
+        plan: &Plan,
+        q: super::StateQos,
+    ) -> Result<Self, RosError> {
+        let sq = state_qos(q);
+        let rq = reliable_qos();
+        let mut imu = Vec::new();
+        let mut odom = Vec::new();
+        for b in &sys.bodies {
+            imu.push(node.publisher(plan.topic(&keys::imu(&b.name)), &sq)?);
+            odom.push(node.publisher(plan.topic(&keys::odom(&b.name)), &sq)?);
+        }
+        let pairs = body_pairs(sys);
+        let mut joint_names = Vec::new();
+        for (a, b) in &pairs {
+            let p = format!(
+                "{}__{}",
+                super::token_of(&sys.bodies[*a].name),
+                super::token_of(&sys.bodies[*b].name)
+            );
+            for c in ["tilt_x", "tilt_y", "twist", "dx", "dy", "dz"] {
+                joint_names.push(format!("{p}/{c}"));
+            }
+        }
+        let nd = sys.n_dof();
+        Ok(Self {
+            imu,
+            odom,
+            joints: node.publisher(plan.topic(keys::JOINTS), &sq)?,
+            state: node.publisher(plan.topic(keys::STATE), &rq)?,
+            clock: node.publisher(plan.topic(keys::CLOCK), &rq)?,
+            diag: node.publisher(plan.topic(keys::DIAGNOSTICS), &rq)?,
+            pairs,
+            joint_names,
+            coord_names: sys.state_names()[..nd].to_vec(),
+            frames: sys
+                .bodies
+                .iter()
+                .map(|b| super::token_of(&b.name))
+                .collect(),
+        })
+    }
+
+    /// Publishes the state `y` (derivative `dy`) at `stamp`.
+    fn publish(&self, sys: &System, stamp: Time, y: &[f64], dy: &[f64]) -> Result<(), RosError> {
+        let nd = sys.n_dof();
+        let kin: Vec<Kinematics<f64>> = (0..sys.n_bodies())
+            .map(|i| Kinematics::new(&y[6 * i..6 * i + 6], &y[nd + 6 * i..nd + 6 * i + 6]))
+            .collect();
+        publish(
+            &self.state,
+            msg::JointState {
+                header: header(stamp, "world"),
+                name: self.coord_names.clone(),
+                position: y[..nd].to_vec(),
+                velocity: y[nd..2 * nd].to_vec(),
+                effort: Vec::new(),
+            },
+            "state",
+        )?;
+        publish(&self.clock, msg::Clock { clock: stamp }, "/clock")?;
+        for (i, k) in kin.iter().enumerate() {
+            let q = msg::quaternion_of(&k.r);
+            let w_body = k.r * k.omega;
+            let acc = Vector3::new(dy[nd + 6 * i], dy[nd + 6 * i + 1], dy[nd + 6 * i + 2]);
+            publish(
+                &self.imu[i],
+                msg::Imu {
+                    header: header(stamp, &self.frames[i]),
+                    orientation: q,
+                    angular_velocity: w_body.into(),
+                    linear_acceleration: (k.r * acc).into(),
+                    ..Default::default()
+                },
+                "imu",
+            )?;
+            publish(
+                &self.odom[i],
+                msg::Odometry {
+                    header: header(stamp, "world"),
+                    child_frame_id: self.frames[i].clone(),
+                    pose: msg::PoseWithCovariance {
+                        pose: msg::Pose {
+                            position: k.pos.into(),
+                            orientation: q,
+                        },
+                        ..Default::default()
+                    },
+                    twist: msg::TwistWithCovariance {
+                        twist: msg::Twist {
+                            linear: (k.r * k.vel).into(),
+                            angular: w_body.into(),
+                        },
+                        ..Default::default()
+                    },
+                },
+                "odom",
+            )?;
+        }
+        let mut pos = Vec::with_capacity(self.joint_names.len());
+        let mut vel = Vec::with_capacity(self.joint_names.len());
+        for (a, b) in &self.pairs {
+            let rel = Relative::new(&kin[*a], &kin[*b]);
+            let d0 = sys.rest_position(*b) - sys.rest_position(*a);
+            let d = rel.delta - d0;
+            pos.extend([rel.s.x, rel.s.y, rel.s.z, d.x, d.y, d.z]);
+            vel.extend([
+                rel.s_dot.x,
+                rel.s_dot.y,
+                rel.s_dot.z,
+                rel.delta_dot.x,
+                rel.delta_dot.y,
+                rel.delta_dot.z,
+            ]);
+        }
+        publish(
+            &self.joints,
+            msg::JointState {
+                header: header(stamp, "world"),
+                name: self.joint_names.clone(),
+                position: pos,
+                velocity: vel,
+                effort: Vec::new(),
+            },
+            "joint_states",
+        )
+    }
+}
+
+fn kv(key: &str, value: impl ToString) -> msg::KeyValue {
+    msg::KeyValue {
+        key: key.to_string(),
+        value: value.to_string(),
+    }
+}
+
+/// The plant's closed-loop options for a plan.
+pub fn loop_options(plan: &Plan, base: &LoopOptions) -> LoopOptions {
+    LoopOptions {
+        duration_s: plan.duration_s,
+        ..base.clone()
+    }
+}
+
+/// Nanoseconds of the period instant `k` at `rate`.
+pub fn tick_ns(k: u64, rate_hz: f64) -> i64 {
+    (k as f64 * 1e9 / rate_hz).round() as i64
+}
+
+fn system_now_ns() -> i64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_nanos() as i64)
+        .unwrap_or(0)
+}
+
+/// Runs the plant node: `sys` in formulation `opts.form` from `y0`, controllers `channels`
+/// (external ones flagged), until `plan.duration_s`. Writes `trajectory.csv` and
+/// `summary.json` into `out` and returns the summary.
+///
+/// Two threads: the stepping thread runs the loop and never touches DDS; an I/O thread
+/// publishes what it is handed and forwards every command that arrives, so no DDS lock or
+/// discovery work can delay a period.
+#[allow(clippy::too_many_arguments)]
+pub fn run_plant(
+    sys: &System,
+    y0: &[f64],
+    channels: &mut [Channel],
+    external: &[bool],
+    plan: &Plan,
+    opts: &LoopOptions,
+    state_q: super::StateQos,
+    timeout: Duration,
+    rt_priority: Option<i32>,
+    out: &Path,
+) -> Result<Summary, RosError> {
+    let mut node = open_demoted(plan)?;
+    let outputs = Outputs::new(&mut node, sys, plan, state_q)?;
+    let rq = reliable_qos();
+    let mut waker = Waker::new()?;
+    let mut ext: Vec<External> = Vec::new();
+    let mut inputs: Vec<Input> = Vec::new();
+    for (ci, c) in channels.iter().enumerate() {
+        if !external[ci] {
+            continue;
+        }
+        let name = c.controller.name().to_string();
+        let (key, input) = if c.controller.sensor_points().is_empty() {
+            let mut s = node.subscription::<msg::WrenchStamped>(plan.topic(keys::WRENCH), &rq)?;
+            waker.register(&mut s, ext.len())?;
+            (keys::WRENCH.to_string(), Input::Wrench(s))
+        } else {
+            let key = keys::damper(&name);
+            let mut s = node.subscription::<msg::Float64MultiArray>(plan.topic(&key), &rq)?;
+            waker.register(&mut s, ext.len())?;
+            (key, Input::Array(s))
+        };
+        inputs.push(input);
+        ext.push(External {
+            name: plan.topic(&key).to_string(),
+            channel: ci,
+            n: c.controller.command().len(),
+            last_ok: None,
+            stale: true,
+        });
+    }
+    let carrier = channels
+        .first()
+        .map(|c| c.controller.carrier())
+        .unwrap_or(0);
+    let carrier_frame = super::token_of(&sys.bodies[carrier].name);
+    // discovery: every command input has a publisher and the state a subscriber
+    if !ext.is_empty() {
+        let state_topic = plan.topic(keys::STATE).to_string();
+        let names: Vec<String> = ext.iter().map(|e| e.name.clone()).collect();
+        node.wait_until(timeout, "the external controller", |n| {
+            n.subscription_count(&state_topic) > 0 && names.iter().all(|e| n.publisher_count(e) > 0)
+        })?;
+    }
+    let (to_io, io_rx) = std::sync::mpsc::channel::<ToIo>();
+    let (io_tx, from_io) = std::sync::mpsc::channel::<(usize, Raw)>();
+    let io_waker = waker.waker(usize::MAX)?;
+    std::thread::scope(|scope| {
+        let io = std::thread::Builder::new()
+            .name("ros2-io".into())
+            .spawn_scoped(scope, move || {
+                io_loop(sys, node, outputs, inputs, waker, io_rx, io_tx)
+            })
+            .map_err(|e| RosError::Dds(format!("I/O thread: {e}")))?;
+        let stepped = step_loop(StepCtx {
+            sys,
+            y0,
+            channels,
+            external,
+            plan,
+            opts,
+            timeout,
+            rt_priority,
+            ext: &mut ext,
+            carrier,
+            carrier_frame: &carrier_frame,
+            to_io: &to_io,
+            io_waker: &io_waker,
+            from_io: &from_io,
+        });
+        let _ = to_io.send(ToIo::Stop);
+        let _ = io_waker.wake();
+        let undecodable = io
+            .join()
+            .map_err(|_| RosError::Dds("the I/O thread panicked".into()))??;
+        let (mut summary, res) = stepped?;
+        summary.undecodable = undecodable;
+        write_results(out, sys, &res, &summary)?;
+        Ok(summary)
+    })
+}
+
+/// The I/O thread: publishes the states handed to it, forwards every command that arrives.
+/// Returns the number of samples that did not decode.
+fn io_loop(
+    sys: &System,
+    node: RosNode,
+    outputs: Outputs,
+    inputs: Vec<Input>,
+    mut waker: Waker,
+    rx: std::sync::mpsc::Receiver<ToIo>,
+    tx: std::sync::mpsc::Sender<(usize, Raw)>,
+) -> Result<u64, RosError> {
+    let _node = node;
+    let mut bad = 0u64;
+    let mut wr = Vec::new();
+    let mut ar = Vec::new();
+    loop {
+        while let Ok(m) = rx.try_recv() {
+            match m {
+                ToIo::State { stamp, y, dy, diag } => {
+                    outputs.publish(sys, stamp, &y, &dy)?;
+                    if let Some(d) = diag {
+                        publish(&outputs.diag, d, "/diagnostics")?;
+                    }
+                }
+                ToIo::Stop => return Ok(bad),
+            }
+        }
+        for (i, input) in inputs.iter().enumerate() {
+            match input {
+                Input::Wrench(s) => {
+                    drain(s, &mut wr, &mut bad);
+                    for m in wr.drain(..) {
+                        let _ = tx.send((i, Raw::Wrench(m)));
+                    }
+                }
+                Input::Array(s) => {
+                    drain(s, &mut ar, &mut bad);
+                    for m in ar.drain(..) {
+                        let _ = tx.send((i, Raw::Array(m)));
+                    }
+                }
+            }
+        }
+        waker.wait(Duration::from_millis(5))?;
+    }
+}
+
+struct StepCtx<'a, 'c> {
+    sys: &'a System,
+    y0: &'a [f64],
+    channels: &'c mut [Channel],
+    external: &'a [bool],
+    plan: &'a Plan,
+    opts: &'a LoopOptions,
+    timeout: Duration,
+    rt_priority: Option<i32>,
+    ext: &'a mut [External],
+    carrier: usize,
+    carrier_frame: &'a str,
+    to_io: &'a std::sync::mpsc::Sender<ToIo>,
+    io_waker: &'a super::client::Wake,
+    from_io: &'a std::sync::mpsc::Receiver<(usize, Raw)>,
+}
+
+/// The stepping thread's loop.
+fn step_loop(c: StepCtx) -> Result<(Summary, crate::control::ClosedLoopResult), RosError> {
+    let StepCtx {
+        sys,
+        y0,
+        channels,
+        external,
+        plan,
+        opts,
+        timeout,
+        rt_priority,
+        ext,
+        carrier,
+        carrier_frame,
+        to_io,
+        io_waker,
+        from_io,
+    } = c;
+    let mut summary = Summary {
+        mode: format!("{:?}", plan.mode).to_lowercase(),
+        rate_hz: plan.rate_hz,
+        ..Default::default()
+    };
+    for e in ext.iter() {
+        summary.accepted.insert(e.name.clone(), 0);
+        summary.watchdog_zeroed.insert(e.name.clone(), 0);
+    }
+    let limits = StampLimits {
+        max_age_ns: (plan.max_stamp_age_s * 1e9) as i64,
+        max_lead_ns: (plan.max_stamp_lead_s * 1e9) as i64,
+    };
+    if let Some(prio) = rt_priority {
+        set_realtime(prio)?;
+    }
+    let mut st = Stepper::new(sys, y0, channels, opts.clone());
+    for (i, e) in external.iter().enumerate() {
+        st.set_external(i, *e);
+    }
+    let h0 = sys.angular_momentum_cm(y0);
+    let period = Duration::from_secs_f64(1.0 / plan.rate_hz);
+    let diag_every = ((plan.rate_hz / 10.0).round() as u64).max(1);
+    let mut lateness = Vec::new();
+    let mut k: u64 = 0;
+    let t_start = Instant::now();
+    let mut dy = vec![0.0; sys.state_len()];
+    let send = |m: ToIo| -> Result<(), RosError> {
+        to_io
+            .send(m)
+            .map_err(|_| RosError::Dds("the I/O thread stopped".into()))?;
+        io_waker
+            .wake()
+            .map_err(|e| RosError::Dds(format!("waking the I/O thread: {e}")))
+    };
+    loop {
+        let t = st.t();
+        let tick_t = k as f64 / plan.rate_hz;
+        if (t - tick_t).abs() <= 1e-9 / plan.rate_hz {
+            let now_ns = match plan.stamp_clock {
+                StampClock::Sim => tick_ns(k, plan.rate_hz),
+                StampClock::System => system_now_ns(),
+            };
+            let stamp = Time::from_nanos(tick_ns(k, plan.rate_hz));
+            let r_carrier = Kinematics::new(&st.y()[6 * carrier..6 * carrier + 6], &[0.0; 6]).r;
+            let diag = (k % diag_every == 0)
+                .then(|| diagnostics(sys, opts.form, &st, ext, &summary, stamp, &h0));
+            let check = |raw: &Raw, n: usize| match raw {
+                Raw::Wrench(m) => check_wrench(m, now_ns, limits, carrier_frame, &r_carrier)
+                    .map(|w| (w.to_vec(), Some(m.header.stamp.nanos()))),
+                Raw::Array(m) => check_array(m, n).map(|u| (u, None)),
+            };
+            match plan.mode {
+                Mode::Lockstep => {
+                    st.derivative(&mut dy);
+                    send(ToIo::State {
+                        stamp,
+                        y: st.y().to_vec(),
+                        dy: dy.clone(),
+                        diag,
+                    })?;
+                    let mut got = vec![false; ext.len()];
+                    let t_wait = Instant::now();
+                    while got.iter().any(|g| !g) {
+                        let left = timeout.saturating_sub(t_wait.elapsed());
+                        let Ok((i, raw)) = from_io.recv_timeout(left) else {
+                            let missing: Vec<&str> = ext
+                                .iter()
+                                .zip(&got)
+                                .filter(|(_, g)| !**g)
+                                .map(|(e, _)| e.name.as_str())
+                                .collect();
+                            return Err(RosError::Timeout(format!(
+                                "no command for t = {t:.6} s on {} within {:.1} s",
+                                missing.join(", "),
+                                timeout.as_secs_f64()
+                            )));
+                        };
+                        let e = &mut ext[i];
+                        match check(&raw, e.n) {
+                            Err(r) => summary.rejected.add(&e.name, r),
+                            // a wrench stamped for another period, or a second array within
+                            // one period (the controller running ahead): not this period's
+                            Ok((_, Some(ns))) if ns != stamp.nanos() => summary.late += 1,
+                            Ok(_) if got[i] => summary.late += 1,
+                            Ok((cmd, _)) => {
+                                hold(&mut st, e.channel, &cmd)?;
+                                *summary.accepted.get_mut(&e.name).expect("input") += 1;
+                                e.last_ok = Some(Instant::now());
+                                e.stale = false;
+                                got[i] = true;
+                            }
+                        }
+                    }
+                }
+                Mode::Realtime => {
+                    let deadline = t_start + period.mul_f64(k as f64);
+                    sleep_until(deadline);
+                    let now = Instant::now();
+                    let late = now.saturating_duration_since(deadline);
+                    lateness.push(late.as_secs_f64() * 1e6);
+                    if late >= period {
+                        summary.missed_periods += 1;
+                    }
+                    let mut latest: Vec<Option<Vec<f64>>> = vec![None; ext.len()];
+                    while let Ok((i, raw)) = from_io.try_recv() {
+                        match check(&raw, ext[i].n) {
+                            Err(r) => summary.rejected.add(&ext[i].name, r),
+                            Ok((cmd, _)) => latest[i] = Some(cmd),
+                        }
+                    }
+                    for (e, cmd) in ext.iter_mut().zip(latest) {
+                        if let Some(c) = cmd {
+                            hold(&mut st, e.channel, &c)?;
+                            *summary.accepted.get_mut(&e.name).expect("input") += 1;
+                            e.last_ok = Some(now);
+                            e.stale = false;
+                        }
+                        let age = e.last_ok.map(|t0| now - t0);
+                        if !e.stale && age.is_some_and(|a| a.as_secs_f64() > plan.stale_after_s) {
+                            hold(&mut st, e.channel, &vec![0.0; e.n])?;
+                            e.stale = true;
+                            *summary.watchdog_zeroed.get_mut(&e.name).expect("input") += 1;
+                        }
+                    }
+                    st.derivative(&mut dy);
+                    send(ToIo::State {
+                        stamp,
+                        y: st.y().to_vec(),
+                        dy: dy.clone(),
+                        diag,
+                    })?;
+                }
+            }
+            k += 1;
+        }
+        st.sample();
+        if !st.advance()? {
+            break;
+        }
+    }
+    summary.periods = k;
+    summary.sim_time_s = st.t();
+    summary.wall_s = t_start.elapsed().as_secs_f64();
+    summary.periods_per_s = k as f64 / summary.wall_s.max(1e-12);
+    lateness.sort_by(|a, b| a.total_cmp(b));
+    summary.lateness_us = [
+        super::percentile(&lateness, 0.5),
+        super::percentile(&lateness, 0.99),
+        lateness.last().copied().unwrap_or(f64::NAN),
+    ];
+    for e in ext.iter() {
+        summary.stale_at_end.insert(e.name.clone(), e.stale);
+    }
+    let res = st.finish();
+    summary.qp_fallbacks = res.fallback_counts.clone();
+    summary.stopped = res.stopped.as_ref().map(|(t, m)| format!("t = {t} s: {m}"));
+    Ok((summary, res))
+}
+
+fn hold(st: &mut Stepper, channel: usize, cmd: &[f64]) -> Result<(), RosError> {
+    st.channels_mut()[channel]
+        .controller
+        .hold(cmd)
+        .map_err(|m| RosError::Dds(format!("holding a command: {m}")))
+}
+
+/// Opens the node from a thread under the normal scheduling policy, so that the DDS threads
+/// (which inherit the policy of the thread that creates them) never compete with a real-time
+/// stepping thread.
+fn open_demoted(plan: &Plan) -> Result<RosNode, RosError> {
+    let (name, ns, dom, lo) = (
+        plan.node_name.clone(),
+        plan.namespace.clone(),
+        plan.domain_id,
+        plan.localhost_only,
+    );
+    std::thread::spawn(move || {
+        // SAFETY: sched_getscheduler/sched_setscheduler on the calling thread, valid parameter
+        // block; lowering to SCHED_OTHER is always allowed.
+        unsafe {
+            if libc::sched_getscheduler(0) != libc::SCHED_OTHER {
+                let p = libc::sched_param { sched_priority: 0 };
+                libc::sched_setscheduler(0, libc::SCHED_OTHER, &p);
+            }
+        }
+        RosNode::open(&name, &ns, dom, lo)
+    })
+    .join()
+    .map_err(|_| RosError::Dds("the DDS set-up thread panicked".into()))?
+}
+
+/// Puts the calling thread under SCHED_FIFO at `prio` and locks the process's memory (the
+/// latter when allowed: a warning otherwise). A process started under SCHED_FIFO (by `chrt`)
+/// that may not change its priority keeps the one it has.
+fn set_realtime(prio: i32) -> Result<(), RosError> {
+    let param = libc::sched_param {
+        sched_priority: prio,
+    };
+    // SAFETY: plain system calls on the calling thread with a valid parameter block.
+    let rc = unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
+    // SAFETY: as above.
+    let already = unsafe { libc::sched_getscheduler(0) } == libc::SCHED_FIFO;
+    if rc != 0 && already {
+        eprintln!("freerotor ros: keeping the SCHED_FIFO priority the process was started with");
+    } else if rc != 0 {
+        return Err(RosError::Option {
+            option: "--rt-priority".into(),
+            message: format!(
+                "SCHED_FIFO {prio} refused ({}): needs CAP_SYS_NICE, a real-time limit (`ulimit -r {prio}`), or a start under `chrt -f {prio}`",
+                std::io::Error::last_os_error()
+            ),
+        });
+    }
+    // SAFETY: as above.
+    if unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) } != 0 {
+        eprintln!(
+            "freerotor ros: memory not locked ({}); page faults may delay periods",
+            std::io::Error::last_os_error()
+        );
+    }
+    Ok(())
+}
+
+fn sleep_until(deadline: Instant) {
+    // sleep to shortly before the deadline, then yield the last stretch
+    let spin = Duration::from_micros(300);
+    loop {
+        let now = Instant::now();
+        if now >= deadline {
+            return;
+        }
+        let left = deadline - now;
+        if left > spin {
+            std::thread::sleep(left - spin);
+        } else {
+            std::thread::yield_now();
+        }
+    }
+}
+
+fn diagnostics(
+    sys: &System,
+    form: Formulation,
+    st: &Stepper,
+    ext: &[External],
+    s: &Summary,
+    stamp: Time,
+    h0: &Vector3<f64>,
+) -> msg::DiagnosticArray {
+    let y = st.y();
+    let d = sys.diagnostics(form, y);
+    let h = Vector3::from(d.momentum_cm);
+    let drift = (h - h0).norm() / h0.norm().max(1e-300);
+    let mut values = vec![
+        kv("time_s", stamp.secs_f64()),
+        kv("energy_j", d.total_j()),
+        kv("dissipated_work_j", d.dissipated_j),
+        kv("angular_momentum_drift", drift),
+        kv("rejected_commands", s.rejected.total()),
+        kv("missed_periods", s.missed_periods),
+    ];
+    let res = st.result();
+    for (i, n) in res.qp_names.iter().enumerate().filter(|(i, _)| i % 2 == 0) {
+        let last = res.qp_status.last().and_then(|r| r.get(i / 2)).copied();
+        let status = last
+            .filter(|v| v.is_finite())
+            .map(|v| format!("{}", v as usize))
+            .unwrap_or_else(|| "none".into());
+        values.push(kv(&format!("{n}_code"), status));
+    }
+    let now = Instant::now();
+    let mut level = 0u8;
+    for e in ext {
+        let age = e
+            .last_ok
+            .map(|t| (now - t).as_secs_f64().to_string())
+            .unwrap_or_else(|| "never".into());
+        values.push(kv(&format!("{}.command_age_s", e.name), age));
+        values.push(kv(&format!("{}.stale", e.name), e.stale));
+        if e.stale && st.result().traj.t.len() > 1 && e.last_ok.is_some() {
+            level = 1;
+        }
+    }
+    for (input, m) in &s.rejected.0 {
+        for (r, n) in m {
+            values.push(kv(&format!("{input}.rejected.{r}"), n));
+        }
+    }
+    if s.rejected.total() > 0 {
+        level = level.max(1);
+    }
+    let message = if level == 0 {
+        "ok"
+    } else {
+        "commands rejected or stale"
+    };
+    msg::DiagnosticArray {
+        header: header(stamp, ""),
+        status: vec![msg::DiagnosticStatus {
+            level,
+            name: "freerotor: plant".into(),
+            message: message.into(),
+            hardware_id: "freerotor".into(),
+            values,
+        }],
+    }
+}
+
+/// Writes `trajectory.csv` (time, state, held commands; every number in shortest round-trip
+/// form, so the file holds the exact doubles) and `summary.json`.
+pub fn write_results(
+    out: &Path,
+    sys: &System,
+    res: &crate::control::ClosedLoopResult,
+    summary: &Summary,
+) -> Result<(), RosError> {
+    let io = |p: &Path| {
+        let path = p.display().to_string();
+        move |source| RosError::Io { path, source }
+    };
+    std::fs::create_dir_all(out).map_err(io(out))?;
+    let mut csv = String::from("t_s");
+    for n in sys.state_names().iter().chain(&res.command_names) {
+        csv.push(',');
+        csv.push_str(n);
+    }
+    csv.push('\n');
+    for (i, t) in res.traj.t.iter().enumerate() {
+        csv.push_str(&format!("{t:e}"));
+        for v in res.traj.y[i].iter().chain(&res.commands[i]) {
+            csv.push_str(&format!(",{v:e}"));
+        }
+        csv.push('\n');
+    }
+    let p = out.join("trajectory.csv");
+    write_atomic(&p, csv.as_bytes()).map_err(io(&p))?;
+    let p = out.join("summary.json");
+    let json = serde_json::to_string_pretty(summary).expect("summary serializes");
+    write_atomic(&p, json.as_bytes()).map_err(io(&p))?;
+    Ok(())
+}
+
+/// The DDS type name of a message (as `ros2-client` maps it), for documentation and tests.
+pub fn dds_type_name<T: RosMessage>() -> String {
+    let (p, t) = T::TYPE;
+    ros2_client::MessageTypeName::new(p, t).dds_msg_type()
+}
