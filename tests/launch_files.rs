@@ -173,8 +173,7 @@ fn a_bad_launch_argument_is_caught_by_the_check() {
         .args([
             "ros",
             &format!("{ROOT}/config/closed_loop_case2.toml"),
-            "--rate",
-            "-5",
+            "--rate=-5",
             "--check",
         ])
         .output()
