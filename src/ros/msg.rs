@@ -365,3 +365,100 @@ pub fn quaternion_of(r_world_to_body: &nalgebra::Matrix3<f64>) -> Quaternion {
         w: q.w,
     }
 }
+
+#[cfg(test)]
+mod tests {
+    //! The CDR bytes of the messages, against layouts worked out by hand from the `.msg`
+    //! definitions (CDR aligns each primitive to its size, relative to the payload start;
+    //! strings and sequences carry a `u32` length, fixed arrays none).
+    use super::*;
+    use byteorder::LittleEndian;
+
+    fn cdr<T: Serialize>(m: &T) -> Vec<u8> {
+        cdr_encoding::to_vec::<T, LittleEndian>(m).unwrap()
+    }
+
+    fn back<T: for<'de> Deserialize<'de>>(b: &[u8]) -> T {
+        cdr_encoding::from_bytes::<T, LittleEndian>(b).unwrap().0
+    }
+
+    #[test]
+    fn clock_is_two_u32() {
+        let b = cdr(&Clock {
+            clock: Time { sec: 1, nanosec: 2 },
+        });
+        assert_eq!(b, [1, 0, 0, 0, 2, 0, 0, 0]);
+    }
+
+    #[test]
+    fn imu_layout() {
+        let mut m = Imu {
+            header: Header {
+                stamp: Time { sec: 3, nanosec: 4 },
+                frame_id: "b".into(),
+            },
+            ..Default::default()
+        };
+        m.orientation.x = 0.5;
+        m.linear_acceleration_covariance.0[8] = 7.0;
+        let b = cdr(&m);
+        // header 4 + 4 + (4 + "b\0") = 14, padded to 16; quaternion 32; 9 doubles 72; vector
+        // 24; 72; 24; 72
+        assert_eq!(b.len(), 16 + 32 + 72 + 24 + 72 + 24 + 72);
+        assert_eq!(&b[8..14], &[2, 0, 0, 0, b'b', 0]);
+        assert_eq!(f64::from_le_bytes(b[16..24].try_into().unwrap()), 0.5);
+        assert_eq!(f64::from_le_bytes(b[b.len() - 8..].try_into().unwrap()), 7.0);
+        assert_eq!(back::<Imu>(&b), m);
+    }
+
+    #[test]
+    fn odometry_layout() {
+        let m = Odometry {
+            header: Header {
+                stamp: Time::default(),
+                frame_id: "world".into(),
+            },
+            child_frame_id: "b".into(),
+            ..Default::default()
+        };
+        let b = cdr(&m);
+        // header 8 + (4 + "world\0") = 18, aligned to 20; child 4 + 2 = 26, aligned to 32;
+        // pose 24 + 32 + 288; twist 48 + 288
+        assert_eq!(b.len(), 32 + 56 + 288 + 48 + 288);
+        assert_eq!(back::<Odometry>(&b), m);
+    }
+
+    #[test]
+    fn sequences_carry_their_length() {
+        let m = JointState {
+            header: Header::default(),
+            name: vec!["a".into()],
+            position: vec![1.0, 2.0],
+            velocity: vec![],
+            effort: vec![],
+        };
+        let b = cdr(&m);
+        // header 8 + 4 + 1 ("\0") = 13 → 16: name count 4, "a": 4 + 2 → 26 → 28: position count
+        // 4 → 32, 2 doubles → 48; velocity count 4 → 52, effort count 4 → 56
+        assert_eq!(b.len(), 56);
+        assert_eq!(&b[16..20], &[1, 0, 0, 0]);
+        assert_eq!(&b[28..32], &[2, 0, 0, 0]);
+        assert_eq!(back::<JointState>(&b), m);
+        let a = Float64MultiArray::vector("actuator", vec![1.5; 3]);
+        assert_eq!(back::<Float64MultiArray>(&cdr(&a)), a);
+        let w = WrenchStamped::default();
+        assert_eq!(cdr(&w).len(), 8 + 4 + 1 + 3 + 48);
+    }
+
+    #[test]
+    fn quaternion_of_a_rotation_about_z() {
+        // body turned by +a about z: R (world → body) = Rz(a)ᵀ, q = (0, 0, sin a/2, cos a/2)
+        let a: f64 = 0.3;
+        let r = nalgebra::Rotation3::from_axis_angle(&nalgebra::Vector3::z_axis(), a)
+            .matrix()
+            .transpose();
+        let q = quaternion_of(&r);
+        assert!((q.z - (a / 2.0).sin()).abs() < 1e-15 && (q.w - (a / 2.0).cos()).abs() < 1e-15);
+        assert!(q.x.abs() < 1e-15 && q.y.abs() < 1e-15);
+    }
+}

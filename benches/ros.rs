@@ -1,0 +1,81 @@
+//! The ROS 2 plant between two processes, inside an isolated loopback-only network namespace
+//! (`unshare -rn`): lockstep periods per second with the example controller, and the period
+//! jitter of the real-time plant at 1 kHz.
+//!
+//! Criterion times the lockstep period: each measurement is one lockstep session of the
+//! requested number of periods (Table 2 case 2, both controllers external), timed by the plant
+//! over its stepping loop (process start and DDS discovery excluded). The real-time jitter is
+//! a 10 s session at 1 kHz whose period lateness percentiles the plant reports.
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use std::process::Command;
+use std::time::Duration;
+
+const PLANT: &str = env!("CARGO_BIN_EXE_freerotor");
+const CONTROLLER: &str = env!("CARGO_BIN_EXE_freerotor-controller");
+const CASE2: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/config/closed_loop_case2.toml");
+
+fn session(prefix: &[&str], plant_flags: &str) -> serde_json::Value {
+    let dir = std::env::temp_dir().join(format!("freerotor-ros-bench-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let script = format!(
+        "set -e; ip link set lo up; ip link set lo multicast on; ip route add 224.0.0.0/4 dev lo; \
+         {PLANT} ros {CASE2} --external all {plant_flags} --out {out} > /dev/null 2>&1 & P=$!; \
+         {CONTROLLER} {CASE2} > /dev/null; wait $P",
+        out = dir.display()
+    );
+    let mut argv: Vec<&str> = prefix.to_vec();
+    argv.extend(["unshare", "-rn", "sh", "-c", &script]);
+    let st = Command::new(argv[0]).args(&argv[1..]).status().unwrap();
+    assert!(st.success(), "session failed");
+    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
+}
+
+fn bench(c: &mut Criterion) {
+    // real-time jitter first (a quiet machine), under SCHED_FIFO when allowed
+    let fifo = Command::new("chrt")
+        .args(["-f", "50", "true"])
+        .status()
+        .is_ok_and(|s| s.success());
+    let (prefix, prio): (&[&str], &str) = if fifo {
+        (&["chrt", "-f", "50"], "--rt-priority 50")
+    } else {
+        (&[], "")
+    };
+    let s = session(
+        prefix,
+        &format!("--mode realtime {prio} --rate 1000 --duration 10"),
+    );
+    eprintln!(
+        "real time 1 kHz, 10 s{}: lateness p50 {:.1} us, p99 {:.1} us, max {:.1} us; missed periods {}",
+        if fifo { " (SCHED_FIFO 50)" } else { "" },
+        s["lateness_us"][0].as_f64().unwrap_or(f64::NAN),
+        s["lateness_us"][1].as_f64().unwrap_or(f64::NAN),
+        s["lateness_us"][2].as_f64().unwrap_or(f64::NAN),
+        s["missed_periods"]
+    );
+    let s = session(&[], "--mode lockstep --duration 2");
+    eprintln!(
+        "lockstep, 2 s at 1 kHz: {} periods in {:.3} s = {:.0} periods/s",
+        s["periods"],
+        s["wall_s"].as_f64().unwrap(),
+        s["periods_per_s"].as_f64().unwrap()
+    );
+    let mut g = c.benchmark_group("ros2");
+    g.sample_size(10)
+        .warm_up_time(Duration::from_millis(100))
+        .measurement_time(Duration::from_secs(20));
+    g.bench_function("lockstep period, plant + example controller", |b| {
+        b.iter_custom(|iters| {
+            let periods = iters.max(2);
+            let d = (periods - 1) as f64 / 1000.0;
+            let s = session(&[], &format!("--mode lockstep --duration {d}"));
+            let per = s["wall_s"].as_f64().unwrap() / s["periods"].as_f64().unwrap();
+            Duration::from_secs_f64(per * iters as f64)
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
