@@ -1,6 +1,6 @@
 //! `freerotor ros`: the plant as a ROS 2 node.
 
-use anyhow::{bail, Context, Result};
+use anyhow::{bail, Result};
 use freerotor::control::closed_loop::LoopOptions;
 use freerotor::control::config::load_with_control;
 use freerotor::ros::{plan, plant_channels, RosArgs};
@@ -103,7 +103,7 @@ fn run(
         args.rt_priority,
         &args.out,
     )
-    .context("ROS 2 plant")?;
+    .map_err(|e| anyhow::anyhow!("ROS 2 plant: {e}"))?;
     println!("{}", serde_json::to_string_pretty(&s)?);
     eprintln!("wrote {}", args.out.display());
     Ok(())
