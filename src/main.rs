@@ -215,6 +215,13 @@ enum Target {
 }
 
 fn main() {
+    // like other Unix tools, end quietly when the reader of stdout goes away (`| head`)
+    // instead of panicking on the broken pipe
+    #[cfg(unix)]
+    // SAFETY: restoring the default action of one signal before any thread starts.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = Cli::parse();
     if let Cmd::Report {
         merge,

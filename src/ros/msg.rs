@@ -407,7 +407,10 @@ mod tests {
         assert_eq!(b.len(), 16 + 32 + 72 + 24 + 72 + 24 + 72);
         assert_eq!(&b[8..14], &[2, 0, 0, 0, b'b', 0]);
         assert_eq!(f64::from_le_bytes(b[16..24].try_into().unwrap()), 0.5);
-        assert_eq!(f64::from_le_bytes(b[b.len() - 8..].try_into().unwrap()), 7.0);
+        assert_eq!(
+            f64::from_le_bytes(b[b.len() - 8..].try_into().unwrap()),
+            7.0
+        );
         assert_eq!(back::<Imu>(&b), m);
     }
 
