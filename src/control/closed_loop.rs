@@ -497,14 +497,14 @@ impl<'s, 'c> Stepper<'s, 'c> {
             .map(|(k, p)| *k as f64 * p)
             .fold(f64::INFINITY, f64::min)
             .min(self.opts.duration_s);
-        let plant = Plant {
-            system: self.sys,
-            form: self.opts.form,
-            phi_y_limit_rad: self.opts.phi_y_limit_rad,
-            channels: self.channels,
-            scratch: &self.scratch,
-        };
-        let seg = segment(&plant, self.t, t_next, &self.y, &self.opts, self.h_guess)?;
+        let seg = segment(
+            &self.plant(),
+            self.t,
+            t_next,
+            &self.y,
+            &self.opts,
+            self.h_guess,
+        )?;
         self.res.n_eval += seg.n_eval;
         if let Some(stop) = seg.stopped {
             self.res.stopped = Some(stop);
@@ -518,14 +518,17 @@ impl<'s, 'c> Stepper<'s, 'c> {
 
     /// The plant's right-hand side at the current state with the held commands applied.
     pub fn derivative(&self, dy: &mut [f64]) {
-        let plant = Plant {
+        self.plant().rhs(self.t, &self.y, dy);
+    }
+
+    fn plant(&self) -> Plant<'_> {
+        Plant {
             system: self.sys,
             form: self.opts.form,
             phi_y_limit_rad: self.opts.phi_y_limit_rad,
             channels: self.channels,
             scratch: &self.scratch,
-        };
-        plant.rhs(self.t, &self.y, dy);
+        }
     }
 
     /// The log of the run.

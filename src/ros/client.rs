@@ -88,18 +88,25 @@ impl RosNode {
         })
     }
 
+    fn topic<T: RosMessage>(
+        &mut self,
+        name: &str,
+        qos: &QosProfile,
+    ) -> Result<ros2_client::dds::rustdds::Topic, RosError> {
+        let (pkg, ty) = T::TYPE;
+        let n = Name::parse(name).map_err(dds(name))?;
+        self.node
+            .create_topic(&n, MessageTypeName::new(pkg, ty), qos)
+            .map_err(dds(name))
+    }
+
     /// A publisher of `T` on the fully qualified topic `name`.
     pub fn publisher<T: RosMessage + Serialize>(
         &mut self,
         name: &str,
         qos: &QosProfile,
     ) -> Result<Publisher<T>, RosError> {
-        let (pkg, ty) = T::TYPE;
-        let n = Name::parse(name).map_err(dds(name))?;
-        let topic = self
-            .node
-            .create_topic(&n, MessageTypeName::new(pkg, ty), qos)
-            .map_err(dds(name))?;
+        let topic = self.topic::<T>(name, qos)?;
         self.node
             .create_publisher(&topic, Some(qos.clone()))
             .map_err(dds(name))
@@ -111,12 +118,7 @@ impl RosNode {
         name: &str,
         qos: &QosProfile,
     ) -> Result<Subscription<T>, RosError> {
-        let (pkg, ty) = T::TYPE;
-        let n = Name::parse(name).map_err(dds(name))?;
-        let topic = self
-            .node
-            .create_topic(&n, MessageTypeName::new(pkg, ty), qos)
-            .map_err(dds(name))?;
+        let topic = self.topic::<T>(name, qos)?;
         self.node
             .create_subscription(&topic, Some(qos.clone()))
             .map_err(dds(name))
