@@ -195,3 +195,44 @@ fn a_bad_launch_argument_is_caught_by_the_check() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("nozzle") && err.contains("allowed"), "{err}");
 }
+
+#[test]
+fn the_ros_2_environment_is_honoured() {
+    let plan = |env: &[(&str, &str)]| {
+        let mut c = Command::new(env!("CARGO_BIN_EXE_freerotor"));
+        c.args(["ros", &format!("{ROOT}/config/twin_case2.toml"), "--check"]);
+        for v in [
+            "ROS_DOMAIN_ID",
+            "ROS_LOCALHOST_ONLY",
+            "ROS_AUTOMATIC_DISCOVERY_RANGE",
+        ] {
+            c.env_remove(v);
+        }
+        for (k, v) in env {
+            c.env(k, v);
+        }
+        c.output().unwrap()
+    };
+    let json = |o: std::process::Output| -> serde_json::Value {
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        serde_json::from_slice(&o.stdout).unwrap()
+    };
+    let p = json(plan(&[]));
+    assert_eq!(
+        (p["domain_id"].as_u64(), p["localhost_only"].as_bool()),
+        (Some(0), Some(false))
+    );
+    let p = json(plan(&[
+        ("ROS_DOMAIN_ID", "42"),
+        ("ROS_LOCALHOST_ONLY", "1"),
+    ]));
+    assert_eq!(
+        (p["domain_id"].as_u64(), p["localhost_only"].as_bool()),
+        (Some(42), Some(true))
+    );
+    let p = json(plan(&[("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")]));
+    assert_eq!(p["localhost_only"].as_bool(), Some(true));
+    let o = plan(&[("ROS_DOMAIN_ID", "300")]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("ROS_DOMAIN_ID"));
+}

@@ -83,8 +83,13 @@ fn summary(dir: &Path) -> serde_json::Value {
 /// Runs plant (lockstep, both controllers external) and example controller; returns the
 /// output folder and the controller's report.
 fn lockstep(dir: &Path, controller_flags: &str) -> serde_json::Value {
+    lockstep_env(dir, "", controller_flags)
+}
+
+/// As [`lockstep`], with environment assignments `env` for both processes.
+fn lockstep_env(dir: &Path, env: &str, controller_flags: &str) -> serde_json::Value {
     let script = format!(
-        "{PLANT} ros {CASE2} --external all --out {out} --timeout 30 > {out}/plant.json 2> {out}/plant.err & P=$!; \
+        "export {env} FREEROTOR_TEST=1; {PLANT} ros {CASE2} --external all --out {out} --timeout 30 > {out}/plant.json 2> {out}/plant.err & P=$!; \
          {CONTROLLER} {CASE2} {controller_flags} > {out}/controller.json; \
          wait $P",
         out = dir.display()
@@ -170,7 +175,12 @@ fn lockstep_over_ros2_equals_the_in_process_closed_loop() {
 fn malformed_commands_are_rejected_counted_and_never_reach_the_plant() {
     let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let dir = tmp("malformed");
-    let report = lockstep(&dir, "--inject-malformed");
+    // also on another domain, with DDS restricted to loopback by the ROS 2 variables
+    let report = lockstep_env(
+        &dir,
+        "ROS_DOMAIN_ID=17 ROS_LOCALHOST_ONLY=1",
+        "--inject-malformed",
+    );
     let injected: BTreeMap<String, u64> =
         serde_json::from_value(report["injected"].clone()).unwrap();
     // every kind the plant must reject was sent
