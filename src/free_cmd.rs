@@ -419,6 +419,7 @@ pub fn simulate_closed(
         open_loop_dt_s: cfg.sim.sample_dt_s,
         rtol: cfg.sim.rtol,
         atol: cfg.sim.atol,
+        atol_scale: Vec::new(),
         form,
         phi_y_limit_rad: cfg.phi_y_limit_rad,
     };

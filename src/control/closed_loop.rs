@@ -2,19 +2,20 @@
 //!
 //! Each controller runs at its own rate: controller `c` samples at `t = k T_c`. Between two
 //! consecutive sample instants of any controller the plant (a [`System`] in one
-//! [`Formulation`]) is integrated by DOP853 (`ode_solvers`, the integrator of
-//! [`crate::integrate`]) while every
+//! [`Formulation`]) is integrated by DOP853 (the method of [`crate::integrate`]) while every
 //! controller holds its command (zero-order hold in its actuators' frame: the damper's forces
 //! stay fixed in the carrier frame and turn with it, the attitude torque stays fixed in inertial
 //! axes). At a sample instant the due controllers read their sensor (noise and delay applied)
 //! and update their commands; the state, the held commands, the QP status and the solve time
 //! are logged at every instant.
 //!
-//! The segments call `ode_solvers::Dop853` directly, with sparse output and the segment's end
-//! as the integration end (the last accepted step lands on it exactly), carrying the step size
-//! from one segment to the next. [`crate::integrate::integrate`] would restart the step-size
-//! selection at every sample and integrate half a sample past each end for its dense output;
-//! `tests/closed_loop.rs` checks that both give the same states.
+//! The segments use the allocation-free DOP853 of `dop853.rs` (the coefficients and step-size
+//! control of `ode_solvers::Dop853`), which lands exactly on the segment's end, carries the
+//! controller's proposed step size from one segment to the next, skips the first-same-as-last
+//! evaluation at a segment's end (the commands change there), and takes a tolerance per state
+//! component ([`LoopOptions::atol_scale`]). [`crate::integrate::integrate`] would restart the
+//! step-size selection at every sample and integrate half a sample past each end for its dense
+//! output; `tests/closed_loop.rs` checks that both give the same states.
 
 use super::config::ControlSpec;
 use super::sensor::Sensor;
@@ -22,7 +23,6 @@ use super::{ControlError, Controller};
 use crate::body::Kinematics;
 use crate::integrate::{integrate, Dynamics, IntegrateError, SimOptions, Trajectory};
 use crate::system::{ExternalWrench, Formulation, System, Workspace};
-use nalgebra::DVector;
 use std::cell::RefCell;
 use std::path::Path;
 
@@ -53,6 +53,11 @@ pub struct LoopOptions {
     pub rtol: f64,
     /// Absolute tolerance of the integrator.
     pub atol: f64,
+    /// Per-component factors on `atol` in the hold segments (state layout of
+    /// [`System::state_names`]; missing entries are 1): component `i` is integrated with the
+    /// absolute tolerance `atol · atol_scale[i]`. Empty (the default): `atol` for every
+    /// component. Not used by the open-loop path ([`crate::integrate::integrate`]).
+    pub atol_scale: Vec<f64>,
     /// Formulation of the plant.
     pub form: Formulation,
     /// Singularity guard, rad.
@@ -66,6 +71,7 @@ impl Default for LoopOptions {
             open_loop_dt_s: 1e-3,
             rtol: 1e-9,
             atol: 1e-12,
+            atol_scale: Vec::new(),
             form: Formulation::Nonlinear,
             phi_y_limit_rad: 85f64.to_radians(),
         }
@@ -168,27 +174,12 @@ struct Segment {
     stopped: Option<(f64, String)>,
 }
 
-struct SegAdapter<'a, 'b> {
-    plant: &'a Plant<'b>,
-    stop: Option<(f64, String)>,
-    bad: Option<f64>,
-}
-
-impl ode_solvers::System<f64, DVector<f64>> for SegAdapter<'_, '_> {
-    fn system(&self, t: f64, y: &DVector<f64>, dy: &mut DVector<f64>) {
-        self.plant.rhs(t, y.as_slice(), dy.as_mut_slice());
-    }
-    fn solout(&mut self, t: f64, y: &DVector<f64>, _dy: &DVector<f64>) -> bool {
-        if y.iter().any(|v| !v.is_finite()) {
-            self.bad = Some(t);
-            return true;
-        }
-        if let Some(msg) = self.plant.check(t, y.as_slice()) {
-            self.stop = Some((t, msg));
-            return true;
-        }
-        false
-    }
+/// The absolute tolerance of each state component: `opts.atol` times the component's factor
+/// of [`LoopOptions::atol_scale`].
+fn atol_vector(opts: &LoopOptions, n: usize) -> Vec<f64> {
+    (0..n)
+        .map(|i| opts.atol * opts.atol_scale.get(i).copied().unwrap_or(1.0))
+        .collect()
 }
 
 /// Integrates one hold segment `[t0, t1]` from `y0`; `h0` is the initial step (0: automatic).
@@ -200,50 +191,30 @@ fn segment(
     opts: &LoopOptions,
     h0: f64,
 ) -> Result<Segment, ControlError> {
-    let ad = SegAdapter {
-        plant,
-        stop: None,
-        bad: None,
-    };
-    let mut solver = crate::integrate::dop853(
-        ad,
+    let n = y0.len();
+    let atol = atol_vector(opts, n);
+    let mut y = y0.to_vec();
+    let mut ws = super::dop853::Workspace::new(n);
+    let out = super::dop853::integrate_segment(
+        |t, y, dy| plant.rhs(t, y, dy),
+        |t, y| plant.check(t, y),
         (t0, t1),
-        t1 - t0,
-        y0,
-        (opts.rtol, opts.atol),
-        h0.min(t1 - t0),
+        &mut y,
+        (opts.rtol, &atol),
+        h0,
         50_000_000,
-        ode_solvers::dop_shared::OutputType::Sparse,
-    );
-    let stats = solver
-        .integrate()
-        .map_err(|e| IntegrateError::Solver(e.to_string()))?;
-    let (ts, ys) = solver.results().get();
-    // the step before the (truncated) last one is the step-size estimate for the next segment
-    let h_next = if ts.len() >= 3 {
-        ts[ts.len() - 2] - ts[ts.len() - 3]
-    } else {
-        0.0
-    };
-    let y = ys
-        .last()
-        .map(|v| v.as_slice().to_vec())
-        .unwrap_or_else(|| y0.to_vec());
-    let end = ts.last().copied().unwrap_or(t0);
-    drop(solver);
-    // the adapter was moved into the solver: re-check the end state for the stop reasons
-    if y.iter().any(|v| !v.is_finite()) {
-        return Err(IntegrateError::NonFinite { t_s: end }.into());
-    }
-    let stopped = plant.check(end, &y).map(|m| (end, m));
-    if stopped.is_none() && (end - t1).abs() > 1e-9 * (t1 - t0).max(1e-300) {
-        return Err(IntegrateError::Solver(format!("segment [{t0}, {t1}] ended at {end}")).into());
+        &mut ws,
+    )?;
+    if out.stopped.is_none() && (out.t_s - t1).abs() > 1e-9 * (t1 - t0).max(1e-300) {
+        return Err(
+            IntegrateError::Solver(format!("segment [{t0}, {t1}] ended at {}", out.t_s)).into(),
+        );
     }
     Ok(Segment {
         y,
-        n_eval: stats.num_eval as u64,
-        h_next,
-        stopped,
+        n_eval: out.n_eval,
+        h_next: out.h_next,
+        stopped: out.stopped,
     })
 }
 

@@ -26,7 +26,8 @@
 //!
 //! (`W = diag(w_x, w_y, w_z)` at every point, `ṡ` the slew-rate limits, `T` the control period),
 //! in Clarabel's form `½ uᵀ P u + qᵀ u` with `P = 2 (BᵀWB + (ρ + σ) I)` (constant, never
-//! updated) and `q = −2 (BᵀW f_nr + σ u_prev)`; box rows `A = [I; −I]` only for the finite bounds,
+//! updated, stored with its structural non-zeros only: actuators at different points or along
+//! orthogonal directions do not couple) and `q = −2 (BᵀW f_nr + σ u_prev)`; box rows `A = [I; −I]` only for the finite bounds,
 //! and the second-order cone `(F_total, u)` when the budget is finite. The solver is built once
 //! with presolve off; each step updates `q` and `b` in place (`update_q`, `update_b`) and solves.
 //!
@@ -294,11 +295,26 @@ impl std::fmt::Debug for ActiveDamper {
     }
 }
 
+/// Clarabel's settings for the damper's QP: the defaults (tolerances `tol_gap_abs =
+/// tol_gap_rel = tol_feas = 1e-8`, iterative refinement on) except
+///
+/// * presolve and `input_sparse_dropzeros` off, so that the data layout fixed at setup stays
+///   valid for the in-place updates;
+/// * `max_step_fraction = 0.999` (default 0.99): the fraction of the step to the cone boundary
+///   taken per iteration. Near the solution μ falls by about `1 − α` per iteration, so with the
+///   default one more iteration is needed to reach the same tolerances (6 instead of 5 for the
+///   benchmark targets, 7 instead of 5 in the closed loop, where the targets are small against
+///   the limits).
+///
+/// Iterative refinement stays on: without it the solves are ~25 % faster, but with the budget
+/// active (`tests/closed_loop.rs`, `issue_5_limits_respected_over_long_run`) most steps end
+/// `AlmostSolved` or `InsufficientProgress` instead of `Solved`.
 fn clarabel_settings(max_iter: u32) -> DefaultSettings<f64> {
     DefaultSettings {
         verbose: false,
         presolve_enable: false,
         input_sparse_dropzeros: false,
+        max_step_fraction: 0.999,
         max_iter,
         ..DefaultSettings::default()
     }
@@ -313,14 +329,18 @@ impl ActiveDamper {
         let w = spec.w_diag();
         let btw = b.transpose() * DMatrix::from_diagonal(&w);
         let h = &btw * &b + DMatrix::identity(m, m) * (spec.rho + spec.sigma);
-        // P: upper triangle, dense (every entry kept, so the pattern never changes)
+        // P: upper triangle of its structural non-zeros only (P is never updated, so its
+        // pattern may be as sparse as B makes it: actuators at different points, or along
+        // orthogonal directions, do not couple, and the KKT factor stays small)
         let mut colptr = vec![0usize];
         let mut rowval = Vec::new();
         let mut nzval = Vec::new();
         for j in 0..m {
             for i in 0..=j {
-                rowval.push(i);
-                nzval.push(2.0 * h[(i, j)]);
+                if i == j || h[(i, j)] != 0.0 {
+                    rowval.push(i);
+                    nzval.push(2.0 * h[(i, j)]);
+                }
             }
             colptr.push(rowval.len());
         }

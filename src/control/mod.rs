@@ -13,7 +13,8 @@
 //! * [`damper`]: the active damper; each step solves a QP with Clarabel (set up once, data
 //!   updated in place).
 //! * [`closed_loop`]: the sampled loop (each controller at its own rate, zero-order hold) around
-//!   [`crate::system::System`], and its outputs.
+//!   [`crate::system::System`], and its outputs; its hold segments are integrated by the
+//!   allocation-free DOP853 of `dop853.rs`.
 //! * [`analysis`]: the closed loop linearized about steady spin, continuous and discrete time
 //!   (zero-order hold), with whirl speeds and margins.
 //! * [`config`]: the `[control]` section of a configuration file.
@@ -25,6 +26,7 @@ pub mod attitude;
 pub mod closed_loop;
 pub mod config;
 pub mod damper;
+mod dop853;
 pub mod rng;
 pub mod sensor;
 
