@@ -2,12 +2,20 @@
 //! closed-loop run of the twin-body rotor with control at 1 kHz.
 //!
 //! Before criterion runs, the QP step is also timed 10 000 times per layout and the median and
-//! 99th percentile printed (criterion reports means and confidence intervals, not tails).
+//! 99th percentile printed (criterion reports means and confidence intervals, not tails), with
+//! Clarabel at every step and with the exact unconstrained shortcut
+//! (`ActiveDamper::set_unconstrained_shortcut`).
+//!
+//! The closed-loop runs: `uniform_atol` integrates every state component with the configured
+//! `atol` (the original setting); `rate_atol` measures the rates against `atol · Ω`
+//! (`closed_loop::rate_atol_scale`, `Ω` the initial spin; docs/control.md has the convergence
+//! check); `_shortcut` turns the damper's exact shortcut on (Clarabel solves only the steps
+//! where a constraint binds).
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use freerotor::control::closed_loop::{channels, run_channels, LoopOptions};
+use freerotor::control::closed_loop::{channels, rate_atol_scale, run_channels, LoopOptions};
 use freerotor::control::config::load_with_control;
-use freerotor::control::damper::{ActiveDamper, DamperSpec};
+use freerotor::control::damper::{ActiveDamper, DamperSpec, QpStatus};
 use nalgebra::DVector;
 use rand::{Rng, SeedableRng};
 use std::hint::black_box;
@@ -39,11 +47,12 @@ fn targets(n: usize, dim: usize, scale: f64) -> Vec<DVector<f64>> {
         .collect()
 }
 
-fn percentiles(case: usize, label: &str) {
+fn percentiles(case: usize, label: &str, shortcut: bool) {
     let spec = damper(case);
     let dim = 3 * spec.points().0.len();
     let scale = 0.8 * spec.actuators[0].max_n;
     let mut d = ActiveDamper::new(spec).unwrap();
+    assert!(d.set_unconstrained_shortcut(shortcut) || !shortcut);
     let ts = targets(10_000, dim, scale);
     let mut times = Vec::with_capacity(ts.len());
     for t in &ts {
@@ -53,20 +62,25 @@ fn percentiles(case: usize, label: &str) {
     }
     times.sort_by(f64::total_cmp);
     let p = |q: f64| times[((times.len() - 1) as f64 * q) as usize];
+    let unconstrained = d.status_counts[QpStatus::Unconstrained.code()];
     println!(
-        "qp_step/{label}: 10000 solves: median {:.1} us, p90 {:.1} us, p99 {:.1} us, max {:.1} us; \
-         fallbacks {}",
+        "qp_step/{label}{}: 10000 steps: median {:.1} us, p90 {:.1} us, p99 {:.1} us, max {:.1} us; \
+         fallbacks {}, Clarabel solves {}, shortcut steps {unconstrained}",
+        if shortcut { "_shortcut" } else { "" },
         p(0.5),
         p(0.9),
         p(0.99),
         times.last().unwrap(),
-        d.fallback_count
+        d.fallback_count,
+        d.solves,
     );
 }
 
 fn qp(c: &mut Criterion) {
-    percentiles(2, "4_actuators");
-    percentiles(4, "8_actuators");
+    for shortcut in [false, true] {
+        percentiles(2, "4_actuators", shortcut);
+        percentiles(4, "8_actuators", shortcut);
+    }
     for (case, label) in [(2, "4_actuators"), (4, "8_actuators")] {
         let spec = damper(case);
         let dim = 3 * spec.points().0.len();
@@ -91,18 +105,41 @@ fn closed_loop(c: &mut Criterion) {
             load_with_control(Path::new(&format!("config/closed_loop_case{case}.toml"))).unwrap();
         let (sys, spec) = (cfg.system.unwrap(), spec.unwrap());
         let y0 = cfg.initial_state.unwrap();
-        let opts = LoopOptions {
+        let uniform = LoopOptions {
             duration_s: 2.0,
             rtol: cfg.sim.rtol,
             atol: cfg.sim.atol,
             ..LoopOptions::default()
         };
-        g.bench_function(format!("twin_case{case}_2s_1kHz"), |b| {
-            b.iter(|| {
+        let nd = sys.n_dof();
+        let spin = (0..sys.n_bodies())
+            .map(|i| y0[nd + 6 * i + 5].abs())
+            .fold(0.0, f64::max);
+        let rate = LoopOptions {
+            atol_scale: rate_atol_scale(&sys, spin),
+            ..uniform.clone()
+        };
+        for (label, opts, shortcut) in [
+            ("uniform_atol", &uniform, false),
+            ("rate_atol", &rate, false),
+            ("rate_atol_shortcut", &rate, true),
+        ] {
+            let run = || {
                 let mut ch = channels(&spec).unwrap();
-                black_box(run_channels(&sys, &y0, &mut ch, &opts).unwrap())
-            })
-        });
+                for c in ch.iter_mut() {
+                    c.controller.set_unconstrained_shortcut(shortcut);
+                }
+                run_channels(&sys, &y0, &mut ch, opts).unwrap()
+            };
+            let r = run();
+            println!(
+                "closed_loop/twin_case{case}_2s_1kHz_{label}: {} right-hand-side evaluations",
+                r.n_eval
+            );
+            g.bench_function(format!("twin_case{case}_2s_1kHz_{label}"), |b| {
+                b.iter(|| black_box(run()))
+            });
+        }
     }
     g.finish();
 }

@@ -159,8 +159,40 @@ impl System {
         ext: Option<&[ExternalWrench]>,
         ws: &mut Workspace<T>,
     ) {
-        let nd = self.n_dof();
         self.kinematics(y, ws);
+        self.rhs_at_kinematics(form, y, dy, ext, ws);
+    }
+
+    /// [`System::rhs`] with the external wrenches computed by `external` from the kinematics of
+    /// `y` (it receives `ext` zeroed), so that the kinematics are evaluated once per call.
+    pub fn rhs_with_external<F>(
+        &self,
+        form: Formulation,
+        y: &[f64],
+        dy: &mut [f64],
+        ext: &mut [ExternalWrench],
+        ws: &mut Workspace<f64>,
+        external: F,
+    ) where
+        F: FnOnce(&[Kinematics<f64>], &mut [ExternalWrench]),
+    {
+        self.kinematics(y, ws);
+        ext.iter_mut().for_each(|e| *e = ExternalWrench::default());
+        external(&ws.kin, ext);
+        self.rhs_at_kinematics(form, y, dy, Some(ext), ws);
+    }
+
+    /// The right-hand side once `ws` holds the kinematics of `y`.
+    #[inline]
+    fn rhs_at_kinematics<T: Scalar>(
+        &self,
+        form: Formulation,
+        y: &[T],
+        dy: &mut [T],
+        ext: Option<&[ExternalWrench]>,
+        ws: &mut Workspace<T>,
+    ) {
+        let nd = self.n_dof();
         let power = self.element_wrenches(form, ws);
         if let Some(ext) = ext {
             for (i, e) in ext.iter().enumerate() {

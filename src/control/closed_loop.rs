@@ -143,13 +143,14 @@ impl Dynamics for Plant<'_> {
     }
     fn rhs(&self, _t: f64, y: &[f64], dy: &mut [f64]) {
         let mut s = self.scratch.borrow_mut();
-        let Scratch { kin, ext, ws } = &mut *s;
-        fill_kinematics(self.system, y, kin);
-        ext.iter_mut().for_each(|e| *e = ExternalWrench::default());
-        for c in self.channels {
-            c.controller.apply(kin, ext);
-        }
-        self.system.rhs(self.form, y, dy, Some(ext), ws);
+        let Scratch { ext, ws, .. } = &mut *s;
+        let channels = self.channels;
+        self.system
+            .rhs_with_external(self.form, y, dy, ext, ws, |kin, ext| {
+                for c in channels {
+                    c.controller.apply(kin, ext);
+                }
+            });
     }
     fn check(&self, t: f64, y: &[f64]) -> Option<String> {
         for (i, b) in self.system.bodies.iter().enumerate() {
@@ -179,6 +180,24 @@ struct Segment {
 fn atol_vector(opts: &LoopOptions, n: usize) -> Vec<f64> {
     (0..n)
         .map(|i| opts.atol * opts.atol_scale.get(i).copied().unwrap_or(1.0))
+        .collect()
+}
+
+/// Factors for [`LoopOptions::atol_scale`] that measure every rate against its coordinate's
+/// tolerance times `omega_rad_s`: 1 for the coordinates and the dissipated work, `omega_rad_s`
+/// for the rates. With `ω` the fastest frequency of the motion (the spin), an error `δ` in a
+/// rate moves its coordinate by about `δ / ω` over the time scale `1 / ω`, so both parts of the
+/// state are then held to the same accuracy in the coordinates' units.
+pub fn rate_atol_scale(sys: &System, omega_rad_s: f64) -> Vec<f64> {
+    let nd = sys.n_dof();
+    (0..sys.state_len())
+        .map(|i| {
+            if i >= nd && i < 2 * nd {
+                omega_rad_s
+            } else {
+                1.0
+            }
+        })
         .collect()
 }
 

@@ -196,11 +196,14 @@ pub enum QpStatus {
     Unsolved,
     /// The target was not finite; no solve attempted.
     InvalidInput,
+    /// The unconstrained minimizer satisfied every constraint and was used without a Clarabel
+    /// solve (only with [`ActiveDamper::set_unconstrained_shortcut`] on).
+    Unconstrained,
 }
 
 impl QpStatus {
     /// All statuses, in code order.
-    pub const ALL: [QpStatus; 13] = [
+    pub const ALL: [QpStatus; 14] = [
         QpStatus::Solved,
         QpStatus::AlmostSolved,
         QpStatus::PrimalInfeasible,
@@ -214,6 +217,7 @@ impl QpStatus {
         QpStatus::CallbackTerminated,
         QpStatus::Unsolved,
         QpStatus::InvalidInput,
+        QpStatus::Unconstrained,
     ];
 
     /// Numeric code for CSV output (index in [`QpStatus::ALL`]).
@@ -277,11 +281,25 @@ pub struct ActiveDamper {
     lb: Vec<f64>,
     ub: Vec<f64>,
     /// Steps per status (index [`QpStatus::code`]).
-    pub status_counts: [u64; 13],
+    pub status_counts: [u64; 14],
     /// Steps that used the fallback command.
     pub fallback_count: u64,
     /// Steps that updated the QP data in place and solved.
     pub solves: u64,
+    /// The exact shortcut, when enabled and available (see
+    /// [`ActiveDamper::set_unconstrained_shortcut`]).
+    shortcut: Option<Shortcut>,
+    /// `K` and `S` of the shortcut, computed once (`None` when `H` is singular).
+    shortcut_maps: Option<Shortcut>,
+    u_star: DVector<f64>,
+}
+
+/// The unconstrained minimizer `u* = K f + S u_prev`, with `H = BᵀWB + (ρ + σ) I`,
+/// `K = H⁻¹ BᵀW`, `S = σ H⁻¹`.
+#[derive(Clone, Debug)]
+struct Shortcut {
+    k: DMatrix<f64>,
+    s: DMatrix<f64>,
 }
 
 impl std::fmt::Debug for ActiveDamper {
@@ -432,6 +450,13 @@ impl ActiveDamper {
         }
         let (points, point_of) = spec.points();
         let f = DVector::zeros(3 * points.len());
+        let shortcut_maps = h.clone().cholesky().map(|c| {
+            let hinv = c.inverse();
+            Shortcut {
+                k: &hinv * &btw,
+                s: hinv * spec.sigma,
+            }
+        });
         Ok(Self {
             spec,
             b,
@@ -447,9 +472,12 @@ impl ActiveDamper {
             u,
             lb,
             ub,
-            status_counts: [0; 13],
+            status_counts: [0; 14],
             fallback_count: 0,
             solves: 0,
+            shortcut: None,
+            shortcut_maps,
+            u_star: DVector::zeros(m),
         })
     }
 
@@ -483,6 +511,46 @@ impl ActiveDamper {
             })
     }
 
+    /// Turns the exact shortcut on or off (off by default). When on, each step first computes
+    /// the unconstrained minimizer of the QP, `u* = H⁻¹ (BᵀW f + σ u_prev)` with
+    /// `H = BᵀWB + (ρ + σ) I` (a fixed linear map, factored once); if `u*` satisfies every
+    /// constraint of the step (the box and the budget, checked exactly, without tolerance) it
+    /// is the QP's optimum and is used with status [`QpStatus::Unconstrained`]; otherwise
+    /// Clarabel solves the step as usual. Returns whether the shortcut is available: not when
+    /// `H` is singular (`ρ = σ = 0` with redundant actuators), in which case every step keeps
+    /// using Clarabel.
+    pub fn set_unconstrained_shortcut(&mut self, on: bool) -> bool {
+        self.shortcut = if on { self.shortcut_maps.clone() } else { None };
+        self.shortcut_maps.is_some()
+    }
+
+    /// The shortcut's candidate, if it satisfies every constraint of the step.
+    fn unconstrained_step(&mut self) -> bool {
+        let Some(sc) = &self.shortcut else {
+            return false;
+        };
+        sc.k.mul_to(&self.f, &mut self.u_star);
+        if self.spec.sigma != 0.0 {
+            for (i, v) in self.u_star.iter_mut().enumerate() {
+                *v += (0..self.u.len())
+                    .map(|j| sc.s[(i, j)] * self.u[j])
+                    .sum::<f64>();
+            }
+        }
+        let inside = self
+            .u_star
+            .iter()
+            .zip(self.lb.iter().zip(&self.ub))
+            .all(|(v, (l, h))| *v >= *l && *v <= *h);
+        // a NaN norm fails the comparison and leaves the step to Clarabel
+        let in_budget = self.u_star.norm() <= self.spec.f_total_n;
+        if !inside || !in_budget {
+            return false;
+        }
+        self.u.copy_from_slice(self.u_star.as_slice());
+        true
+    }
+
     /// One QP step for the target already in `self.f`.
     fn solve_step(&mut self) -> QpOutcome {
         let m = self.u.len();
@@ -491,6 +559,13 @@ impl ActiveDamper {
             return QpOutcome {
                 status: QpStatus::InvalidInput,
                 fallback: true,
+                iterations: 0,
+            };
+        }
+        if self.unconstrained_step() {
+            return QpOutcome {
+                status: QpStatus::Unconstrained,
+                fallback: false,
                 iterations: 0,
             };
         }
@@ -554,7 +629,8 @@ impl ActiveDamper {
             | QpStatus::InsufficientProgress
             | QpStatus::CallbackTerminated
             | QpStatus::Unsolved
-            | QpStatus::InvalidInput => QpOutcome {
+            | QpStatus::InvalidInput
+            | QpStatus::Unconstrained => QpOutcome {
                 status,
                 fallback: true,
                 iterations,
@@ -641,6 +717,9 @@ impl Controller for ActiveDamper {
     }
     fn command(&self) -> &[f64] {
         &self.u
+    }
+    fn set_unconstrained_shortcut(&mut self, on: bool) -> bool {
+        ActiveDamper::set_unconstrained_shortcut(self, on)
     }
     fn command_names(&self) -> Vec<String> {
         self.spec

@@ -99,4 +99,10 @@ pub trait Controller {
     fn command_names(&self) -> Vec<String>;
     /// Adds the wrenches of the held command at the current kinematics to `ext`.
     fn apply(&self, kin: &[Kinematics<f64>], ext: &mut [ExternalWrench]);
+    /// Turns a QP controller's exact unconstrained shortcut on or off
+    /// ([`damper::ActiveDamper::set_unconstrained_shortcut`]); returns whether this controller
+    /// has one (the default: no QP, nothing to do).
+    fn set_unconstrained_shortcut(&mut self, _on: bool) -> bool {
+        false
+    }
 }
