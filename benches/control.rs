@@ -47,10 +47,10 @@ fn targets(n: usize, dim: usize, scale: f64) -> Vec<DVector<f64>> {
         .collect()
 }
 
-fn percentiles(case: usize, label: &str, shortcut: bool) {
+fn percentiles(case: usize, label: &str, shortcut: bool, gain: f64) {
     let spec = damper(case);
     let dim = 3 * spec.points().0.len();
-    let scale = 0.8 * spec.actuators[0].max_n;
+    let scale = gain * 0.8 * spec.actuators[0].max_n;
     let mut d = ActiveDamper::new(spec).unwrap();
     assert!(d.set_unconstrained_shortcut(shortcut) || !shortcut);
     let ts = targets(10_000, dim, scale);
@@ -64,9 +64,14 @@ fn percentiles(case: usize, label: &str, shortcut: bool) {
     let p = |q: f64| times[((times.len() - 1) as f64 * q) as usize];
     let unconstrained = d.status_counts[QpStatus::Unconstrained.code()];
     println!(
-        "qp_step/{label}{}: 10000 steps: median {:.1} us, p90 {:.1} us, p99 {:.1} us, max {:.1} us; \
-         fallbacks {}, Clarabel solves {}, shortcut steps {unconstrained}",
+        "qp_step/{label}{}{}: 10000 steps: median {:.1} us, p90 {:.1} us, p99 {:.1} us, \
+         max {:.1} us; fallbacks {}, Clarabel solves {}, shortcut steps {unconstrained}",
         if shortcut { "_shortcut" } else { "" },
+        if gain != 1.0 {
+            format!("_targets_x{gain}")
+        } else {
+            String::new()
+        },
         p(0.5),
         p(0.9),
         p(0.99),
@@ -77,9 +82,12 @@ fn percentiles(case: usize, label: &str, shortcut: bool) {
 }
 
 fn qp(c: &mut Criterion) {
-    for shortcut in [false, true] {
-        percentiles(2, "4_actuators", shortcut);
-        percentiles(4, "8_actuators", shortcut);
+    // the benchmark targets (limits active in the QP's interior-point sense, but the
+    // unconstrained minimizer always feasible), and targets three times larger, where the
+    // box or the budget binds at about half the steps
+    for (shortcut, gain) in [(false, 1.0), (true, 1.0), (false, 3.0), (true, 3.0)] {
+        percentiles(2, "4_actuators", shortcut, gain);
+        percentiles(4, "8_actuators", shortcut, gain);
     }
     for (case, label) in [(2, "4_actuators"), (4, "8_actuators")] {
         let spec = damper(case);
