@@ -70,6 +70,9 @@ pub struct Kinematics<T: Scalar> {
     pub vel: Vector3<T>,
     /// Angular velocity, inertial components.
     pub omega: Vector3<T>,
+    /// `(sin φx, cos φx, sin φy, cos φy)`, kept for [`RigidBody::accelerations`] so that the
+    /// right-hand side evaluates them once.
+    sc_xy: [T; 4],
 }
 
 impl<T: Scalar> Kinematics<T> {
@@ -93,6 +96,7 @@ impl<T: Scalar> Kinematics<T> {
             pos: Vector3::new(q[0], q[1], q[2]),
             vel: Vector3::new(qd[0], qd[1], qd[2]),
             omega: e * wr,
+            sc_xy: [sx, cx, sy, cy],
         }
     }
 
@@ -113,8 +117,12 @@ impl<T: Scalar> Kinematics<T> {
 /// Solves `E a = b` for `a` (`E` as in the module docs); singular at `cos φy = 0`.
 #[inline(always)]
 pub fn solve_e<T: Scalar>(phi_x: T, phi_y: T, b: &Vector3<T>) -> Vector3<T> {
-    let (sx, cx) = (phi_x.sin(), phi_x.cos());
-    let (sy, cy) = (phi_y.sin(), phi_y.cos());
+    solve_e_sc([phi_x.sin(), phi_x.cos(), phi_y.sin(), phi_y.cos()], b)
+}
+
+/// [`solve_e`] from `(sin φx, cos φx, sin φy, cos φy)`.
+#[inline(always)]
+fn solve_e_sc<T: Scalar>([sx, cx, sy, cy]: [T; 4], b: &Vector3<T>) -> Vector3<T> {
     let a3 = (cx * b.z - sx * b.y) / cy;
     let a2 = cx * b.y + sx * b.z;
     let a1 = b.x - sy * a3;
@@ -124,10 +132,11 @@ pub fn solve_e<T: Scalar>(phi_x: T, phi_y: T, b: &Vector3<T>) -> Vector3<T> {
 impl RigidBody {
     /// Accelerations `q̈` (written into `qdd`) of this body under the wrench `force`, `torque`
     /// (inertial components; torque about the centre of mass). Newton–Euler form of (A9)–(A10).
+    /// `kin` must be `Kinematics::new(q, qd)`: the coordinates enter through it only.
     #[inline]
     pub fn accelerations<T: Scalar>(
         &self,
-        q: &[T],
+        _q: &[T],
         qd: &[T],
         kin: &Kinematics<T>,
         force: &Vector3<T>,
@@ -150,15 +159,15 @@ impl RigidBody {
         let omega_b_dot = Vector3::new(rhs.x / j.x, rhs.y / j.y, rhs.z / j.z);
         let omega_dot = kin.r.transpose() * omega_b_dot;
         // Ė q̇_rot = φ̇y ∂e2/∂φx φ̇x + θ̇ (∂e3/∂φx φ̇x + ∂e3/∂φy φ̇y)
-        let (sx, cx) = (q[3].sin(), q[3].cos());
-        let (sy, cy) = (q[4].sin(), q[4].cos());
+        // the sines and cosines of Kinematics::new(q, ·) (the same values as q[3].sin() etc.)
+        let [sx, cx, sy, cy] = kin.sc_xy;
         let (dx, dy, dt) = (qd[3], qd[4], qd[5]);
         let e_dot_qd = Vector3::new(
             dt * cy * dy,
             -sx * dx * dy + dt * (-cx * cy * dx + sx * sy * dy),
             cx * dx * dy + dt * (-sx * cy * dx - cx * sy * dy),
         );
-        let a = solve_e(q[3], q[4], &(omega_dot - e_dot_qd));
+        let a = solve_e_sc(kin.sc_xy, &(omega_dot - e_dot_qd));
         qdd[3] = a.x;
         qdd[4] = a.y;
         qdd[5] = a.z;
