@@ -115,8 +115,9 @@ impl<D: Dynamics> ode_solvers::System<f64, DVector<f64>> for Adapter<'_, D> {
 }
 
 /// A DOP853 solver with freerotor's step-size control (Hairer's defaults: safety 0.9, step
-/// ratio between 0.333 and 6, no PI term, the whole span as largest step), shared by
-/// [`integrate`] and the closed loop. `h0 = 0` lets the solver choose the first step.
+/// ratio between 0.333 and 6, no PI term, the whole span as largest step), used by
+/// [`integrate`] (the closed loop's hold segments use the same coefficients and step control in
+/// `control/dop853.rs`). `h0 = 0` lets the solver choose the first step.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn dop853<F: ode_solvers::System<f64, DVector<f64>>>(
     f: F,
