@@ -54,6 +54,7 @@ pub fn ros(config: &Path, model: &str, args: &RosArgs) -> Result<()> {
         atol: cfg.sim.atol,
         form,
         phi_y_limit_rad: cfg.phi_y_limit_rad,
+        atol_scale: Vec::new(),
     };
     run(&sys, &y0, &mut channels, &external, &p, &opts, args)
 }

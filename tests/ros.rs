@@ -110,6 +110,7 @@ fn in_process() -> (Vec<f64>, Vec<Vec<f64>>) {
         atol: cfg.sim.atol,
         form: Formulation::Nonlinear,
         phi_y_limit_rad: cfg.phi_y_limit_rad,
+        atol_scale: Vec::new(),
     };
     let mut ch = channels(&spec).unwrap();
     let res = run_channels(&sys, cfg.initial_state.as_ref().unwrap(), &mut ch, &opts).unwrap();

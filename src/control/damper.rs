@@ -26,7 +26,8 @@
 //!
 //! (`W = diag(w_x, w_y, w_z)` at every point, `ṡ` the slew-rate limits, `T` the control period),
 //! in Clarabel's form `½ uᵀ P u + qᵀ u` with `P = 2 (BᵀWB + (ρ + σ) I)` (constant, never
-//! updated) and `q = −2 (BᵀW f_nr + σ u_prev)`; box rows `A = [I; −I]` only for the finite bounds,
+//! updated, stored with its structural non-zeros only: actuators at different points or along
+//! orthogonal directions do not couple) and `q = −2 (BᵀW f_nr + σ u_prev)`; box rows `A = [I; −I]` only for the finite bounds,
 //! and the second-order cone `(F_total, u)` when the budget is finite. The solver is built once
 //! with presolve off; each step updates `q` and `b` in place (`update_q`, `update_b`) and solves.
 //!
@@ -195,11 +196,14 @@ pub enum QpStatus {
     Unsolved,
     /// The target was not finite; no solve attempted.
     InvalidInput,
+    /// The unconstrained minimizer satisfied every constraint and was used without a Clarabel
+    /// solve (only with [`ActiveDamper::set_unconstrained_shortcut`] on).
+    Unconstrained,
 }
 
 impl QpStatus {
     /// All statuses, in code order.
-    pub const ALL: [QpStatus; 13] = [
+    pub const ALL: [QpStatus; 14] = [
         QpStatus::Solved,
         QpStatus::AlmostSolved,
         QpStatus::PrimalInfeasible,
@@ -213,6 +217,7 @@ impl QpStatus {
         QpStatus::CallbackTerminated,
         QpStatus::Unsolved,
         QpStatus::InvalidInput,
+        QpStatus::Unconstrained,
     ];
 
     /// Numeric code for CSV output (index in [`QpStatus::ALL`]).
@@ -276,11 +281,25 @@ pub struct ActiveDamper {
     lb: Vec<f64>,
     ub: Vec<f64>,
     /// Steps per status (index [`QpStatus::code`]).
-    pub status_counts: [u64; 13],
+    pub status_counts: [u64; 14],
     /// Steps that used the fallback command.
     pub fallback_count: u64,
     /// Steps that updated the QP data in place and solved.
     pub solves: u64,
+    /// The exact shortcut, when enabled and available (see
+    /// [`ActiveDamper::set_unconstrained_shortcut`]).
+    shortcut: Option<Shortcut>,
+    /// `K` and `S` of the shortcut, computed once (`None` when `H` is singular).
+    shortcut_maps: Option<Shortcut>,
+    u_star: DVector<f64>,
+}
+
+/// The unconstrained minimizer `u* = K f + S u_prev`, with `H = BᵀWB + (ρ + σ) I`,
+/// `K = H⁻¹ BᵀW`, `S = σ H⁻¹`.
+#[derive(Clone, Debug)]
+struct Shortcut {
+    k: DMatrix<f64>,
+    s: DMatrix<f64>,
 }
 
 impl std::fmt::Debug for ActiveDamper {
@@ -294,11 +313,26 @@ impl std::fmt::Debug for ActiveDamper {
     }
 }
 
+/// Clarabel's settings for the damper's QP: the defaults (tolerances `tol_gap_abs =
+/// tol_gap_rel = tol_feas = 1e-8`, iterative refinement on) except
+///
+/// * presolve and `input_sparse_dropzeros` off, so that the data layout fixed at setup stays
+///   valid for the in-place updates;
+/// * `max_step_fraction = 0.999` (default 0.99): the fraction of the step to the cone boundary
+///   taken per iteration. Near the solution μ falls by about `1 − α` per iteration, so with the
+///   default one more iteration is needed to reach the same tolerances (6 instead of 5 for the
+///   benchmark targets, 7 instead of 5 in the closed loop, where the targets are small against
+///   the limits).
+///
+/// Iterative refinement stays on: without it the solves are ~25 % faster, but with the budget
+/// active (`tests/closed_loop.rs`, `issue_5_limits_respected_over_long_run`) most steps end
+/// `AlmostSolved` or `InsufficientProgress` instead of `Solved`.
 fn clarabel_settings(max_iter: u32) -> DefaultSettings<f64> {
     DefaultSettings {
         verbose: false,
         presolve_enable: false,
         input_sparse_dropzeros: false,
+        max_step_fraction: 0.999,
         max_iter,
         ..DefaultSettings::default()
     }
@@ -313,14 +347,18 @@ impl ActiveDamper {
         let w = spec.w_diag();
         let btw = b.transpose() * DMatrix::from_diagonal(&w);
         let h = &btw * &b + DMatrix::identity(m, m) * (spec.rho + spec.sigma);
-        // P: upper triangle, dense (every entry kept, so the pattern never changes)
+        // P: upper triangle of its structural non-zeros only (P is never updated, so its
+        // pattern may be as sparse as B makes it: actuators at different points, or along
+        // orthogonal directions, do not couple, and the KKT factor stays small)
         let mut colptr = vec![0usize];
         let mut rowval = Vec::new();
         let mut nzval = Vec::new();
         for j in 0..m {
             for i in 0..=j {
-                rowval.push(i);
-                nzval.push(2.0 * h[(i, j)]);
+                if i == j || h[(i, j)] != 0.0 {
+                    rowval.push(i);
+                    nzval.push(2.0 * h[(i, j)]);
+                }
             }
             colptr.push(rowval.len());
         }
@@ -412,6 +450,13 @@ impl ActiveDamper {
         }
         let (points, point_of) = spec.points();
         let f = DVector::zeros(3 * points.len());
+        let shortcut_maps = h.clone().cholesky().map(|c| {
+            let hinv = c.inverse();
+            Shortcut {
+                k: &hinv * &btw,
+                s: hinv * spec.sigma,
+            }
+        });
         Ok(Self {
             spec,
             b,
@@ -427,9 +472,12 @@ impl ActiveDamper {
             u,
             lb,
             ub,
-            status_counts: [0; 13],
+            status_counts: [0; 14],
             fallback_count: 0,
             solves: 0,
+            shortcut: None,
+            shortcut_maps,
+            u_star: DVector::zeros(m),
         })
     }
 
@@ -463,6 +511,46 @@ impl ActiveDamper {
             })
     }
 
+    /// Turns the exact shortcut on or off (off by default). When on, each step first computes
+    /// the unconstrained minimizer of the QP, `u* = H⁻¹ (BᵀW f + σ u_prev)` with
+    /// `H = BᵀWB + (ρ + σ) I` (a fixed linear map, factored once); if `u*` satisfies every
+    /// constraint of the step (the box and the budget, checked exactly, without tolerance) it
+    /// is the QP's optimum and is used with status [`QpStatus::Unconstrained`]; otherwise
+    /// Clarabel solves the step as usual. Returns whether the shortcut is available: not when
+    /// `H` is singular (`ρ = σ = 0` with redundant actuators), in which case every step keeps
+    /// using Clarabel.
+    pub fn set_unconstrained_shortcut(&mut self, on: bool) -> bool {
+        self.shortcut = if on { self.shortcut_maps.clone() } else { None };
+        self.shortcut_maps.is_some()
+    }
+
+    /// The shortcut's candidate, if it satisfies every constraint of the step.
+    fn unconstrained_step(&mut self) -> bool {
+        let Some(sc) = &self.shortcut else {
+            return false;
+        };
+        sc.k.mul_to(&self.f, &mut self.u_star);
+        if self.spec.sigma != 0.0 {
+            for (i, v) in self.u_star.iter_mut().enumerate() {
+                *v += (0..self.u.len())
+                    .map(|j| sc.s[(i, j)] * self.u[j])
+                    .sum::<f64>();
+            }
+        }
+        let inside = self
+            .u_star
+            .iter()
+            .zip(self.lb.iter().zip(&self.ub))
+            .all(|(v, (l, h))| *v >= *l && *v <= *h);
+        // a NaN norm fails the comparison and leaves the step to Clarabel
+        let in_budget = self.u_star.norm() <= self.spec.f_total_n;
+        if !inside || !in_budget {
+            return false;
+        }
+        self.u.copy_from_slice(self.u_star.as_slice());
+        true
+    }
+
     /// One QP step for the target already in `self.f`.
     fn solve_step(&mut self) -> QpOutcome {
         let m = self.u.len();
@@ -471,6 +559,13 @@ impl ActiveDamper {
             return QpOutcome {
                 status: QpStatus::InvalidInput,
                 fallback: true,
+                iterations: 0,
+            };
+        }
+        if self.unconstrained_step() {
+            return QpOutcome {
+                status: QpStatus::Unconstrained,
+                fallback: false,
                 iterations: 0,
             };
         }
@@ -534,7 +629,8 @@ impl ActiveDamper {
             | QpStatus::InsufficientProgress
             | QpStatus::CallbackTerminated
             | QpStatus::Unsolved
-            | QpStatus::InvalidInput => QpOutcome {
+            | QpStatus::InvalidInput
+            | QpStatus::Unconstrained => QpOutcome {
                 status,
                 fallback: true,
                 iterations,
@@ -621,6 +717,9 @@ impl Controller for ActiveDamper {
     }
     fn command(&self) -> &[f64] {
         &self.u
+    }
+    fn set_unconstrained_shortcut(&mut self, on: bool) -> bool {
+        ActiveDamper::set_unconstrained_shortcut(self, on)
     }
     fn command_names(&self) -> Vec<String> {
         self.spec

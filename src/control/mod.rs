@@ -13,7 +13,8 @@
 //! * [`damper`]: the active damper; each step solves a QP with Clarabel (set up once, data
 //!   updated in place).
 //! * [`closed_loop`]: the sampled loop (each controller at its own rate, zero-order hold) around
-//!   [`crate::system::System`], and its outputs.
+//!   [`crate::system::System`], and its outputs; its hold segments are integrated by the
+//!   allocation-free DOP853 of `dop853.rs`.
 //! * [`analysis`]: the closed loop linearized about steady spin, continuous and discrete time
 //!   (zero-order hold), with whirl speeds and margins.
 //! * [`config`]: the `[control]` section of a configuration file.
@@ -25,6 +26,7 @@ pub mod attitude;
 pub mod closed_loop;
 pub mod config;
 pub mod damper;
+mod dop853;
 pub mod external;
 pub mod rng;
 pub mod sensor;
@@ -107,5 +109,11 @@ pub trait Controller {
             "controller `{}` cannot be driven from outside",
             self.name()
         ))
+    }
+    /// Turns a QP controller's exact unconstrained shortcut on or off
+    /// ([`damper::ActiveDamper::set_unconstrained_shortcut`]); returns whether this controller
+    /// has one (the default: no QP, nothing to do).
+    fn set_unconstrained_shortcut(&mut self, _on: bool) -> bool {
+        false
     }
 }
