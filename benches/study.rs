@@ -2,54 +2,9 @@
 //! the cost per speed beside a plain dense real eigen-solve of the same state matrix.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use freerotor::body::RigidBody;
 use freerotor::campbell::campbell;
-use freerotor::element::{Anchor, Damper, DampingFrame, Spring};
 use freerotor::linear::LinearModel;
-use freerotor::system::System;
-use nalgebra::Vector3;
 use std::hint::black_box;
-
-/// A free chain of `n` segments along the spin axis joined by Figure-3 joints.
-fn chain(n: usize) -> System {
-    let (h, m, jt, jp) = (0.1, 2.0, 0.004, 0.005);
-    let mut s = System::default();
-    for i in 0..n {
-        s.bodies
-            .push(RigidBody::axisymmetric(&format!("seg{}", i + 1), m, jt, jp));
-        s.rest_positions_m
-            .push(Vector3::new(0.0, 0.0, i as f64 * h));
-    }
-    let a = 0.04;
-    for i in 0..n - 1 {
-        let top = Vector3::new(0.0, 0.0, h / 2.0);
-        let bot = Vector3::new(0.0, 0.0, -h / 2.0);
-        for (k, off, c) in [
-            (1e5, Vector3::new(0.0, 0.0, a), 2.0),
-            (1e5, Vector3::new(0.0, 0.0, -a), 2.0),
-            (1e5, Vector3::new(a, 0.0, 0.0), 1.5),
-            (1e5, Vector3::new(-a, 0.0, 0.0), 1.5),
-            (1e5, Vector3::new(0.0, a, 0.0), 1.5),
-            (1e5, Vector3::new(0.0, -a, 0.0), 1.5),
-        ] {
-            let (pa, pb) = (Anchor::Body(i, top + off), Anchor::Body(i + 1, bot + off));
-            s.springs.push(Spring {
-                name: format!("k{i}"),
-                a: pa.clone(),
-                b: pb.clone(),
-                stiffness_n_m: k,
-            });
-            s.dampers.push(Damper {
-                name: format!("c{i}"),
-                a: pa,
-                b: pb,
-                damping_n_s_m: c,
-                frame: DampingFrame::Body(i),
-            });
-        }
-    }
-    s
-}
 
 fn bench(c: &mut Criterion) {
     let twin = freerotor::twin::paper_case(2);
@@ -68,7 +23,7 @@ fn bench(c: &mut Criterion) {
     g.finish();
     // the 50-body chain takes seconds per diagram: timed directly (three runs) rather than
     // with criterion's sampling
-    let ch = chain(50);
+    let ch = freerotor::reference::free_chain(50);
     let sp200: Vec<f64> = (0..200).map(|i| i as f64 * 0.5).collect();
     let mut times = Vec::new();
     for _ in 0..3 {

@@ -14,9 +14,12 @@
 //! bracketed on the grid and located by regula falsi (Illinois) to a relative width of 1e-9,
 //! re-solving the eigenproblem at each trial speed and following the branch by MAC.
 
-use crate::linear::{modes_of, Direction, LinearError, LinearModel, Mode, ModeKind};
+use crate::linear::{
+    modes_of, Direction, LateralPath, LinearError, LinearModel, Mode, ModeKind, ModeSolver, Sweep,
+};
 use crate::system::System;
 use num_complex::Complex64 as C64;
+use std::collections::HashMap;
 
 /// A tracked branch of the Campbell diagram.
 #[derive(Clone, Debug, serde::Serialize, serde::Deserialize, PartialEq)]
@@ -117,15 +120,65 @@ struct Live {
     dir: Direction,
     shape: Vec<C64>,
     lambda: C64,
+    /// Speed of the last point, rad/s.
+    speed: f64,
 }
 
-fn score(a: &Live, m: &Mode, shape: &[C64]) -> Option<f64> {
-    if family(a.kind) != family(m.kind) || a.dir != m.direction {
-        return None;
+/// The scores `MAC − ½ |Δλ| / (|λ₁| + |λ₂|)` (and the MACs) of every pair of a live branch and
+/// a mode of the same family and direction, best first. The inner products of each family's
+/// shapes come from one matrix product.
+fn scores(live: &[Live], ms: &[Mode], shapes: &[Vec<C64>]) -> Vec<(f64, f64, usize, usize)> {
+    let mut pairs = Vec::new();
+    let key = |k: ModeKind, d: Direction| (family(k), d as u8);
+    let mut groups: Vec<(u8, u8)> = live.iter().map(|l| key(l.kind, l.dir)).collect();
+    groups.sort_unstable();
+    groups.dedup();
+    let nsq = |v: &[C64]| v.iter().map(|x| x.norm_sqr()).sum::<f64>();
+    for g in groups {
+        let ls: Vec<usize> = (0..live.len())
+            .filter(|&i| key(live[i].kind, live[i].dir) == g)
+            .collect();
+        let mm: Vec<usize> = (0..ms.len())
+            .filter(|&i| key(ms[i].kind, ms[i].direction) == g)
+            .collect();
+        if ls.is_empty() || mm.is_empty() {
+            continue;
+        }
+        let len = live[ls[0]].shape.len();
+        let mm: Vec<usize> = mm.into_iter().filter(|&i| shapes[i].len() == len).collect();
+        let ls: Vec<usize> = ls
+            .into_iter()
+            .filter(|&i| live[i].shape.len() == len)
+            .collect();
+        let cx = |z: C64| faer::c64::new(z.re, z.im);
+        let a = faer::Mat::<faer::c64>::from_fn(len, ls.len(), |r, c| cx(live[ls[c]].shape[r]));
+        let b = faer::Mat::<faer::c64>::from_fn(len, mm.len(), |r, c| cx(shapes[mm[c]][r]));
+        let dots = a.adjoint() * &b;
+        let na: Vec<f64> = ls.iter().map(|&i| nsq(&live[i].shape)).collect();
+        let nb: Vec<f64> = mm.iter().map(|&i| nsq(&shapes[i])).collect();
+        for (p, &li) in ls.iter().enumerate() {
+            for (q, &mi) in mm.iter().enumerate() {
+                let d = dots[(p, q)];
+                let den = na[p] * nb[q];
+                let mac = if den == 0.0 {
+                    0.0
+                } else {
+                    (d.re * d.re + d.im * d.im) / den
+                };
+                let m = &ms[mi];
+                let l = C64::new(m.frequency_rad_s, m.decay_rate_1_s);
+                let a = live[li].lambda;
+                let jump = (l - a).norm() / (a.norm() + l.norm() + 1e-300);
+                let score = mac - 0.5 * jump;
+                // pairs below 0.2 are never assigned
+                if score >= 0.2 {
+                    pairs.push((score, mac, li, mi));
+                }
+            }
+        }
     }
-    let l = C64::new(m.frequency_rad_s, m.decay_rate_1_s);
-    let jump = (l - a.lambda).norm() / (a.lambda.norm() + l.norm() + 1e-300);
-    Some(mac(&a.shape, shape) - 0.5 * jump)
+    pairs.sort_by(|a, b| b.0.total_cmp(&a.0));
+    pairs
 }
 
 /// The modes of `lm1` (built at any non-zero speed) at speed `omega`.
@@ -135,70 +188,84 @@ pub fn modes_at(sys: &System, lm1: &LinearModel, omega: f64) -> Result<Vec<Mode>
 }
 
 /// Builds the Campbell diagram of `sys` on the speed grid `speeds` (ascending), with critical
-/// speeds for the excitation `orders`.
+/// speeds for the excitation `orders`, solving the grid speeds on all available cores.
 pub fn campbell(sys: &System, speeds: &[f64], orders: &[f64]) -> Result<Campbell, LinearError> {
+    let threads = std::thread::available_parallelism()
+        .map(|x| x.get())
+        .unwrap_or(1);
+    campbell_threads(sys, speeds, orders, threads)
+}
+
+/// The shapes at both ends of a grid interval of a branch where a threshold or a critical speed
+/// may lie, kept while tracking for the root-finding.
+type Ends = HashMap<(usize, usize), Shapes>;
+
+/// The shapes at the lower and upper end of a grid interval.
+type Shapes = (Vec<C64>, Vec<C64>);
+
+/// The modes along the speeds `ws` (ascending), each speed continued from the one before
+/// ([`ModeSolver::sweep_at`]).
+fn sweep_modes(solver: &ModeSolver, ws: &[f64]) -> Result<Vec<Vec<Mode>>, LinearError> {
+    let mut sw = Sweep::default();
+    ws.iter()
+        .map(|&w| solver.sweep_at(w, &mut sw).map(|s| s.modes))
+        .collect()
+}
+
+/// As [`campbell`], on at most `threads` threads (the grid speeds are solved in parallel, the
+/// tracking and root-finding run on the calling thread).
+pub fn campbell_threads(
+    sys: &System,
+    speeds: &[f64],
+    orders: &[f64],
+    threads: usize,
+) -> Result<Campbell, LinearError> {
     let lm1 = LinearModel::new(sys, 1.0)?;
+    let solver = ModeSolver::new(sys, &lm1, LateralPath::Auto);
     let mut branches: Vec<Branch> = Vec::new();
     let mut live: Vec<Live> = Vec::new();
-    for (si, &w) in speeds.iter().enumerate() {
-        let ms = modes_at(sys, &lm1, w)?;
-        let shapes: Vec<Vec<C64>> = ms.iter().map(|m| lateral_shape(sys, m)).collect();
-        // greedy assignment by descending score
-        let mut pairs: Vec<(f64, usize, usize)> = Vec::new();
-        for (li, l) in live.iter().enumerate() {
-            for (mi, m) in ms.iter().enumerate() {
-                if let Some(s) = score(l, m, &shapes[mi]) {
-                    pairs.push((s, li, mi));
-                }
+    let mut ends: Ends = HashMap::new();
+    let mut track_at = |si: usize, ms: Vec<Mode>| {
+        track(
+            sys,
+            &mut branches,
+            &mut live,
+            &mut ends,
+            speeds,
+            si,
+            ms,
+            orders,
+        )
+    };
+    let t = threads.clamp(1, speeds.len().max(1));
+    if t == 1 {
+        // one sweep, tracked as it goes
+        let mut sw = Sweep::default();
+        for (si, &w) in speeds.iter().enumerate() {
+            track_at(si, solver.sweep_at(w, &mut sw)?.modes);
+        }
+    } else {
+        // one sweep per thread over contiguous parts of the grid, tracked in order afterwards
+        let seg = speeds.len().div_ceil(t);
+        let parts: Vec<Result<Vec<Vec<Mode>>, LinearError>> = std::thread::scope(|s| {
+            let hs: Vec<_> = speeds
+                .chunks(seg)
+                .map(|ws| {
+                    let solver = &solver;
+                    s.spawn(move || sweep_modes(solver, ws))
+                })
+                .collect();
+            hs.into_iter()
+                .map(|h| h.join().expect("a Campbell worker panicked"))
+                .collect()
+        });
+        let mut si = 0;
+        for part in parts {
+            for ms in part? {
+                track_at(si, ms);
+                si += 1;
             }
         }
-        pairs.sort_by(|a, b| b.0.total_cmp(&a.0));
-        let mut used_l = vec![false; live.len()];
-        let mut used_m = vec![false; ms.len()];
-        let mut next_live = Vec::new();
-        for (s, li, mi) in pairs {
-            if used_l[li] || used_m[mi] || s < 0.2 {
-                continue;
-            }
-            used_l[li] = true;
-            used_m[mi] = true;
-            let m = &ms[mi];
-            let b = &mut branches[live[li].branch];
-            b.speed_index.push(si);
-            b.frequency_rad_s.push(m.frequency_rad_s);
-            b.decay_rate_1_s.push(m.decay_rate_1_s);
-            b.mac.push(mac(&live[li].shape, &shapes[mi]));
-            next_live.push(Live {
-                branch: live[li].branch,
-                kind: live[li].kind,
-                dir: m.direction,
-                shape: shapes[mi].clone(),
-                lambda: C64::new(m.frequency_rad_s, m.decay_rate_1_s),
-            });
-        }
-        for (mi, m) in ms.iter().enumerate() {
-            if used_m[mi] {
-                continue;
-            }
-            let id = branches.len();
-            branches.push(Branch {
-                id,
-                kind: m.kind,
-                direction: m.direction,
-                speed_index: vec![si],
-                frequency_rad_s: vec![m.frequency_rad_s],
-                decay_rate_1_s: vec![m.decay_rate_1_s],
-                mac: vec![1.0],
-            });
-            next_live.push(Live {
-                branch: id,
-                kind: m.kind,
-                dir: m.direction,
-                shape: shapes[mi].clone(),
-                lambda: C64::new(m.frequency_rad_s, m.decay_rate_1_s),
-            });
-        }
-        live = next_live;
     }
     let top = lm1
         .at_speed(speeds.iter().fold(0.0, |a: f64, b| a.max(b.abs())))
@@ -210,22 +277,105 @@ pub fn campbell(sys: &System, speeds: &[f64], orders: &[f64]) -> Result<Campbell
         critical: Vec::new(),
         decay_noise_1_s: 10.0 * f64::EPSILON * top.amax(),
     };
-    locate(sys, &lm1, &mut c, orders)?;
+    locate(sys, &solver, &mut c, orders, &ends)?;
     Ok(c)
 }
 
-/// Follows branch `b` from its point `j` (speed index) to speed `w`: the mode of the same
-/// family and direction with the largest MAC to the shape at `j`.
+/// Joins the modes `ms` at grid speed `si` to the live branches (greedy assignment by
+/// descending score), starting new branches for the modes left over; keeps the shapes at both
+/// ends of every grid interval where a decay rate or a whirl speed less `k ω` changes sign.
+#[allow(clippy::too_many_arguments)]
+fn track(
+    sys: &System,
+    branches: &mut Vec<Branch>,
+    live: &mut Vec<Live>,
+    ends: &mut Ends,
+    speeds: &[f64],
+    si: usize,
+    ms: Vec<Mode>,
+    orders: &[f64],
+) {
+    let w = speeds[si];
+    let shapes: Vec<Vec<C64>> = ms.iter().map(|m| lateral_shape(sys, m)).collect();
+    let pairs = scores(live, &ms, &shapes);
+    let mut used_l = vec![false; live.len()];
+    let mut used_m = vec![false; ms.len()];
+    let mut next_live = Vec::new();
+    let mut shapes: Vec<Option<Vec<C64>>> = shapes.into_iter().map(Some).collect();
+    for (s, mac, li, mi) in pairs {
+        if used_l[li] || used_m[mi] || s < 0.2 {
+            continue;
+        }
+        used_l[li] = true;
+        used_m[mi] = true;
+        let m = &ms[mi];
+        let sh = shapes[mi].take().expect("each mode assigned once");
+        let b = &mut branches[live[li].branch];
+        b.speed_index.push(si);
+        b.frequency_rad_s.push(m.frequency_rad_s);
+        b.decay_rate_1_s.push(m.decay_rate_1_s);
+        b.mac.push(mac);
+        let l0 = live[li].lambda;
+        let w0 = live[li].speed;
+        let d_change = l0.im.signum() != m.decay_rate_1_s.signum();
+        let k_change = family(m.kind) == 0
+            && orders.iter().any(|&k| {
+                let g0 = l0.re - k * w0;
+                g0 != 0.0 && g0.signum() != (m.frequency_rad_s - k * w).signum()
+            });
+        if d_change || k_change {
+            ends.insert(
+                (live[li].branch, b.speed_index.len() - 1),
+                (live[li].shape.clone(), sh.clone()),
+            );
+        }
+        next_live.push(Live {
+            branch: live[li].branch,
+            kind: live[li].kind,
+            dir: m.direction,
+            shape: sh,
+            lambda: C64::new(m.frequency_rad_s, m.decay_rate_1_s),
+            speed: w,
+        });
+    }
+    for (mi, m) in ms.iter().enumerate() {
+        if used_m[mi] {
+            continue;
+        }
+        let id = branches.len();
+        branches.push(Branch {
+            id,
+            kind: m.kind,
+            direction: m.direction,
+            speed_index: vec![si],
+            frequency_rad_s: vec![m.frequency_rad_s],
+            decay_rate_1_s: vec![m.decay_rate_1_s],
+            mac: vec![1.0],
+        });
+        next_live.push(Live {
+            branch: id,
+            kind: m.kind,
+            dir: m.direction,
+            shape: shapes[mi].take().expect("each mode once"),
+            lambda: C64::new(m.frequency_rad_s, m.decay_rate_1_s),
+            speed: w,
+        });
+    }
+    *live = next_live;
+}
+
+/// Follows a branch to speed `w` by a full solve: the mode of the same family and direction
+/// with the largest MAC to the reference shape.
 fn follow(
     sys: &System,
-    lm1: &LinearModel,
+    solver: &ModeSolver,
     reference: &[C64],
     kind: ModeKind,
     dir: Direction,
     w: f64,
-) -> Result<Option<(Mode, Vec<C64>)>, LinearError> {
-    let ms = modes_at(sys, lm1, w)?;
-    let mut best: Option<(f64, Mode, Vec<C64>)> = None;
+) -> Result<Option<(C64, Vec<C64>)>, LinearError> {
+    let ms = solver.at_speed(w)?.modes;
+    let mut best: Option<(f64, C64, Vec<C64>)> = None;
     for m in ms {
         if family(m.kind) != family(kind) || m.direction != dir {
             continue;
@@ -233,70 +383,108 @@ fn follow(
         let sh = lateral_shape(sys, &m);
         let s = mac(reference, &sh);
         if best.as_ref().map(|b| s > b.0).unwrap_or(true) {
-            best = Some((s, m, sh));
+            best = Some((s, C64::new(m.frequency_rad_s, m.decay_rate_1_s), sh));
         }
     }
-    Ok(best.map(|(_, m, s)| (m, s)))
+    Ok(best.map(|(_, l, s)| (l, s)))
 }
 
-/// Root of `g(ω)` along a branch between grid speeds `a` (value `ga`) and `b` (value `gb`), by
-/// the Illinois variant of regula falsi (superlinear, keeps the bracket), to a relative bracket
-/// width of 1e-9 or a vanishing `g`; the eigenproblem is re-solved at every trial speed and the
-/// branch followed by MAC from the bracket end on its side.
+/// Follows a branch to speed `w` from the bracket ends `a` and `b` (speeds, whirl speeds and
+/// shapes): the one eigenpair refined from the whirl speed interpolated between the ends and the
+/// shape at `a` ([`ModeSolver::refine`]), accepted when its shape matches one end's (MAC ≥ 0.8)
+/// and its direction is the branch's; otherwise the full eigenproblem is solved
+/// ([`follow`]).
 #[allow(clippy::too_many_arguments)]
-fn bisect(
+fn follow_fast(
     sys: &System,
-    lm1: &LinearModel,
-    mut shape: Vec<C64>,
+    solver: &ModeSolver,
     kind: ModeKind,
     dir: Direction,
-    (mut a, mut ga): (f64, f64),
-    (mut b, mut gb): (f64, f64),
-    g: &dyn Fn(&Mode, f64) -> f64,
+    a: (f64, C64, &[C64]),
+    b: (f64, C64, &[C64]),
+    w: f64,
+) -> Result<Option<(C64, Vec<C64>)>, LinearError> {
+    let t = (w - a.0) / (b.0 - a.0);
+    let guess = a.1 + (b.1 - a.1) * t;
+    if let Some((l, sh)) = solver.refine(w, kind, guess, a.2) {
+        let same_dir = match dir {
+            Direction::Forward => l.re >= 0.0,
+            Direction::Backward => l.re < 0.0,
+            Direction::None => true,
+        };
+        if same_dir && mac(&sh, a.2).max(mac(&sh, b.2)) >= 0.8 {
+            return Ok(Some((l, sh)));
+        }
+    }
+    follow(sys, solver, a.2, kind, dir, w)
+}
+
+/// One end of a bracket: speed (rad/s), value of the function, whirl speed and shape.
+type End = (f64, f64, C64, Vec<C64>);
+
+/// Root of `g(λ, ω)` along a branch between grid speeds `a` and `b`, by the Illinois variant of
+/// regula falsi (superlinear, keeps the bracket), to a relative bracket width of 1e-9 or a
+/// vanishing `g`; at every trial speed the branch's eigenpair is refined from the bracket ends
+/// ([`follow_fast`]).
+fn bisect(
+    sys: &System,
+    solver: &ModeSolver,
+    kind: ModeKind,
+    dir: Direction,
+    mut a: End,
+    mut b: End,
+    g: &dyn Fn(C64, f64) -> f64,
 ) -> Result<(f64, f64), LinearError> {
     let mut freq = f64::NAN;
     let mut side = 0i32;
     for _ in 0..100 {
-        if (b - a).abs() <= 1e-9 * b.abs().max(a.abs()).max(1e-300) {
+        if (b.0 - a.0).abs() <= 1e-9 * b.0.abs().max(a.0.abs()).max(1e-300) {
             break;
         }
-        let mut x = b - gb * (b - a) / (gb - ga);
-        if !x.is_finite() || x <= a.min(b) || x >= a.max(b) {
-            x = 0.5 * (a + b);
+        let mut x = b.0 - b.1 * (b.0 - a.0) / (b.1 - a.1);
+        if !x.is_finite() || x <= a.0.min(b.0) || x >= a.0.max(b.0) {
+            x = 0.5 * (a.0 + b.0);
         }
-        let Some((m, sh)) = follow(sys, lm1, &shape, kind, dir, x)? else {
+        let Some((l, sh)) = follow_fast(
+            sys,
+            solver,
+            kind,
+            dir,
+            (a.0, a.2, &a.3),
+            (b.0, b.2, &b.3),
+            x,
+        )?
+        else {
             break;
         };
-        let gx = g(&m, x);
-        freq = m.frequency_rad_s;
+        let gx = g(l, x);
+        freq = l.re;
         if gx == 0.0 {
             return Ok((x, freq));
         }
-        if gx.signum() == ga.signum() {
-            a = x;
-            ga = gx;
-            shape = sh;
+        if gx.signum() == a.1.signum() {
+            a = (x, gx, l, sh);
             if side == -1 {
-                gb *= 0.5;
+                b.1 *= 0.5;
             }
             side = -1;
         } else {
-            b = x;
-            gb = gx;
+            b = (x, gx, l, sh);
             if side == 1 {
-                ga *= 0.5;
+                a.1 *= 0.5;
             }
             side = 1;
         }
     }
-    Ok((0.5 * (a + b), freq))
+    Ok((0.5 * (a.0 + b.0), freq))
 }
 
 fn locate(
     sys: &System,
-    lm1: &LinearModel,
+    solver: &ModeSolver,
     c: &mut Campbell,
     orders: &[f64],
+    ends: &Ends,
 ) -> Result<(), LinearError> {
     let mut thresholds = Vec::new();
     let mut critical = Vec::new();
@@ -329,9 +517,13 @@ fn locate(
                 continue;
             }
             let (w0, w1) = (c.speeds_rad_s[i0], c.speeds_rad_s[i1]);
-            // the shape at the lower end: re-solve there (branches store no shapes)
-            let start = |w: f64, f0: f64| -> Result<Option<Vec<C64>>, LinearError> {
-                let ms = modes_at(sys, lm1, w)?;
+            // the shapes at both ends, kept by the tracking (or, failing that, the shape at the
+            // lower end by a re-solve there)
+            let start = |w: f64, f0: f64| -> Result<Option<Shapes>, LinearError> {
+                if let Some(e) = ends.get(&(br.id, p)) {
+                    return Ok(Some(e.clone()));
+                }
+                let ms = solver.at_speed(w)?.modes;
                 Ok(ms
                     .iter()
                     .filter(|m| family(m.kind) == family(br.kind) && m.direction == br.direction)
@@ -340,20 +532,20 @@ fn locate(
                             .abs()
                             .total_cmp(&(b.frequency_rad_s - f0).abs())
                     })
-                    .map(|m| lateral_shape(sys, m)))
+                    .map(|m| (lateral_shape(sys, m), lateral_shape(sys, m))))
             };
+            let lam = |j: usize| C64::new(br.frequency_rad_s[j], br.decay_rate_1_s[j]);
             let (d0, d1) = (br.decay_rate_1_s[p - 1], br.decay_rate_1_s[p]);
             if d0.abs() > noise && d1.abs() > noise && d0.signum() != d1.signum() {
-                if let Some(sh) = start(w0, br.frequency_rad_s[p - 1])? {
+                if let Some((sh0, sh1)) = start(w0, br.frequency_rad_s[p - 1])? {
                     let (ws, f) = bisect(
                         sys,
-                        lm1,
-                        sh,
+                        solver,
                         br.kind,
                         br.direction,
-                        (w0, d0),
-                        (w1, d1),
-                        &|m, _| m.decay_rate_1_s,
+                        (w0, d0, lam(p - 1), sh0),
+                        (w1, d1, lam(p), sh1),
+                        &|l, _| l.im,
                     )?;
                     thresholds.push(Crossing {
                         branch: br.id,
@@ -380,16 +572,15 @@ fn locate(
                     let g0 = br.frequency_rad_s[p - 1] - k * w0;
                     let g1 = br.frequency_rad_s[p] - k * w1;
                     if g0 != 0.0 && g0.signum() != g1.signum() {
-                        if let Some(sh) = start(w0, br.frequency_rad_s[p - 1])? {
+                        if let Some((sh0, sh1)) = start(w0, br.frequency_rad_s[p - 1])? {
                             let (ws, f) = bisect(
                                 sys,
-                                lm1,
-                                sh,
+                                solver,
                                 br.kind,
                                 br.direction,
-                                (w0, g0),
-                                (w1, g1),
-                                &|m, w| m.frequency_rad_s - k * w,
+                                (w0, g0, lam(p - 1), sh0),
+                                (w1, g1, lam(p), sh1),
+                                &|l, w| l.re - k * w,
                             )?;
                             critical.push(Crossing {
                                 branch: br.id,

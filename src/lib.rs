@@ -24,6 +24,7 @@ pub mod linalg;
 pub mod linear;
 pub mod paper;
 pub mod plot;
+pub mod reference;
 pub mod report;
 pub mod reproduce;
 pub mod scalar;

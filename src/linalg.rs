@@ -113,26 +113,19 @@ pub fn real_eigenvalues(a: &DMatrix<f64>) -> Vec<C64> {
 pub fn real_eigen(a: &DMatrix<f64>) -> Option<(Vec<C64>, Vec<Vec<C64>>)> {
     let n = a.nrows();
     let m = faer::Mat::<f64>::from_fn(n, n, |i, j| a[(i, j)]);
-    let e = m.eigen().ok()?;
-    let s = e.S();
-    let u = e.U();
-    let vals: Vec<C64> = (0..n)
-        .map(|i| {
-            let z = s.column_vector()[i];
-            C64::new(z.re, z.im)
-        })
+    Some(unpack(&m.eigen().ok()?))
+}
+
+/// Eigenvalues and eigenvector columns of a `faer` eigendecomposition.
+fn unpack(e: &faer::linalg::solvers::Eigen<f64>) -> (Vec<C64>, Vec<Vec<C64>>) {
+    let (s, u) = (e.S(), e.U());
+    let n = u.nrows();
+    let c = |z: faer::c64| C64::new(z.re, z.im);
+    let vals = (0..n).map(|i| c(s.column_vector()[i])).collect();
+    let vecs = (0..n)
+        .map(|j| (0..n).map(|i| c(u[(i, j)])).collect())
         .collect();
-    let vecs: Vec<Vec<C64>> = (0..n)
-        .map(|j| {
-            (0..n)
-                .map(|i| {
-                    let z = u[(i, j)];
-                    C64::new(z.re, z.im)
-                })
-                .collect()
-        })
-        .collect();
-    Some((vals, vecs))
+    (vals, vecs)
 }
 
 /// Eigenvalues only (see [`real_eigen`]).
@@ -142,4 +135,203 @@ pub fn real_eigenvalues_faer(a: &DMatrix<f64>) -> Option<Vec<C64>> {
     m.eigenvalues()
         .ok()
         .map(|v| v.into_iter().map(|z| C64::new(z.re, z.im)).collect())
+}
+
+/// Eigenvalues and eigenvectors (columns) of a complex square matrix, by `faer`'s dense
+/// eigendecomposition (Hessenberg reduction and complex shifted QR). Returns `None` if the
+/// iteration does not converge.
+pub fn complex_eigen(a: &DMatrix<C64>) -> Option<(Vec<C64>, Vec<Vec<C64>>)> {
+    let n = a.nrows();
+    let m =
+        faer::Mat::<faer::c64>::from_fn(n, n, |i, j| faer::c64::new(a[(i, j)].re, a[(i, j)].im));
+    Some(unpack(&m.eigen().ok()?))
+}
+
+/// A complex band matrix with `kl` sub- and `ku` super-diagonals, stored by rows: row `i`
+/// holds columns `i − kl ..= i + ku`.
+#[derive(Clone, Debug)]
+pub struct Band {
+    n: usize,
+    kl: usize,
+    ku: usize,
+    a: Vec<C64>,
+}
+
+impl Band {
+    /// The band part of `f(i, j)`.
+    pub fn from_fn(n: usize, kl: usize, ku: usize, f: impl Fn(usize, usize) -> C64) -> Self {
+        let w = kl + ku + 1;
+        let mut a = vec![C64::new(0.0, 0.0); n * w];
+        for i in 0..n {
+            for j in i.saturating_sub(kl)..=(i + ku).min(n - 1) {
+                a[i * w + j + kl - i] = f(i, j);
+            }
+        }
+        Self { n, kl, ku, a }
+    }
+
+    /// `s² I + s D + E` for band matrices `d` and `e` of one shape.
+    pub fn quadratic(d: &Band, e: &Band, s: C64) -> Self {
+        assert!(d.n == e.n && d.kl == e.kl && d.ku == e.ku);
+        let mut a: Vec<C64> = e.a.iter().zip(&d.a).map(|(e, d)| e + d * s).collect();
+        let w = d.kl + d.ku + 1;
+        for i in 0..d.n {
+            a[i * w + d.kl] += s * s;
+        }
+        Self {
+            n: d.n,
+            kl: d.kl,
+            ku: d.ku,
+            a,
+        }
+    }
+
+    /// Dimension.
+    pub fn n(&self) -> usize {
+        self.n
+    }
+
+    /// Bandwidths `(kl, ku)`.
+    pub fn bandwidths(&self) -> (usize, usize) {
+        (self.kl, self.ku)
+    }
+
+    /// Entry `(i, j)` (zero outside the band).
+    pub fn get(&self, i: usize, j: usize) -> C64 {
+        if j + self.kl < i || j > i + self.ku {
+            C64::new(0.0, 0.0)
+        } else {
+            self.a[i * (self.kl + self.ku + 1) + j + self.kl - i]
+        }
+    }
+
+    /// Row `i`: the first column held and the entries.
+    pub fn row(&self, i: usize) -> (usize, &[C64]) {
+        let w = self.kl + self.ku + 1;
+        let j0 = i.saturating_sub(self.kl);
+        let j1 = (i + self.ku).min(self.n - 1);
+        let base = i * w + self.kl - i;
+        (j0, &self.a[base + j0..=base + j1])
+    }
+
+    /// `y = A x`.
+    pub fn mul(&self, x: &[C64], y: &mut [C64]) {
+        for (i, yi) in y.iter_mut().enumerate().take(self.n) {
+            let (j0, r) = self.row(i);
+            *yi = r.iter().zip(&x[j0..]).map(|(a, b)| a * b).sum();
+        }
+    }
+
+    /// Largest entry magnitude.
+    pub fn amax(&self) -> f64 {
+        self.a.iter().fold(0.0, |m, z| m.max(z.norm()))
+    }
+}
+
+/// LU factorization with partial pivoting of a [`Band`] matrix: `O(n kl (kl + ku))`
+/// operations instead of `O(n³)`. Row interchanges widen the upper band of `U` to `kl + ku`,
+/// as in LAPACK's `gbtrf`; rows are stored from column `i − kl` to `i + kl + ku`.
+#[derive(Clone, Debug)]
+pub struct BandLu {
+    n: usize,
+    kl: usize,
+    ku: usize,
+    lu: Vec<C64>,
+    piv: Vec<usize>,
+}
+
+/// Lower and upper bandwidths of the nonzero pattern of the given matrices (all square and of
+/// one size).
+pub fn bandwidths(mats: &[&DMatrix<C64>]) -> (usize, usize) {
+    let (mut kl, mut ku) = (0, 0);
+    for a in mats {
+        for j in 0..a.ncols() {
+            for i in 0..a.nrows() {
+                if a[(i, j)] != C64::new(0.0, 0.0) {
+                    if i > j {
+                        kl = kl.max(i - j);
+                    } else {
+                        ku = ku.max(j - i);
+                    }
+                }
+            }
+        }
+    }
+    (kl, ku)
+}
+
+impl BandLu {
+    /// Factorizes `a`. Returns `None` for an exactly singular matrix.
+    pub fn new(a: &Band) -> Option<Self> {
+        let (n, kl, ku) = (a.n, a.kl, a.ku);
+        let w = 2 * kl + ku + 1;
+        let mut lu = vec![C64::new(0.0, 0.0); n * w];
+        for i in 0..n {
+            let (j0, r) = a.row(i);
+            let base = i * w + kl - i;
+            lu[base + j0..base + j0 + r.len()].copy_from_slice(r);
+        }
+        let at = |i: usize, j: usize| i * w + j + kl - i;
+        let mut piv = vec![0; n];
+        for j in 0..n {
+            let last = (j + kl).min(n - 1);
+            let mut p = j;
+            for r in j + 1..=last {
+                if lu[at(r, j)].norm_sqr() > lu[at(p, j)].norm_sqr() {
+                    p = r;
+                }
+            }
+            piv[j] = p;
+            let width = (j + kl + ku).min(n - 1);
+            if p != j {
+                for c in j..=width {
+                    lu.swap(at(p, c), at(j, c));
+                }
+            }
+            let d = lu[at(j, j)];
+            if d.norm_sqr() == 0.0 {
+                return None;
+            }
+            let dinv = C64::new(1.0, 0.0) / d;
+            let len = width - j;
+            for r in j + 1..=last {
+                let f = lu[at(r, j)] * dinv;
+                lu[at(r, j)] = f;
+                if f != C64::new(0.0, 0.0) {
+                    // rows are contiguous over their columns: row r -= f · row j, columns
+                    // j + 1 ..= width
+                    let (top, bottom) = lu.split_at_mut(at(r, j + 1));
+                    let src = &top[at(j, j + 1)..at(j, j + 1) + len];
+                    for (x, u) in bottom[..len].iter_mut().zip(src) {
+                        *x -= f * u;
+                    }
+                }
+            }
+        }
+        Some(Self { n, kl, ku, lu, piv })
+    }
+
+    /// Solves `A x = b` in place.
+    pub fn solve_in_place(&self, b: &mut [C64]) {
+        let (n, kl, ku) = (self.n, self.kl, self.ku);
+        let w = 2 * kl + ku + 1;
+        let at = |i: usize, j: usize| i * w + j + kl - i;
+        for j in 0..n {
+            b.swap(j, self.piv[j]);
+            let bj = b[j];
+            let last = (j + kl).min(n - 1);
+            for (r, x) in b.iter_mut().enumerate().take(last + 1).skip(j + 1) {
+                *x -= self.lu[at(r, j)] * bj;
+            }
+        }
+        for j in (0..n).rev() {
+            let end = (j + kl + ku).min(n - 1);
+            let row = &self.lu[at(j, j)..];
+            let mut s = b[j];
+            for (u, x) in row[1..=end - j].iter().zip(&b[j + 1..=end]) {
+                s -= u * x;
+            }
+            b[j] = s / row[0];
+        }
+    }
 }

@@ -31,6 +31,7 @@ use crate::scalar::COMPLEX_STEP;
 use crate::system::{Formulation, System, Workspace};
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 use num_complex::Complex64 as C64;
+use std::sync::OnceLock;
 use thiserror::Error;
 
 /// Why a system cannot be linearized in the inertial frame.
@@ -144,7 +145,7 @@ impl LinearModel {
                 });
             }
             let d = &jb - &ja;
-            k += d.transpose() * &d * s.stiffness_n_m;
+            add_outer(&mut k, &d, &d, s.stiffness_n_m);
         }
         for dmp in &sys.dampers {
             let (ja, va, ra, vra) = point_jacobians(sys, &dmp.a, theta0, omega);
@@ -166,18 +167,18 @@ impl LinearModel {
                 });
             }
             let d = &jb - &ja;
-            c += d.transpose() * &d * dmp.damping_n_s_m;
+            add_outer(&mut c, &d, &d, dmp.damping_n_s_m);
             let mut dq = &vb - &va;
             if rotating {
                 let ez = crate::scalar::skew(&Vector3::z()) * omega;
                 let ezm = DMatrix::from_iterator(3, 3, ez.iter().copied());
                 dq -= ezm * &d;
             }
-            kc += d.transpose() * &dq * dmp.damping_n_s_m;
+            add_outer(&mut kc, &d, &dq, dmp.damping_n_s_m);
             let mut w = DMatrix::zeros(3, 2 * nd);
             w.view_mut((0, 0), (3, nd)).copy_from(&dq);
             w.view_mut((0, nd), (3, nd)).copy_from(&d);
-            diss += w.transpose() * w * dmp.damping_n_s_m;
+            add_outer(&mut diss, &w, &w, dmp.damping_n_s_m);
         }
         Ok(Self {
             omega_rad_s: omega,
@@ -244,6 +245,23 @@ impl LinearModel {
         a.view_mut((n, n), (n, n))
             .copy_from(&(-&minv * (&self.c + &self.g)));
         a
+    }
+}
+
+/// `a += s xᵀ y` for `3 × n` point Jacobians `x`, `y`, over their non-zero columns only (an
+/// element touches at most two bodies, so this is `O(1)` instead of `O(n²)` per element).
+fn add_outer(a: &mut DMatrix<f64>, x: &DMatrix<f64>, y: &DMatrix<f64>, s: f64) {
+    let nz = |m: &DMatrix<f64>| -> Vec<usize> {
+        (0..m.ncols())
+            .filter(|&j| (0..m.nrows()).any(|r| m[(r, j)] != 0.0))
+            .collect()
+    };
+    let (cx, cy) = (nz(x), nz(y));
+    for &p in &cx {
+        for &q in &cy {
+            let dot: f64 = (0..x.nrows()).map(|r| x[(r, p)] * y[(r, q)]).sum();
+            a[(p, q)] += dot * s;
+        }
     }
 }
 
@@ -428,41 +446,6 @@ fn coord(b: usize, k: usize) -> usize {
     6 * b + k
 }
 
-/// State matrix `[[0, I], [−M⁻¹K, −M⁻¹C]]` of the sub-problem on coordinates `idx`.
-fn block_state(lm: &LinearModel, idx: &[usize]) -> DMatrix<f64> {
-    let n = idx.len();
-    let m = sub(&lm.m, idx);
-    let k = sub(&(&lm.k + &lm.kc), idx);
-    let c = sub(&(&lm.c + &lm.g), idx);
-    let minv = DMatrix::from_diagonal(&m.diagonal().map(|v| 1.0 / v));
-    let mut a = DMatrix::zeros(2 * n, 2 * n);
-    a.view_mut((0, n), (n, n)).fill_with_identity();
-    a.view_mut((n, 0), (n, n)).copy_from(&(-&minv * k));
-    a.view_mut((n, n), (n, n)).copy_from(&(-&minv * c));
-    a
-}
-
-/// Largest coupling (relative) between the lateral, axial and torsional coordinates.
-fn coupling(lm: &LinearModel, groups: &[Vec<usize>]) -> f64 {
-    let mut worst: f64 = 0.0;
-    for mat in [&lm.k + &lm.kc, &lm.c + &lm.g] {
-        let scale = mat.amax().max(1e-300);
-        for (gi, a) in groups.iter().enumerate() {
-            for (gj, b) in groups.iter().enumerate() {
-                if gi == gj {
-                    continue;
-                }
-                for &r in a {
-                    for &c in b {
-                        worst = worst.max(mat[(r, c)].abs() / scale);
-                    }
-                }
-            }
-        }
-    }
-    worst
-}
-
 /// In the real lateral formulation a circular whirl whose forward and backward images coincide
 /// (non-gyroscopic isotropic modes) gives a double eigenvalue whose eigenvectors mix the
 /// co-rotating (`z`) and counter-rotating (`w`) components arbitrarily. For every cluster of
@@ -569,13 +552,16 @@ fn relative_share(v: &[C64], m: &[f64], kinds: &[usize]) -> f64 {
 /// Whirl speeds and modes of an axisymmetric system at spin speed `omega`.
 ///
 /// The linearized system splits into lateral (`X, Y, φx, φy`), axial (`Z`) and torsional (`ψ`)
-/// sub-problems (checked). The lateral eigenvalues of the real formulation come in conjugate
-/// pairs, the two members being one circular whirl seen in `z = X + iY` and in its conjugate;
-/// keeping the member whose eigenvector lives in the co-rotating components (`z`, and
-/// `φ = φy − iφx`) gives the spectrum of the complex-coordinate formulation, with
-/// `λ = Im s − i Re s` and `Re λ > 0` for forward whirl. At standstill the lateral problem is
-/// that of one plane (`X, φy`), whose spectrum is the complex one. Axial and torsional modes keep
-/// `Re λ ≥ 0`.
+/// sub-problems (checked). Where the lateral matrices are isotropic (each commutes with the
+/// quarter turn `(X, Y) → (−Y, X)`, `(φx, φy) → (−φy, φx)` applied to every body: axisymmetric
+/// bodies and an axisymmetric element layout, checked), the lateral problem is solved in the
+/// complex coordinates `z = (X + iY)/√2`, `φ = (φy − iφx)/√2` of each body: half the dimension
+/// of the real lateral problem, every circular whirl once, `λ = Im s − i Re s` and `Re λ > 0` for
+/// forward whirl. Otherwise the real lateral problem is solved: its eigenvalues come in
+/// conjugate pairs, the two members being one circular whirl seen in `z` and in its conjugate,
+/// and keeping the member whose eigenvector lives in the co-rotating components gives the same
+/// spectrum (tested). At standstill the lateral problem is that of one plane (`X, φy`), whose
+/// spectrum is the complex one. Axial and torsional modes keep `Re λ ≥ 0`.
 pub fn modes(sys: &System, omega: f64) -> Result<ModeSet, LinearError> {
     let lm = LinearModel::new(sys, omega)?;
     modes_of(sys, &lm, omega)
@@ -583,64 +569,345 @@ pub fn modes(sys: &System, omega: f64) -> Result<ModeSet, LinearError> {
 
 /// As [`modes`], for given matrices.
 pub fn modes_of(sys: &System, lm: &LinearModel, omega: f64) -> Result<ModeSet, LinearError> {
-    modes_impl(sys, lm, omega, false)
+    ModeSolver::new(sys, lm, LateralPath::Auto).solve(omega, 1.0, None)
+}
+
+/// As [`modes_of`], with the lateral problem always in the real formulation (conjugate images
+/// dropped), even where the complex coordinates apply; it must give the same modes (tested).
+pub fn modes_real_lateral(
+    sys: &System,
+    lm: &LinearModel,
+    omega: f64,
+) -> Result<ModeSet, LinearError> {
+    ModeSolver::new(sys, lm, LateralPath::Real).solve(omega, 1.0, None)
 }
 
 /// As [`modes_of`], always in the general real formulation on all coordinates (the one used
 /// when lateral, axial and torsional motions are coupled); for decoupled systems at non-zero
 /// speed it must give the same modes as the block formulation (tested).
 pub fn modes_general(sys: &System, lm: &LinearModel, omega: f64) -> Result<ModeSet, LinearError> {
-    modes_impl(sys, lm, omega, true)
+    ModeSolver::new(sys, lm, LateralPath::General).solve(omega, 1.0, None)
 }
 
-fn modes_impl(
-    sys: &System,
-    lm: &LinearModel,
-    omega: f64,
-    force_general: bool,
-) -> Result<ModeSet, LinearError> {
-    let n = sys.n_bodies();
-    let lat: Vec<usize> = (0..n)
-        .flat_map(|b| [0, 1, 3, 4].map(|k| coord(b, k)))
-        .collect();
-    let ax: Vec<usize> = (0..n).map(|b| coord(b, 2)).collect();
-    let tor: Vec<usize> = (0..n).map(|b| coord(b, 5)).collect();
-    let cpl = coupling(lm, &[lat.clone(), ax.clone(), tor.clone()]);
-    let mut out = ModeSet {
-        speed_rad_s: omega,
-        modes: Vec::new(),
-        rigid_body: RigidCounts::default(),
-    };
-    let plane: Vec<usize> = (0..n).flat_map(|b| [0, 4].map(|k| coord(b, k))).collect();
-    let all: Vec<usize> = (0..6 * n).collect();
-    // Decoupled (the usual axisymmetric case): three sub-problems. Coupled (an element layout
-    // that couples lateral, axial and torsional motion): the general real formulation on all
-    // coordinates, each mode classified by where its kinetic energy is.
-    let general = force_general || cpl > 1e-10;
-    let blocks: Vec<(usize, &Vec<usize>)> = if general {
-        vec![(3, &all)]
-    } else if omega == 0.0 {
-        vec![(0, &plane), (1, &ax), (2, &tor)]
+/// How [`ModeSolver`] formulates the lateral motion.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LateralPath {
+    /// Complex coordinates where the lateral matrices are isotropic, the real lateral problem
+    /// otherwise; the general formulation when the motions are coupled.
+    Auto,
+    /// The real lateral problem even where the complex coordinates apply.
+    Real,
+    /// The general real formulation on all coordinates.
+    General,
+}
+
+/// At which speeds a block is solved.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Use {
+    Rest,
+    Spinning,
+    Always,
+}
+
+/// One sub-problem `(s² M + s (C + r G) + K + r K_c) u = 0` in its own coordinates: real
+/// model coordinates `idx`, or (`complex`) the co-rotating complex coordinates of the lateral
+/// coordinates `idx`, two per body. The matrices are kept mass-normalized,
+/// `M^{-1/2} (·) M^{-1/2}` (`M` is diagonal), so that translations and tilts, whose stiffnesses
+/// differ by the squares of the lever arms, come out alike in size: this balancing keeps the
+/// rounding error of the eigenvalues at `ε` times the largest frequency squared instead of the
+/// largest entry of `M⁻¹K`.
+#[derive(Debug)]
+struct Block {
+    /// 0 lateral, 1 axial, 2 torsional, 3 all coordinates.
+    family: usize,
+    idx: Vec<usize>,
+    complex: bool,
+    when: Use,
+    /// Square roots of the diagonal of the mass matrix.
+    sqrt_m: Vec<f64>,
+    /// Velocity scale of the state `[M^{1/2} u, M^{1/2} u̇ / w0]`: the square root of the
+    /// largest entry of the normalized stiffness, rad/s.
+    w0: f64,
+    c: DMatrix<C64>,
+    g: DMatrix<C64>,
+    k: DMatrix<C64>,
+    kc: DMatrix<C64>,
+    /// Lower and upper bandwidths of the block's matrices.
+    band: (usize, usize),
+    /// The modes, for a block whose matrices do not depend on the speed (`G = K_c = 0`).
+    cache: Option<OnceLock<Result<BlockModes, LinearError>>>,
+}
+
+#[derive(Clone, Debug)]
+struct BlockModes {
+    modes: Vec<Mode>,
+    /// Zero (rigid-body) eigenvalues by family (lateral ones as in the complex formulation).
+    zeros: RigidCounts,
+}
+
+/// The eigenpairs of the complex lateral sub-problem carried from one speed of a sweep to the
+/// next by [`ModeSolver::sweep_at`].
+#[derive(Clone, Debug, Default)]
+pub struct Sweep {
+    /// Speed factor of the last solve.
+    r: f64,
+    /// Non-zero eigenvalues, mass-normalized displacements and the rates of change of the
+    /// eigenvalues with the speed factor.
+    pairs: Vec<(C64, Vec<C64>, C64)>,
+    /// Zero (rigid-body) eigenvalues.
+    zeros: usize,
+    /// Speeds solved by continuation.
+    pub continued: usize,
+    /// Speeds solved by a dense eigen-solve.
+    pub dense: usize,
+}
+
+/// The sub-problems of one linear model, split once and solved at any speed: the speed enters
+/// through a factor `r` on `G` and `K_c` (as in [`LinearModel::at_speed`]), so a Campbell
+/// diagram prepares its blocks once. Sub-problems that do not depend on the speed (axial and
+/// torsional motion with rotating damping) are solved once and reused.
+#[derive(Debug)]
+pub struct ModeSolver {
+    n: usize,
+    path: LateralPath,
+    lm: LinearModel,
+    blocks: Vec<Block>,
+    /// Positions of the non-zero entries of `K`, `K_c`, `C` or `G` that couple lateral, axial
+    /// and torsional coordinates.
+    cross: Vec<(usize, usize)>,
+}
+
+/// Quarter turn about the spin axis on the lateral coordinates `(X, Y, φx, φy)` of a body, row
+/// `i`: `(Rv)_i = sign · v_partner`.
+fn quarter_turn(i: usize) -> (usize, f64) {
+    match i % 4 {
+        0 | 2 => (i + 1, -1.0),
+        _ => (i - 1, 1.0),
+    }
+}
+
+/// Whether the real lateral matrix `a` (coordinates `(X, Y, φx, φy)` per body) commutes with
+/// the quarter turn, to rounding.
+fn isotropic(a: &DMatrix<f64>) -> bool {
+    let scale = a.amax();
+    if scale == 0.0 {
+        return true;
+    }
+    let n = a.nrows();
+    for i in 0..n {
+        let (pi, si) = quarter_turn(i);
+        for j in 0..n {
+            let (pj, sj) = quarter_turn(j);
+            let ra = si * a[(pi, j)];
+            let ar = -sj * a[(i, pj)];
+            if (ra - ar).abs() > 1e-12 * scale {
+                return false;
+            }
+        }
+    }
+    true
+}
+
+/// Entries of the co-rotating basis vector `p` (complex coordinate `z` or `φ` of body `p / 2`)
+/// in the real lateral coordinates: `(row, value)` twice.
+fn corotating(p: usize) -> [(usize, C64); 2] {
+    let h = std::f64::consts::FRAC_1_SQRT_2;
+    let b = p / 2;
+    if p % 2 == 0 {
+        [(4 * b, C64::new(h, 0.0)), (4 * b + 1, C64::new(0.0, -h))]
     } else {
-        vec![(0, &lat), (1, &ax), (2, &tor)]
-    };
-    for (family0, idx) in blocks {
-        let a = block_state(lm, idx);
-        let nb = idx.len();
+        [(4 * b + 2, C64::new(0.0, h)), (4 * b + 3, C64::new(h, 0.0))]
+    }
+}
+
+/// `Eᴴ A E` for the co-rotating basis `E` of the real lateral coordinates.
+fn to_complex(a: &DMatrix<f64>) -> DMatrix<C64> {
+    let nc = a.nrows() / 2;
+    DMatrix::from_fn(nc, nc, |p, q| {
+        let mut s = C64::new(0.0, 0.0);
+        for (i, ei) in corotating(p) {
+            for (j, ej) in corotating(q) {
+                s += ei.conj() * a[(i, j)] * ej;
+            }
+        }
+        s
+    })
+}
+
+/// Real lateral shape `E u` of a complex-coordinate shape `u`.
+fn complex_to_real(u: &[C64]) -> Vec<C64> {
+    let mut v = vec![C64::new(0.0, 0.0); 2 * u.len()];
+    for (p, &up) in u.iter().enumerate() {
+        for (i, e) in corotating(p) {
+            v[i] += e * up;
+        }
+    }
+    v
+}
+
+/// Complex-coordinate shape `Eᴴ v` of a real lateral shape `v`.
+fn real_to_complex(v: &[C64]) -> Vec<C64> {
+    (0..v.len() / 2)
+        .map(|p| corotating(p).iter().map(|&(i, e)| e.conj() * v[i]).sum())
+        .collect()
+}
+
+fn to_c(a: &DMatrix<f64>) -> DMatrix<C64> {
+    a.map(|v| C64::new(v, 0.0))
+}
+
+impl Block {
+    fn new(lm: &LinearModel, family: usize, idx: Vec<usize>, complex: bool, when: Use) -> Self {
+        let conv = |a: &DMatrix<f64>| {
+            let a = sub(a, &idx);
+            if complex {
+                to_complex(&a)
+            } else {
+                to_c(&a)
+            }
+        };
+        let (c, g, k, kc) = (conv(&lm.c), conv(&lm.g), conv(&lm.k), conv(&lm.kc));
+        let sqrt_m: Vec<f64> = if complex {
+            idx.iter()
+                .step_by(2)
+                .map(|&i| lm.m[(i, i)].sqrt())
+                .collect()
+        } else {
+            idx.iter().map(|&i| lm.m[(i, i)].sqrt()).collect()
+        };
+        let norm = |a: DMatrix<C64>| {
+            DMatrix::from_fn(a.nrows(), a.ncols(), |i, j| {
+                a[(i, j)] / (sqrt_m[i] * sqrt_m[j])
+            })
+        };
+        let (c, g, k, kc) = (norm(c), norm(g), norm(k), norm(kc));
+        let kmax = k
+            .iter()
+            .chain(kc.iter())
+            .fold(0.0, |a: f64, z| a.max(z.norm()));
+        let w0 = if kmax > 0.0 { kmax.sqrt() } else { 1.0 };
+        let band = crate::linalg::bandwidths(&[&c, &g, &k, &kc]);
+
+        let fixed = g.iter().chain(kc.iter()).all(|z| *z == C64::new(0.0, 0.0));
+        Self {
+            family,
+            idx,
+            complex,
+            when,
+            sqrt_m,
+            w0,
+            c,
+            g,
+            k,
+            kc,
+            band,
+            cache: fixed.then(OnceLock::new),
+        }
+    }
+
+    /// `(C + r G, K + r K_c)`.
+    fn damping_stiffness(&self, r: f64) -> (DMatrix<C64>, DMatrix<C64>) {
+        (
+            &self.c + &self.g * C64::new(r, 0.0),
+            &self.k + &self.kc * C64::new(r, 0.0),
+        )
+    }
+
+    /// Masses of the block's real coordinates (the lateral ones for a complex block).
+    fn real_masses(&self, lm: &LinearModel) -> Vec<f64> {
+        self.idx.iter().map(|&i| lm.m[(i, i)]).collect()
+    }
+
+    /// The modes at speed factor `r` by a dense eigen-solve (once, for a speed-independent
+    /// block).
+    fn modes(
+        &self,
+        lm: &LinearModel,
+        n: usize,
+        omega: f64,
+        r: f64,
+    ) -> Result<BlockModes, LinearError> {
+        let solve = || {
+            let (eig, vecs) = self.dense_pairs(r)?;
+            Ok(self.classify(lm, n, omega, eig, vecs))
+        };
+        match &self.cache {
+            Some(cell) => cell.get_or_init(solve).clone(),
+            None => solve(),
+        }
+    }
+
+    /// All eigenpairs of the balanced state matrix `[[0, w0 I], [−E/w0, −D]]` of
+    /// `x = [M^{1/2} u, M^{1/2} u̇ / w0]` by a dense eigen-solve: the eigenvalues and the
+    /// (mass-normalized) displacement parts of the eigenvectors.
+    fn dense_pairs(&self, r: f64) -> Result<(Vec<C64>, Vec<Vec<C64>>), LinearError> {
+        let (d, e) = self.damping_stiffness(r);
+        let nb = self.sqrt_m.len();
+        let w0 = self.w0;
+        let mut a = DMatrix::<C64>::zeros(2 * nb, 2 * nb);
+        for i in 0..nb {
+            a[(i, nb + i)] = C64::new(w0, 0.0);
+            for j in 0..nb {
+                a[(nb + i, j)] = -e[(i, j)] / w0;
+                a[(nb + i, nb + j)] = -d[(i, j)];
+            }
+        }
+        let (eig, vecs) = if self.complex {
+            crate::linalg::complex_eigen(&a).ok_or(LinearError::NoConvergence)?
+        } else {
+            crate::linalg::real_eigen(&a.map(|z| z.re)).ok_or(LinearError::NoConvergence)?
+        };
+        Ok((
+            eig,
+            vecs.into_iter()
+                .map(|mut v| {
+                    v.truncate(nb);
+                    v
+                })
+                .collect(),
+        ))
+    }
+
+    /// The modes of eigenpairs (eigenvalues `s` of `ẋ = A x`, mass-normalized displacements).
+    fn classify(
+        &self,
+        lm: &LinearModel,
+        n: usize,
+        omega: f64,
+        eig: Vec<C64>,
+        vecs: Vec<Vec<C64>>,
+    ) -> BlockModes {
+        let nb = self.sqrt_m.len();
+        // displacement part of an eigenvector in model units
+        let unscale =
+            |x: Vec<C64>| -> Vec<C64> { (0..nb).map(|i| x[i] / self.sqrt_m[i]).collect() };
+        let idx = &self.idx;
+        let masses = self.real_masses(lm);
         let kinds: Vec<usize> = idx.iter().map(|&i| i % 6).collect();
-        let (eig, vecs) = crate::linalg::real_eigen(&a).ok_or(LinearError::NoConvergence)?;
-        let masses: Vec<f64> = idx.iter().map(|&i| lm.m[(i, i)]).collect();
-        let (eig, vecs) = if family0 == 0 && omega != 0.0 || family0 == 3 {
-            split_degenerate(idx, &masses, eig, vecs, nb)
+        let mut out = BlockModes {
+            modes: Vec::new(),
+            zeros: RigidCounts::default(),
+        };
+        let vecs: Vec<Vec<C64>> = vecs.into_iter().map(unscale).collect();
+        let (eig, vecs) = if !self.complex && (self.family == 0 && omega != 0.0 || self.family == 3)
+        {
+            split_degenerate(idx, &masses, eig, vecs, idx.len())
         } else {
             (eig, vecs)
         };
         let scale = eig.iter().map(|v| v.norm()).fold(0.0, f64::max).max(1.0);
-        for (s, v) in eig.into_iter().zip(vecs) {
-            let v = &v[..nb];
+        let general = self.family == 3;
+        // the real lateral problem sees every circular whirl twice (in `z` and its conjugate)
+        let real_pairs = !self.complex && (omega != 0.0 || general);
+        for (s, u) in eig.into_iter().zip(vecs) {
+            let v: Vec<C64> = if self.complex {
+                complex_to_real(&u[..nb])
+            } else {
+                u[..nb].to_vec()
+            };
             // family of this mode: the block's, or (general formulation) the dominant one
-            let family = if family0 < 3 {
-                family0
+            let family = if !general {
+                self.family
             } else {
                 let e = |k: &[usize]| -> f64 {
                     idx.iter()
@@ -654,16 +921,15 @@ fn modes_impl(
             };
             if s.norm() < 1e-7 * scale {
                 match family {
-                    0 => out.rigid_body.lateral += 1,
-                    1 => out.rigid_body.axial += 1,
-                    _ => out.rigid_body.torsional += 1,
+                    0 => out.zeros.lateral += 1,
+                    1 => out.zeros.axial += 1,
+                    _ => out.zeros.torsional += 1,
                 }
                 continue;
             }
             let l = whirl_speed(s);
             let (kind, direction) = if family == 0 {
-                let (mut tr, mut rot, mut zp, mut wp) = (0.0, 0.0, 0.0, 0.0);
-                let i = C64::new(0.0, 1.0);
+                let (mut tr, mut rot) = (0.0, 0.0);
                 for (j, &c) in idx.iter().enumerate() {
                     let e = masses[j] * v[j].norm_sqr();
                     match c % 6 {
@@ -672,22 +938,8 @@ fn modes_impl(
                         _ => {}
                     }
                 }
-                if omega != 0.0 || general {
-                    // per body: X, Y, φx, φy positions within idx
-                    let pos = |c: usize| idx.iter().position(|&x| x == c).unwrap();
-                    for b in 0..n {
-                        let (ix, iy, ipx, ipy) =
-                            (pos(6 * b), pos(6 * b + 1), pos(6 * b + 3), pos(6 * b + 4));
-                        let z = v[ix] + i * v[iy];
-                        let w = v[ix] - i * v[iy];
-                        let pz = v[ipy] - i * v[ipx];
-                        let pw = v[ipy] + i * v[ipx];
-                        zp += masses[ix] * z.norm_sqr() + masses[ipx] * pz.norm_sqr();
-                        wp += masses[ix] * w.norm_sqr() + masses[ipx] * pw.norm_sqr();
-                    }
-                    if wp > zp {
-                        continue; // the conjugate image of a circular whirl
-                    }
+                if real_pairs && counter_rotating(idx, n, &masses, &v) {
+                    continue; // the conjugate image of a circular whirl
                 }
                 (
                     if tr >= rot {
@@ -720,21 +972,410 @@ fn modes_impl(
                 damping_ratio: l.im / l.norm(),
                 kind,
                 direction,
-                relative_share: relative_share(v, &masses, &kinds),
-                shape: v.to_vec(),
+                relative_share: relative_share(&v, &masses, &kinds),
+                shape: v,
             });
         }
+        if real_pairs {
+            out.zeros.lateral /= 2;
+        }
+        out
     }
-    if omega != 0.0 || general {
-        // zero eigenvalues of the real lateral problem count both conjugate images
-        out.rigid_body.lateral /= 2;
+}
+
+/// A block's quadratic at one speed: the mass-normalized `D = C + r G` and `E = K + r K_c` in
+/// band storage.
+#[derive(Debug)]
+struct Pencil {
+    d: crate::linalg::Band,
+    e: crate::linalg::Band,
+    dmax: f64,
+    emax: f64,
+}
+
+impl Block {
+    fn pencil(&self, r: f64) -> Pencil {
+        let n = self.sqrt_m.len();
+        let (kl, ku) = self.band;
+        let d = crate::linalg::Band::from_fn(n, kl, ku, |i, j| self.c[(i, j)] + self.g[(i, j)] * r);
+        let e =
+            crate::linalg::Band::from_fn(n, kl, ku, |i, j| self.k[(i, j)] + self.kc[(i, j)] * r);
+        let (dmax, emax) = (d.amax(), e.amax());
+        Pencil { d, e, dmax, emax }
     }
-    out.modes.sort_by(|a, b| {
-        (a.kind as u8, a.frequency_rad_s)
-            .partial_cmp(&(b.kind as u8, b.frequency_rad_s))
-            .unwrap_or(std::cmp::Ordering::Equal)
-    });
-    Ok(out)
+
+    /// All eigenpairs at speed factor `r`, continued from those of `sw` (a nearby speed): each
+    /// non-zero eigenvalue predicted from its rate of change and refined with its eigenvector
+    /// ([`Block::refine_pair`]). The continued set is accepted only if every pair converged,
+    /// stays clear of zero (`|s| ≥ 1e-7 max|s|`, the rigid-body threshold), no two coincide
+    /// (`|s_i − s_j| ≥ 1e-8 max|s|`) and their sum, with the zeros of the last dense solve,
+    /// is the trace of the state matrix (`−tr D`, to 1e-9): then they are distinct eigenvalues
+    /// of the right number, the whole spectrum. Otherwise (and at the first speed) a dense
+    /// eigen-solve. Returns the eigenvalues and displacements as [`Block::dense_pairs`], zeros
+    /// included.
+    fn continued_pairs(
+        &self,
+        r: f64,
+        sw: &mut Sweep,
+    ) -> Result<(Vec<C64>, Vec<Vec<C64>>), LinearError> {
+        let nb = self.sqrt_m.len();
+        let zero = C64::new(0.0, 0.0);
+        let with_zeros = |sw: &Sweep| {
+            let eig: Vec<C64> = sw
+                .pairs
+                .iter()
+                .map(|p| p.0)
+                .chain(std::iter::repeat_n(zero, sw.zeros))
+                .collect();
+            let vecs: Vec<Vec<C64>> = sw
+                .pairs
+                .iter()
+                .map(|p| p.1.clone())
+                .chain(std::iter::repeat_n(vec![zero; nb], sw.zeros))
+                .collect();
+            (eig, vecs)
+        };
+        if !sw.pairs.is_empty() && r != sw.r {
+            let p = self.pencil(r);
+            let dr = r - sw.r;
+            let mut next = Vec::with_capacity(sw.pairs.len());
+            for (s, x, ds) in &sw.pairs {
+                match self.refine_pair(&p, s + ds * dr, x) {
+                    Some((t, y)) => next.push((t, y, (t - s) / dr)),
+                    None => break,
+                }
+            }
+            if next.len() == sw.pairs.len() && complete(&next, &p) {
+                sw.r = r;
+                sw.pairs = next;
+                sw.continued += 1;
+                return Ok(with_zeros(sw));
+            }
+        }
+        let (eig, vecs) = self.dense_pairs(r)?;
+        let scale = eig.iter().map(|v| v.norm()).fold(0.0, f64::max).max(1.0);
+        sw.r = r;
+        sw.zeros = eig.iter().filter(|s| s.norm() < 1e-7 * scale).count();
+        sw.pairs = eig
+            .iter()
+            .zip(&vecs)
+            .filter(|(s, _)| s.norm() >= 1e-7 * scale)
+            .map(|(s, v)| (*s, v.clone(), zero))
+            .collect();
+        sw.dense += 1;
+        Ok((eig, vecs))
+    }
+
+    /// One eigenpair of the balanced state matrix `[[0, w0 I], [−E/w0, −D]]` near `sigma0`,
+    /// from the (mass-normalized) displacement `start`: two steps of inverse iteration at the
+    /// shift `sigma0`, then Rayleigh quotient steps (the shift updated to the quotient
+    /// `σ + 1/(xᴴ (A − σ)⁻¹ x)`), until the backward error of the eigenpair of the quadratic
+    /// `Q(θ) = θ² + θ D + E` is at rounding level. `(A − σ)⁻¹` is applied through one band LU
+    /// of `Q(σ)`: `Q(σ) y₁ = −w0 x₂ − (D + σ) x₁`, `y₂ = (x₁ + σ y₁) / w0`. Returns the
+    /// eigenvalue `s` and the normalized displacement part, or `None` without convergence.
+    fn refine_pair(&self, p: &Pencil, sigma0: C64, start: &[C64]) -> Option<(C64, Vec<C64>)> {
+        use crate::linalg::{Band, BandLu};
+        let nb = self.sqrt_m.len();
+        let w0 = self.w0;
+        let q = |s: C64| Band::quadratic(&p.d, &p.e, s);
+        let nrm = |x: &[C64]| x.iter().map(|v| v.norm_sqr()).sum::<f64>().sqrt();
+        let mut sigma = sigma0;
+        let mut x: Vec<C64> = start
+            .iter()
+            .copied()
+            .chain(start.iter().map(|v| v * sigma / w0))
+            .collect();
+        let n0 = nrm(&x);
+        if n0 == 0.0 || !n0.is_finite() {
+            return None;
+        }
+        x.iter_mut().for_each(|v| *v /= n0);
+        let mut lu = BandLu::new(&q(sigma))?;
+        let mut prev = sigma;
+        let mut dx = vec![C64::new(0.0, 0.0); nb];
+        let mut ex = vec![C64::new(0.0, 0.0); nb];
+        let mut y = vec![C64::new(0.0, 0.0); 2 * nb];
+        p.d.mul(&x[..nb], &mut dx);
+        for it in 0..30 {
+            // dx = D x₁ here
+            let (x1, x2) = x.split_at(nb);
+            for i in 0..nb {
+                y[i] = -(x2[i] * w0 + dx[i] + x1[i] * sigma);
+            }
+            lu.solve_in_place(&mut y[..nb]);
+            for i in 0..nb {
+                y[nb + i] = (x1[i] + sigma * y[i]) / w0;
+            }
+            let xy: C64 = x.iter().zip(&y).map(|(a, b)| a.conj() * b).sum();
+            let ny = nrm(&y);
+            if xy.norm() == 0.0 || ny == 0.0 || !ny.is_finite() {
+                return None;
+            }
+            let theta = sigma + C64::new(1.0, 0.0) / xy;
+            if !(theta.re.is_finite() && theta.im.is_finite()) {
+                return None;
+            }
+            for (a, b) in x.iter_mut().zip(&y) {
+                *a = b / ny;
+            }
+            // backward error of (θ, x₁) for the quadratic
+            let u = &x[..nb];
+            p.d.mul(u, &mut dx);
+            p.e.mul(u, &mut ex);
+            let res = (0..nb)
+                .map(|i| (u[i] * theta * theta + dx[i] * theta + ex[i]).norm_sqr())
+                .sum::<f64>()
+                .sqrt();
+            let t = theta.norm();
+            let berr = res / (nrm(u) * (t * t + t * p.dmax + p.emax)).max(1e-300);
+            // near the rigid-body zeros (`|θ| ≪ w0`) the residual does not see the
+            // rigid-body part of the iterate, which biases the quotient: there the quotient
+            // itself must settle too
+            let step = (theta - prev).norm();
+            prev = theta;
+            if berr <= 1e-13 && (t >= 1e-2 * w0 || step <= 1e-12 * w0) {
+                return Some((theta, u.to_vec()));
+            }
+            if it >= 1 {
+                sigma = theta;
+                lu = BandLu::new(&q(sigma))?;
+            }
+        }
+        None
+    }
+}
+
+/// Whether continued eigenpairs are the whole non-zero spectrum (see
+/// [`Block::continued_pairs`]).
+fn complete(pairs: &[(C64, Vec<C64>, C64)], p: &Pencil) -> bool {
+    let scale = pairs.iter().map(|q| q.0.norm()).fold(1.0, f64::max);
+    if pairs.iter().any(|q| q.0.norm() < 1e-7 * scale) {
+        return false;
+    }
+    let mut s: Vec<C64> = pairs.iter().map(|q| q.0).collect();
+    s.sort_by(|a, b| a.re.total_cmp(&b.re));
+    let tol = 1e-8 * scale;
+    for i in 0..s.len() {
+        for t in &s[i + 1..] {
+            if t.re - s[i].re >= tol {
+                break;
+            }
+            if (t - s[i]).norm() < tol {
+                return false;
+            }
+        }
+    }
+    let sum: C64 = s.iter().sum();
+    let abs: f64 = s.iter().map(|v| v.norm()).sum();
+    let trace: C64 = (0..p.d.n()).map(|i| -p.d.get(i, i)).sum();
+    (sum - trace).norm() <= 1e-9 * abs.max(1.0)
+}
+
+/// Whether an eigenvector of the real lateral problem lives mostly in the counter-rotating
+/// components (`X − iY`, `φy + iφx`): the conjugate image of a circular whirl.
+fn counter_rotating(idx: &[usize], n: usize, masses: &[f64], v: &[C64]) -> bool {
+    let i = C64::new(0.0, 1.0);
+    let pos = |c: usize| idx.iter().position(|&x| x == c).unwrap();
+    let (mut zp, mut wp) = (0.0, 0.0);
+    for b in 0..n {
+        let (ix, iy, ipx, ipy) = (pos(6 * b), pos(6 * b + 1), pos(6 * b + 3), pos(6 * b + 4));
+        let z = v[ix] + i * v[iy];
+        let w = v[ix] - i * v[iy];
+        let pz = v[ipy] - i * v[ipx];
+        let pw = v[ipy] + i * v[ipx];
+        zp += masses[ix] * z.norm_sqr() + masses[ipx] * pz.norm_sqr();
+        wp += masses[ix] * w.norm_sqr() + masses[ipx] * pw.norm_sqr();
+    }
+    wp > zp
+}
+
+impl ModeSolver {
+    /// Prepares the sub-problems of `lm` (matrices of `sys`).
+    pub fn new(sys: &System, lm: &LinearModel, path: LateralPath) -> Self {
+        let n = sys.n_bodies();
+        let lat: Vec<usize> = (0..n)
+            .flat_map(|b| [0, 1, 3, 4].map(|k| coord(b, k)))
+            .collect();
+        let ax: Vec<usize> = (0..n).map(|b| coord(b, 2)).collect();
+        let tor: Vec<usize> = (0..n).map(|b| coord(b, 5)).collect();
+        let plane: Vec<usize> = (0..n).flat_map(|b| [0, 4].map(|k| coord(b, k))).collect();
+        let complex = path == LateralPath::Auto
+            && [&lm.c, &lm.g, &lm.k, &lm.kc]
+                .iter()
+                .all(|a| isotropic(&sub(a, &lat)));
+        let blocks = if path == LateralPath::General {
+            vec![Block::new(lm, 3, (0..6 * n).collect(), false, Use::Always)]
+        } else {
+            vec![
+                Block::new(lm, 0, plane, false, Use::Rest),
+                Block::new(lm, 0, lat, complex, Use::Spinning),
+                Block::new(lm, 1, ax, false, Use::Always),
+                Block::new(lm, 2, tor, false, Use::Always),
+            ]
+        };
+        // entries that couple lateral, axial and torsional coordinates
+        let group = |c: usize| match c % 6 {
+            0 | 1 | 3 | 4 => 0,
+            2 => 1,
+            _ => 2,
+        };
+        let cross = (0..6 * n)
+            .flat_map(|i| (0..6 * n).map(move |j| (i, j)))
+            .filter(|&(i, j)| {
+                group(i) != group(j)
+                    && [&lm.k, &lm.kc, &lm.c, &lm.g]
+                        .iter()
+                        .any(|a| a[(i, j)] != 0.0)
+            })
+            .collect();
+        Self {
+            n,
+            path,
+            lm: lm.clone(),
+            blocks,
+            cross,
+        }
+    }
+
+    /// Speed factor on `G` and `K_c` at spin speed `omega` (the prepared model's matrices are
+    /// those of its own speed).
+    fn factor(&self, omega: f64) -> f64 {
+        if self.lm.omega_rad_s != 0.0 {
+            omega / self.lm.omega_rad_s
+        } else {
+            0.0
+        }
+    }
+
+    /// The modes at spin speed `omega` (as [`modes_of`] of [`LinearModel::at_speed`]).
+    pub fn at_speed(&self, omega: f64) -> Result<ModeSet, LinearError> {
+        self.solve(omega, self.factor(omega), None)
+    }
+
+    /// The modes at spin speed `omega`, the next speed of a sweep: the eigenpairs of the
+    /// complex lateral sub-problem are continued from the previous speed of `sweep`
+    /// (each refined by inverse iteration from its predicted value,
+    /// the set accepted only if complete), the other sub-problems solved as in
+    /// [`ModeSolver::at_speed`]. Gives the modes of [`ModeSolver::at_speed`] (tested).
+    pub fn sweep_at(&self, omega: f64, sweep: &mut Sweep) -> Result<ModeSet, LinearError> {
+        self.solve(omega, self.factor(omega), Some(sweep))
+    }
+
+    /// The modes with `G` and `K_c` scaled by `r`, labelled with speed `omega`.
+    fn solve(
+        &self,
+        omega: f64,
+        r: f64,
+        mut sweep: Option<&mut Sweep>,
+    ) -> Result<ModeSet, LinearError> {
+        let n = self.n;
+        let mut out = ModeSet {
+            speed_rad_s: omega,
+            modes: Vec::new(),
+            rigid_body: RigidCounts::default(),
+        };
+        let mut add = |bm: BlockModes| {
+            out.modes.extend(bm.modes);
+            out.rigid_body.lateral += bm.zeros.lateral;
+            out.rigid_body.axial += bm.zeros.axial;
+            out.rigid_body.torsional += bm.zeros.torsional;
+        };
+        // Decoupled (the usual axisymmetric case): three sub-problems. Coupled (an element
+        // layout that couples lateral, axial and torsional motion): the general real
+        // formulation on all coordinates, each mode classified by where its kinetic energy is.
+        if self.path != LateralPath::General && self.coupling(r) > 1e-10 {
+            let all = Block::new(&self.lm, 3, (0..6 * n).collect(), false, Use::Always);
+            add(all.modes(&self.lm, n, omega, r)?);
+        } else {
+            for b in &self.blocks {
+                let used = match b.when {
+                    Use::Always => true,
+                    Use::Rest => omega == 0.0,
+                    Use::Spinning => omega != 0.0,
+                };
+                if !used {
+                    continue;
+                }
+                match sweep.as_deref_mut() {
+                    Some(sw) if b.complex && b.cache.is_none() => {
+                        let (eig, vecs) = b.continued_pairs(r, sw)?;
+                        add(b.classify(&self.lm, n, omega, eig, vecs));
+                    }
+                    _ => add(b.modes(&self.lm, n, omega, r)?),
+                }
+            }
+        }
+        out.modes.sort_by(|a, b| {
+            (a.kind as u8, a.frequency_rad_s)
+                .partial_cmp(&(b.kind as u8, b.frequency_rad_s))
+                .unwrap_or(std::cmp::Ordering::Equal)
+        });
+        Ok(out)
+    }
+
+    /// Largest coupling (relative) between the lateral, axial and torsional coordinates of
+    /// `K + r K_c` and `C + r G`.
+    fn coupling(&self, r: f64) -> f64 {
+        if self.cross.is_empty() {
+            return 0.0;
+        }
+        let lm = &self.lm;
+        let mut worst: f64 = 0.0;
+        for (a, b) in [(&lm.k, &lm.kc), (&lm.c, &lm.g)] {
+            let scale = a
+                .iter()
+                .zip(b.iter())
+                .fold(0.0, |m: f64, (x, y)| m.max((x + r * y).abs()));
+            let cross = self.cross.iter().fold(0.0, |m: f64, &(i, j)| {
+                m.max((a[(i, j)] + r * b[(i, j)]).abs())
+            });
+            worst = worst.max(cross / scale.max(1e-300));
+        }
+        worst
+    }
+
+    /// Refines one mode at spin speed `omega` from an approximate whirl speed `lambda` and
+    /// shape (in the coordinates of [`Mode::shape`]; lateral shapes in `(X, Y, φx, φy)` per
+    /// body), without solving the whole eigenproblem (shifted inverse
+    /// and Rayleigh quotient iteration on the sub-problem that holds the mode, through band LU
+    /// factorizations of its quadratic). It converges to the eigenvalue nearest the shift, so
+    /// the caller checks the result (by MAC). Returns the whirl speed and the shape; `None` at
+    /// standstill, in the general formulation or without convergence.
+    pub fn refine(
+        &self,
+        omega: f64,
+        kind: ModeKind,
+        lambda: C64,
+        shape: &[C64],
+    ) -> Option<(C64, Vec<C64>)> {
+        let r = self.factor(omega);
+        if omega == 0.0 || self.path == LateralPath::General || self.coupling(r) > 1e-10 {
+            return None;
+        }
+        let family = match kind {
+            ModeKind::Translational | ModeKind::Rotational => 0,
+            ModeKind::Axial => 1,
+            ModeKind::Torsional => 2,
+        };
+        let b = self
+            .blocks
+            .iter()
+            .find(|b| b.family == family && b.when != Use::Rest)?;
+        let start: Vec<C64> = if b.complex {
+            real_to_complex(shape)
+        } else {
+            shape.to_vec()
+        };
+        if start.len() != b.sqrt_m.len() {
+            return None;
+        }
+        let start: Vec<C64> = start.iter().zip(&b.sqrt_m).map(|(u, s)| u * s).collect();
+        let p = b.pencil(r);
+        let (s, x1) = b.refine_pair(&p, C64::new(-lambda.im, lambda.re), &start)?;
+        let u: Vec<C64> = x1.iter().zip(&b.sqrt_m).map(|(x, s)| x / s).collect();
+        let v = if b.complex { complex_to_real(&u) } else { u };
+        Some((whirl_speed(s), v))
+    }
 }
 
 /// Undamped natural frequencies at standstill of each kind, rad/s (non-zero, ascending): the

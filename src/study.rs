@@ -8,7 +8,7 @@
 //! no finished work. `--shard K/N` computes every N-th point; [`collect`] and [`write_report`] join the point files
 //! of one or several folders into `report.json`, `modes.csv` and `index.html`.
 
-use crate::campbell::{campbell, Campbell};
+use crate::campbell::{campbell_threads, Campbell};
 use crate::config::{self, ConfigError};
 use crate::linear::{modes, Direction, LinearError, ModeKind};
 use crate::report::write_atomic;
@@ -736,7 +736,12 @@ pub fn analyse(study: &Study, i: usize) -> Result<PointResult, StudyError> {
         index: i,
         source: e,
     };
-    let c = campbell(&sys, &study.speeds_rad_s, &study.orders).map_err(lin)?;
+    // the points already run in parallel on all cores: each diagram gets the cores left over
+    let cores = std::thread::available_parallelism()
+        .map(|x| x.get())
+        .unwrap_or(1);
+    let threads = (cores / study.n_points().max(1)).max(1);
+    let c = campbell_threads(&sys, &study.speeds_rad_s, &study.orders, threads).map_err(lin)?;
     let mut undamped = Vec::new();
     for &k in &study.orders {
         for (kind, w) in crate::linear::critical_speeds_order(&sys, k).map_err(lin)? {

@@ -12,39 +12,8 @@ use freerotor::system::{Formulation, Model, System};
 use nalgebra::Vector3;
 use std::path::Path;
 
-/// A chain of `n` segments with a carrier and the given extra lines appended.
-fn chain_text(n: usize, frame: &str) -> String {
-    format!(
-        r#"title = "test chain"
-
-[chain]
-n_segments = {n}
-name_prefix = "seg"
-length_m = 5.0
-total_mass_kg = 100.0
-total_jp_kg_m2 = 2.0
-
-[chain.joint]
-k_n_m = 2e5
-kt_n_m = 2e5
-a_m = 0.05
-b_m = 0.05
-c_n_s_m = 5.0
-ct_n_s_m = 5.0
-frame = "{frame}"
-
-[chain.carrier]
-name = "carrier"
-mass_kg = 500.0
-jt_kg_m2 = 80.0
-jp_kg_m2 = 120.0
-half_length_m = 0.5
-
-[initial]
-theta_dot = 100.0
-"#
-    )
-}
+mod common;
+use common::chain_text;
 
 fn parse(text: &str) -> Config {
     config::parse("chain.toml", text).unwrap_or_else(|e| panic!("{e}\n{text}"))

@@ -123,3 +123,37 @@ pub fn match_eigs(a: &[C64], b: &[C64], tol: f64) {
         );
     }
 }
+
+/// A `[chain]` configuration: `n` segments on a carrier, joints with damping in `frame`.
+pub fn chain_text(n: usize, frame: &str) -> String {
+    format!(
+        r#"title = "test chain"
+
+[chain]
+n_segments = {n}
+name_prefix = "seg"
+length_m = 5.0
+total_mass_kg = 100.0
+total_jp_kg_m2 = 2.0
+
+[chain.joint]
+k_n_m = 2e5
+kt_n_m = 2e5
+a_m = 0.05
+b_m = 0.05
+c_n_s_m = 5.0
+ct_n_s_m = 5.0
+frame = "{frame}"
+
+[chain.carrier]
+name = "carrier"
+mass_kg = 500.0
+jt_kg_m2 = 80.0
+jp_kg_m2 = 120.0
+half_length_m = 0.5
+
+[initial]
+theta_dot = 100.0
+"#
+    )
+}
