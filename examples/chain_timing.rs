@@ -25,9 +25,18 @@ fn main() {
         sw.continued,
         sw.dense
     );
+    let threads: usize = std::env::var("THREADS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(0);
     for _ in 0..3 {
         let t = Instant::now();
-        let c = campbell(&sys, &speeds, &[1.0]).expect("a Campbell diagram");
+        let c = if threads > 0 {
+            freerotor::campbell::campbell_threads(&sys, &speeds, &[1.0], threads)
+        } else {
+            campbell(&sys, &speeds, &[1.0])
+        }
+        .expect("a Campbell diagram");
         eprintln!(
             "Campbell diagram: {:.3} s ({} branches, {} thresholds, {} critical speeds)",
             t.elapsed().as_secs_f64(),

@@ -170,22 +170,6 @@ impl Band {
         Self { n, kl, ku, a }
     }
 
-    /// `s² I + s D + E` for band matrices `d` and `e` of one shape.
-    pub fn quadratic(d: &Band, e: &Band, s: C64) -> Self {
-        assert!(d.n == e.n && d.kl == e.kl && d.ku == e.ku);
-        let mut a: Vec<C64> = e.a.iter().zip(&d.a).map(|(e, d)| e + d * s).collect();
-        let w = d.kl + d.ku + 1;
-        for i in 0..d.n {
-            a[i * w + d.kl] += s * s;
-        }
-        Self {
-            n: d.n,
-            kl: d.kl,
-            ku: d.ku,
-            a,
-        }
-    }
-
     /// Dimension.
     pub fn n(&self) -> usize {
         self.n
@@ -263,37 +247,88 @@ pub fn bandwidths(mats: &[&DMatrix<C64>]) -> (usize, usize) {
 impl BandLu {
     /// Factorizes `a`. Returns `None` for an exactly singular matrix.
     pub fn new(a: &Band) -> Option<Self> {
-        let (n, kl, ku) = (a.n, a.kl, a.ku);
+        let mut lu = Self::empty(a.n, a.kl, a.ku);
+        lu.fill(|i, r| {
+            let (j0, row) = a.row(i);
+            r[j0 + a.kl - i..j0 + a.kl - i + row.len()].copy_from_slice(row);
+        });
+        lu.factor().then_some(lu)
+    }
+
+    /// Storage for an `n × n` band matrix (`kl`, `ku`).
+    fn empty(n: usize, kl: usize, ku: usize) -> Self {
         let w = 2 * kl + ku + 1;
-        let mut lu = vec![C64::new(0.0, 0.0); n * w];
-        for i in 0..n {
-            let (j0, r) = a.row(i);
-            let base = i * w + kl - i;
-            lu[base + j0..base + j0 + r.len()].copy_from_slice(r);
+        Self {
+            n,
+            kl,
+            ku,
+            lu: vec![C64::new(0.0, 0.0); n * w],
+            piv: vec![0; n],
         }
+    }
+
+    /// Sets the rows: `f(i, row)` writes row `i`, whose entry `k` is column `i − kl + k`, into
+    /// a zeroed row.
+    fn fill(&mut self, f: impl Fn(usize, &mut [C64])) {
+        let w = 2 * self.kl + self.ku + 1;
+        for (i, r) in self.lu.chunks_exact_mut(w).enumerate() {
+            r.fill(C64::new(0.0, 0.0));
+            f(i, r);
+        }
+    }
+
+    /// Factorizes `s² I + s D + E` in place (band matrices of one shape), reusing the storage.
+    /// Returns false for an exactly singular matrix.
+    pub fn refactor_quadratic(&mut self, d: &Band, e: &Band, s: C64) -> bool {
+        assert!(d.n == self.n && d.kl == self.kl && d.ku == self.ku);
+        assert!(e.n == self.n && e.kl == self.kl && e.ku == self.ku);
+        let wb = d.kl + d.ku + 1;
+        let s2 = s * s;
+        self.fill(|i, r| {
+            let (dr, er) = (&d.a[i * wb..(i + 1) * wb], &e.a[i * wb..(i + 1) * wb]);
+            for ((x, dv), ev) in r[..wb].iter_mut().zip(dr).zip(er) {
+                *x = ev + dv * s;
+            }
+            r[d.kl] += s2;
+        });
+        self.factor()
+    }
+
+    /// The factorization of `s² I + s D + E` (see [`BandLu::refactor_quadratic`]).
+    pub fn quadratic(d: &Band, e: &Band, s: C64) -> Option<Self> {
+        let mut lu = Self::empty(d.n, d.kl, d.ku);
+        lu.refactor_quadratic(d, e, s).then_some(lu)
+    }
+
+    /// LU with partial pivoting of the rows as filled; the diagonal of `U` is kept inverted.
+    fn factor(&mut self) -> bool {
+        let (n, kl, ku) = (self.n, self.kl, self.ku);
+        let w = 2 * kl + ku + 1;
         let at = |i: usize, j: usize| i * w + j + kl - i;
-        let mut piv = vec![0; n];
+        let lu = &mut self.lu;
         for j in 0..n {
             let last = (j + kl).min(n - 1);
             let mut p = j;
+            let mut best = lu[at(j, j)].norm_sqr();
             for r in j + 1..=last {
-                if lu[at(r, j)].norm_sqr() > lu[at(p, j)].norm_sqr() {
+                let v = lu[at(r, j)].norm_sqr();
+                if v > best {
                     p = r;
+                    best = v;
                 }
             }
-            piv[j] = p;
+            self.piv[j] = p;
             let width = (j + kl + ku).min(n - 1);
+            let len = width - j + 1;
             if p != j {
-                for c in j..=width {
-                    lu.swap(at(p, c), at(j, c));
-                }
+                let (top, bottom) = lu.split_at_mut(at(p, j));
+                top[at(j, j)..at(j, j) + len].swap_with_slice(&mut bottom[..len]);
             }
-            let d = lu[at(j, j)];
-            if d.norm_sqr() == 0.0 {
-                return None;
+            if best == 0.0 {
+                return false;
             }
-            let dinv = C64::new(1.0, 0.0) / d;
-            let len = width - j;
+            let dinv = C64::new(1.0, 0.0) / lu[at(j, j)];
+            lu[at(j, j)] = dinv;
             for r in j + 1..=last {
                 let f = lu[at(r, j)] * dinv;
                 lu[at(r, j)] = f;
@@ -301,14 +336,14 @@ impl BandLu {
                     // rows are contiguous over their columns: row r -= f · row j, columns
                     // j + 1 ..= width
                     let (top, bottom) = lu.split_at_mut(at(r, j + 1));
-                    let src = &top[at(j, j + 1)..at(j, j + 1) + len];
-                    for (x, u) in bottom[..len].iter_mut().zip(src) {
+                    let src = &top[at(j, j + 1)..at(j, j + 1) + len - 1];
+                    for (x, u) in bottom[..len - 1].iter_mut().zip(src) {
                         *x -= f * u;
                     }
                 }
             }
         }
-        Some(Self { n, kl, ku, lu, piv })
+        true
     }
 
     /// Solves `A x = b` in place.
@@ -331,7 +366,7 @@ impl BandLu {
             for (u, x) in row[1..=end - j].iter().zip(&b[j + 1..=end]) {
                 s -= u * x;
             }
-            b[j] = s / row[0];
+            b[j] = s * row[0];
         }
     }
 }

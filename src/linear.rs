@@ -1069,15 +1069,14 @@ impl Block {
     /// One eigenpair of the balanced state matrix `[[0, w0 I], [−E/w0, −D]]` near `sigma0`,
     /// from the (mass-normalized) displacement `start`: two steps of inverse iteration at the
     /// shift `sigma0`, then Rayleigh quotient steps (the shift updated to the quotient
-    /// `σ + 1/(xᴴ (A − σ)⁻¹ x)`), until the backward error of the eigenpair of the quadratic
-    /// `Q(θ) = θ² + θ D + E` is at rounding level. `(A − σ)⁻¹` is applied through one band LU
+    /// `θ = σ + 1/(xᴴ y)`, `y = (A − σ)⁻¹ x`), until the backward error of the eigenpair,
+    /// `|x − (θ − σ) y| / (|y| |A|)`, is at rounding level (1e-13). `(A − σ)⁻¹` is applied through one band LU
     /// of `Q(σ)`: `Q(σ) y₁ = −w0 x₂ − (D + σ) x₁`, `y₂ = (x₁ + σ y₁) / w0`. Returns the
     /// eigenvalue `s` and the normalized displacement part, or `None` without convergence.
     fn refine_pair(&self, p: &Pencil, sigma0: C64, start: &[C64]) -> Option<(C64, Vec<C64>)> {
-        use crate::linalg::{Band, BandLu};
+        use crate::linalg::BandLu;
         let nb = self.sqrt_m.len();
         let w0 = self.w0;
-        let q = |s: C64| Band::quadratic(&p.d, &p.e, s);
         let nrm = |x: &[C64]| x.iter().map(|v| v.norm_sqr()).sum::<f64>().sqrt();
         let mut sigma = sigma0;
         let mut x: Vec<C64> = start
@@ -1090,11 +1089,12 @@ impl Block {
             return None;
         }
         x.iter_mut().for_each(|v| *v /= n0);
-        let mut lu = BandLu::new(&q(sigma))?;
+        let mut lu = BandLu::quadratic(&p.d, &p.e, sigma)?;
         let mut prev = sigma;
         let mut dx = vec![C64::new(0.0, 0.0); nb];
-        let mut ex = vec![C64::new(0.0, 0.0); nb];
         let mut y = vec![C64::new(0.0, 0.0); 2 * nb];
+        // size of the balanced state matrix [[0, w0 I], [−E/w0, −D]]
+        let anorm = w0.max(p.dmax).max(p.emax / w0);
         p.d.mul(&x[..nb], &mut dx);
         for it in 0..30 {
             // dx = D x₁ here
@@ -1115,30 +1115,35 @@ impl Block {
             if !(theta.re.is_finite() && theta.im.is_finite()) {
                 return None;
             }
+            // backward error of (θ, y/|y|) for the state matrix, without a product by it:
+            // (A − θ) y = x − (θ − σ) y
+            let inv = C64::new(1.0, 0.0) / xy;
+            let res = x
+                .iter()
+                .zip(&y)
+                .map(|(a, b)| (a - b * inv).norm_sqr())
+                .sum::<f64>()
+                .sqrt()
+                / ny;
+            let berr = res / anorm;
             for (a, b) in x.iter_mut().zip(&y) {
                 *a = b / ny;
             }
-            // backward error of (θ, x₁) for the quadratic
-            let u = &x[..nb];
-            p.d.mul(u, &mut dx);
-            p.e.mul(u, &mut ex);
-            let res = (0..nb)
-                .map(|i| (u[i] * theta * theta + dx[i] * theta + ex[i]).norm_sqr())
-                .sum::<f64>()
-                .sqrt();
-            let t = theta.norm();
-            let berr = res / (nrm(u) * (t * t + t * p.dmax + p.emax)).max(1e-300);
             // near the rigid-body zeros (`|θ| ≪ w0`) the residual does not see the
             // rigid-body part of the iterate, which biases the quotient: there the quotient
             // itself must settle too
+            let t = theta.norm();
             let step = (theta - prev).norm();
             prev = theta;
             if berr <= 1e-13 && (t >= 1e-2 * w0 || step <= 1e-12 * w0) {
-                return Some((theta, u.to_vec()));
+                return Some((theta, x[..nb].to_vec()));
             }
+            p.d.mul(&x[..nb], &mut dx);
             if it >= 1 {
                 sigma = theta;
-                lu = BandLu::new(&q(sigma))?;
+                if !lu.refactor_quadratic(&p.d, &p.e, sigma) {
+                    return None;
+                }
             }
         }
         None
