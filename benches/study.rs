@@ -3,7 +3,7 @@
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use freerotor::campbell::campbell;
-use freerotor::linear::LinearModel;
+use freerotor::linear::{LateralPath, LinearModel, ModeSolver, Sweep};
 use std::hint::black_box;
 
 fn bench(c: &mut Criterion) {
@@ -40,22 +40,39 @@ fn bench(c: &mut Criterion) {
     }
     times.sort_by(|a, b| a.total_cmp(b));
     eprintln!("chain50 Campbell at 200 speeds: median {:.3} s", times[1]);
-    // cost per speed: freerotor's modes (block formulation, eigenvectors, classification) vs a
-    // plain dense real eigen-solve (eigenvalues only) of the full state matrix
+    // cost per speed: freerotor's modes at one speed of a sweep (the complex lateral block
+    // continued from the two speeds before, the rest solved once), freerotor's modes at a single
+    // speed (dense block solves, eigenvectors, classification), and a plain dense real
+    // eigen-solve (eigenvalues only) of the full state matrix of the same system
     let mut g = c.benchmark_group("per_speed");
+    g.sample_size(10);
     for (name, sys) in [("twin", twin.clone()), ("chain50", ch.clone())] {
         let lm = LinearModel::new(&sys, 1.0).unwrap();
         let at = lm.at_speed(50.0);
         let a = at.state_matrix();
+        let solver = ModeSolver::new(&sys, &lm, LateralPath::Auto);
+        let mut sw = Sweep::default();
+        for w in [49.0, 49.5] {
+            solver.sweep_at(w, &mut sw).unwrap();
+        }
+        g.bench_function(format!("{name}_freerotor_sweep_step"), |b| {
+            b.iter(|| {
+                let mut s = sw.clone();
+                solver.sweep_at(black_box(50.0), &mut s).unwrap()
+            })
+        });
         g.bench_function(format!("{name}_freerotor_modes"), |b| {
             b.iter(|| freerotor::linear::modes_of(black_box(&sys), black_box(&at), 50.0).unwrap())
         });
         g.bench_function(format!("{name}_dense_real_eigenvalues"), |b| {
             b.iter(|| freerotor::linalg::real_eigenvalues_faer(black_box(&a)).unwrap())
         });
-        g.bench_function(format!("{name}_nalgebra_eigenvalues"), |b| {
-            b.iter(|| black_box(&a).complex_eigenvalues())
-        });
+        if name == "twin" {
+            // not on the chain: nalgebra's iteration has no cap (ARCHITECTURE.md)
+            g.bench_function(format!("{name}_nalgebra_eigenvalues"), |b| {
+                b.iter(|| black_box(&a).complex_eigenvalues())
+            });
+        }
     }
     g.finish();
 }

@@ -44,5 +44,13 @@ fn main() {
             c.thresholds.len(),
             c.critical.len()
         );
+        if std::env::var("PRINT").is_ok() {
+            for t in &c.thresholds {
+                eprintln!(
+                    "  threshold {:.9} rad/s (branch {}, resolved {})",
+                    t.speed_rad_s, t.branch, t.resolved
+                );
+            }
+        }
     }
 }

@@ -156,7 +156,15 @@ fn scores(live: &[Live], ms: &[Mode], shapes: &[Vec<C64>]) -> Vec<(f64, f64, usi
         let dots = a.adjoint() * &b;
         let na: Vec<f64> = ls.iter().map(|&i| nsq(&live[i].shape)).collect();
         let nb: Vec<f64> = mm.iter().map(|&i| nsq(&shapes[i])).collect();
+        let lm: Vec<C64> = mm
+            .iter()
+            .map(|&i| C64::new(ms[i].frequency_rad_s, ms[i].decay_rate_1_s))
+            .collect();
+        let abs = |z: C64| z.norm_sqr().sqrt();
+        let am: Vec<f64> = lm.iter().map(|&z| abs(z)).collect();
         for (p, &li) in ls.iter().enumerate() {
+            let a = live[li].lambda;
+            let aa = abs(a);
             for (q, &mi) in mm.iter().enumerate() {
                 let d = dots[(p, q)];
                 let den = na[p] * nb[q];
@@ -165,10 +173,7 @@ fn scores(live: &[Live], ms: &[Mode], shapes: &[Vec<C64>]) -> Vec<(f64, f64, usi
                 } else {
                     (d.re * d.re + d.im * d.im) / den
                 };
-                let m = &ms[mi];
-                let l = C64::new(m.frequency_rad_s, m.decay_rate_1_s);
-                let a = live[li].lambda;
-                let jump = (l - a).norm() / (a.norm() + l.norm() + 1e-300);
+                let jump = abs(lm[q] - a) / (aa + am[q] + 1e-300);
                 let score = mac - 0.5 * jump;
                 // pairs below 0.2 are never assigned
                 if score >= 0.2 {

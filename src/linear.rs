@@ -529,18 +529,22 @@ fn split_degenerate(
 /// Share of a block eigenvector's kinetic energy in motion relative to the bodies' weighted
 /// mean, for coordinates `idx` with masses `m`, grouped by coordinate kind `kinds`.
 fn relative_share(v: &[C64], m: &[f64], kinds: &[usize]) -> f64 {
-    let (mut tot, mut rel) = (0.0, 0.0);
+    // per coordinate kind: total mass and mass-weighted mean
+    let mut msum = [0.0; 6];
+    let mut mean = [C64::new(0.0, 0.0); 6];
+    for ((&k, &mi), &vi) in kinds.iter().zip(m).zip(v) {
+        msum[k] += mi;
+        mean[k] += vi * mi;
+    }
     for k in 0..6 {
-        let sel: Vec<usize> = (0..kinds.len()).filter(|&i| kinds[i] == k).collect();
-        if sel.is_empty() {
-            continue;
+        if msum[k] > 0.0 {
+            mean[k] /= msum[k];
         }
-        let msum: f64 = sel.iter().map(|&i| m[i]).sum();
-        let mean: C64 = sel.iter().map(|&i| v[i] * m[i]).sum::<C64>() / msum;
-        for &i in &sel {
-            tot += m[i] * v[i].norm_sqr();
-            rel += m[i] * (v[i] - mean).norm_sqr();
-        }
+    }
+    let (mut tot, mut rel) = (0.0, 0.0);
+    for ((&k, &mi), &vi) in kinds.iter().zip(m).zip(v) {
+        tot += mi * vi.norm_sqr();
+        rel += mi * (vi - mean[k]).norm_sqr();
     }
     if tot > 0.0 {
         rel / tot
@@ -1067,7 +1071,7 @@ impl Block {
     }
 
     /// One eigenpair of the balanced state matrix `[[0, w0 I], [−E/w0, −D]]` near `sigma0`,
-    /// from the (mass-normalized) displacement `start`: two steps of inverse iteration at the
+    /// from the (mass-normalized) displacement `start`: three steps of inverse iteration at the
     /// shift `sigma0`, then Rayleigh quotient steps (the shift updated to the quotient
     /// `θ = σ + 1/(xᴴ y)`, `y = (A − σ)⁻¹ x`), until the backward error of the eigenpair,
     /// `|x − (θ − σ) y| / (|y| |A|)`, is at rounding level (1e-13). `(A − σ)⁻¹` is applied through one band LU
@@ -1139,7 +1143,7 @@ impl Block {
                 return Some((theta, x[..nb].to_vec()));
             }
             p.d.mul(&x[..nb], &mut dx);
-            if it >= 1 {
+            if it >= 2 {
                 sigma = theta;
                 if !lu.refactor_quadratic(&p.d, &p.e, sigma) {
                     return None;
