@@ -208,17 +208,9 @@ type Ends = HashMap<(usize, usize), Shapes>;
 /// The shapes at the lower and upper end of a grid interval.
 type Shapes = (Vec<C64>, Vec<C64>);
 
-/// The modes along the speeds `ws` (ascending), each speed continued from the one before
-/// ([`ModeSolver::sweep_at`]).
-fn sweep_modes(solver: &ModeSolver, ws: &[f64]) -> Result<Vec<Vec<Mode>>, LinearError> {
-    let mut sw = Sweep::default();
-    ws.iter()
-        .map(|&w| solver.sweep_at(w, &mut sw).map(|s| s.modes))
-        .collect()
-}
-
-/// As [`campbell`], on at most `threads` threads (the grid speeds are solved in parallel, the
-/// tracking and root-finding run on the calling thread).
+/// As [`campbell`], on at most `threads` threads: the grid is split into contiguous parts, each
+/// swept by a thread of its own, while the calling thread tracks the modes in order and then
+/// locates the crossings.
 pub fn campbell_threads(
     sys: &System,
     speeds: &[f64],
@@ -250,40 +242,65 @@ pub fn campbell_threads(
             track_at(si, solver.sweep_at(w, &mut sw)?.modes);
         }
     } else {
-        // one sweep per thread over contiguous parts of the grid, tracked in order afterwards
+        // one sweep per thread over contiguous parts of the grid, each speed sent on as it is
+        // solved and tracked in order while the sweeps go on
         let seg = speeds.len().div_ceil(t);
-        let parts: Vec<Result<Vec<Vec<Mode>>, LinearError>> = std::thread::scope(|s| {
-            let hs: Vec<_> = speeds
+        std::thread::scope(|s| -> Result<(), LinearError> {
+            let rxs: Vec<_> = speeds
                 .chunks(seg)
                 .map(|ws| {
+                    let (tx, rx) = std::sync::mpsc::channel();
                     let solver = &solver;
-                    s.spawn(move || sweep_modes(solver, ws))
+                    s.spawn(move || {
+                        let mut sw = Sweep::default();
+                        for &w in ws {
+                            let r = solver.sweep_at(w, &mut sw).map(|m| m.modes);
+                            let failed = r.is_err();
+                            // a closed channel: the tracking stopped at an error
+                            if tx.send(r).is_err() || failed {
+                                return;
+                            }
+                        }
+                    });
+                    rx
                 })
                 .collect();
-            hs.into_iter()
-                .map(|h| h.join().expect("a Campbell worker panicked"))
-                .collect()
-        });
-        let mut si = 0;
-        for part in parts {
-            for ms in part? {
-                track_at(si, ms);
-                si += 1;
+            let mut si = 0;
+            for rx in rxs {
+                for r in rx {
+                    track_at(si, r?);
+                    si += 1;
+                }
             }
-        }
+            Ok(())
+        })?;
     }
-    let top = lm1
-        .at_speed(speeds.iter().fold(0.0, |a: f64, b| a.max(b.abs())))
-        .state_matrix();
+    let top = state_amax(&lm1, speeds.iter().fold(0.0, |a: f64, b| a.max(b.abs())));
     let mut c = Campbell {
         speeds_rad_s: speeds.to_vec(),
         branches,
         thresholds: Vec::new(),
         critical: Vec::new(),
-        decay_noise_1_s: 10.0 * f64::EPSILON * top.amax(),
+        decay_noise_1_s: 10.0 * f64::EPSILON * top,
     };
     locate(sys, &solver, &mut c, orders, &ends)?;
     Ok(c)
+}
+
+/// Largest entry of the state matrix of `lm1` (built at 1 rad/s) at speed `w`: the entries of
+/// `[[0, I], [−M⁻¹(K + w K_c), −M⁻¹(C + w G)]]`, without forming it.
+fn state_amax(lm1: &LinearModel, w: f64) -> f64 {
+    let n = lm1.m.nrows();
+    let mut top: f64 = if n > 0 { 1.0 } else { 0.0 };
+    for j in 0..n {
+        for i in 0..n {
+            let minv = 1.0 / lm1.m[(i, i)];
+            let k = lm1.k[(i, j)] + lm1.kc[(i, j)] * w;
+            let c = lm1.c[(i, j)] + lm1.g[(i, j)] * w;
+            top = top.max((minv * k).abs()).max((minv * c).abs());
+        }
+    }
+    top
 }
 
 /// Joins the modes `ms` at grid speed `si` to the live branches (greedy assignment by

@@ -215,3 +215,56 @@ fn band_lu_solves_like_a_dense_lu() {
         assert!(res <= 1e-11 * b.camax(), "n {n} kl {kl} ku {ku}: {res}");
     }
 }
+
+#[test]
+fn campbell_on_one_thread_equals_campbell_on_several() {
+    use freerotor::campbell::campbell_threads;
+    for (sys, speeds) in [
+        (
+            paper_case(2),
+            (0..=40).map(|i| i as f64 * 2.5).collect::<Vec<_>>(),
+        ),
+        (free_chain(20), (0..60).map(|i| i as f64 * 0.5).collect()),
+    ] {
+        let one = campbell_threads(&sys, &speeds, &[1.0], 1).unwrap();
+        assert!(!one.thresholds.is_empty());
+        // whirl speeds to 1e-10 of the largest (normwise, as in `same_modes`), crossings to
+        // 1e-9 of their speed
+        let scale = one
+            .branches
+            .iter()
+            .flat_map(|b| b.frequency_rad_s.iter().zip(&b.decay_rate_1_s))
+            .fold(0.0, |m: f64, (f, d)| m.max(f.hypot(*d)));
+        let close = |a: f64, b: f64, what: &str| {
+            let tol = if what == "crossing" {
+                1e-9 * a.abs()
+            } else {
+                1e-10 * scale
+            };
+            assert!((a - b).abs() <= tol, "{what}: {a} vs {b}");
+        };
+        for t in [2, 3] {
+            // the parts start afresh where each thread begins: the same diagram to rounding
+            let par = campbell_threads(&sys, &speeds, &[1.0], t).unwrap();
+            assert_eq!(one.branches.len(), par.branches.len(), "{t} threads");
+            for (a, b) in one.branches.iter().zip(&par.branches) {
+                assert_eq!((a.kind, a.direction), (b.kind, b.direction));
+                assert_eq!(a.speed_index, b.speed_index, "{t} threads, branch {}", a.id);
+                for j in 0..a.speed_index.len() {
+                    close(a.frequency_rad_s[j], b.frequency_rad_s[j], "frequency");
+                    close(a.decay_rate_1_s[j], b.decay_rate_1_s[j], "decay rate");
+                }
+            }
+            for (x, y) in [
+                (&one.thresholds, &par.thresholds),
+                (&one.critical, &par.critical),
+            ] {
+                assert_eq!(x.len(), y.len(), "{t} threads");
+                for (a, b) in x.iter().zip(y.iter()) {
+                    assert_eq!((a.branch, a.resolved), (b.branch, b.resolved));
+                    close(a.speed_rad_s, b.speed_rad_s, "crossing");
+                }
+            }
+        }
+    }
+}
