@@ -1,8 +1,10 @@
 //! Campbell diagrams with mode tracking, instability thresholds and critical speeds.
 //!
-//! The linear model is built once ([`LinearModel::at_speed`] rescales its speed-proportional
-//! parts), the modes are computed at every speed of a grid, and modes at neighbouring speeds are
-//! joined into branches by their shapes: the modal assurance criterion
+//! The linear model and its sub-problems are prepared once ([`ModeSolver`]: the speed enters as
+//! a factor on the speed-proportional parts), the modes are swept along the speed grid (each
+//! speed continued from the ones before, [`ModeSolver::sweep_at`]; contiguous parts of the grid
+//! on separate threads), and modes at neighbouring speeds are joined into branches by their
+//! shapes: the modal assurance criterion
 //! `MAC(a, b) = |aᴴ b|² / (|a|² |b|²)`, with a penalty on the jump of the whirl speed, between
 //! modes of the same family (lateral, axial, torsional) and whirl direction. Shape continuity is
 //! what keeps a branch right through a crossing (the frequencies cross, the shapes stay apart)
@@ -11,8 +13,10 @@
 //!
 //! Instability thresholds (a decay rate crossing zero along a branch) and critical speeds (a
 //! whirl speed crossing `k ω` along a forward branch with damping ratio at most 0.3) are
-//! bracketed on the grid and located by regula falsi (Illinois) to a relative width of 1e-9,
-//! re-solving the eigenproblem at each trial speed and following the branch by MAC.
+//! bracketed on the grid and located by regula falsi (Illinois) to a relative width of 1e-9; at
+//! each trial speed only the branch's eigenpair is refined ([`ModeSolver::refine`], from the
+//! shapes at the bracket ends, which the tracking keeps), with a full solve and MAC following as
+//! the fallback.
 
 use crate::linear::{
     modes_of, Direction, LateralPath, LinearError, LinearModel, Mode, ModeKind, ModeSolver, Sweep,

@@ -24,6 +24,9 @@
 //! For axisymmetric systems the lateral motion is also written in complex coordinates,
 //! `z = X + iY`, `φ = φy − iφx` per body, which halves the problem and gives the whirl direction
 //! directly: with `z ∝ e^{iλt}`, `λ = frequency + i·decay rate`, and `Re λ > 0` is forward whirl.
+//! [`ModeSolver`] solves that complex problem where the lateral matrices are isotropic (checked)
+//! and the real lateral problem otherwise, continues the modes along a sweep of speeds
+//! ([`ModeSolver::sweep_at`]) and refines single eigenpairs ([`ModeSolver::refine`]).
 
 use crate::body::RigidBody;
 use crate::element::Anchor;
