@@ -355,8 +355,12 @@ impl BandLu {
             b.swap(j, self.piv[j]);
             let bj = b[j];
             let last = (j + kl).min(n - 1);
-            for (r, x) in b.iter_mut().enumerate().take(last + 1).skip(j + 1) {
-                *x -= self.lu[at(r, j)] * bj;
+            if last > j {
+                // the multipliers of column j, rows j + 1 ..= last, lie w − 1 apart
+                let l = self.lu[at(j + 1, j)..].iter().step_by(w - 1);
+                for (x, m) in b[j + 1..=last].iter_mut().zip(l) {
+                    *x -= m * bj;
+                }
             }
         }
         for j in (0..n).rev() {
