@@ -2,54 +2,9 @@
 //! the cost per speed beside a plain dense real eigen-solve of the same state matrix.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use freerotor::body::RigidBody;
 use freerotor::campbell::campbell;
-use freerotor::element::{Anchor, Damper, DampingFrame, Spring};
-use freerotor::linear::LinearModel;
-use freerotor::system::System;
-use nalgebra::Vector3;
+use freerotor::linear::{LateralPath, LinearModel, ModeSolver, Sweep};
 use std::hint::black_box;
-
-/// A free chain of `n` segments along the spin axis joined by Figure-3 joints.
-fn chain(n: usize) -> System {
-    let (h, m, jt, jp) = (0.1, 2.0, 0.004, 0.005);
-    let mut s = System::default();
-    for i in 0..n {
-        s.bodies
-            .push(RigidBody::axisymmetric(&format!("seg{}", i + 1), m, jt, jp));
-        s.rest_positions_m
-            .push(Vector3::new(0.0, 0.0, i as f64 * h));
-    }
-    let a = 0.04;
-    for i in 0..n - 1 {
-        let top = Vector3::new(0.0, 0.0, h / 2.0);
-        let bot = Vector3::new(0.0, 0.0, -h / 2.0);
-        for (k, off, c) in [
-            (1e5, Vector3::new(0.0, 0.0, a), 2.0),
-            (1e5, Vector3::new(0.0, 0.0, -a), 2.0),
-            (1e5, Vector3::new(a, 0.0, 0.0), 1.5),
-            (1e5, Vector3::new(-a, 0.0, 0.0), 1.5),
-            (1e5, Vector3::new(0.0, a, 0.0), 1.5),
-            (1e5, Vector3::new(0.0, -a, 0.0), 1.5),
-        ] {
-            let (pa, pb) = (Anchor::Body(i, top + off), Anchor::Body(i + 1, bot + off));
-            s.springs.push(Spring {
-                name: format!("k{i}"),
-                a: pa.clone(),
-                b: pb.clone(),
-                stiffness_n_m: k,
-            });
-            s.dampers.push(Damper {
-                name: format!("c{i}"),
-                a: pa,
-                b: pb,
-                damping_n_s_m: c,
-                frame: DampingFrame::Body(i),
-            });
-        }
-    }
-    s
-}
 
 fn bench(c: &mut Criterion) {
     let twin = freerotor::twin::paper_case(2);
@@ -68,7 +23,7 @@ fn bench(c: &mut Criterion) {
     g.finish();
     // the 50-body chain takes seconds per diagram: timed directly (three runs) rather than
     // with criterion's sampling
-    let ch = chain(50);
+    let ch = freerotor::reference::free_chain(50);
     let sp200: Vec<f64> = (0..200).map(|i| i as f64 * 0.5).collect();
     let mut times = Vec::new();
     for _ in 0..3 {
@@ -85,22 +40,39 @@ fn bench(c: &mut Criterion) {
     }
     times.sort_by(|a, b| a.total_cmp(b));
     eprintln!("chain50 Campbell at 200 speeds: median {:.3} s", times[1]);
-    // cost per speed: freerotor's modes (block formulation, eigenvectors, classification) vs a
-    // plain dense real eigen-solve (eigenvalues only) of the full state matrix
+    // cost per speed: freerotor's modes at one speed of a sweep (the complex lateral block
+    // continued from the two speeds before, the rest solved once), freerotor's modes at a single
+    // speed (dense block solves, eigenvectors, classification), and a plain dense real
+    // eigen-solve (eigenvalues only) of the full state matrix of the same system
     let mut g = c.benchmark_group("per_speed");
+    g.sample_size(10);
     for (name, sys) in [("twin", twin.clone()), ("chain50", ch.clone())] {
         let lm = LinearModel::new(&sys, 1.0).unwrap();
         let at = lm.at_speed(50.0);
         let a = at.state_matrix();
+        let solver = ModeSolver::new(&sys, &lm, LateralPath::Auto);
+        let mut sw = Sweep::default();
+        for w in [49.0, 49.5] {
+            solver.sweep_at(w, &mut sw).unwrap();
+        }
+        g.bench_function(format!("{name}_freerotor_sweep_step"), |b| {
+            b.iter(|| {
+                let mut s = sw.clone();
+                solver.sweep_at(black_box(50.0), &mut s).unwrap()
+            })
+        });
         g.bench_function(format!("{name}_freerotor_modes"), |b| {
             b.iter(|| freerotor::linear::modes_of(black_box(&sys), black_box(&at), 50.0).unwrap())
         });
         g.bench_function(format!("{name}_dense_real_eigenvalues"), |b| {
             b.iter(|| freerotor::linalg::real_eigenvalues_faer(black_box(&a)).unwrap())
         });
-        g.bench_function(format!("{name}_nalgebra_eigenvalues"), |b| {
-            b.iter(|| black_box(&a).complex_eigenvalues())
-        });
+        if name == "twin" {
+            // not on the chain: nalgebra's iteration has no cap (ARCHITECTURE.md)
+            g.bench_function(format!("{name}_nalgebra_eigenvalues"), |b| {
+                b.iter(|| black_box(&a).complex_eigenvalues())
+            });
+        }
     }
     g.finish();
 }

@@ -113,26 +113,19 @@ pub fn real_eigenvalues(a: &DMatrix<f64>) -> Vec<C64> {
 pub fn real_eigen(a: &DMatrix<f64>) -> Option<(Vec<C64>, Vec<Vec<C64>>)> {
     let n = a.nrows();
     let m = faer::Mat::<f64>::from_fn(n, n, |i, j| a[(i, j)]);
-    let e = m.eigen().ok()?;
-    let s = e.S();
-    let u = e.U();
-    let vals: Vec<C64> = (0..n)
-        .map(|i| {
-            let z = s.column_vector()[i];
-            C64::new(z.re, z.im)
-        })
+    Some(unpack(&m.eigen().ok()?))
+}
+
+/// Eigenvalues and eigenvector columns of a `faer` eigendecomposition.
+fn unpack(e: &faer::linalg::solvers::Eigen<f64>) -> (Vec<C64>, Vec<Vec<C64>>) {
+    let (s, u) = (e.S(), e.U());
+    let n = u.nrows();
+    let c = |z: faer::c64| C64::new(z.re, z.im);
+    let vals = (0..n).map(|i| c(s.column_vector()[i])).collect();
+    let vecs = (0..n)
+        .map(|j| (0..n).map(|i| c(u[(i, j)])).collect())
         .collect();
-    let vecs: Vec<Vec<C64>> = (0..n)
-        .map(|j| {
-            (0..n)
-                .map(|i| {
-                    let z = u[(i, j)];
-                    C64::new(z.re, z.im)
-                })
-                .collect()
-        })
-        .collect();
-    Some((vals, vecs))
+    (vals, vecs)
 }
 
 /// Eigenvalues only (see [`real_eigen`]).
@@ -142,4 +135,242 @@ pub fn real_eigenvalues_faer(a: &DMatrix<f64>) -> Option<Vec<C64>> {
     m.eigenvalues()
         .ok()
         .map(|v| v.into_iter().map(|z| C64::new(z.re, z.im)).collect())
+}
+
+/// Eigenvalues and eigenvectors (columns) of a complex square matrix, by `faer`'s dense
+/// eigendecomposition (Hessenberg reduction and complex shifted QR). Returns `None` if the
+/// iteration does not converge.
+pub fn complex_eigen(a: &DMatrix<C64>) -> Option<(Vec<C64>, Vec<Vec<C64>>)> {
+    let n = a.nrows();
+    let m =
+        faer::Mat::<faer::c64>::from_fn(n, n, |i, j| faer::c64::new(a[(i, j)].re, a[(i, j)].im));
+    Some(unpack(&m.eigen().ok()?))
+}
+
+/// A complex band matrix with `kl` sub- and `ku` super-diagonals, stored by rows: row `i`
+/// holds columns `i − kl ..= i + ku`.
+#[derive(Clone, Debug)]
+pub struct Band {
+    n: usize,
+    kl: usize,
+    ku: usize,
+    a: Vec<C64>,
+}
+
+impl Band {
+    /// The band part of `f(i, j)`.
+    pub fn from_fn(n: usize, kl: usize, ku: usize, f: impl Fn(usize, usize) -> C64) -> Self {
+        let w = kl + ku + 1;
+        let mut a = vec![C64::new(0.0, 0.0); n * w];
+        for i in 0..n {
+            for j in i.saturating_sub(kl)..=(i + ku).min(n - 1) {
+                a[i * w + j + kl - i] = f(i, j);
+            }
+        }
+        Self { n, kl, ku, a }
+    }
+
+    /// Dimension.
+    pub fn n(&self) -> usize {
+        self.n
+    }
+
+    /// Bandwidths `(kl, ku)`.
+    pub fn bandwidths(&self) -> (usize, usize) {
+        (self.kl, self.ku)
+    }
+
+    /// Entry `(i, j)` (zero outside the band).
+    pub fn get(&self, i: usize, j: usize) -> C64 {
+        if j + self.kl < i || j > i + self.ku {
+            C64::new(0.0, 0.0)
+        } else {
+            self.a[i * (self.kl + self.ku + 1) + j + self.kl - i]
+        }
+    }
+
+    /// Row `i`: the first column held and the entries.
+    pub fn row(&self, i: usize) -> (usize, &[C64]) {
+        let w = self.kl + self.ku + 1;
+        let j0 = i.saturating_sub(self.kl);
+        let j1 = (i + self.ku).min(self.n - 1);
+        let base = i * w + self.kl - i;
+        (j0, &self.a[base + j0..=base + j1])
+    }
+
+    /// `y = A x`.
+    pub fn mul(&self, x: &[C64], y: &mut [C64]) {
+        for (i, yi) in y.iter_mut().enumerate().take(self.n) {
+            let (j0, r) = self.row(i);
+            *yi = r.iter().zip(&x[j0..]).map(|(a, b)| a * b).sum();
+        }
+    }
+
+    /// Largest entry magnitude.
+    pub fn amax(&self) -> f64 {
+        self.a.iter().fold(0.0, |m, z| m.max(z.norm()))
+    }
+}
+
+/// LU factorization with partial pivoting of a [`Band`] matrix: `O(n kl (kl + ku))`
+/// operations instead of `O(n³)`. Row interchanges widen the upper band of `U` to `kl + ku`,
+/// as in LAPACK's `gbtrf`; rows are stored from column `i − kl` to `i + kl + ku`.
+#[derive(Clone, Debug)]
+pub struct BandLu {
+    n: usize,
+    kl: usize,
+    ku: usize,
+    lu: Vec<C64>,
+    piv: Vec<usize>,
+}
+
+/// Lower and upper bandwidths of the nonzero pattern of the given matrices (all square and of
+/// one size).
+pub fn bandwidths(mats: &[&DMatrix<C64>]) -> (usize, usize) {
+    let (mut kl, mut ku) = (0, 0);
+    for a in mats {
+        for j in 0..a.ncols() {
+            for i in 0..a.nrows() {
+                if a[(i, j)] != C64::new(0.0, 0.0) {
+                    if i > j {
+                        kl = kl.max(i - j);
+                    } else {
+                        ku = ku.max(j - i);
+                    }
+                }
+            }
+        }
+    }
+    (kl, ku)
+}
+
+impl BandLu {
+    /// Factorizes `a`. Returns `None` for an exactly singular matrix.
+    pub fn new(a: &Band) -> Option<Self> {
+        let mut lu = Self::empty(a.n, a.kl, a.ku);
+        lu.fill(|i, r| {
+            let (j0, row) = a.row(i);
+            r[j0 + a.kl - i..j0 + a.kl - i + row.len()].copy_from_slice(row);
+        });
+        lu.factor().then_some(lu)
+    }
+
+    /// Storage for an `n × n` band matrix (`kl`, `ku`).
+    fn empty(n: usize, kl: usize, ku: usize) -> Self {
+        let w = 2 * kl + ku + 1;
+        Self {
+            n,
+            kl,
+            ku,
+            lu: vec![C64::new(0.0, 0.0); n * w],
+            piv: vec![0; n],
+        }
+    }
+
+    /// Sets the rows: `f(i, row)` writes row `i`, whose entry `k` is column `i − kl + k`, into
+    /// a zeroed row.
+    fn fill(&mut self, f: impl Fn(usize, &mut [C64])) {
+        let w = 2 * self.kl + self.ku + 1;
+        for (i, r) in self.lu.chunks_exact_mut(w).enumerate() {
+            r.fill(C64::new(0.0, 0.0));
+            f(i, r);
+        }
+    }
+
+    /// Factorizes `s² I + s D + E` in place (band matrices of one shape), reusing the storage.
+    /// Returns false for an exactly singular matrix.
+    pub fn refactor_quadratic(&mut self, d: &Band, e: &Band, s: C64) -> bool {
+        assert!(d.n == self.n && d.kl == self.kl && d.ku == self.ku);
+        assert!(e.n == self.n && e.kl == self.kl && e.ku == self.ku);
+        let wb = d.kl + d.ku + 1;
+        let s2 = s * s;
+        self.fill(|i, r| {
+            let (dr, er) = (&d.a[i * wb..(i + 1) * wb], &e.a[i * wb..(i + 1) * wb]);
+            for ((x, dv), ev) in r[..wb].iter_mut().zip(dr).zip(er) {
+                *x = ev + dv * s;
+            }
+            r[d.kl] += s2;
+        });
+        self.factor()
+    }
+
+    /// The factorization of `s² I + s D + E` (see [`BandLu::refactor_quadratic`]).
+    pub fn quadratic(d: &Band, e: &Band, s: C64) -> Option<Self> {
+        let mut lu = Self::empty(d.n, d.kl, d.ku);
+        lu.refactor_quadratic(d, e, s).then_some(lu)
+    }
+
+    /// LU with partial pivoting of the rows as filled; the diagonal of `U` is kept inverted.
+    fn factor(&mut self) -> bool {
+        let (n, kl, ku) = (self.n, self.kl, self.ku);
+        let w = 2 * kl + ku + 1;
+        let at = |i: usize, j: usize| i * w + j + kl - i;
+        let lu = &mut self.lu;
+        for j in 0..n {
+            let last = (j + kl).min(n - 1);
+            let mut p = j;
+            let mut best = lu[at(j, j)].norm_sqr();
+            for r in j + 1..=last {
+                let v = lu[at(r, j)].norm_sqr();
+                if v > best {
+                    p = r;
+                    best = v;
+                }
+            }
+            self.piv[j] = p;
+            let width = (j + kl + ku).min(n - 1);
+            let len = width - j + 1;
+            if p != j {
+                let (top, bottom) = lu.split_at_mut(at(p, j));
+                top[at(j, j)..at(j, j) + len].swap_with_slice(&mut bottom[..len]);
+            }
+            if best == 0.0 {
+                return false;
+            }
+            let dinv = C64::new(1.0, 0.0) / lu[at(j, j)];
+            lu[at(j, j)] = dinv;
+            for r in j + 1..=last {
+                let f = lu[at(r, j)] * dinv;
+                lu[at(r, j)] = f;
+                if f != C64::new(0.0, 0.0) {
+                    // rows are contiguous over their columns: row r -= f · row j, columns
+                    // j + 1 ..= width
+                    let (top, bottom) = lu.split_at_mut(at(r, j + 1));
+                    let src = &top[at(j, j + 1)..at(j, j + 1) + len - 1];
+                    for (x, u) in bottom[..len - 1].iter_mut().zip(src) {
+                        *x -= f * u;
+                    }
+                }
+            }
+        }
+        true
+    }
+
+    /// Solves `A x = b` in place.
+    pub fn solve_in_place(&self, b: &mut [C64]) {
+        let (n, kl, ku) = (self.n, self.kl, self.ku);
+        let w = 2 * kl + ku + 1;
+        let at = |i: usize, j: usize| i * w + j + kl - i;
+        for j in 0..n {
+            b.swap(j, self.piv[j]);
+            let bj = b[j];
+            let last = (j + kl).min(n - 1);
+            if last > j {
+                // the multipliers of column j, rows j + 1 ..= last, lie w − 1 apart
+                let l = self.lu[at(j + 1, j)..].iter().step_by(w - 1);
+                for (x, m) in b[j + 1..=last].iter_mut().zip(l) {
+                    *x -= m * bj;
+                }
+            }
+        }
+        for j in (0..n).rev() {
+            let end = (j + kl + ku).min(n - 1);
+            let row = &self.lu[at(j, j)..];
+            let mut s = b[j];
+            for (u, x) in row[1..=end - j].iter().zip(&b[j + 1..=end]) {
+                s -= u * x;
+            }
+            b[j] = s * row[0];
+        }
+    }
 }
