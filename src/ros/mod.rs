@@ -243,6 +243,8 @@ pub struct Plan {
     pub max_stamp_lead_s: f64,
     /// Clock the stamps are compared with.
     pub stamp_clock: StampClock,
+    /// Real time: spin between periods instead of sleeping.
+    pub busy_wait: bool,
     /// Topics.
     pub topics: Vec<TopicPlan>,
 }
@@ -459,6 +461,12 @@ pub struct RosArgs {
     /// normal policy.
     #[arg(long, value_name = "1-99")]
     pub rt_priority: Option<i32>,
+    /// Real time: wait for each period by spinning (yielding) instead of sleeping. Burns a
+    /// core, and avoids the wake-up latency of an idle CPU (milliseconds, now and then, on
+    /// virtual machines); use it without SCHED_FIFO (the kernel throttles a spinning real-time
+    /// thread).
+    #[arg(long)]
+    pub busy_wait: bool,
     /// Folder for the trajectory (CSV) and the run summary (JSON).
     #[arg(long, default_value = "out/ros")]
     pub out: std::path::PathBuf,
@@ -556,6 +564,12 @@ pub fn plan(
     if let Some(p) = args.rt_priority {
         if !(1..=99).contains(&p) {
             return Err(opt_err("--rt-priority", format!("{p}: allowed 1..=99")));
+        }
+        if args.busy_wait {
+            return Err(opt_err(
+                "--busy-wait",
+                "not with --rt-priority: the kernel throttles a SCHED_FIFO thread that never sleeps (50 ms of every second by default)",
+            ));
         }
     }
     if !(args.max_stamp_lead.is_finite() && args.max_stamp_lead >= 0.0) {
@@ -658,6 +672,7 @@ pub fn plan(
         max_stamp_age_s: args.max_stamp_age,
         max_stamp_lead_s: args.max_stamp_lead,
         stamp_clock: args.stamp_clock,
+        busy_wait: args.busy_wait,
         topics,
     })
 }

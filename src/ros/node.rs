@@ -580,7 +580,7 @@ fn step_loop(c: StepCtx) -> Result<(Summary, crate::control::ClosedLoopResult), 
                 }
                 Mode::Realtime => {
                     let deadline = t_start + period.mul_f64(k as f64);
-                    sleep_until(deadline);
+                    wait_until(deadline, plan.busy_wait);
                     let now = Instant::now();
                     let late = now.saturating_duration_since(deadline);
                     lateness.push(late.as_secs_f64() * 1e6);
@@ -707,8 +707,9 @@ fn set_realtime(prio: i32) -> Result<(), RosError> {
     Ok(())
 }
 
-fn sleep_until(deadline: Instant) {
-    // sleep to shortly before the deadline, then yield the last stretch
+/// Waits for `deadline`: sleeps to shortly before it and yields the last stretch, or (`busy`)
+/// spins all the way, so that the CPU never goes idle.
+fn wait_until(deadline: Instant, busy: bool) {
     let spin = Duration::from_micros(300);
     loop {
         let now = Instant::now();
@@ -716,7 +717,9 @@ fn sleep_until(deadline: Instant) {
             return;
         }
         let left = deadline - now;
-        if left > spin {
+        if busy {
+            std::hint::spin_loop();
+        } else if left > spin {
             std::thread::sleep(left - spin);
         } else {
             std::thread::yield_now();
