@@ -2,9 +2,9 @@
 //! (`unshare -rn`): lockstep periods per second with the example controller, and the period
 //! jitter of the real-time plant at 1 kHz.
 //!
-//! Criterion times the lockstep period: each measurement is one lockstep session of the
-//! requested number of periods (Table 2 case 2, both controllers external), timed by the plant
-//! over its stepping loop (process start and DDS discovery excluded). The real-time jitter is
+//! Criterion times the lockstep period: each sample is one lockstep session of at least 2000
+//! periods (Table 2 case 2, both controllers external), timed by the plant over its stepping
+//! loop (process start and DDS discovery excluded). The real-time jitter is
 //! a 10 s session at 1 kHz whose period lateness percentiles the plant reports.
 
 use criterion::{criterion_group, criterion_main, Criterion};
@@ -32,28 +32,45 @@ fn session(prefix: &[&str], plant_flags: &str) -> serde_json::Value {
 }
 
 fn bench(c: &mut Criterion) {
-    // real-time jitter first (a quiet machine), under SCHED_FIFO when allowed
-    let fifo = Command::new("chrt")
-        .args(["-f", "50", "true"])
-        .status()
-        .is_ok_and(|s| s.success());
-    let (prefix, prio): (&[&str], &str) = if fifo {
-        (&["chrt", "-f", "50"], "--rt-priority 50")
-    } else {
-        (&[], "")
+    // real-time jitter first (a quiet machine): spinning at nice -10 (when allowed), and
+    // sleeping under SCHED_FIFO 50 (when allowed), three 10 s sessions each
+    let ok = |argv: &[&str]| {
+        Command::new(argv[0])
+            .args(&argv[1..])
+            .status()
+            .is_ok_and(|s| s.success())
     };
-    let s = session(
-        prefix,
-        &format!("--mode realtime {prio} --rate 1000 --duration 10"),
-    );
-    eprintln!(
-        "real time 1 kHz, 10 s{}: lateness p50 {:.1} us, p99 {:.1} us, max {:.1} us; missed periods {}",
-        if fifo { " (SCHED_FIFO 50)" } else { "" },
-        s["lateness_us"][0].as_f64().unwrap_or(f64::NAN),
-        s["lateness_us"][1].as_f64().unwrap_or(f64::NAN),
-        s["lateness_us"][2].as_f64().unwrap_or(f64::NAN),
-        s["missed_periods"]
-    );
+    let nice: &[&str] = if ok(&["nice", "-n", "-10", "true"]) {
+        &["nice", "-n", "-10"]
+    } else {
+        &[]
+    };
+    let fifo: &[&str] = if ok(&["chrt", "-f", "50", "true"]) {
+        &["chrt", "-f", "50"]
+    } else {
+        &[]
+    };
+    for (label, prefix, flags) in [
+        ("spinning (--busy-wait)", nice, "--busy-wait"),
+        ("sleeping, SCHED_FIFO 50", fifo, "--rt-priority 50"),
+    ] {
+        if prefix.is_empty() && flags.contains("rt-priority") {
+            continue;
+        }
+        for _ in 0..3 {
+            let s = session(
+                prefix,
+                &format!("--mode realtime {flags} --rate 1000 --duration 10"),
+            );
+            eprintln!(
+                "real time 1 kHz, 10 s, {label}: lateness p50 {:.1} us, p99 {:.1} us, max {:.1} us; missed periods {}",
+                s["lateness_us"][0].as_f64().unwrap_or(f64::NAN),
+                s["lateness_us"][1].as_f64().unwrap_or(f64::NAN),
+                s["lateness_us"][2].as_f64().unwrap_or(f64::NAN),
+                s["missed_periods"]
+            );
+        }
+    }
     let s = session(&[], "--mode lockstep --duration 2");
     eprintln!(
         "lockstep, 2 s at 1 kHz: {} periods in {:.3} s = {:.0} periods/s",
@@ -64,10 +81,12 @@ fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("ros2");
     g.sample_size(10)
         .warm_up_time(Duration::from_millis(100))
-        .measurement_time(Duration::from_secs(20));
+        .measurement_time(Duration::from_secs(15));
     g.bench_function("lockstep period, plant + example controller", |b| {
+        // one session of at least 2000 periods per sample; the sample's time is the plant's
+        // own stepping time per period, times the iterations criterion asked for
         b.iter_custom(|iters| {
-            let periods = iters.max(2);
+            let periods = iters.max(2000);
             let d = (periods - 1) as f64 / 1000.0;
             let s = session(&[], &format!("--mode lockstep --duration {d}"));
             let per = s["wall_s"].as_f64().unwrap() / s["periods"].as_f64().unwrap();
