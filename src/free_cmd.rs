@@ -414,15 +414,7 @@ pub fn simulate_closed(
         .clone()
         .unwrap_or_else(|| vec![0.0; sys.state_len()]);
     apply_sets(sys, &mut y0, sets)?;
-    let opts = LoopOptions {
-        duration_s: cfg.sim.duration_s,
-        open_loop_dt_s: cfg.sim.sample_dt_s,
-        rtol: cfg.sim.rtol,
-        atol: cfg.sim.atol,
-        atol_scale: Vec::new(),
-        form,
-        phi_y_limit_rad: cfg.phi_y_limit_rad,
-    };
+    let opts = LoopOptions::from_config(cfg, form);
     let closed = freerotor::control::run_closed_loop(sys, &y0, spec, &opts)?;
     let open = run_channels(sys, &y0, &mut [], &opts)?;
     let other = spec

@@ -49,12 +49,7 @@ pub fn ros(config: &Path, model: &str, args: &RosArgs) -> Result<()> {
         .unwrap_or_else(|| vec![0.0; sys.state_len()]);
     let opts = LoopOptions {
         duration_s: p.duration_s,
-        open_loop_dt_s: cfg.sim.sample_dt_s,
-        rtol: cfg.sim.rtol,
-        atol: cfg.sim.atol,
-        form,
-        phi_y_limit_rad: cfg.phi_y_limit_rad,
-        atol_scale: Vec::new(),
+        ..LoopOptions::from_config(&cfg, form)
     };
     run(&sys, &y0, &mut channels, &external, &p, &opts, args)
 }

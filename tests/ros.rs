@@ -89,8 +89,8 @@ fn lockstep(dir: &Path, controller_flags: &str) -> serde_json::Value {
 /// As [`lockstep`], with environment assignments `env` for both processes.
 fn lockstep_env(dir: &Path, env: &str, controller_flags: &str) -> serde_json::Value {
     let script = format!(
-        "export {env} FREEROTOR_TEST=1; {PLANT} ros {CASE2} --external all --out {out} --timeout 30 > {out}/plant.json 2> {out}/plant.err & P=$!; \
-         {CONTROLLER} {CASE2} {controller_flags} > {out}/controller.json; \
+        "{env} {PLANT} ros {CASE2} --external all --out {out} --timeout 30 > {out}/plant.json 2> {out}/plant.err & P=$!; \
+         {env} {CONTROLLER} {CASE2} {controller_flags} > {out}/controller.json; \
          wait $P",
         out = dir.display()
     );
@@ -101,17 +101,9 @@ fn lockstep_env(dir: &Path, env: &str, controller_flags: &str) -> serde_json::Va
 /// The same closed loop in process, state rows as in the plant's trajectory.
 fn in_process() -> (Vec<f64>, Vec<Vec<f64>>) {
     let (cfg, spec) = load_with_control(Path::new(CASE2)).unwrap();
+    let opts = LoopOptions::from_config(&cfg, Formulation::Nonlinear);
     let sys = cfg.system.unwrap();
     let spec = spec.unwrap();
-    let opts = LoopOptions {
-        duration_s: cfg.sim.duration_s,
-        open_loop_dt_s: cfg.sim.sample_dt_s,
-        rtol: cfg.sim.rtol,
-        atol: cfg.sim.atol,
-        form: Formulation::Nonlinear,
-        phi_y_limit_rad: cfg.phi_y_limit_rad,
-        atol_scale: Vec::new(),
-    };
     let mut ch = channels(&spec).unwrap();
     let res = run_channels(&sys, cfg.initial_state.as_ref().unwrap(), &mut ch, &opts).unwrap();
     (res.traj.t, res.traj.y)

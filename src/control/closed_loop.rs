@@ -64,6 +64,22 @@ pub struct LoopOptions {
     pub phi_y_limit_rad: f64,
 }
 
+impl LoopOptions {
+    /// The options a configuration's `[simulation]` gives for the plant formulation `form`
+    /// (uniform tolerances).
+    pub fn from_config(cfg: &crate::config::Config, form: Formulation) -> Self {
+        Self {
+            duration_s: cfg.sim.duration_s,
+            open_loop_dt_s: cfg.sim.sample_dt_s,
+            rtol: cfg.sim.rtol,
+            atol: cfg.sim.atol,
+            atol_scale: Vec::new(),
+            form,
+            phi_y_limit_rad: cfg.phi_y_limit_rad,
+        }
+    }
+}
+
 impl Default for LoopOptions {
     fn default() -> Self {
         Self {
@@ -335,6 +351,7 @@ pub struct Stepper<'s, 'c> {
     y: Vec<f64>,
     h_guess: f64,
     res: ClosedLoopResult,
+    logging: bool,
 }
 
 impl<'s, 'c> Stepper<'s, 'c> {
@@ -386,7 +403,14 @@ impl<'s, 'c> Stepper<'s, 'c> {
             y: y0.to_vec(),
             h_guess: 0.0,
             res,
+            logging: true,
         }
+    }
+
+    /// Whether every instant is kept in the result (on by default). Off, only the latest
+    /// instant is, besides the counters: for runs without end.
+    pub fn set_logging(&mut self, on: bool) {
+        self.logging = on;
     }
 
     /// Marks channel `i` as driven from outside (or not).
@@ -402,11 +426,6 @@ impl<'s, 'c> Stepper<'s, 'c> {
     /// The state at the current instant.
     pub fn y(&self) -> &[f64] {
         &self.y
-    }
-
-    /// The channels.
-    pub fn channels(&self) -> &[Channel] {
-        self.channels
     }
 
     /// The channels, to hold commands of external ones.
@@ -461,6 +480,14 @@ impl<'s, 'c> Stepper<'s, 'c> {
                     }
                 }
             }
+        }
+        if !self.logging {
+            let r = &mut self.res;
+            r.traj.t.clear();
+            r.traj.y.clear();
+            r.commands.clear();
+            r.qp_status.clear();
+            r.qp_solve_s.clear();
         }
         self.res.traj.t.push(self.t);
         self.res.traj.y.push(self.y.clone());

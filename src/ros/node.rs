@@ -16,7 +16,7 @@
 //! one is counted, reported in the diagnostics and never held.
 
 use super::client::{drain, publish, reliable_qos, state_qos, RosNode, Waker};
-use super::msg::{self, Header, RosMessage, Time};
+use super::msg::{self, Header, Time};
 use super::{
     check_array, check_wrench, keys, Mode, Plan, RejectCounts, RosError, StampClock, StampLimits,
 };
@@ -280,14 +280,6 @@ fn kv(key: &str, value: impl ToString) -> msg::KeyValue {
     }
 }
 
-/// The plant's closed-loop options for a plan.
-pub fn loop_options(plan: &Plan, base: &LoopOptions) -> LoopOptions {
-    LoopOptions {
-        duration_s: plan.duration_s,
-        ..base.clone()
-    }
-}
-
 /// Nanoseconds of the period instant `k` at `rate`.
 pub fn tick_ns(k: u64, rate_hz: f64) -> i64 {
     (k as f64 * 1e9 / rate_hz).round() as i64
@@ -503,14 +495,24 @@ fn step_loop(c: StepCtx) -> Result<(Summary, crate::control::ClosedLoopResult), 
     for (i, e) in external.iter().enumerate() {
         st.set_external(i, *e);
     }
+    // a run without end keeps only its latest instant (a full log would grow without bound)
+    st.set_logging(plan.duration_s.is_finite());
     let h0 = sys.angular_momentum_cm(y0);
     let period = Duration::from_secs_f64(1.0 / plan.rate_hz);
     let diag_every = ((plan.rate_hz / 10.0).round() as u64).max(1);
     let mut lateness = Vec::new();
     let mut k: u64 = 0;
     let t_start = Instant::now();
-    let mut dy = vec![0.0; sys.state_len()];
-    let send = |m: ToIo| -> Result<(), RosError> {
+    // hands the state (and its derivative, for the accelerations) to the I/O thread
+    let send_state = |st: &Stepper, stamp: Time, diag: Option<msg::DiagnosticArray>| {
+        let mut dy = vec![0.0; sys.state_len()];
+        st.derivative(&mut dy);
+        let m = ToIo::State {
+            stamp,
+            y: st.y().to_vec(),
+            dy,
+            diag,
+        };
         to_io
             .send(m)
             .map_err(|_| RosError::Dds("the I/O thread stopped".into()))?;
@@ -518,6 +520,7 @@ fn step_loop(c: StepCtx) -> Result<(Summary, crate::control::ClosedLoopResult), 
             .wake()
             .map_err(|e| RosError::Dds(format!("waking the I/O thread: {e}")))
     };
+    let mut latest: Vec<Option<Vec<f64>>> = vec![None; ext.len()];
     loop {
         let t = st.t();
         let tick_t = k as f64 / plan.rate_hz;
@@ -537,13 +540,7 @@ fn step_loop(c: StepCtx) -> Result<(Summary, crate::control::ClosedLoopResult), 
             };
             match plan.mode {
                 Mode::Lockstep => {
-                    st.derivative(&mut dy);
-                    send(ToIo::State {
-                        stamp,
-                        y: st.y().to_vec(),
-                        dy: dy.clone(),
-                        diag,
-                    })?;
+                    send_state(&st, stamp, diag)?;
                     let mut got = vec![false; ext.len()];
                     let t_wait = Instant::now();
                     while got.iter().any(|g| !g) {
@@ -587,15 +584,15 @@ fn step_loop(c: StepCtx) -> Result<(Summary, crate::control::ClosedLoopResult), 
                     if late >= period {
                         summary.missed_periods += 1;
                     }
-                    let mut latest: Vec<Option<Vec<f64>>> = vec![None; ext.len()];
+                    latest.iter_mut().for_each(|l| *l = None);
                     while let Ok((i, raw)) = from_io.try_recv() {
                         match check(&raw, ext[i].n) {
                             Err(r) => summary.rejected.add(&ext[i].name, r),
                             Ok((cmd, _)) => latest[i] = Some(cmd),
                         }
                     }
-                    for (e, cmd) in ext.iter_mut().zip(latest) {
-                        if let Some(c) = cmd {
+                    for (e, cmd) in ext.iter_mut().zip(latest.iter_mut()) {
+                        if let Some(c) = cmd.take() {
                             hold(&mut st, e.channel, &c)?;
                             *summary.accepted.get_mut(&e.name).expect("input") += 1;
                             e.last_ok = Some(now);
@@ -608,13 +605,7 @@ fn step_loop(c: StepCtx) -> Result<(Summary, crate::control::ClosedLoopResult), 
                             *summary.watchdog_zeroed.get_mut(&e.name).expect("input") += 1;
                         }
                     }
-                    st.derivative(&mut dy);
-                    send(ToIo::State {
-                        stamp,
-                        y: st.y().to_vec(),
-                        dy: dy.clone(),
-                        diag,
-                    })?;
+                    send_state(&st, stamp, diag)?;
                 }
             }
             k += 1;
@@ -827,10 +818,4 @@ pub fn write_results(
     let json = serde_json::to_string_pretty(summary).expect("summary serializes");
     write_atomic(&p, json.as_bytes()).map_err(io(&p))?;
     Ok(())
-}
-
-/// The DDS type name of a message (as `ros2-client` maps it), for documentation and tests.
-pub fn dds_type_name<T: RosMessage>() -> String {
-    let (p, t) = T::TYPE;
-    ros2_client::MessageTypeName::new(p, t).dds_msg_type()
 }
