@@ -1,9 +1,9 @@
 //! Benchmarks of issue 5: one QP step of the active damper (4 and 8 actuators), and a 2 s
 //! closed-loop run of the twin-body rotor with control at 1 kHz.
 //!
-//! Before criterion runs, the QP step is also timed 10 000 times per layout and the median and
-//! 99th percentile printed (criterion reports means and confidence intervals, not tails), with
-//! Clarabel at every step and with the exact unconstrained shortcut
+//! Before criterion runs, the QP step is also timed 10 000 times per layout, after 2000 warm-up
+//! steps, and the median and 99th percentile printed (criterion reports means and confidence
+//! intervals, not tails), with Clarabel at every step and with the exact unconstrained shortcut
 //! (`ActiveDamper::set_unconstrained_shortcut`).
 //!
 //! The closed-loop runs: `uniform_atol` integrates every state component with the configured
@@ -54,6 +54,13 @@ fn percentiles(case: usize, label: &str, shortcut: bool, gain: f64) {
     let mut d = ActiveDamper::new(spec).unwrap();
     assert!(d.set_unconstrained_shortcut(shortcut) || !shortcut);
     let ts = targets(10_000, dim, scale);
+    // warm-up on a second damper (caches, branch predictors, the CPU's clock), as criterion
+    // warms up before it samples; the timed damper starts from the zero command
+    let mut warm = ActiveDamper::new(d.spec.clone()).unwrap();
+    warm.set_unconstrained_shortcut(shortcut);
+    for t in ts.iter().take(2000) {
+        black_box(warm.solve_for(t));
+    }
     let mut times = Vec::with_capacity(ts.len());
     for t in &ts {
         let t0 = std::time::Instant::now();

@@ -219,3 +219,106 @@ fn issue_5_rate_scaled_atol_converges() {
         u.n_eval
     );
 }
+
+/// Clarabel's static KKT regularization is off for the study dampers (`H` positive definite,
+/// ρ > 0), on for a singular `H` (ρ = σ = 0, opposed actuators). Off, every step is solved as
+/// well as with it: the same status, an objective within Clarabel's gap tolerances (1e-8
+/// relative plus 1e-8 absolute, for each of the two), the constraints within 1e-8 (its
+/// feasibility tolerance) where the box and the budget bind; and the same command to 1e-6
+/// where no constraint binds (there the optimum is well determined; where two constraints
+/// bind at once, objectives within the tolerance allow commands apart by ~1e-5 N).
+#[test]
+fn issue_5_static_regularization_off_solves_as_well() {
+    for case in [2, 4] {
+        let (_, _, spec, _) = load(case);
+        let d = spec.dampers.last().unwrap().clone();
+        let dim = 3 * d.points().0.len();
+        let mut off = ActiveDamper::new(d.clone()).unwrap();
+        assert!(!off.static_regularization(), "case {case}");
+        let mut on = ActiveDamper::with_static_regularization(d.clone(), true).unwrap();
+        let b = on.b_matrix().clone();
+        let w = DVector::from_fn(dim, |i, _| d.weights[i % 3]);
+        // σ = 0 in both studies, so the objective does not depend on the previous command
+        assert_eq!(d.sigma, 0.0);
+        let objective = |u: &[f64], f: &DVector<f64>| {
+            let u = DVector::from_column_slice(u);
+            let r = &b * &u - f;
+            r.component_mul(&r).dot(&w) + d.rho * u.norm_squared()
+        };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(23 + case as u64);
+        let (mut binding, mut free) = (0, 0);
+        for k in 0..1500 {
+            // every third target large enough for the box or the budget to bind
+            let scale = if k % 3 == 2 { 2.4 } else { 0.8 } * d.actuators[0].max_n;
+            let a = 0.96 * k as f64;
+            let f = DVector::from_fn(dim, |i, _| {
+                let base = [a.cos(), a.sin(), 0.0][i % 3];
+                scale * (base + 0.3 * rng.gen_range(-1.0..1.0))
+            });
+            let (o_on, o_off) = (on.solve_for(&f), off.solve_for(&f));
+            assert_eq!(o_on.status, QpStatus::Solved, "case {case} step {k}");
+            assert_eq!(o_off.status, QpStatus::Solved, "case {case} step {k}");
+            let (ua, ub) = (on.command(), off.command());
+            let (ja, jb) = (objective(ua, &f), objective(ub, &f));
+            assert!(
+                (ja - jb).abs() <= 2e-8 * ja.abs().max(jb.abs()) + 2e-8,
+                "case {case} step {k}: objective {ja} (regularized) against {jb}"
+            );
+            let (lb, hb) = off.last_bounds();
+            for (j, v) in ub.iter().enumerate() {
+                assert!(
+                    *v >= lb[j] - 1e-8 * (1.0 + lb[j].abs())
+                        && *v <= hb[j] + 1e-8 * (1.0 + hb[j].abs()),
+                    "case {case} step {k}: u{j} = {v} outside [{}, {}]",
+                    lb[j],
+                    hb[j]
+                );
+            }
+            let norm = ub.iter().map(|v| v * v).sum::<f64>().sqrt();
+            assert!(
+                norm <= d.f_total_n * (1.0 + 1e-8),
+                "case {case} step {k}: |u| {norm}"
+            );
+            let at_limit = |u: &[f64]| {
+                u.iter().enumerate().any(|(j, v)| {
+                    (v - lb[j]).abs() < 1e-6 * (1.0 + lb[j].abs())
+                        || (v - hb[j]).abs() < 1e-6 * (1.0 + hb[j].abs())
+                }) || u.iter().map(|v| v * v).sum::<f64>().sqrt() > d.f_total_n * (1.0 - 1e-6)
+            };
+            if at_limit(ua) || at_limit(ub) {
+                binding += 1;
+                continue;
+            }
+            free += 1;
+            for j in 0..ua.len() {
+                assert!(
+                    (ua[j] - ub[j]).abs() <= 1e-6 * (1.0 + ua[j].abs()),
+                    "case {case} step {k}: u{j} {} (regularized) against {}",
+                    ua[j],
+                    ub[j]
+                );
+            }
+        }
+        assert!(
+            binding > 100 && free > 100,
+            "case {case}: {binding} binding steps, {free} free"
+        );
+    }
+
+    let (_, _, spec, _) = load(2);
+    let act = |name: &str, d: [f64; 3]| ActuatorSpec {
+        name: name.into(),
+        point_m: Vector3::zeros(),
+        direction: Vector3::from(d),
+        min_n: -10.0,
+        max_n: 10.0,
+        slew_n_s: f64::INFINITY,
+    };
+    let singular = DamperSpec {
+        actuators: vec![act("px", [1.0, 0.0, 0.0]), act("mx", [-1.0, 0.0, 0.0])],
+        rho: 0.0,
+        sigma: 0.0,
+        ..spec.dampers[0].clone()
+    };
+    assert!(ActiveDamper::new(singular).unwrap().static_regularization());
+}

@@ -271,6 +271,8 @@ pub struct ActiveDamper {
     btw: DMatrix<f64>,
     rows: Rows,
     solver: DefaultSolver<f64>,
+    /// Whether Clarabel's static regularization is on (`P` not well conditioned).
+    static_regularization: bool,
     dt_s: f64,
     point_of: Vec<usize>,
     points: Vec<Vector3<f64>>,
@@ -324,24 +326,63 @@ impl std::fmt::Debug for ActiveDamper {
 ///   benchmark targets, 7 instead of 5 in the closed loop, where the targets are small against
 ///   the limits).
 ///
+/// * static regularization off when `P` is well conditioned (`static_regularization =
+///   false`, decided once at setup by [`p_well_conditioned`]). Clarabel adds `±ε` (`ε = 1e-8`)
+///   to the KKT diagonal so that a merely semidefinite `P` still gives a quasidefinite KKT
+///   matrix; with `P` positive definite the KKT matrix is quasidefinite as it is, the
+///   regularization only perturbs the factor, and iterative refinement then spends a solve
+///   and a matrix product per KKT solve removing that perturbation again. Off, the LDLᵀ factor
+///   is of the true matrix and refinement mostly stops at its first check: ~21 % (4
+///   actuators) and ~24 % (8) fewer instructions per solve, commands equal to the regularized
+///   solve's to 1e-9 relative (BENCHMARKS.md). Dynamic regularization (tiny pivots) stays on.
+///
 /// Iterative refinement stays on: without it the solves are ~25 % faster, but with the budget
 /// active (`tests/closed_loop.rs`, `issue_5_limits_respected_over_long_run`) most steps end
-/// `AlmostSolved` or `InsufficientProgress` instead of `Solved`.
-fn clarabel_settings(max_iter: u32) -> DefaultSettings<f64> {
+/// `AlmostSolved` or `InsufficientProgress` instead of `Solved`: the conic blocks of the KKT
+/// matrix become ill conditioned as μ → 0, with or without the static regularization.
+fn clarabel_settings(max_iter: u32, static_regularization: bool) -> DefaultSettings<f64> {
     DefaultSettings {
         verbose: false,
         presolve_enable: false,
         input_sparse_dropzeros: false,
         max_step_fraction: 0.999,
+        static_regularization_enable: static_regularization,
         max_iter,
         ..DefaultSettings::default()
     }
+}
+
+/// Whether the QP's Hessian `H = BᵀWB + (ρ + σ) I` (`P = 2H`) is positive definite with a
+/// condition number of at most 1e8, so that the KKT matrix `[P Aᵀ; A −W⁻²]` is quasidefinite
+/// without Clarabel's static regularization, and its LDLᵀ factor (without pivoting) is stable.
+/// The bound keeps `H`'s smallest eigenvalue above the regularization (`1e-8`) relative to its
+/// largest; a singular or nearly singular `H` keeps the regularization on.
+pub fn p_well_conditioned(h: &DMatrix<f64>) -> bool {
+    if h.nrows() == 0 || h.iter().any(|v| !v.is_finite()) {
+        return false;
+    }
+    let ev = h.clone().symmetric_eigenvalues();
+    let (lo, hi) = ev.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), &v| {
+        (lo.min(v), hi.max(v.abs()))
+    });
+    lo > 0.0 && lo >= 1e-8 * hi
 }
 
 impl ActiveDamper {
     /// Builds the damper and its QP (once). The initial command is zero; zero must lie within
     /// the force limits (checked by the configuration).
     pub fn new(spec: DamperSpec) -> Result<Self, ControlError> {
+        Self::build(spec, None)
+    }
+
+    /// As [`ActiveDamper::new`], with Clarabel's static KKT regularization forced on or off
+    /// instead of chosen by [`p_well_conditioned`] (for comparisons; off with a singular `H`
+    /// may leave Clarabel a KKT matrix that is not quasidefinite).
+    pub fn with_static_regularization(spec: DamperSpec, on: bool) -> Result<Self, ControlError> {
+        Self::build(spec, Some(on))
+    }
+
+    fn build(spec: DamperSpec, static_regularization: Option<bool>) -> Result<Self, ControlError> {
         let m = spec.actuators.len();
         let b = spec.b_matrix();
         let w = spec.w_diag();
@@ -363,6 +404,7 @@ impl ActiveDamper {
             colptr.push(rowval.len());
         }
         let p = CscMatrix::new(m, m, colptr, rowval, nzval);
+        let static_regularization = static_regularization.unwrap_or(!p_well_conditioned(&h));
         let mut rows = Rows {
             upper: vec![None; m],
             lower: vec![None; m],
@@ -436,7 +478,7 @@ impl ActiveDamper {
             &a_mat,
             &bvec,
             &cones,
-            clarabel_settings(spec.qp_max_iter),
+            clarabel_settings(spec.qp_max_iter, static_regularization),
         )
         .map_err(|e| ControlError::QpSetup {
             damper: spec.name.clone(),
@@ -463,6 +505,7 @@ impl ActiveDamper {
             btw,
             rows,
             solver,
+            static_regularization,
             dt_s,
             point_of,
             points,
@@ -501,10 +544,16 @@ impl ActiveDamper {
         &self.b * DVector::from_column_slice(&self.u)
     }
 
+    /// Whether Clarabel's static KKT regularization is on: only when `P` is not well
+    /// conditioned (see [`p_well_conditioned`]), e.g. `ρ = σ = 0` with opposed actuators.
+    pub fn static_regularization(&self) -> bool {
+        self.static_regularization
+    }
+
     /// Replaces the solver's iteration limit (for tests that force failures and for tuning).
     pub fn set_max_iter(&mut self, max_iter: u32) -> Result<(), ControlError> {
         self.solver
-            .update_settings(clarabel_settings(max_iter))
+            .update_settings(clarabel_settings(max_iter, self.static_regularization))
             .map_err(|e| ControlError::QpSetup {
                 damper: self.spec.name.clone(),
                 message: e.to_string(),
