@@ -446,6 +446,13 @@ pub fn simulate_closed(
         .copied()
         .filter(|x| x.is_finite())
         .collect();
+    let shortcut_code = freerotor::control::damper::QpStatus::Unconstrained.code() as f64;
+    let shortcut_steps = closed
+        .qp_status
+        .iter()
+        .flatten()
+        .filter(|c| **c == shortcut_code)
+        .count();
     let mut sorted = solve.clone();
     sorted.sort_by(|a, b| a.total_cmp(b));
     let pct = |p: f64| {
@@ -458,7 +465,9 @@ pub fn simulate_closed(
         "model": model,
         "relative_whirl_open_loop_m": [o0, o1],
         "relative_whirl_closed_loop_m": [c0, c1],
-        "qp_solves": solve.len(),
+        "qp_steps": solve.len(),
+        "qp_shortcut_steps": shortcut_steps,
+        "qp_clarabel_steps": solve.len() - shortcut_steps,
         "qp_fallbacks": closed.fallback_counts,
         "qp_solve_median_s": pct(0.5),
         "qp_solve_p99_s": pct(0.99),
@@ -480,8 +489,11 @@ pub fn simulate_closed(
             println!("  relative whirl amplitude, open loop:   {o0:.3e} m -> {o1:.3e} m");
             println!("  relative whirl amplitude, closed loop: {c0:.3e} m -> {c1:.3e} m");
             println!(
-                "  QP: {} solves, median {:.1} us, p99 {:.1} us, fallbacks {:?}",
+                "  QP: {} steps ({} by Clarabel, {} by the exact shortcut), step time median \
+                 {:.1} us, p99 {:.1} us, fallbacks {:?}",
                 solve.len(),
+                solve.len() - shortcut_steps,
+                shortcut_steps,
                 pct(0.5) * 1e6,
                 pct(0.99) * 1e6,
                 closed.fallback_counts

@@ -65,6 +65,7 @@ fn ideal_damper(points: &[[f64; 3]], c_nr: f64) -> DamperSpec {
         delay_samples: 0,
         qp_max_iter: 100,
         compensate_hold: false,
+        qp_shortcut: false,
     }
 }
 
@@ -658,6 +659,15 @@ fn issue_5_bad_settings_name_key_and_line() {
     );
     assert!(
         msg.contains("control.damper[0].rate_hz") && msg.contains(&format!(":{line}:")),
+        "{msg}"
+    );
+    // the shortcut asked for where H = BᵀWB is singular (ρ = σ = 0, opposed actuators): the
+    // error is on the qp_shortcut line, one below the changed rho
+    let (msg, line) = config_error("rho = 1.0e-3", "rho = 0.0\nqp_shortcut = true");
+    assert!(
+        msg.contains("key `control.damper[0].qp_shortcut`")
+            && msg.contains(&format!(":{}:", line + 1))
+            && msg.contains("rho > 0 or sigma > 0"),
         "{msg}"
     );
     // unknown keys are refused by the raw mirror, with the line

@@ -5,7 +5,7 @@
 use freerotor::control::closed_loop::{
     channels, rate_atol_scale, relative_lateral_amplitude, run_channels, LoopOptions,
 };
-use freerotor::control::config::{load_with_control, ControlSpec};
+use freerotor::control::config::{load_with_control, parse_control, ControlSpec};
 use freerotor::control::damper::{ActiveDamper, ActuatorSpec, DamperSpec, QpStatus};
 use freerotor::control::{ClosedLoopResult, Controller};
 use freerotor::system::System;
@@ -321,4 +321,40 @@ fn issue_5_static_regularization_off_solves_as_well() {
         ..spec.dampers[0].clone()
     };
     assert!(ActiveDamper::new(singular).unwrap().static_regularization());
+}
+
+/// `qp_shortcut = true` in a damper's table starts the damper with the shortcut on: the 2 s
+/// case-2 closed loop then takes it at every step (no Clarabel solve), and the trajectory is
+/// the one of the run with the shortcut turned on through the API.
+#[test]
+fn issue_5_qp_shortcut_config_key() {
+    let path = "config/closed_loop_case2.toml";
+    let src = std::fs::read_to_string(path).unwrap();
+    assert!(src.contains("rho = 1.0e-3"));
+    let with_key = src.replacen("rho = 1.0e-3", "rho = 1.0e-3\nqp_shortcut = true", 1);
+    let (sys, y0, plain, (rtol, atol)) = load(2);
+    assert!(!plain.dampers[0].qp_shortcut);
+    let spec = parse_control(path, &with_key, &sys).unwrap().unwrap();
+    assert!(spec.dampers[0].qp_shortcut);
+    let opts = LoopOptions {
+        duration_s: 0.5,
+        rtol,
+        atol,
+        ..LoopOptions::default()
+    };
+    let mut ch = channels(&spec).unwrap();
+    let keyed = run_channels(&sys, &y0, &mut ch, &opts).unwrap();
+    let api = run(&sys, &y0, &plain, &opts, true);
+    assert_eq!(keyed.traj.y, api.traj.y);
+    // every sampled step of the damper (its status column; NaN where it did not sample)
+    let sampled: Vec<f64> = keyed
+        .qp_status
+        .iter()
+        .map(|row| row[0])
+        .filter(|v| !v.is_nan())
+        .collect();
+    assert!(sampled.len() >= 500);
+    assert!(sampled
+        .iter()
+        .all(|v| *v == QpStatus::Unconstrained.code() as f64));
 }

@@ -30,7 +30,7 @@ use std::time::{Duration, Instant};
 #[derive(Parser)]
 #[command(version, about, long_about = None, verbatim_doc_comment)]
 struct Args {
-    /// Configuration file with a [control] section (the plant's).
+    /// Configuration file with a `[control]` section (the plant's).
     config: PathBuf,
     /// Node name.
     #[arg(long, default_value = "freerotor_controller")]

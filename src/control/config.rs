@@ -97,6 +97,8 @@ pub struct RawDamper {
     pub qp_max_iter: Option<Spanned<i64>>,
     /// Turn the target to cancel the carrier's turn during delay and hold.
     pub compensate_hold: Option<Spanned<bool>>,
+    /// Use the exact unconstrained minimizer where it satisfies every constraint.
+    pub qp_shortcut: Option<Spanned<bool>>,
     /// `[[control.damper.actuator]]`.
     #[serde(default)]
     pub actuator: Vec<Spanned<RawActuator>>,
@@ -404,7 +406,12 @@ pub fn validate(ctx: &Ctx, raw: RawControl, sys: &System) -> Result<ControlSpec,
                 hint: "add [[control.damper.actuator]] tables with point_m and direction".into(),
             });
         }
-        dampers.push(DamperSpec {
+        let qp_shortcut = d
+            .qp_shortcut
+            .as_ref()
+            .map(|b| *b.get_ref())
+            .unwrap_or(false);
+        let mut spec = DamperSpec {
             name: d
                 .name
                 .as_ref()
@@ -427,7 +434,21 @@ pub fn validate(ctx: &Ctx, raw: RawControl, sys: &System) -> Result<ControlSpec,
                 .as_ref()
                 .map(|b| *b.get_ref())
                 .unwrap_or(true),
-        });
+            qp_shortcut: false,
+        };
+        if let Some(v) = d.qp_shortcut.as_ref().filter(|_| qp_shortcut) {
+            if spec.shortcut_maps().is_none() {
+                return Err(ctx.invalid(
+                    &k("qp_shortcut"),
+                    v,
+                    "the shortcut needs BᵀWB + (ρ + σ) I positive definite, and with \
+                     rho = sigma = 0 these actuators leave it singular",
+                    "false, or rho > 0 or sigma > 0",
+                ));
+            }
+        }
+        spec.qp_shortcut = qp_shortcut;
+        dampers.push(spec);
     }
     Ok(ControlSpec {
         carrier,

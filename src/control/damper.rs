@@ -94,6 +94,9 @@ pub struct DamperSpec {
     /// period `T`, delay `d` samples), so that the force held fixed in the turning carrier
     /// points, at mid-hold, where the target pointed in inertial space when it was measured.
     pub compensate_hold: bool,
+    /// Start with the exact unconstrained shortcut on
+    /// ([`ActiveDamper::set_unconstrained_shortcut`]); needs `H` positive definite.
+    pub qp_shortcut: bool,
 }
 
 impl DamperSpec {
@@ -151,6 +154,26 @@ impl DamperSpec {
                 out[3 * i + r] = f[r];
             }
         }
+    }
+
+    /// The QP's Hessian over two, `H = BᵀWB + (ρ + σ) I` (`P = 2H`).
+    pub fn hessian(&self) -> DMatrix<f64> {
+        let m = self.actuators.len();
+        let btw = self.b_matrix().transpose() * DMatrix::from_diagonal(&self.w_diag());
+        &btw * self.b_matrix() + DMatrix::identity(m, m) * (self.rho + self.sigma)
+    }
+
+    /// The shortcut's maps `K = H⁻¹BᵀW` and `S = σH⁻¹`, or `None` when `H` is singular (no
+    /// Cholesky factor).
+    pub(crate) fn shortcut_maps(&self) -> Option<Shortcut> {
+        let btw = self.b_matrix().transpose() * DMatrix::from_diagonal(&self.w_diag());
+        self.hessian().cholesky().map(|c| {
+            let hinv = c.inverse();
+            Shortcut {
+                k: &hinv * &btw,
+                s: hinv * self.sigma,
+            }
+        })
     }
 
     /// The sensor points (the distinct actuator points).
@@ -299,7 +322,7 @@ pub struct ActiveDamper {
 /// The unconstrained minimizer `u* = K f + S u_prev`, with `H = BᵀWB + (ρ + σ) I`,
 /// `K = H⁻¹ BᵀW`, `S = σ H⁻¹`.
 #[derive(Clone, Debug)]
-struct Shortcut {
+pub(crate) struct Shortcut {
     k: DMatrix<f64>,
     s: DMatrix<f64>,
 }
@@ -387,7 +410,7 @@ impl ActiveDamper {
         let b = spec.b_matrix();
         let w = spec.w_diag();
         let btw = b.transpose() * DMatrix::from_diagonal(&w);
-        let h = &btw * &b + DMatrix::identity(m, m) * (spec.rho + spec.sigma);
+        let h = spec.hessian();
         // P: upper triangle of its structural non-zeros only (P is never updated, so its
         // pattern may be as sparse as B makes it: actuators at different points, or along
         // orthogonal directions, do not couple, and the KKT factor stays small)
@@ -492,13 +515,12 @@ impl ActiveDamper {
         }
         let (points, point_of) = spec.points();
         let f = DVector::zeros(3 * points.len());
-        let shortcut_maps = h.clone().cholesky().map(|c| {
-            let hinv = c.inverse();
-            Shortcut {
-                k: &hinv * &btw,
-                s: hinv * spec.sigma,
-            }
-        });
+        let shortcut_maps = spec.shortcut_maps();
+        let shortcut = if spec.qp_shortcut {
+            shortcut_maps.clone()
+        } else {
+            None
+        };
         Ok(Self {
             spec,
             b,
@@ -518,7 +540,7 @@ impl ActiveDamper {
             status_counts: [0; 14],
             fallback_count: 0,
             solves: 0,
-            shortcut: None,
+            shortcut,
             shortcut_maps,
             u_star: DVector::zeros(m),
         })
@@ -560,7 +582,8 @@ impl ActiveDamper {
             })
     }
 
-    /// Turns the exact shortcut on or off (off by default). When on, each step first computes
+    /// Turns the exact shortcut on or off (the damper starts with [`DamperSpec::qp_shortcut`],
+    /// config key `qp_shortcut`, default off). When on, each step first computes
     /// the unconstrained minimizer of the QP, `u* = H⁻¹ (BᵀW f + σ u_prev)` with
     /// `H = BᵀWB + (ρ + σ) I` (a fixed linear map, factored once); if `u*` satisfies every
     /// constraint of the step (the box and the budget, checked exactly, without tolerance) it
