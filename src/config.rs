@@ -361,6 +361,8 @@ pub struct RawSimulation {
     pub atol: Option<Spanned<f64>>,
     /// stop when |φy| reaches this, degrees
     pub phi_y_limit_deg: Option<Spanned<f64>>,
+    /// closed loop: the rates' absolute tolerance is `atol` times this, 1/s
+    pub rate_atol_scale_1_s: Option<Spanned<f64>>,
 }
 
 /// How a fixed-rotor run starts.
@@ -388,6 +390,9 @@ pub struct Config {
     pub sim: SimOptions,
     /// Singularity guard, rad.
     pub phi_y_limit_rad: f64,
+    /// Closed-loop runs: the absolute tolerance of the rates is `atol` times this (1/s;
+    /// `None`: `atol` for every component). See `control::closed_loop::rate_atol_scale`.
+    pub rate_atol_scale_1_s: Option<f64>,
     /// The general system of `[[body]]`, `[[spring]]` and `[[damper]]` tables, when the file
     /// describes one (body names resolved to indices).
     pub system: Option<System>,
@@ -677,7 +682,11 @@ fn validate(ctx: &Ctx, raw: RawConfig) -> Result<Config, ConfigError> {
     };
     let mut sim = SimOptions::default();
     let mut phi_lim = 85f64.to_radians();
+    let mut rate_atol_scale = None;
     if let Some(s) = &raw.simulation {
+        if let Some(v) = &s.rate_atol_scale_1_s {
+            rate_atol_scale = Some(ctx.positive("simulation.rate_atol_scale_1_s", v)?);
+        }
         if let Some(v) = &s.duration_s {
             sim.duration_s = ctx.positive("simulation.duration_s", v)?;
         }
@@ -739,6 +748,7 @@ fn validate(ctx: &Ctx, raw: RawConfig) -> Result<Config, ConfigError> {
         start,
         sim,
         phi_y_limit_rad: phi_lim,
+        rate_atol_scale_1_s: rate_atol_scale,
         system,
         initial_state,
     })

@@ -642,6 +642,7 @@ fn fig2(out: &Path, format: Format) -> Result<()> {
             ..Default::default()
         },
         phi_y_limit_rad: 85f64.to_radians(),
+        rate_atol_scale_1_s: None,
         system: None,
         initial_state: None,
     };

@@ -358,3 +358,60 @@ fn issue_5_qp_shortcut_config_key() {
         .iter()
         .all(|v| *v == QpStatus::Unconstrained.code() as f64));
 }
+
+/// `[simulation] rate_atol_scale_1_s` gives the closed loop the rate-scaled tolerances of
+/// `rate_atol_scale` (the same run as through the API, to the bit); a non-positive value is an
+/// error naming the key and its line.
+#[test]
+fn issue_5_rate_atol_scale_config_key() {
+    let path = "config/closed_loop_case2.toml";
+    let src = std::fs::read_to_string(path).unwrap();
+    let at = src.find("[simulation]").expect("a [simulation] table");
+    let keyed = format!(
+        "{}[simulation]\nrate_atol_scale_1_s = 1000.0{}",
+        &src[..at],
+        &src[at + "[simulation]".len()..]
+    );
+    let form = freerotor::system::Formulation::Nonlinear;
+    let cfg = freerotor::config::parse(path, &keyed).unwrap();
+    let (sys, y0, spec, (rtol, atol)) = load(2);
+    let from_key = LoopOptions {
+        duration_s: 0.3,
+        ..LoopOptions::from_config(&cfg, form)
+    };
+    assert_eq!(from_key.atol_scale, rate_atol_scale(&sys, 1000.0));
+    let by_api = LoopOptions {
+        duration_s: 0.3,
+        rtol,
+        atol,
+        atol_scale: rate_atol_scale(&sys, 1000.0),
+        ..LoopOptions::default()
+    };
+    let (a, b) = (
+        run(&sys, &y0, &spec, &from_key, false),
+        run(&sys, &y0, &spec, &by_api, false),
+    );
+    assert_eq!(a.traj.y, b.traj.y);
+    assert_eq!(a.n_eval, b.n_eval);
+    // without the key: uniform tolerances, and more work
+    let (plain, _) = load_with_control(Path::new(path)).unwrap();
+    let uniform = LoopOptions {
+        duration_s: 0.3,
+        ..LoopOptions::from_config(&plain, form)
+    };
+    assert!(uniform.atol_scale.is_empty());
+    assert!(run(&sys, &y0, &spec, &uniform, false).n_eval > a.n_eval);
+
+    let bad = keyed.replace("rate_atol_scale_1_s = 1000.0", "rate_atol_scale_1_s = -1.0");
+    let line = bad[..bad.find("rate_atol_scale_1_s").unwrap()]
+        .matches('\n')
+        .count()
+        + 1;
+    let msg = freerotor::config::parse(path, &bad)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        msg.contains("simulation.rate_atol_scale_1_s") && msg.contains(&format!(":{line}:")),
+        "{msg}"
+    );
+}

@@ -66,14 +66,17 @@ pub struct LoopOptions {
 
 impl LoopOptions {
     /// The options a configuration's `[simulation]` gives for the plant formulation `form`
-    /// (uniform tolerances).
+    /// (uniform tolerances, or the rates' scaled by `rate_atol_scale_1_s` when it is given).
     pub fn from_config(cfg: &crate::config::Config, form: Formulation) -> Self {
         Self {
             duration_s: cfg.sim.duration_s,
             open_loop_dt_s: cfg.sim.sample_dt_s,
             rtol: cfg.sim.rtol,
             atol: cfg.sim.atol,
-            atol_scale: Vec::new(),
+            atol_scale: match (cfg.rate_atol_scale_1_s, &cfg.system) {
+                (Some(w), Some(sys)) => rate_atol_scale(sys, w),
+                _ => Vec::new(),
+            },
             form,
             phi_y_limit_rad: cfg.phi_y_limit_rad,
         }
