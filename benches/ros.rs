@@ -63,11 +63,17 @@ fn bench(c: &mut Criterion) {
                 &format!("--mode realtime {flags} --rate 1000 --duration 10"),
             );
             eprintln!(
-                "real time 1 kHz, 10 s, {label}: lateness p50 {:.1} us, p99 {:.1} us, max {:.1} us; missed periods {}",
+                "real time 1 kHz, 10 s, {label}: lateness p50 {:.1} us, p99 {:.1} us, max {:.1} us; \
+                 missed periods {} ({} not explained by the plant's work); work CPU time p50 \
+                 {:.1} us, p99 {:.1} us, max {:.1} us",
                 s["lateness_us"][0].as_f64().unwrap_or(f64::NAN),
                 s["lateness_us"][1].as_f64().unwrap_or(f64::NAN),
                 s["lateness_us"][2].as_f64().unwrap_or(f64::NAN),
-                s["missed_periods"]
+                s["missed_periods"],
+                s["missed_periods_not_running"],
+                s["work_cpu_us"][0].as_f64().unwrap_or(f64::NAN),
+                s["work_cpu_us"][1].as_f64().unwrap_or(f64::NAN),
+                s["work_cpu_us"][2].as_f64().unwrap_or(f64::NAN),
             );
         }
     }

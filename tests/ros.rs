@@ -222,10 +222,11 @@ fn real_time_keeps_1_khz_for_10_s_and_the_watchdog_zeroes_a_dead_controllers_com
     let dir = tmp("realtime");
     // The plant waits for its periods by spinning (`--busy-wait`): on this virtual machine a
     // sleeping CPU now and then wakes milliseconds late. A raised priority (nice -10, when
-    // allowed) keeps the other processes from preempting the spin. Even so the machine
-    // itself stalls for 2-6 ms in about one 10 s window in three (a bare spin loop in Python
-    // sees the same; docs/ros2.md): a session with a missed period is run again, up to five
-    // times, and one must have none. The watchdog must work in every session.
+    // allowed) keeps the other processes from preempting the spin. The machine itself still
+    // stalls now and then for milliseconds (up to ~50 ms seen; a bare spin loop in Python sees
+    // the same, docs/ros2.md): the plant times each period's work in its thread's CPU time and
+    // counts a missed period that this work does not explain apart; the plant's own overruns,
+    // the rest, must be none, and its own share of the lateness stay under 1 ms.
     let nice = Command::new("nice")
         .args(["-n", "-10", "true"])
         .status()
@@ -238,32 +239,66 @@ fn real_time_keeps_1_khz_for_10_s_and_the_watchdog_zeroes_a_dead_controllers_com
          sleep 6; kill -9 $C; wait $P",
         out = dir.display()
     );
-    let mut missed = Vec::new();
-    let s = loop {
-        in_netns_as(prefix, &script);
-        let s = summary(&dir);
-        assert_eq!(s["periods"], 10_001, "{s}");
-        for input in ["/cmd/wrench", "/cmd/centre"] {
-            assert!(s["accepted"][input].as_u64().unwrap() > 1000, "{s}");
-            assert!(s["watchdog_zeroed"][input].as_u64().unwrap() >= 1, "{s}");
-            assert_eq!(s["stale_at_end"][input], true);
-        }
-        let m = s["missed_periods"].as_u64().unwrap();
-        missed.push((m, s["lateness_us"].clone()));
-        eprintln!(
-            "real-time session {}: {m} missed periods, lateness p50/p99/max {} us",
-            missed.len(),
-            s["lateness_us"]
-        );
-        if m == 0 || missed.len() == 5 {
-            break s;
-        }
-    };
-    assert_eq!(
-        s["missed_periods"], 0,
-        "missed periods at 1 kHz in every session: {missed:?}"
+    in_netns_as(prefix, &script);
+    let s = summary(&dir);
+    assert_eq!(s["periods"], 10_001, "{s}");
+    for input in ["/cmd/wrench", "/cmd/centre"] {
+        assert!(s["accepted"][input].as_u64().unwrap() > 1000, "{s}");
+        assert!(s["watchdog_zeroed"][input].as_u64().unwrap() >= 1, "{s}");
+        assert_eq!(s["stale_at_end"][input], true);
+    }
+    let missed = s["missed_periods"].as_u64().unwrap();
+    let not_running = s["missed_periods_not_running"].as_u64().unwrap();
+    eprintln!(
+        "real time, 10 s at 1 kHz: {missed} missed periods, {not_running} of them not explained \
+         by the plant's work; lateness p50/p99/max {} us, the plant's own share {} us; work CPU \
+         time per period {} us",
+        s["lateness_us"], s["lateness_running_us"], s["work_cpu_us"]
     );
-    assert!(s["lateness_us"][1].as_f64().unwrap() < 1000.0, "{s}");
+    assert!(not_running <= missed);
+    assert_eq!(
+        missed - not_running,
+        0,
+        "periods the plant itself overran: {s}"
+    );
+    assert!(
+        s["lateness_running_us"][1].as_f64().unwrap() < 1000.0,
+        "{s}"
+    );
+    // the attribution sees an overrun when there is one: with the attitude controller and the
+    // damper sampling at 100 kHz (a Clarabel solve, ~20 us, in every 10 us period) each
+    // period's work is longer than the period, and the plant falls behind by its own work
+    let fast = dir.join("overrun");
+    std::fs::create_dir_all(&fast).unwrap();
+    let src = std::fs::read_to_string(CASE2).unwrap();
+    assert_eq!(src.matches("rate_hz = 1000.0").count(), 2);
+    let cfg = fast.join("case2_100kHz.toml");
+    std::fs::write(&cfg, src.replace("rate_hz = 1000.0", "rate_hz = 100000.0")).unwrap();
+    in_netns_as(
+        prefix,
+        &format!(
+            "{PLANT} ros {cfg} --mode realtime --busy-wait --rate 100000 --duration 0.05 \
+             --out {out} > {out}/plant.json 2> {out}/plant.err",
+            cfg = cfg.display(),
+            out = fast.display()
+        ),
+    );
+    let o = summary(&fast);
+    let (m, nr) = (
+        o["missed_periods"].as_u64().unwrap(),
+        o["missed_periods_not_running"].as_u64().unwrap(),
+    );
+    eprintln!(
+        "real time at 100 kHz, controllers at 100 kHz: {m} missed, {nr} not explained by the \
+         plant's work; work CPU time {} us",
+        o["work_cpu_us"]
+    );
+    assert!(o["work_cpu_us"][0].as_f64().unwrap() > 10.0, "{o}");
+    assert!(m - nr > o["periods"].as_u64().unwrap() / 2, "{o}");
+    assert!(
+        o["lateness_running_us"][1].as_f64().unwrap() > 1000.0,
+        "{o}"
+    );
     // the held commands: non-zero while the controller ran, zero from the watchdog on
     let csv = read_csv(&dir.join("trajectory.csv"));
     let cmd_cols: Vec<usize> = csv

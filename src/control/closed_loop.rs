@@ -416,6 +416,17 @@ impl<'s, 'c> Stepper<'s, 'c> {
         self.logging = on;
     }
 
+    /// Reserves room for `rows` more logged instants, so that a run of known length does not
+    /// reallocate (and copy) its log while it runs (a real-time plant would lose periods).
+    pub fn reserve(&mut self, rows: usize) {
+        let r = &mut self.res;
+        r.traj.t.reserve(rows);
+        r.traj.y.reserve(rows);
+        r.commands.reserve(rows);
+        r.qp_status.reserve(rows);
+        r.qp_solve_s.reserve(rows);
+    }
+
     /// Marks channel `i` as driven from outside (or not).
     pub fn set_external(&mut self, i: usize, external: bool) {
         self.external[i] = external;

@@ -10,7 +10,10 @@
 //! * *real time*: the node sleeps to the wall-clock deadline `T₀ + k / rate`, takes every
 //!   command that arrived, holds the latest valid one of each controller, zeroes any older
 //!   than `--stale-after` (the watchdog), publishes and integrates. A period whose work ends
-//!   after the next deadline is a *missed period*.
+//!   after the next deadline is a *missed period*. Each period's work is also timed in the
+//!   stepping thread's CPU time, and a missed period that this work alone does not explain
+//!   (the thread was kept from running: host steal on a virtual machine, preemption, a late
+//!   wake-up) is counted apart from the plant's own overruns ([`Summary`]).
 //!
 //! Every incoming command passes [`super::check_wrench`] / [`super::check_array`]; a rejected
 //! one is counted, reported in the diagnostics and never held.
@@ -49,6 +52,19 @@ pub struct Summary {
     pub periods_per_s: f64,
     /// Real time: periods whose work ended after the next deadline.
     pub missed_periods: u64,
+    /// Real time: of the missed periods, those the plant's own work does not explain. Each
+    /// period's work (taking the commands, publishing, integrating) is timed in the stepping
+    /// thread's CPU time (`CLOCK_THREAD_CPUTIME_ID`), and the lateness that work alone would
+    /// have caused is carried from period to period (`L_k = max(0, L_{k−1} + work_{k−1} − T)`,
+    /// `T` the period); a missed period with `L_k < T` was lost to time the thread was kept
+    /// from running (the host's steal on a virtual machine, preemption, a late wake-up), the
+    /// others, `missed_periods − missed_periods_not_running`, are the plant's own overruns.
+    pub missed_periods_not_running: u64,
+    /// Real time: the lateness the plant's own work explains, `L_k` above, µs (50th, 99th
+    /// percentile, maximum).
+    pub lateness_running_us: [f64; 3],
+    /// Real time: CPU time of one period's work, µs (50th, 99th percentile, maximum).
+    pub work_cpu_us: [f64; 3],
     /// Real time: lateness of the period starts behind their deadlines, µs (50th, 99th
     /// percentile, maximum).
     pub lateness_us: [f64; 3],
@@ -497,10 +513,20 @@ fn step_loop(c: StepCtx) -> Result<(Summary, crate::control::ClosedLoopResult), 
     }
     // a run without end keeps only its latest instant (a full log would grow without bound)
     st.set_logging(plan.duration_s.is_finite());
+    if plan.duration_s.is_finite() {
+        // one logged instant per period at least; a growing log would copy itself mid-run
+        st.reserve((plan.duration_s * plan.rate_hz).ceil() as usize + 2);
+    }
     let h0 = sys.angular_momentum_cm(y0);
     let period = Duration::from_secs_f64(1.0 / plan.rate_hz);
     let diag_every = ((plan.rate_hz / 10.0).round() as u64).max(1);
     let mut lateness = Vec::new();
+    let mut lateness_running = Vec::new();
+    // real time: the thread's CPU time when the previous period's work began, and the
+    // lateness that work alone explains
+    let mut work_from: Option<Duration> = None;
+    let mut own_late = Duration::ZERO;
+    let mut work_cpu = Vec::new();
     let mut k: u64 = 0;
     let t_start = Instant::now();
     // hands the state (and its derivative, for the accelerations) to the I/O thread
@@ -577,12 +603,23 @@ fn step_loop(c: StepCtx) -> Result<(Summary, crate::control::ClosedLoopResult), 
                 }
                 Mode::Realtime => {
                     let deadline = t_start + period.mul_f64(k as f64);
+                    let work_to = thread_cpu_time();
                     wait_until(deadline, plan.busy_wait);
                     let now = Instant::now();
                     let late = now.saturating_duration_since(deadline);
                     lateness.push(late.as_secs_f64() * 1e6);
+                    if let (Some(a), Some(b)) = (work_from, work_to) {
+                        let work = b.saturating_sub(a);
+                        work_cpu.push(work.as_secs_f64() * 1e6);
+                        own_late = (own_late + work).saturating_sub(period);
+                    }
+                    lateness_running.push(own_late.as_secs_f64() * 1e6);
+                    work_from = thread_cpu_time();
                     if late >= period {
                         summary.missed_periods += 1;
+                        if own_late < period {
+                            summary.missed_periods_not_running += 1;
+                        }
                     }
                     latest.iter_mut().for_each(|l| *l = None);
                     while let Ok((i, raw)) = from_io.try_recv() {
@@ -619,12 +656,17 @@ fn step_loop(c: StepCtx) -> Result<(Summary, crate::control::ClosedLoopResult), 
     summary.sim_time_s = st.t();
     summary.wall_s = t_start.elapsed().as_secs_f64();
     summary.periods_per_s = k as f64 / summary.wall_s.max(1e-12);
-    lateness.sort_by(|a, b| a.total_cmp(b));
-    summary.lateness_us = [
-        super::percentile(&lateness, 0.5),
-        super::percentile(&lateness, 0.99),
-        lateness.last().copied().unwrap_or(f64::NAN),
-    ];
+    let spread = |v: &mut Vec<f64>| {
+        v.sort_by(|a, b| a.total_cmp(b));
+        [
+            super::percentile(v, 0.5),
+            super::percentile(v, 0.99),
+            v.last().copied().unwrap_or(f64::NAN),
+        ]
+    };
+    summary.lateness_us = spread(&mut lateness);
+    summary.lateness_running_us = spread(&mut lateness_running);
+    summary.work_cpu_us = spread(&mut work_cpu);
     for e in ext.iter() {
         summary.stale_at_end.insert(e.name.clone(), e.stale);
     }
@@ -698,6 +740,18 @@ fn set_realtime(prio: i32) -> Result<(), RosError> {
     Ok(())
 }
 
+/// CPU time the calling thread has run (`CLOCK_THREAD_CPUTIME_ID`), or `None` when the clock is
+/// not available.
+fn thread_cpu_time() -> Option<Duration> {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime writes one timespec through a valid pointer.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    (rc == 0 && ts.tv_sec >= 0).then(|| Duration::new(ts.tv_sec as u64, ts.tv_nsec as u32))
+}
+
 /// Waits for `deadline`: sleeps to shortly before it and yields the last stretch, or (`busy`)
 /// spins all the way, so that the CPU never goes idle.
 fn wait_until(deadline: Instant, busy: bool) {
@@ -738,6 +792,7 @@ fn diagnostics(
         kv("angular_momentum_drift", drift),
         kv("rejected_commands", s.rejected.total()),
         kv("missed_periods", s.missed_periods),
+        kv("missed_periods_not_running", s.missed_periods_not_running),
     ];
     let res = st.result();
     for (i, n) in res.qp_names.iter().enumerate().filter(|(i, _)| i % 2 == 0) {
