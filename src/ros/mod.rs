@@ -461,10 +461,11 @@ pub struct RosArgs {
     /// normal policy.
     #[arg(long, value_name = "1-99")]
     pub rt_priority: Option<i32>,
-    /// Real time: wait for each period by spinning (yielding) instead of sleeping. Burns a
-    /// core, and avoids the wake-up latency of an idle CPU (milliseconds, now and then, on
-    /// virtual machines); use it without SCHED_FIFO (the kernel throttles a spinning real-time
-    /// thread).
+    /// Real time: wait for each period by spinning instead of sleeping. Burns a core, and
+    /// avoids the wake-up latency of an idle CPU (milliseconds, now and then, on virtual
+    /// machines); use it without SCHED_FIFO (the kernel throttles a spinning real-time thread).
+    /// summary.json counts the missed periods, and apart those the plant's own work (timed in
+    /// the stepping thread's CPU time) does not explain.
     #[arg(long)]
     pub busy_wait: bool,
     /// Folder for the trajectory (CSV) and the run summary (JSON).
