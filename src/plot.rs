@@ -29,13 +29,17 @@ pub struct Panel {
     pub series: Vec<Series>,
 }
 
-const PALETTE: [RGBColor; 6] = [
+const PALETTE: [RGBColor; 10] = [
     RGBColor(31, 119, 180),
     RGBColor(214, 39, 40),
     RGBColor(44, 160, 44),
     RGBColor(148, 103, 189),
     RGBColor(255, 127, 14),
     RGBColor(23, 190, 207),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+    RGBColor(188, 189, 34),
 ];
 
 /// Points drawn per curve at most; longer curves keep each bucket's minimum and maximum, so
@@ -113,13 +117,7 @@ pub fn write_svg(path: &Path, title: &str, panels: &[Panel], cols: usize) -> std
                 .configure_mesh()
                 .x_desc(panel.x_label.as_str())
                 .y_desc(panel.y_label.as_str())
-                .y_label_formatter(&|v| {
-                    if v.abs() <= 1e-9 * (y1 - y0).abs() {
-                        "0".to_string()
-                    } else {
-                        format!("{v:.3e}")
-                    }
-                })
+                .y_label_formatter(&|v| tick_label(*v, y0, y1))
                 .light_line_style(RGBColor(235, 235, 235))
                 .draw()
                 .map_err(|e| err(e.to_string()))?;
@@ -142,8 +140,21 @@ pub fn write_svg(path: &Path, title: &str, panels: &[Panel], cols: usize) -> std
                 series
                     .map_err(|e| err(e.to_string()))?
                     .label(s.label.clone())
-                    .legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
+                    .legend({
+                        // the legend's sample drawn as the series is: two dashes or one line
+                        let (gap_from, gap_to) = if s.dashed { (7, 11) } else { (9, 9) };
+                        let width = if s.dashed { 1 } else { 2 };
+                        move |(x, y)| {
+                            EmptyElement::at((x, y))
+                                + PathElement::new(
+                                    vec![(0, 0), (gap_from, 0)],
+                                    color.stroke_width(width),
+                                )
+                                + PathElement::new(
+                                    vec![(gap_to, 0), (18, 0)],
+                                    color.stroke_width(width),
+                                )
+                        }
                     });
             }
             if panel.series.len() > 1 {
@@ -159,4 +170,57 @@ pub fn write_svg(path: &Path, title: &str, panels: &[Panel], cols: usize) -> std
         root.present().map_err(|e| err(e.to_string()))?;
     }
     crate::report::write_atomic(path, svg.as_bytes())
+}
+
+/// A y-axis tick label for the value `v` on the axis `[lo, hi]`: `0` at zero; plain decimals,
+/// as many as a tick spacing of a twentieth of the span needs, when the axis lies within
+/// 1e-3..1e5 in magnitude; otherwise scientific, with the mantissa's trailing zeros dropped
+/// (`5e-5`, `1.5e-5`).
+fn tick_label(v: f64, lo: f64, hi: f64) -> String {
+    let span = (hi - lo).abs();
+    if v.abs() <= 1e-9 * span || v == 0.0 {
+        return "0".to_string();
+    }
+    let m = lo.abs().max(hi.abs());
+    if (1e-3..1e5).contains(&m) && span > 0.0 {
+        let decimals = (-(span / 20.0).log10()).ceil().clamp(0.0, 6.0) as usize;
+        let s = format!("{v:.decimals$}");
+        if s.contains('.') {
+            s.trim_end_matches('0').trim_end_matches('.').to_string()
+        } else {
+            s
+        }
+    } else {
+        let s = format!("{v:.3e}");
+        match s.split_once('e') {
+            Some((mant, exp)) if mant.contains('.') => {
+                let mant = mant.trim_end_matches('0').trim_end_matches('.');
+                format!("{mant}e{exp}")
+            }
+            _ => s,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::tick_label;
+
+    #[test]
+    fn tick_labels_are_short() {
+        // a log10 axis from -18 to 0
+        assert_eq!(tick_label(-2.0, -18.0, 0.0), "-2");
+        assert_eq!(tick_label(-10.0, -18.0, 0.0), "-10");
+        assert_eq!(tick_label(0.0, -18.0, 0.0), "0");
+        // decimals as the spacing needs
+        assert_eq!(tick_label(0.25, 0.0, 1.0), "0.25");
+        assert_eq!(tick_label(0.2, 0.0, 1.0), "0.2");
+        assert_eq!(tick_label(1500.0, 0.0, 3000.0), "1500");
+        // small and large magnitudes in scientific form, without trailing zeros
+        assert_eq!(tick_label(5e-5, -5e-5, 5e-5), "5e-5");
+        assert_eq!(tick_label(-1.5e-5, -5e-5, 5e-5), "-1.5e-5");
+        assert_eq!(tick_label(2.5e6, 0.0, 1e7), "2.5e6");
+        // a value at rounding noise of zero on the axis is zero
+        assert_eq!(tick_label(1e-20, -1.0, 1.0), "0");
+    }
 }
