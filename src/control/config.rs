@@ -406,12 +406,8 @@ pub fn validate(ctx: &Ctx, raw: RawControl, sys: &System) -> Result<ControlSpec,
                 hint: "add [[control.damper.actuator]] tables with point_m and direction".into(),
             });
         }
-        let qp_shortcut = d
-            .qp_shortcut
-            .as_ref()
-            .map(|b| *b.get_ref())
-            .unwrap_or(false);
-        let mut spec = DamperSpec {
+        let qp_shortcut = d.qp_shortcut.as_ref().filter(|b| *b.get_ref());
+        let spec = DamperSpec {
             name: d
                 .name
                 .as_ref()
@@ -434,20 +430,17 @@ pub fn validate(ctx: &Ctx, raw: RawControl, sys: &System) -> Result<ControlSpec,
                 .as_ref()
                 .map(|b| *b.get_ref())
                 .unwrap_or(true),
-            qp_shortcut: false,
+            qp_shortcut: qp_shortcut.is_some(),
         };
-        if let Some(v) = d.qp_shortcut.as_ref().filter(|_| qp_shortcut) {
-            if spec.shortcut_maps().is_none() {
-                return Err(ctx.invalid(
-                    &k("qp_shortcut"),
-                    v,
-                    "the shortcut needs BᵀWB + (ρ + σ) I positive definite, and with \
-                     rho = sigma = 0 these actuators leave it singular",
-                    "false, or rho > 0 or sigma > 0",
-                ));
-            }
+        if let Some(v) = qp_shortcut.filter(|_| spec.shortcut_maps().is_none()) {
+            return Err(ctx.invalid(
+                &k("qp_shortcut"),
+                v,
+                "the shortcut needs BᵀWB + (ρ + σ) I positive definite, and with \
+                 rho = sigma = 0 these actuators leave it singular",
+                "false, or rho > 0 or sigma > 0",
+            ));
         }
-        spec.qp_shortcut = qp_shortcut;
         dampers.push(spec);
     }
     Ok(ControlSpec {

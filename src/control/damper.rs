@@ -156,24 +156,20 @@ impl DamperSpec {
         }
     }
 
-    /// The QP's Hessian over two, `H = BᵀWB + (ρ + σ) I` (`P = 2H`).
-    pub fn hessian(&self) -> DMatrix<f64> {
+    /// `BᵀW` and the QP's Hessian over two, `H = BᵀWB + (ρ + σ) I` (`P = 2H`).
+    pub fn hessian(&self) -> (DMatrix<f64>, DMatrix<f64>) {
         let m = self.actuators.len();
-        let btw = self.b_matrix().transpose() * DMatrix::from_diagonal(&self.w_diag());
-        &btw * self.b_matrix() + DMatrix::identity(m, m) * (self.rho + self.sigma)
+        let b = self.b_matrix();
+        let btw = b.transpose() * DMatrix::from_diagonal(&self.w_diag());
+        let h = &btw * &b + DMatrix::identity(m, m) * (self.rho + self.sigma);
+        (btw, h)
     }
 
     /// The shortcut's maps `K = H⁻¹BᵀW` and `S = σH⁻¹`, or `None` when `H` is singular (no
     /// Cholesky factor).
     pub(crate) fn shortcut_maps(&self) -> Option<Shortcut> {
-        let btw = self.b_matrix().transpose() * DMatrix::from_diagonal(&self.w_diag());
-        self.hessian().cholesky().map(|c| {
-            let hinv = c.inverse();
-            Shortcut {
-                k: &hinv * &btw,
-                s: hinv * self.sigma,
-            }
-        })
+        let (btw, h) = self.hessian();
+        Shortcut::new(&btw, &h, self.sigma)
     }
 
     /// The sensor points (the distinct actuator points).
@@ -327,6 +323,18 @@ pub(crate) struct Shortcut {
     s: DMatrix<f64>,
 }
 
+impl Shortcut {
+    fn new(btw: &DMatrix<f64>, h: &DMatrix<f64>, sigma: f64) -> Option<Self> {
+        h.clone().cholesky().map(|c| {
+            let hinv = c.inverse();
+            Self {
+                k: &hinv * btw,
+                s: hinv * sigma,
+            }
+        })
+    }
+}
+
 impl std::fmt::Debug for ActiveDamper {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("ActiveDamper")
@@ -408,9 +416,7 @@ impl ActiveDamper {
     fn build(spec: DamperSpec, static_regularization: Option<bool>) -> Result<Self, ControlError> {
         let m = spec.actuators.len();
         let b = spec.b_matrix();
-        let w = spec.w_diag();
-        let btw = b.transpose() * DMatrix::from_diagonal(&w);
-        let h = spec.hessian();
+        let (btw, h) = spec.hessian();
         // P: upper triangle of its structural non-zeros only (P is never updated, so its
         // pattern may be as sparse as B makes it: actuators at different points, or along
         // orthogonal directions, do not couple, and the KKT factor stays small)
@@ -515,7 +521,7 @@ impl ActiveDamper {
         }
         let (points, point_of) = spec.points();
         let f = DVector::zeros(3 * points.len());
-        let shortcut_maps = spec.shortcut_maps();
+        let shortcut_maps = Shortcut::new(&btw, &h, spec.sigma);
         let shortcut = if spec.qp_shortcut {
             shortcut_maps.clone()
         } else {

@@ -66,7 +66,8 @@ pub struct Summary {
     /// Real time: CPU time of one period's work, µs (50th, 99th percentile, maximum).
     pub work_cpu_us: [f64; 3],
     /// Real time: lateness of the period starts behind their deadlines, µs (50th, 99th
-    /// percentile, maximum).
+    /// percentile, maximum; the percentiles of a run without end are over its latest 2^20
+    /// periods, as are the other two spreads).
     pub lateness_us: [f64; 3],
     /// Accepted commands per input.
     pub accepted: BTreeMap<String, u64>,
@@ -513,20 +514,27 @@ fn step_loop(c: StepCtx) -> Result<(Summary, crate::control::ClosedLoopResult), 
     }
     // a run without end keeps only its latest instant (a full log would grow without bound)
     st.set_logging(plan.duration_s.is_finite());
-    if plan.duration_s.is_finite() {
+    let periods = (plan.duration_s * plan.rate_hz).ceil() + 2.0;
+    if periods.is_finite() {
         // one logged instant per period at least; a growing log would copy itself mid-run
-        st.reserve((plan.duration_s * plan.rate_hz).ceil() as usize + 2);
+        st.reserve(periods as usize);
     }
+    // real time: the per-period samples of the summary, preallocated (a run without end keeps
+    // its latest 2^20 periods)
+    let cap = match plan.mode {
+        Mode::Realtime => periods.min((1u64 << 20) as f64) as usize,
+        Mode::Lockstep => 0,
+    };
     let h0 = sys.angular_momentum_cm(y0);
     let period = Duration::from_secs_f64(1.0 / plan.rate_hz);
     let diag_every = ((plan.rate_hz / 10.0).round() as u64).max(1);
-    let mut lateness = Vec::new();
-    let mut lateness_running = Vec::new();
+    let mut lateness = Samples::new(cap);
+    let mut lateness_running = Samples::new(cap);
+    let mut work_cpu = Samples::new(cap);
     // real time: the thread's CPU time when the previous period's work began, and the
     // lateness that work alone explains
     let mut work_from: Option<Duration> = None;
     let mut own_late = Duration::ZERO;
-    let mut work_cpu = Vec::new();
     let mut k: u64 = 0;
     let t_start = Instant::now();
     // hands the state (and its derivative, for the accelerations) to the I/O thread
@@ -656,17 +664,9 @@ fn step_loop(c: StepCtx) -> Result<(Summary, crate::control::ClosedLoopResult), 
     summary.sim_time_s = st.t();
     summary.wall_s = t_start.elapsed().as_secs_f64();
     summary.periods_per_s = k as f64 / summary.wall_s.max(1e-12);
-    let spread = |v: &mut Vec<f64>| {
-        v.sort_by(|a, b| a.total_cmp(b));
-        [
-            super::percentile(v, 0.5),
-            super::percentile(v, 0.99),
-            v.last().copied().unwrap_or(f64::NAN),
-        ]
-    };
-    summary.lateness_us = spread(&mut lateness);
-    summary.lateness_running_us = spread(&mut lateness_running);
-    summary.work_cpu_us = spread(&mut work_cpu);
+    summary.lateness_us = lateness.spread();
+    summary.lateness_running_us = lateness_running.spread();
+    summary.work_cpu_us = work_cpu.spread();
     for e in ext.iter() {
         summary.stale_at_end.insert(e.name.clone(), e.stale);
     }
@@ -674,6 +674,44 @@ fn step_loop(c: StepCtx) -> Result<(Summary, crate::control::ClosedLoopResult), 
     summary.qp_fallbacks = res.fallback_counts.clone();
     summary.stopped = res.stopped.as_ref().map(|(t, m)| format!("t = {t} s: {m}"));
     Ok((summary, res))
+}
+
+/// Per-period samples for the summary's percentiles, in room reserved up front so that the
+/// stepping loop never reallocates: once `cap` samples are in, each new one replaces the
+/// oldest (a run without end reports its latest periods).
+struct Samples {
+    v: Vec<f64>,
+    cap: usize,
+    next: usize,
+}
+
+impl Samples {
+    fn new(cap: usize) -> Self {
+        Self {
+            v: Vec::with_capacity(cap),
+            cap,
+            next: 0,
+        }
+    }
+
+    fn push(&mut self, x: f64) {
+        if self.v.len() < self.cap {
+            self.v.push(x);
+        } else if self.cap > 0 {
+            self.v[self.next] = x;
+            self.next = (self.next + 1) % self.cap;
+        }
+    }
+
+    /// 50th and 99th percentile and maximum (NaN without samples).
+    fn spread(mut self) -> [f64; 3] {
+        self.v.sort_by(|a, b| a.total_cmp(b));
+        [
+            super::percentile(&self.v, 0.5),
+            super::percentile(&self.v, 0.99),
+            self.v.last().copied().unwrap_or(f64::NAN),
+        ]
+    }
 }
 
 fn hold(st: &mut Stepper, channel: usize, cmd: &[f64]) -> Result<(), RosError> {
@@ -873,4 +911,26 @@ pub fn write_results(
     let json = serde_json::to_string_pretty(summary).expect("summary serializes");
     write_atomic(&p, json.as_bytes()).map_err(io(&p))?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Samples;
+
+    #[test]
+    fn samples_keep_the_latest_without_growing() {
+        let mut s = Samples::new(4);
+        for x in [9.0, 1.0, 2.0, 3.0, 4.0, 5.0] {
+            s.push(x);
+        }
+        assert_eq!(s.v.capacity(), 4);
+        // 9 and 1 were replaced by 4 and 5
+        let mut v = s.v.clone();
+        v.sort_by(f64::total_cmp);
+        assert_eq!(v, [2.0, 3.0, 4.0, 5.0]);
+        assert_eq!(s.spread()[2], 5.0);
+        let mut none = Samples::new(0);
+        none.push(1.0);
+        assert!(none.spread()[0].is_nan());
+    }
 }
