@@ -13,8 +13,8 @@
 //! where a constraint binds).
 
 use criterion::{criterion_group, criterion_main, Criterion};
+use freerotor::config::control::load_with_control;
 use freerotor::control::closed_loop::{channels, rate_atol_scale, run_channels, LoopOptions};
-use freerotor::control::config::load_with_control;
 use freerotor::control::damper::{ActiveDamper, DamperSpec, QpStatus};
 use nalgebra::DVector;
 use rand::{Rng, SeedableRng};

@@ -1,9 +1,9 @@
 //! Nonlinear fixed rotor of section 2: ε = 100 µm, 9000 rpm, 1 s simulated, rtol 1e-9.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use freerotor::fixed_rotor::FixedRotor;
-use freerotor::integrate::{integrate, SimOptions};
-use freerotor::system::{Formulation, Model};
+use freerotor::model::system::{Formulation, Model};
+use freerotor::numerics::integrate::{integrate, SimOptions};
+use freerotor::reference::fixed_rotor::FixedRotor;
 use std::hint::black_box;
 
 fn bench(c: &mut Criterion) {

@@ -1,10 +1,10 @@
 //! Free rotor: the Figure 4 nonlinear run and the linear analysis of one case at one speed.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use freerotor::integrate::{integrate, SimOptions};
-use freerotor::linear::{modes, LinearModel};
-use freerotor::system::{Formulation, Model};
-use freerotor::twin::{paper_case, paper_initial_state};
+use freerotor::analysis::linear::{modes, LinearModel};
+use freerotor::model::system::{Formulation, Model};
+use freerotor::numerics::integrate::{integrate, SimOptions};
+use freerotor::reference::twin::{paper_case, paper_initial_state};
 use std::hint::black_box;
 
 fn bench(c: &mut Criterion) {

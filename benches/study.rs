@@ -2,12 +2,12 @@
 //! the cost per speed beside a plain dense real eigen-solve of the same state matrix.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use freerotor::campbell::campbell;
-use freerotor::linear::{LateralPath, LinearModel, ModeSolver, Sweep};
+use freerotor::analysis::campbell::campbell;
+use freerotor::analysis::linear::{LateralPath, LinearModel, ModeSolver, Sweep};
 use std::hint::black_box;
 
 fn bench(c: &mut Criterion) {
-    let twin = freerotor::twin::paper_case(2);
+    let twin = freerotor::reference::twin::paper_case(2);
     let speeds: Vec<f64> = (0..10_000).map(|i| i as f64 * 0.2).collect();
     let cb = campbell(&twin, &speeds, &[1.0]).unwrap();
     eprintln!(
@@ -23,7 +23,7 @@ fn bench(c: &mut Criterion) {
     g.finish();
     // the 50-body chain takes seconds per diagram: timed directly (three runs) rather than
     // with criterion's sampling
-    let ch = freerotor::reference::free_chain(50);
+    let ch = freerotor::reference::chain::free_chain(50);
     let sp200: Vec<f64> = (0..200).map(|i| i as f64 * 0.5).collect();
     let mut times = Vec::new();
     for _ in 0..3 {
@@ -62,10 +62,13 @@ fn bench(c: &mut Criterion) {
             })
         });
         g.bench_function(format!("{name}_freerotor_modes"), |b| {
-            b.iter(|| freerotor::linear::modes_of(black_box(&sys), black_box(&at), 50.0).unwrap())
+            b.iter(|| {
+                freerotor::analysis::linear::modes_of(black_box(&sys), black_box(&at), 50.0)
+                    .unwrap()
+            })
         });
         g.bench_function(format!("{name}_dense_real_eigenvalues"), |b| {
-            b.iter(|| freerotor::linalg::real_eigenvalues_faer(black_box(&a)).unwrap())
+            b.iter(|| freerotor::numerics::linalg::real_eigenvalues_faer(black_box(&a)).unwrap())
         });
         if name == "twin" {
             // not on the chain: nalgebra's iteration has no cap (ARCHITECTURE.md)

@@ -2,9 +2,9 @@
 //! model, the sweep of the modes over the 200 speeds (continuation, one thread), and the whole
 //! diagram with tracking and root-finding. `cargo run --release --example chain_timing`.
 
-use freerotor::campbell::campbell;
-use freerotor::linear::{LateralPath, LinearModel, ModeSolver, Sweep};
-use freerotor::reference::free_chain;
+use freerotor::analysis::campbell::campbell;
+use freerotor::analysis::linear::{LateralPath, LinearModel, ModeSolver, Sweep};
+use freerotor::reference::chain::free_chain;
 use std::time::Instant;
 
 fn main() {
@@ -32,7 +32,7 @@ fn main() {
     for _ in 0..3 {
         let t = Instant::now();
         let c = if threads > 0 {
-            freerotor::campbell::campbell_threads(&sys, &speeds, &[1.0], threads)
+            freerotor::analysis::campbell::campbell_threads(&sys, &speeds, &[1.0], threads)
         } else {
             campbell(&sys, &speeds, &[1.0])
         }

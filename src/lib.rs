@@ -3,32 +3,31 @@
 //! Attitude–vibration coupling of spinning spacecraft and rotors, after G. Genta, C. Delprete and
 //! E. Busa, *Some considerations on the basic assumptions in rotordynamics* (J. Sound Vib.).
 //!
-//! The physics is described once ([`system::System`]: bodies from [`body`], connection elements
-//! from [`element`]) and evaluated in several formulations: nonlinear (Appendix A in full),
-//! semi-linearized (elements linear in relative coordinates) and linearized (constant spin, in
-//! [`fixed_rotor`]). Integration is in [`integrate`]; configuration files in
-//! [`config`]; reports and plots in [`report`] and [`plot`].
+//! The crate is built in layers; a module imports only from the layers below it (a test checks
+//! this on every build of CI, see `ARCHITECTURE.md`):
+//!
+//! | layer | folder | owns |
+//! |---|---|---|
+//! | model | [`model`] | bodies, elements, systems and their formulations |
+//! | numerics | [`numerics`] | the DOP853 integrator, dense and band linear algebra |
+//! | analysis | [`analysis`] | linear models, modes, Campbell diagrams |
+//! | reference systems | [`reference`] | the paper's fixed rotor, Table 2 twins, chains, equations as printed |
+//! | control | [`control`] | controllers, the QP damper, the sampled closed loop |
+//! | studies | [`study`] | sweeps, per-point analysis, margins |
+//! | config | [`config`] | TOML files → validated systems, controllers and studies |
+//! | output | [`output`] | CSV, JSON, SVG and HTML, atomic files |
+//! | reproduction | [`reproduce`] | the paper's tables and figures beside the printed numbers |
+//! | ROS 2 | [`ros`] | the plant as a ROS 2 node |
 
 #![warn(missing_docs)]
 
-pub mod body;
-pub mod campbell;
+pub mod analysis;
 pub mod config;
 pub mod control;
-pub mod element;
-pub mod figures;
-pub mod fixed_rotor;
-pub mod html;
-pub mod integrate;
-pub mod linalg;
-pub mod linear;
-pub mod paper;
-pub mod plot;
+pub mod model;
+pub mod numerics;
+pub mod output;
 pub mod reference;
-pub mod report;
 pub mod reproduce;
 pub mod ros;
-pub mod scalar;
 pub mod study;
-pub mod system;
-pub mod twin;

@@ -15,8 +15,8 @@
 
 use anyhow::{bail, Context, Result};
 use clap::Parser;
+use freerotor::config::control::load_with_control;
 use freerotor::control::closed_loop::{channels, fill_kinematics, Channel};
-use freerotor::control::config::load_with_control;
 use freerotor::ros::client::{publish, reliable_qos, RosNode, Waker};
 use freerotor::ros::{keys, msg, parse_remaps, resolve, ros_env};
 use std::path::PathBuf;
@@ -155,7 +155,8 @@ fn run() -> Result<()> {
     })?;
 
     let nd = sys.n_dof();
-    let mut kin = vec![freerotor::body::Kinematics::new(&[0.0; 6], &[0.0; 6]); sys.n_bodies()];
+    let mut kin =
+        vec![freerotor::model::body::Kinematics::new(&[0.0; 6], &[0.0; 6]); sys.n_bodies()];
     let mut y = vec![0.0; sys.state_len()];
     let mut last_stamp: Option<i64> = None;
     let mut last_seen = Instant::now();

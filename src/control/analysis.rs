@@ -1,12 +1,12 @@
 //! The closed loop linearized about steady spin (constraints inactive).
 //!
-//! About the reference of [`crate::linear`] (every body spinning at `Ω` about `Z`, reference
+//! About the reference of [`crate::analysis::linear`] (every body spinning at `Ω` about `Z`, reference
 //! spin angle 0 so that the carrier frame coincides with the inertial frame), each controller is
 //! a linear map from the plant state `x = [q, q̇]` to a vector `g` of inertial forces or torques:
 //!
 //! * **damper** (per point `p` on the spin axis): the target is
 //!   `f_p = −c_nr (D_p q̇ + ΔV_p q) + c_x (D_p q̇ + (ΔV_p − Ω[e_z]× D_p) q)` with
-//!   `D_p = J_b − J_a` and `ΔV_p = V_b − V_a` the point Jacobians of [`crate::linear`] (the
+//!   `D_p = J_b − J_a` and `ΔV_p = V_b − V_a` the point Jacobians of [`crate::analysis::linear`] (the
 //!   inertial and the carrier-frame relative velocity); the unconstrained QP returns
 //!   `g = L₁ f + L₂ g_prev`, `L₁ = B (BᵀWB + αI)⁺ BᵀW`, `L₂ = σ B (BᵀWB + αI)⁺ B⁺`, with
 //!   `α = ρ` in continuous time and `α = ρ + σ`, `L₂` active, in discrete time. The forces enter
@@ -19,7 +19,7 @@
 //! (`d` the configured delay; extra delay added by [`delay_margins`] is not compensated).
 //!
 //! *Continuous time* (ideal: no sampling, no delay): the gains enter the matrices,
-//! `C_cl = C − ∂Q/∂q̇`, `K_c,cl = K_c − ∂Q/∂q`, and [`crate::linear::modes_of`] gives the
+//! `C_cl = C − ∂Q/∂q̇`, `K_c,cl = K_c − ∂Q/∂q`, and [`crate::analysis::linear::modes_of`] gives the
 //! classified closed-loop whirl speeds.
 //!
 //! *Discrete time* with zero-order hold: the state is augmented with each controller's held
@@ -32,11 +32,11 @@
 //! eigenvalues `μ` give `s = ln μ / T_h` (frequencies aliased modulo `2π/T_h`; decay rates
 //! exact). Eigenvalues within `1e-6` of 1 are the free rotor's rigid-body motions.
 
-use super::config::ControlSpec;
 use super::damper::DamperSpec;
 use super::ControlError;
-use crate::linear::{modes_of, whirl_speed, LinearModel, ModeSet};
-use crate::system::System;
+use super::ControlSpec;
+use crate::analysis::linear::{modes_of, whirl_speed, LinearModel, ModeSet};
+use crate::model::system::System;
 use nalgebra::{DMatrix, Matrix3, Vector3};
 use num_complex::Complex64 as C64;
 
@@ -72,7 +72,7 @@ fn point_jacobians(
     // reference spin angle 0: lever arm ρ = p
     let rho = *p;
     let ez = Vector3::z();
-    let sk = -crate::scalar::skew(&rho);
+    let sk = -crate::model::scalar::skew(&rho);
     let vq: Matrix3<f64> = (ez * rho.transpose() - rho * ez.transpose()) * omega;
     let mut j = DMatrix::zeros(3, nd);
     let mut v = DMatrix::zeros(3, nd);
@@ -185,7 +185,7 @@ pub fn linear_controllers(
         let mut bq = DMatrix::zeros(nd, 3 * np);
         let c_nr = d.c_nr_n_s_m * c_scale;
         let c_x = d.cancel_rotating_n_s_m;
-        let ez = crate::scalar::skew(&Vector3::z()) * omega;
+        let ez = crate::model::scalar::skew(&Vector3::z()) * omega;
         let ezm = DMatrix::from_iterator(3, 3, ez.iter().copied());
         for (k, p) in pts.iter().enumerate() {
             let (ja, va) = point_jacobians(nd, d.carrier, p, omega);
@@ -383,7 +383,7 @@ pub fn discrete_modes(
     extra_delay: &[usize],
 ) -> Result<Vec<DiscreteMode>, ControlError> {
     let (phi, th) = monodromy(sys, spec, omega, c_scale, extra_delay)?;
-    let eig = crate::linalg::real_eigenvalues_faer(&phi)
+    let eig = crate::numerics::linalg::real_eigenvalues_faer(&phi)
         .ok_or_else(|| ControlError::NotLinearizable("eigenvalues did not converge".into()))?;
     let mut out: Vec<DiscreteMode> = eig
         .into_iter()

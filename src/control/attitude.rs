@@ -17,8 +17,8 @@
 
 use super::sensor::{Measurement, SensorPoint};
 use super::{Controller, StepInfo};
-use crate::body::Kinematics;
-use crate::system::ExternalWrench;
+use crate::model::body::Kinematics;
+use crate::model::system::ExternalWrench;
 use nalgebra::Vector3;
 
 /// Settings of the attitude controller.

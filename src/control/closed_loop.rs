@@ -2,7 +2,7 @@
 //!
 //! Each controller runs at its own rate: controller `c` samples at `t = k T_c`. Between two
 //! consecutive sample instants of any controller the plant (a [`System`] in one
-//! [`Formulation`]) is integrated by DOP853 (the method of [`crate::integrate`]) while every
+//! [`Formulation`]) is integrated by DOP853 (the method of [`crate::numerics::integrate`]) while every
 //! controller holds its command (zero-order hold in its actuators' frame: the damper's forces
 //! stay fixed in the carrier frame and turn with it, the attitude torque stays fixed in inertial
 //! axes). At a sample instant the due controllers read their sensor (noise and delay applied)
@@ -13,18 +13,17 @@
 //! control of `ode_solvers::Dop853`), which lands exactly on the segment's end, carries the
 //! controller's proposed step size from one segment to the next, skips the first-same-as-last
 //! evaluation at a segment's end (the commands change there), and takes a tolerance per state
-//! component ([`LoopOptions::atol_scale`]). [`crate::integrate::integrate`] would restart the
+//! component ([`LoopOptions::atol_scale`]). [`crate::numerics::integrate::integrate`] would restart the
 //! step-size selection at every sample and integrate half a sample past each end for its dense
 //! output; `tests/closed_loop.rs` checks that both give the same states.
 
-use super::config::ControlSpec;
 use super::sensor::Sensor;
+use super::ControlSpec;
 use super::{ControlError, Controller};
-use crate::body::Kinematics;
-use crate::integrate::{integrate, Dynamics, IntegrateError, SimOptions, Trajectory};
-use crate::system::{ExternalWrench, Formulation, System, Workspace};
+use crate::model::body::Kinematics;
+use crate::model::system::{ExternalWrench, Formulation, System, Workspace};
+use crate::numerics::integrate::{integrate, Dynamics, IntegrateError, SimOptions, Trajectory};
 use std::cell::RefCell;
-use std::path::Path;
 
 /// A controller with its own sensor channel.
 pub struct Channel {
@@ -56,31 +55,12 @@ pub struct LoopOptions {
     /// Per-component factors on `atol` in the hold segments (state layout of
     /// [`System::state_names`]; missing entries are 1): component `i` is integrated with the
     /// absolute tolerance `atol · atol_scale[i]`. Empty (the default): `atol` for every
-    /// component. Not used by the open-loop path ([`crate::integrate::integrate`]).
+    /// component. Not used by the open-loop path ([`crate::numerics::integrate::integrate`]).
     pub atol_scale: Vec<f64>,
     /// Formulation of the plant.
     pub form: Formulation,
     /// Singularity guard, rad.
     pub phi_y_limit_rad: f64,
-}
-
-impl LoopOptions {
-    /// The options a configuration's `[simulation]` gives for the plant formulation `form`
-    /// (uniform tolerances, or the rates' scaled by `rate_atol_scale_1_s` when it is given).
-    pub fn from_config(cfg: &crate::config::Config, form: Formulation) -> Self {
-        Self {
-            duration_s: cfg.sim.duration_s,
-            open_loop_dt_s: cfg.sim.sample_dt_s,
-            rtol: cfg.sim.rtol,
-            atol: cfg.sim.atol,
-            atol_scale: match (cfg.rate_atol_scale_1_s, &cfg.system) {
-                (Some(w), Some(sys)) => rate_atol_scale(sys, w),
-                _ => Vec::new(),
-            },
-            form,
-            phi_y_limit_rad: cfg.phi_y_limit_rad,
-        }
-    }
 }
 
 impl Default for LoopOptions {
@@ -233,8 +213,8 @@ fn segment(
     let n = y0.len();
     let atol = atol_vector(opts, n);
     let mut y = y0.to_vec();
-    let mut ws = super::dop853::Workspace::new(n);
-    let out = super::dop853::integrate_segment(
+    let mut ws = crate::numerics::dop853::Workspace::new(n);
+    let out = crate::numerics::dop853::integrate_segment(
         |t, y, dy| plant.rhs(t, y, dy),
         |t, y| plant.check(t, y),
         (t0, t1),
@@ -603,111 +583,4 @@ pub fn relative_tilt_amplitude(traj: &Trajectory, a: usize, b: usize) -> Vec<f64
             (dx * dx + dy * dy).sqrt()
         })
         .collect()
-}
-
-/// Writes `<stem>.csv` (state, commands, QP status and solve time per step) and `<stem>.svg`
-/// (relative whirl amplitude of the first damper's bodies, open against closed loop when an
-/// open-loop run is given, and the commands) into `dir`.
-pub fn write_outputs(
-    dir: &Path,
-    stem: &str,
-    sys: &System,
-    closed: &ClosedLoopResult,
-    open: Option<&ClosedLoopResult>,
-    bodies: (usize, usize),
-) -> Result<(), ControlError> {
-    use crate::plot::{write_svg, Panel, Series};
-    use crate::report::{trajectory_csv, write_atomic};
-    let io = |p: &Path| {
-        let p = p.display().to_string();
-        move |e| ControlError::Io { path: p, source: e }
-    };
-    let mut extra: Vec<(String, Vec<f64>)> = Vec::new();
-    for (j, n) in closed.command_names.iter().enumerate() {
-        extra.push((n.clone(), closed.commands.iter().map(|r| r[j]).collect()));
-    }
-    for (d, pair) in closed.qp_names.chunks(2).enumerate() {
-        extra.push((
-            pair[0].clone(),
-            closed.qp_status.iter().map(|r| r[d]).collect(),
-        ));
-        extra.push((
-            pair[1].clone(),
-            closed.qp_solve_s.iter().map(|r| r[d]).collect(),
-        ));
-    }
-    let csv = trajectory_csv(&closed.traj, &sys.state_names(), &extra);
-    let p = dir.join(format!("{stem}.csv"));
-    write_atomic(&p, csv.as_bytes()).map_err(io(&p))?;
-    let (a, b) = bodies;
-    let mut amp = vec![Series {
-        label: "closed loop".into(),
-        x: closed.traj.t.clone(),
-        y: relative_lateral_amplitude(sys, &closed.traj, a, b),
-        dashed: false,
-    }];
-    let mut tilt = vec![Series {
-        label: "closed loop".into(),
-        x: closed.traj.t.clone(),
-        y: relative_tilt_amplitude(&closed.traj, a, b),
-        dashed: false,
-    }];
-    if let Some(o) = open {
-        amp.push(Series {
-            label: "open loop".into(),
-            x: o.traj.t.clone(),
-            y: relative_lateral_amplitude(sys, &o.traj, a, b),
-            dashed: true,
-        });
-        tilt.push(Series {
-            label: "open loop".into(),
-            x: o.traj.t.clone(),
-            y: relative_tilt_amplitude(&o.traj, a, b),
-            dashed: true,
-        });
-    }
-    let log = |v: Vec<Series>| -> Vec<Series> {
-        v.into_iter()
-            .map(|mut s| {
-                s.y = s.y.iter().map(|v| v.max(1e-300).log10()).collect();
-                s
-            })
-            .collect()
-    };
-    let mut panels = vec![
-        Panel {
-            title: "relative lateral whirl of the centres of mass".into(),
-            x_label: "t [s]".into(),
-            y_label: "log10 amplitude [m]".into(),
-            series: log(amp),
-        },
-        Panel {
-            title: "relative tilt".into(),
-            x_label: "t [s]".into(),
-            y_label: "log10 amplitude [rad]".into(),
-            series: log(tilt),
-        },
-    ];
-    let cmd: Vec<Series> = closed
-        .command_names
-        .iter()
-        .enumerate()
-        .map(|(j, n)| Series {
-            label: n.clone(),
-            x: closed.traj.t.clone(),
-            y: closed.commands.iter().map(|r| r[j]).collect(),
-            dashed: false,
-        })
-        .collect();
-    if !cmd.is_empty() {
-        panels.push(Panel {
-            title: "commands".into(),
-            x_label: "t [s]".into(),
-            y_label: "N, N m".into(),
-            series: cmd,
-        });
-    }
-    let p = dir.join(format!("{stem}.svg"));
-    write_svg(&p, "closed loop against open loop", &panels, 1).map_err(io(&p))?;
-    Ok(())
 }

@@ -37,9 +37,9 @@
 
 use super::sensor::{Measurement, SensorPoint};
 use super::{ControlError, Controller, StepInfo};
-use crate::body::Kinematics;
-use crate::element::{anchor_state, Anchor};
-use crate::system::ExternalWrench;
+use crate::model::body::Kinematics;
+use crate::model::element::{anchor_state, Anchor};
+use crate::model::system::ExternalWrench;
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
 use nalgebra::{DMatrix, DVector, Vector3};

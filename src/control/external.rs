@@ -3,8 +3,8 @@
 
 use super::sensor::SensorPoint;
 use super::{Controller, StepInfo};
-use crate::body::Kinematics;
-use crate::system::ExternalWrench;
+use crate::model::body::Kinematics;
+use crate::model::system::ExternalWrench;
 use nalgebra::Vector3;
 
 /// Holds a force and a torque on one body, inertial axes, commanded from outside. Its

@@ -13,7 +13,7 @@
 //! * [`damper`]: the active damper; each step solves a QP with Clarabel (set up once, data
 //!   updated in place).
 //! * [`closed_loop`]: the sampled loop (each controller at its own rate, zero-order hold) around
-//!   [`crate::system::System`], and its outputs; its hold segments are integrated by the
+//!   [`crate::model::system::System`], and its outputs; its hold segments are integrated by the
 //!   allocation-free DOP853 of `dop853.rs`.
 //! * [`analysis`]: the closed loop linearized about steady spin, continuous and discrete time
 //!   (zero-order hold), with whirl speeds and margins.
@@ -24,15 +24,13 @@
 pub mod analysis;
 pub mod attitude;
 pub mod closed_loop;
-pub mod config;
 pub mod damper;
-mod dop853;
 pub mod external;
 pub mod rng;
 pub mod sensor;
 
-use crate::body::Kinematics;
-use crate::system::ExternalWrench;
+use crate::model::body::Kinematics;
+use crate::model::system::ExternalWrench;
 pub use closed_loop::{run_closed_loop, ClosedLoopResult};
 use sensor::{Measurement, SensorPoint};
 use thiserror::Error;
@@ -53,21 +51,10 @@ pub enum ControlError {
     NotLinearizable(String),
     /// The linear model of the plant failed.
     #[error(transparent)]
-    Linear(#[from] crate::linear::LinearError),
+    Linear(#[from] crate::analysis::linear::LinearError),
     /// The integrator failed.
     #[error(transparent)]
-    Integrate(#[from] crate::integrate::IntegrateError),
-    /// Configuration error.
-    #[error(transparent)]
-    Config(#[from] crate::config::ConfigError),
-    /// Output files.
-    #[error("cannot write `{path}`: {source}")]
-    Io {
-        /// File path.
-        path: String,
-        /// Cause.
-        source: std::io::Error,
-    },
+    Integrate(#[from] crate::numerics::integrate::IntegrateError),
 }
 
 /// What one controller step did, for the logs.
@@ -116,4 +103,19 @@ pub trait Controller {
     fn set_unconstrained_shortcut(&mut self, _on: bool) -> bool {
         false
     }
+}
+
+/// The controllers of a closed loop (a validated `[control]` section of a configuration).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ControlSpec {
+    /// Carrier body.
+    pub carrier: usize,
+    /// Whether the loop is closed (`enabled`).
+    pub enabled: bool,
+    /// Sensor noise (each controller's channel gets its own stream from this seed).
+    pub noise: sensor::NoiseSpec,
+    /// Attitude controller.
+    pub attitude: Option<attitude::AttitudeSpec>,
+    /// Active dampers.
+    pub dampers: Vec<damper::DamperSpec>,
 }

@@ -16,8 +16,8 @@
 //! sample until `d` samples exist).
 
 use super::rng::SplitMix64;
-use crate::body::Kinematics;
-use crate::element::{anchor_state, Anchor};
+use crate::model::body::Kinematics;
+use crate::model::element::{anchor_state, Anchor};
 use nalgebra::{Matrix3, Vector3};
 
 /// A relative-motion measurement point: body `other` relative to the carrier at body point
@@ -189,7 +189,7 @@ impl Default for Measurement {
 /// Rotation matrix `exp([v]×)` (Rodrigues).
 pub fn rotation(v: &Vector3<f64>) -> Matrix3<f64> {
     let th = v.norm();
-    let k = crate::scalar::skew(v);
+    let k = crate::model::scalar::skew(v);
     if th < 1e-12 {
         return Matrix3::identity() + k;
     }

@@ -478,8 +478,8 @@ pub struct RosArgs {
 
 /// The plan of the plant node for a system, its control specification and the command line.
 pub fn plan(
-    sys: &crate::system::System,
-    spec: Option<&crate::control::config::ControlSpec>,
+    sys: &crate::model::system::System,
+    spec: Option<&crate::config::control::ControlSpec>,
     default_duration_s: f64,
     args: &RosArgs,
 ) -> Result<Plan, RosError> {
@@ -684,7 +684,7 @@ pub fn plan(
 /// dampers at the plan's rate; when nothing samples at the plan's rate a zero wrench keeps the
 /// period grid. Returns the channels and which are external.
 pub fn plant_channels(
-    spec: Option<&crate::control::config::ControlSpec>,
+    spec: Option<&crate::config::control::ControlSpec>,
     plan: &Plan,
 ) -> Result<(Vec<crate::control::closed_loop::Channel>, Vec<bool>), RosError> {
     use crate::control::closed_loop::{channels, Channel};

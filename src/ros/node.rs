@@ -23,11 +23,11 @@ use super::msg::{self, Header, Time};
 use super::{
     check_array, check_wrench, keys, Mode, Plan, RejectCounts, RosError, StampClock, StampLimits,
 };
-use crate::body::Kinematics;
 use crate::control::closed_loop::{Channel, LoopOptions, Stepper};
-use crate::element::{Anchor, Relative};
-use crate::report::write_atomic;
-use crate::system::{Formulation, System};
+use crate::model::body::Kinematics;
+use crate::model::element::{Anchor, Relative};
+use crate::model::system::{Formulation, System};
+use crate::output::files::write_atomic;
 use nalgebra::Vector3;
 use ros2_client::Publisher;
 use serde::Serialize;

@@ -1,0 +1,630 @@
+//! Campbell diagrams with mode tracking, instability thresholds and critical speeds.
+//!
+//! The linear model and its sub-problems are prepared once ([`ModeSolver`]: the speed enters as
+//! a factor on the speed-proportional parts), the modes are swept along the speed grid (each
+//! speed continued from the ones before, [`ModeSolver::sweep_at`]; contiguous parts of the grid
+//! on separate threads), and modes at neighbouring speeds are joined into branches by their
+//! shapes: the modal assurance criterion
+//! `MAC(a, b) = |aᴴ b|² / (|a|² |b|²)`, with a penalty on the jump of the whirl speed, between
+//! modes of the same family (lateral, axial, torsional) and whirl direction. Shape continuity is
+//! what keeps a branch right through a crossing (the frequencies cross, the shapes stay apart)
+//! and through a veering (the frequencies repel and the shapes rotate into each other smoothly,
+//! so each branch stays continuous in frequency).
+//!
+//! Instability thresholds (a decay rate crossing zero along a branch) and critical speeds (a
+//! whirl speed crossing `k ω` along a forward branch with damping ratio at most 0.3) are
+//! bracketed on the grid and located by regula falsi (Illinois) to a relative width of 1e-9; at
+//! each trial speed only the branch's eigenpair is refined ([`ModeSolver::refine`], from the
+//! shapes at the bracket ends, which the tracking keeps), with a full solve and MAC following as
+//! the fallback.
+
+use crate::analysis::linear::{
+    modes_of, Direction, LateralPath, LinearError, LinearModel, Mode, ModeKind, ModeSolver, Sweep,
+};
+use crate::model::system::System;
+use num_complex::Complex64 as C64;
+use std::collections::HashMap;
+
+/// A tracked branch of the Campbell diagram.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize, PartialEq)]
+pub struct Branch {
+    /// Branch number.
+    pub id: usize,
+    /// Kind at the branch's first speed.
+    pub kind: ModeKind,
+    /// Whirl direction.
+    pub direction: Direction,
+    /// Index into the speed grid of each point of the branch.
+    pub speed_index: Vec<usize>,
+    /// Frequency (rad/s) at each point.
+    pub frequency_rad_s: Vec<f64>,
+    /// Decay rate (1/s) at each point.
+    pub decay_rate_1_s: Vec<f64>,
+    /// MAC between consecutive points (first entry 1).
+    pub mac: Vec<f64>,
+}
+
+/// A located crossing.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize, PartialEq)]
+pub struct Crossing {
+    /// Branch number.
+    pub branch: usize,
+    /// Speed of the crossing, rad/s.
+    pub speed_rad_s: f64,
+    /// Frequency of the branch there, rad/s.
+    pub frequency_rad_s: f64,
+    /// For thresholds: true when the mode becomes unstable with increasing speed.
+    pub becomes_unstable: bool,
+    /// For critical speeds: the excitation order `k` of `λ = k ω`.
+    pub order: f64,
+    /// Whether the crossing was located by root-finding (true) or the decay rate only rises
+    /// out of the numerical noise band here (false: the mode is neutral within precision at
+    /// lower speeds and this is the first grid speed where it is clearly unstable).
+    pub resolved: bool,
+}
+
+/// Campbell diagram of one system.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize, PartialEq)]
+pub struct Campbell {
+    /// Speed grid, rad/s.
+    pub speeds_rad_s: Vec<f64>,
+    /// Branches.
+    pub branches: Vec<Branch>,
+    /// Instability thresholds.
+    pub thresholds: Vec<Crossing>,
+    /// Critical speeds (damped whirl speed equal to `k ω`) found along forward branches.
+    pub critical: Vec<Crossing>,
+    /// Decay rates smaller than this in magnitude are within the rounding error of the
+    /// eigen-solution (`10 ε max|A|` at the top speed), 1/s: their sign is not significant.
+    pub decay_noise_1_s: f64,
+}
+
+fn family(k: ModeKind) -> u8 {
+    match k {
+        ModeKind::Translational | ModeKind::Rotational => 0,
+        ModeKind::Axial => 1,
+        ModeKind::Torsional => 2,
+    }
+}
+
+/// Shapes of lateral modes at standstill are in the one-plane coordinates `(X, φy)`; this maps
+/// them to the co-rotating circular shape in `(X, Y, φx, φy)`: `Y = −iX`, `φx = iφy`.
+fn lateral_shape(sys: &System, m: &Mode) -> Vec<C64> {
+    let n = sys.n_bodies();
+    if family(m.kind) != 0 || m.shape.len() == 4 * n {
+        return m.shape.clone();
+    }
+    let i = C64::new(0.0, 1.0);
+    let mut v = Vec::with_capacity(4 * n);
+    for b in 0..n {
+        let (x, py) = (m.shape[2 * b], m.shape[2 * b + 1]);
+        v.extend([x, -i * x, i * py, py]);
+    }
+    v
+}
+
+/// Modal assurance criterion of two complex shapes.
+pub fn mac(a: &[C64], b: &[C64]) -> f64 {
+    if a.len() != b.len() {
+        return 0.0;
+    }
+    let dot: C64 = a.iter().zip(b).map(|(x, y)| x.conj() * y).sum();
+    let na: f64 = a.iter().map(|x| x.norm_sqr()).sum();
+    let nb: f64 = b.iter().map(|x| x.norm_sqr()).sum();
+    if na == 0.0 || nb == 0.0 {
+        0.0
+    } else {
+        dot.norm_sqr() / (na * nb)
+    }
+}
+
+struct Live {
+    branch: usize,
+    kind: ModeKind,
+    dir: Direction,
+    shape: Vec<C64>,
+    lambda: C64,
+    /// Speed of the last point, rad/s.
+    speed: f64,
+}
+
+/// The scores `MAC − ½ |Δλ| / (|λ₁| + |λ₂|)` (and the MACs) of every pair of a live branch and
+/// a mode of the same family and direction, best first. The inner products of each family's
+/// shapes come from one matrix product.
+fn scores(live: &[Live], ms: &[Mode], shapes: &[Vec<C64>]) -> Vec<(f64, f64, usize, usize)> {
+    let mut pairs = Vec::new();
+    let key = |k: ModeKind, d: Direction| (family(k), d as u8);
+    let mut groups: Vec<(u8, u8)> = live.iter().map(|l| key(l.kind, l.dir)).collect();
+    groups.sort_unstable();
+    groups.dedup();
+    let nsq = |v: &[C64]| v.iter().map(|x| x.norm_sqr()).sum::<f64>();
+    for g in groups {
+        let ls: Vec<usize> = (0..live.len())
+            .filter(|&i| key(live[i].kind, live[i].dir) == g)
+            .collect();
+        let mm: Vec<usize> = (0..ms.len())
+            .filter(|&i| key(ms[i].kind, ms[i].direction) == g)
+            .collect();
+        if ls.is_empty() || mm.is_empty() {
+            continue;
+        }
+        let len = live[ls[0]].shape.len();
+        let mm: Vec<usize> = mm.into_iter().filter(|&i| shapes[i].len() == len).collect();
+        let ls: Vec<usize> = ls
+            .into_iter()
+            .filter(|&i| live[i].shape.len() == len)
+            .collect();
+        let cx = |z: C64| faer::c64::new(z.re, z.im);
+        let a = faer::Mat::<faer::c64>::from_fn(len, ls.len(), |r, c| cx(live[ls[c]].shape[r]));
+        let b = faer::Mat::<faer::c64>::from_fn(len, mm.len(), |r, c| cx(shapes[mm[c]][r]));
+        let dots = a.adjoint() * &b;
+        let na: Vec<f64> = ls.iter().map(|&i| nsq(&live[i].shape)).collect();
+        let nb: Vec<f64> = mm.iter().map(|&i| nsq(&shapes[i])).collect();
+        let lm: Vec<C64> = mm
+            .iter()
+            .map(|&i| C64::new(ms[i].frequency_rad_s, ms[i].decay_rate_1_s))
+            .collect();
+        let abs = |z: C64| z.norm_sqr().sqrt();
+        let am: Vec<f64> = lm.iter().map(|&z| abs(z)).collect();
+        for (p, &li) in ls.iter().enumerate() {
+            let a = live[li].lambda;
+            let aa = abs(a);
+            for (q, &mi) in mm.iter().enumerate() {
+                let d = dots[(p, q)];
+                let den = na[p] * nb[q];
+                let mac = if den == 0.0 {
+                    0.0
+                } else {
+                    (d.re * d.re + d.im * d.im) / den
+                };
+                let jump = abs(lm[q] - a) / (aa + am[q] + 1e-300);
+                let score = mac - 0.5 * jump;
+                // pairs below 0.2 are never assigned
+                if score >= 0.2 {
+                    pairs.push((score, mac, li, mi));
+                }
+            }
+        }
+    }
+    pairs.sort_by(|a, b| b.0.total_cmp(&a.0));
+    pairs
+}
+
+/// The modes of `lm1` (built at any non-zero speed) at speed `omega`.
+pub fn modes_at(sys: &System, lm1: &LinearModel, omega: f64) -> Result<Vec<Mode>, LinearError> {
+    let lm = lm1.at_speed(omega);
+    Ok(modes_of(sys, &lm, omega)?.modes)
+}
+
+/// Builds the Campbell diagram of `sys` on the speed grid `speeds` (ascending), with critical
+/// speeds for the excitation `orders`, solving the grid speeds on all available cores.
+pub fn campbell(sys: &System, speeds: &[f64], orders: &[f64]) -> Result<Campbell, LinearError> {
+    let threads = std::thread::available_parallelism()
+        .map(|x| x.get())
+        .unwrap_or(1);
+    campbell_threads(sys, speeds, orders, threads)
+}
+
+/// The shapes at both ends of a grid interval of a branch where a threshold or a critical speed
+/// may lie, kept while tracking for the root-finding.
+type Ends = HashMap<(usize, usize), Shapes>;
+
+/// The shapes at the lower and upper end of a grid interval.
+type Shapes = (Vec<C64>, Vec<C64>);
+
+/// As [`campbell`], on at most `threads` threads: the grid is split into contiguous parts, each
+/// swept by a thread of its own, while the calling thread tracks the modes in order and then
+/// locates the crossings.
+pub fn campbell_threads(
+    sys: &System,
+    speeds: &[f64],
+    orders: &[f64],
+    threads: usize,
+) -> Result<Campbell, LinearError> {
+    let lm1 = LinearModel::new(sys, 1.0)?;
+    let solver = ModeSolver::new(sys, &lm1, LateralPath::Auto);
+    let mut branches: Vec<Branch> = Vec::new();
+    let mut live: Vec<Live> = Vec::new();
+    let mut ends: Ends = HashMap::new();
+    let mut track_at = |si: usize, ms: Vec<Mode>| {
+        track(
+            sys,
+            &mut branches,
+            &mut live,
+            &mut ends,
+            speeds,
+            si,
+            ms,
+            orders,
+        )
+    };
+    let t = threads.clamp(1, speeds.len().max(1));
+    if t == 1 {
+        // one sweep, tracked as it goes
+        let mut sw = Sweep::default();
+        for (si, &w) in speeds.iter().enumerate() {
+            track_at(si, solver.sweep_at(w, &mut sw)?.modes);
+        }
+    } else {
+        // one sweep per thread over contiguous parts of the grid, each speed sent on as it is
+        // solved and tracked in order while the sweeps go on
+        let seg = speeds.len().div_ceil(t);
+        std::thread::scope(|s| -> Result<(), LinearError> {
+            let rxs: Vec<_> = speeds
+                .chunks(seg)
+                .map(|ws| {
+                    let (tx, rx) = std::sync::mpsc::channel();
+                    let solver = &solver;
+                    s.spawn(move || {
+                        let mut sw = Sweep::default();
+                        for &w in ws {
+                            let r = solver.sweep_at(w, &mut sw).map(|m| m.modes);
+                            let failed = r.is_err();
+                            // a closed channel: the tracking stopped at an error
+                            if tx.send(r).is_err() || failed {
+                                return;
+                            }
+                        }
+                    });
+                    rx
+                })
+                .collect();
+            let mut si = 0;
+            for rx in rxs {
+                for r in rx {
+                    track_at(si, r?);
+                    si += 1;
+                }
+            }
+            Ok(())
+        })?;
+    }
+    let top = state_amax(&lm1, speeds.iter().fold(0.0, |a: f64, b| a.max(b.abs())));
+    let mut c = Campbell {
+        speeds_rad_s: speeds.to_vec(),
+        branches,
+        thresholds: Vec::new(),
+        critical: Vec::new(),
+        decay_noise_1_s: 10.0 * f64::EPSILON * top,
+    };
+    locate(sys, &solver, &mut c, orders, &ends)?;
+    Ok(c)
+}
+
+/// Largest entry of the state matrix of `lm1` (built at 1 rad/s) at speed `w`: the entries of
+/// `[[0, I], [−M⁻¹(K + w K_c), −M⁻¹(C + w G)]]`, without forming it.
+fn state_amax(lm1: &LinearModel, w: f64) -> f64 {
+    let n = lm1.m.nrows();
+    let mut top: f64 = if n > 0 { 1.0 } else { 0.0 };
+    for j in 0..n {
+        for i in 0..n {
+            let minv = 1.0 / lm1.m[(i, i)];
+            let k = lm1.k[(i, j)] + lm1.kc[(i, j)] * w;
+            let c = lm1.c[(i, j)] + lm1.g[(i, j)] * w;
+            top = top.max((minv * k).abs()).max((minv * c).abs());
+        }
+    }
+    top
+}
+
+/// Joins the modes `ms` at grid speed `si` to the live branches (greedy assignment by
+/// descending score), starting new branches for the modes left over; keeps the shapes at both
+/// ends of every grid interval where a decay rate or a whirl speed less `k ω` changes sign.
+#[allow(clippy::too_many_arguments)]
+fn track(
+    sys: &System,
+    branches: &mut Vec<Branch>,
+    live: &mut Vec<Live>,
+    ends: &mut Ends,
+    speeds: &[f64],
+    si: usize,
+    ms: Vec<Mode>,
+    orders: &[f64],
+) {
+    let w = speeds[si];
+    let shapes: Vec<Vec<C64>> = ms.iter().map(|m| lateral_shape(sys, m)).collect();
+    let pairs = scores(live, &ms, &shapes);
+    let mut used_l = vec![false; live.len()];
+    let mut used_m = vec![false; ms.len()];
+    let mut next_live = Vec::new();
+    let mut shapes: Vec<Option<Vec<C64>>> = shapes.into_iter().map(Some).collect();
+    for (s, mac, li, mi) in pairs {
+        if used_l[li] || used_m[mi] || s < 0.2 {
+            continue;
+        }
+        used_l[li] = true;
+        used_m[mi] = true;
+        let m = &ms[mi];
+        let sh = shapes[mi].take().expect("each mode assigned once");
+        let b = &mut branches[live[li].branch];
+        b.speed_index.push(si);
+        b.frequency_rad_s.push(m.frequency_rad_s);
+        b.decay_rate_1_s.push(m.decay_rate_1_s);
+        b.mac.push(mac);
+        let l0 = live[li].lambda;
+        let w0 = live[li].speed;
+        let d_change = l0.im.signum() != m.decay_rate_1_s.signum();
+        let k_change = family(m.kind) == 0
+            && orders.iter().any(|&k| {
+                let g0 = l0.re - k * w0;
+                g0 != 0.0 && g0.signum() != (m.frequency_rad_s - k * w).signum()
+            });
+        if d_change || k_change {
+            ends.insert(
+                (live[li].branch, b.speed_index.len() - 1),
+                (live[li].shape.clone(), sh.clone()),
+            );
+        }
+        next_live.push(Live {
+            branch: live[li].branch,
+            kind: live[li].kind,
+            dir: m.direction,
+            shape: sh,
+            lambda: C64::new(m.frequency_rad_s, m.decay_rate_1_s),
+            speed: w,
+        });
+    }
+    for (mi, m) in ms.iter().enumerate() {
+        if used_m[mi] {
+            continue;
+        }
+        let id = branches.len();
+        branches.push(Branch {
+            id,
+            kind: m.kind,
+            direction: m.direction,
+            speed_index: vec![si],
+            frequency_rad_s: vec![m.frequency_rad_s],
+            decay_rate_1_s: vec![m.decay_rate_1_s],
+            mac: vec![1.0],
+        });
+        next_live.push(Live {
+            branch: id,
+            kind: m.kind,
+            dir: m.direction,
+            shape: shapes[mi].take().expect("each mode once"),
+            lambda: C64::new(m.frequency_rad_s, m.decay_rate_1_s),
+            speed: w,
+        });
+    }
+    *live = next_live;
+}
+
+/// Follows a branch to speed `w` by a full solve: the mode of the same family and direction
+/// with the largest MAC to the reference shape.
+fn follow(
+    sys: &System,
+    solver: &ModeSolver,
+    reference: &[C64],
+    kind: ModeKind,
+    dir: Direction,
+    w: f64,
+) -> Result<Option<(C64, Vec<C64>)>, LinearError> {
+    let ms = solver.at_speed(w)?.modes;
+    let mut best: Option<(f64, C64, Vec<C64>)> = None;
+    for m in ms {
+        if family(m.kind) != family(kind) || m.direction != dir {
+            continue;
+        }
+        let sh = lateral_shape(sys, &m);
+        let s = mac(reference, &sh);
+        if best.as_ref().map(|b| s > b.0).unwrap_or(true) {
+            best = Some((s, C64::new(m.frequency_rad_s, m.decay_rate_1_s), sh));
+        }
+    }
+    Ok(best.map(|(_, l, s)| (l, s)))
+}
+
+/// Follows a branch to speed `w` from the bracket ends `a` and `b` (speeds, whirl speeds and
+/// shapes): the one eigenpair refined from the whirl speed interpolated between the ends and the
+/// shape at `a` ([`ModeSolver::refine`]), accepted when its shape matches one end's (MAC ≥ 0.8)
+/// and its direction is the branch's; otherwise the full eigenproblem is solved
+/// ([`follow`]).
+#[allow(clippy::too_many_arguments)]
+fn follow_fast(
+    sys: &System,
+    solver: &ModeSolver,
+    kind: ModeKind,
+    dir: Direction,
+    a: (f64, C64, &[C64]),
+    b: (f64, C64, &[C64]),
+    w: f64,
+) -> Result<Option<(C64, Vec<C64>)>, LinearError> {
+    let t = (w - a.0) / (b.0 - a.0);
+    let guess = a.1 + (b.1 - a.1) * t;
+    if let Some((l, sh)) = solver.refine(w, kind, guess, a.2) {
+        let same_dir = match dir {
+            Direction::Forward => l.re >= 0.0,
+            Direction::Backward => l.re < 0.0,
+            Direction::None => true,
+        };
+        if same_dir && mac(&sh, a.2).max(mac(&sh, b.2)) >= 0.8 {
+            return Ok(Some((l, sh)));
+        }
+    }
+    follow(sys, solver, a.2, kind, dir, w)
+}
+
+/// One end of a bracket: speed (rad/s), value of the function, whirl speed and shape.
+type End = (f64, f64, C64, Vec<C64>);
+
+/// Root of `g(λ, ω)` along a branch between grid speeds `a` and `b`, by the Illinois variant of
+/// regula falsi (superlinear, keeps the bracket), to a relative bracket width of 1e-9 or a
+/// vanishing `g`; at every trial speed the branch's eigenpair is refined from the bracket ends
+/// ([`follow_fast`]).
+fn bisect(
+    sys: &System,
+    solver: &ModeSolver,
+    kind: ModeKind,
+    dir: Direction,
+    mut a: End,
+    mut b: End,
+    g: &dyn Fn(C64, f64) -> f64,
+) -> Result<(f64, f64), LinearError> {
+    let mut freq = f64::NAN;
+    let mut side = 0i32;
+    for _ in 0..100 {
+        if (b.0 - a.0).abs() <= 1e-9 * b.0.abs().max(a.0.abs()).max(1e-300) {
+            break;
+        }
+        let mut x = b.0 - b.1 * (b.0 - a.0) / (b.1 - a.1);
+        if !x.is_finite() || x <= a.0.min(b.0) || x >= a.0.max(b.0) {
+            x = 0.5 * (a.0 + b.0);
+        }
+        let Some((l, sh)) = follow_fast(
+            sys,
+            solver,
+            kind,
+            dir,
+            (a.0, a.2, &a.3),
+            (b.0, b.2, &b.3),
+            x,
+        )?
+        else {
+            break;
+        };
+        let gx = g(l, x);
+        freq = l.re;
+        if gx == 0.0 {
+            return Ok((x, freq));
+        }
+        if gx.signum() == a.1.signum() {
+            a = (x, gx, l, sh);
+            if side == -1 {
+                b.1 *= 0.5;
+            }
+            side = -1;
+        } else {
+            b = (x, gx, l, sh);
+            if side == 1 {
+                a.1 *= 0.5;
+            }
+            side = 1;
+        }
+    }
+    Ok((0.5 * (a.0 + b.0), freq))
+}
+
+fn locate(
+    sys: &System,
+    solver: &ModeSolver,
+    c: &mut Campbell,
+    orders: &[f64],
+    ends: &Ends,
+) -> Result<(), LinearError> {
+    let mut thresholds = Vec::new();
+    let mut critical = Vec::new();
+    let noise = c.decay_noise_1_s;
+    for br in &c.branches {
+        // unresolved onsets: decay leaves the noise band downwards after being inside it
+        let mut last_clear: Option<f64> = None; // sign of the last clearly signed point
+        for p in 0..br.speed_index.len() {
+            let d = br.decay_rate_1_s[p];
+            if d.abs() <= noise {
+                continue;
+            }
+            let sg = d.signum();
+            let prev_in_band = p > 0 && br.decay_rate_1_s[p - 1].abs() <= noise;
+            if sg < 0.0 && prev_in_band && last_clear != Some(-1.0) {
+                thresholds.push(Crossing {
+                    branch: br.id,
+                    speed_rad_s: c.speeds_rad_s[br.speed_index[p]],
+                    frequency_rad_s: br.frequency_rad_s[p],
+                    becomes_unstable: true,
+                    order: 0.0,
+                    resolved: false,
+                });
+            }
+            last_clear = Some(sg);
+        }
+        for p in 1..br.speed_index.len() {
+            let (i0, i1) = (br.speed_index[p - 1], br.speed_index[p]);
+            if i1 != i0 + 1 {
+                continue;
+            }
+            let (w0, w1) = (c.speeds_rad_s[i0], c.speeds_rad_s[i1]);
+            // the shapes at both ends, kept by the tracking (or, failing that, the shape at the
+            // lower end by a re-solve there)
+            let start = |w: f64, f0: f64| -> Result<Option<Shapes>, LinearError> {
+                if let Some(e) = ends.get(&(br.id, p)) {
+                    return Ok(Some(e.clone()));
+                }
+                let ms = solver.at_speed(w)?.modes;
+                Ok(ms
+                    .iter()
+                    .filter(|m| family(m.kind) == family(br.kind) && m.direction == br.direction)
+                    .min_by(|a, b| {
+                        (a.frequency_rad_s - f0)
+                            .abs()
+                            .total_cmp(&(b.frequency_rad_s - f0).abs())
+                    })
+                    .map(|m| (lateral_shape(sys, m), lateral_shape(sys, m))))
+            };
+            let lam = |j: usize| C64::new(br.frequency_rad_s[j], br.decay_rate_1_s[j]);
+            let (d0, d1) = (br.decay_rate_1_s[p - 1], br.decay_rate_1_s[p]);
+            if d0.abs() > noise && d1.abs() > noise && d0.signum() != d1.signum() {
+                if let Some((sh0, sh1)) = start(w0, br.frequency_rad_s[p - 1])? {
+                    let (ws, f) = bisect(
+                        sys,
+                        solver,
+                        br.kind,
+                        br.direction,
+                        (w0, d0, lam(p - 1), sh0),
+                        (w1, d1, lam(p), sh1),
+                        &|l, _| l.im,
+                    )?;
+                    thresholds.push(Crossing {
+                        branch: br.id,
+                        speed_rad_s: ws,
+                        frequency_rad_s: f,
+                        becomes_unstable: d1 < 0.0,
+                        order: 0.0,
+                        resolved: true,
+                    });
+                }
+            }
+            // critical speeds matter for whirls that can resonate: skip heavily damped modes
+            // (ζ > 0.3 at either end), whose frequency may hug k ω without a resonance
+            let zeta = |j: usize| {
+                let (f, d) = (br.frequency_rad_s[j], br.decay_rate_1_s[j]);
+                d.abs() / f.hypot(d).max(1e-300)
+            };
+            if br.direction == Direction::Forward
+                && family(br.kind) == 0
+                && zeta(p - 1) <= 0.3
+                && zeta(p) <= 0.3
+            {
+                for &k in orders {
+                    let g0 = br.frequency_rad_s[p - 1] - k * w0;
+                    let g1 = br.frequency_rad_s[p] - k * w1;
+                    if g0 != 0.0 && g0.signum() != g1.signum() {
+                        if let Some((sh0, sh1)) = start(w0, br.frequency_rad_s[p - 1])? {
+                            let (ws, f) = bisect(
+                                sys,
+                                solver,
+                                br.kind,
+                                br.direction,
+                                (w0, g0, lam(p - 1), sh0),
+                                (w1, g1, lam(p), sh1),
+                                &|l, w| l.re - k * w,
+                            )?;
+                            critical.push(Crossing {
+                                branch: br.id,
+                                speed_rad_s: ws,
+                                frequency_rad_s: f,
+                                becomes_unstable: false,
+                                order: k,
+                                resolved: true,
+                            });
+                        }
+                    }
+                }
+            }
+        }
+    }
+    thresholds.sort_by(|a, b| a.speed_rad_s.total_cmp(&b.speed_rad_s));
+    critical.sort_by(|a, b| a.speed_rad_s.total_cmp(&b.speed_rad_s));
+    c.thresholds = thresholds;
+    c.critical = critical;
+    Ok(())
+}

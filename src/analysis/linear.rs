@@ -1,0 +1,1578 @@
+//! Linearized models about steady spin: matrices, state matrix, whirl speeds.
+//!
+//! About the reference state in which every body spins at the same speed `Ω` about the inertial
+//! `Z` axis, with `X = Y = Z = φx = φy = 0`, the small motion `q = [X, Y, Z, φx, φy, ψ]` per body
+//! (`ψ = θ − Ωt`) obeys
+//!
+//! ```text
+//! M q̈ + (C + G) q̇ + (K + K_c) q = 0
+//! ```
+//!
+//! with the mass matrix `M = diag(m, m, m, J_t, J_t, J_p)` per body, the gyroscopic matrix `G`
+//! (`J_p Ω` between `φx` and `φy`, skew), the stiffness `K` of the springs, the damping `C` of the
+//! dampers, and the circulatory matrix `K_c` that rotating damping produces (`c Ω` times the
+//! skew coupling of the relative displacements: it grows with speed and destabilizes supercritical
+//! whirl). The matrices are built analytically, element by element, from the linearized point
+//! kinematics `δr = δX − [ρ]× δφ`, `δv = δẊ − [ρ]× δφ̇ + Ω (e_z ρᵀ − ρ e_zᵀ) δφ`
+//! (`ρ = R3ᵀ(θ₀) p` the lever arm at the reference, `δφ = (δφx, δφy, δψ)`): a spring adds
+//! `k Dᵀ D` to `K` with `D = J_b − J_a`; a damper adds `c Dᵀ D` to `C` and
+//! `c Dᵀ (V_b − V_a − s Ω [e_z]× D)` to `K_c` (`s = 1` for a damper rotating with a body).
+//!
+//! [`numerical_state_matrix`] instead differentiates the nonlinear right-hand side with the
+//! complex step (exact to rounding); tests require the two routes to agree.
+//!
+//! For axisymmetric systems the lateral motion is also written in complex coordinates,
+//! `z = X + iY`, `φ = φy − iφx` per body, which halves the problem and gives the whirl direction
+//! directly: with `z ∝ e^{iλt}`, `λ = frequency + i·decay rate`, and `Re λ > 0` is forward whirl.
+//! [`ModeSolver`] solves that complex problem where the lateral matrices are isotropic (checked)
+//! and the real lateral problem otherwise, continues the modes along a sweep of speeds
+//! ([`ModeSolver::sweep_at`]) and refines single eigenpairs ([`ModeSolver::refine`]).
+
+use crate::model::body::RigidBody;
+use crate::model::element::Anchor;
+use crate::model::scalar::COMPLEX_STEP;
+use crate::model::system::{Formulation, System, Workspace};
+use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
+use num_complex::Complex64 as C64;
+use std::sync::OnceLock;
+use thiserror::Error;
+
+/// Why a system cannot be linearized in the inertial frame.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum LinearError {
+    /// A body has `Jx ≠ Jy`: its inertia rotates with it and the inertial-frame model is
+    /// time-periodic.
+    #[error("body `{body}` is not axisymmetric (Jx != Jy): the linearization about steady spin is time-periodic in the inertial frame")]
+    NotAxisymmetricBody {
+        /// Body name.
+        body: String,
+    },
+    /// The element layout is not invariant under rotation about the spin axis.
+    #[error("the element layout is not symmetric about the spin axis (the linear matrices change with the spin angle by {rel:.2e} relative)")]
+    NotAxisymmetricLayout {
+        /// Largest relative change between two reference spin angles.
+        rel: f64,
+    },
+    /// The eigenvalue iteration did not converge.
+    #[error("the eigenvalue iteration did not converge")]
+    NoConvergence,
+    /// An element is stretched or moving in the reference state.
+    #[error("element `{element}` is {what} in the reference state of steady spin; the reference is not a steady motion")]
+    NotSteady {
+        /// Element name.
+        element: String,
+        /// "stretched" or "sliding".
+        what: String,
+    },
+}
+
+/// The linearized second-order model at one spin speed.
+#[derive(Clone, Debug)]
+pub struct LinearModel {
+    /// Spin speed, rad/s.
+    pub omega_rad_s: f64,
+    /// Mass matrix.
+    pub m: DMatrix<f64>,
+    /// Gyroscopic matrix (proportional to the speed).
+    pub g: DMatrix<f64>,
+    /// Damping matrix.
+    pub c: DMatrix<f64>,
+    /// Stiffness matrix of the springs.
+    pub k: DMatrix<f64>,
+    /// Circulatory matrix from rotating damping (proportional to the speed).
+    pub kc: DMatrix<f64>,
+    /// Dissipated power as a quadratic form of `x = [q, q̇]`: `P = xᵀ D x`.
+    pub diss: DMatrix<f64>,
+}
+
+fn point_jacobians(
+    sys: &System,
+    a: &Anchor,
+    theta0: f64,
+    omega: f64,
+) -> (DMatrix<f64>, DMatrix<f64>, Vector3<f64>, Vector3<f64>) {
+    let nd = sys.n_dof();
+    let mut j = DMatrix::zeros(3, nd);
+    let mut v = DMatrix::zeros(3, nd);
+    match a {
+        Anchor::Ground(p) => (j, v, *p, Vector3::zeros()),
+        Anchor::Body(b, p) => {
+            let (s, c) = theta0.sin_cos();
+            let rho = Vector3::new(c * p.x - s * p.y, s * p.x + c * p.y, p.z);
+            let base = sys.rest_position(*b);
+            let ez = Vector3::z();
+            let sk = -crate::model::scalar::skew(&rho);
+            let vq: Matrix3<f64> = (ez * rho.transpose() - rho * ez.transpose()) * omega;
+            for r in 0..3 {
+                j[(r, 6 * b + r)] = 1.0;
+                for cidx in 0..3 {
+                    j[(r, 6 * b + 3 + cidx)] = sk[(r, cidx)];
+                    v[(r, 6 * b + 3 + cidx)] = vq[(r, cidx)];
+                }
+            }
+            (j, v, base + rho, omega * ez.cross(&(base + rho)))
+        }
+    }
+}
+
+impl LinearModel {
+    /// Builds the matrices analytically at spin speed `omega` and reference spin angle `theta0`.
+    pub fn at_angle(sys: &System, omega: f64, theta0: f64) -> Result<Self, LinearError> {
+        let nd = sys.n_dof();
+        let mut m = DMatrix::zeros(nd, nd);
+        let mut g = DMatrix::zeros(nd, nd);
+        for (i, b) in sys.bodies.iter().enumerate() {
+            check_axisymmetric(b)?;
+            let [jt, _, jp] = b.inertia_kg_m2;
+            for r in 0..3 {
+                m[(6 * i + r, 6 * i + r)] = b.mass_kg;
+            }
+            m[(6 * i + 3, 6 * i + 3)] = jt;
+            m[(6 * i + 4, 6 * i + 4)] = jt;
+            m[(6 * i + 5, 6 * i + 5)] = jp;
+            g[(6 * i + 3, 6 * i + 4)] = jp * omega;
+            g[(6 * i + 4, 6 * i + 3)] = -jp * omega;
+        }
+        let mut k = DMatrix::zeros(nd, nd);
+        let mut c = DMatrix::zeros(nd, nd);
+        let mut kc = DMatrix::zeros(nd, nd);
+        let mut diss = DMatrix::zeros(2 * nd, 2 * nd);
+        let tol = 1e-12;
+        for s in &sys.springs {
+            let (ja, _, ra, _) = point_jacobians(sys, &s.a, theta0, omega);
+            let (jb, _, rb, _) = point_jacobians(sys, &s.b, theta0, omega);
+            if (rb - ra).norm() > tol {
+                return Err(LinearError::NotSteady {
+                    element: s.name.clone(),
+                    what: "stretched".into(),
+                });
+            }
+            let d = &jb - &ja;
+            add_outer(&mut k, &d, &d, s.stiffness_n_m);
+        }
+        for dmp in &sys.dampers {
+            let (ja, va, ra, vra) = point_jacobians(sys, &dmp.a, theta0, omega);
+            let (jb, vb, rb, vrb) = point_jacobians(sys, &dmp.b, theta0, omega);
+            let rotating = matches!(dmp.frame, crate::model::element::DampingFrame::Body(_));
+            let slide = if rotating {
+                vrb - vra - omega * Vector3::z().cross(&(rb - ra))
+            } else {
+                vrb - vra
+            };
+            if (rb - ra).norm() > tol || slide.norm() > tol * omega.abs().max(1.0) {
+                return Err(LinearError::NotSteady {
+                    element: dmp.name.clone(),
+                    what: if (rb - ra).norm() > tol {
+                        "stretched".into()
+                    } else {
+                        "sliding".into()
+                    },
+                });
+            }
+            let d = &jb - &ja;
+            add_outer(&mut c, &d, &d, dmp.damping_n_s_m);
+            let mut dq = &vb - &va;
+            if rotating {
+                let ez = crate::model::scalar::skew(&Vector3::z()) * omega;
+                let ezm = DMatrix::from_iterator(3, 3, ez.iter().copied());
+                dq -= ezm * &d;
+            }
+            add_outer(&mut kc, &d, &dq, dmp.damping_n_s_m);
+            let mut w = DMatrix::zeros(3, 2 * nd);
+            w.view_mut((0, 0), (3, nd)).copy_from(&dq);
+            w.view_mut((0, nd), (3, nd)).copy_from(&d);
+            add_outer(&mut diss, &w, &w, dmp.damping_n_s_m);
+        }
+        Ok(Self {
+            omega_rad_s: omega,
+            m,
+            g,
+            c,
+            k,
+            kc,
+            diss,
+        })
+    }
+
+    /// Builds the matrices at spin speed `omega`, checking that they do not depend on the spin
+    /// angle (axisymmetric system).
+    pub fn new(sys: &System, omega: f64) -> Result<Self, LinearError> {
+        let a = Self::at_angle(sys, omega, 0.0)?;
+        let b = Self::at_angle(sys, omega, 0.731)?;
+        let mut rel: f64 = 0.0;
+        for (x, y) in [(&a.k, &b.k), (&a.c, &b.c), (&a.kc, &b.kc)] {
+            let scale = x.amax().max(1e-300);
+            rel = rel.max((x - y).amax() / scale);
+        }
+        if rel > 1e-9 {
+            return Err(LinearError::NotAxisymmetricLayout { rel });
+        }
+        Ok(a)
+    }
+
+    /// The same system at another spin speed: `K` and `C` do not depend on the speed, `G` and
+    /// `K_c` are proportional to it (so one build serves a whole Campbell diagram).
+    pub fn at_speed(&self, omega: f64) -> Self {
+        let r = if self.omega_rad_s != 0.0 {
+            omega / self.omega_rad_s
+        } else {
+            0.0
+        };
+        let nd = self.m.nrows();
+        let mut diss = self.diss.clone();
+        for i in 0..2 * nd {
+            for j in 0..2 * nd {
+                let p = (i < nd) as i32 + (j < nd) as i32;
+                diss[(i, j)] *= r.powi(p);
+            }
+        }
+        Self {
+            omega_rad_s: omega,
+            m: self.m.clone(),
+            g: &self.g * r,
+            c: self.c.clone(),
+            k: self.k.clone(),
+            kc: &self.kc * r,
+            diss,
+        }
+    }
+
+    /// First-order state matrix `A` of `ẋ = A x`, `x = [q, q̇]`.
+    pub fn state_matrix(&self) -> DMatrix<f64> {
+        let n = self.m.nrows();
+        let minv = DMatrix::from_diagonal(&self.m.diagonal().map(|v| 1.0 / v));
+        let mut a = DMatrix::zeros(2 * n, 2 * n);
+        a.view_mut((0, n), (n, n)).fill_with_identity();
+        a.view_mut((n, 0), (n, n))
+            .copy_from(&(-&minv * (&self.k + &self.kc)));
+        a.view_mut((n, n), (n, n))
+            .copy_from(&(-&minv * (&self.c + &self.g)));
+        a
+    }
+}
+
+/// `a += s xᵀ y` for `3 × n` point Jacobians `x`, `y`, over their non-zero columns only (an
+/// element touches at most two bodies, so this is `O(1)` instead of `O(n²)` per element).
+fn add_outer(a: &mut DMatrix<f64>, x: &DMatrix<f64>, y: &DMatrix<f64>, s: f64) {
+    let nz = |m: &DMatrix<f64>| -> Vec<usize> {
+        (0..m.ncols())
+            .filter(|&j| (0..m.nrows()).any(|r| m[(r, j)] != 0.0))
+            .collect()
+    };
+    let (cx, cy) = (nz(x), nz(y));
+    for &p in &cx {
+        for &q in &cy {
+            let dot: f64 = (0..x.nrows()).map(|r| x[(r, p)] * y[(r, q)]).sum();
+            a[(p, q)] += dot * s;
+        }
+    }
+}
+
+fn check_axisymmetric(b: &RigidBody) -> Result<(), LinearError> {
+    if b.is_axisymmetric() {
+        Ok(())
+    } else {
+        Err(LinearError::NotAxisymmetricBody {
+            body: b.name.clone(),
+        })
+    }
+}
+
+/// The reference state of steady spin at `omega` (system layout, `θ = θ₀`).
+pub fn reference_state(sys: &System, omega: f64, theta0: f64) -> Vec<f64> {
+    let nd = sys.n_dof();
+    let mut y = vec![0.0; sys.state_len()];
+    for i in 0..sys.n_bodies() {
+        let r = sys.rest_position(i);
+        y[6 * i] = r.x;
+        y[6 * i + 1] = r.y;
+        y[6 * i + 2] = r.z;
+        y[6 * i + 5] = theta0;
+        y[nd + 6 * i + 5] = omega;
+    }
+    y
+}
+
+/// State matrix of the nonlinear (or semi-linearized) model differentiated numerically at the
+/// steady-spin reference by the complex step: `A_ij = Im f_i(y + i h e_j) / h`, `h = 1e-30`.
+/// The dissipated-work component is dropped.
+pub fn numerical_state_matrix(sys: &System, form: Formulation, omega: f64) -> DMatrix<f64> {
+    let y0 = reference_state(sys, omega, 0.0);
+    let n = 2 * sys.n_dof();
+    let mut a = DMatrix::zeros(n, n);
+    let mut ws = Workspace::<C64>::new(sys.n_bodies());
+    let mut dy = vec![C64::new(0.0, 0.0); y0.len()];
+    for j in 0..n {
+        let mut y: Vec<C64> = y0.iter().map(|&v| C64::new(v, 0.0)).collect();
+        y[j].im = COMPLEX_STEP;
+        sys.rhs(form, &y, &mut dy, None, &mut ws);
+        for i in 0..n {
+            a[(i, j)] = dy[i].im / COMPLEX_STEP;
+        }
+    }
+    a
+}
+
+/// Converts an eigenvalue `s` of `ẋ = A x` to the paper's whirl speed `λ = Im s − i Re s`.
+pub fn whirl_speed(s: C64) -> C64 {
+    C64::new(s.im, -s.re)
+}
+
+/// Eigenvalues of a real matrix.
+pub fn eigenvalues(a: &DMatrix<f64>) -> Vec<C64> {
+    crate::numerics::linalg::real_eigenvalues_faer(a).expect("eigenvalue iteration converged")
+}
+
+/// The kind of a mode.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ModeKind {
+    /// Lateral translation of the centres of mass (in complex coordinates).
+    Translational,
+    /// Tilt of the spin axes (in complex coordinates).
+    Rotational,
+    /// Motion along the spin axis.
+    Axial,
+    /// Twist about the spin axis.
+    Torsional,
+}
+
+impl ModeKind {
+    /// Lower-case name, as written in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            ModeKind::Translational => "translational",
+            ModeKind::Rotational => "rotational",
+            ModeKind::Axial => "axial",
+            ModeKind::Torsional => "torsional",
+        }
+    }
+}
+
+/// Whirl direction.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Direction {
+    /// Same sense as the spin.
+    Forward,
+    /// Against the spin.
+    Backward,
+    /// Axial and torsional modes (no whirl).
+    None,
+}
+
+impl Direction {
+    /// Lower-case name, as written in reports (`none` for axial and torsional modes).
+    pub fn name(self) -> &'static str {
+        match self {
+            Direction::Forward => "forward",
+            Direction::Backward => "backward",
+            Direction::None => "none",
+        }
+    }
+}
+
+/// One mode of the linearized system.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+pub struct Mode {
+    /// Whirl speed `λ`: frequency (rad/s; sign = direction for lateral modes).
+    pub frequency_rad_s: f64,
+    /// Decay rate (1/s); negative grows (unstable).
+    pub decay_rate_1_s: f64,
+    /// Damping ratio `Im λ / |λ|`.
+    pub damping_ratio: f64,
+    /// Kind.
+    pub kind: ModeKind,
+    /// Direction.
+    pub direction: Direction,
+    /// Share of the mode's kinetic energy in relative motion between bodies (0: the bodies move
+    /// as one rigid body).
+    pub relative_share: f64,
+    /// Complex mode shape (displacement part) in the mode's own coordinates
+    /// (`z_i` and `φ_i` per body for lateral modes; `Z_i` or `ψ_i` otherwise).
+    #[serde(skip)]
+    pub shape: Vec<C64>,
+}
+
+/// All modes at one speed, rigid-body (zero) eigenvalues apart.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+pub struct ModeSet {
+    /// Spin speed, rad/s.
+    pub speed_rad_s: f64,
+    /// Modes with non-zero eigenvalue, sorted by kind then frequency.
+    pub modes: Vec<Mode>,
+    /// Count of zero (rigid-body) eigenvalues per kind: lateral (complex), axial, torsional.
+    pub rigid_body: RigidCounts,
+}
+
+/// Numbers of zero eigenvalues.
+#[derive(Clone, Copy, Debug, Default, serde::Serialize, serde::Deserialize)]
+pub struct RigidCounts {
+    /// Lateral (complex formulation: each counts one complex zero).
+    pub lateral: usize,
+    /// Axial.
+    pub axial: usize,
+    /// Torsional.
+    pub torsional: usize,
+}
+
+/// Eigenvector of the real matrix `a` for eigenvalue `s` by complex inverse iteration.
+fn eigvec(a: &DMatrix<f64>, s: C64) -> Vec<C64> {
+    let n = a.nrows();
+    let scale = a.amax().max(1.0);
+    let shift = s + C64::new(1e-11 * scale, 1e-11 * scale);
+    let mut b = a.map(|v| C64::new(v, 0.0));
+    for i in 0..n {
+        b[(i, i)] -= shift;
+    }
+    let lu = b.lu();
+    let mut x = DVector::from_fn(n, |i, _| {
+        C64::new(1.0 + 0.1 * i as f64, 0.3 - 0.01 * i as f64)
+    });
+    for _ in 0..3 {
+        match lu.solve(&x) {
+            Some(y) => {
+                let nrm = y.iter().map(|v| v.norm_sqr()).sum::<f64>().sqrt();
+                if nrm == 0.0 || !nrm.is_finite() {
+                    break;
+                }
+                x = y / C64::new(nrm, 0.0);
+            }
+            None => break,
+        }
+    }
+    x.iter().copied().collect()
+}
+
+/// Coordinate `k` (0..6) of body `b` in the full model.
+fn coord(b: usize, k: usize) -> usize {
+    6 * b + k
+}
+
+/// In the real lateral formulation a circular whirl whose forward and backward images coincide
+/// (non-gyroscopic isotropic modes) gives a double eigenvalue whose eigenvectors mix the
+/// co-rotating (`z`) and counter-rotating (`w`) components arbitrarily. For every cluster of
+/// equal eigenvalues this keeps the independent co-rotating projections
+/// (`X' = (X + iY)/2, Y' = −iX'`, `φy' = (φy − iφx)/2, φx' = iφy'`), one per whirl.
+fn split_degenerate(
+    idx: &[usize],
+    masses: &[f64],
+    eig: Vec<C64>,
+    vecs: Vec<Vec<C64>>,
+    nb: usize,
+) -> (Vec<C64>, Vec<Vec<C64>>) {
+    let scale = eig.iter().map(|v| v.norm()).fold(0.0, f64::max).max(1.0);
+    let pos = |c: usize| idx.iter().position(|&x| x == c);
+    let i = C64::new(0.0, 1.0);
+    let project = |v: &[C64]| -> Vec<C64> {
+        let mut u = v.to_vec();
+        for b in 0..idx.iter().map(|c| c / 6).max().map_or(0, |m| m + 1) {
+            if let (Some(ix), Some(iy), Some(ipx), Some(ipy)) =
+                (pos(6 * b), pos(6 * b + 1), pos(6 * b + 3), pos(6 * b + 4))
+            {
+                let x = (v[ix] + i * v[iy]) * 0.5;
+                let py = (v[ipy] - i * v[ipx]) * 0.5;
+                u[ix] = x;
+                u[iy] = -i * x;
+                u[ipy] = py;
+                u[ipx] = i * py;
+            }
+        }
+        u
+    };
+    let dot =
+        |a: &[C64], b: &[C64]| -> C64 { (0..nb).map(|j| a[j].conj() * b[j] * masses[j]).sum() };
+    let (mut e_out, mut v_out) = (Vec::new(), Vec::new());
+    let mut taken = vec![false; eig.len()];
+    for k in 0..eig.len() {
+        if taken[k] {
+            continue;
+        }
+        // zero (rigid-body) eigenvalues are counted, not classified: leave them as they are
+        let g: Vec<usize> = if eig[k].norm() < 1e-7 * scale {
+            vec![k]
+        } else {
+            (k..eig.len())
+                .filter(|&j| !taken[j] && (eig[j] - eig[k]).norm() <= 1e-7 * scale)
+                .collect()
+        };
+        for &j in &g {
+            taken[j] = true;
+        }
+        if g.len() == 1 {
+            e_out.push(eig[g[0]]);
+            v_out.push(vecs[g[0]].clone());
+            continue;
+        }
+        let mut basis: Vec<Vec<C64>> = Vec::new();
+        for &j in &g {
+            let v = &vecs[j];
+            let n0 = dot(v, v).re.sqrt();
+            let mut u = project(v);
+            for q in &basis {
+                let c = dot(q, &u) / dot(q, q);
+                for (x, y) in u.iter_mut().zip(q) {
+                    *x -= c * y;
+                }
+            }
+            if dot(&u, &u).re.sqrt() > 0.1 * n0 {
+                basis.push(u);
+            }
+        }
+        for u in basis {
+            e_out.push(eig[g[0]]);
+            let mut full = u;
+            full.resize(vecs[g[0]].len(), C64::new(0.0, 0.0));
+            v_out.push(full);
+        }
+    }
+    (e_out, v_out)
+}
+
+/// Share of a block eigenvector's kinetic energy in motion relative to the bodies' weighted
+/// mean, for coordinates `idx` with masses `m`, grouped by coordinate kind `kinds`.
+fn relative_share(v: &[C64], m: &[f64], kinds: &[usize]) -> f64 {
+    // per coordinate kind: total mass and mass-weighted mean
+    let mut msum = [0.0; 6];
+    let mut mean = [C64::new(0.0, 0.0); 6];
+    for ((&k, &mi), &vi) in kinds.iter().zip(m).zip(v) {
+        msum[k] += mi;
+        mean[k] += vi * mi;
+    }
+    for k in 0..6 {
+        if msum[k] > 0.0 {
+            mean[k] /= msum[k];
+        }
+    }
+    let (mut tot, mut rel) = (0.0, 0.0);
+    for ((&k, &mi), &vi) in kinds.iter().zip(m).zip(v) {
+        tot += mi * vi.norm_sqr();
+        rel += mi * (vi - mean[k]).norm_sqr();
+    }
+    if tot > 0.0 {
+        rel / tot
+    } else {
+        0.0
+    }
+}
+
+/// Whirl speeds and modes of an axisymmetric system at spin speed `omega`.
+///
+/// The linearized system splits into lateral (`X, Y, φx, φy`), axial (`Z`) and torsional (`ψ`)
+/// sub-problems (checked). Where the lateral matrices are isotropic (each commutes with the
+/// quarter turn `(X, Y) → (−Y, X)`, `(φx, φy) → (−φy, φx)` applied to every body: axisymmetric
+/// bodies and an axisymmetric element layout, checked), the lateral problem is solved in the
+/// complex coordinates `z = (X + iY)/√2`, `φ = (φy − iφx)/√2` of each body: half the dimension
+/// of the real lateral problem, every circular whirl once, `λ = Im s − i Re s` and `Re λ > 0` for
+/// forward whirl. Otherwise the real lateral problem is solved: its eigenvalues come in
+/// conjugate pairs, the two members being one circular whirl seen in `z` and in its conjugate,
+/// and keeping the member whose eigenvector lives in the co-rotating components gives the same
+/// spectrum (tested). At standstill the lateral problem is that of one plane (`X, φy`), whose
+/// spectrum is the complex one. Axial and torsional modes keep `Re λ ≥ 0`.
+pub fn modes(sys: &System, omega: f64) -> Result<ModeSet, LinearError> {
+    let lm = LinearModel::new(sys, omega)?;
+    modes_of(sys, &lm, omega)
+}
+
+/// As [`modes`], for given matrices.
+pub fn modes_of(sys: &System, lm: &LinearModel, omega: f64) -> Result<ModeSet, LinearError> {
+    ModeSolver::new(sys, lm, LateralPath::Auto).solve(omega, 1.0, None)
+}
+
+/// As [`modes_of`], with the lateral problem always in the real formulation (conjugate images
+/// dropped), even where the complex coordinates apply; it must give the same modes (tested).
+pub fn modes_real_lateral(
+    sys: &System,
+    lm: &LinearModel,
+    omega: f64,
+) -> Result<ModeSet, LinearError> {
+    ModeSolver::new(sys, lm, LateralPath::Real).solve(omega, 1.0, None)
+}
+
+/// As [`modes_of`], always in the general real formulation on all coordinates (the one used
+/// when lateral, axial and torsional motions are coupled); for decoupled systems at non-zero
+/// speed it must give the same modes as the block formulation (tested).
+pub fn modes_general(sys: &System, lm: &LinearModel, omega: f64) -> Result<ModeSet, LinearError> {
+    ModeSolver::new(sys, lm, LateralPath::General).solve(omega, 1.0, None)
+}
+
+/// How [`ModeSolver`] formulates the lateral motion.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LateralPath {
+    /// Complex coordinates where the lateral matrices are isotropic, the real lateral problem
+    /// otherwise; the general formulation when the motions are coupled.
+    Auto,
+    /// The real lateral problem even where the complex coordinates apply.
+    Real,
+    /// The general real formulation on all coordinates.
+    General,
+}
+
+/// At which speeds a block is solved.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Use {
+    Rest,
+    Spinning,
+    Always,
+}
+
+/// One sub-problem `(s² M + s (C + r G) + K + r K_c) u = 0` in its own coordinates: real
+/// model coordinates `idx`, or (`complex`) the co-rotating complex coordinates of the lateral
+/// coordinates `idx`, two per body. The matrices are kept mass-normalized,
+/// `M^{-1/2} (·) M^{-1/2}` (`M` is diagonal), so that translations and tilts, whose stiffnesses
+/// differ by the squares of the lever arms, come out alike in size: this balancing keeps the
+/// rounding error of the eigenvalues at `ε` times the largest frequency squared instead of the
+/// largest entry of `M⁻¹K`.
+#[derive(Debug)]
+struct Block {
+    /// 0 lateral, 1 axial, 2 torsional, 3 all coordinates.
+    family: usize,
+    idx: Vec<usize>,
+    complex: bool,
+    when: Use,
+    /// Square roots of the diagonal of the mass matrix.
+    sqrt_m: Vec<f64>,
+    /// Velocity scale of the state `[M^{1/2} u, M^{1/2} u̇ / w0]`: the square root of the
+    /// largest entry of the normalized stiffness, rad/s.
+    w0: f64,
+    c: DMatrix<C64>,
+    g: DMatrix<C64>,
+    k: DMatrix<C64>,
+    kc: DMatrix<C64>,
+    /// Lower and upper bandwidths of the block's matrices.
+    band: (usize, usize),
+    /// The modes, for a block whose matrices do not depend on the speed (`G = K_c = 0`).
+    cache: Option<OnceLock<Result<BlockModes, LinearError>>>,
+}
+
+#[derive(Clone, Debug)]
+struct BlockModes {
+    modes: Vec<Mode>,
+    /// Zero (rigid-body) eigenvalues by family (lateral ones as in the complex formulation).
+    zeros: RigidCounts,
+}
+
+/// The eigenpairs of the complex lateral sub-problem carried from one speed of a sweep to the
+/// next by [`ModeSolver::sweep_at`].
+#[derive(Clone, Debug, Default)]
+pub struct Sweep {
+    /// Speed factor of the last solve.
+    r: f64,
+    /// Non-zero eigenvalues, mass-normalized displacements and the rates of change of the
+    /// eigenvalues with the speed factor.
+    pairs: Vec<(C64, Vec<C64>, C64)>,
+    /// Zero (rigid-body) eigenvalues.
+    zeros: usize,
+    /// Speeds solved by continuation.
+    pub continued: usize,
+    /// Speeds solved by a dense eigen-solve.
+    pub dense: usize,
+}
+
+/// The sub-problems of one linear model, split once and solved at any speed: the speed enters
+/// through a factor `r` on `G` and `K_c` (as in [`LinearModel::at_speed`]), so a Campbell
+/// diagram prepares its blocks once. Sub-problems that do not depend on the speed (axial and
+/// torsional motion with rotating damping) are solved once and reused.
+#[derive(Debug)]
+pub struct ModeSolver {
+    n: usize,
+    path: LateralPath,
+    lm: LinearModel,
+    blocks: Vec<Block>,
+    /// Positions of the non-zero entries of `K`, `K_c`, `C` or `G` that couple lateral, axial
+    /// and torsional coordinates.
+    cross: Vec<(usize, usize)>,
+}
+
+/// Quarter turn about the spin axis on the lateral coordinates `(X, Y, φx, φy)` of a body, row
+/// `i`: `(Rv)_i = sign · v_partner`.
+fn quarter_turn(i: usize) -> (usize, f64) {
+    match i % 4 {
+        0 | 2 => (i + 1, -1.0),
+        _ => (i - 1, 1.0),
+    }
+}
+
+/// Whether the real lateral matrix `a` (coordinates `(X, Y, φx, φy)` per body) commutes with
+/// the quarter turn, to rounding.
+fn isotropic(a: &DMatrix<f64>) -> bool {
+    let scale = a.amax();
+    if scale == 0.0 {
+        return true;
+    }
+    let n = a.nrows();
+    for i in 0..n {
+        let (pi, si) = quarter_turn(i);
+        for j in 0..n {
+            let (pj, sj) = quarter_turn(j);
+            let ra = si * a[(pi, j)];
+            let ar = -sj * a[(i, pj)];
+            if (ra - ar).abs() > 1e-12 * scale {
+                return false;
+            }
+        }
+    }
+    true
+}
+
+/// Entries of the co-rotating basis vector `p` (complex coordinate `z` or `φ` of body `p / 2`)
+/// in the real lateral coordinates: `(row, value)` twice.
+fn corotating(p: usize) -> [(usize, C64); 2] {
+    let h = std::f64::consts::FRAC_1_SQRT_2;
+    let b = p / 2;
+    if p % 2 == 0 {
+        [(4 * b, C64::new(h, 0.0)), (4 * b + 1, C64::new(0.0, -h))]
+    } else {
+        [(4 * b + 2, C64::new(0.0, h)), (4 * b + 3, C64::new(h, 0.0))]
+    }
+}
+
+/// `Eᴴ A E` for the co-rotating basis `E` of the real lateral coordinates.
+fn to_complex(a: &DMatrix<f64>) -> DMatrix<C64> {
+    let nc = a.nrows() / 2;
+    DMatrix::from_fn(nc, nc, |p, q| {
+        let mut s = C64::new(0.0, 0.0);
+        for (i, ei) in corotating(p) {
+            for (j, ej) in corotating(q) {
+                s += ei.conj() * a[(i, j)] * ej;
+            }
+        }
+        s
+    })
+}
+
+/// Real lateral shape `E u` of a complex-coordinate shape `u`.
+fn complex_to_real(u: &[C64]) -> Vec<C64> {
+    let mut v = vec![C64::new(0.0, 0.0); 2 * u.len()];
+    for (p, &up) in u.iter().enumerate() {
+        for (i, e) in corotating(p) {
+            v[i] += e * up;
+        }
+    }
+    v
+}
+
+/// Complex-coordinate shape `Eᴴ v` of a real lateral shape `v`.
+fn real_to_complex(v: &[C64]) -> Vec<C64> {
+    (0..v.len() / 2)
+        .map(|p| corotating(p).iter().map(|&(i, e)| e.conj() * v[i]).sum())
+        .collect()
+}
+
+fn to_c(a: &DMatrix<f64>) -> DMatrix<C64> {
+    a.map(|v| C64::new(v, 0.0))
+}
+
+impl Block {
+    fn new(lm: &LinearModel, family: usize, idx: Vec<usize>, complex: bool, when: Use) -> Self {
+        let conv = |a: &DMatrix<f64>| {
+            let a = sub(a, &idx);
+            if complex {
+                to_complex(&a)
+            } else {
+                to_c(&a)
+            }
+        };
+        let (c, g, k, kc) = (conv(&lm.c), conv(&lm.g), conv(&lm.k), conv(&lm.kc));
+        let sqrt_m: Vec<f64> = if complex {
+            idx.iter()
+                .step_by(2)
+                .map(|&i| lm.m[(i, i)].sqrt())
+                .collect()
+        } else {
+            idx.iter().map(|&i| lm.m[(i, i)].sqrt()).collect()
+        };
+        let norm = |a: DMatrix<C64>| {
+            DMatrix::from_fn(a.nrows(), a.ncols(), |i, j| {
+                a[(i, j)] / (sqrt_m[i] * sqrt_m[j])
+            })
+        };
+        let (c, g, k, kc) = (norm(c), norm(g), norm(k), norm(kc));
+        let kmax = k
+            .iter()
+            .chain(kc.iter())
+            .fold(0.0, |a: f64, z| a.max(z.norm()));
+        let w0 = if kmax > 0.0 { kmax.sqrt() } else { 1.0 };
+        let band = crate::numerics::linalg::bandwidths(&[&c, &g, &k, &kc]);
+
+        let fixed = g.iter().chain(kc.iter()).all(|z| *z == C64::new(0.0, 0.0));
+        Self {
+            family,
+            idx,
+            complex,
+            when,
+            sqrt_m,
+            w0,
+            c,
+            g,
+            k,
+            kc,
+            band,
+            cache: fixed.then(OnceLock::new),
+        }
+    }
+
+    /// `(C + r G, K + r K_c)`.
+    fn damping_stiffness(&self, r: f64) -> (DMatrix<C64>, DMatrix<C64>) {
+        (
+            &self.c + &self.g * C64::new(r, 0.0),
+            &self.k + &self.kc * C64::new(r, 0.0),
+        )
+    }
+
+    /// Masses of the block's real coordinates (the lateral ones for a complex block).
+    fn real_masses(&self, lm: &LinearModel) -> Vec<f64> {
+        self.idx.iter().map(|&i| lm.m[(i, i)]).collect()
+    }
+
+    /// The modes at speed factor `r` by a dense eigen-solve (once, for a speed-independent
+    /// block).
+    fn modes(
+        &self,
+        lm: &LinearModel,
+        n: usize,
+        omega: f64,
+        r: f64,
+    ) -> Result<BlockModes, LinearError> {
+        let solve = || {
+            let (eig, vecs) = self.dense_pairs(r)?;
+            Ok(self.classify(lm, n, omega, eig, vecs))
+        };
+        match &self.cache {
+            Some(cell) => cell.get_or_init(solve).clone(),
+            None => solve(),
+        }
+    }
+
+    /// All eigenpairs of the balanced state matrix `[[0, w0 I], [−E/w0, −D]]` of
+    /// `x = [M^{1/2} u, M^{1/2} u̇ / w0]` by a dense eigen-solve: the eigenvalues and the
+    /// (mass-normalized) displacement parts of the eigenvectors.
+    fn dense_pairs(&self, r: f64) -> Result<(Vec<C64>, Vec<Vec<C64>>), LinearError> {
+        let (d, e) = self.damping_stiffness(r);
+        let nb = self.sqrt_m.len();
+        let w0 = self.w0;
+        let mut a = DMatrix::<C64>::zeros(2 * nb, 2 * nb);
+        for i in 0..nb {
+            a[(i, nb + i)] = C64::new(w0, 0.0);
+            for j in 0..nb {
+                a[(nb + i, j)] = -e[(i, j)] / w0;
+                a[(nb + i, nb + j)] = -d[(i, j)];
+            }
+        }
+        let (eig, vecs) = if self.complex {
+            crate::numerics::linalg::complex_eigen(&a).ok_or(LinearError::NoConvergence)?
+        } else {
+            crate::numerics::linalg::real_eigen(&a.map(|z| z.re))
+                .ok_or(LinearError::NoConvergence)?
+        };
+        Ok((
+            eig,
+            vecs.into_iter()
+                .map(|mut v| {
+                    v.truncate(nb);
+                    v
+                })
+                .collect(),
+        ))
+    }
+
+    /// The modes of eigenpairs (eigenvalues `s` of `ẋ = A x`, mass-normalized displacements).
+    fn classify(
+        &self,
+        lm: &LinearModel,
+        n: usize,
+        omega: f64,
+        eig: Vec<C64>,
+        vecs: Vec<Vec<C64>>,
+    ) -> BlockModes {
+        let nb = self.sqrt_m.len();
+        // displacement part of an eigenvector in model units
+        let unscale =
+            |x: Vec<C64>| -> Vec<C64> { (0..nb).map(|i| x[i] / self.sqrt_m[i]).collect() };
+        let idx = &self.idx;
+        let masses = self.real_masses(lm);
+        let kinds: Vec<usize> = idx.iter().map(|&i| i % 6).collect();
+        let mut out = BlockModes {
+            modes: Vec::new(),
+            zeros: RigidCounts::default(),
+        };
+        let vecs: Vec<Vec<C64>> = vecs.into_iter().map(unscale).collect();
+        let (eig, vecs) = if !self.complex && (self.family == 0 && omega != 0.0 || self.family == 3)
+        {
+            split_degenerate(idx, &masses, eig, vecs, idx.len())
+        } else {
+            (eig, vecs)
+        };
+        let scale = eig.iter().map(|v| v.norm()).fold(0.0, f64::max).max(1.0);
+        let general = self.family == 3;
+        // the real lateral problem sees every circular whirl twice (in `z` and its conjugate)
+        let real_pairs = !self.complex && (omega != 0.0 || general);
+        for (s, u) in eig.into_iter().zip(vecs) {
+            let v: Vec<C64> = if self.complex {
+                complex_to_real(&u[..nb])
+            } else {
+                u[..nb].to_vec()
+            };
+            // family of this mode: the block's, or (general formulation) the dominant one
+            let family = if !general {
+                self.family
+            } else {
+                let e = |k: &[usize]| -> f64 {
+                    idx.iter()
+                        .enumerate()
+                        .filter(|(_, &c)| k.contains(&(c % 6)))
+                        .map(|(j, _)| masses[j] * v[j].norm_sqr())
+                        .sum()
+                };
+                let f = [e(&[0, 1, 3, 4]), e(&[2]), e(&[5])];
+                (0..3).max_by(|a, b| f[*a].total_cmp(&f[*b])).unwrap()
+            };
+            if s.norm() < 1e-7 * scale {
+                match family {
+                    0 => out.zeros.lateral += 1,
+                    1 => out.zeros.axial += 1,
+                    _ => out.zeros.torsional += 1,
+                }
+                continue;
+            }
+            let l = whirl_speed(s);
+            let (kind, direction) = if family == 0 {
+                let (mut tr, mut rot) = (0.0, 0.0);
+                for (j, &c) in idx.iter().enumerate() {
+                    let e = masses[j] * v[j].norm_sqr();
+                    match c % 6 {
+                        0 | 1 => tr += e,
+                        3 | 4 => rot += e,
+                        _ => {}
+                    }
+                }
+                if real_pairs && counter_rotating(idx, n, &masses, &v) {
+                    continue; // the conjugate image of a circular whirl
+                }
+                (
+                    if tr >= rot {
+                        ModeKind::Translational
+                    } else {
+                        ModeKind::Rotational
+                    },
+                    if l.re >= 0.0 {
+                        Direction::Forward
+                    } else {
+                        Direction::Backward
+                    },
+                )
+            } else {
+                if l.re < 0.0 {
+                    continue;
+                }
+                (
+                    if family == 1 {
+                        ModeKind::Axial
+                    } else {
+                        ModeKind::Torsional
+                    },
+                    Direction::None,
+                )
+            };
+            out.modes.push(Mode {
+                frequency_rad_s: l.re,
+                decay_rate_1_s: l.im,
+                damping_ratio: l.im / l.norm(),
+                kind,
+                direction,
+                relative_share: relative_share(&v, &masses, &kinds),
+                shape: v,
+            });
+        }
+        if real_pairs {
+            out.zeros.lateral /= 2;
+        }
+        out
+    }
+}
+
+/// A block's quadratic at one speed: the mass-normalized `D = C + r G` and `E = K + r K_c` in
+/// band storage.
+#[derive(Debug)]
+struct Pencil {
+    d: crate::numerics::linalg::Band,
+    e: crate::numerics::linalg::Band,
+    dmax: f64,
+    emax: f64,
+}
+
+impl Block {
+    fn pencil(&self, r: f64) -> Pencil {
+        let n = self.sqrt_m.len();
+        let (kl, ku) = self.band;
+        let d = crate::numerics::linalg::Band::from_fn(n, kl, ku, |i, j| {
+            self.c[(i, j)] + self.g[(i, j)] * r
+        });
+        let e = crate::numerics::linalg::Band::from_fn(n, kl, ku, |i, j| {
+            self.k[(i, j)] + self.kc[(i, j)] * r
+        });
+        let (dmax, emax) = (d.amax(), e.amax());
+        Pencil { d, e, dmax, emax }
+    }
+
+    /// All eigenpairs at speed factor `r`, continued from those of `sw` (a nearby speed): each
+    /// non-zero eigenvalue predicted from its rate of change and refined with its eigenvector
+    /// ([`Block::refine_pair`]). The continued set is accepted only if every pair converged,
+    /// stays clear of zero (`|s| ≥ 1e-7 max|s|`, the rigid-body threshold), no two coincide
+    /// (`|s_i − s_j| ≥ 1e-8 max|s|`) and their sum, with the zeros of the last dense solve,
+    /// is the trace of the state matrix (`−tr D`, to 1e-9): then they are distinct eigenvalues
+    /// of the right number, the whole spectrum. Otherwise (and at the first speed) a dense
+    /// eigen-solve. Returns the eigenvalues and displacements as [`Block::dense_pairs`], zeros
+    /// included.
+    fn continued_pairs(
+        &self,
+        r: f64,
+        sw: &mut Sweep,
+    ) -> Result<(Vec<C64>, Vec<Vec<C64>>), LinearError> {
+        let nb = self.sqrt_m.len();
+        let zero = C64::new(0.0, 0.0);
+        let with_zeros = |sw: &Sweep| {
+            let eig: Vec<C64> = sw
+                .pairs
+                .iter()
+                .map(|p| p.0)
+                .chain(std::iter::repeat_n(zero, sw.zeros))
+                .collect();
+            let vecs: Vec<Vec<C64>> = sw
+                .pairs
+                .iter()
+                .map(|p| p.1.clone())
+                .chain(std::iter::repeat_n(vec![zero; nb], sw.zeros))
+                .collect();
+            (eig, vecs)
+        };
+        if !sw.pairs.is_empty() && r != sw.r {
+            let p = self.pencil(r);
+            let dr = r - sw.r;
+            let mut next = Vec::with_capacity(sw.pairs.len());
+            for (s, x, ds) in &sw.pairs {
+                match self.refine_pair(&p, s + ds * dr, x) {
+                    Some((t, y)) => next.push((t, y, (t - s) / dr)),
+                    None => break,
+                }
+            }
+            if next.len() == sw.pairs.len() && complete(&next, &p) {
+                sw.r = r;
+                sw.pairs = next;
+                sw.continued += 1;
+                return Ok(with_zeros(sw));
+            }
+        }
+        let (eig, vecs) = self.dense_pairs(r)?;
+        let scale = eig.iter().map(|v| v.norm()).fold(0.0, f64::max).max(1.0);
+        sw.r = r;
+        sw.zeros = eig.iter().filter(|s| s.norm() < 1e-7 * scale).count();
+        sw.pairs = eig
+            .iter()
+            .zip(&vecs)
+            .filter(|(s, _)| s.norm() >= 1e-7 * scale)
+            .map(|(s, v)| (*s, v.clone(), zero))
+            .collect();
+        sw.dense += 1;
+        Ok((eig, vecs))
+    }
+
+    /// One eigenpair of the balanced state matrix `[[0, w0 I], [−E/w0, −D]]` near `sigma0`,
+    /// from the (mass-normalized) displacement `start`: three steps of inverse iteration at the
+    /// shift `sigma0`, then Rayleigh quotient steps (the shift updated to the quotient
+    /// `θ = σ + 1/(xᴴ y)`, `y = (A − σ)⁻¹ x`), until the backward error of the eigenpair,
+    /// `|x − (θ − σ) y| / (|y| |A|)`, is at rounding level (1e-13). `(A − σ)⁻¹` is applied through one band LU
+    /// of `Q(σ)`: `Q(σ) y₁ = −w0 x₂ − (D + σ) x₁`, `y₂ = (x₁ + σ y₁) / w0`. Returns the
+    /// eigenvalue `s` and the normalized displacement part, or `None` without convergence.
+    fn refine_pair(&self, p: &Pencil, sigma0: C64, start: &[C64]) -> Option<(C64, Vec<C64>)> {
+        use crate::numerics::linalg::BandLu;
+        let nb = self.sqrt_m.len();
+        let w0 = self.w0;
+        let nrm = |x: &[C64]| x.iter().map(|v| v.norm_sqr()).sum::<f64>().sqrt();
+        let mut sigma = sigma0;
+        let mut x: Vec<C64> = start
+            .iter()
+            .copied()
+            .chain(start.iter().map(|v| v * sigma / w0))
+            .collect();
+        let n0 = nrm(&x);
+        if n0 == 0.0 || !n0.is_finite() {
+            return None;
+        }
+        x.iter_mut().for_each(|v| *v /= n0);
+        let mut lu = BandLu::quadratic(&p.d, &p.e, sigma)?;
+        let mut prev = sigma;
+        let mut dx = vec![C64::new(0.0, 0.0); nb];
+        let mut y = vec![C64::new(0.0, 0.0); 2 * nb];
+        // size of the balanced state matrix [[0, w0 I], [−E/w0, −D]]
+        let anorm = w0.max(p.dmax).max(p.emax / w0);
+        p.d.mul(&x[..nb], &mut dx);
+        for it in 0..30 {
+            // dx = D x₁ here
+            let (x1, x2) = x.split_at(nb);
+            for i in 0..nb {
+                y[i] = -(x2[i] * w0 + dx[i] + x1[i] * sigma);
+            }
+            lu.solve_in_place(&mut y[..nb]);
+            for i in 0..nb {
+                y[nb + i] = (x1[i] + sigma * y[i]) / w0;
+            }
+            let xy: C64 = x.iter().zip(&y).map(|(a, b)| a.conj() * b).sum();
+            let ny = nrm(&y);
+            if xy.norm() == 0.0 || ny == 0.0 || !ny.is_finite() {
+                return None;
+            }
+            let theta = sigma + C64::new(1.0, 0.0) / xy;
+            if !(theta.re.is_finite() && theta.im.is_finite()) {
+                return None;
+            }
+            // backward error of (θ, y/|y|) for the state matrix, without a product by it:
+            // (A − θ) y = x − (θ − σ) y
+            let inv = C64::new(1.0, 0.0) / xy;
+            let res = x
+                .iter()
+                .zip(&y)
+                .map(|(a, b)| (a - b * inv).norm_sqr())
+                .sum::<f64>()
+                .sqrt()
+                / ny;
+            let berr = res / anorm;
+            for (a, b) in x.iter_mut().zip(&y) {
+                *a = b / ny;
+            }
+            // near the rigid-body zeros (`|θ| ≪ w0`) the residual does not see the
+            // rigid-body part of the iterate, which biases the quotient: there the quotient
+            // itself must settle too
+            let t = theta.norm();
+            let step = (theta - prev).norm();
+            prev = theta;
+            if berr <= 1e-13 && (t >= 1e-2 * w0 || step <= 1e-12 * w0) {
+                return Some((theta, x[..nb].to_vec()));
+            }
+            p.d.mul(&x[..nb], &mut dx);
+            if it >= 2 {
+                sigma = theta;
+                if !lu.refactor_quadratic(&p.d, &p.e, sigma) {
+                    return None;
+                }
+            }
+        }
+        None
+    }
+}
+
+/// Whether continued eigenpairs are the whole non-zero spectrum (see
+/// [`Block::continued_pairs`]).
+fn complete(pairs: &[(C64, Vec<C64>, C64)], p: &Pencil) -> bool {
+    let scale = pairs.iter().map(|q| q.0.norm()).fold(1.0, f64::max);
+    if pairs.iter().any(|q| q.0.norm() < 1e-7 * scale) {
+        return false;
+    }
+    let mut s: Vec<C64> = pairs.iter().map(|q| q.0).collect();
+    s.sort_by(|a, b| a.re.total_cmp(&b.re));
+    let tol = 1e-8 * scale;
+    for i in 0..s.len() {
+        for t in &s[i + 1..] {
+            if t.re - s[i].re >= tol {
+                break;
+            }
+            if (t - s[i]).norm() < tol {
+                return false;
+            }
+        }
+    }
+    let sum: C64 = s.iter().sum();
+    let abs: f64 = s.iter().map(|v| v.norm()).sum();
+    let trace: C64 = (0..p.d.n()).map(|i| -p.d.get(i, i)).sum();
+    (sum - trace).norm() <= 1e-9 * abs.max(1.0)
+}
+
+/// Whether an eigenvector of the real lateral problem lives mostly in the counter-rotating
+/// components (`X − iY`, `φy + iφx`): the conjugate image of a circular whirl.
+fn counter_rotating(idx: &[usize], n: usize, masses: &[f64], v: &[C64]) -> bool {
+    let i = C64::new(0.0, 1.0);
+    let pos = |c: usize| idx.iter().position(|&x| x == c).unwrap();
+    let (mut zp, mut wp) = (0.0, 0.0);
+    for b in 0..n {
+        let (ix, iy, ipx, ipy) = (pos(6 * b), pos(6 * b + 1), pos(6 * b + 3), pos(6 * b + 4));
+        let z = v[ix] + i * v[iy];
+        let w = v[ix] - i * v[iy];
+        let pz = v[ipy] - i * v[ipx];
+        let pw = v[ipy] + i * v[ipx];
+        zp += masses[ix] * z.norm_sqr() + masses[ipx] * pz.norm_sqr();
+        wp += masses[ix] * w.norm_sqr() + masses[ipx] * pw.norm_sqr();
+    }
+    wp > zp
+}
+
+impl ModeSolver {
+    /// Prepares the sub-problems of `lm` (matrices of `sys`).
+    pub fn new(sys: &System, lm: &LinearModel, path: LateralPath) -> Self {
+        let n = sys.n_bodies();
+        let lat: Vec<usize> = (0..n)
+            .flat_map(|b| [0, 1, 3, 4].map(|k| coord(b, k)))
+            .collect();
+        let ax: Vec<usize> = (0..n).map(|b| coord(b, 2)).collect();
+        let tor: Vec<usize> = (0..n).map(|b| coord(b, 5)).collect();
+        let plane: Vec<usize> = (0..n).flat_map(|b| [0, 4].map(|k| coord(b, k))).collect();
+        let complex = path == LateralPath::Auto
+            && [&lm.c, &lm.g, &lm.k, &lm.kc]
+                .iter()
+                .all(|a| isotropic(&sub(a, &lat)));
+        let blocks = if path == LateralPath::General {
+            vec![Block::new(lm, 3, (0..6 * n).collect(), false, Use::Always)]
+        } else {
+            vec![
+                Block::new(lm, 0, plane, false, Use::Rest),
+                Block::new(lm, 0, lat, complex, Use::Spinning),
+                Block::new(lm, 1, ax, false, Use::Always),
+                Block::new(lm, 2, tor, false, Use::Always),
+            ]
+        };
+        // entries that couple lateral, axial and torsional coordinates
+        let group = |c: usize| match c % 6 {
+            0 | 1 | 3 | 4 => 0,
+            2 => 1,
+            _ => 2,
+        };
+        let cross = (0..6 * n)
+            .flat_map(|i| (0..6 * n).map(move |j| (i, j)))
+            .filter(|&(i, j)| {
+                group(i) != group(j)
+                    && [&lm.k, &lm.kc, &lm.c, &lm.g]
+                        .iter()
+                        .any(|a| a[(i, j)] != 0.0)
+            })
+            .collect();
+        Self {
+            n,
+            path,
+            lm: lm.clone(),
+            blocks,
+            cross,
+        }
+    }
+
+    /// Speed factor on `G` and `K_c` at spin speed `omega` (the prepared model's matrices are
+    /// those of its own speed).
+    fn factor(&self, omega: f64) -> f64 {
+        if self.lm.omega_rad_s != 0.0 {
+            omega / self.lm.omega_rad_s
+        } else {
+            0.0
+        }
+    }
+
+    /// The modes at spin speed `omega` (as [`modes_of`] of [`LinearModel::at_speed`]).
+    pub fn at_speed(&self, omega: f64) -> Result<ModeSet, LinearError> {
+        self.solve(omega, self.factor(omega), None)
+    }
+
+    /// The modes at spin speed `omega`, the next speed of a sweep: the eigenpairs of the
+    /// complex lateral sub-problem are continued from the previous speed of `sweep`
+    /// (each refined by inverse iteration from its predicted value,
+    /// the set accepted only if complete), the other sub-problems solved as in
+    /// [`ModeSolver::at_speed`]. Gives the modes of [`ModeSolver::at_speed`] (tested).
+    pub fn sweep_at(&self, omega: f64, sweep: &mut Sweep) -> Result<ModeSet, LinearError> {
+        self.solve(omega, self.factor(omega), Some(sweep))
+    }
+
+    /// The modes with `G` and `K_c` scaled by `r`, labelled with speed `omega`.
+    fn solve(
+        &self,
+        omega: f64,
+        r: f64,
+        mut sweep: Option<&mut Sweep>,
+    ) -> Result<ModeSet, LinearError> {
+        let n = self.n;
+        let mut out = ModeSet {
+            speed_rad_s: omega,
+            modes: Vec::new(),
+            rigid_body: RigidCounts::default(),
+        };
+        let mut add = |bm: BlockModes| {
+            out.modes.extend(bm.modes);
+            out.rigid_body.lateral += bm.zeros.lateral;
+            out.rigid_body.axial += bm.zeros.axial;
+            out.rigid_body.torsional += bm.zeros.torsional;
+        };
+        // Decoupled (the usual axisymmetric case): three sub-problems. Coupled (an element
+        // layout that couples lateral, axial and torsional motion): the general real
+        // formulation on all coordinates, each mode classified by where its kinetic energy is.
+        if self.path != LateralPath::General && self.coupling(r) > 1e-10 {
+            let all = Block::new(&self.lm, 3, (0..6 * n).collect(), false, Use::Always);
+            add(all.modes(&self.lm, n, omega, r)?);
+        } else {
+            for b in &self.blocks {
+                let used = match b.when {
+                    Use::Always => true,
+                    Use::Rest => omega == 0.0,
+                    Use::Spinning => omega != 0.0,
+                };
+                if !used {
+                    continue;
+                }
+                match sweep.as_deref_mut() {
+                    Some(sw) if b.complex && b.cache.is_none() => {
+                        let (eig, vecs) = b.continued_pairs(r, sw)?;
+                        add(b.classify(&self.lm, n, omega, eig, vecs));
+                    }
+                    _ => add(b.modes(&self.lm, n, omega, r)?),
+                }
+            }
+        }
+        out.modes.sort_by(|a, b| {
+            (a.kind as u8, a.frequency_rad_s)
+                .partial_cmp(&(b.kind as u8, b.frequency_rad_s))
+                .unwrap_or(std::cmp::Ordering::Equal)
+        });
+        Ok(out)
+    }
+
+    /// Largest coupling (relative) between the lateral, axial and torsional coordinates of
+    /// `K + r K_c` and `C + r G`.
+    fn coupling(&self, r: f64) -> f64 {
+        if self.cross.is_empty() {
+            return 0.0;
+        }
+        let lm = &self.lm;
+        let mut worst: f64 = 0.0;
+        for (a, b) in [(&lm.k, &lm.kc), (&lm.c, &lm.g)] {
+            let scale = a
+                .iter()
+                .zip(b.iter())
+                .fold(0.0, |m: f64, (x, y)| m.max((x + r * y).abs()));
+            let cross = self.cross.iter().fold(0.0, |m: f64, &(i, j)| {
+                m.max((a[(i, j)] + r * b[(i, j)]).abs())
+            });
+            worst = worst.max(cross / scale.max(1e-300));
+        }
+        worst
+    }
+
+    /// Refines one mode at spin speed `omega` from an approximate whirl speed `lambda` and
+    /// shape (in the coordinates of [`Mode::shape`]; lateral shapes in `(X, Y, φx, φy)` per
+    /// body), without solving the whole eigenproblem (shifted inverse
+    /// and Rayleigh quotient iteration on the sub-problem that holds the mode, through band LU
+    /// factorizations of its quadratic). It converges to the eigenvalue nearest the shift, so
+    /// the caller checks the result (by MAC). Returns the whirl speed and the shape; `None` at
+    /// standstill, in the general formulation or without convergence.
+    pub fn refine(
+        &self,
+        omega: f64,
+        kind: ModeKind,
+        lambda: C64,
+        shape: &[C64],
+    ) -> Option<(C64, Vec<C64>)> {
+        let r = self.factor(omega);
+        if omega == 0.0 || self.path == LateralPath::General || self.coupling(r) > 1e-10 {
+            return None;
+        }
+        let family = match kind {
+            ModeKind::Translational | ModeKind::Rotational => 0,
+            ModeKind::Axial => 1,
+            ModeKind::Torsional => 2,
+        };
+        let b = self
+            .blocks
+            .iter()
+            .find(|b| b.family == family && b.when != Use::Rest)?;
+        let start: Vec<C64> = if b.complex {
+            real_to_complex(shape)
+        } else {
+            shape.to_vec()
+        };
+        if start.len() != b.sqrt_m.len() {
+            return None;
+        }
+        let start: Vec<C64> = start.iter().zip(&b.sqrt_m).map(|(u, s)| u * s).collect();
+        let p = b.pencil(r);
+        let (s, x1) = b.refine_pair(&p, C64::new(-lambda.im, lambda.re), &start)?;
+        let u: Vec<C64> = x1.iter().zip(&b.sqrt_m).map(|(x, s)| x / s).collect();
+        let v = if b.complex { complex_to_real(&u) } else { u };
+        Some((whirl_speed(s), v))
+    }
+}
+
+/// Undamped natural frequencies at standstill of each kind, rad/s (non-zero, ascending): the
+/// square roots of the positive eigenvalues of `M⁻¹K` on the lateral plane (`X, φy`, split into
+/// translational and rotational by the mode shape), axial (`Z`) and torsional (`ψ`) coordinates.
+pub fn natural_frequencies(sys: &System) -> Result<Vec<(ModeKind, f64)>, LinearError> {
+    let lm = LinearModel::new(sys, 0.0)?;
+    let n = sys.n_bodies();
+    let plane: Vec<usize> = (0..n).flat_map(|b| [0, 4].map(|k| coord(b, k))).collect();
+    let ax: Vec<usize> = (0..n).map(|b| coord(b, 2)).collect();
+    let tor: Vec<usize> = (0..n).map(|b| coord(b, 5)).collect();
+    let mut out = Vec::new();
+    for (family, idx) in [(0, plane), (1, ax), (2, tor)] {
+        let m = sub(&lm.m, &idx);
+        let k = sub(&lm.k, &idx);
+        let minv = DMatrix::from_diagonal(&m.diagonal().map(|v| 1.0 / v));
+        let a = &minv * &k;
+        let (vals, vecs) =
+            crate::numerics::linalg::real_eigen(&a).ok_or(LinearError::NoConvergence)?;
+        let scale = vals
+            .iter()
+            .map(|v| v.norm())
+            .fold(0.0, f64::max)
+            .max(1e-300);
+        for (mu, v) in vals.into_iter().zip(vecs) {
+            if mu.re <= 1e-9 * scale {
+                continue;
+            }
+            let kind = match family {
+                0 => {
+                    let (mut tr, mut rot) = (0.0, 0.0);
+                    for (j, &c) in idx.iter().enumerate() {
+                        let e = m[(j, j)] * v[j].norm_sqr();
+                        if c % 6 < 3 {
+                            tr += e;
+                        } else {
+                            rot += e;
+                        }
+                    }
+                    if tr >= rot {
+                        ModeKind::Translational
+                    } else {
+                        ModeKind::Rotational
+                    }
+                }
+                1 => ModeKind::Axial,
+                _ => ModeKind::Torsional,
+            };
+            out.push((kind, mu.re.sqrt()));
+        }
+    }
+    out.sort_by(|a, b| (a.0 as u8, a.1).partial_cmp(&(b.0 as u8, b.1)).unwrap());
+    Ok(out)
+}
+
+/// Undamped critical speeds: spin speeds ω at which a forward lateral whirl speed equals ω.
+///
+/// In complex coordinates the undamped lateral equation is `M z̈ + ω G₁ ż + K z = 0` with
+/// `G₁ = −i J_p` on each tilt coordinate. Setting `λ = ω` gives `(K − ω² M_eff) x = 0` with
+/// `M_eff = diag(m, J_t − J_p)` per body: the positive eigenvalues `ω²` of `M_eff⁻¹ K` (zero ones
+/// are rigid-body motions). Returns (kind of the critical mode, speed), ascending.
+pub fn critical_speeds(sys: &System) -> Result<Vec<(ModeKind, f64)>, LinearError> {
+    critical_speeds_order(sys, 1.0)
+}
+
+/// Undamped critical speeds for excitation order `k`: spin speeds ω at which a lateral whirl
+/// speed equals `k ω` (`k = 1`: synchronous forward whirl; negative `k`: backward). With
+/// `λ = kω` the undamped complex equation becomes `(K − ω² (k² M − k J_p-terms)) x = 0`, i.e.
+/// `M_eff = diag(k² m, k² J_t − k J_p)` per body.
+pub fn critical_speeds_order(
+    sys: &System,
+    k_order: f64,
+) -> Result<Vec<(ModeKind, f64)>, LinearError> {
+    let mut undamped = sys.clone();
+    undamped.dampers.clear();
+    let l1 = LinearModel::new(&undamped, 0.0)?;
+    let n = sys.n_bodies();
+    // lateral complex coordinates: (X, Y) → z; (φy, −φx) → φ; the real X-plane block suffices
+    // for an isotropic layout: K_lat = K restricted to (X, φy) of every body.
+    let idx: Vec<usize> = (0..n)
+        .map(|b| 6 * b)
+        .chain((0..n).map(|b| 6 * b + 4))
+        .collect();
+    let k = sub(&l1.k, &idx);
+    let mut meff = DMatrix::<f64>::zeros(2 * n, 2 * n);
+    for (j, b) in sys.bodies.iter().enumerate() {
+        let [jt, _, jp] = b.inertia_kg_m2;
+        meff[(j, j)] = k_order * k_order * b.mass_kg;
+        meff[(n + j, n + j)] = k_order * k_order * jt - k_order * jp;
+    }
+    let mut out = Vec::new();
+    if (0..2 * n).any(|i| meff[(i, i)].abs() < 1e-12 * meff[(i, i)].abs().max(1.0)) {
+        // J_t = J_p: that tilt never becomes critical; drop it from the pencil
+        let keep: Vec<usize> = (0..2 * n)
+            .filter(|&i| meff[(i, i)].abs() >= 1e-12)
+            .collect();
+        let k2 = sub(&k, &keep);
+        let m2 = sub(&meff, &keep);
+        return Ok(crit_from(&k2, &m2, &keep, n));
+    }
+    out.extend(crit_from(&k, &meff, &(0..2 * n).collect::<Vec<_>>(), n));
+    Ok(out)
+}
+
+fn sub(a: &DMatrix<f64>, idx: &[usize]) -> DMatrix<f64> {
+    DMatrix::from_fn(idx.len(), idx.len(), |r, c| a[(idx[r], idx[c])])
+}
+
+fn crit_from(
+    k: &DMatrix<f64>,
+    meff: &DMatrix<f64>,
+    keep: &[usize],
+    n: usize,
+) -> Vec<(ModeKind, f64)> {
+    let minv = DMatrix::from_diagonal(&meff.diagonal().map(|v| 1.0 / v));
+    let a = &minv * k;
+    let scale = a.amax().max(1e-300);
+    let mut out = Vec::new();
+    for mu in eigenvalues(&a) {
+        if mu.re <= 1e-9 * scale || mu.im.abs() > 1e-9 * mu.norm() {
+            continue;
+        }
+        let v = eigvec(&a, mu);
+        let (mut tr, mut rot) = (0.0, 0.0);
+        for (j, &g) in keep.iter().enumerate() {
+            let e = meff[(j, j)].abs() * v[j].norm_sqr();
+            if g < n {
+                tr += e;
+            } else {
+                rot += e;
+            }
+        }
+        let kind = if tr >= rot {
+            ModeKind::Translational
+        } else {
+            ModeKind::Rotational
+        };
+        out.push((kind, mu.re.sqrt()));
+    }
+    out.sort_by(|a, b| a.1.total_cmp(&b.1));
+    out
+}
+
+/// The linearized model as a time-domain [`crate::numerics::integrate::Dynamics`] in the system's state
+/// layout `[q, q̇, W]`: the spin angles are `θ = Ωt + ψ`, the spin rates `Ω + ψ̇`.
+#[derive(Clone, Debug)]
+pub struct LinearSim {
+    /// The matrices.
+    pub model: LinearModel,
+    a: DMatrix<f64>,
+}
+
+impl LinearSim {
+    /// The linearized `sys` at spin speed `omega`.
+    pub fn new(sys: &System, omega: f64) -> Result<Self, LinearError> {
+        let model = LinearModel::new(sys, omega)?;
+        let a = model.state_matrix();
+        Ok(Self { model, a })
+    }
+}
+
+impl crate::numerics::integrate::Dynamics for LinearSim {
+    fn dim(&self) -> usize {
+        self.a.nrows() + 1
+    }
+    fn rhs(&self, t: f64, y: &[f64], dy: &mut [f64]) {
+        let n2 = self.a.nrows();
+        let nd = n2 / 2;
+        let w = self.model.omega_rad_s;
+        let mut x = DVector::from_column_slice(&y[..n2]);
+        for i in (5..nd).step_by(6) {
+            x[i] -= w * t;
+            x[nd + i] -= w;
+        }
+        let xd = &self.a * &x;
+        for i in 0..n2 {
+            dy[i] = xd[i];
+        }
+        for i in (5..nd).step_by(6) {
+            dy[i] += w;
+        }
+        dy[n2] = (x.transpose() * &self.model.diss * &x)[(0, 0)];
+    }
+}

@@ -1,0 +1,227 @@
+//! `freerotor report`: batch stability studies.
+
+use anyhow::{bail, Context, Result};
+use freerotor::study::{self, Report, Study};
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+
+use crate::Format;
+
+/// Exit status when a required margin fails.
+pub const EXIT_MARGIN_FAIL: i32 = 3;
+
+fn parse_shard(s: &str) -> Result<(usize, usize)> {
+    let (k, n) = s
+        .split_once('/')
+        .with_context(|| format!("--shard {s}: expected K/N, e.g. 1/2"))?;
+    let (k, n): (usize, usize) = (
+        k.trim()
+            .parse()
+            .with_context(|| format!("--shard {s}: K is not a number"))?,
+        n.trim()
+            .parse()
+            .with_context(|| format!("--shard {s}: N is not a number"))?,
+    );
+    if n == 0 || k == 0 || k > n {
+        bail!("--shard {s}: allowed 1 <= K <= N");
+    }
+    Ok((k, n))
+}
+
+fn summary(
+    r: &Report,
+    out: &Path,
+    format: Format,
+    computed: Option<&study::RunSummary>,
+) -> Result<()> {
+    match format {
+        Format::Json => {
+            let v = serde_json::json!({
+                "out": out.display().to_string(),
+                "pass": r.pass,
+                "points": r.points.len(),
+                "run": computed,
+                "margins": r.points.iter().map(|p| serde_json::json!({"label": p.label, "margins": p.margins})).collect::<Vec<_>>(),
+            });
+            println!("{}", serde_json::to_string_pretty(&v)?);
+        }
+        Format::Csv => {
+            println!("point,label,min_decay_rate_1_s,min_damping_ratio,threshold_rad_s,threshold_ratio,pass");
+            for p in &r.points {
+                let m = &p.margins;
+                println!(
+                    "{},\"{}\",{:.9e},{:.9e},{},{},{}",
+                    p.index,
+                    p.label,
+                    m.min_decay_rate_1_s,
+                    m.min_damping_ratio,
+                    m.threshold_rad_s
+                        .map(|x| format!("{x:.9e}"))
+                        .unwrap_or_default(),
+                    m.threshold_ratio
+                        .map(|x| format!("{x:.9e}"))
+                        .unwrap_or_default(),
+                    m.pass
+                );
+            }
+        }
+        Format::Text => {
+            println!("{}", r.study.title);
+            println!(
+                "{:<34} {:>14} {:<26} {:>16} {:>9}  verdict",
+                "point", "decay [1/s]", "weakest mode", "threshold [rad/s]", "ratio"
+            );
+            let none = r.study.requirements == Default::default();
+            for p in &r.points {
+                let m = &p.margins;
+                let verdict = if none {
+                    "-".to_string()
+                } else if m.pass {
+                    "PASS".to_string()
+                } else {
+                    let failed: Vec<&str> = m
+                        .checks
+                        .iter()
+                        .filter(|c| !c.3)
+                        .map(|c| c.0.as_str())
+                        .collect();
+                    format!("FAIL ({})", failed.join(", "))
+                };
+                println!(
+                    "{:<34} {:>+14.5e} {:<26} {:>16} {:>9}  {verdict}",
+                    p.label,
+                    m.min_decay_rate_1_s,
+                    m.weakest_mode,
+                    m.threshold_rad_s
+                        .map(|x| format!("{x:.6}"))
+                        .unwrap_or_else(|| "none".into()),
+                    m.threshold_ratio
+                        .map(|x| format!("{x:.4}"))
+                        .unwrap_or_else(|| "-".into())
+                );
+                if let Some(c) = &m.closed_loop {
+                    println!(
+                        "{:<34} {:>+14.5e} {:<26} closed loop at the operating speed (sampled: {:+.5e})",
+                        "",
+                        c.min_decay_rate_1_s,
+                        c.weakest_mode,
+                        c.sampled_min_decay_rate_1_s
+                    );
+                }
+            }
+            if let Some(c) = computed {
+                println!(
+                    "computed {} points ({} already done, resumed)",
+                    c.computed, c.already_done
+                );
+            }
+            println!("report: {}", out.join("index.html").display());
+        }
+    }
+    Ok(())
+}
+
+/// Runs a study (or the built-in one) into `out`; returns the process exit code.
+pub fn report(
+    study_path: Option<&Path>,
+    out: Option<PathBuf>,
+    shard: Option<&str>,
+    format: Format,
+) -> Result<i32> {
+    let study: Study = match study_path {
+        Some(p) => study::load(p)?,
+        None => study::default_study(),
+    };
+    let out = out.unwrap_or_else(|| {
+        let stem = study_path
+            .and_then(|p| p.file_name())
+            .map(|n| {
+                n.to_string_lossy()
+                    .trim_end_matches(".toml")
+                    .trim_end_matches(".study")
+                    .to_string()
+            })
+            .unwrap_or_else(|| "default_study".into());
+        Path::new("out").join(stem)
+    });
+    let shard = match shard {
+        Some(s) => parse_shard(s)?,
+        None => (1, 1),
+    };
+    let total = study.n_points();
+    eprintln!(
+        "study: {} ({} points x {} speeds) -> {}",
+        study.title,
+        total,
+        study.speeds_rad_s.len(),
+        out.display()
+    );
+    let tty = std::io::stderr().is_terminal();
+    let bar = if tty {
+        let b = indicatif::ProgressBar::new(total as u64);
+        b.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{bar:40.cyan/blue} {pos}/{len} points  {elapsed} (eta {eta})",
+            )
+            .unwrap(),
+        );
+        Some(b)
+    } else {
+        None
+    };
+    let progress = |done: usize, n: usize| match &bar {
+        Some(b) => {
+            b.set_length(n as u64);
+            b.set_position(done as u64);
+        }
+        None => eprintln!("point {done}/{n} done"),
+    };
+    let run = study::run(&study, &out, shard, &progress)?;
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
+    if shard.1 > 1 {
+        eprintln!(
+            "shard {}/{}: {} points here ({} computed, {} resumed); join the shards with `freerotor report merge`",
+            shard.0, shard.1, run.points_in_scope, run.computed, run.already_done
+        );
+        if format == Format::Json {
+            println!("{}", serde_json::to_string_pretty(&run)?);
+        }
+        return Ok(0);
+    }
+    let r = study::collect(std::slice::from_ref(&out))?;
+    study::write_report(&r, &out)?;
+    summary(&r, &out, format, Some(&run))?;
+    Ok(if r.pass { 0 } else { EXIT_MARGIN_FAIL })
+}
+
+/// `freerotor report merge DIR... --out OUT`.
+pub fn merge(dirs: &[PathBuf], out: &Path, format: Format) -> Result<i32> {
+    if dirs.is_empty() {
+        bail!("report merge: give the folders of the shards");
+    }
+    let r = study::collect(dirs)?;
+    std::fs::create_dir_all(out.join("points"))?;
+    // the merged folder is a complete study folder: header and every point
+    for d in dirs {
+        for ent in std::fs::read_dir(d.join("points"))? {
+            let ent = ent?;
+            let name = ent.file_name();
+            let n = name.to_string_lossy();
+            if n.starts_with('p') && n.ends_with(".json") {
+                let dst = out.join("points").join(&name);
+                if !dst.exists() {
+                    freerotor::output::files::write_atomic(&dst, &std::fs::read(ent.path())?)?;
+                }
+            }
+        }
+    }
+    freerotor::output::files::write_atomic(
+        &out.join("study.json"),
+        serde_json::to_string_pretty(&r.study)?.as_bytes(),
+    )?;
+    study::write_report(&r, out)?;
+    summary(&r, out, format, None)?;
+    Ok(if r.pass { 0 } else { EXIT_MARGIN_FAIL })
+}

@@ -1,0 +1,379 @@
+//! Connection elements: isotropic zero-rest-length springs and viscous dampers (Appendix A.2–A.3).
+//!
+//! An element joins two [`Anchor`]s: a point of a body (body axes) or a point of the ground
+//! (inertial axes). The elements are described once here and evaluated by every formulation:
+//!
+//! * **exact** (nonlinear model): the spring potential is eq. (A12), `U = ½ k |P_a − P_b|²`
+//!   (A24 for a ground point); the damper's Rayleigh function is eq. (A31)/(A34),
+//!   `F = ½ c |w|²`, with `w` the relative velocity of the two points *as seen in the frame where
+//!   the dissipation happens*: `w = v_b − v_a` (inertial, A34) or
+//!   `w = v_b − v_a − ω_f × (P_b − P_a)` (rotating with body `f`, A31–A33).
+//!   Generalized forces come from the point kinematics by virtual work, `Q = Jᵀ f`, never from
+//!   the expanded (A13)–(A30).
+//! * **semi-linearized**: for an element between two bodies, the relative pose of body `b` seen
+//!   from the reference body `a` is described by `δ = R_a (X_b − X_a)` and the relative rotation
+//!   vector `s = vee(skew(R_a R_bᵀ))` (exact, frame-invariant functions of the coordinates), and
+//!   the element is linear in these relative coordinates: the spring stretch is
+//!   `d = δ + p_b − p_a + s × p_b`, the rotating damper's velocity `ḋ`. Because `U` and `F` are
+//!   functions of relative quantities only, angular momentum is conserved exactly and the model is
+//!   conservative (damping off) or exactly dissipative (damping on). To first order in the
+//!   relative coordinates it coincides with the exact element; eqs. (16)–(24) are its expansion
+//!   for the Figure 3 layout (checked term by term in `tests/semilinear_paper.rs`).
+
+use crate::model::body::{BodyHandle, Kinematics};
+use crate::model::scalar::{cross, dot, vre, Scalar};
+use nalgebra::{Matrix3, Vector3};
+
+/// One end of an element.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Anchor {
+    /// A point fixed in the inertial frame, inertial coordinates, m.
+    Ground(Vector3<f64>),
+    /// A point of a body, body coordinates, m.
+    Body(BodyHandle, Vector3<f64>),
+}
+
+impl Anchor {
+    /// The body this anchor belongs to, if any.
+    pub fn body(&self) -> Option<BodyHandle> {
+        match self {
+            Anchor::Ground(_) => None,
+            Anchor::Body(b, _) => Some(*b),
+        }
+    }
+    /// The anchor's point (body or inertial coordinates).
+    pub fn point(&self) -> &Vector3<f64> {
+        match self {
+            Anchor::Ground(p) | Anchor::Body(_, p) => p,
+        }
+    }
+}
+
+/// The frame in which a damper dissipates.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DampingFrame {
+    /// Non-rotating damping: relative velocity in the inertial frame (A34–A36).
+    Inertial,
+    /// Rotating damping: relative velocity in the frame of this body (A31–A33).
+    Body(BodyHandle),
+}
+
+/// Isotropic zero-rest-length spring, potential `½ k |P_a − P_b|²`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Spring {
+    /// Element name (for outputs).
+    pub name: String,
+    /// First end.
+    pub a: Anchor,
+    /// Second end.
+    pub b: Anchor,
+    /// Stiffness, N/m.
+    pub stiffness_n_m: f64,
+}
+
+/// Isotropic linear viscous damper, Rayleigh function `½ c |w|²`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Damper {
+    /// Element name (for outputs).
+    pub name: String,
+    /// First end.
+    pub a: Anchor,
+    /// Second end.
+    pub b: Anchor,
+    /// Damping coefficient, N s/m.
+    pub damping_n_s_m: f64,
+    /// Where the dissipation happens.
+    pub frame: DampingFrame,
+}
+
+/// Position, velocity and lever arm (about its body's centre of mass) of an anchor point.
+#[derive(Clone, Copy, Debug)]
+pub struct AnchorState<T: Scalar> {
+    /// Inertial position, m.
+    pub pos: Vector3<T>,
+    /// Inertial velocity, m/s.
+    pub vel: Vector3<T>,
+    /// `Rᵀ p` (zero for ground).
+    pub lever: Vector3<T>,
+}
+
+/// Evaluates an anchor with the bodies' kinematics.
+#[inline]
+pub fn anchor_state<T: Scalar>(a: &Anchor, kin: &[Kinematics<T>]) -> AnchorState<T> {
+    match a {
+        Anchor::Ground(p) => AnchorState {
+            pos: vre(p),
+            vel: Vector3::zeros(),
+            lever: Vector3::zeros(),
+        },
+        Anchor::Body(b, p) => {
+            let (pos, vel, lever) = kin[*b].point(&vre(p));
+            AnchorState { pos, vel, lever }
+        }
+    }
+}
+
+/// Accumulated wrenches (inertial force, torque about the centre of mass) on every body.
+#[derive(Clone, Debug)]
+pub struct Wrenches<T: Scalar> {
+    /// Force on each body, N.
+    pub force: Vec<Vector3<T>>,
+    /// Torque on each body about its centre of mass, N m.
+    pub torque: Vec<Vector3<T>>,
+}
+
+impl<T: Scalar> Wrenches<T> {
+    /// Zero wrenches for `n` bodies.
+    pub fn zeros(n: usize) -> Self {
+        Self {
+            force: vec![Vector3::zeros(); n],
+            torque: vec![Vector3::zeros(); n],
+        }
+    }
+    /// Sets all to zero.
+    pub fn clear(&mut self) {
+        self.force.iter_mut().for_each(|f| *f = Vector3::zeros());
+        self.torque.iter_mut().for_each(|f| *f = Vector3::zeros());
+    }
+    /// Adds force `f` applied at the anchor with lever arm `lever`.
+    #[inline(always)]
+    pub fn add_at(&mut self, body: Option<BodyHandle>, f: &Vector3<T>, lever: &Vector3<T>) {
+        if let Some(b) = body {
+            self.force[b] += f;
+            self.torque[b] += cross(lever, f);
+        }
+    }
+    /// Adds a pure torque.
+    #[inline(always)]
+    pub fn add_torque(&mut self, body: Option<BodyHandle>, t: &Vector3<T>) {
+        if let Some(b) = body {
+            self.torque[b] += t;
+        }
+    }
+}
+
+impl Spring {
+    /// Exact potential energy (A12 / A24), J.
+    pub fn energy<T: Scalar>(&self, kin: &[Kinematics<T>]) -> T {
+        let a = anchor_state(&self.a, kin);
+        let b = anchor_state(&self.b, kin);
+        let d = a.pos - b.pos;
+        T::re(0.5 * self.stiffness_n_m) * dot(&d, &d)
+    }
+
+    /// Adds the exact spring forces to `w`.
+    #[inline]
+    pub fn add_exact<T: Scalar>(&self, kin: &[Kinematics<T>], w: &mut Wrenches<T>) {
+        let a = anchor_state(&self.a, kin);
+        let b = anchor_state(&self.b, kin);
+        let f = (b.pos - a.pos) * T::re(self.stiffness_n_m); // force on a
+        w.add_at(self.a.body(), &f, &a.lever);
+        w.add_at(self.b.body(), &(-f), &b.lever);
+    }
+}
+
+impl Damper {
+    /// The relative velocity `w` of the Rayleigh function and the separation `P_b − P_a`.
+    #[inline]
+    fn exact_w<T: Scalar>(
+        &self,
+        kin: &[Kinematics<T>],
+    ) -> (AnchorState<T>, AnchorState<T>, Vector3<T>, Vector3<T>) {
+        let a = anchor_state(&self.a, kin);
+        let b = anchor_state(&self.b, kin);
+        let d = b.pos - a.pos;
+        let mut w = b.vel - a.vel;
+        if let DampingFrame::Body(f) = self.frame {
+            w -= cross(&kin[f].omega, &d);
+        }
+        (a, b, d, w)
+    }
+
+    /// Exact dissipated power `c |w|²`, W.
+    pub fn power<T: Scalar>(&self, kin: &[Kinematics<T>]) -> T {
+        let (_, _, _, w) = self.exact_w(kin);
+        T::re(self.damping_n_s_m) * dot(&w, &w)
+    }
+
+    /// Exact Rayleigh function `½ c |w|²`.
+    pub fn rayleigh<T: Scalar>(&self, kin: &[Kinematics<T>]) -> T {
+        self.power(kin) * T::re(0.5)
+    }
+
+    /// Adds the exact damper forces `Q = −∂F/∂q̇` to `wr`; returns the dissipated power.
+    #[inline]
+    pub fn add_exact<T: Scalar>(&self, kin: &[Kinematics<T>], wr: &mut Wrenches<T>) -> T {
+        let (a, b, d, w) = self.exact_w(kin);
+        let f = w * T::re(self.damping_n_s_m); // force on a
+        wr.add_at(self.a.body(), &f, &a.lever);
+        wr.add_at(self.b.body(), &(-f), &b.lever);
+        if let DampingFrame::Body(fb) = self.frame {
+            wr.add_torque(Some(fb), &cross(&d, &f));
+        }
+        T::re(self.damping_n_s_m) * dot(&w, &w)
+    }
+}
+
+/// Relative kinematics of body `b` seen from reference body `a` (semi-linearized model).
+#[derive(Clone, Copy, Debug)]
+pub struct Relative<T: Scalar> {
+    /// `δ = R_a (X_b − X_a)`, body-`a` axes.
+    pub delta: Vector3<T>,
+    /// `s = vee(skew(R_a R_bᵀ))`, small relative rotation vector.
+    pub s: Vector3<T>,
+    /// `δ̇`.
+    pub delta_dot: Vector3<T>,
+    /// `ṡ`.
+    pub s_dot: Vector3<T>,
+    /// `M = ½ (tr(R_rel) I − R_rel)` with `ds = M R_a (dθ_b − dθ_a)`.
+    pub m: Matrix3<T>,
+    /// `X_b − X_a`, inertial.
+    pub sep: Vector3<T>,
+}
+
+impl<T: Scalar> Relative<T> {
+    /// Relative kinematics of `kb` with respect to `ka`.
+    #[inline]
+    pub fn new(ka: &Kinematics<T>, kb: &Kinematics<T>) -> Self {
+        let rr = ka.r * kb.r.transpose();
+        let half = T::re(0.5);
+        let s = Vector3::new(
+            (rr[(2, 1)] - rr[(1, 2)]) * half,
+            (rr[(0, 2)] - rr[(2, 0)]) * half,
+            (rr[(1, 0)] - rr[(0, 1)]) * half,
+        );
+        let tr = rr[(0, 0)] + rr[(1, 1)] + rr[(2, 2)];
+        let m = (Matrix3::identity() * tr - rr) * half;
+        let sep = kb.pos - ka.pos;
+        let sep_dot = kb.vel - ka.vel;
+        let delta = ka.r * sep;
+        let delta_dot = ka.r * (sep_dot + cross(&sep, &ka.omega));
+        let s_dot = m * (ka.r * (kb.omega - ka.omega));
+        Self {
+            delta,
+            s,
+            delta_dot,
+            s_dot,
+            m,
+            sep,
+        }
+    }
+
+    /// Linearized separation `d = δ + p_b − p_a + s × p_b` (body-`a` axes) and its rate.
+    #[inline(always)]
+    pub fn stretch(&self, pa: &Vector3<T>, pb: &Vector3<T>) -> (Vector3<T>, Vector3<T>) {
+        (
+            self.delta + pb - pa + cross(&self.s, pb),
+            self.delta_dot + cross(&self.s_dot, pb),
+        )
+    }
+
+    /// Maps `g = ∂Φ/∂d` (body-`a` axes) for a function `Φ(d)` of the linearized separation
+    /// into the wrenches `−∂Φ/∂q` on bodies `a` and `b`.
+    #[inline(always)]
+    pub fn apply(
+        &self,
+        ka: &Kinematics<T>,
+        g: &Vector3<T>,
+        pb: &Vector3<T>,
+        ia: BodyHandle,
+        ib: BodyHandle,
+        w: &mut Wrenches<T>,
+    ) {
+        let g_s = cross(pb, g);
+        let f = ka.r.transpose() * g;
+        let h = ka.r.transpose() * (self.m.transpose() * g_s);
+        w.force[ia] += f;
+        w.force[ib] -= f;
+        w.torque[ia] += cross(&self.sep, &f) + h;
+        w.torque[ib] -= h;
+    }
+}
+
+/// The reference and other body of a body–body element in the semi-linearized model, with
+/// their points: the reference is the body the damper rotates with, else anchor `a`.
+fn semi_roles(
+    a: &Anchor,
+    b: &Anchor,
+    frame: Option<DampingFrame>,
+) -> Option<(BodyHandle, Vector3<f64>, BodyHandle, Vector3<f64>)> {
+    match (a, b) {
+        (Anchor::Body(ia, pa), Anchor::Body(ib, pb)) => {
+            if let Some(DampingFrame::Body(f)) = frame {
+                if f == *ib && f != *ia {
+                    return Some((*ib, *pb, *ia, *pa));
+                }
+            }
+            Some((*ia, *pa, *ib, *pb))
+        }
+        _ => None,
+    }
+}
+
+impl Spring {
+    /// Semi-linearized potential; ground springs stay exact.
+    pub fn energy_semi<T: Scalar>(&self, kin: &[Kinematics<T>]) -> T {
+        match semi_roles(&self.a, &self.b, None) {
+            None => self.energy(kin),
+            Some((ia, pa, ib, pb)) => {
+                let rel = Relative::new(&kin[ia], &kin[ib]);
+                let (d, _) = rel.stretch(&vre(&pa), &vre(&pb));
+                T::re(0.5 * self.stiffness_n_m) * dot(&d, &d)
+            }
+        }
+    }
+
+    /// Adds the semi-linearized spring forces.
+    #[inline]
+    pub fn add_semi<T: Scalar>(&self, kin: &[Kinematics<T>], w: &mut Wrenches<T>) {
+        match semi_roles(&self.a, &self.b, None) {
+            None => self.add_exact(kin, w),
+            Some((ia, pa, ib, pb)) => {
+                let rel = Relative::new(&kin[ia], &kin[ib]);
+                let pb = vre(&pb);
+                let (d, _) = rel.stretch(&vre(&pa), &pb);
+                let g = d * T::re(self.stiffness_n_m);
+                rel.apply(&kin[ia], &g, &pb, ia, ib, w);
+            }
+        }
+    }
+}
+
+impl Damper {
+    /// Adds the semi-linearized damper forces; returns the dissipated power. Ground dampers
+    /// and dampers rotating with a third body stay exact.
+    #[inline]
+    pub fn add_semi<T: Scalar>(&self, kin: &[Kinematics<T>], w: &mut Wrenches<T>) -> T {
+        let Some((ia, pa, ib, pb)) = semi_roles(&self.a, &self.b, Some(self.frame)) else {
+            return self.add_exact(kin, w);
+        };
+        let c = T::re(self.damping_n_s_m);
+        let ka = &kin[ia];
+        let rel = Relative::new(ka, &kin[ib]);
+        let pb = vre(&pb);
+        let (d, d_dot) = rel.stretch(&vre(&pa), &pb);
+        match self.frame {
+            DampingFrame::Body(f) if f == ia => {
+                let g = d_dot * c;
+                rel.apply(ka, &g, &pb, ia, ib, w);
+                c * dot(&d_dot, &d_dot)
+            }
+            DampingFrame::Inertial => {
+                // inertial relative velocity: Rᵀ ḋ + ω_a × (Rᵀ d)
+                let rho = ka.r.transpose() * d;
+                let v_in = ka.r.transpose() * d_dot + cross(&ka.omega, &rho);
+                let cv = v_in * c;
+                rel.apply(ka, &(ka.r * cv), &pb, ia, ib, w);
+                w.torque[ia] -= cross(&rho, &cv);
+                c * dot(&v_in, &v_in)
+            }
+            DampingFrame::Body(_) => self.add_exact(kin, w),
+        }
+    }
+
+    /// Semi-linearized dissipated power.
+    pub fn power_semi<T: Scalar>(&self, kin: &[Kinematics<T>]) -> T {
+        let mut scratch = Wrenches::zeros(kin.len());
+        self.add_semi(kin, &mut scratch)
+    }
+}

@@ -1,0 +1,7 @@
+//! The model layer: rigid bodies, connection elements and the systems they form, described once
+//! and evaluated in the nonlinear and semi-linearized formulations.
+
+pub mod body;
+pub mod element;
+pub mod scalar;
+pub mod system;

@@ -1,0 +1,365 @@
+//! A system of rigid bodies joined by springs and dampers, and its right-hand sides.
+//!
+//! The state vector of a system of `n` bodies is `y = [q (6n), q̇ (6n), W]`: the generalized
+//! coordinates of every body (see [`crate::model::body`]), their rates, and the work `W` dissipated by
+//! the dampers since the start (so that `T + U + W` is an invariant of every run).
+
+use crate::model::body::{Kinematics, RigidBody, COORD_NAMES};
+use crate::model::element::{Damper, Spring, Wrenches};
+use crate::model::scalar::Scalar;
+use nalgebra::Vector3;
+
+/// Which equations of motion to evaluate.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Formulation {
+    /// Appendix A in full: large displacements and rotations, spin free to vary.
+    Nonlinear,
+    /// Nonlinear body motion, elements linear in the relative coordinates.
+    SemiLinear,
+}
+
+/// Bodies and connection elements: the one description every model is a view of.
+#[derive(Clone, Debug, Default)]
+pub struct System {
+    /// The rigid bodies.
+    pub bodies: Vec<RigidBody>,
+    /// The springs.
+    pub springs: Vec<Spring>,
+    /// The dampers.
+    pub dampers: Vec<Damper>,
+    /// Positions of the centres of mass in the undeflected reference state, m, inertial (one per
+    /// body; empty means all at the origin). The linearized model is built about this state
+    /// spinning about the Z axis; bodies of a chain sit at different heights along it.
+    pub rest_positions_m: Vec<Vector3<f64>>,
+}
+
+/// Scratch space of one right-hand-side evaluation (allocated once per run).
+#[derive(Clone, Debug)]
+pub struct Workspace<T: Scalar> {
+    kin: Vec<Kinematics<T>>,
+    wrench: Wrenches<T>,
+}
+
+impl<T: Scalar> Workspace<T> {
+    /// Workspace for `n` bodies.
+    pub fn new(n: usize) -> Self {
+        let z = [T::re(0.0); 6];
+        Self {
+            kin: vec![Kinematics::new(&z, &z); n],
+            wrench: Wrenches::zeros(n),
+        }
+    }
+}
+
+/// External wrench on one body: force (inertial) and torque about the centre of mass (inertial).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ExternalWrench {
+    /// Force, N, inertial axes.
+    pub force_n: Vector3<f64>,
+    /// Torque about the centre of mass, N m, inertial axes.
+    pub torque_n_m: Vector3<f64>,
+}
+
+impl System {
+    /// Reference position of body `i` (see [`System::rest_positions_m`]).
+    pub fn rest_position(&self, i: usize) -> Vector3<f64> {
+        self.rest_positions_m
+            .get(i)
+            .copied()
+            .unwrap_or_else(Vector3::zeros)
+    }
+
+    /// Number of bodies.
+    pub fn n_bodies(&self) -> usize {
+        self.bodies.len()
+    }
+    /// Number of generalized coordinates (6 per body).
+    pub fn n_dof(&self) -> usize {
+        6 * self.bodies.len()
+    }
+    /// Length of the state vector (`2 n_dof + 1`).
+    pub fn state_len(&self) -> usize {
+        2 * self.n_dof() + 1
+    }
+    /// Index of a body by name.
+    pub fn body_index(&self, name: &str) -> Option<usize> {
+        self.bodies.iter().position(|b| b.name == name)
+    }
+    /// Whether any element is attached to the ground.
+    pub fn is_grounded(&self) -> bool {
+        self.springs
+            .iter()
+            .any(|s| s.a.body().is_none() || s.b.body().is_none())
+            || self
+                .dampers
+                .iter()
+                .any(|s| s.a.body().is_none() || s.b.body().is_none())
+    }
+
+    /// CSV column names of the state (`t` excluded): `<body>.<coord>`, then rates, then `W`.
+    pub fn state_names(&self) -> Vec<String> {
+        let mut v = Vec::with_capacity(self.state_len());
+        for b in &self.bodies {
+            for c in COORD_NAMES {
+                v.push(format!("{}.{}", b.name, c));
+            }
+        }
+        for b in &self.bodies {
+            for c in COORD_NAMES {
+                v.push(format!("{}.{}_dot", b.name, c));
+            }
+        }
+        v.push("dissipated_work".into());
+        v
+    }
+
+    /// Fills the kinematics of every body from `y`.
+    #[inline]
+    fn kinematics<T: Scalar>(&self, y: &[T], ws: &mut Workspace<T>) {
+        let nd = self.n_dof();
+        for i in 0..self.bodies.len() {
+            ws.kin[i] = Kinematics::new(&y[6 * i..6 * i + 6], &y[nd + 6 * i..nd + 6 * i + 6]);
+        }
+    }
+
+    /// Element wrenches at the current kinematics; returns the dissipated power.
+    #[inline]
+    fn element_wrenches<T: Scalar>(&self, form: Formulation, ws: &mut Workspace<T>) -> T {
+        ws.wrench.clear();
+        let mut power = T::re(0.0);
+        match form {
+            Formulation::Nonlinear => {
+                for s in &self.springs {
+                    s.add_exact(&ws.kin, &mut ws.wrench);
+                }
+                for d in &self.dampers {
+                    power += d.add_exact(&ws.kin, &mut ws.wrench);
+                }
+            }
+            Formulation::SemiLinear => {
+                for s in &self.springs {
+                    s.add_semi(&ws.kin, &mut ws.wrench);
+                }
+                for d in &self.dampers {
+                    power += d.add_semi(&ws.kin, &mut ws.wrench);
+                }
+            }
+        }
+        power
+    }
+
+    /// The right-hand side `dy = f(y)`, with optional external wrenches per body.
+    #[inline]
+    pub fn rhs<T: Scalar>(
+        &self,
+        form: Formulation,
+        y: &[T],
+        dy: &mut [T],
+        ext: Option<&[ExternalWrench]>,
+        ws: &mut Workspace<T>,
+    ) {
+        self.kinematics(y, ws);
+        self.rhs_at_kinematics(form, y, dy, ext, ws);
+    }
+
+    /// [`System::rhs`] with the external wrenches computed by `external` from the kinematics of
+    /// `y` (it receives `ext` zeroed), so that the kinematics are evaluated once per call.
+    pub fn rhs_with_external<F>(
+        &self,
+        form: Formulation,
+        y: &[f64],
+        dy: &mut [f64],
+        ext: &mut [ExternalWrench],
+        ws: &mut Workspace<f64>,
+        external: F,
+    ) where
+        F: FnOnce(&[Kinematics<f64>], &mut [ExternalWrench]),
+    {
+        self.kinematics(y, ws);
+        ext.iter_mut().for_each(|e| *e = ExternalWrench::default());
+        external(&ws.kin, ext);
+        self.rhs_at_kinematics(form, y, dy, Some(ext), ws);
+    }
+
+    /// The right-hand side once `ws` holds the kinematics of `y`.
+    #[inline]
+    fn rhs_at_kinematics<T: Scalar>(
+        &self,
+        form: Formulation,
+        y: &[T],
+        dy: &mut [T],
+        ext: Option<&[ExternalWrench]>,
+        ws: &mut Workspace<T>,
+    ) {
+        let nd = self.n_dof();
+        let power = self.element_wrenches(form, ws);
+        if let Some(ext) = ext {
+            for (i, e) in ext.iter().enumerate() {
+                ws.wrench.force[i] += crate::model::scalar::vre(&e.force_n);
+                ws.wrench.torque[i] += crate::model::scalar::vre(&e.torque_n_m);
+            }
+        }
+        dy[..nd].copy_from_slice(&y[nd..2 * nd]);
+        for (i, b) in self.bodies.iter().enumerate() {
+            let q = &y[6 * i..6 * i + 6];
+            let qd = &y[nd + 6 * i..nd + 6 * i + 6];
+            b.accelerations(
+                q,
+                qd,
+                &ws.kin[i],
+                &ws.wrench.force[i],
+                &ws.wrench.torque[i],
+                &mut dy[nd + 6 * i..nd + 6 * i + 6],
+            );
+        }
+        dy[2 * nd] = power;
+    }
+
+    /// Generalized forces of the elements, `Q` (length `n_dof`), at coordinates `q`, rates `qd`.
+    pub fn generalized_forces<T: Scalar>(
+        &self,
+        form: Formulation,
+        q: &[T],
+        qd: &[T],
+        springs: bool,
+        dampers: bool,
+    ) -> Vec<T> {
+        let n = self.bodies.len();
+        let kin: Vec<Kinematics<T>> = (0..n)
+            .map(|i| Kinematics::new(&q[6 * i..6 * i + 6], &qd[6 * i..6 * i + 6]))
+            .collect();
+        let mut w = Wrenches::zeros(n);
+        for s in self.springs.iter().filter(|_| springs) {
+            match form {
+                Formulation::Nonlinear => s.add_exact(&kin, &mut w),
+                Formulation::SemiLinear => s.add_semi(&kin, &mut w),
+            }
+        }
+        for d in self.dampers.iter().filter(|_| dampers) {
+            match form {
+                Formulation::Nonlinear => d.add_exact(&kin, &mut w),
+                Formulation::SemiLinear => d.add_semi(&kin, &mut w),
+            };
+        }
+        let mut out = Vec::with_capacity(6 * n);
+        for (i, k) in kin.iter().enumerate() {
+            out.extend_from_slice(&crate::model::body::generalized_from_wrench(
+                k,
+                &w.force[i],
+                &w.torque[i],
+            ));
+        }
+        out
+    }
+
+    /// Energies at state `y`: (kinetic, potential) in J, for the given formulation.
+    pub fn energies(&self, form: Formulation, y: &[f64]) -> (f64, f64) {
+        let mut ws = Workspace::<f64>::new(self.bodies.len());
+        self.kinematics(y, &mut ws);
+        let t: f64 = self
+            .bodies
+            .iter()
+            .zip(&ws.kin)
+            .map(|(b, k)| b.kinetic_energy(k))
+            .sum();
+        let u: f64 = self
+            .springs
+            .iter()
+            .map(|s| match form {
+                Formulation::Nonlinear => s.energy(&ws.kin),
+                Formulation::SemiLinear => s.energy_semi(&ws.kin),
+            })
+            .sum();
+        (t, u)
+    }
+
+    /// Total angular momentum about the inertial origin, kg m²/s.
+    pub fn angular_momentum(&self, y: &[f64]) -> Vector3<f64> {
+        let mut ws = Workspace::<f64>::new(self.bodies.len());
+        self.kinematics(y, &mut ws);
+        self.bodies
+            .iter()
+            .zip(&ws.kin)
+            .map(|(b, k)| b.angular_momentum(k))
+            .sum()
+    }
+
+    /// Angular momentum about the system's centre of mass, kg m²/s.
+    pub fn angular_momentum_cm(&self, y: &[f64]) -> Vector3<f64> {
+        let nd = self.n_dof();
+        let mut mtot = 0.0;
+        let mut rc = Vector3::zeros();
+        let mut vc = Vector3::zeros();
+        for (i, b) in self.bodies.iter().enumerate() {
+            mtot += b.mass_kg;
+            rc += b.mass_kg * Vector3::new(y[6 * i], y[6 * i + 1], y[6 * i + 2]);
+            vc += b.mass_kg * Vector3::new(y[nd + 6 * i], y[nd + 6 * i + 1], y[nd + 6 * i + 2]);
+        }
+        rc /= mtot;
+        vc /= mtot;
+        self.angular_momentum(y) - mtot * rc.cross(&vc)
+    }
+}
+
+/// A [`System`] in one formulation, as a [`crate::numerics::integrate::Dynamics`] to integrate.
+#[derive(Debug)]
+pub struct Model<'a> {
+    /// The system.
+    pub system: &'a System,
+    /// Nonlinear or semi-linearized.
+    pub form: Formulation,
+    /// Runs stop when any |φy| exceeds this, rad (the coordinates are singular at 90°).
+    pub phi_y_limit_rad: f64,
+    /// Constant external wrenches per body (empty: none).
+    pub external: Vec<ExternalWrench>,
+    pub(crate) ws: std::cell::RefCell<Workspace<f64>>,
+}
+
+impl<'a> Model<'a> {
+    /// The system in formulation `form`, with the default singularity guard of 85°.
+    pub fn new(system: &'a System, form: Formulation) -> Self {
+        Self {
+            system,
+            form,
+            phi_y_limit_rad: 85f64.to_radians(),
+            external: Vec::new(),
+            ws: std::cell::RefCell::new(Workspace::new(system.n_bodies())),
+        }
+    }
+}
+
+/// Invariants and energies of one state.
+#[derive(Clone, Copy, Debug, serde::Serialize)]
+pub struct Diagnostics {
+    /// Kinetic energy, J.
+    pub kinetic_j: f64,
+    /// Potential energy, J.
+    pub potential_j: f64,
+    /// Work dissipated since the start, J.
+    pub dissipated_j: f64,
+    /// Angular momentum about the centre of mass, kg m²/s, inertial axes.
+    pub momentum_cm: [f64; 3],
+}
+
+impl Diagnostics {
+    /// Total energy `T + U`, J.
+    pub fn total_j(&self) -> f64 {
+        self.kinetic_j + self.potential_j
+    }
+}
+
+impl System {
+    /// Energies, dissipated work and angular momentum at state `y` (formulation `form` decides
+    /// the potential: exact or semi-linearized).
+    pub fn diagnostics(&self, form: Formulation, y: &[f64]) -> Diagnostics {
+        let (t, u) = self.energies(form, y);
+        let h = self.angular_momentum_cm(y);
+        Diagnostics {
+            kinetic_j: t,
+            potential_j: u,
+            dissipated_j: y[2 * self.n_dof()],
+            momentum_cm: [h.x, h.y, h.z],
+        }
+    }
+}

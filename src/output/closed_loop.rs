@@ -1,0 +1,116 @@
+//! Files of a closed-loop run: the CSV time history with commands and QP statuses, and the SVG of
+//! the relative whirl, open against closed loop.
+
+use super::files::{trajectory_csv, write_atomic};
+use super::plot::{write_svg, Panel, Series};
+use super::OutputError;
+use crate::control::closed_loop::{
+    relative_lateral_amplitude, relative_tilt_amplitude, ClosedLoopResult,
+};
+use crate::model::system::System;
+use std::path::Path;
+
+/// Writes `<stem>.csv` (state, commands, QP status and solve time per step) and `<stem>.svg`
+/// (relative whirl amplitude of the first damper's bodies, open against closed loop when an
+/// open-loop run is given, and the commands) into `dir`.
+pub fn write_outputs(
+    dir: &Path,
+    stem: &str,
+    sys: &System,
+    closed: &ClosedLoopResult,
+    open: Option<&ClosedLoopResult>,
+    bodies: (usize, usize),
+) -> Result<(), OutputError> {
+    let io = |p: &Path| {
+        let p = p.display().to_string();
+        move |e| OutputError::Io { path: p, source: e }
+    };
+    let mut extra: Vec<(String, Vec<f64>)> = Vec::new();
+    for (j, n) in closed.command_names.iter().enumerate() {
+        extra.push((n.clone(), closed.commands.iter().map(|r| r[j]).collect()));
+    }
+    for (d, pair) in closed.qp_names.chunks(2).enumerate() {
+        extra.push((
+            pair[0].clone(),
+            closed.qp_status.iter().map(|r| r[d]).collect(),
+        ));
+        extra.push((
+            pair[1].clone(),
+            closed.qp_solve_s.iter().map(|r| r[d]).collect(),
+        ));
+    }
+    let csv = trajectory_csv(&closed.traj, &sys.state_names(), &extra);
+    let p = dir.join(format!("{stem}.csv"));
+    write_atomic(&p, csv.as_bytes()).map_err(io(&p))?;
+    let (a, b) = bodies;
+    let mut amp = vec![Series {
+        label: "closed loop".into(),
+        x: closed.traj.t.clone(),
+        y: relative_lateral_amplitude(sys, &closed.traj, a, b),
+        dashed: false,
+    }];
+    let mut tilt = vec![Series {
+        label: "closed loop".into(),
+        x: closed.traj.t.clone(),
+        y: relative_tilt_amplitude(&closed.traj, a, b),
+        dashed: false,
+    }];
+    if let Some(o) = open {
+        amp.push(Series {
+            label: "open loop".into(),
+            x: o.traj.t.clone(),
+            y: relative_lateral_amplitude(sys, &o.traj, a, b),
+            dashed: true,
+        });
+        tilt.push(Series {
+            label: "open loop".into(),
+            x: o.traj.t.clone(),
+            y: relative_tilt_amplitude(&o.traj, a, b),
+            dashed: true,
+        });
+    }
+    let log = |v: Vec<Series>| -> Vec<Series> {
+        v.into_iter()
+            .map(|mut s| {
+                s.y = s.y.iter().map(|v| v.max(1e-300).log10()).collect();
+                s
+            })
+            .collect()
+    };
+    let mut panels = vec![
+        Panel {
+            title: "relative lateral whirl of the centres of mass".into(),
+            x_label: "t [s]".into(),
+            y_label: "log10 amplitude [m]".into(),
+            series: log(amp),
+        },
+        Panel {
+            title: "relative tilt".into(),
+            x_label: "t [s]".into(),
+            y_label: "log10 amplitude [rad]".into(),
+            series: log(tilt),
+        },
+    ];
+    let cmd: Vec<Series> = closed
+        .command_names
+        .iter()
+        .enumerate()
+        .map(|(j, n)| Series {
+            label: n.clone(),
+            x: closed.traj.t.clone(),
+            y: closed.commands.iter().map(|r| r[j]).collect(),
+            dashed: false,
+        })
+        .collect();
+    if !cmd.is_empty() {
+        panels.push(Panel {
+            title: "commands".into(),
+            x_label: "t [s]".into(),
+            y_label: "N, N m".into(),
+            series: cmd,
+        });
+    }
+    let p = dir.join(format!("{stem}.svg"));
+    write_svg(&p, "closed loop against open loop", &panels, 1).map_err(io(&p))?;
+    Ok(())
+}

@@ -1,0 +1,298 @@
+//! Time-domain runs of free rotors with the three models side by side (Figures 4–9).
+//!
+//! Each figure of section 3.2 is a twin-body case with given initial conditions, integrated with
+//! the nonlinear, semi-linearized and linearized models. From each time history freerotor
+//! measures the whirl frequency (the slope of the unwrapped phase of `φ = φy − iφx` of body 1,
+//! about its mean, over the second half of the run, after the relative motion has died out) and
+//! the peak-to-peak amplitude of `φx` of body 1, and records the energies, the dissipated work
+//! and the angular momentum about the centre of mass.
+
+use crate::analysis::linear::{LinearError, LinearSim};
+use crate::model::system::{Formulation, Model, System};
+use crate::numerics::integrate::{integrate, IntegrateError, SimOptions, Trajectory};
+use crate::reference::twin::{initial_state, paper_case, paper_initial_state};
+use thiserror::Error;
+
+/// Errors of a figure run.
+#[derive(Debug, Error)]
+pub enum FigureError {
+    /// Integration failed.
+    #[error(transparent)]
+    Integrate(#[from] IntegrateError),
+    /// The linearized model could not be built.
+    #[error(transparent)]
+    Linear(#[from] LinearError),
+    /// Unknown figure.
+    #[error("unknown figure `{0}` (allowed: fig4 … fig9)")]
+    Unknown(String),
+}
+
+/// One figure of section 3.2.
+#[derive(Clone, Debug)]
+pub struct FigureSpec {
+    /// `fig4` … `fig9`.
+    pub name: String,
+    /// Table 2 case.
+    pub case: usize,
+    /// Initial state.
+    pub y0: Vec<f64>,
+    /// What the paper says about it.
+    pub paper_note: &'static str,
+}
+
+/// The paper's initial conditions for Figures 4–9.
+pub fn spec(name: &str) -> Result<FigureSpec, FigureError> {
+    let (case, y0, note) = match name {
+        "fig4" => (
+            1,
+            paper_initial_state(1),
+            "case 1: whirl at 1436 rad/s (nonlinear, semi-linearized) and 1450 rad/s (linear), \
+             about 0.2 rad peak to peak; relative motion quickly damped",
+        ),
+        "fig5" => (
+            2,
+            paper_initial_state(2),
+            "case 2: decaying whirl, initial peak to peak about 0.2 rad, a beat between two close \
+             frequencies; linear overestimates the frequency by about 1 %",
+        ),
+        "fig6" => {
+            let mut y = paper_initial_state(2);
+            for i in 0..12 {
+                if i % 6 != 5 {
+                    y[i] /= 10.0;
+                    y[12 + i] /= 10.0;
+                }
+            }
+            (
+                2,
+                y,
+                "case 2 with initial conditions divided by 10: peak to peak about 1 deg; the \
+                 nonlinear and semi-linearized energies are very close",
+            )
+        }
+        "fig7" => (
+            3,
+            paper_initial_state(3),
+            "case 3: whirl at about 690 rad/s, peak to peak about 0.2 rad, build-up so slow the \
+             motion looks undamped",
+        ),
+        "fig8" => (
+            4,
+            paper_initial_state(4),
+            "case 4: initial peak to peak about 0.2 rad, growing quickly (unstable)",
+        ),
+        "fig9" => (
+            2,
+            initial_state(0.48, 0.32, -570.0, 1000.0),
+            "case 2 at large amplitude (about 60 deg peak to peak): linear quantitatively wrong, \
+             semi-linearized reliable",
+        ),
+        other => return Err(FigureError::Unknown(other.into())),
+    };
+    Ok(FigureSpec {
+        name: name.into(),
+        case,
+        y0,
+        paper_note: note,
+    })
+}
+
+/// One model's run with its measurements.
+#[derive(Clone, Debug)]
+pub struct ModelRun {
+    /// `nonlinear`, `semi-linear` or `linear`.
+    pub model: &'static str,
+    /// The trajectory.
+    pub traj: Trajectory,
+    /// Measured whirl frequency of body 1, rad/s (positive: forward).
+    pub whirl_rad_s: f64,
+    /// Peak-to-peak amplitude of `φx` of body 1, rad.
+    pub ptp_phi_x1_rad: f64,
+    /// Relative drift of `T + U + W` over the run (not for the linear model).
+    pub energy_drift: Option<f64>,
+    /// Relative drift of the angular momentum vector about the centre of mass.
+    pub momentum_drift: Option<f64>,
+}
+
+/// Whirl frequency of body `b` from the second half of a trajectory: least-squares slope of the
+/// unwrapped phase of `φ − mean φ`, `φ = φy − iφx`.
+pub fn whirl_frequency(traj: &Trajectory, b: usize) -> f64 {
+    let n = traj.t.len();
+    let from = n / 2;
+    let (mut mr, mut mi) = (0.0, 0.0);
+    for y in &traj.y[from..] {
+        mr += y[6 * b + 4];
+        mi -= y[6 * b + 3];
+    }
+    let cnt = (n - from) as f64;
+    mr /= cnt;
+    mi /= cnt;
+    let mut phase = Vec::with_capacity(n - from);
+    let mut prev: Option<f64> = None;
+    let mut acc = 0.0;
+    for y in &traj.y[from..] {
+        let p = (-y[6 * b + 3] - mi).atan2(y[6 * b + 4] - mr);
+        if let Some(q) = prev {
+            let mut d = p - q;
+            while d > std::f64::consts::PI {
+                d -= 2.0 * std::f64::consts::PI;
+            }
+            while d < -std::f64::consts::PI {
+                d += 2.0 * std::f64::consts::PI;
+            }
+            acc += d;
+        }
+        prev = Some(p);
+        phase.push(acc);
+    }
+    let ts = &traj.t[from..];
+    let tm = ts.iter().sum::<f64>() / cnt;
+    let pm = phase.iter().sum::<f64>() / cnt;
+    let (mut num, mut den) = (0.0, 0.0);
+    for (t, p) in ts.iter().zip(&phase) {
+        num += (t - tm) * (p - pm);
+        den += (t - tm) * (t - tm);
+    }
+    num / den
+}
+
+fn drifts(sys: &System, form: Formulation, traj: &Trajectory) -> (f64, f64) {
+    let d0 = sys.diagnostics(form, &traj.y[0]);
+    let e0 = d0.total_j() + d0.dissipated_j;
+    let h0 = nalgebra::Vector3::from(d0.momentum_cm);
+    let (mut de, mut dh): (f64, f64) = (0.0, 0.0);
+    for y in &traj.y {
+        let d = sys.diagnostics(form, y);
+        de = de.max(((d.total_j() + d.dissipated_j) - e0).abs() / e0.abs());
+        dh = dh.max((nalgebra::Vector3::from(d.momentum_cm) - h0).norm() / h0.norm());
+    }
+    (de, dh)
+}
+
+/// Runs `sys` from `y0` in the three models. The linear model is linearized at the mean initial
+/// spin speed.
+pub fn run_three(
+    sys: &System,
+    y0: &[f64],
+    opts: &SimOptions,
+    phi_y_limit_rad: f64,
+) -> Result<Vec<ModelRun>, FigureError> {
+    let nd = sys.n_dof();
+    let omega =
+        (0..sys.n_bodies()).map(|i| y0[nd + 6 * i + 5]).sum::<f64>() / sys.n_bodies() as f64;
+    let mut out = Vec::new();
+    for (name, form) in [
+        ("nonlinear", Some(Formulation::Nonlinear)),
+        ("semi-linear", Some(Formulation::SemiLinear)),
+        ("linear", None),
+    ] {
+        let traj = match form {
+            Some(f) => {
+                let mut m = Model::new(sys, f);
+                m.phi_y_limit_rad = phi_y_limit_rad;
+                integrate(&m, 0.0, y0, opts)?
+            }
+            None => integrate(&LinearSim::new(sys, omega)?, 0.0, y0, opts)?,
+        };
+        let (e, h) = match form {
+            Some(f) => {
+                let (e, h) = drifts(sys, f, &traj);
+                (Some(e), Some(h))
+            }
+            None => (None, None),
+        };
+        let phix: Vec<f64> = traj.y.iter().map(|y| y[3]).collect();
+        let ptp = phix.iter().cloned().fold(f64::NEG_INFINITY, f64::max)
+            - phix.iter().cloned().fold(f64::INFINITY, f64::min);
+        out.push(ModelRun {
+            model: name,
+            whirl_rad_s: whirl_frequency(&traj, 0),
+            ptp_phi_x1_rad: ptp,
+            energy_drift: e,
+            momentum_drift: h,
+            traj,
+        });
+    }
+    Ok(out)
+}
+
+/// Integration settings of the figure runs: 0.1 s, output every 10 µs, rtol 1e-10.
+pub fn figure_options() -> SimOptions {
+    SimOptions {
+        duration_s: 0.1,
+        sample_dt_s: 1e-5,
+        rtol: 1e-10,
+        atol: 1e-13,
+        ..Default::default()
+    }
+}
+
+/// Runs one figure.
+pub fn run_figure(spec: &FigureSpec, opts: &SimOptions) -> Result<Vec<ModelRun>, FigureError> {
+    run_three(&paper_case(spec.case), &spec.y0, opts, 85f64.to_radians())
+}
+
+/// Plot panels of a figure: (a) φx_i, (b) φy_i, (c) θ̇_i, (d) total and kinetic energy.
+pub fn panels(sys: &System, runs: &[ModelRun]) -> Vec<crate::output::plot::Panel> {
+    use crate::output::plot::{Panel, Series};
+    let nd = sys.n_dof();
+    let coord = |title: &str, ylab: &str, k: usize, rate: bool, with_linear: bool| Panel {
+        title: title.into(),
+        x_label: "t [s]".into(),
+        y_label: ylab.into(),
+        series: runs
+            .iter()
+            .filter(|r| with_linear || r.model != "linear")
+            .flat_map(|r| {
+                (0..sys.n_bodies()).map(move |b| Series {
+                    label: format!("{} {}", r.model, sys.bodies[b].name),
+                    x: r.traj.t.clone(),
+                    y: r.traj
+                        .y
+                        .iter()
+                        .map(|y| y[if rate { nd } else { 0 } + 6 * b + k])
+                        .collect(),
+                    dashed: r.model != "nonlinear",
+                })
+            })
+            .collect(),
+    };
+    let mut energy = Panel {
+        title: "(d) total and kinetic energy".into(),
+        x_label: "t [s]".into(),
+        y_label: "energy [J]".into(),
+        series: Vec::new(),
+    };
+    for r in runs.iter().filter(|r| r.model != "linear") {
+        let form = if r.model == "nonlinear" {
+            Formulation::Nonlinear
+        } else {
+            Formulation::SemiLinear
+        };
+        let d: Vec<_> = r.traj.y.iter().map(|y| sys.diagnostics(form, y)).collect();
+        energy.series.push(Series {
+            label: format!("{} total", r.model),
+            x: r.traj.t.clone(),
+            y: d.iter().map(|d| d.total_j()).collect(),
+            dashed: r.model != "nonlinear",
+        });
+        energy.series.push(Series {
+            label: format!("{} kinetic", r.model),
+            x: r.traj.t.clone(),
+            y: d.iter().map(|d| d.kinetic_j).collect(),
+            dashed: r.model != "nonlinear",
+        });
+    }
+    vec![
+        coord("(a) phi_x of each body", "phi_x [rad]", 3, false, true),
+        coord("(b) phi_y of each body", "phi_y [rad]", 4, false, true),
+        coord(
+            "(c) spin speed of each body",
+            "dtheta/dt [rad/s]",
+            5,
+            true,
+            false,
+        ),
+        energy,
+    ]
+}

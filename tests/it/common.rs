@@ -1,0 +1,159 @@
+//! Reference models shared by tests: (system, exact answer) pairs and random states.
+#![allow(dead_code)]
+
+use freerotor::model::body::RigidBody;
+use freerotor::model::element::{Anchor, Damper, DampingFrame, Spring};
+use freerotor::model::system::System;
+use nalgebra::Vector3;
+use num_complex::Complex64 as C64;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// Seeded generator.
+pub fn rng(seed: u64) -> ChaCha8Rng {
+    ChaCha8Rng::seed_from_u64(seed)
+}
+
+/// A random large-angle state of `n` bodies (|φy| < 1.2 rad).
+pub fn random_state(r: &mut ChaCha8Rng, n: usize) -> (Vec<f64>, Vec<f64>) {
+    let mut q = Vec::new();
+    let mut qd = Vec::new();
+    for _ in 0..n {
+        q.extend([
+            r.gen_range(-0.1..0.1),
+            r.gen_range(-0.1..0.1),
+            r.gen_range(-0.1..0.1),
+            r.gen_range(-1.5..1.5),
+            r.gen_range(-1.2..1.2),
+            r.gen_range(-6.0..6.0),
+        ]);
+        qd.extend([
+            r.gen_range(-3.0..3.0),
+            r.gen_range(-3.0..3.0),
+            r.gen_range(-3.0..3.0),
+            r.gen_range(-50.0..50.0),
+            r.gen_range(-50.0..50.0),
+            r.gen_range(-1000.0..1000.0),
+        ]);
+    }
+    (q, qd)
+}
+
+/// Two non-axisymmetric bodies, with springs and dampers of every kind at off-axis points,
+/// including ground elements and dampers rotating with either body or fixed in space.
+pub fn mixed_system() -> System {
+    let mut s = System::default();
+    s.bodies.push(RigidBody {
+        name: "a".into(),
+        mass_kg: 3.0,
+        inertia_kg_m2: [0.02, 0.03, 0.04],
+    });
+    s.bodies.push(RigidBody {
+        name: "b".into(),
+        mass_kg: 2.0,
+        inertia_kg_m2: [0.015, 0.01, 0.02],
+    });
+    let pts = [
+        Vector3::new(0.1, -0.05, 0.2),
+        Vector3::new(-0.07, 0.12, -0.03),
+        Vector3::new(0.0, 0.0, 0.25),
+    ];
+    for (i, p) in pts.iter().enumerate() {
+        let q = p + Vector3::new(0.01, 0.02 * i as f64, -0.015);
+        s.springs.push(Spring {
+            name: format!("s{i}"),
+            a: Anchor::Body(0, *p),
+            b: Anchor::Body(1, q),
+            stiffness_n_m: 1e4 * (i + 1) as f64,
+        });
+        let frame = match i {
+            0 => DampingFrame::Body(0),
+            1 => DampingFrame::Body(1),
+            _ => DampingFrame::Inertial,
+        };
+        s.dampers.push(Damper {
+            name: format!("d{i}"),
+            a: Anchor::Body(0, *p),
+            b: Anchor::Body(1, q),
+            damping_n_s_m: 10.0 * (i + 1) as f64,
+            frame,
+        });
+    }
+    s.springs.push(Spring {
+        name: "g".into(),
+        a: Anchor::Body(1, Vector3::new(0.05, 0.0, -0.1)),
+        b: Anchor::Ground(Vector3::new(0.0, 0.02, -0.1)),
+        stiffness_n_m: 5e3,
+    });
+    s.dampers.push(Damper {
+        name: "gd".into(),
+        a: Anchor::Ground(Vector3::new(0.0, 0.02, -0.1)),
+        b: Anchor::Body(0, Vector3::new(0.05, 0.0, -0.1)),
+        damping_n_s_m: 7.0,
+        frame: DampingFrame::Inertial,
+    });
+    s
+}
+
+/// Matches two spectra. The rigid-body eigenvalues are zero with Jordan blocks (free rotor:
+/// positions grow linearly under constant velocity), which rounding splits by about
+/// `sqrt(eps) * |A|`; those are matched as a cluster: the same number below `1e-7 |λ|max` in each.
+pub fn match_eigs(a: &[C64], b: &[C64], tol: f64) {
+    assert_eq!(a.len(), b.len());
+    let scale = a.iter().map(|v| v.norm()).fold(0.0, f64::max);
+    let zero = 1e-7 * scale;
+    let za = a.iter().filter(|v| v.norm() < zero).count();
+    let zb = b.iter().filter(|v| v.norm() < zero).count();
+    assert_eq!(za, zb, "different numbers of rigid-body eigenvalues");
+    let a: Vec<C64> = a.iter().copied().filter(|v| v.norm() >= zero).collect();
+    let b: Vec<C64> = b.iter().copied().filter(|v| v.norm() >= zero).collect();
+    let mut used = vec![false; b.len()];
+    for x in &a {
+        let (j, d) = b
+            .iter()
+            .enumerate()
+            .filter(|(j, _)| !used[*j])
+            .map(|(j, y)| (j, (x - y).norm()))
+            .min_by(|p, q| p.1.total_cmp(&q.1))
+            .unwrap();
+        used[j] = true;
+        assert!(
+            d <= tol * x.norm(),
+            "eigenvalue {x} unmatched: nearest differs by {d:e}"
+        );
+    }
+}
+
+/// A `[chain]` configuration: `n` segments on a carrier, joints with damping in `frame`.
+pub fn chain_text(n: usize, frame: &str) -> String {
+    format!(
+        r#"title = "test chain"
+
+[chain]
+n_segments = {n}
+name_prefix = "seg"
+length_m = 5.0
+total_mass_kg = 100.0
+total_jp_kg_m2 = 2.0
+
+[chain.joint]
+k_n_m = 2e5
+kt_n_m = 2e5
+a_m = 0.05
+b_m = 0.05
+c_n_s_m = 5.0
+ct_n_s_m = 5.0
+frame = "{frame}"
+
+[chain.carrier]
+name = "carrier"
+mass_kg = 500.0
+jt_kg_m2 = 80.0
+jp_kg_m2 = 120.0
+half_length_m = 0.5
+
+[initial]
+theta_dot = 100.0
+"#
+    )
+}

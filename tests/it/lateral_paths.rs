@@ -1,0 +1,268 @@
+//! The fast paths of the Campbell diagram against the plain ones (issue 4): the lateral problem
+//! in complex coordinates against the real lateral problem, modes continued along a sweep of
+//! speeds against dense eigen-solves at every speed, one eigenpair refined by inverse iteration
+//! against the dense solve, and the band LU against a dense solve.
+
+use freerotor::analysis::campbell::mac;
+use freerotor::analysis::linear::{
+    modes_of, modes_real_lateral, Direction, LateralPath, LinearModel, ModeSet, ModeSolver, Sweep,
+};
+use freerotor::model::system::System;
+use freerotor::numerics::linalg::{Band, BandLu};
+use freerotor::reference::chain::free_chain;
+use freerotor::reference::twin::paper_case;
+use nalgebra::{DMatrix, DVector};
+use num_complex::Complex64 as C64;
+
+fn lambda(m: &freerotor::analysis::linear::Mode) -> C64 {
+    C64::new(m.frequency_rad_s, m.decay_rate_1_s)
+}
+
+/// Both mode sets hold the same modes: the same number, kinds, directions and rigid-body
+/// counts, whirl speeds within `tol` times the largest one (the normwise accuracy of a
+/// backward-stable eigen-solver), and shapes with MAC 1 to `1e-8` wherever the whirl speed is
+/// apart from the others (a shape is defined only up to its eigenspace).
+fn same_modes(a: &ModeSet, b: &ModeSet, tol: f64, what: &str) {
+    assert_eq!(a.modes.len(), b.modes.len(), "{what}: number of modes");
+    let (ra, rb) = (a.rigid_body, b.rigid_body);
+    assert_eq!(
+        (ra.lateral, ra.axial, ra.torsional),
+        (rb.lateral, rb.axial, rb.torsional),
+        "{what}: rigid-body zeros"
+    );
+    let scale = a.modes.iter().map(|m| lambda(m).norm()).fold(0.0, f64::max);
+    for x in &a.modes {
+        // the nearest mode of the same kind and direction
+        let y = b
+            .modes
+            .iter()
+            .filter(|y| y.kind == x.kind && y.direction == x.direction)
+            .min_by(|p, q| {
+                (lambda(p) - lambda(x))
+                    .norm()
+                    .total_cmp(&(lambda(q) - lambda(x)).norm())
+            })
+            .unwrap_or_else(|| panic!("{what}: no {:?} {:?} mode", x.kind, x.direction));
+        let err = (lambda(x) - lambda(y)).norm();
+        assert!(
+            err <= tol * scale,
+            "{what}: {} vs {}: {:.2e} of {scale:.3e}",
+            lambda(x),
+            lambda(y),
+            err / scale
+        );
+        let gap = a
+            .modes
+            .iter()
+            .filter(|z| !std::ptr::eq(*z, x))
+            .map(|z| (lambda(z) - lambda(x)).norm())
+            .fold(f64::INFINITY, f64::min);
+        if gap > 1e-6 * scale {
+            let m = mac(&x.shape, &y.shape);
+            assert!(
+                m >= 1.0 - 1e-8,
+                "{what}: shape of {} has MAC {m}",
+                lambda(x)
+            );
+        }
+    }
+}
+
+fn chain_config() -> System {
+    let text = crate::common::chain_text(50, "lower");
+    let cfg = freerotor::config::parse("chain.toml", &text).expect("a valid chain");
+    cfg.system.expect("a system of bodies")
+}
+
+#[test]
+fn complex_lateral_equals_real_lateral_twin_and_chains() {
+    let mut cases: Vec<(String, System, Vec<f64>)> = (1..=4)
+        .map(|c| {
+            (
+                format!("twin case {c}"),
+                paper_case(c),
+                vec![150.0, 1000.0, 2500.0],
+            )
+        })
+        .collect();
+    cases.push(("free chain".into(), free_chain(50), vec![2.0, 50.0]));
+    cases.push((
+        "chain on a carrier".into(),
+        chain_config(),
+        vec![10.0, 100.0],
+    ));
+    for (name, sys, speeds) in cases {
+        for w in speeds {
+            let lm = LinearModel::new(&sys, w).unwrap();
+            let a = modes_of(&sys, &lm, w).unwrap();
+            let b = modes_real_lateral(&sys, &lm, w).unwrap();
+            same_modes(&a, &b, 1e-10, &format!("{name} at {w} rad/s"));
+            // the complex formulation gives each whirl once: forward and backward by sign
+            for m in a.modes.iter().filter(|m| m.direction != Direction::None) {
+                assert_eq!(m.direction == Direction::Forward, m.frequency_rad_s >= 0.0);
+            }
+        }
+    }
+}
+
+#[test]
+fn non_isotropic_lateral_matrices_fall_back_to_the_real_formulation() {
+    // closed-loop matrices need not commute with the quarter turn: a stiffness on X alone
+    let sys = paper_case(2);
+    let mut lm = LinearModel::new(&sys, 1000.0).unwrap();
+    lm.k[(0, 0)] += 500.0;
+    let a = modes_of(&sys, &lm, 1000.0).unwrap();
+    let b = modes_real_lateral(&sys, &lm, 1000.0).unwrap();
+    same_modes(&a, &b, 1e-12, "anisotropic twin");
+    // the anisotropy matters: the spectrum is not the isotropic one
+    let iso = modes_of(&sys, &LinearModel::new(&sys, 1000.0).unwrap(), 1000.0).unwrap();
+    let moved = a
+        .modes
+        .iter()
+        .zip(&iso.modes)
+        .map(|(x, y)| (lambda(x) - lambda(y)).norm())
+        .fold(0.0, f64::max);
+    assert!(moved > 1e-3, "{moved}");
+}
+
+#[test]
+fn modes_continued_along_a_sweep_equal_dense_solves() {
+    for (name, sys, speeds) in [
+        (
+            "free chain",
+            free_chain(30),
+            (0..60).map(|i| i as f64 * 0.5).collect::<Vec<_>>(),
+        ),
+        (
+            "twin case 2",
+            paper_case(2),
+            (0..80).map(|i| i as f64 * 2.5).collect(),
+        ),
+    ] {
+        let lm1 = LinearModel::new(&sys, 1.0).unwrap();
+        let solver = ModeSolver::new(&sys, &lm1, LateralPath::Auto);
+        let mut sw = Sweep::default();
+        for &w in &speeds {
+            let a = solver.sweep_at(w, &mut sw).unwrap();
+            let b = solver.at_speed(w).unwrap();
+            same_modes(&a, &b, 1e-10, &format!("{name} at {w} rad/s"));
+        }
+        assert!(
+            sw.continued > speeds.len() / 2,
+            "{name}: only {} of {} speeds continued",
+            sw.continued,
+            speeds.len()
+        );
+    }
+}
+
+#[test]
+fn refined_eigenpair_equals_the_dense_one() {
+    // from the mode at 50 rad/s, with its whirl speed off by 1 %, to the mode at 50.7 rad/s
+    let sys = free_chain(20);
+    let lm1 = LinearModel::new(&sys, 1.0).unwrap();
+    let solver = ModeSolver::new(&sys, &lm1, LateralPath::Auto);
+    let before = solver.at_speed(50.0).unwrap();
+    let after = solver.at_speed(50.7).unwrap();
+    let scale = after
+        .modes
+        .iter()
+        .map(|m| lambda(m).norm())
+        .fold(0.0, f64::max);
+    let mut checked = 0;
+    for m in before.modes.iter().filter(|m| lambda(m).norm() > 1.0) {
+        let (l, shape) = solver
+            .refine(50.7, m.kind, lambda(m) * 1.01, &m.shape)
+            .expect("converged");
+        let exact = after
+            .modes
+            .iter()
+            .min_by(|p, q| (lambda(p) - l).norm().total_cmp(&(lambda(q) - l).norm()))
+            .unwrap();
+        assert!(
+            (lambda(exact) - l).norm() <= 1e-10 * scale,
+            "{l} vs {}",
+            lambda(exact)
+        );
+        assert!(mac(&shape, &exact.shape) >= 1.0 - 1e-8);
+        checked += 1;
+    }
+    assert!(checked > 50);
+}
+
+#[test]
+fn band_lu_solves_like_a_dense_lu() {
+    let mut r = crate::common::rng(4);
+    use rand::Rng;
+    for (n, kl, ku) in [(1, 0, 0), (7, 1, 2), (40, 3, 3), (25, 5, 1)] {
+        let dense = DMatrix::<C64>::from_fn(n, n, |i, j| {
+            if j + kl < i || j > i + ku {
+                C64::new(0.0, 0.0)
+            } else {
+                // small diagonal: pivoting is needed
+                C64::new(r.gen_range(-1.0..1.0), r.gen_range(-1.0..1.0))
+                    * if i == j { 1e-3 } else { 1.0 }
+            }
+        });
+        let band = Band::from_fn(n, kl, ku, |i, j| dense[(i, j)]);
+        let lu = BandLu::new(&band).expect("regular");
+        let b = DVector::<C64>::from_fn(n, |i, _| C64::new(1.0 + i as f64, -0.5));
+        let mut x: Vec<C64> = b.iter().copied().collect();
+        lu.solve_in_place(&mut x);
+        let res = (&dense * DVector::from_vec(x) - &b).camax();
+        assert!(res <= 1e-11 * b.camax(), "n {n} kl {kl} ku {ku}: {res}");
+    }
+}
+
+#[test]
+fn campbell_on_one_thread_equals_campbell_on_several() {
+    use freerotor::analysis::campbell::campbell_threads;
+    for (sys, speeds) in [
+        (
+            paper_case(2),
+            (0..=40).map(|i| i as f64 * 2.5).collect::<Vec<_>>(),
+        ),
+        (free_chain(20), (0..60).map(|i| i as f64 * 0.5).collect()),
+    ] {
+        let one = campbell_threads(&sys, &speeds, &[1.0], 1).unwrap();
+        assert!(!one.thresholds.is_empty());
+        // whirl speeds to 1e-10 of the largest (normwise, as in `same_modes`), crossings to
+        // 1e-9 of their speed
+        let scale = one
+            .branches
+            .iter()
+            .flat_map(|b| b.frequency_rad_s.iter().zip(&b.decay_rate_1_s))
+            .fold(0.0, |m: f64, (f, d)| m.max(f.hypot(*d)));
+        let close = |a: f64, b: f64, what: &str| {
+            let tol = if what == "crossing" {
+                1e-9 * a.abs()
+            } else {
+                1e-10 * scale
+            };
+            assert!((a - b).abs() <= tol, "{what}: {a} vs {b}");
+        };
+        for t in [2, 3] {
+            // the parts start afresh where each thread begins: the same diagram to rounding
+            let par = campbell_threads(&sys, &speeds, &[1.0], t).unwrap();
+            assert_eq!(one.branches.len(), par.branches.len(), "{t} threads");
+            for (a, b) in one.branches.iter().zip(&par.branches) {
+                assert_eq!((a.kind, a.direction), (b.kind, b.direction));
+                assert_eq!(a.speed_index, b.speed_index, "{t} threads, branch {}", a.id);
+                for j in 0..a.speed_index.len() {
+                    close(a.frequency_rad_s[j], b.frequency_rad_s[j], "frequency");
+                    close(a.decay_rate_1_s[j], b.decay_rate_1_s[j], "decay rate");
+                }
+            }
+            for (x, y) in [
+                (&one.thresholds, &par.thresholds),
+                (&one.critical, &par.critical),
+            ] {
+                assert_eq!(x.len(), y.len(), "{t} threads");
+                for (a, b) in x.iter().zip(y.iter()) {
+                    assert_eq!((a.branch, a.resolved), (b.branch, b.resolved));
+                    close(a.speed_rad_s, b.speed_rad_s, "crossing");
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,334 @@
+//! The ROS 2 plant against the example controller, over DDS.
+//!
+//! Every test that starts a DDS participant runs the plant and the controller inside one
+//! isolated network namespace with loopback only (`unshare -rn`), so no DDS traffic leaves
+//! it; the tests run one at a time (a real-time run must not share the two cores with
+//! another).
+
+use freerotor::config::control::load_with_control;
+use freerotor::control::closed_loop::{channels, run_channels};
+use freerotor::model::system::Formulation;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::Mutex;
+
+static SERIAL: Mutex<()> = Mutex::new(());
+
+const PLANT: &str = env!("CARGO_BIN_EXE_freerotor");
+const CONTROLLER: &str = env!("CARGO_BIN_EXE_freerotor-controller");
+const CASE2: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/config/closed_loop_case2.toml");
+
+/// Runs a shell script inside a fresh user + network namespace with only loopback up
+/// (multicast routed to it), and returns its standard output; panics with its standard error
+/// when it fails.
+fn in_netns(script: &str) -> String {
+    in_netns_as(&[], script)
+}
+
+/// As [`in_netns`], the namespace's processes started under `prefix` (e.g. `chrt -f 50`).
+fn in_netns_as(prefix: &[&str], script: &str) -> String {
+    let full = format!(
+        "set -e; ip link set lo up; ip link set lo multicast on; \
+         ip route add 224.0.0.0/4 dev lo; {script}"
+    );
+    let mut argv: Vec<&str> = prefix.to_vec();
+    argv.extend(["unshare", "-rn", "sh", "-c", &full]);
+    let out = Command::new(argv[0])
+        .args(&argv[1..])
+        .output()
+        .expect("unshare (util-linux) and ip (iproute2) are needed for the ROS 2 tests");
+    let stdout = String::from_utf8_lossy(&out.stdout).to_string();
+    assert!(
+        out.status.success(),
+        "namespace script failed ({}):\n{script}\nstdout:\n{stdout}\nstderr:\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stderr)
+    );
+    stdout
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("freerotor-ros-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+struct Csv {
+    names: Vec<String>,
+    rows: Vec<Vec<f64>>,
+}
+
+fn read_csv(p: &Path) -> Csv {
+    let s = std::fs::read_to_string(p).unwrap();
+    let mut lines = s.lines();
+    let names = lines
+        .next()
+        .unwrap()
+        .split(',')
+        .map(str::to_string)
+        .collect();
+    let rows = lines
+        .map(|l| l.split(',').map(|v| v.parse::<f64>().unwrap()).collect())
+        .collect();
+    Csv { names, rows }
+}
+
+fn summary(dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
+}
+
+/// Runs plant (lockstep, both controllers external) and example controller; returns the
+/// output folder and the controller's report.
+fn lockstep(dir: &Path, controller_flags: &str) -> serde_json::Value {
+    lockstep_env(dir, "", controller_flags)
+}
+
+/// As [`lockstep`], with environment assignments `env` for both processes.
+fn lockstep_env(dir: &Path, env: &str, controller_flags: &str) -> serde_json::Value {
+    let script = format!(
+        "{env} {PLANT} ros {CASE2} --external all --out {out} --timeout 30 > {out}/plant.json 2> {out}/plant.err & P=$!; \
+         {env} {CONTROLLER} {CASE2} {controller_flags} > {out}/controller.json; \
+         wait $P",
+        out = dir.display()
+    );
+    in_netns(&script);
+    serde_json::from_str(&std::fs::read_to_string(dir.join("controller.json")).unwrap()).unwrap()
+}
+
+/// The same closed loop in process, state rows as in the plant's trajectory.
+fn in_process() -> (Vec<f64>, Vec<Vec<f64>>) {
+    let (cfg, spec) = load_with_control(Path::new(CASE2)).unwrap();
+    let opts = cfg.loop_options(Formulation::Nonlinear);
+    let sys = cfg.system.unwrap();
+    let spec = spec.unwrap();
+    let mut ch = channels(&spec).unwrap();
+    let res = run_channels(&sys, cfg.initial_state.as_ref().unwrap(), &mut ch, &opts).unwrap();
+    (res.traj.t, res.traj.y)
+}
+
+/// Largest difference between the plant's states and the in-process ones, each column scaled
+/// by its largest magnitude.
+fn compare(csv: &Csv, t: &[f64], y: &[Vec<f64>]) -> f64 {
+    assert_eq!(csv.rows.len(), t.len(), "same number of periods");
+    let n = y[0].len();
+    let mut worst: f64 = 0.0;
+    for j in 0..n {
+        let scale = y.iter().map(|r| r[j].abs()).fold(0.0, f64::max).max(1e-300);
+        for (i, row) in csv.rows.iter().enumerate() {
+            assert_eq!(row[0], t[i], "same instants");
+            worst = worst.max((row[1 + j] - y[i][j]).abs() / scale);
+        }
+    }
+    worst
+}
+
+fn relative_whirl(csv: &Csv) -> Vec<f64> {
+    let col = |n: &str| csv.names.iter().position(|c| c == n).unwrap();
+    let (x1, y1, x2, y2) = (
+        col("body1.X"),
+        col("body1.Y"),
+        col("body2.X"),
+        col("body2.Y"),
+    );
+    csv.rows
+        .iter()
+        .map(|r| (r[x2] - r[x1]).hypot(r[y2] - r[y1]))
+        .collect()
+}
+
+#[test]
+fn lockstep_over_ros2_equals_the_in_process_closed_loop() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = tmp("lockstep");
+    let report = lockstep(&dir, "");
+    assert_eq!(report["steps"], 2001);
+    let csv = read_csv(&dir.join("trajectory.csv"));
+    let (t, y) = in_process();
+    let worst = compare(&csv, &t, &y);
+    assert!(worst <= 1e-12, "plant over ROS 2 vs in process: {worst:e}");
+    // and the loop does its job: the supercritical whirl dies out
+    let a = relative_whirl(&csv);
+    assert!(
+        a.last().unwrap() < &(0.2 * a[0]),
+        "whirl {} -> {}",
+        a[0],
+        a.last().unwrap()
+    );
+    let s = summary(&dir);
+    assert_eq!(s["periods"], 2001);
+    assert_eq!(s["accepted"]["/cmd/wrench"], 2001);
+    assert_eq!(s["accepted"]["/cmd/centre"], 2001);
+    assert_eq!(s["rejected"], serde_json::json!({}));
+}
+
+#[test]
+fn malformed_commands_are_rejected_counted_and_never_reach_the_plant() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = tmp("malformed");
+    // also on another domain, with DDS restricted to loopback by the ROS 2 variables
+    let report = lockstep_env(
+        &dir,
+        "ROS_DOMAIN_ID=17 ROS_LOCALHOST_ONLY=1",
+        "--inject-malformed",
+    );
+    let injected: BTreeMap<String, u64> =
+        serde_json::from_value(report["injected"].clone()).unwrap();
+    // every kind the plant must reject was sent
+    for k in [
+        "wrench.non_finite",
+        "wrench.from_future",
+        "wrench.too_old",
+        "wrench.unknown_frame",
+        "array.non_finite",
+        "array.wrong_length",
+    ] {
+        assert!(
+            injected.get(k).copied().unwrap_or(0) > 0,
+            "{k} not injected: {injected:?}"
+        );
+    }
+    let s = summary(&dir);
+    let mut counted = BTreeMap::new();
+    for (input, kind) in [("/cmd/wrench", "wrench"), ("/cmd/centre", "array")] {
+        if let Some(m) = s["rejected"][input].as_object() {
+            for (reason, n) in m {
+                counted.insert(format!("{kind}.{reason}"), n.as_u64().unwrap());
+            }
+        }
+    }
+    assert_eq!(
+        counted, injected,
+        "rejected per input and reason = injected"
+    );
+    assert_eq!(s["accepted"]["/cmd/wrench"], 2001);
+    assert_eq!(s["accepted"]["/cmd/centre"], 2001);
+    // none reached the plant: the trajectory is the clean closed loop's
+    let csv = read_csv(&dir.join("trajectory.csv"));
+    let (t, y) = in_process();
+    let worst = compare(&csv, &t, &y);
+    assert!(
+        worst <= 1e-12,
+        "with malformed commands interleaved: {worst:e}"
+    );
+    assert!(csv.rows.iter().flatten().all(|v| v.is_finite()));
+}
+
+#[test]
+fn real_time_keeps_1_khz_for_10_s_and_the_watchdog_zeroes_a_dead_controllers_command() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = tmp("realtime");
+    // The plant waits for its periods by spinning (`--busy-wait`): on this virtual machine a
+    // sleeping CPU now and then wakes milliseconds late. A raised priority (nice -10, when
+    // allowed) keeps the other processes from preempting the spin. The machine itself still
+    // stalls now and then for milliseconds (up to ~50 ms seen; a bare spin loop in Python sees
+    // the same, docs/ros2.md): the plant times each period's work in its thread's CPU time and
+    // counts a missed period that this work does not explain apart; the plant's own overruns,
+    // the rest, must be none, and its own share of the lateness stay under 1 ms. The kernel
+    // here charges part of the machine's stalls to the running thread as CPU time (no IRQ-time
+    // accounting; a bare loop sees 1-3 ms "CPU" gaps), so a stall inside the ~30 us of a
+    // period's work can look like the plant's own: a session with such a period is run again,
+    // up to three times. The watchdog must work in every session.
+    let nice = Command::new("nice")
+        .args(["-n", "-10", "true"])
+        .status()
+        .is_ok_and(|s| s.success());
+    let prefix: &[&str] = if nice { &["nice", "-n", "-10"] } else { &[] };
+    let script = format!(
+        "{PLANT} ros {CASE2} --mode realtime --busy-wait --rate 1000 --duration 10 --external all --out {out} \
+           --timeout 30 > {out}/plant.json 2> {out}/plant.err & P=$!; \
+         {CONTROLLER} {CASE2} --idle-timeout 30 > {out}/controller.json 2>&1 & C=$!; \
+         sleep 6; kill -9 $C; wait $P",
+        out = dir.display()
+    );
+    let mut sessions = Vec::new();
+    let s = loop {
+        in_netns_as(prefix, &script);
+        let s = summary(&dir);
+        assert_eq!(s["periods"], 10_001, "{s}");
+        for input in ["/cmd/wrench", "/cmd/centre"] {
+            assert!(s["accepted"][input].as_u64().unwrap() > 1000, "{s}");
+            assert!(s["watchdog_zeroed"][input].as_u64().unwrap() >= 1, "{s}");
+            assert_eq!(s["stale_at_end"][input], true);
+        }
+        let missed = s["missed_periods"].as_u64().unwrap();
+        let not_running = s["missed_periods_not_running"].as_u64().unwrap();
+        assert!(not_running <= missed);
+        let own = missed - not_running;
+        eprintln!(
+            "real time, 10 s at 1 kHz: {missed} missed periods, {not_running} of them not \
+             explained by the plant's work; lateness p50/p99/max {} us, the plant's own share {} \
+             us; work CPU time per period {} us",
+            s["lateness_us"], s["lateness_running_us"], s["work_cpu_us"]
+        );
+        let own_p99 = s["lateness_running_us"][1].as_f64().unwrap();
+        sessions.push((own, own_p99, s["work_cpu_us"].clone()));
+        if (own == 0 && own_p99 < 1000.0) || sessions.len() == 3 {
+            break s;
+        }
+    };
+    // (own missed periods, own lateness p99 in us, work CPU time p50/p99/max in us) per session
+    assert!(
+        s["missed_periods"].as_u64().unwrap() == s["missed_periods_not_running"].as_u64().unwrap()
+            && s["lateness_running_us"][1].as_f64().unwrap() < 1000.0,
+        "the plant overran its own periods in every session: {sessions:?}"
+    );
+    // the attribution sees an overrun when there is one: with the attitude controller and the
+    // damper sampling at 100 kHz (a Clarabel solve, ~20 us, in every 10 us period) each
+    // period's work is longer than the period, and the plant falls behind by its own work
+    let fast = dir.join("overrun");
+    std::fs::create_dir_all(&fast).unwrap();
+    let src = std::fs::read_to_string(CASE2).unwrap();
+    assert_eq!(src.matches("rate_hz = 1000.0").count(), 2);
+    let cfg = fast.join("case2_100kHz.toml");
+    std::fs::write(&cfg, src.replace("rate_hz = 1000.0", "rate_hz = 100000.0")).unwrap();
+    in_netns_as(
+        prefix,
+        &format!(
+            "{PLANT} ros {cfg} --mode realtime --busy-wait --rate 100000 --duration 0.05 \
+             --out {out} > {out}/plant.json 2> {out}/plant.err",
+            cfg = cfg.display(),
+            out = fast.display()
+        ),
+    );
+    let o = summary(&fast);
+    let (m, nr) = (
+        o["missed_periods"].as_u64().unwrap(),
+        o["missed_periods_not_running"].as_u64().unwrap(),
+    );
+    eprintln!(
+        "real time at 100 kHz, controllers at 100 kHz: {m} missed, {nr} not explained by the \
+         plant's work; work CPU time {} us",
+        o["work_cpu_us"]
+    );
+    assert!(o["work_cpu_us"][0].as_f64().unwrap() > 10.0, "{o}");
+    assert!(m - nr > o["periods"].as_u64().unwrap() / 2, "{o}");
+    assert!(
+        o["lateness_running_us"][1].as_f64().unwrap() > 1000.0,
+        "{o}"
+    );
+    // the held commands: non-zero while the controller ran, zero from the watchdog on
+    let csv = read_csv(&dir.join("trajectory.csv"));
+    let cmd_cols: Vec<usize> = csv
+        .names
+        .iter()
+        .enumerate()
+        .filter(|(_, n)| n.starts_with("wrench.torque") || n.starts_with("centre."))
+        .map(|(i, _)| i)
+        .collect();
+    assert!(cmd_cols.len() >= 4);
+    let active = |r: &Vec<f64>| cmd_cols.iter().any(|&c| r[c] != 0.0);
+    let last_active = csv
+        .rows
+        .iter()
+        .rposition(active)
+        .expect("commands were applied");
+    let t_last = csv.rows[last_active][0];
+    assert!(
+        t_last > 2.0 && t_last < 9.0,
+        "commands held until t = {t_last}"
+    );
+    assert!(csv.rows[last_active + 1..].iter().all(|r| !active(r)));
+    assert!(csv.rows.last().unwrap()[0] == 10.0);
+}
