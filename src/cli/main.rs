@@ -648,6 +648,7 @@ fn fig2(out: &Path, format: Format) -> Result<()> {
         rate_atol_scale_1_s: None,
         system: None,
         initial_state: None,
+        control: None,
     };
     let nl = run_fixed(&cfg, &r, ModelArg::Nonlinear)?;
     let lin = run_fixed(&cfg, &r, ModelArg::LinearDrag)?;

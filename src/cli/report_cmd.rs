@@ -129,7 +129,7 @@ pub fn report(
     format: Format,
 ) -> Result<i32> {
     let study: Study = match study_path {
-        Some(p) => study::load(p)?,
+        Some(p) => freerotor::config::study::load(p)?,
         None => study::default_study(),
     };
     let out = out.unwrap_or_else(|| {
@@ -176,7 +176,8 @@ pub fn report(
         }
         None => eprintln!("point {done}/{n} done"),
     };
-    let run = study::run(&study, &out, shard, &progress)?;
+    let store = freerotor::output::study::PointFolder::open(&out, &study)?;
+    let run = study::run(&study, &store, shard, &progress)?;
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
@@ -190,8 +191,8 @@ pub fn report(
         }
         return Ok(0);
     }
-    let r = study::collect(std::slice::from_ref(&out))?;
-    study::write_report(&r, &out)?;
+    let r = freerotor::output::study::collect(std::slice::from_ref(&out))?;
+    freerotor::output::study::write_report(&r, &out)?;
     summary(&r, &out, format, Some(&run))?;
     Ok(if r.pass { 0 } else { EXIT_MARGIN_FAIL })
 }
@@ -201,7 +202,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path, format: Format) -> Result<i32> {
     if dirs.is_empty() {
         bail!("report merge: give the folders of the shards");
     }
-    let r = study::collect(dirs)?;
+    let r = freerotor::output::study::collect(dirs)?;
     std::fs::create_dir_all(out.join("points"))?;
     // the merged folder is a complete study folder: header and every point
     for d in dirs {
@@ -221,7 +222,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path, format: Format) -> Result<i32> {
         &out.join("study.json"),
         serde_json::to_string_pretty(&r.study)?.as_bytes(),
     )?;
-    study::write_report(&r, out)?;
+    freerotor::output::study::write_report(&r, out)?;
     summary(&r, out, format, None)?;
     Ok(if r.pass { 0 } else { EXIT_MARGIN_FAIL })
 }

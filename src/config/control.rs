@@ -14,10 +14,6 @@ use serde::Deserialize;
 use toml::Spanned;
 
 /// The whole file, of which only `[control]` is read here.
-#[derive(Debug, Deserialize)]
-struct RawFile {
-    control: Option<Spanned<RawControl>>,
-}
 
 /// `[control]`.
 #[derive(Debug, Deserialize)]
@@ -178,24 +174,6 @@ fn body(ctx: &Ctx, key: &str, v: &Spanned<String>, sys: &System) -> Result<usize
             &format!("names of [[body]] tables: {}", names.join(", ")),
         )
     })
-}
-
-/// Reads and validates the `[control]` section of the file `path` with text `src` against
-/// the system `sys` the same file describes. `Ok(None)` when the file has no `[control]`.
-pub fn parse_control(
-    path: &str,
-    src: &str,
-    sys: &System,
-) -> Result<Option<ControlSpec>, ConfigError> {
-    let raw: RawFile = toml::from_str(src).map_err(|e| ConfigError::Parse {
-        path: path.into(),
-        message: e.to_string(),
-    })?;
-    let Some(raw) = raw.control else {
-        return Ok(None);
-    };
-    let ctx = Ctx { path, src };
-    validate(&ctx, raw.into_inner(), sys).map(Some)
 }
 
 /// Validates a raw `[control]` section.
@@ -438,33 +416,12 @@ pub fn validate(ctx: &Ctx, raw: RawControl, sys: &System) -> Result<ControlSpec,
     })
 }
 
-/// Loads a configuration file with a `[control]` section: the validated
-/// [`crate::config::Config`] (which must describe a general system) and the control
-/// specification (`None` without `[control]`).
+/// Loads a configuration file with its `[control]` section: the validated
+/// [`crate::config::Config`] and its controllers (`None` without `[control]`), read in one pass.
 pub fn load_with_control(
     path: &std::path::Path,
 ) -> Result<(crate::config::Config, Option<ControlSpec>), ConfigError> {
     let cfg = crate::config::load(path)?;
-    let src = std::fs::read_to_string(path).map_err(|e| ConfigError::Io {
-        path: path.display().to_string(),
-        source: e,
-    })?;
-    let p = path.display().to_string();
-    let spec = match &cfg.system {
-        Some(sys) => parse_control(&p, &src, sys)?,
-        None => {
-            if toml::from_str::<RawFile>(&src)
-                .map(|r| r.control.is_some())
-                .unwrap_or(false)
-            {
-                return Err(ConfigError::Missing {
-                    path: p,
-                    key: "body".into(),
-                    hint: "[control] needs a general system of [[body]] tables".into(),
-                });
-            }
-            None
-        }
-    };
+    let spec = cfg.control.clone();
     Ok((cfg, spec))
 }

@@ -5,6 +5,9 @@
 //! The keys and their units are documented in `docs/config.md`.
 
 pub mod control;
+pub mod study;
+
+pub use crate::control::ControlSpec;
 
 use crate::model::body::{RigidBody, COORD_NAMES};
 use crate::model::element::{Anchor, Damper, DampingFrame, Spring};
@@ -93,9 +96,8 @@ pub struct RawConfig {
     pub initial: Option<RawInitial>,
     /// Integration settings.
     pub simulation: Option<RawSimulation>,
-    /// `[control]`: controllers and actuators, read and validated by
-    /// [`crate::control`] (its own raw mirror, with spans).
-    pub control: Option<serde::de::IgnoredAny>,
+    /// `[control]`: controllers and actuators (raw mirror in [`control`]).
+    pub control: Option<Spanned<control::RawControl>>,
 }
 
 /// `[fixed_rotor]`.
@@ -403,6 +405,9 @@ pub struct Config {
     /// `[initial.<body>]`; spin rates from `[initial] theta_dot` unless a body gives its own;
     /// entries not given are 0, and so is the final dissipated work.
     pub initial_state: Option<Vec<f64>>,
+    /// The controllers of `[control]` (validated against [`Config::system`]), when the file has
+    /// that section; `enabled = false` keeps them here with [`ControlSpec::enabled`] false.
+    pub control: Option<ControlSpec>,
 }
 
 /// Validation context: the file name and text, to turn spans into lines.
@@ -743,6 +748,19 @@ fn validate(ctx: &Ctx, raw: RawConfig) -> Result<Config, ConfigError> {
             .fold(0.0, f64::max);
         (Some(system), Some(y0), spin)
     };
+    let control = match (&system, raw.control) {
+        (Some(sys), Some(c)) => Some(control::validate(ctx, c.into_inner(), sys)?),
+        (None, Some(c)) => {
+            return Err(ctx.invalid_at(
+                "control",
+                c.span(),
+                "[control]",
+                "[control] needs a general system of [[body]] tables",
+                "a [control] section in a file with [[body]] tables or a [chain]",
+            ))
+        }
+        (_, None) => None,
+    };
     Ok(Config {
         title: raw.title.unwrap_or_default(),
         fixed_rotor,
@@ -753,6 +771,7 @@ fn validate(ctx: &Ctx, raw: RawConfig) -> Result<Config, ConfigError> {
         rate_atol_scale_1_s: rate_atol_scale,
         system,
         initial_state,
+        control,
     })
 }
 

@@ -5,6 +5,7 @@ pub mod closed_loop;
 pub mod files;
 pub mod html;
 pub mod plot;
+pub mod study;
 
 use thiserror::Error;
 

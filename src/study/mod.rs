@@ -1,22 +1,21 @@
-//! Batch stability studies: study files, sweeps, per-point analysis, resume and shards.
+//! Batch stability studies: the points of a sweep, the analysis of each point (Campbell diagram,
+//! thresholds, critical speeds, margins against requirements), resume and shards.
 //!
-//! A study (`config/*.study.toml`, keys in `docs/config.md`) names a base configuration, the
-//! parameters to sweep (any numeric field of the base, addressed by its path), the speed range,
-//! the operating speed and the required margins. Every point of the sweep grid is analysed
-//! ([`crate::analysis::campbell`]) and written at once, atomically, to `points/p#####.json` in the output
-//! folder; a study started again skips the points already there, so an interrupted study loses
-//! no finished work. `--shard K/N` computes every N-th point; [`collect`] and [`write_report`] join the point files
-//! of one or several folders into `report.json`, `modes.csv` and `index.html`.
+//! A [`Study`] holds the speed grid, the operating speed, the requirements and its points: built-in
+//! systems ([`Points::Systems`]) or a grid of swept parameters whose systems a closure builds
+//! ([`Points::Grid`]; [`Study::sweep`] from Rust, `crate::config::study` from a study file).
+//! [`run`] analyses the points on all cores and hands each finished one to a [`PointStore`]
+//! (the output layer's folder of point files gives resume after interruption; [`MemoryStore`]
+//! keeps them in memory); [`Report::assemble`] joins them.
 
 use crate::analysis::campbell::{campbell_threads, Campbell};
 use crate::analysis::linear::{modes, Direction, LinearError, ModeKind};
-use crate::config::{self, ConfigError};
+use crate::control::ControlSpec;
 use crate::model::system::System;
-use crate::output::files::write_atomic;
 use serde::{Deserialize, Serialize};
-use std::path::{Path, PathBuf};
+use std::path::Path;
+use std::sync::Arc;
 use thiserror::Error;
-use toml::Spanned;
 
 /// Study errors.
 #[derive(Debug, Error)]
@@ -58,8 +57,8 @@ pub enum StudyError {
         index: usize,
         /// Parameter values.
         params: String,
-        /// The configuration error.
-        source: Box<ConfigError>,
+        /// Why the point's system is invalid (a configuration error for study files).
+        source: Box<dyn std::error::Error + Send + Sync>,
     },
     /// The linear analysis failed.
     #[error("point {index}: {source}")]
@@ -74,53 +73,12 @@ pub enum StudyError {
     Mismatch(String),
 }
 
-fn io(path: &Path, e: std::io::Error) -> StudyError {
+/// The [`StudyError::Io`] of a file.
+pub fn io_error(path: &Path, e: std::io::Error) -> StudyError {
     StudyError::Io {
         path: path.display().to_string(),
         source: e,
     }
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct RawStudy {
-    title: Option<String>,
-    base: Spanned<String>,
-    speed: RawSpeed,
-    #[serde(default)]
-    sweep: Vec<RawSweep>,
-    margins: Option<RawMargins>,
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct RawSpeed {
-    from_rad_s: Spanned<f64>,
-    to_rad_s: Spanned<f64>,
-    points: Spanned<i64>,
-    spacing: Option<Spanned<String>>,
-    operating_rad_s: Option<Spanned<f64>>,
-    operating_rpm: Option<Spanned<f64>>,
-    orders: Option<Vec<Spanned<f64>>>,
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct RawSweep {
-    path: Spanned<String>,
-    values: Option<Spanned<Vec<f64>>>,
-    from: Option<Spanned<f64>>,
-    to: Option<Spanned<f64>>,
-    points: Option<Spanned<i64>>,
-    spacing: Option<Spanned<String>>,
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct RawMargins {
-    min_decay_rate_1_s: Option<Spanned<f64>>,
-    min_damping_ratio: Option<Spanned<f64>>,
-    min_threshold_ratio: Option<Spanned<f64>>,
 }
 
 /// Required margins at the operating speed.
@@ -143,18 +101,45 @@ pub struct Sweep {
     pub values: Vec<f64>,
 }
 
-/// The systems a study analyses.
+/// One point of a study given as a system.
 #[derive(Clone, Debug)]
-pub enum Source {
-    /// A base file and sweeps.
-    File {
-        /// Path of the base configuration.
-        path: PathBuf,
-        /// Its text.
-        text: String,
-    },
-    /// Built-in systems (label, system).
-    Builtin(Vec<(String, System)>),
+pub struct StudyPoint {
+    /// Label in reports.
+    pub label: String,
+    /// The system.
+    pub system: System,
+    /// Its controllers, if the closed loop is analysed too.
+    pub control: Option<ControlSpec>,
+}
+
+/// Builds the system (and controllers) of a grid point from its parameter values (sweep path,
+/// value), in sweep order.
+pub type PointBuilder = Arc<
+    dyn Fn(
+            &[(String, f64)],
+        )
+            -> Result<(System, Option<ControlSpec>), Box<dyn std::error::Error + Send + Sync>>
+        + Send
+        + Sync,
+>;
+
+/// The systems a study analyses.
+#[derive(Clone)]
+pub enum Points {
+    /// Given systems.
+    Systems(Vec<StudyPoint>),
+    /// The Cartesian product of [`Study::sweeps`] (first sweep slowest), each point built by
+    /// the closure.
+    Grid(PointBuilder),
+}
+
+impl std::fmt::Debug for Points {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Points::Systems(v) => f.debug_tuple("Systems").field(v).finish(),
+            Points::Grid(_) => f.write_str("Grid(..)"),
+        }
+    }
 }
 
 /// A validated study.
@@ -163,7 +148,7 @@ pub struct Study {
     /// Title.
     pub title: String,
     /// Where the systems come from.
-    pub source: Source,
+    pub points: Points,
     /// Speed grid, rad/s.
     pub speeds_rad_s: Vec<f64>,
     /// Operating speed, rad/s.
@@ -176,15 +161,6 @@ pub struct Study {
     pub requirements: Requirements,
     /// A hash of everything the results depend on.
     pub signature: String,
-}
-
-fn fnv(bytes: &[u8]) -> u64 {
-    let mut h: u64 = 0xcbf29ce484222325;
-    for b in bytes {
-        h ^= *b as u64;
-        h = h.wrapping_mul(0x100000001b3);
-    }
-    h
 }
 
 /// Rounds to 12 significant digits (grids computed through logarithms then print as 1000, not
@@ -201,7 +177,9 @@ fn round_sig(x: f64) -> f64 {
     (x * f).round() / f
 }
 
-fn grid(from: f64, to: f64, n: usize, log: bool) -> Vec<f64> {
+/// `n` speeds or values from `from` to `to`, evenly or logarithmically spaced (rounded to 12
+/// significant digits).
+pub fn grid(from: f64, to: f64, n: usize, log: bool) -> Vec<f64> {
     if n == 1 {
         return vec![from];
     }
@@ -217,367 +195,12 @@ fn grid(from: f64, to: f64, n: usize, log: bool) -> Vec<f64> {
         .collect()
 }
 
-struct Ctx<'a> {
-    path: &'a str,
-    src: &'a str,
-}
-
-impl Ctx<'_> {
-    fn line(&self, off: usize) -> usize {
-        self.src[..off.min(self.src.len())]
-            .bytes()
-            .filter(|&b| b == b'\n')
-            .count()
-            + 1
-    }
-    fn bad<T>(&self, key: &str, v: &Spanned<T>, reason: &str, allowed: &str) -> StudyError {
-        StudyError::Invalid {
-            path: self.path.into(),
-            line: self.line(v.span().start),
-            key: key.into(),
-            reason: reason.into(),
-            allowed: allowed.into(),
-        }
-    }
-    fn finite(&self, key: &str, v: &Spanned<f64>) -> Result<f64, StudyError> {
-        let x = *v.get_ref();
-        if x.is_finite() {
-            Ok(x)
-        } else {
-            Err(self.bad(key, v, "not a finite number", "finite numbers"))
-        }
-    }
-    fn spacing(&self, key: &str, v: &Option<Spanned<String>>) -> Result<bool, StudyError> {
-        match v {
-            None => Ok(false),
-            Some(s) => match s.get_ref().as_str() {
-                "linear" => Ok(false),
-                "log" => Ok(true),
-                _ => Err(self.bad(key, s, "unknown spacing", "\"linear\" or \"log\"")),
-            },
-        }
-    }
-}
-
-/// Reads and validates a study file.
-pub fn load(path: &Path) -> Result<Study, StudyError> {
-    let src = std::fs::read_to_string(path).map_err(|e| io(path, e))?;
-    parse(path, &src)
-}
-
-/// Parses a study (`path` locates the base file and names the study in messages).
-pub fn parse(path: &Path, src: &str) -> Result<Study, StudyError> {
-    let p = path.display().to_string();
-    let raw: RawStudy = toml::from_str(src).map_err(|e| StudyError::Parse {
-        path: p.clone(),
-        message: e.to_string().trim_end().to_string(),
-    })?;
-    let ctx = Ctx { path: &p, src };
-    let base_path = path
-        .parent()
-        .unwrap_or(Path::new("."))
-        .join(raw.base.get_ref());
-    let base_text = std::fs::read_to_string(&base_path).map_err(|e| {
-        ctx.bad(
-            "base",
-            &raw.base,
-            &format!("cannot read `{}`: {e}", base_path.display()),
-            "a configuration file, relative to the study file",
-        )
-    })?;
-    // the base itself must be a valid system of bodies
-    let cfg = config::parse(&base_path.display().to_string(), &base_text).map_err(|e| {
-        StudyError::Point {
-            index: 0,
-            params: "base".into(),
-            source: Box::new(e),
-        }
-    })?;
-    if cfg.system.is_none() {
-        return Err(ctx.bad(
-            "base",
-            &raw.base,
-            "the base has no [[body]] system",
-            "a configuration with [[body]] tables",
-        ));
-    }
-    let s = &raw.speed;
-    let from = ctx.finite("speed.from_rad_s", &s.from_rad_s)?;
-    let to = ctx.finite("speed.to_rad_s", &s.to_rad_s)?;
-    if from < 0.0 {
-        return Err(ctx.bad("speed.from_rad_s", &s.from_rad_s, "negative speed", ">= 0"));
-    }
-    if to <= from {
-        return Err(ctx.bad(
-            "speed.to_rad_s",
-            &s.to_rad_s,
-            "empty speed range",
-            "to_rad_s > from_rad_s",
-        ));
-    }
-    let n = *s.points.get_ref();
-    if !(2..=1_000_000).contains(&n) {
-        return Err(ctx.bad(
-            "speed.points",
-            &s.points,
-            "too few or too many speeds",
-            "2 ..= 1000000",
-        ));
-    }
-    let log = ctx.spacing("speed.spacing", &s.spacing)?;
-    if log && from <= 0.0 {
-        return Err(ctx.bad(
-            "speed.from_rad_s",
-            &s.from_rad_s,
-            "log spacing needs a positive start",
-            "> 0 with spacing = \"log\"",
-        ));
-    }
-    let speeds = grid(from, to, n as usize, log);
-    let operating = match (&s.operating_rad_s, &s.operating_rpm) {
-        (Some(_), Some(r)) => {
-            return Err(ctx.bad(
-                "speed.operating_rpm",
-                r,
-                "give the operating speed once",
-                "operating_rad_s or operating_rpm",
-            ))
-        }
-        (Some(w), None) => ctx.finite("speed.operating_rad_s", w)?,
-        (None, Some(r)) => ctx.finite("speed.operating_rpm", r)? * std::f64::consts::PI / 30.0,
-        (None, None) => to,
-    };
-    if !(from..=to).contains(&operating) {
-        let v = s
-            .operating_rad_s
-            .as_ref()
-            .or(s.operating_rpm.as_ref())
-            .unwrap();
-        return Err(ctx.bad(
-            "speed.operating_rad_s",
-            v,
-            "outside the speed range",
-            "from_rad_s <= operating <= to_rad_s",
-        ));
-    }
-    let orders = match &s.orders {
-        None => vec![1.0],
-        Some(v) => {
-            let mut o = Vec::new();
-            for x in v {
-                let k = ctx.finite("speed.orders", x)?;
-                if k == 0.0 {
-                    return Err(ctx.bad(
-                        "speed.orders",
-                        x,
-                        "order zero",
-                        "non-zero excitation orders",
-                    ));
-                }
-                o.push(k);
-            }
-            o
-        }
-    };
-    let base_value: toml::Table = toml::from_str(&base_text).map_err(|e| StudyError::Parse {
-        path: base_path.display().to_string(),
-        message: e.to_string(),
-    })?;
-    let mut sweeps = Vec::new();
-    for (i, sw) in raw.sweep.iter().enumerate() {
-        let key = format!("sweep[{i}]");
-        let values = match (&sw.values, &sw.from, &sw.to, &sw.points) {
-            (Some(v), None, None, None) => {
-                if v.get_ref().is_empty() {
-                    return Err(ctx.bad(
-                        &format!("{key}.values"),
-                        v,
-                        "empty list",
-                        "one value or more",
-                    ));
-                }
-                if v.get_ref().iter().any(|x| !x.is_finite()) {
-                    return Err(ctx.bad(
-                        &format!("{key}.values"),
-                        v,
-                        "non-finite value",
-                        "finite numbers",
-                    ));
-                }
-                v.get_ref().clone()
-            }
-            (None, Some(f), Some(t), Some(np)) => {
-                let (f, t0) = (
-                    ctx.finite(&format!("{key}.from"), f)?,
-                    ctx.finite(&format!("{key}.to"), t)?,
-                );
-                let npv = *np.get_ref();
-                if !(1..=10_000).contains(&npv) {
-                    return Err(ctx.bad(
-                        &format!("{key}.points"),
-                        np,
-                        "empty or huge range",
-                        "1 ..= 10000",
-                    ));
-                }
-                let lg = ctx.spacing(&format!("{key}.spacing"), &sw.spacing)?;
-                if lg && (f <= 0.0 || t0 <= 0.0) {
-                    return Err(ctx.bad(
-                        &format!("{key}.from"),
-                        sw.from.as_ref().unwrap(),
-                        "log spacing needs positive ends",
-                        "> 0",
-                    ));
-                }
-                if npv > 1 && t0 == f {
-                    return Err(ctx.bad(&format!("{key}.to"), t, "empty range", "to != from"));
-                }
-                grid(f, t0, npv as usize, lg)
-            }
-            _ => {
-                return Err(ctx.bad(
-                    &format!("{key}.path"),
-                    &sw.path,
-                    "a sweep needs either `values` or `from`, `to` and `points`",
-                    "values = [...] | from, to, points[, spacing]",
-                ))
-            }
-        };
-        // the path must name at least one numeric field of the base
-        let mut probe = base_value.clone();
-        let hits = set_path(&mut probe, sw.path.get_ref(), values[0]);
-        if hits == 0 {
-            return Err(ctx.bad(
-                &format!("{key}.path"),
-                &sw.path,
-                &format!("`{}` names no numeric field of the base `{}`", sw.path.get_ref(), raw.base.get_ref()),
-                "a dotted path such as spring[*].stiffness_n_m, body[=body1].mass_kg, damper[2].damping_n_s_m",
-            ));
-        }
-        sweeps.push(Sweep {
-            path: sw.path.get_ref().clone(),
-            values,
-        });
-    }
-    let mut req = Requirements::default();
-    if let Some(m) = &raw.margins {
-        if let Some(v) = &m.min_decay_rate_1_s {
-            req.min_decay_rate_1_s = Some(ctx.finite("margins.min_decay_rate_1_s", v)?);
-        }
-        if let Some(v) = &m.min_damping_ratio {
-            let z = ctx.finite("margins.min_damping_ratio", v)?;
-            if !(0.0..1.0).contains(&z) {
-                return Err(ctx.bad(
-                    "margins.min_damping_ratio",
-                    v,
-                    "a damping ratio margin must be in [0, 1)",
-                    "0 <= min_damping_ratio < 1",
-                ));
-            }
-            req.min_damping_ratio = Some(z);
-        }
-        if let Some(v) = &m.min_threshold_ratio {
-            let r = ctx.finite("margins.min_threshold_ratio", v)?;
-            if r <= 0.0 {
-                return Err(ctx.bad(
-                    "margins.min_threshold_ratio",
-                    v,
-                    "a speed ratio margin must be positive",
-                    "> 0 (typically >= 1)",
-                ));
-            }
-            req.min_threshold_ratio = Some(r);
-        }
-    }
-    let signature = format!(
-        "{:016x}",
-        fnv(format!(
-            "{}\u{0}{}\u{0}{}",
-            env!("CARGO_PKG_VERSION"),
-            src,
-            base_text
-        )
-        .as_bytes())
-    );
-    let study = Study {
-        title: raw.title.unwrap_or_else(|| p.clone()),
-        source: Source::File {
-            path: base_path,
-            text: base_text,
-        },
-        speeds_rad_s: speeds,
-        operating_rad_s: operating,
-        orders,
-        sweeps,
-        requirements: req,
-        signature,
-    };
-    // every point must give a valid system: check them all now, before any output
-    for i in 0..study.n_points() {
-        study.system(i)?;
-    }
-    Ok(study)
-}
-
-/// Sets every numeric field the path addresses to `v`; returns how many were set.
-/// Path segments are separated by `.`; `name[i]` picks element `i` of an array of tables,
-/// `name[*]` all of them, `name[=label]` the one whose `name` key is `label`.
-pub fn set_path(t: &mut toml::Table, path: &str, v: f64) -> usize {
-    let segs: Vec<&str> = path.split('.').collect();
-    set_rec(t, &segs, v)
-}
-
-fn set_rec(t: &mut toml::Table, segs: &[&str], v: f64) -> usize {
-    let Some((first, rest)) = segs.split_first() else {
-        return 0;
-    };
-    let (name, sel) = match first.find('[') {
-        Some(i) if first.ends_with(']') => (&first[..i], Some(&first[i + 1..first.len() - 1])),
-        _ => (*first, None),
-    };
-    let Some(val) = t.get_mut(name) else {
-        return 0;
-    };
-    match (val, sel) {
-        (toml::Value::Array(items), Some(sel)) => {
-            let mut n = 0;
-            for (i, it) in items.iter_mut().enumerate() {
-                let pick = match sel {
-                    "*" => true,
-                    s if s.starts_with('=') => {
-                        it.get("name").and_then(|x| x.as_str()) == Some(&s[1..])
-                    }
-                    s => s.parse::<usize>().ok() == Some(i),
-                };
-                if !pick {
-                    continue;
-                }
-                match it {
-                    toml::Value::Table(tt) if !rest.is_empty() => n += set_rec(tt, rest, v),
-                    x @ (toml::Value::Float(_) | toml::Value::Integer(_)) if rest.is_empty() => {
-                        *x = toml::Value::Float(v);
-                        n += 1;
-                    }
-                    _ => {}
-                }
-            }
-            n
-        }
-        (toml::Value::Table(tt), None) if !rest.is_empty() => set_rec(tt, rest, v),
-        (x @ (toml::Value::Float(_) | toml::Value::Integer(_)), None) if rest.is_empty() => {
-            *x = toml::Value::Float(v);
-            1
-        }
-        _ => 0,
-    }
-}
-
 impl Study {
     /// Number of points (systems) of the study.
     pub fn n_points(&self) -> usize {
-        match &self.source {
-            Source::Builtin(v) => v.len(),
-            Source::File { .. } => self.sweeps.iter().map(|s| s.values.len()).product(),
+        match &self.points {
+            Points::Systems(v) => v.len(),
+            Points::Grid(_) => self.sweeps.iter().map(|s| s.values.len()).product(),
         }
     }
 
@@ -594,9 +217,9 @@ impl Study {
 
     /// Label of point `i`.
     pub fn label(&self, i: usize) -> String {
-        match &self.source {
-            Source::Builtin(v) => v[i].0.clone(),
-            Source::File { .. } => {
+        match &self.points {
+            Points::Systems(v) => v[i].label.clone(),
+            Points::Grid(_) => {
                 let p = self.params(i);
                 if p.is_empty() {
                     "base".into()
@@ -615,56 +238,150 @@ impl Study {
         Ok(self.system_and_control(i)?.0)
     }
 
-    /// The system of point `i` and its controllers (`[control]` of the base, if any).
+    /// The system of point `i` and its enabled controllers.
     pub fn system_and_control(
         &self,
         i: usize,
-    ) -> Result<(System, Option<crate::config::control::ControlSpec>), StudyError> {
-        match &self.source {
-            Source::Builtin(v) => Ok((v[i].1.clone(), None)),
-            Source::File { path, text } => {
-                let mut t: toml::Table = toml::from_str(text).map_err(|e| StudyError::Parse {
-                    path: path.display().to_string(),
-                    message: e.to_string(),
-                })?;
-                for (p, v) in self.params(i) {
-                    set_path(&mut t, &p, v);
-                }
-                let s = toml::to_string(&t).map_err(|e| StudyError::Mismatch(e.to_string()))?;
-                let label = format!("{} with {}", path.display(), self.label(i));
-                let point_err = |e| StudyError::Point {
-                    index: i,
-                    params: self.label(i),
-                    source: Box::new(e),
-                };
-                let cfg = config::parse(&label, &s).map_err(point_err)?;
-                let sys = cfg
-                    .system
-                    .ok_or_else(|| StudyError::Mismatch("no system".into()))?;
-                let spec = crate::config::control::parse_control(&label, &s, &sys)
-                    .map_err(point_err)?
-                    .filter(|c| c.enabled);
-                Ok((sys, spec))
-            }
+    ) -> Result<(System, Option<ControlSpec>), StudyError> {
+        let (sys, control) = match &self.points {
+            Points::Systems(v) => (v[i].system.clone(), v[i].control.clone()),
+            Points::Grid(build) => build(&self.params(i)).map_err(|e| StudyError::Point {
+                index: i,
+                params: self.label(i),
+                source: e,
+            })?,
+        };
+        Ok((sys, control.filter(|c| c.enabled)))
+    }
+
+    /// Checks that every point gives a valid system (before any work is started).
+    pub fn check_points(&self) -> Result<(), StudyError> {
+        for i in 0..self.n_points() {
+            self.system_and_control(i)?;
         }
+        Ok(())
     }
 }
 
 /// The built-in default study: the paper's four twin-body free rotors (Table 2) from 0 to
 /// 2000 rad/s, operating at 1000 rad/s, margins reported without requirements.
 pub fn default_study() -> Study {
-    let systems: Vec<(String, System)> = (1..=4)
-        .map(|c| (format!("case{c}"), crate::reference::twin::paper_case(c)))
+    let systems = (1..=4)
+        .map(|c| StudyPoint {
+            label: format!("case{c}"),
+            system: crate::reference::twin::paper_case(c),
+            control: None,
+        })
         .collect();
     Study {
         title: "Built-in study: the four twin-body free rotors of Table 2, 0-2000 rad/s".into(),
-        source: Source::Builtin(systems),
+        points: Points::Systems(systems),
         speeds_rad_s: grid(0.0, 2000.0, 401, false),
         operating_rad_s: 1000.0,
         orders: vec![1.0],
         sweeps: Vec::new(),
         requirements: Requirements::default(),
         signature: format!("builtin-default-{}", env!("CARGO_PKG_VERSION")),
+    }
+}
+
+/// FNV-1a hash of bytes (study signatures).
+pub fn fnv(bytes: &[u8]) -> u64 {
+    let mut h: u64 = 0xcbf29ce484222325;
+    for b in bytes {
+        h ^= *b as u64;
+        h = h.wrapping_mul(0x100000001b3);
+    }
+    h
+}
+
+impl Study {
+    /// A study of the given systems on the speed grid `speeds_rad_s` (increasing), operating
+    /// at its top speed, excitation order 1, no requirements.
+    pub fn of_systems(title: &str, speeds_rad_s: Vec<f64>, points: Vec<StudyPoint>) -> Self {
+        let mut s = Self::empty(title, speeds_rad_s, Points::Systems(points));
+        s.sign();
+        s
+    }
+
+    /// A study of one swept parameter named `name`: the system of each value is built by
+    /// `build` (any error becomes that point's [`StudyError::Point`]). Operating speed, orders
+    /// and requirements as in [`Study::of_systems`]; change them with the `with_*` methods.
+    ///
+    /// The resume signature covers the title, the grid and the values, not the closure: give a
+    /// new title when the builder changes and results are kept in a folder.
+    pub fn sweep<F, E>(
+        title: &str,
+        speeds_rad_s: Vec<f64>,
+        name: &str,
+        values: Vec<f64>,
+        build: F,
+    ) -> Self
+    where
+        F: Fn(f64) -> Result<System, E> + Send + Sync + 'static,
+        E: std::error::Error + Send + Sync + 'static,
+    {
+        let builder: PointBuilder = Arc::new(move |p: &[(String, f64)]| {
+            build(p[0].1)
+                .map(|s| (s, None))
+                .map_err(|e| Box::new(e) as _)
+        });
+        let mut s = Self::empty(title, speeds_rad_s, Points::Grid(builder));
+        s.sweeps = vec![Sweep {
+            path: name.into(),
+            values,
+        }];
+        s.sign();
+        s
+    }
+
+    /// The operating speed, rad/s.
+    pub fn with_operating_rad_s(mut self, w: f64) -> Self {
+        self.operating_rad_s = w;
+        self.sign();
+        self
+    }
+
+    /// The required margins.
+    pub fn with_requirements(mut self, r: Requirements) -> Self {
+        self.requirements = r;
+        self.sign();
+        self
+    }
+
+    /// The excitation orders of the critical speeds.
+    pub fn with_orders(mut self, orders: Vec<f64>) -> Self {
+        self.orders = orders;
+        self.sign();
+        self
+    }
+
+    fn empty(title: &str, speeds_rad_s: Vec<f64>, points: Points) -> Self {
+        Study {
+            title: title.into(),
+            points,
+            operating_rad_s: speeds_rad_s.last().copied().unwrap_or(0.0),
+            speeds_rad_s,
+            orders: vec![1.0],
+            sweeps: Vec::new(),
+            requirements: Requirements::default(),
+            signature: String::new(),
+        }
+    }
+
+    fn sign(&mut self) {
+        let mut h = self.header();
+        h.signature.clear();
+        let text = serde_json::to_string(&h).unwrap_or_default();
+        self.signature = format!(
+            "{:016x}",
+            fnv(format!(
+                "{}\u{0}{text}\u{0}{:?}",
+                env!("CARGO_PKG_VERSION"),
+                self.orders
+            )
+            .as_bytes())
+        );
     }
 }
 
@@ -860,11 +577,6 @@ pub fn analyse(study: &Study, i: usize) -> Result<PointResult, StudyError> {
     })
 }
 
-/// Path of the file of point `i`.
-pub fn point_file(out: &Path, i: usize) -> PathBuf {
-    out.join("points").join(format!("p{i:05}.json"))
-}
-
 /// Header of an output folder.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct Header {
@@ -910,43 +622,63 @@ pub struct RunSummary {
     pub computed: usize,
 }
 
-/// Computes the points of shard `shard = (k, n)` (1-based `k`; `(1, 1)` = all) not yet in
-/// `out`, on all cores, writing each atomically as it finishes. `progress` is called after
-/// every point with (done, total).
+/// Where finished points go: a folder of point files (the output layer's, which resumes an
+/// interrupted study) or memory ([`MemoryStore`]).
+pub trait PointStore: Sync {
+    /// Whether point `i` is already finished (and is skipped).
+    fn is_done(&self, i: usize) -> bool;
+    /// Keeps a finished point; called from the analysing threads as each point finishes.
+    fn save(&self, r: &PointResult) -> Result<(), StudyError>;
+}
+
+/// Finished points kept in memory.
+#[derive(Debug, Default)]
+pub struct MemoryStore(std::sync::Mutex<std::collections::BTreeMap<usize, PointResult>>);
+
+impl MemoryStore {
+    /// The finished points, by index.
+    pub fn into_points(self) -> Vec<PointResult> {
+        self.0
+            .into_inner()
+            .unwrap_or_else(|e| e.into_inner())
+            .into_values()
+            .collect()
+    }
+}
+
+impl PointStore for MemoryStore {
+    fn is_done(&self, i: usize) -> bool {
+        self.0.lock().map(|m| m.contains_key(&i)).unwrap_or(false)
+    }
+    fn save(&self, r: &PointResult) -> Result<(), StudyError> {
+        self.0
+            .lock()
+            .map_err(|_| StudyError::Mismatch("a study thread panicked".into()))?
+            .insert(r.index, r.clone());
+        Ok(())
+    }
+}
+
+/// Computes the points of shard `shard = (k, n)` (1-based `k`; `(1, 1)` = all) that `store`
+/// does not hold yet, on all cores, handing each to `store` as it finishes. `progress` is called
+/// after every point with (done, total).
 pub fn run(
     study: &Study,
-    out: &Path,
+    store: &dyn PointStore,
     shard: (usize, usize),
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<RunSummary, StudyError> {
-    std::fs::create_dir_all(out.join("points")).map_err(|e| io(out, e))?;
-    let hpath = out.join("study.json");
-    let header = study.header();
-    if hpath.exists() {
-        let old: Header =
-            serde_json::from_slice(&std::fs::read(&hpath).map_err(|e| io(&hpath, e))?)
-                .map_err(|e| StudyError::Mismatch(format!("{}: {e}", hpath.display())))?;
-        if old.signature != header.signature {
-            return Err(StudyError::Mismatch(format!(
-                "{} holds the results of another study (signature {} != {}); choose another --out or remove it",
-                out.display(),
-                old.signature,
-                header.signature
-            )));
-        }
-    } else {
-        write_atomic(
-            &hpath,
-            serde_json::to_string_pretty(&header).unwrap().as_bytes(),
-        )
-        .map_err(|e| io(&hpath, e))?;
-    }
     let (k, n) = shard;
+    if n == 0 || k == 0 || k > n {
+        return Err(StudyError::Mismatch(format!(
+            "shard {k}/{n}: K must be in 1..=N"
+        )));
+    }
     let scope: Vec<usize> = (0..study.n_points()).filter(|i| i % n == k - 1).collect();
     let todo: Vec<usize> = scope
         .iter()
         .copied()
-        .filter(|&i| !point_file(out, i).exists())
+        .filter(|&i| !store.is_done(i))
         .collect();
     let already = scope.len() - todo.len();
     let next = std::sync::atomic::AtomicUsize::new(0);
@@ -956,35 +688,34 @@ pub fn run(
         .unwrap_or(1)
         .min(todo.len().max(1));
     let err: std::sync::Mutex<Option<StudyError>> = std::sync::Mutex::new(None);
+    let failed = || err.lock().map(|e| e.is_some()).unwrap_or(true);
+    let fail = |e: StudyError| {
+        if let Ok(mut slot) = err.lock() {
+            slot.get_or_insert(e);
+        }
+    };
     std::thread::scope(|s| {
         for _ in 0..threads {
             s.spawn(|| loop {
-                if err.lock().unwrap().is_some() {
+                if failed() {
                     return;
                 }
                 let j = next.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
                 let Some(&i) = todo.get(j) else { return };
-                match analyse(study, i) {
-                    Ok(r) => {
-                        let p = point_file(out, i);
-                        if let Err(e) =
-                            write_atomic(&p, serde_json::to_string(&r).unwrap().as_bytes())
-                        {
-                            *err.lock().unwrap() = Some(io(&p, e));
-                            return;
-                        }
+                match analyse(study, i).and_then(|r| store.save(&r)) {
+                    Ok(()) => {
                         let d = done.fetch_add(1, std::sync::atomic::Ordering::SeqCst) + 1;
                         progress(d, scope.len());
                     }
                     Err(e) => {
-                        *err.lock().unwrap() = Some(e);
+                        fail(e);
                         return;
                     }
                 }
             });
         }
     });
-    if let Some(e) = err.into_inner().unwrap() {
+    if let Some(e) = err.into_inner().unwrap_or_else(|e| e.into_inner()) {
         return Err(e);
     }
     Ok(RunSummary {
@@ -992,6 +723,15 @@ pub fn run(
         already_done: already,
         computed: todo.len(),
     })
+}
+
+impl Study {
+    /// Runs every point in memory and assembles the report.
+    pub fn run_in_memory(&self) -> Result<Report, StudyError> {
+        let store = MemoryStore::default();
+        run(self, &store, (1, 1), &|_, _| {})?;
+        Report::assemble(self.header(), store.into_points())
+    }
 }
 
 /// The assembled report.
@@ -1005,103 +745,28 @@ pub struct Report {
     pub pass: bool,
 }
 
-/// Joins the point files of `dirs` (one study) into a report; errors if points are missing.
-pub fn collect(dirs: &[PathBuf]) -> Result<Report, StudyError> {
-    let mut header: Option<Header> = None;
-    let mut points: std::collections::BTreeMap<usize, PointResult> = Default::default();
-    for d in dirs {
-        let hp = d.join("study.json");
-        let h: Header = serde_json::from_slice(&std::fs::read(&hp).map_err(|e| io(&hp, e))?)
-            .map_err(|e| StudyError::Mismatch(format!("{}: {e}", hp.display())))?;
-        if let Some(h0) = &header {
-            if h0.signature != h.signature {
-                return Err(StudyError::Mismatch(format!(
-                    "{} is from another study (signature {} != {})",
-                    d.display(),
-                    h.signature,
-                    h0.signature
-                )));
-            }
+impl Report {
+    /// Joins the points of one study (in any order) into a report; errors if points are missing.
+    pub fn assemble(header: Header, points: Vec<PointResult>) -> Result<Report, StudyError> {
+        let points: std::collections::BTreeMap<usize, PointResult> =
+            points.into_iter().map(|p| (p.index, p)).collect();
+        let missing: Vec<usize> = (0..header.n_points)
+            .filter(|i| !points.contains_key(i))
+            .collect();
+        if !missing.is_empty() {
+            return Err(StudyError::Mismatch(format!(
+                "{} of {} points are missing (first: {}); run the remaining shards or resume the study",
+                missing.len(),
+                header.n_points,
+                missing[0]
+            )));
         }
-        let pd = d.join("points");
-        let rd = std::fs::read_dir(&pd).map_err(|e| io(&pd, e))?;
-        for ent in rd {
-            let ent = ent.map_err(|e| io(&pd, e))?;
-            let name = ent.file_name().to_string_lossy().to_string();
-            if !(name.starts_with('p') && name.ends_with(".json")) {
-                continue; // temporary files of an interrupted write
-            }
-            let r: PointResult =
-                serde_json::from_slice(&std::fs::read(ent.path()).map_err(|e| io(&ent.path(), e))?)
-                    .map_err(|e| StudyError::Mismatch(format!("{}: {e}", ent.path().display())))?;
-            points.insert(r.index, r);
-        }
-        header = Some(h);
+        let points: Vec<PointResult> = points.into_values().collect();
+        let pass = points.iter().all(|p| p.margins.pass);
+        Ok(Report {
+            study: header,
+            points,
+            pass,
+        })
     }
-    let header = header.ok_or_else(|| StudyError::Mismatch("no folders given".into()))?;
-    let missing: Vec<usize> = (0..header.n_points)
-        .filter(|i| !points.contains_key(i))
-        .collect();
-    if !missing.is_empty() {
-        return Err(StudyError::Mismatch(format!(
-            "{} of {} points are missing (first: {}); run the remaining shards or resume the study",
-            missing.len(),
-            header.n_points,
-            missing[0]
-        )));
-    }
-    let points: Vec<PointResult> = points.into_values().collect();
-    let pass = points.iter().all(|p| p.margins.pass);
-    Ok(Report {
-        study: header,
-        points,
-        pass,
-    })
-}
-
-/// Tidy CSV: one row per point, speed and branch.
-pub fn modes_csv(r: &Report) -> String {
-    let mut s = String::from("point,label,speed_rad_s,branch,kind,direction,frequency_rad_s,decay_rate_1_s,damping_ratio\n");
-    for p in &r.points {
-        let label = p.label.replace('"', "'");
-        for b in &p.campbell.branches {
-            let dir = match b.direction {
-                Direction::Forward => "forward",
-                Direction::Backward => "backward",
-                Direction::None => "none",
-            };
-            for (j, &si) in b.speed_index.iter().enumerate() {
-                let (f, d) = (b.frequency_rad_s[j], b.decay_rate_1_s[j]);
-                let z = d / f.hypot(d);
-                s.push_str(&format!(
-                    "{},\"{}\",{},{},{},{},{:.9e},{:.9e},{:.6e}\n",
-                    p.index,
-                    label,
-                    p.campbell.speeds_rad_s[si],
-                    b.id,
-                    b.kind.name(),
-                    dir,
-                    f,
-                    d,
-                    z
-                ));
-            }
-        }
-    }
-    s
-}
-
-/// Writes `report.json`, `modes.csv` and `index.html` into `out`.
-pub fn write_report(r: &Report, out: &Path) -> Result<(), StudyError> {
-    let w = |name: &str, bytes: &[u8]| {
-        let p = out.join(name);
-        write_atomic(&p, bytes).map_err(|e| io(&p, e))
-    };
-    w(
-        "report.json",
-        serde_json::to_string_pretty(r).unwrap().as_bytes(),
-    )?;
-    w("modes.csv", modes_csv(r).as_bytes())?;
-    w("index.html", crate::output::html::report_html(r).as_bytes())?;
-    Ok(())
 }

@@ -1,7 +1,7 @@
 //! Issue 5: the closed loop (attitude controller and active non-rotating damper).
 
 use freerotor::analysis::linear::{eigenvalues, modes, Direction, LinearModel, ModeKind};
-use freerotor::config::control::{load_with_control, parse_control, ControlSpec};
+use freerotor::config::control::{load_with_control, ControlSpec};
 use freerotor::control::analysis::{
     c_nr_range, closed_loop_model, closed_loop_modes, delay_margins, discrete_modes,
     linear_controllers,
@@ -572,8 +572,7 @@ fn config_error(replace: &str, with: &str) -> (String, usize) {
         .count();
     let at = bad.find(with).unwrap() + common;
     let line = bad[..at].matches('\n').count() + 1;
-    let (cfg, _) = load(2);
-    let e = match parse_control(path, &bad, &cfg.system.unwrap()) {
+    let e = match freerotor::config::parse(path, &bad) {
         Ok(_) => panic!("`{with}` was accepted"),
         Err(e) => e,
     };

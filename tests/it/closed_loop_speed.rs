@@ -2,7 +2,7 @@
 //! per-component tolerances of the hold segments (rates against `atol · Ω`) converge to the
 //! same closed-loop trajectory as a much tighter uniform tolerance.
 
-use freerotor::config::control::{load_with_control, parse_control, ControlSpec};
+use freerotor::config::control::{load_with_control, ControlSpec};
 use freerotor::control::closed_loop::{
     channels, rate_atol_scale, relative_lateral_amplitude, run_channels, LoopOptions,
 };
@@ -334,7 +334,10 @@ fn issue_5_qp_shortcut_config_key() {
     let with_key = src.replacen("rho = 1.0e-3", "rho = 1.0e-3\nqp_shortcut = true", 1);
     let (sys, y0, plain, (rtol, atol)) = load(2);
     assert!(!plain.dampers[0].qp_shortcut);
-    let spec = parse_control(path, &with_key, &sys).unwrap().unwrap();
+    let spec = freerotor::config::parse(path, &with_key)
+        .unwrap()
+        .control
+        .unwrap();
     assert!(spec.dampers[0].qp_shortcut);
     let opts = LoopOptions {
         duration_s: 0.5,

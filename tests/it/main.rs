@@ -10,6 +10,7 @@ mod fixed_rotor;
 mod free_rotor;
 mod lateral_paths;
 mod launch_files;
+mod layers;
 mod linear_twin;
 mod mechanics;
 mod paper_tables34;

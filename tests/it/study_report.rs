@@ -381,7 +381,7 @@ fn html_report_opens_in_headless_chromium_with_its_plots() {
 #[test]
 fn study_with_controllers_reports_open_and_closed_loop_side_by_side() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/closed_loop_case2.study.toml");
-    let st = freerotor::study::load(&path).unwrap();
+    let st = freerotor::config::study::load(&path).unwrap();
     assert_eq!(st.n_points(), 3);
     let r: Vec<_> = (0..3).map(|i| analyse(&st, i).unwrap()).collect();
     for p in &r {
