@@ -5,6 +5,7 @@ mod closed_loop;
 mod closed_loop_speed;
 mod common;
 mod config_errors;
+mod config_one_pass;
 mod config_systems;
 mod fixed_rotor;
 mod free_rotor;
