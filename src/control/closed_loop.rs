@@ -9,13 +9,13 @@
 //! and update their commands; the state, the held commands, the QP status and the solve time
 //! are logged at every instant.
 //!
-//! The segments use the allocation-free DOP853 of `dop853.rs` (the coefficients and step-size
-//! control of `ode_solvers::Dop853`), which lands exactly on the segment's end, carries the
-//! controller's proposed step size from one segment to the next, skips the first-same-as-last
-//! evaluation at a segment's end (the commands change there), and takes a tolerance per state
-//! component ([`LoopOptions::atol_scale`]). [`crate::numerics::integrate::integrate`] would restart the
-//! step-size selection at every sample and integrate half a sample past each end for its dense
-//! output; `tests/closed_loop.rs` checks that both give the same states.
+//! The segments use the allocation-free DOP853 of `numerics/dop853.rs` (the stepper of
+//! [`crate::numerics::integrate::integrate`], here without dense output), which lands exactly on
+//! the segment's end, carries the controller's proposed step size from one segment to the next,
+//! skips the first-same-as-last evaluation at a segment's end (the commands change there), and
+//! takes a tolerance per state component ([`LoopOptions::atol_scale`]).
+//! [`crate::numerics::integrate::integrate`] would restart the step-size selection at every
+//! sample; `tests/it/closed_loop.rs` checks that both give the same states.
 
 use super::sensor::Sensor;
 use super::ControlSpec;

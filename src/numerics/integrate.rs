@@ -1,13 +1,15 @@
-//! Time integration: Dormand–Prince 8(5,3) with step-size control and dense output.
+//! Time integration of the open-loop runs: Dormand–Prince 8(5,3) with step-size control,
+//! sampled on a fixed grid through its dense output.
 //!
-//! The integrator is `ode_solvers::Dop853` (Hairer's DOP853: an embedded explicit Runge–Kutta
-//! pair of order 8 with a 5th/3rd-order error estimate and 7th-order dense output), sampled at a
-//! fixed interval through its dense output. Models implement [`Dynamics`]; the integrator does not
-//! own the model's state, and a model can stop a run (for example near the coordinate
-//! singularity at |φy| = 90°) through [`Dynamics::check`].
+//! The integrator is freerotor's own allocation-free DOP853 (`numerics/dop853.rs`, Hairer's
+//! DOP853: an embedded explicit Runge–Kutta pair of order 8 with a 5th/3rd-order error
+//! estimate and the 7th-order continuous extension `contd8`), the one that also integrates the
+//! closed loop's hold segments. Models implement [`Dynamics`]; the integrator does not own the
+//! model's state, and a model can stop a run (for example near the coordinate singularity at
+//! |φy| = 90°) through [`Dynamics::check`]. Failures are [`IntegrateError`]s: a non-finite
+//! state, the step budget of [`SimOptions::max_steps`], a step-size underflow.
 
-use nalgebra::DVector;
-use std::cell::RefCell;
+use crate::numerics::dop853::{solve, Dense, Observer, Workspace};
 use thiserror::Error;
 
 /// A first-order system `ẏ = f(t, y)`.
@@ -55,11 +57,27 @@ pub enum IntegrateError {
     /// The integrator could not continue.
     #[error("integration failed: {0}")]
     Solver(String),
-    /// Non-finite value in the state.
+    /// Non-finite value in the state after an accepted step.
     #[error("the state became non-finite at t = {t_s} s")]
     NonFinite {
         /// Time, s.
         t_s: f64,
+    },
+    /// The step budget (accepted and rejected steps) ran out.
+    #[error("the step budget of {max_steps} steps ran out at t = {t_s} s")]
+    StepBudget {
+        /// The budget.
+        max_steps: u64,
+        /// Time reached, s.
+        t_s: f64,
+    },
+    /// The step size became negligible against the time (`0.1 |h| ≤ ε |t|`).
+    #[error("the step size fell to {h_s} s at t = {t_s} s (step-size underflow)")]
+    StepSizeUnderflow {
+        /// Time reached, s.
+        t_s: f64,
+        /// The step size, s.
+        h_s: f64,
     },
 }
 
@@ -91,122 +109,108 @@ impl Trajectory {
     }
 }
 
-struct Adapter<'a, D: Dynamics> {
-    model: &'a D,
-    stop: &'a RefCell<Option<(f64, String)>>,
-    bad: &'a RefCell<Option<f64>>,
+/// The sample grid `t0 + k·dt`, `k = 0..=k_last`, filled from the accepted steps: a sample
+/// inside a step from the dense output, a sample at a step's end from the step's state.
+struct Grid {
+    t0: f64,
+    dt: f64,
+    k_next: usize,
+    k_last: usize,
+    t: Vec<f64>,
+    /// The sampled states, one after the other (`dim` numbers each).
+    y: Vec<f64>,
 }
 
-impl<D: Dynamics> ode_solvers::System<f64, DVector<f64>> for Adapter<'_, D> {
-    fn system(&self, t: f64, y: &DVector<f64>, dy: &mut DVector<f64>) {
-        self.model.rhs(t, y.as_slice(), dy.as_mut_slice());
-    }
-    fn solout(&mut self, t: f64, y: &DVector<f64>, _dy: &DVector<f64>) -> bool {
-        if y.iter().any(|v| !v.is_finite()) {
-            *self.bad.borrow_mut() = Some(t);
-            return true;
-        }
-        if let Some(msg) = self.model.check(t, y.as_slice()) {
-            *self.stop.borrow_mut() = Some((t, msg));
-            return true;
-        }
-        false
+impl Grid {
+    fn instant(&self, k: usize) -> f64 {
+        self.t0 + k as f64 * self.dt
     }
 }
 
-/// A DOP853 solver with freerotor's step-size control (Hairer's defaults: safety 0.9, step
-/// ratio between 0.333 and 6, no PI term, the whole span as largest step), used by
-/// [`integrate`] (the closed loop's hold segments use the same coefficients and step control in
-/// `control/dop853.rs`). `h0 = 0` lets the solver choose the first step.
-#[allow(clippy::too_many_arguments)]
-pub(crate) fn dop853<F: ode_solvers::System<f64, DVector<f64>>>(
-    f: F,
-    (t0, t1): (f64, f64),
-    dx: f64,
-    y0: &[f64],
-    (rtol, atol): (f64, f64),
-    h0: f64,
-    max_steps: u32,
-    out: ode_solvers::dop_shared::OutputType,
-) -> ode_solvers::Dop853<f64, DVector<f64>, F> {
-    ode_solvers::Dop853::from_param(
-        f,
-        t0,
-        t1,
-        dx,
-        DVector::from_column_slice(y0),
-        rtol,
-        atol,
-        0.9,
-        0.0,
-        0.333,
-        6.0,
-        (t1 - t0).abs(),
-        h0,
-        max_steps,
-        u32::MAX,
-        out,
-    )
+impl Observer for Grid {
+    const ACTIVE: bool = true;
+    fn wants_dense(&self, _t_old: f64, t_new: f64) -> bool {
+        self.k_next <= self.k_last && self.instant(self.k_next) < t_new
+    }
+    fn accepted(&mut self, t_new: f64, y_new: &[f64], dense: Option<&Dense<'_>>) {
+        while self.k_next <= self.k_last {
+            let ts = self.instant(self.k_next);
+            if ts > t_new {
+                break;
+            }
+            let at = self.y.len();
+            if ts == t_new {
+                self.y.extend_from_slice(y_new);
+            } else if let Some(d) = dense {
+                self.y.resize(at + y_new.len(), 0.0);
+                d.eval(ts, &mut self.y[at..]);
+            } else {
+                // not reached: `wants_dense` asked for the dense output of this step
+                break;
+            }
+            self.t.push(ts);
+            self.k_next += 1;
+        }
+    }
 }
 
-/// Integrates `model` from `y0` at `t0` over `opts.duration_s`, sampled every `opts.sample_dt_s`.
+/// Integrates `model` from `y0` at `t0` over `opts.duration_s`, sampled at `t0 + k·dt`
+/// (`dt = opts.sample_dt_s`, `k = 0, 1, …, ⌊duration / dt⌋`, each instant computed from `k`,
+/// never accumulated). The run integrates to the last sample instant and ends exactly there,
+/// so the last sample is the integrator's state, not an interpolant; the samples in between
+/// come from the 7th-order dense output. A stop requested by [`Dynamics::check`] keeps the
+/// samples up to the stopping step's end.
 pub fn integrate<D: Dynamics>(
     model: &D,
     t0: f64,
     y0: &[f64],
     opts: &SimOptions,
 ) -> Result<Trajectory, IntegrateError> {
-    let stop_cell = RefCell::new(None);
-    let bad_cell = RefCell::new(None);
-    let ad = Adapter {
-        model,
-        stop: &stop_cell,
-        bad: &bad_cell,
-    };
-    // Integrate half a sample past the end so that every requested sample, the last included,
-    // comes from the interior dense output (ode_solvers' end-point sample reuses the previous
-    // step's interpolant and is wrong); samples past `t_end` are dropped below.
-    let n_samples = (opts.duration_s / opts.sample_dt_s + 1e-9).floor() as usize;
-    let t_stop = t0 + (n_samples as f64 + 0.5) * opts.sample_dt_s;
-    let mut solver = dop853(
-        ad,
-        (t0, t_stop),
-        opts.sample_dt_s,
-        y0,
-        (opts.rtol, opts.atol),
-        0.0,
-        opts.max_steps,
-        ode_solvers::dop_shared::OutputType::Dense,
-    );
-    let stats = solver
-        .integrate()
-        .map_err(|e| IntegrateError::Solver(e.to_string()))?;
-    let (t, y) = solver.results().get();
-    let mut traj = Trajectory {
-        t: t.clone(),
-        y: y.iter().map(|v| v.as_slice().to_vec()).collect(),
-        n_eval: stats.num_eval as u64,
-        n_accepted: stats.accepted_steps as u64,
-        n_rejected: stats.rejected_steps as u64,
-        stopped: None,
-    };
-    // solout sees the state after dense output of the step was pushed; drop samples past a stop.
-    drop(solver);
-    let (bad, stop) = (bad_cell.into_inner(), stop_cell.into_inner());
-    let last_t = t0 + n_samples as f64 * opts.sample_dt_s;
-    while traj.t.len() > 1 && *traj.t.last().unwrap() > last_t + 1e-9 * opts.sample_dt_s {
-        traj.t.pop();
-        traj.y.pop();
+    let dt = opts.sample_dt_s;
+    if !(dt > 0.0 && dt.is_finite() && opts.duration_s.is_finite()) {
+        return Err(IntegrateError::Solver(format!(
+            "the sample interval ({dt} s) must be positive and the duration ({} s) finite",
+            opts.duration_s
+        )));
     }
-    if let Some(tb) = bad {
-        return Err(IntegrateError::NonFinite { t_s: tb });
+    let n = y0.len();
+    let k_last = (opts.duration_s / dt + 1e-9).floor().max(0.0) as usize;
+    let mut grid = Grid {
+        t0,
+        dt,
+        k_next: 1,
+        k_last,
+        t: Vec::with_capacity(k_last + 1),
+        y: Vec::with_capacity((k_last + 1) * n),
+    };
+    grid.t.push(t0);
+    grid.y.extend_from_slice(y0);
+    let mut traj = Trajectory::default();
+    if k_last > 0 {
+        let t1 = grid.instant(k_last);
+        let atol = vec![opts.atol; n];
+        let mut y = y0.to_vec();
+        let mut ws = Workspace::new(n);
+        let out = solve(
+            |t, y, dy| model.rhs(t, y, dy),
+            |t, y| model.check(t, y),
+            &mut grid,
+            (t0, t1),
+            &mut y,
+            (opts.rtol, &atol),
+            0.0,
+            u64::from(opts.max_steps),
+            &mut ws,
+        )?;
+        traj.n_eval = out.n_eval;
+        traj.n_accepted = out.accepted;
+        traj.n_rejected = out.rejected;
+        traj.stopped = out.stopped;
     }
-    if let Some((ts, msg)) = stop {
-        while traj.t.len() > 1 && *traj.t.last().unwrap() > ts + 1e-12 {
-            traj.t.pop();
-            traj.y.pop();
-        }
-        traj.stopped = Some((ts, msg));
+    traj.t = grid.t;
+    traj.y = grid.y.chunks_exact(n.max(1)).map(|c| c.to_vec()).collect();
+    if n == 0 {
+        traj.y = vec![Vec::new(); traj.t.len()];
     }
     Ok(traj)
 }
@@ -241,5 +245,121 @@ impl Dynamics for crate::model::system::Model<'_> {
             }
         }
         None
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `ẍ = −ω² x` as `[x, ẋ]`; stops when `x` falls below `stop_below`.
+    struct Oscillator {
+        omega: f64,
+        stop_below: f64,
+    }
+
+    impl Dynamics for Oscillator {
+        fn dim(&self) -> usize {
+            2
+        }
+        fn rhs(&self, _t: f64, y: &[f64], dy: &mut [f64]) {
+            dy[0] = y[1];
+            dy[1] = -self.omega * self.omega * y[0];
+        }
+        fn check(&self, _t: f64, y: &[f64]) -> Option<String> {
+            (y[0] < self.stop_below).then(|| "below".to_string())
+        }
+    }
+
+    fn opts(duration_s: f64, sample_dt_s: f64) -> SimOptions {
+        SimOptions {
+            duration_s,
+            sample_dt_s,
+            rtol: 1e-10,
+            atol: 1e-13,
+            ..SimOptions::default()
+        }
+    }
+
+    #[test]
+    fn samples_at_k_dt_up_to_the_end_time() {
+        let m = Oscillator {
+            omega: 2000.0,
+            stop_below: f64::NEG_INFINITY,
+        };
+        let tr = integrate(&m, 0.0, &[1.0, 0.0], &opts(0.1, 5e-6)).unwrap();
+        assert_eq!(tr.t.len(), 20_001);
+        assert_eq!(tr.y.len(), 20_001);
+        for (k, t) in tr.t.iter().enumerate() {
+            assert_eq!(*t, k as f64 * 5e-6);
+        }
+        assert!((tr.t[20_000] - 0.1).abs() < 1e-16);
+    }
+
+    #[test]
+    fn dense_samples_match_the_exact_solution() {
+        // steps far longer than the samples: nearly every sample comes from the interpolant
+        let omega = 50.0;
+        let m = Oscillator {
+            omega,
+            stop_below: f64::NEG_INFINITY,
+        };
+        let tr = integrate(&m, 0.5, &[1.0, 0.0], &opts(1.0, 1e-4)).unwrap();
+        assert!(tr.n_accepted < 2_000, "{} steps", tr.n_accepted);
+        let mut worst = 0.0f64;
+        for (t, y) in tr.t.iter().zip(&tr.y) {
+            let exact = (omega * (t - 0.5)).cos();
+            worst = worst.max((y[0] - exact).abs());
+        }
+        assert!(worst < 1e-8, "worst error {worst:e}");
+        assert!((tr.t.last().unwrap() - 1.5).abs() < 1e-15);
+    }
+
+    #[test]
+    fn check_stops_the_run_after_the_step_that_crossed() {
+        let m = Oscillator {
+            omega: 1.0,
+            stop_below: 0.0,
+        };
+        let tr = integrate(&m, 0.0, &[1.0, 0.0], &opts(3.0, 1e-3)).unwrap();
+        let (ts, msg) = tr.stopped.clone().unwrap();
+        assert_eq!(msg, "below");
+        assert!(ts > std::f64::consts::FRAC_PI_2, "stopped at {ts}");
+        assert!(*tr.t.last().unwrap() <= ts);
+        assert!(ts - tr.t.last().unwrap() < 1e-3);
+    }
+
+    #[test]
+    fn step_budget_and_non_finite_are_errors() {
+        let m = Oscillator {
+            omega: 1000.0,
+            stop_below: f64::NEG_INFINITY,
+        };
+        let o = SimOptions {
+            max_steps: 10,
+            ..opts(1.0, 1e-3)
+        };
+        assert!(matches!(
+            integrate(&m, 0.0, &[1.0, 0.0], &o),
+            Err(IntegrateError::StepBudget { max_steps: 10, .. })
+        ));
+        struct Blowup;
+        impl Dynamics for Blowup {
+            fn dim(&self) -> usize {
+                1
+            }
+            fn rhs(&self, _t: f64, y: &[f64], dy: &mut [f64]) {
+                dy[0] = y[0] * y[0];
+            }
+        }
+        // y' = y², y(0) = 1: infinite at t = 1
+        let r = integrate(&Blowup, 0.0, &[1.0], &opts(2.0, 1e-2));
+        assert!(
+            matches!(
+                r,
+                Err(IntegrateError::NonFinite { .. } | IntegrateError::StepSizeUnderflow { .. })
+            ),
+            "{r:?}"
+        );
     }
 }

@@ -13,6 +13,7 @@ mod launch_files;
 mod linear_twin;
 mod mechanics;
 mod paper_tables34;
+mod recorded_outputs;
 #[cfg(feature = "ros2")]
 mod ros;
 mod semilinear_paper;
