@@ -15,6 +15,7 @@ mod layers;
 mod linear_twin;
 mod mechanics;
 mod paper_tables34;
+mod recorded_outputs;
 #[cfg(feature = "ros2")]
 mod ros;
 mod semilinear_paper;
