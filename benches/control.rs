@@ -1,4 +1,4 @@
-//! Benchmarks of issue 5: one QP step of the active damper (4 and 8 actuators), and a 2 s
+//! Benchmarks of the closed loop: one QP step of the active damper (4 and 8 actuators), and a 2 s
 //! closed-loop run of the twin-body rotor with control at 1 kHz.
 //!
 //! Before criterion runs, the QP step is also timed 10 000 times per layout, after 2000 warm-up

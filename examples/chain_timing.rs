@@ -1,4 +1,4 @@
-//! Quick timing of the 50-body chain Campbell diagram (issue 4) and of its parts: the linear
+//! Quick timing of the 50-body chain Campbell diagram and of its parts: the linear
 //! model, the sweep of the modes over the 200 speeds (continuation, one thread), and the whole
 //! diagram with tracking and root-finding. `cargo run --release --example chain_timing`.
 

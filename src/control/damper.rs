@@ -368,7 +368,7 @@ impl std::fmt::Debug for ActiveDamper {
 ///   solve's to 1e-9 relative (BENCHMARKS.md). Dynamic regularization (tiny pivots) stays on.
 ///
 /// Iterative refinement stays on: without it the solves are ~25 % faster, but with the budget
-/// active (`tests/closed_loop.rs`, `issue_5_limits_respected_over_long_run`) most steps end
+/// active (`tests/it/closed_loop.rs`, `actuator_limits_respected_over_a_long_run`) most steps end
 /// `AlmostSolved` or `InsufficientProgress` instead of `Solved`: the conic blocks of the KKT
 /// matrix become ill conditioned as μ → 0, with or without the static regularization.
 fn clarabel_settings(max_iter: u32, static_regularization: bool) -> DefaultSettings<f64> {

@@ -374,3 +374,34 @@ impl BandLu {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::{Band, BandLu};
+    use nalgebra::{DMatrix, DVector};
+    use num_complex::Complex64 as C64;
+    use rand::{Rng, SeedableRng};
+
+    #[test]
+    fn band_lu_solves_like_a_dense_lu() {
+        let mut r = rand_chacha::ChaCha8Rng::seed_from_u64(4);
+        for (n, kl, ku) in [(1, 0, 0), (7, 1, 2), (40, 3, 3), (25, 5, 1)] {
+            let dense = DMatrix::<C64>::from_fn(n, n, |i, j| {
+                if j + kl < i || j > i + ku {
+                    C64::new(0.0, 0.0)
+                } else {
+                    // small diagonal: pivoting is needed
+                    C64::new(r.gen_range(-1.0..1.0), r.gen_range(-1.0..1.0))
+                        * if i == j { 1e-3 } else { 1.0 }
+                }
+            });
+            let band = Band::from_fn(n, kl, ku, |i, j| dense[(i, j)]);
+            let lu = BandLu::new(&band).expect("regular");
+            let b = DVector::<C64>::from_fn(n, |i, _| C64::new(1.0 + i as f64, -0.5));
+            let mut x: Vec<C64> = b.iter().copied().collect();
+            lu.solve_in_place(&mut x);
+            let res = (&dense * DVector::from_vec(x) - &b).camax();
+            assert!(res <= 1e-11 * b.camax(), "n {n} kl {kl} ku {ku}: {res}");
+        }
+    }
+}

@@ -1,7 +1,7 @@
 //! Reference systems beyond the twin rotor of [`crate::reference::twin`], shared by tests and benchmarks.
 //!
 //! [`free_chain`]: the free chain of identical axisymmetric segments along the spin axis joined
-//! by Figure-3 joints, the large system of the Campbell-diagram benchmark (issue 4).
+//! by Figure-3 joints, the large system of the Campbell-diagram benchmark.
 
 use crate::model::body::RigidBody;
 use crate::model::element::{Anchor, Damper, DampingFrame, Spring};

@@ -1,7 +1,10 @@
-//! Reference models shared by tests: (system, exact answer) pairs and random states.
+//! Reference models and helpers shared by the test modules: (system, exact answer) pairs, random
+//! states, chain configurations and ideal actuators and dampers.
 #![allow(dead_code)]
 
-use freerotor::model::body::RigidBody;
+use freerotor::config::control::ControlSpec;
+use freerotor::control::damper::{ActuatorSpec, DamperSpec};
+use freerotor::model::body::{Kinematics, RigidBody};
 use freerotor::model::element::{Anchor, Damper, DampingFrame, Spring};
 use freerotor::model::system::System;
 use nalgebra::Vector3;
@@ -156,4 +159,71 @@ half_length_m = 0.5
 theta_dot = 100.0
 "#
     )
+}
+
+// Closed-loop helpers: actuators, dampers and kinematics of the twin-body rotor.
+
+/// An actuator without limits (force, slew rate) at `p`, pushing along `d`.
+pub fn actuator(name: &str, p: [f64; 3], d: [f64; 3]) -> ActuatorSpec {
+    ActuatorSpec {
+        name: name.into(),
+        point_m: Vector3::from(p),
+        direction: Vector3::from(d),
+        min_n: f64::NEG_INFINITY,
+        max_n: f64::INFINITY,
+        slew_n_s: f64::INFINITY,
+    }
+}
+
+/// Six unlimited actuators (±x, ±y, ±z of the carrier) at each of `points`.
+pub fn ideal_damper(points: &[[f64; 3]], c_nr: f64) -> DamperSpec {
+    let mut acts = Vec::new();
+    for (k, p) in points.iter().enumerate() {
+        for (n, d) in [
+            ("px", [1.0, 0.0, 0.0]),
+            ("mx", [-1.0, 0.0, 0.0]),
+            ("py", [0.0, 1.0, 0.0]),
+            ("my", [0.0, -1.0, 0.0]),
+            ("pz", [0.0, 0.0, 1.0]),
+            ("mz", [0.0, 0.0, -1.0]),
+        ] {
+            acts.push(actuator(&format!("p{k}_{n}"), *p, d));
+        }
+    }
+    DamperSpec {
+        name: "ideal".into(),
+        carrier: 0,
+        other: 1,
+        actuators: acts,
+        c_nr_n_s_m: c_nr,
+        cancel_rotating_n_s_m: 0.0,
+        rho: 0.0,
+        sigma: 0.0,
+        weights: [1.0; 3],
+        f_total_n: f64::INFINITY,
+        rate_hz: 1000.0,
+        delay_samples: 0,
+        qp_max_iter: 100,
+        compensate_hold: false,
+        qp_shortcut: false,
+    }
+}
+
+/// A control specification of `dampers` on carrier body 0, without attitude control or noise.
+pub fn spec_of(dampers: Vec<DamperSpec>) -> ControlSpec {
+    ControlSpec {
+        carrier: 0,
+        enabled: true,
+        noise: Default::default(),
+        attitude: None,
+        dampers,
+    }
+}
+
+/// The kinematics of the `n` bodies of the state `y` (coordinates, then rates).
+pub fn kin_of(y: &[f64], n: usize) -> Vec<Kinematics<f64>> {
+    let nd = 6 * n;
+    (0..n)
+        .map(|i| Kinematics::new(&y[6 * i..6 * i + 6], &y[nd + 6 * i..nd + 6 * i + 6]))
+        .collect()
 }

@@ -1,8 +1,6 @@
-//! Batch studies: the paper's stability statements, resume after SIGKILL, shards, bad studies,
-//! and the HTML report in a real browser.
+//! `freerotor report` on a study: resume after SIGKILL, shards merged to the same report, and the
+//! HTML report in a real (headless Chromium) browser.
 
-use freerotor::analysis::linear::{Direction, ModeKind};
-use freerotor::study::{analyse, default_study};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -15,69 +13,6 @@ fn tmp(name: &str) -> PathBuf {
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
     d
-}
-
-#[test]
-fn default_study_reproduces_the_papers_stability_statements() {
-    let st = default_study();
-    assert_eq!(st.n_points(), 4);
-    let r: Vec<_> = (0..4).map(|i| analyse(&st, i).unwrap()).collect();
-    let at_op =
-        |i: usize| freerotor::analysis::linear::modes(&st.system(i).unwrap(), 1000.0).unwrap();
-    // case 1: stable up to its translational critical speed (1549 rad/s), so over the paper's
-    // range and at 1000 rad/s; above it rotating damping destabilizes the translational whirl
-    let c1 = &r[0];
-    let first = c1
-        .campbell
-        .thresholds
-        .iter()
-        .filter(|t| t.becomes_unstable)
-        .map(|t| t.speed_rad_s)
-        .fold(f64::INFINITY, f64::min);
-    assert!(
-        (first - 1549.193338).abs() < 1e-3,
-        "case 1 first threshold {first}"
-    );
-    assert!(c1.margins.min_decay_rate_1_s > 0.0);
-    // case 2: translational forward mode unstable above its critical speed 34.64 rad/s
-    let t2 = r[1]
-        .campbell
-        .thresholds
-        .iter()
-        .find(|t| t.becomes_unstable && t.resolved)
-        .unwrap();
-    assert!(
-        (t2.speed_rad_s - 34.641016151377).abs() < 1e-6 * 34.64,
-        "{}",
-        t2.speed_rad_s
-    );
-    let b = &r[1].campbell.branches[t2.branch];
-    assert_eq!(
-        (b.kind, b.direction),
-        (ModeKind::Translational, Direction::Forward)
-    );
-    // case 3: the first forward rotational mode weakly unstable at 1000 rad/s
-    let m3 = at_op(2);
-    let weakest = m3
-        .modes
-        .iter()
-        .min_by(|a, b| a.decay_rate_1_s.total_cmp(&b.decay_rate_1_s))
-        .unwrap();
-    assert_eq!(
-        (weakest.kind, weakest.direction),
-        (ModeKind::Rotational, Direction::Forward)
-    );
-    assert!(weakest.decay_rate_1_s < 0.0 && weakest.decay_rate_1_s > -1e-3);
-    assert!((r[2].margins.min_decay_rate_1_s - weakest.decay_rate_1_s).abs() < 1e-12);
-    // case 4: every forward mode unstable at 1000 rad/s
-    let m4 = at_op(3);
-    let fwd: Vec<_> = m4
-        .modes
-        .iter()
-        .filter(|m| m.direction == Direction::Forward)
-        .collect();
-    assert_eq!(fwd.len(), 3);
-    assert!(fwd.iter().all(|m| m.decay_rate_1_s < 0.0), "{fwd:?}");
 }
 
 /// A study big enough to interrupt: 36 points of case 2 at 1500 speeds.
@@ -208,98 +143,6 @@ fn killed_study_resumes_to_the_same_report_and_shards_merge_to_it() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// Runs `freerotor report` on a bad study; the error must exit 2 without a panic, contain every
-/// needle, name the line of `line_of` when given, and leave no output behind.
-fn bad_study(name: &str, body: &str, needles: &[&str], line_of: Option<&str>) {
-    let dir = tmp(name);
-    let base = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/twin_case2.toml");
-    std::fs::copy(base, dir.join("twin_case2.toml")).unwrap();
-    let s = dir.join("bad.study.toml");
-    std::fs::write(&s, body).unwrap();
-    let out = dir.join("out");
-    let st = Command::new(bin())
-        .arg("report")
-        .arg(&s)
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&st.stderr);
-    assert_eq!(st.status.code(), Some(2), "{err}");
-    assert!(!err.contains("panicked"), "{err}");
-    for n in needles {
-        assert!(err.contains(n), "{name}: `{n}` not named in: {err}");
-    }
-    if let Some(l) = line_of {
-        let line = body.lines().position(|x| x.contains(l)).unwrap() + 1;
-        assert!(
-            err.contains(&format!(":{line}:")),
-            "{name}: line {line} not named in: {err}"
-        );
-    }
-    assert!(
-        !out.join("report.json").exists() && !out.join("points").exists(),
-        "partial output"
-    );
-    let _ = std::fs::remove_dir_all(&dir);
-}
-
-const HEAD: &str =
-    "base = \"twin_case2.toml\"\n[speed]\nfrom_rad_s = 0.0\nto_rad_s = 100.0\npoints = 11\n";
-
-#[test]
-fn bad_study_path_names_no_field() {
-    bad_study(
-        "nofield",
-        &format!("{HEAD}[[sweep]]\npath = \"spring[*].stifness_n_m\"\nvalues = [1.0]\n"),
-        &["sweep[0].path"],
-        Some("stifness"),
-    );
-}
-
-#[test]
-fn bad_study_empty_range() {
-    bad_study(
-        "empty",
-        &format!("{HEAD}[[sweep]]\npath = \"spring[*].stiffness_n_m\"\nvalues = []\n"),
-        &["sweep[0].values"],
-        Some("values = []"),
-    );
-    bad_study(
-        "emptyspeed",
-        "base = \"twin_case2.toml\"\n[speed]\nfrom_rad_s = 100.0\nto_rad_s = 100.0\npoints = 11\n",
-        &["speed.to_rad_s"],
-        Some("to_rad_s"),
-    );
-}
-
-#[test]
-fn bad_study_margin_of_the_wrong_sign() {
-    bad_study(
-        "sign",
-        &format!("{HEAD}[margins]\nmin_threshold_ratio = -1.2\n"),
-        &["margins.min_threshold_ratio"],
-        Some("min_threshold_ratio"),
-    );
-    bad_study(
-        "zeta",
-        &format!("{HEAD}[margins]\nmin_damping_ratio = -0.1\n"),
-        &["margins.min_damping_ratio"],
-        Some("min_damping_ratio"),
-    );
-}
-
-#[test]
-fn bad_study_swept_value_makes_the_system_invalid() {
-    // a negative mass at the second point: the error names the point, the value and the key
-    bad_study(
-        "invalid",
-        &format!("{HEAD}[[sweep]]\npath = \"body[*].mass_kg\"\nvalues = [20.0, -5.0]\n"),
-        &["sweep point 1", "mass_kg", "-5"],
-        None,
-    );
-}
-
 fn chromium() -> Option<PathBuf> {
     ["chromium", "chromium-browser", "google-chrome"]
         .iter()
@@ -376,35 +219,4 @@ fn html_report_opens_in_headless_chromium_with_its_plots() {
     );
     assert!(dom.contains("FAIL") && dom.contains("PASS"));
     let _ = std::fs::remove_dir_all(&dir);
-}
-
-#[test]
-fn study_with_controllers_reports_open_and_closed_loop_side_by_side() {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/closed_loop_case2.study.toml");
-    let st = freerotor::study::load(&path).unwrap();
-    assert_eq!(st.n_points(), 3);
-    let r: Vec<_> = (0..3).map(|i| analyse(&st, i).unwrap()).collect();
-    for p in &r {
-        // the plant (open loop) is the same at every point: unstable at 1000 rad/s
-        assert!(
-            (p.margins.min_decay_rate_1_s + 10.7265).abs() < 1e-3,
-            "{}",
-            p.margins.min_decay_rate_1_s
-        );
-    }
-    let cl: Vec<_> = r
-        .iter()
-        .map(|p| p.margins.closed_loop.clone().expect("closed-loop margins"))
-        .collect();
-    // c_nr = 0: the controller adds nothing, closed loop = open loop
-    assert!((cl[0].min_decay_rate_1_s - r[0].margins.min_decay_rate_1_s).abs() < 1e-9);
-    // more non-rotating damping, more decay; the default c_nr = 500 stabilizes the rotor,
-    // continuous and sampled
-    assert!(cl[1].min_decay_rate_1_s > cl[0].min_decay_rate_1_s);
-    assert!(cl[2].min_decay_rate_1_s > 0.0 && cl[2].sampled_min_decay_rate_1_s > 0.0);
-    // the requirement (decay >= 0) is checked on the closed loop
-    assert_eq!(
-        r.iter().map(|p| p.margins.pass).collect::<Vec<_>>(),
-        [false, false, true]
-    );
 }

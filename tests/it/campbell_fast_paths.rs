@@ -1,17 +1,16 @@
-//! The fast paths of the Campbell diagram against the plain ones (issue 4): the lateral problem
-//! in complex coordinates against the real lateral problem, modes continued along a sweep of
-//! speeds against dense eigen-solves at every speed, one eigenpair refined by inverse iteration
-//! against the dense solve, and the band LU against a dense solve.
+//! The fast paths of the Campbell diagram give the diagram of the plain ones.
+//!
+//! The lateral problem in complex coordinates against the real lateral problem, modes continued
+//! along a sweep of speeds against dense eigen-solves at every speed, one eigenpair refined by
+//! inverse iteration against the dense solve, and the diagram on one thread against several.
 
 use freerotor::analysis::campbell::mac;
 use freerotor::analysis::linear::{
     modes_of, modes_real_lateral, Direction, LateralPath, LinearModel, ModeSet, ModeSolver, Sweep,
 };
 use freerotor::model::system::System;
-use freerotor::numerics::linalg::{Band, BandLu};
 use freerotor::reference::chain::free_chain;
 use freerotor::reference::twin::paper_case;
-use nalgebra::{DMatrix, DVector};
 use num_complex::Complex64 as C64;
 
 fn lambda(m: &freerotor::analysis::linear::Mode) -> C64 {
@@ -188,30 +187,6 @@ fn refined_eigenpair_equals_the_dense_one() {
         checked += 1;
     }
     assert!(checked > 50);
-}
-
-#[test]
-fn band_lu_solves_like_a_dense_lu() {
-    let mut r = crate::common::rng(4);
-    use rand::Rng;
-    for (n, kl, ku) in [(1, 0, 0), (7, 1, 2), (40, 3, 3), (25, 5, 1)] {
-        let dense = DMatrix::<C64>::from_fn(n, n, |i, j| {
-            if j + kl < i || j > i + ku {
-                C64::new(0.0, 0.0)
-            } else {
-                // small diagonal: pivoting is needed
-                C64::new(r.gen_range(-1.0..1.0), r.gen_range(-1.0..1.0))
-                    * if i == j { 1e-3 } else { 1.0 }
-            }
-        });
-        let band = Band::from_fn(n, kl, ku, |i, j| dense[(i, j)]);
-        let lu = BandLu::new(&band).expect("regular");
-        let b = DVector::<C64>::from_fn(n, |i, _| C64::new(1.0 + i as f64, -0.5));
-        let mut x: Vec<C64> = b.iter().copied().collect();
-        lu.solve_in_place(&mut x);
-        let res = (&dense * DVector::from_vec(x) - &b).camax();
-        assert!(res <= 1e-11 * b.camax(), "n {n} kl {kl} ku {ku}: {res}");
-    }
 }
 
 #[test]

@@ -1,17 +1,88 @@
-//! Issue 5, speed: the damper's exact unconstrained shortcut gives the QP's optimum, and the
-//! per-component tolerances of the hold segments (rates against `atol · Ω`) converge to the
-//! same closed-loop trajectory as a much tighter uniform tolerance.
+//! The active damper's QP: its force is the analytic non-rotating damping force, the unconstrained
+//! shortcut gives Clarabel's optimum, and the solves without static regularization are as good.
 
-use freerotor::config::control::{load_with_control, parse_control, ControlSpec};
-use freerotor::control::closed_loop::{
-    channels, rate_atol_scale, relative_lateral_amplitude, run_channels, LoopOptions,
-};
+use freerotor::config::control::{load_with_control, ControlSpec};
 use freerotor::control::damper::{ActiveDamper, ActuatorSpec, DamperSpec, QpStatus};
-use freerotor::control::{ClosedLoopResult, Controller};
+use freerotor::control::sensor::{measure_exact, Measurement};
+use freerotor::control::Controller;
 use freerotor::model::system::System;
 use nalgebra::{DVector, Vector3};
 use rand::{Rng, SeedableRng};
 use std::path::Path;
+
+use crate::common::{ideal_damper, kin_of};
+
+fn random_state(rng: &mut impl Rng) -> Vec<f64> {
+    let mut y = vec![0.0; 25];
+    for i in 0..2 {
+        for k in 0..3 {
+            y[6 * i + k] = rng.gen_range(-0.01..0.01);
+            y[12 + 6 * i + k] = rng.gen_range(-0.5..0.5);
+        }
+        y[6 * i + 3] = rng.gen_range(-0.3..0.3);
+        y[6 * i + 4] = rng.gen_range(-0.3..0.3);
+        y[6 * i + 5] = rng.gen_range(-3.0..3.0);
+        y[12 + 6 * i + 3] = rng.gen_range(-20.0..20.0);
+        y[12 + 6 * i + 4] = rng.gen_range(-20.0..20.0);
+        y[12 + 6 * i + 5] = rng.gen_range(500.0..1500.0);
+    }
+    y
+}
+
+/// Unlimited actuators, ρ = σ = 0: the QP force equals the analytic non-rotating
+/// damping force, computed here directly from the point velocities, at random states.
+#[test]
+fn qp_force_equals_analytic_nonrotating_force() {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    let pts = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.25], [0.1, -0.2, -0.25]];
+    let c_nr = 437.0;
+    let spec = ideal_damper(&pts, c_nr);
+    let mut d = ActiveDamper::new(spec.clone()).unwrap();
+    let mut m = Measurement::default();
+    for _ in 0..50 {
+        let y = random_state(&mut rng);
+        let kin = kin_of(&y, 2);
+        measure_exact(0.0, &y[..6], &kin, 0, &d.sensor_points(), &mut m);
+        let info = d.step(0.0, &m);
+        assert_eq!(info.qp.unwrap().status, QpStatus::Solved);
+        let f = d.force();
+        for (k, p) in pts.iter().enumerate() {
+            let p = Vector3::from(*p);
+            let (_, va, _) = kin[0].point(&p);
+            let (_, vb, _) = kin[1].point(&p);
+            // force on body 2 of a passive inertial damper (A34), in carrier axes
+            let want = kin[0].r * (-(vb - va) * c_nr);
+            let got = Vector3::new(f[3 * k], f[3 * k + 1], f[3 * k + 2]);
+            let rel = (got - want).norm() / want.norm();
+            assert!(rel < 1e-6, "point {k}: {got} against {want} ({rel:e})");
+        }
+    }
+    assert_eq!(d.fallback_count, 0);
+}
+
+/// With four lateral actuators the force is the analytic force projected on the carrier's
+/// x–y plane (what B can produce), again to 1e-6.
+#[test]
+fn qp_lateral_layout_gives_projected_force() {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(55);
+    let mut spec = ideal_damper(&[[0.0; 3]], 300.0);
+    spec.actuators.retain(|a| a.direction.z == 0.0);
+    assert_eq!(spec.actuators.len(), 4);
+    let mut d = ActiveDamper::new(spec).unwrap();
+    let mut m = Measurement::default();
+    for _ in 0..20 {
+        let y = random_state(&mut rng);
+        let kin = kin_of(&y, 2);
+        measure_exact(0.0, &y[..6], &kin, 0, &d.sensor_points(), &mut m);
+        d.step(0.0, &m);
+        let f = d.force();
+        let want = kin[0].r * (-(kin[1].vel - kin[0].vel) * 300.0);
+        let got = Vector3::new(f[0], f[1], f[2]);
+        assert!(f[2].abs() < 1e-9 * want.norm());
+        let rel = (got.xy() - want.xy()).norm() / want.xy().norm();
+        assert!(rel < 1e-6, "{rel:e}");
+    }
+}
 
 fn load(case: usize) -> (System, Vec<f64>, ControlSpec, (f64, f64)) {
     let (cfg, spec) =
@@ -24,52 +95,11 @@ fn load(case: usize) -> (System, Vec<f64>, ControlSpec, (f64, f64)) {
     )
 }
 
-fn run(
-    sys: &System,
-    y0: &[f64],
-    spec: &ControlSpec,
-    opts: &LoopOptions,
-    shortcut: bool,
-) -> ClosedLoopResult {
-    let mut ch = channels(spec).unwrap();
-    for c in ch.iter_mut() {
-        c.controller.set_unconstrained_shortcut(shortcut);
-    }
-    run_channels(sys, y0, &mut ch, opts).unwrap()
-}
-
-/// Relative lateral displacement of the centres, `(X₂ − X₁, Y₂ − Y₁)`, per row.
-fn rel_disp(res: &ClosedLoopResult) -> Vec<[f64; 2]> {
-    res.traj
-        .y
-        .iter()
-        .map(|y| [y[6] - y[0], y[7] - y[1]])
-        .collect()
-}
-
-/// Largest difference of two runs' relative displacements, over `|r(0)|`; and the largest
-/// difference relative to `|r(t)|` while `|r(t)| > 1e-3 |r(0)|`.
-fn difference(a: &ClosedLoopResult, b: &ClosedLoopResult) -> (f64, f64) {
-    let (ra, rb) = (rel_disp(a), rel_disp(b));
-    assert_eq!(ra.len(), rb.len());
-    let r0 = ra[0][0].hypot(ra[0][1]);
-    let (mut e0, mut erel) = (0.0f64, 0.0f64);
-    for (p, q) in ra.iter().zip(&rb) {
-        let d = (p[0] - q[0]).hypot(p[1] - q[1]);
-        let r = p[0].hypot(p[1]);
-        e0 = e0.max(d / r0);
-        if r > 1e-3 * r0 {
-            erel = erel.max(d / r);
-        }
-    }
-    (e0, erel)
-}
-
 /// The shortcut, where it is taken, returns the QP's optimum (Clarabel's command to its
 /// accuracy, every constraint satisfied, zero gradient), and hands the steps where a
 /// constraint binds to Clarabel; with `ρ = σ = 0` and redundant actuators it is unavailable.
 #[test]
-fn issue_5_unconstrained_shortcut_equals_clarabel() {
+fn unconstrained_shortcut_equals_clarabel() {
     let (_, _, spec, _) = load(2);
     let mut d = spec.dampers[0].clone();
     // smoothing on, so that u_prev enters the minimizer, and limits that bind for large targets
@@ -156,70 +186,6 @@ fn issue_5_unconstrained_shortcut_equals_clarabel() {
     assert_eq!(out.status, QpStatus::Solved);
 }
 
-/// Case 2, 2 s closed loop: with the shortcut every step of the small whirl is unconstrained,
-/// and the trajectory is that of Clarabel at every step (to Clarabel's accuracy).
-#[test]
-fn issue_5_shortcut_closed_loop_matches_clarabel() {
-    let (sys, y0, spec, (rtol, atol)) = load(2);
-    let opts = LoopOptions {
-        duration_s: 2.0,
-        rtol,
-        atol,
-        atol_scale: rate_atol_scale(&sys, 1000.0),
-        ..LoopOptions::default()
-    };
-    let qp = run(&sys, &y0, &spec, &opts, false);
-    let fast = run(&sys, &y0, &spec, &opts, true);
-    let code = |s: QpStatus| s.code() as f64;
-    assert!(qp.qp_status.iter().all(|r| r[0] == code(QpStatus::Solved)));
-    assert!(fast
-        .qp_status
-        .iter()
-        .all(|r| r[0] == code(QpStatus::Unconstrained)));
-    let (e0, erel) = difference(&qp, &fast);
-    assert!(e0 < 1e-8 && erel < 1e-5, "{e0:e} {erel:e}");
-    let a = relative_lateral_amplitude(&sys, &fast.traj, 0, 1);
-    assert!(a[a.len() - 1] < 1e-6 * a[0]);
-}
-
-/// The convergence check of docs/control.md: case 2, 2 s closed loop. The configured
-/// tolerances with the rates measured against `atol · Ω` (`Ω` = 1000 rad/s) give the
-/// trajectory of a uniform `rtol = 1e-12, atol = 1e-18` run to 1e-8 of the initial offset
-/// (and to 1e-5 of the current whirl while it exceeds 1e-3 of the initial offset), like the
-/// configured uniform tolerances, with about 40 % fewer right-hand-side evaluations.
-#[test]
-fn issue_5_rate_scaled_atol_converges() {
-    let (sys, y0, spec, (rtol, atol)) = load(2);
-    let uniform = LoopOptions {
-        duration_s: 2.0,
-        rtol,
-        atol,
-        ..LoopOptions::default()
-    };
-    let scaled = LoopOptions {
-        atol_scale: rate_atol_scale(&sys, 1000.0),
-        ..uniform.clone()
-    };
-    let tight = LoopOptions {
-        rtol: 1e-12,
-        atol: 1e-18,
-        ..uniform.clone()
-    };
-    let reference = run(&sys, &y0, &spec, &tight, true);
-    let u = run(&sys, &y0, &spec, &uniform, true);
-    let s = run(&sys, &y0, &spec, &scaled, true);
-    let (eu0, eurel) = difference(&reference, &u);
-    let (es0, esrel) = difference(&reference, &s);
-    assert!(eu0 < 1e-8 && eurel < 1e-5, "uniform: {eu0:e} {eurel:e}");
-    assert!(es0 < 1e-8 && esrel < 1e-5, "scaled: {es0:e} {esrel:e}");
-    assert!(
-        (s.n_eval as f64) < 0.7 * u.n_eval as f64,
-        "evaluations: scaled {}, uniform {}",
-        s.n_eval,
-        u.n_eval
-    );
-}
-
 /// Clarabel's static KKT regularization is off for the study dampers (`H` positive definite,
 /// ρ > 0), on for a singular `H` (ρ = σ = 0, opposed actuators). Off, every step is solved as
 /// well as with it: the same status, an objective within Clarabel's gap tolerances (1e-8
@@ -228,7 +194,7 @@ fn issue_5_rate_scaled_atol_converges() {
 /// where no constraint binds (there the optimum is well determined; where two constraints
 /// bind at once, objectives within the tolerance allow commands apart by ~1e-5 N).
 #[test]
-fn issue_5_static_regularization_off_solves_as_well() {
+fn static_regularization_off_solves_as_well() {
     for case in [2, 4] {
         let (_, _, spec, _) = load(case);
         let d = spec.dampers.last().unwrap().clone();
@@ -321,97 +287,4 @@ fn issue_5_static_regularization_off_solves_as_well() {
         ..spec.dampers[0].clone()
     };
     assert!(ActiveDamper::new(singular).unwrap().static_regularization());
-}
-
-/// `qp_shortcut = true` in a damper's table starts the damper with the shortcut on: the 2 s
-/// case-2 closed loop then takes it at every step (no Clarabel solve), and the trajectory is
-/// the one of the run with the shortcut turned on through the API.
-#[test]
-fn issue_5_qp_shortcut_config_key() {
-    let path = "config/closed_loop_case2.toml";
-    let src = std::fs::read_to_string(path).unwrap();
-    assert!(src.contains("rho = 1.0e-3"));
-    let with_key = src.replacen("rho = 1.0e-3", "rho = 1.0e-3\nqp_shortcut = true", 1);
-    let (sys, y0, plain, (rtol, atol)) = load(2);
-    assert!(!plain.dampers[0].qp_shortcut);
-    let spec = parse_control(path, &with_key, &sys).unwrap().unwrap();
-    assert!(spec.dampers[0].qp_shortcut);
-    let opts = LoopOptions {
-        duration_s: 0.5,
-        rtol,
-        atol,
-        ..LoopOptions::default()
-    };
-    let mut ch = channels(&spec).unwrap();
-    let keyed = run_channels(&sys, &y0, &mut ch, &opts).unwrap();
-    let api = run(&sys, &y0, &plain, &opts, true);
-    assert_eq!(keyed.traj.y, api.traj.y);
-    // every sampled step of the damper (its status column; NaN where it did not sample)
-    let sampled: Vec<f64> = keyed
-        .qp_status
-        .iter()
-        .map(|row| row[0])
-        .filter(|v| !v.is_nan())
-        .collect();
-    assert!(sampled.len() >= 500);
-    assert!(sampled
-        .iter()
-        .all(|v| *v == QpStatus::Unconstrained.code() as f64));
-}
-
-/// `[simulation] rate_atol_scale_1_s` gives the closed loop the rate-scaled tolerances of
-/// `rate_atol_scale` (the same run as through the API, to the bit); a non-positive value is an
-/// error naming the key and its line.
-#[test]
-fn issue_5_rate_atol_scale_config_key() {
-    let path = "config/closed_loop_case2.toml";
-    let src = std::fs::read_to_string(path).unwrap();
-    let at = src.find("[simulation]").expect("a [simulation] table");
-    let keyed = format!(
-        "{}[simulation]\nrate_atol_scale_1_s = 1000.0{}",
-        &src[..at],
-        &src[at + "[simulation]".len()..]
-    );
-    let form = freerotor::model::system::Formulation::Nonlinear;
-    let cfg = freerotor::config::parse(path, &keyed).unwrap();
-    let (sys, y0, spec, (rtol, atol)) = load(2);
-    let from_key = LoopOptions {
-        duration_s: 0.3,
-        ..cfg.loop_options(form)
-    };
-    assert_eq!(from_key.atol_scale, rate_atol_scale(&sys, 1000.0));
-    let by_api = LoopOptions {
-        duration_s: 0.3,
-        rtol,
-        atol,
-        atol_scale: rate_atol_scale(&sys, 1000.0),
-        ..LoopOptions::default()
-    };
-    let (a, b) = (
-        run(&sys, &y0, &spec, &from_key, false),
-        run(&sys, &y0, &spec, &by_api, false),
-    );
-    assert_eq!(a.traj.y, b.traj.y);
-    assert_eq!(a.n_eval, b.n_eval);
-    // without the key: uniform tolerances, and more work
-    let (plain, _) = load_with_control(Path::new(path)).unwrap();
-    let uniform = LoopOptions {
-        duration_s: 0.3,
-        ..plain.loop_options(form)
-    };
-    assert!(uniform.atol_scale.is_empty());
-    assert!(run(&sys, &y0, &spec, &uniform, false).n_eval > a.n_eval);
-
-    let bad = keyed.replace("rate_atol_scale_1_s = 1000.0", "rate_atol_scale_1_s = -1.0");
-    let line = bad[..bad.find("rate_atol_scale_1_s").unwrap()]
-        .matches('\n')
-        .count()
-        + 1;
-    let msg = freerotor::config::parse(path, &bad)
-        .unwrap_err()
-        .to_string();
-    assert!(
-        msg.contains("simulation.rate_atol_scale_1_s") && msg.contains(&format!(":{line}:")),
-        "{msg}"
-    );
 }

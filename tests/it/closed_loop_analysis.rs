@@ -1,0 +1,179 @@
+//! Linear analysis of the closed loop: the ideal damper is a passive non-rotating damper, the
+//! Table 3 rotors unstable open loop are stable closed loop, and the linear controller maps are
+//! the derivatives of the nonlinear control laws.
+
+use crate::common::{ideal_damper, kin_of, match_eigs, spec_of};
+use freerotor::analysis::linear::{eigenvalues, modes, Direction, LinearModel, ModeKind};
+use freerotor::config::control::{load_with_control, ControlSpec};
+use freerotor::control::analysis::{
+    c_nr_range, closed_loop_model, closed_loop_modes, delay_margins, discrete_modes,
+    linear_controllers,
+};
+use freerotor::control::sensor::{measure_exact, Measurement};
+use freerotor::model::element::{Anchor, Damper, DampingFrame};
+use freerotor::reference::twin::paper_case;
+use nalgebra::{DVector, Vector3};
+use std::path::Path;
+
+const OMEGA: f64 = 1000.0;
+
+/// The ideal damper (continuous, unlimited) gives the closed-loop eigenvalues of
+/// the same rotor with passive non-rotating dampers of coefficient c_nr at the same points.
+#[test]
+fn ideal_damper_equals_passive_nonrotating_damper() {
+    for case in [2, 4] {
+        let sys = paper_case(case);
+        let pts = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.25], [0.0, 0.0, -0.25]];
+        let c_nr = 350.0;
+        let spec = spec_of(vec![ideal_damper(&pts, c_nr)]);
+        let cl = closed_loop_model(&sys, &spec, OMEGA, 1.0).unwrap();
+        let mut passive = sys.clone();
+        for p in pts {
+            passive.dampers.push(Damper {
+                name: "nr".into(),
+                a: Anchor::Body(0, Vector3::from(p)),
+                b: Anchor::Body(1, Vector3::from(p)),
+                damping_n_s_m: c_nr,
+                frame: DampingFrame::Inertial,
+            });
+        }
+        let pm = LinearModel::new(&passive, OMEGA).unwrap();
+        let dc = (&cl.c - &pm.c).amax() / pm.c.amax();
+        let dk = (&cl.kc - &pm.kc).amax() / pm.kc.amax().max(1.0);
+        assert!(dc < 1e-12 && dk < 1e-12, "case {case}: {dc:e} {dk:e}");
+        match_eigs(
+            &eigenvalues(&cl.state_matrix()),
+            &eigenvalues(&pm.state_matrix()),
+            1e-8,
+        );
+    }
+}
+
+fn forward_translational(ms: &freerotor::analysis::linear::ModeSet) -> f64 {
+    ms.modes
+        .iter()
+        .filter(|m| m.kind == ModeKind::Translational && m.direction == Direction::Forward)
+        .map(|m| m.decay_rate_1_s)
+        .fold(f64::INFINITY, f64::min)
+}
+
+fn load(case: usize) -> (freerotor::config::Config, ControlSpec) {
+    let (cfg, spec) =
+        load_with_control(Path::new(&format!("config/closed_loop_case{case}.toml"))).unwrap();
+    (cfg, spec.unwrap())
+}
+
+/// Open loop, the forward translational mode is unstable
+/// (Table 3: −10.7 1/s for case 2); closed loop with the configured gains every mode decays,
+/// continuous and sampled (1 kHz, zero-order hold).
+#[test]
+fn paper_table3_closed_loop_linear_stability() {
+    for case in [2, 4] {
+        let (cfg, spec) = load(case);
+        let sys = cfg.system.unwrap();
+        let open = modes(&sys, OMEGA).unwrap();
+        let ft = forward_translational(&open);
+        // the plant of the config file is Table 2's rotor: same decay as the reference model
+        let reference = forward_translational(&modes(&paper_case(case), OMEGA).unwrap());
+        assert!(
+            (ft - reference).abs() <= 1e-9 * reference.abs(),
+            "case {case}: {ft} vs {reference}"
+        );
+        assert!(
+            ft < 0.0,
+            "case {case}: open loop must be unstable, decay {ft}"
+        );
+        if case == 2 {
+            // Table 3 prints −10.7: agreement to the printed digit
+            assert!(
+                (ft + 10.7).abs() <= 0.05,
+                "case 2: open-loop forward decay {ft}"
+            );
+        } else {
+            // Table 3's −12.7 for case 4 was computed with c and c_t swapped (docs/validation.md,
+            // test paper_table3_case4_was_computed_with_c_and_ct_swapped); with Table 2 as
+            // printed the decay is −11.462 1/s
+            assert!(
+                (ft - (-11.462)).abs() < 5e-4,
+                "case 4: open-loop forward decay {ft}"
+            );
+        }
+        let cl = closed_loop_modes(&sys, &spec, OMEGA).unwrap();
+        let worst = cl
+            .modes
+            .iter()
+            .map(|m| m.decay_rate_1_s)
+            .fold(f64::INFINITY, f64::min);
+        assert!(
+            worst > 0.1,
+            "case {case}: continuous closed loop least decay {worst}"
+        );
+        assert!(forward_translational(&cl) > 5.0);
+        let nc = spec.dampers.len() + 1;
+        let dm = discrete_modes(&sys, &spec, OMEGA, 1.0, &vec![0; nc]).unwrap();
+        assert!(
+            dm[0].lambda.im > 0.1,
+            "case {case}: sampled loop {:?}",
+            dm[0]
+        );
+        assert!(dm.iter().all(|m| m.mu.norm() < 1.0));
+        // margins: the configured c_nr lies inside a finite stable range
+        let r = c_nr_range(&sys, &spec, OMEGA, true).unwrap();
+        assert!(r.nominal_stable && r.lower < 1.0 && r.upper > 1.0, "{r:?}");
+        // the threshold of non-rotating damping: below the lower end the whirl is unstable
+        let rc = c_nr_range(&sys, &spec, OMEGA, false).unwrap();
+        assert!(rc.lower > 0.2 && rc.lower < 1.0, "{rc:?}");
+        let dmg = delay_margins(&sys, &spec, OMEGA, 5).unwrap();
+        assert!(dmg.iter().all(|(_, m, _)| m.is_some()));
+    }
+}
+
+/// The linear controller maps of the analysis agree with the nonlinear control laws (sensor
+/// model, target, attitude law) differentiated by central differences about steady spin.
+#[test]
+fn linear_controller_maps_match_nonlinear_laws() {
+    use freerotor::control::attitude::AttitudeController;
+    let (cfg, spec) = load(4);
+    let sys = cfg.system.unwrap();
+    let lin = linear_controllers(&sys, &spec, OMEGA, 1.0).unwrap();
+    let y0 = freerotor::analysis::linear::reference_state(&sys, OMEGA, 0.0);
+    let att = AttitudeController::new(spec.attitude.clone().unwrap());
+    let mut d = spec.dampers[1].clone();
+    d.compensate_hold = false;
+    let pts = d.sensor_points();
+    let eval = |y: &[f64]| -> Vec<f64> {
+        let kin = kin_of(y, 2);
+        let mut m = Measurement::default();
+        measure_exact(0.0, &y[..6], &kin, 0, &[], &mut m);
+        let tau = att.law(&m);
+        measure_exact(0.0, &y[..6], &kin, 0, &pts, &mut m);
+        let mut f = DVector::zeros(3 * pts.len());
+        d.target(&m, &mut f);
+        // carrier axes → inertial
+        let mut out = vec![tau.x, tau.y, tau.z];
+        for k in 0..pts.len() {
+            let v = kin[0].r.transpose() * Vector3::new(f[3 * k], f[3 * k + 1], f[3 * k + 2]);
+            out.extend_from_slice(&[v.x, v.y, v.z]);
+        }
+        out
+    };
+    let h = 1e-6;
+    for j in 0..24 {
+        let (mut yp, mut ym) = (y0.clone(), y0.clone());
+        yp[j] += h;
+        ym[j] -= h;
+        let (fp, fm) = (eval(&yp), eval(&ym));
+        for i in 0..fp.len() {
+            let num = (fp[i] - fm[i]) / (2.0 * h);
+            let ana = if i < 3 {
+                lin[0].f[(i, j)]
+            } else {
+                lin[2].f[(i - 3, j)]
+            };
+            assert!(
+                (num - ana).abs() < 1e-6 * (1.0 + ana.abs()),
+                "row {i} col {j}: numerical {num}, analysis {ana}"
+            );
+        }
+    }
+}
