@@ -1,5 +1,7 @@
-//! The active damper's QP: its force is the analytic non-rotating damping force, the unconstrained
-//! shortcut gives Clarabel's optimum, and the solves without static regularization are as good.
+//! The active damper's QP against the analytic damping force and against Clarabel.
+//!
+//! Its force is the analytic non-rotating damping force, the unconstrained shortcut gives
+//! Clarabel's optimum, and the solves without static regularization are as good.
 
 use freerotor::config::control::{load_with_control, ControlSpec};
 use freerotor::control::damper::{ActiveDamper, ActuatorSpec, DamperSpec, QpStatus};

@@ -1,8 +1,10 @@
-//! `[chain]` configurations: chains of rigid segments (with an optional carrier) generated from a
-//! compact description. Checks the generated bodies and joints, that the rest state is
-//! undeflected, that a one-segment chain is the equivalent explicit two-body system, conservation
-//! of angular momentum in the semi-linearized model with damping on, the linear modes of a
-//! 50-segment chain, and the validation errors (key and line, the line computed from the text).
+//! `[chain]` configurations: the generated system, its dynamics and modes, and bad chains.
+//!
+//! Chains of rigid segments (with an optional carrier) generated from a compact description.
+//! Checks the generated bodies and joints, that the rest state is undeflected, that a
+//! one-segment chain is the equivalent explicit two-body system, conservation of angular
+//! momentum in the semi-linearized model with damping on, the linear modes of a 50-segment
+//! chain, and the validation errors (key and line, the line computed from the text).
 
 use freerotor::analysis::linear::modes;
 use freerotor::config::{self, Config};

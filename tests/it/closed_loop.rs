@@ -1,6 +1,7 @@
-//! Closed-loop runs of the nonlinear plant: the whirl grows open loop and dies closed loop, the
-//! hold segments equal `integrate`, actuator limits hold, a failing QP runs on its fallback, and
-//! seeded noise is reproducible.
+//! Closed-loop runs of the nonlinear plant with the attitude controller and active damper.
+//!
+//! The whirl grows open loop and dies closed loop, the hold segments equal `integrate`, the
+//! actuator limits hold, a failing QP runs on its fallback, and seeded noise is reproducible.
 
 use freerotor::config::control::{load_with_control, ControlSpec};
 use freerotor::control::closed_loop::{

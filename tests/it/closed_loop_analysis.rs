@@ -1,6 +1,8 @@
-//! Linear analysis of the closed loop: the ideal damper is a passive non-rotating damper, the
-//! Table 3 rotors unstable open loop are stable closed loop, and the linear controller maps are
-//! the derivatives of the nonlinear control laws.
+//! Linear analysis of the closed loop, with the Table 3 rotors open loop as reference.
+//!
+//! The ideal damper is a passive non-rotating damper, the Table 3 rotors unstable open loop are
+//! stable closed loop, and the linear controller maps are the derivatives of the nonlinear
+//! control laws.
 
 use crate::common::{ideal_damper, kin_of, match_eigs, spec_of};
 use freerotor::analysis::linear::{eigenvalues, modes, Direction, LinearModel, ModeKind};

@@ -1,6 +1,7 @@
-//! The fast paths of the closed loop give the trajectory of the plain ones: the damper's
-//! unconstrained shortcut that of Clarabel, and the rate-scaled tolerances (rates against
-//! `atol · Ω`) that of a much tighter uniform tolerance.
+//! The fast paths of the closed loop give the trajectory of the plain ones.
+//!
+//! The damper's unconstrained shortcut gives that of Clarabel, and the rate-scaled tolerances
+//! (rates against `atol · Ω`) that of a much tighter uniform tolerance.
 
 use freerotor::config::control::{load_with_control, ControlSpec};
 use freerotor::control::closed_loop::{

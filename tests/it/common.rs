@@ -1,5 +1,7 @@
-//! Reference models and helpers shared by the test modules: (system, exact answer) pairs, random
-//! states, chain configurations and ideal actuators and dampers.
+//! Reference models and helpers shared by the test modules.
+//!
+//! (System, exact answer) pairs, random states, chain configurations, and ideal actuators and
+//! dampers.
 #![allow(dead_code)]
 
 use freerotor::config::control::ControlSpec;

@@ -1,9 +1,9 @@
-//! Bad configuration files, run through the real `freerotor` binary (`freerotor modes <file>`).
+//! Bad configuration files through the real `freerotor` binary: exit code 2, key and line.
 //!
 //! Every case starts from the good `config/fixed_rotor.toml`, changes exactly one line (or
-//! removes it), and checks that the binary exits with code 2 (an error, not a panic) and that
-//! the message names the key and the correct line. The expected line is computed from the
-//! edited text, never hard-coded.
+//! removes it), and checks that `freerotor modes <file>` exits with code 2 (an error, not a
+//! panic) and that the message names the key and the correct line. The expected line is
+//! computed from the edited text, never hard-coded.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};

@@ -1,6 +1,7 @@
-//! The `[control]` and closed-loop `[simulation]` keys of a configuration: `qp_shortcut` and
-//! `rate_atol_scale_1_s` do what the API does, and bad controller settings give errors naming
-//! the key and the line.
+//! The controller keys of a configuration: what they do, and bad settings.
+//!
+//! `qp_shortcut` and `[simulation] rate_atol_scale_1_s` do what the API does, and bad
+//! controller settings give errors naming the key and the line.
 
 use freerotor::config::control::{load_with_control, parse_control, ControlSpec};
 use freerotor::control::closed_loop::{channels, rate_atol_scale, run_channels, LoopOptions};

@@ -1,5 +1,6 @@
-//! The fixed rotor of section 2 in the time domain: energy and dissipated work, and the
-//! linearized model against the nonlinear one in the small.
+//! The section 2 fixed rotor in the time domain: energy balance, linear against nonlinear.
+//!
+//! Energy and dissipated work, and the linearized model against the nonlinear one in the small.
 
 use approx::assert_relative_eq;
 use freerotor::model::system::{Formulation, Model};

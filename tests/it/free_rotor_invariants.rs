@@ -1,5 +1,7 @@
-//! The twin-body free rotor in the time domain: momentum and energy plus dissipated work conserved
-//! on the Figure 4 run, and a run reaching the φy singularity stops with its time, body and angle.
+//! The twin-body free rotor in the time domain: invariants and the φy singularity.
+//!
+//! Momentum, and energy plus dissipated work, are conserved on the Figure 4 run; a run reaching
+//! the φy singularity stops with its time, body and angle.
 
 use freerotor::model::system::{Formulation, Model};
 use freerotor::numerics::integrate::{integrate, SimOptions};

@@ -1,6 +1,7 @@
-//! The ROS 2 launch files of `launch_free/`: valid XML in the ROS 2 launch format, every
-//! configuration they name exists, and the command each would start parses (`--check`, no
-//! DDS started).
+//! The ROS 2 launch files of `launch_free/`: valid, and the commands they start parse.
+//!
+//! Valid XML in the ROS 2 launch format, every configuration they name exists, and the command
+//! each would start parses (`--check`, no DDS started).
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};

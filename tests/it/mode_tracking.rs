@@ -1,4 +1,4 @@
-//! Mode tracking through a crossing and a veering, and thresholds by root-finding.
+//! Campbell-diagram mode tracking through a crossing and a veering; thresholds by root-finding.
 
 use freerotor::analysis::campbell::{campbell, Branch};
 use freerotor::analysis::linear::Direction;

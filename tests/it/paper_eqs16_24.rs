@@ -1,5 +1,4 @@
-//! The semi-linearized generalized forces of the twin-body rotor against eqs. (16)–(24) of the
-//! paper, term by term.
+//! Eqs. (16)–(24): the semi-linearized forces of the twin-body rotor, term by term.
 //!
 //! freerotor's semi-linearized forces are exact functions of the coordinates; the printed
 //! eqs. (16)–(24) are first order in the relative coordinates `Δq = q2 − q1`, `Δq̇ = q̇2 − q̇1`,

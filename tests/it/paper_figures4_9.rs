@@ -1,5 +1,7 @@
-//! The runs of Figures 4–9 (nonlinear, semi-linearized and linearized models side by side): the
-//! three models agree in the small for every Table 2 case.
+//! Figures 4–9: the nonlinear, semi-linearized and linearized models agree in the small.
+//!
+//! The three-model runs of the figures, for every Table 2 case, at initial conditions scaled
+//! down a hundredfold.
 
 use freerotor::numerics::integrate::SimOptions;
 use freerotor::reference::twin::{paper_case, paper_initial_state};

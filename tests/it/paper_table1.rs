@@ -1,5 +1,6 @@
-//! Table 1 (the fixed rotor of section 2): standstill frequencies and the critical speed against
-//! the printed values and the closed form.
+//! Table 1: the fixed rotor's standstill frequencies and critical speed.
+//!
+//! Against the printed values and against the closed form.
 
 use approx::assert_relative_eq;
 use freerotor::reference::fixed_rotor::FixedRotor;

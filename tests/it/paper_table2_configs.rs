@@ -1,5 +1,7 @@
-//! The configuration files of the four twin-body cases of Table 2 load into the Figure 3 system
-//! with the printed data and the section 3.2 initial conditions.
+//! Table 2: the twin-body configuration files hold the printed data and initial conditions.
+//!
+//! The four cases load into the Figure 3 system with the printed data and the section 3.2
+//! initial conditions.
 
 use freerotor::config::{self, Config};
 use freerotor::model::element::{Anchor, DampingFrame};

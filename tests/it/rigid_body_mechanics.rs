@@ -1,4 +1,4 @@
-//! The rigid-body core against the paper's own equations and against independent derivatives.
+//! The rigid-body core against the paper's equations (1), (A10) and independent derivatives.
 
 use approx::assert_relative_eq;
 use freerotor::model::body::{Kinematics, RigidBody};

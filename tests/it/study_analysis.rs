@@ -1,5 +1,7 @@
-//! Studies analysed in process: the default study reproduces the paper's stability statements,
-//! and a study with controllers reports open and closed loop side by side.
+//! Studies analysed in process against the paper's stability statements.
+//!
+//! The default study reproduces the paper's stability statements, and a study with
+//! controllers reports open and closed loop side by side.
 
 use freerotor::analysis::linear::{Direction, ModeKind};
 use freerotor::study::{analyse, default_study};

@@ -1,5 +1,4 @@
-//! Bad studies: `freerotor report` exits 2 without a panic, names the field and its line, and
-//! leaves no output behind.
+//! Bad studies: `freerotor report` exits 2, names the field and line, leaves no output.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;

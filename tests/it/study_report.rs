@@ -1,5 +1,7 @@
-//! `freerotor report` on a study: resume after SIGKILL, shards merged to the same report, and the
-//! HTML report in a real (headless Chromium) browser.
+//! `freerotor report`: resume after SIGKILL, shards, and the HTML report in Chromium.
+//!
+//! A killed study resumes to the same report, shards merge to it, and the HTML report opens in
+//! a real (headless Chromium) browser with its plots.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -76,8 +78,9 @@ fn killed_study_resumes_to_the_same_report_and_shards_merge_to_it() {
         .stdout(std::process::Stdio::null())
         .spawn()
         .unwrap();
-    let t0 = std::time::Instant::now();
-    while points_done(&out) < 4 && t0.elapsed().as_secs() < 120 {
+    // killed once 4 points are written, while it still runs (no clock involved: the study's
+    // progress decides; a study that ended first fails the range check below)
+    while points_done(&out) < 4 && child.try_wait().unwrap().is_none() {
         std::thread::sleep(std::time::Duration::from_millis(5));
     }
     child.kill().unwrap(); // SIGKILL on Unix
@@ -158,12 +161,21 @@ fn chromium() -> Option<PathBuf> {
 #[test]
 fn html_report_opens_in_headless_chromium_with_its_plots() {
     let Some(browser) = chromium() else {
-        // CI installs Chromium (.ci/run); on a developer machine without it this test says so
+        // CI (CI set in the environment) installs Chromium (.ci/run): there a missing browser is
+        // a failure; elsewhere the test is skipped, and says so on the terminal (written to the
+        // standard error directly: the test harness would swallow `eprintln!`)
         assert!(
             std::env::var_os("CI").is_none(),
-            "CI must provide chromium for this test"
+            "CI is set and no chromium, chromium-browser or google-chrome is on PATH: CI must \
+             provide a browser for the HTML report test"
         );
-        eprintln!("skipping: no chromium on PATH (apt-get install chromium)");
+        use std::io::Write;
+        let _ = writeln!(
+            std::io::stderr(),
+            "study_report::html_report_opens_in_headless_chromium_with_its_plots SKIPPED: no \
+             chromium, chromium-browser or google-chrome on PATH (apt-get install chromium); \
+             with CI set this is a failure"
+        );
         return;
     };
     let dir = tmp("html");

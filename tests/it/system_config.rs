@@ -1,7 +1,7 @@
-//! General `[[body]]` / `[[spring]]` / `[[damper]]` configuration files: what they accept, and bad
-//! files rejected with messages that name the key and the correct line.
+//! General `[[body]]`/`[[spring]]`/`[[damper]]` files: what they accept; bad files rejected.
 //!
-//! The expected line is computed from the edited text, never hard-coded.
+//! Bad files are rejected with messages that name the key and the correct line; the expected
+//! line is computed from the edited text, never hard-coded.
 
 use freerotor::config::{self};
 use freerotor::model::element::{Anchor, DampingFrame};

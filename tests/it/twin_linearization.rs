@@ -1,5 +1,4 @@
-//! Linearized twin-body free rotor: analytic matrices against the complex-step linearization of
-//! the nonlinear model.
+//! The linearized twin-body rotor against the complex-step linearization of the nonlinear one.
 
 use freerotor::analysis::linear::{eigenvalues, numerical_state_matrix, LinearModel};
 use freerotor::model::system::Formulation;
