@@ -11,7 +11,7 @@
 //! | model | [`model`] | bodies, elements, systems and their formulations |
 //! | numerics | [`numerics`] | the DOP853 integrator, dense and band linear algebra |
 //! | analysis | [`analysis`] | linear models, modes, Campbell diagrams |
-//! | reference systems | [`reference`] | the paper's fixed rotor, Table 2 twins, chains, equations as printed |
+//! | reference systems | [`reference`](mod@reference) | the paper's fixed rotor, Table 2 twins, chains, equations as printed |
 //! | control | [`control`] | controllers, the QP damper, the sampled closed loop |
 //! | studies | [`study`] | sweeps, per-point analysis, margins |
 //! | config | [`config`] | TOML files → validated systems, controllers and studies |

@@ -1,4 +1,4 @@
-//! The sampled closed loop around the nonlinear plant, and its outputs.
+//! The sampled closed loop around the nonlinear plant.
 //!
 //! Each controller runs at its own rate: controller `c` samples at `t = k T_c`. Between two
 //! consecutive sample instants of any controller the plant (a [`System`] in one

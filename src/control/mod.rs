@@ -17,7 +17,8 @@
 //!   allocation-free DOP853 of `dop853.rs`.
 //! * [`analysis`]: the closed loop linearized about steady spin, continuous and discrete time
 //!   (zero-order hold), with whirl speeds and margins.
-//! * [`config`]: the `[control]` section of a configuration file.
+//! * [`ControlSpec`]: the controllers of a loop (read from the `[control]` section of a
+//!   configuration file by `crate::config::control`).
 //!
 //! Every controller implements [`Controller`]. The equations are in `docs/control.md`.
 

@@ -18,7 +18,7 @@
 //!   functions of relative quantities only, angular momentum is conserved exactly and the model is
 //!   conservative (damping off) or exactly dissipative (damping on). To first order in the
 //!   relative coordinates it coincides with the exact element; eqs. (16)–(24) are its expansion
-//!   for the Figure 3 layout (checked term by term in `tests/semilinear_paper.rs`).
+//!   for the Figure 3 layout (checked term by term in `tests/it/paper_eqs16_24.rs`).
 
 use crate::model::body::{BodyHandle, Kinematics};
 use crate::model::scalar::{cross, dot, vre, Scalar};

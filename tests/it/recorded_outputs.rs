@@ -38,10 +38,7 @@ fn read(path: &Path) -> String {
 
 /// A fresh scratch folder for one test.
 fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!(
-        "freerotor-recorded-{}-{name}",
-        std::process::id()
-    ));
+    let d = std::env::temp_dir().join(format!("freerotor-recorded-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
     d
@@ -123,7 +120,10 @@ fn simulated_csv(dir: &Path) -> Csv {
 
 /// `simulate config/<cfg>.toml --model <model> [--duration <d>]`, reduced as recorded.
 fn simulate(cfg: &str, model: &str, duration: Option<&str>) -> Csv {
-    let name = format!("{cfg}_{model}{}", duration.map_or(String::new(), |d| format!("_{d}s")));
+    let name = format!(
+        "{cfg}_{model}{}",
+        duration.map_or(String::new(), |d| format!("_{d}s"))
+    );
     let dir = scratch(&name);
     let config = format!("config/{cfg}.toml");
     let mut args = vec!["simulate", &config, "--model", model, "--format", "json"];
@@ -172,13 +172,18 @@ fn reduce_json(v: Value) -> Value {
     match v {
         Value::Array(a) => {
             let a = if a.len() > 50 {
-                picks(a.len(), 40).into_iter().map(|i| a[i].clone()).collect()
+                picks(a.len(), 40)
+                    .into_iter()
+                    .map(|i| a[i].clone())
+                    .collect()
             } else {
                 a
             };
             Value::Array(a.into_iter().map(reduce_json).collect())
         }
-        Value::Object(o) => Value::Object(o.into_iter().map(|(k, x)| (k, reduce_json(x))).collect()),
+        Value::Object(o) => {
+            Value::Object(o.into_iter().map(|(k, x)| (k, reduce_json(x))).collect())
+        }
         x => x,
     }
 }
@@ -249,7 +254,10 @@ const OPEN_LOOP: &[(&str, &str, Option<&str>)] = &[
 fn simulate_open_loop_configs_within_recorded_error() {
     let mut failures = Vec::new();
     for &(cfg, model, duration) in OPEN_LOOP {
-        let name = format!("{cfg}_{model}{}", duration.map_or(String::new(), |d| format!("_{d}s")));
+        let name = format!(
+            "{cfg}_{model}{}",
+            duration.map_or(String::new(), |d| format!("_{d}s"))
+        );
         let new = simulate(cfg, model, duration);
         let rec = parse_csv(&read(&recorded(&format!("sim/{name}.csv"))));
         let tight = parse_csv(&read(&recorded(&format!("sim/{name}.tight.csv"))));
@@ -284,7 +292,11 @@ fn reproduce_table1_within_recorded_error() {
     let rec = json(&read(&recorded("table1.json")));
     let tight = json(&read(&recorded("table1.tight.json")));
     let tight_value = |case: &str, quantity: &str, model: &str| -> f64 {
-        let model = if model == "linear" { "linear-drag" } else { model };
+        let model = if model == "linear" {
+            "linear-drag"
+        } else {
+            model
+        };
         let run = tight
             .as_array()
             .unwrap()
@@ -342,6 +354,9 @@ fn simulate_sampled_every_5_us_ends_at_the_end_time() {
     let t_last = csv.rows.last().unwrap()[0];
     assert!((t_last - 0.1).abs() < 1e-12, "last sample at {t_last} s");
     let t_mid = csv.rows[12_345][0];
-    assert!((t_mid - 12_345.0 * 5e-6).abs() < 1e-15, "sample 12345 at {t_mid} s");
+    assert!(
+        (t_mid - 12_345.0 * 5e-6).abs() < 1e-15,
+        "sample 12345 at {t_mid} s"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
