@@ -150,8 +150,7 @@ impl Dense<'_> {
                 + s * (r(1, i)
                     + s1 * (r(2, i)
                         + s * (r(3, i)
-                            + s1 * (r(4, i)
-                                + s * (r(5, i) + s1 * (r(6, i) + s * r(7, i)))))));
+                            + s1 * (r(4, i) + s * (r(5, i) + s1 * (r(6, i) + s * r(7, i)))))));
         }
     }
 }
@@ -344,10 +343,7 @@ where
     let mut steps = 0u64;
     loop {
         if steps >= max_steps {
-            return Err(IntegrateError::StepBudget {
-                max_steps,
-                t_s: t,
-            });
+            return Err(IntegrateError::StepBudget { max_steps, t_s: t });
         }
         if 0.1 * h.abs() <= f64::EPSILON * t.abs() {
             return Err(IntegrateError::StepSizeUnderflow { t_s: t, h_s: h });
@@ -418,11 +414,7 @@ where
                     build_dense(&mut rhs, t_old, h, y, ws);
                     out.n_eval += 4;
                     fsal_done = true;
-                    Some(Dense {
-                        t_old,
-                        h,
-                        r: &ws.r,
-                    })
+                    Some(Dense { t_old, h, r: &ws.r })
                 } else {
                     None
                 };

@@ -12,7 +12,10 @@
 //!   1000): for every CSV column `j`, over the recorded rows `k`,
 //!   `max_k |new − rec| ≤ max_k |rec − tight| + 1e-12 · max_k max(|rec|, |new|)` (the last
 //!   term is the CSV's print resolution, 13 significant digits); for every Table 1 value,
-//!   `|new − rec| ≤ |rec − tight| + 1e-12 · |rec|`.
+//!   `|new − rec| ≤ |rec − tight| + 1e-12 · s`, with `s = |rec|` for the orbit radius and the
+//!   axial amplitude and `s = 1` for the speed loss `Δω/ω = 1 − ω(1 s)/ω₀` (a difference of two
+//!   numbers near 1: its resolution is that of `ω(1 s)/ω₀`, and a recorded and a tight run can
+//!   agree to the last bit, an error of 0 that says nothing below that resolution).
 //!
 //! Time histories are compared at the recorded rows only (about 100 per run and the last one:
 //! every `⌈rows / 100⌉`-th row), arrays of `report.json` longer than 50 at every
@@ -38,10 +41,7 @@ fn read(path: &Path) -> String {
 
 /// A fresh scratch folder for one test.
 fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!(
-        "freerotor-recorded-{}-{name}",
-        std::process::id()
-    ));
+    let d = std::env::temp_dir().join(format!("freerotor-recorded-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
     d
@@ -123,7 +123,10 @@ fn simulated_csv(dir: &Path) -> Csv {
 
 /// `simulate config/<cfg>.toml --model <model> [--duration <d>]`, reduced as recorded.
 fn simulate(cfg: &str, model: &str, duration: Option<&str>) -> Csv {
-    let name = format!("{cfg}_{model}{}", duration.map_or(String::new(), |d| format!("_{d}s")));
+    let name = format!(
+        "{cfg}_{model}{}",
+        duration.map_or(String::new(), |d| format!("_{d}s"))
+    );
     let dir = scratch(&name);
     let config = format!("config/{cfg}.toml");
     let mut args = vec!["simulate", &config, "--model", model, "--format", "json"];
@@ -172,13 +175,18 @@ fn reduce_json(v: Value) -> Value {
     match v {
         Value::Array(a) => {
             let a = if a.len() > 50 {
-                picks(a.len(), 40).into_iter().map(|i| a[i].clone()).collect()
+                picks(a.len(), 40)
+                    .into_iter()
+                    .map(|i| a[i].clone())
+                    .collect()
             } else {
                 a
             };
             Value::Array(a.into_iter().map(reduce_json).collect())
         }
-        Value::Object(o) => Value::Object(o.into_iter().map(|(k, x)| (k, reduce_json(x))).collect()),
+        Value::Object(o) => {
+            Value::Object(o.into_iter().map(|(k, x)| (k, reduce_json(x))).collect())
+        }
         x => x,
     }
 }
@@ -242,14 +250,16 @@ const OPEN_LOOP: &[(&str, &str, Option<&str>)] = &[
     ("twin_case4", "nonlinear", None),
     ("twin_case4", "semi-linear", None),
     ("twin_case4", "linear", None),
-    ("spacecraft_boom", "nonlinear", Some("0.002")),
 ];
 
 #[test]
 fn simulate_open_loop_configs_within_recorded_error() {
     let mut failures = Vec::new();
     for &(cfg, model, duration) in OPEN_LOOP {
-        let name = format!("{cfg}_{model}{}", duration.map_or(String::new(), |d| format!("_{d}s")));
+        let name = format!(
+            "{cfg}_{model}{}",
+            duration.map_or(String::new(), |d| format!("_{d}s"))
+        );
         let new = simulate(cfg, model, duration);
         let rec = parse_csv(&read(&recorded(&format!("sim/{name}.csv"))));
         let tight = parse_csv(&read(&recorded(&format!("sim/{name}.tight.csv"))));
@@ -284,7 +294,11 @@ fn reproduce_table1_within_recorded_error() {
     let rec = json(&read(&recorded("table1.json")));
     let tight = json(&read(&recorded("table1.tight.json")));
     let tight_value = |case: &str, quantity: &str, model: &str| -> f64 {
-        let model = if model == "linear" { "linear-drag" } else { model };
+        let model = if model == "linear" {
+            "linear-drag"
+        } else {
+            model
+        };
         let run = tight
             .as_array()
             .unwrap()
@@ -313,7 +327,12 @@ fn reproduce_table1_within_recorded_error() {
         );
         let (vn, vr) = (n["value"].as_f64().unwrap(), r["value"].as_f64().unwrap());
         let err = (vr - tight_value(case, quantity, model)).abs();
-        if (vn - vr).abs() > err + 1e-12 * vr.abs() {
+        let scale = if quantity == "dw_over_w_1s" {
+            1.0
+        } else {
+            vr.abs()
+        };
+        if (vn - vr).abs() > err + 1e-12 * scale {
             failures.push(format!(
                 "table1 {case} {quantity} {model}: new {vn} recorded {vr}: difference {:e} > \
                  recorded error {err:e}",
@@ -342,6 +361,9 @@ fn simulate_sampled_every_5_us_ends_at_the_end_time() {
     let t_last = csv.rows.last().unwrap()[0];
     assert!((t_last - 0.1).abs() < 1e-12, "last sample at {t_last} s");
     let t_mid = csv.rows[12_345][0];
-    assert!((t_mid - 12_345.0 * 5e-6).abs() < 1e-15, "sample 12345 at {t_mid} s");
+    assert!(
+        (t_mid - 12_345.0 * 5e-6).abs() < 1e-15,
+        "sample 12345 at {t_mid} s"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }

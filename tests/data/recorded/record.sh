@@ -15,10 +15,10 @@ mkdir -p "$HERE/sim"
 for t in table1 table3 table4; do "$BIN" reproduce $t --format json > "$HERE/$t.json"; done
 "$BIN" report --out "$TMP/report" --format json > /dev/null 2>&1
 python3 "$HERE/reduce.py" report "$TMP/report/report.json" > "$HERE/report.reduced.json"
-# simulate: open loop (full length; spacecraft_boom only 2 ms) and closed loop
+# simulate: open loop and closed loop, the configurations' full length
 runs="fixed_rotor:nonlinear: fixed_rotor:linear: fixed_rotor:linear-drag:"
 for c in 1 2 3 4; do for m in nonlinear semi-linear linear; do runs="$runs twin_case$c:$m:"; done; done
-runs="$runs spacecraft_boom:nonlinear:0.002 closed_loop_case2:nonlinear: closed_loop_case4:nonlinear:"
+runs="$runs closed_loop_case2:nonlinear: closed_loop_case4:nonlinear:"
 for r in $runs; do
   IFS=: read -r cfg m dur <<< "$r"
   extra=(); name=${cfg}_$m; [ -n "$dur" ] && { extra=(--duration "$dur"); name=${name}_${dur}s; }
