@@ -1,4 +1,6 @@
-//! The numerics layer: time integration (DOP853) and linear algebra (eigenvalues, band LU).
+//! The numerics layer: time integration (one allocation-free DOP853 with dense output, used by
+//! the open-loop runs through [`integrate`] and by the closed loop's hold segments) and linear
+//! algebra (eigenvalues, band LU).
 
 pub(crate) mod dop853;
 pub mod integrate;

@@ -129,12 +129,19 @@ fn simulate(cfg: &str, model: &str, duration: Option<&str>) -> Csv {
     );
     let dir = scratch(&name);
     let config = format!("config/{cfg}.toml");
-    let mut args = vec!["simulate", &config, "--model", model, "--format", "json"];
+    let mut args = vec![
+        "simulate",
+        config.as_str(),
+        "--model",
+        model,
+        "--format",
+        "json",
+    ];
     if let Some(d) = duration {
         args.extend(["--duration", d]);
     }
     let out = dir.to_str().unwrap().to_string();
-    args.extend(["--out", &out]);
+    args.extend(["--out", out.as_str()]);
     run(&args);
     let csv = reduce_csv(simulated_csv(&dir));
     let _ = std::fs::remove_dir_all(&dir);

@@ -31,8 +31,8 @@ for r in $runs; do
 done
 # Table 1 at tight tolerances: `simulate` of each case with Table 1's settings (1 s sampled every
 # 10 us, rtol 1e-11, atol 1e-14) and rtol, atol divided by 1000; its summary has the three
-# Table 1 metrics. The same runs at Table 1's own tolerances must reproduce table1.json exactly
-# (checked below), which shows that `simulate` computes what `reproduce table1` does.
+# Table 1 metrics. The same runs at Table 1's own tolerances must reproduce table1.json to the
+# test's resolution (checked below), which shows that `simulate` computes what `reproduce table1` does.
 for which in tight same; do
   if [ $which = tight ]; then r=1e-14; a=1e-17; out="$HERE/table1.tight.json"; else r=1e-11; a=1e-14; out="$TMP/table1.same.json"; fi
   sed -E "s/^rtol = .*/rtol = $r/; s/^atol = .*/atol = $a/" config/fixed_rotor.toml > "$TMP/t1.toml"

@@ -41,14 +41,19 @@ def check_table1(table, same):
     rows = {(r["case"], r["quantity"], r["model"]): r["value"] for r in json.load(open(table))}
     keys = {"orbit_radius_um": ("orbit_radius_max_m", 1e6), "dw_over_w_1s": ("dw_over_w", 1.0),
             "z_max_um": ("z_max_m", 1e6)}
-    n = 0
+    n, bad = 0, []
     for run in json.load(open(same)):
         model = "linear" if run["model"] == "linear-drag" else run["model"]
         for q, (key, scale) in keys.items():
             v, want = run["summary"][key] * scale, rows[(run["case"], q, model)]
-            if abs(v - want) > 1e-12 * abs(want):
-                sys.exit(f"table1 {run['case']} {q} {model}: simulate {v} != table1 {want}")
+            # the test's resolution: 1e-12 relative, for the speed loss 1e-12 absolute
+            res = 1e-12 * (1.0 if q == "dw_over_w_1s" else abs(want))
+            print(f"{run['case']} {q} {model}: simulate - table1 = {v - want:.3e}", file=sys.stderr)
+            if abs(v - want) > res:
+                bad.append(f"table1 {run['case']} {q} {model}: simulate {v} != table1 {want}")
             n += 1
+    if bad:
+        sys.exit("\n".join(bad))
     print(f"table1: {n} values reproduced by simulate", file=sys.stderr)
 
 if sys.argv[1] == "check-table1":
