@@ -38,7 +38,7 @@ for which in tight same; do
   sed -E "s/^rtol = .*/rtol = $r/; s/^atol = .*/atol = $a/" config/fixed_rotor.toml > "$TMP/t1.toml"
   echo "[" > "$out"; sep=""
   for eps_um in 1 100 1000; do for rpm in 9000 9200; do for m in nonlinear linear-drag; do
-    eps=$(python3 -c "print($eps_um * 1e-6)")
+    eps=${eps_um}e-6
     s=$("$BIN" simulate "$TMP/t1.toml" --model "$m" --eccentricity "$eps" --speed-rpm "$rpm" \
         --duration 1 --sample-dt 1e-5 --out "$TMP/t1_$which" --format json)
     printf '%s{"case": "eps=%sum,%srpm", "model": "%s", "summary": %s}\n' "$sep" "$eps_um" "$rpm" "$m" "$s" >> "$out"; sep=","
