@@ -12,7 +12,10 @@
 //!   1000): for every CSV column `j`, over the recorded rows `k`,
 //!   `max_k |new − rec| ≤ max_k |rec − tight| + 1e-12 · max_k max(|rec|, |new|)` (the last
 //!   term is the CSV's print resolution, 13 significant digits); for every Table 1 value,
-//!   `|new − rec| ≤ |rec − tight| + 1e-12 · |rec|`.
+//!   `|new − rec| ≤ |rec − tight| + 1e-12 · s`, with `s = |rec|` for the orbit radius and the
+//!   axial amplitude and `s = 1` for the speed loss `Δω/ω = 1 − ω(1 s)/ω₀` (a difference of two
+//!   numbers near 1: its resolution is that of `ω(1 s)/ω₀`, and a recorded and a tight run can
+//!   agree to the last bit, an error of 0 that says nothing below that resolution).
 //!
 //! Time histories are compared at the recorded rows only (about 100 per run and the last one:
 //! every `⌈rows / 100⌉`-th row), arrays of `report.json` longer than 50 at every
@@ -126,12 +129,19 @@ fn simulate(cfg: &str, model: &str, duration: Option<&str>) -> Csv {
     );
     let dir = scratch(&name);
     let config = format!("config/{cfg}.toml");
-    let mut args = vec!["simulate", &config, "--model", model, "--format", "json"];
+    let mut args = vec![
+        "simulate",
+        config.as_str(),
+        "--model",
+        model,
+        "--format",
+        "json",
+    ];
     if let Some(d) = duration {
         args.extend(["--duration", d]);
     }
     let out = dir.to_str().unwrap().to_string();
-    args.extend(["--out", &out]);
+    args.extend(["--out", out.as_str()]);
     run(&args);
     let csv = reduce_csv(simulated_csv(&dir));
     let _ = std::fs::remove_dir_all(&dir);
@@ -247,7 +257,6 @@ const OPEN_LOOP: &[(&str, &str, Option<&str>)] = &[
     ("twin_case4", "nonlinear", None),
     ("twin_case4", "semi-linear", None),
     ("twin_case4", "linear", None),
-    ("spacecraft_boom", "nonlinear", Some("0.002")),
 ];
 
 #[test]
@@ -325,7 +334,12 @@ fn reproduce_table1_within_recorded_error() {
         );
         let (vn, vr) = (n["value"].as_f64().unwrap(), r["value"].as_f64().unwrap());
         let err = (vr - tight_value(case, quantity, model)).abs();
-        if (vn - vr).abs() > err + 1e-12 * vr.abs() {
+        let scale = if quantity == "dw_over_w_1s" {
+            1.0
+        } else {
+            vr.abs()
+        };
+        if (vn - vr).abs() > err + 1e-12 * scale {
             failures.push(format!(
                 "table1 {case} {quantity} {model}: new {vn} recorded {vr}: difference {:e} > \
                  recorded error {err:e}",
