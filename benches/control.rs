@@ -68,7 +68,7 @@ fn percentiles(case: usize, label: &str, shortcut: bool, gain: f64) {
         times.push(t0.elapsed().as_secs_f64() * 1e6);
     }
     times.sort_by(f64::total_cmp);
-    let p = |q: f64| times[((times.len() - 1) as f64 * q) as usize];
+    let p = |q: f64| freerotor::numerics::stats::percentile(&times, q);
     let unconstrained = d.status_counts[QpStatus::Unconstrained.code()];
     println!(
         "qp_step/{label}{}{}: 10000 steps: median {:.1} us, p90 {:.1} us, p99 {:.1} us, \

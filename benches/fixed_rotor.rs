@@ -9,7 +9,7 @@ use std::hint::black_box;
 fn bench(c: &mut Criterion) {
     let r = FixedRotor::paper(100e-6);
     let sys = r.system();
-    let w0 = 9000.0 * std::f64::consts::PI / 30.0;
+    let w0 = freerotor::model::units::rpm_to_rad_s(9000.0);
     let y0 = r.steady_state(w0, 0.0);
     let opts = SimOptions {
         duration_s: 1.0,

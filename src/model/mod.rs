@@ -5,3 +5,4 @@ pub mod body;
 pub mod element;
 pub mod scalar;
 pub mod system;
+pub mod units;

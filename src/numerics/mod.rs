@@ -3,3 +3,4 @@
 pub(crate) mod dop853;
 pub mod integrate;
 pub mod linalg;
+pub mod stats;

@@ -1,18 +1,19 @@
-//! Files of a closed-loop run: the CSV time history with commands and QP statuses, and the SVG of
-//! the relative whirl, open against closed loop.
+//! Files of a closed-loop run: the CSV time history with commands and QP statuses, and (cargo
+//! feature `svg`) the SVG of the relative whirl, open against closed loop.
 
 use super::files::{trajectory_csv, write_atomic};
+#[cfg(feature = "svg")]
 use super::plot::{write_svg, Panel, Series};
 use super::OutputError;
-use crate::control::closed_loop::{
-    relative_lateral_amplitude, relative_tilt_amplitude, ClosedLoopResult,
-};
+use crate::control::closed_loop::ClosedLoopResult;
+#[cfg(feature = "svg")]
+use crate::control::closed_loop::{relative_lateral_amplitude, relative_tilt_amplitude};
 use crate::model::system::System;
 use std::path::Path;
 
-/// Writes `<stem>.csv` (state, commands, QP status and solve time per step) and `<stem>.svg`
-/// (relative whirl amplitude of the first damper's bodies, open against closed loop when an
-/// open-loop run is given, and the commands) into `dir`.
+/// Writes `<stem>.csv` (state, commands, QP status and solve time per step) and, with the
+/// cargo feature `svg`, `<stem>.svg` (relative whirl amplitude of the first damper's bodies,
+/// open against closed loop when an open-loop run is given, and the commands) into `dir`.
 pub fn write_outputs(
     dir: &Path,
     stem: &str,
@@ -39,9 +40,26 @@ pub fn write_outputs(
             closed.qp_solve_s.iter().map(|r| r[d]).collect(),
         ));
     }
-    let csv = trajectory_csv(&closed.traj, &sys.state_names(), &extra);
+    let csv = trajectory_csv(&closed.traj, &sys.state_names(), &extra)?;
     let p = dir.join(format!("{stem}.csv"));
     write_atomic(&p, csv.as_bytes()).map_err(io(&p))?;
+    #[cfg(feature = "svg")]
+    write_svg_of(dir, stem, sys, closed, open, bodies).map_err(|(p, e)| io(&p)(e))?;
+    #[cfg(not(feature = "svg"))]
+    let _ = (open, bodies);
+    Ok(())
+}
+
+/// The SVG of [`write_outputs`]; on failure, the path and the cause.
+#[cfg(feature = "svg")]
+fn write_svg_of(
+    dir: &Path,
+    stem: &str,
+    sys: &System,
+    closed: &ClosedLoopResult,
+    open: Option<&ClosedLoopResult>,
+    bodies: (usize, usize),
+) -> Result<(), (std::path::PathBuf, std::io::Error)> {
     let (a, b) = bodies;
     let mut amp = vec![Series {
         label: "closed loop".into(),
@@ -111,6 +129,5 @@ pub fn write_outputs(
         });
     }
     let p = dir.join(format!("{stem}.svg"));
-    write_svg(&p, "closed loop against open loop", &panels, 1).map_err(io(&p))?;
-    Ok(())
+    write_svg(&p, "closed loop against open loop", &panels, 1).map_err(|e| (p, e))
 }

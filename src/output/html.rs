@@ -1,5 +1,6 @@
 //! The self-contained HTML study report with inline SVG plots (no scripts, no external files).
 
+use super::style::{color_hex, tick_label};
 use crate::analysis::linear::Direction;
 use crate::study::{PointResult, Report};
 use std::fmt::Write;
@@ -48,7 +49,7 @@ impl Axes {
                 r##"<line x1="{x:.1}" y1="{MT}" x2="{x:.1}" y2="{:.1}" stroke="#e4e4e4"/><text x="{x:.1}" y="{:.1}" font-size="11" text-anchor="middle">{}</text>"##,
                 H - MB,
                 H - MB + 16.0,
-                fmt(xv)
+                tick_label(xv, self.x0, self.x1)
             );
             let _ = write!(
                 s,
@@ -56,7 +57,7 @@ impl Axes {
                 W - MR,
                 ML - 6.0,
                 y + 4.0,
-                fmt(yv)
+                tick_label(yv, self.y0, self.y1)
             );
         }
         let _ = write!(
@@ -86,10 +87,6 @@ fn fmt(v: f64) -> String {
             .to_string()
     }
 }
-
-const COLORS: [&str; 8] = [
-    "#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#17becf", "#8c564b", "#e377c2",
-];
 
 fn open_svg(class: &str) -> String {
     format!(
@@ -157,7 +154,7 @@ pub fn campbell_svg(p: &PointResult) -> String {
         let _ = write!(
             s,
             r#"<polyline class="branch {cls}" fill="none" stroke="{}" stroke-width="1.6"{dash} points="{}"/>"#,
-            COLORS[bi % COLORS.len()],
+            color_hex(bi),
             pts.join(" ")
         );
     }
@@ -195,12 +192,8 @@ pub fn decay_svg(p: &PointResult) -> String {
     let mut sorted = all.clone();
     sorted.sort_by(|a, b| a.total_cmp(b));
     let lo = sorted.first().copied().unwrap_or(-1.0).min(0.0);
-    let hi = sorted
-        .get(sorted.len() * 9 / 10)
-        .copied()
-        .unwrap_or(1.0)
-        .max(lo.abs())
-        .max(1e-6);
+    let p90 = crate::numerics::stats::percentile(&sorted, 0.9);
+    let hi = if p90.is_nan() { 1.0 } else { p90 }.max(lo.abs()).max(1e-6);
     let ax = Axes {
         x0: ws[0],
         x1: *ws.last().unwrap(),
@@ -243,7 +236,7 @@ pub fn decay_svg(p: &PointResult) -> String {
         let _ = write!(
             s,
             r#"<polyline class="branch" fill="none" stroke="{}" stroke-width="1.6"{dash} points="{}"/>"#,
-            COLORS[bi % COLORS.len()],
+            color_hex(bi),
             pts.join(" ")
         );
     }

@@ -1,10 +1,11 @@
-//! The output layer: atomic files, CSV and comparison rows, SVG plots, the closed loop's files and
-//! the HTML report.
+//! The output layer: atomic files, CSV and comparison rows, SVG plots (cargo feature
+//! `svg`), the closed loop's files, the HTML report and the look they share.
 
 pub mod closed_loop;
 pub mod files;
 pub mod html;
 pub mod plot;
+pub mod style;
 
 use thiserror::Error;
 
@@ -19,4 +20,7 @@ pub enum OutputError {
         /// Cause.
         source: std::io::Error,
     },
+    /// CSV text could not be formed.
+    #[error("CSV: {0}")]
+    Csv(#[from] csv::Error),
 }

@@ -1,6 +1,11 @@
-//! SVG line plots (plotters' SVG backend): several panels per figure, several series per panel.
+//! Line-plot figures: the panels and series of a figure (always), and their SVG through
+//! plotters' SVG backend ([`write_svg`], cargo feature `svg`).
 
+#[cfg(feature = "svg")]
+use super::style::{self, tick_label};
+#[cfg(feature = "svg")]
 use plotters::prelude::*;
+#[cfg(feature = "svg")]
 use std::path::Path;
 
 /// One curve.
@@ -29,23 +34,12 @@ pub struct Panel {
     pub series: Vec<Series>,
 }
 
-const PALETTE: [RGBColor; 10] = [
-    RGBColor(31, 119, 180),
-    RGBColor(214, 39, 40),
-    RGBColor(44, 160, 44),
-    RGBColor(148, 103, 189),
-    RGBColor(255, 127, 14),
-    RGBColor(23, 190, 207),
-    RGBColor(140, 86, 75),
-    RGBColor(227, 119, 194),
-    RGBColor(127, 127, 127),
-    RGBColor(188, 189, 34),
-];
-
 /// Points drawn per curve at most; longer curves keep each bucket's minimum and maximum, so
 /// fast oscillations keep their envelope.
+#[cfg(feature = "svg")]
 const MAX_POINTS: usize = 6000;
 
+#[cfg(feature = "svg")]
 fn decimate(pts: Vec<(f64, f64)>, max: usize) -> Vec<(f64, f64)> {
     if pts.len() <= max {
         return pts;
@@ -72,6 +66,7 @@ fn decimate(pts: Vec<(f64, f64)>, max: usize) -> Vec<(f64, f64)> {
     out
 }
 
+#[cfg(feature = "svg")]
 fn range(vals: impl Iterator<Item = f64>) -> (f64, f64) {
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
     for v in vals.filter(|v| v.is_finite()) {
@@ -90,6 +85,7 @@ fn range(vals: impl Iterator<Item = f64>) -> (f64, f64) {
 }
 
 /// Writes a figure of `panels` laid out in `cols` columns to `path` (SVG).
+#[cfg(feature = "svg")]
 pub fn write_svg(path: &Path, title: &str, panels: &[Panel], cols: usize) -> std::io::Result<()> {
     let cols = cols.max(1);
     let rows = panels.len().div_ceil(cols);
@@ -122,7 +118,8 @@ pub fn write_svg(path: &Path, title: &str, panels: &[Panel], cols: usize) -> std
                 .draw()
                 .map_err(|e| err(e.to_string()))?;
             for (i, s) in panel.series.iter().enumerate() {
-                let color = PALETTE[i % PALETTE.len()];
+                let (r, g, b) = style::color(i);
+                let color = RGBColor(r, g, b);
                 let pts = decimate(
                     s.x.iter()
                         .zip(&s.y)
@@ -170,57 +167,4 @@ pub fn write_svg(path: &Path, title: &str, panels: &[Panel], cols: usize) -> std
         root.present().map_err(|e| err(e.to_string()))?;
     }
     crate::output::files::write_atomic(path, svg.as_bytes())
-}
-
-/// A y-axis tick label for the value `v` on the axis `[lo, hi]`: `0` at zero; plain decimals,
-/// as many as a tick spacing of a twentieth of the span needs, when the axis lies within
-/// 1e-3..1e5 in magnitude; otherwise scientific, with the mantissa's trailing zeros dropped
-/// (`5e-5`, `1.5e-5`).
-fn tick_label(v: f64, lo: f64, hi: f64) -> String {
-    let span = (hi - lo).abs();
-    if v.abs() <= 1e-9 * span || v == 0.0 {
-        return "0".to_string();
-    }
-    let m = lo.abs().max(hi.abs());
-    if (1e-3..1e5).contains(&m) && span > 0.0 {
-        let decimals = (-(span / 20.0).log10()).ceil().clamp(0.0, 6.0) as usize;
-        let s = format!("{v:.decimals$}");
-        if s.contains('.') {
-            s.trim_end_matches('0').trim_end_matches('.').to_string()
-        } else {
-            s
-        }
-    } else {
-        let s = format!("{v:.3e}");
-        match s.split_once('e') {
-            Some((mant, exp)) if mant.contains('.') => {
-                let mant = mant.trim_end_matches('0').trim_end_matches('.');
-                format!("{mant}e{exp}")
-            }
-            _ => s,
-        }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::tick_label;
-
-    #[test]
-    fn tick_labels_are_short() {
-        // a log10 axis from -18 to 0
-        assert_eq!(tick_label(-2.0, -18.0, 0.0), "-2");
-        assert_eq!(tick_label(-10.0, -18.0, 0.0), "-10");
-        assert_eq!(tick_label(0.0, -18.0, 0.0), "0");
-        // decimals as the spacing needs
-        assert_eq!(tick_label(0.25, 0.0, 1.0), "0.25");
-        assert_eq!(tick_label(0.2, 0.0, 1.0), "0.2");
-        assert_eq!(tick_label(1500.0, 0.0, 3000.0), "1500");
-        // small and large magnitudes in scientific form, without trailing zeros
-        assert_eq!(tick_label(5e-5, -5e-5, 5e-5), "5e-5");
-        assert_eq!(tick_label(-1.5e-5, -5e-5, 5e-5), "-1.5e-5");
-        assert_eq!(tick_label(2.5e6, 0.0, 1e7), "2.5e6");
-        // a value at rounding noise of zero on the axis is zero
-        assert_eq!(tick_label(1e-20, -1.0, 1.0), "0");
-    }
 }

@@ -19,7 +19,7 @@ use serde::Serialize;
 use std::collections::BTreeMap;
 
 /// How the plant advances.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Mode {
     /// One control period only once the commands for it have arrived; `/clock` published.
@@ -29,7 +29,7 @@ pub enum Mode {
 }
 
 /// The clock incoming stamps are compared with.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum StampClock {
     /// The plant's simulated time (what it publishes on `/clock`; `use_sim_time` nodes).
@@ -39,7 +39,7 @@ pub enum StampClock {
 }
 
 /// QoS of the published state topics.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum StateQos {
     /// Reliable, volatile, keep last 10 (ROS 2 default).
@@ -401,79 +401,68 @@ impl RejectCounts {
     }
 }
 
-/// Percentiles `p` (0..=1) of samples, by the nearest-rank rule on the sorted values.
-pub fn percentile(sorted: &[f64], p: f64) -> f64 {
-    if sorted.is_empty() {
-        return f64::NAN;
-    }
-    let i = ((sorted.len() as f64 - 1.0) * p).round() as usize;
-    sorted[i.min(sorted.len() - 1)]
-}
-
-/// Command-line settings of `freerotor ros` (the plant node).
-#[derive(Clone, Debug, clap::Args)]
-pub struct RosArgs {
+/// Settings of the plant node, as `freerotor ros` takes them from its command line; the
+/// defaults are the command's.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RosOptions {
     /// Lockstep (deterministic, waits for each period's commands) or real time (wall clock).
-    #[arg(long, value_enum, default_value = "lockstep")]
     pub mode: Mode,
-    /// Control rate, Hz: one state publication and one command per period
-    /// [default: the fastest controller of the configuration, else 1000]
-    #[arg(long)]
-    pub rate: Option<f64>,
-    /// Simulated time, s; `inf` runs until stopped [default: the configuration's duration]
-    #[arg(long)]
-    pub duration: Option<f64>,
-    /// Node name.
-    #[arg(long, default_value = "freerotor_plant")]
+    /// Control rate, Hz: one state publication and one command per period; `None`: the
+    /// fastest controller of the configuration, else 1000.
+    pub rate_hz: Option<f64>,
+    /// Simulated time, s (infinite: until stopped); `None`: the configuration's duration.
+    pub duration_s: Option<f64>,
+    /// Node name (a ROS 2 token).
     pub node_name: String,
-    /// Namespace of the node's relative topics.
-    #[arg(long, default_value = "/")]
+    /// Namespace of the node's relative topics (`/` or `/a/b`).
     pub namespace: String,
-    /// Topic remapping FROM:=TO (repeatable), e.g. `--remap joint_states:=/sc/joints`.
-    #[arg(long = "remap", value_name = "FROM:=TO")]
+    /// Topic remappings `FROM:=TO`.
     pub remaps: Vec<String>,
-    /// Switch a built-in controller off and take its commands over ROS 2: `attitude`, a
-    /// damper's name, or `all` (repeatable).
-    #[arg(long = "external", value_name = "CONTROLLER")]
+    /// Built-in controllers switched off, their commands taken over ROS 2: `attitude`, a
+    /// damper's name, or `all`.
     pub external: Vec<String>,
-    /// QoS of the published state topics (the generalized `state` topic used by lockstep
-    /// controllers stays reliable).
-    #[arg(long, value_enum, default_value = "reliable")]
+    /// QoS of the published state topics (the generalized `state` topic stays reliable).
     pub state_qos: StateQos,
     /// Real time: a held external command older than this is zeroed (watchdog), s.
-    #[arg(long, default_value_t = 0.05)]
-    pub stale_after: f64,
-    /// Reject command stamps older than this, s.
-    #[arg(long, default_value_t = 0.5)]
-    pub max_stamp_age: f64,
-    /// Reject command stamps ahead of the plant's clock by more than this, s.
-    #[arg(long, default_value_t = 0.001)]
-    pub max_stamp_lead: f64,
+    pub stale_after_s: f64,
+    /// Command stamps older than this are rejected, s.
+    pub max_stamp_age_s: f64,
+    /// Command stamps ahead of the plant's clock by more than this are rejected, s.
+    pub max_stamp_lead_s: f64,
     /// Clock the command stamps are compared with.
-    #[arg(long, value_enum, default_value = "sim")]
     pub stamp_clock: StampClock,
-    /// Seconds to wait for the external controllers to be discovered, and (lockstep) for each
-    /// period's commands.
-    #[arg(long, default_value_t = 30.0)]
-    pub timeout: f64,
-    /// Real time: run the stepping thread under SCHED_FIFO at this priority (1-99; needs
-    /// CAP_SYS_NICE or `ulimit -r`), with memory locked when allowed; the DDS threads keep the
-    /// normal policy.
-    #[arg(long, value_name = "1-99")]
+    /// Time to wait for the external controllers to be discovered and (lockstep) for each
+    /// period's commands, s.
+    pub timeout_s: f64,
+    /// Real time: SCHED_FIFO priority (1-99) of the stepping thread; `None`: normal policy.
     pub rt_priority: Option<i32>,
-    /// Real time: wait for each period by spinning instead of sleeping. Burns a core, and
-    /// avoids the wake-up latency of an idle CPU (milliseconds, now and then, on virtual
-    /// machines); use it without SCHED_FIFO (the kernel throttles a spinning real-time thread).
-    /// summary.json counts the missed periods, and apart those the plant's own work (timed in
-    /// the stepping thread's CPU time) does not explain.
-    #[arg(long)]
+    /// Real time: wait for each period by spinning instead of sleeping.
     pub busy_wait: bool,
     /// Folder for the trajectory (CSV) and the run summary (JSON).
-    #[arg(long, default_value = "out/ros")]
     pub out: std::path::PathBuf,
-    /// Print the plan (topics, QoS, controllers) as JSON and exit without starting DDS.
-    #[arg(long)]
-    pub check: bool,
+}
+
+impl Default for RosOptions {
+    fn default() -> Self {
+        Self {
+            mode: Mode::Lockstep,
+            rate_hz: None,
+            duration_s: None,
+            node_name: "freerotor_plant".into(),
+            namespace: "/".into(),
+            remaps: Vec::new(),
+            external: Vec::new(),
+            state_qos: StateQos::Reliable,
+            stale_after_s: 0.05,
+            max_stamp_age_s: 0.5,
+            max_stamp_lead_s: 0.001,
+            stamp_clock: StampClock::Sim,
+            timeout_s: 30.0,
+            rt_priority: None,
+            busy_wait: false,
+            out: "out/ros".into(),
+        }
+    }
 }
 
 /// The plan of the plant node for a system, its control specification and the command line.
@@ -481,16 +470,16 @@ pub fn plan(
     sys: &crate::model::system::System,
     spec: Option<&crate::config::control::ControlSpec>,
     default_duration_s: f64,
-    args: &RosArgs,
+    options: &RosOptions,
 ) -> Result<Plan, RosError> {
-    let namespace = check_namespace(&args.namespace)?;
-    if !is_token(&args.node_name) {
+    let namespace = check_namespace(&options.namespace)?;
+    if !is_token(&options.node_name) {
         return Err(opt_err(
             "--node-name",
-            format!("`{}`: a token [A-Za-z_][A-Za-z0-9_]*", args.node_name),
+            format!("`{}`: a token [A-Za-z_][A-Za-z0-9_]*", options.node_name),
         ));
     }
-    let remaps = parse_remaps(&args.remaps)?;
+    let remaps = parse_remaps(&options.remaps)?;
     let mut builtin = Vec::new();
     if let Some(s) = spec {
         if s.attitude.is_some() {
@@ -499,7 +488,7 @@ pub fn plan(
         builtin.extend(s.dampers.iter().map(|d| d.name.clone()));
     }
     let mut external = Vec::new();
-    for e in &args.external {
+    for e in &options.external {
         if e == "all" {
             external.push("attitude".to_string());
             if let Some(s) = spec {
@@ -533,54 +522,54 @@ pub fn plan(
         })
         .filter(|r| *r > 0.0)
         .unwrap_or(1000.0);
-    let rate_hz = args.rate.unwrap_or(fastest);
+    let rate_hz = options.rate_hz.unwrap_or(fastest);
     if !(rate_hz.is_finite() && rate_hz > 0.0 && rate_hz <= 100_000.0) {
         return Err(opt_err(
             "--rate",
             format!("{rate_hz}: allowed 0 < rate <= 100000 Hz"),
         ));
     }
-    let duration_s = args.duration.unwrap_or(default_duration_s);
+    let duration_s = options.duration_s.unwrap_or(default_duration_s);
     if duration_s.is_nan() || duration_s <= 0.0 {
         return Err(opt_err(
             "--duration",
             format!("{duration_s}: allowed > 0 s (or inf)"),
         ));
     }
-    if duration_s.is_infinite() && args.mode == Mode::Lockstep && external.is_empty() {
+    if duration_s.is_infinite() && options.mode == Mode::Lockstep && external.is_empty() {
         return Err(opt_err(
             "--duration",
             "inf in lockstep with no external controller would run flat out forever; give a duration",
         ));
     }
     for (opt, v) in [
-        ("--stale-after", args.stale_after),
-        ("--max-stamp-age", args.max_stamp_age),
-        ("--timeout", args.timeout),
+        ("--stale-after", options.stale_after_s),
+        ("--max-stamp-age", options.max_stamp_age_s),
+        ("--timeout", options.timeout_s),
     ] {
         if !(v.is_finite() && v > 0.0) {
             return Err(opt_err(opt, format!("{v}: allowed > 0 s")));
         }
     }
-    if let Some(p) = args.rt_priority {
+    if let Some(p) = options.rt_priority {
         if !(1..=99).contains(&p) {
             return Err(opt_err("--rt-priority", format!("{p}: allowed 1..=99")));
         }
-        if args.busy_wait {
+        if options.busy_wait {
             return Err(opt_err(
                 "--busy-wait",
                 "not with --rt-priority: the kernel throttles a SCHED_FIFO thread that never sleeps (50 ms of every second by default)",
             ));
         }
     }
-    if !(args.max_stamp_lead.is_finite() && args.max_stamp_lead >= 0.0) {
+    if !(options.max_stamp_lead_s.is_finite() && options.max_stamp_lead_s >= 0.0) {
         return Err(opt_err(
             "--max-stamp-lead",
-            format!("{}: allowed >= 0 s", args.max_stamp_lead),
+            format!("{}: allowed >= 0 s", options.max_stamp_lead_s),
         ));
     }
     let (domain_id, localhost_only) = ros_env()?;
-    let state_qos = match args.state_qos {
+    let state_qos = match options.state_qos {
         StateQos::Reliable => "reliable, volatile, keep last 10",
         StateQos::SensorData => "best effort, volatile, keep last 5 (sensor data)",
     };
@@ -660,20 +649,20 @@ pub fn plan(
         }
     }
     Ok(Plan {
-        node_name: args.node_name.clone(),
+        node_name: options.node_name.clone(),
         namespace,
-        mode: args.mode,
+        mode: options.mode,
         rate_hz,
         duration_s,
         domain_id,
         localhost_only,
         builtin,
         external,
-        stale_after_s: args.stale_after,
-        max_stamp_age_s: args.max_stamp_age,
-        max_stamp_lead_s: args.max_stamp_lead,
-        stamp_clock: args.stamp_clock,
-        busy_wait: args.busy_wait,
+        stale_after_s: options.stale_after_s,
+        max_stamp_age_s: options.max_stamp_age_s,
+        max_stamp_lead_s: options.max_stamp_lead_s,
+        stamp_clock: options.stamp_clock,
+        busy_wait: options.busy_wait,
         topics,
     })
 }

@@ -707,8 +707,8 @@ impl Samples {
     fn spread(mut self) -> [f64; 3] {
         self.v.sort_by(|a, b| a.total_cmp(b));
         [
-            super::percentile(&self.v, 0.5),
-            super::percentile(&self.v, 0.99),
+            crate::numerics::stats::percentile(&self.v, 0.5),
+            crate::numerics::stats::percentile(&self.v, 0.99),
             self.v.last().copied().unwrap_or(f64::NAN),
         ]
     }

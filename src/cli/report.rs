@@ -1,11 +1,62 @@
-//! `freerotor report`: batch stability studies.
+//! `freerotor report`: batch stability studies, run or sharded and merged.
 
+use crate::common::{print_csv, Format};
 use anyhow::{bail, Context, Result};
+use clap::{Args, Subcommand};
+use freerotor::output::files::CsvText;
 use freerotor::study::{self, Report, Study};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 
-use crate::Format;
+/// Batch stability-margin report of a study (default: the built-in study of the paper's
+/// four free rotors, 0-2000 rad/s).
+///
+/// Writes report.json, modes.csv (one row per point, speed and mode branch) and a
+/// self-contained index.html (Campbell diagrams, decay rates with the unstable region
+/// shaded and the thresholds marked, a stability map for two swept parameters, and the
+/// margins against the requirements) into the output folder. Each analysed point is saved
+/// at once under points/: a study started again skips finished points. Exit status 3 when a
+/// required margin fails, so pipelines can gate on it.
+#[derive(Args)]
+#[command(args_conflicts_with_subcommands = true)]
+pub struct ReportArgs {
+    #[command(subcommand)]
+    merge: Option<ReportSub>,
+    /// Study file (config/*.study.toml); omit for the built-in default study
+    study: Option<PathBuf>,
+    /// Output folder; default out/<study name>
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Compute only every N-th point starting at K (1-based), e.g. --shard 1/2
+    #[arg(long, value_name = "K/N")]
+    shard: Option<String>,
+    /// Summary format on standard output
+    #[arg(long, value_enum, default_value_t = Format::Text)]
+    format: Format,
+}
+
+#[derive(Subcommand)]
+enum ReportSub {
+    /// Joins the folders of shards (`--shard K/N` runs) into one report.
+    Merge {
+        /// Shard output folders
+        dirs: Vec<PathBuf>,
+        /// Folder of the joined report
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+        /// Summary format on standard output
+        #[arg(long, value_enum, default_value_t = Format::Text)]
+        format: Format,
+    },
+}
+
+/// Runs `freerotor report` or `freerotor report merge`; returns the exit status.
+pub fn run(a: ReportArgs) -> Result<i32> {
+    match a.merge {
+        Some(ReportSub::Merge { dirs, out, format }) => merge(&dirs, &out, format),
+        None => report(a.study.as_deref(), a.out, a.shard.as_deref(), a.format),
+    }
+}
 
 /// Exit status when a required margin fails.
 pub const EXIT_MARGIN_FAIL: i32 = 3;
@@ -46,24 +97,34 @@ fn summary(
             println!("{}", serde_json::to_string_pretty(&v)?);
         }
         Format::Csv => {
-            println!("point,label,min_decay_rate_1_s,min_damping_ratio,threshold_rad_s,threshold_ratio,pass");
+            let mut c = CsvText::with_capacity(128 * (r.points.len() + 1));
+            c.record([
+                "point",
+                "label",
+                "min_decay_rate_1_s",
+                "min_damping_ratio",
+                "threshold_rad_s",
+                "threshold_ratio",
+                "pass",
+            ])?;
             for p in &r.points {
                 let m = &p.margins;
-                println!(
-                    "{},\"{}\",{:.9e},{:.9e},{},{},{}",
-                    p.index,
-                    p.label,
-                    m.min_decay_rate_1_s,
-                    m.min_damping_ratio,
-                    m.threshold_rad_s
-                        .map(|x| format!("{x:.9e}"))
-                        .unwrap_or_default(),
-                    m.threshold_ratio
-                        .map(|x| format!("{x:.9e}"))
-                        .unwrap_or_default(),
-                    m.pass
-                );
+                c.fmt(format_args!("{}", p.index))?;
+                c.field(&p.label)?;
+                c.fmt(format_args!("{:.9e}", m.min_decay_rate_1_s))?;
+                c.fmt(format_args!("{:.9e}", m.min_damping_ratio))?;
+                match m.threshold_rad_s {
+                    Some(x) => c.fmt(format_args!("{x:.9e}"))?,
+                    None => c.field("")?,
+                }
+                match m.threshold_ratio {
+                    Some(x) => c.fmt(format_args!("{x:.9e}"))?,
+                    None => c.field("")?,
+                }
+                c.fmt(format_args!("{}", m.pass))?;
+                c.end()?;
             }
+            print_csv(c)?;
         }
         Format::Text => {
             println!("{}", r.study.title);
@@ -122,7 +183,7 @@ fn summary(
 }
 
 /// Runs a study (or the built-in one) into `out`; returns the process exit code.
-pub fn report(
+fn report(
     study_path: Option<&Path>,
     out: Option<PathBuf>,
     shard: Option<&str>,
@@ -197,7 +258,7 @@ pub fn report(
 }
 
 /// `freerotor report merge DIR... --out OUT`.
-pub fn merge(dirs: &[PathBuf], out: &Path, format: Format) -> Result<i32> {
+fn merge(dirs: &[PathBuf], out: &Path, format: Format) -> Result<i32> {
     if dirs.is_empty() {
         bail!("report merge: give the folders of the shards");
     }

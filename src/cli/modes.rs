@@ -1,0 +1,370 @@
+//! `freerotor modes`: natural frequencies, whirl speeds and critical speeds of a fixed rotor or
+//! a system of bodies, in one JSON shape for both.
+
+use crate::common::{print_csv, Format};
+use anyhow::{bail, Result};
+use clap::Args;
+use freerotor::analysis::linear;
+use freerotor::config::{self, Config};
+use freerotor::model::system::System;
+use freerotor::model::units::{rad_s_to_rpm, rpm_to_rad_s};
+use freerotor::output::files::CsvText;
+use freerotor::reference::fixed_rotor::FixedRotor;
+use serde::Serialize;
+use std::path::PathBuf;
+
+/// Natural frequencies at standstill, whirl speeds at given spin speeds, critical speeds.
+///
+/// Whirl speeds are printed as the paper writes them, lambda = frequency + i*decay rate
+/// (motion ~ exp(i lambda t); a negative decay rate grows). Positive frequencies are forward
+/// whirl (same sense as the spin).
+///
+/// --format json prints one shape for a fixed rotor and a system of bodies:
+///   system                     "fixed_rotor" or "bodies"
+///   natural_frequencies        [{kind, rad_s}], undamped, at standstill
+///   critical_speeds            [{kind, rad_s}]
+///   critical_speed_definition  how the critical speeds are defined
+///   speeds                     [{speed_rad_s, modes, rigid_body}], one per --speed
+///     modes                    [{frequency_rad_s, decay_rate_1_s, damping_ratio, kind,
+///                               direction, relative_share}]
+///     rigid_body               {lateral, axial, torsional}: counts of zero eigenvalues
+/// kind is lateral or axial for a fixed rotor; translational, rotational, axial or torsional
+/// for bodies. direction is forward, backward or none. relative_share (the share of a mode's
+/// kinetic energy in relative motion between bodies) and rigid_body are null for a fixed
+/// rotor.
+#[derive(Args)]
+#[command(verbatim_doc_comment)]
+pub struct ModesArgs {
+    /// Configuration file (TOML), e.g. config/fixed_rotor.toml
+    config: PathBuf,
+    /// Spin speed in rad/s (repeatable)
+    #[arg(long = "speed", value_name = "RAD_S")]
+    speeds: Vec<f64>,
+    /// Spin speed in rpm (repeatable)
+    #[arg(long = "speed-rpm", value_name = "RPM")]
+    speeds_rpm: Vec<f64>,
+    /// Output format
+    #[arg(long, value_enum, default_value_t = Format::Text)]
+    format: Format,
+}
+
+/// A frequency or speed of one kind.
+#[derive(Serialize)]
+struct Speed {
+    kind: &'static str,
+    rad_s: f64,
+}
+
+/// One mode at one spin speed.
+#[derive(Serialize)]
+struct ModeJson {
+    frequency_rad_s: f64,
+    decay_rate_1_s: f64,
+    damping_ratio: f64,
+    kind: &'static str,
+    direction: &'static str,
+    relative_share: Option<f64>,
+}
+
+/// The modes at one spin speed.
+#[derive(Serialize)]
+struct AtSpeed {
+    speed_rad_s: f64,
+    modes: Vec<ModeJson>,
+    rigid_body: Option<linear::RigidCounts>,
+}
+
+/// The JSON of `freerotor modes`.
+#[derive(Serialize)]
+struct ModesJson {
+    system: &'static str,
+    natural_frequencies: Vec<Speed>,
+    critical_speeds: Vec<Speed>,
+    critical_speed_definition: &'static str,
+    speeds: Vec<AtSpeed>,
+}
+
+/// Runs `freerotor modes`.
+pub fn run(a: ModesArgs) -> Result<i32> {
+    let cfg = config::load(&a.config)?;
+    let mut w: Vec<f64> = a.speeds;
+    w.extend(a.speeds_rpm.iter().map(|r| rpm_to_rad_s(*r)));
+    for s in &w {
+        if !s.is_finite() {
+            bail!("--speed {s}: not a finite number (allowed: finite spin speeds)");
+        }
+    }
+    if let Some(sys) = &cfg.system {
+        bodies(sys, &w, a.format)?;
+    } else {
+        fixed(&cfg, &w, a.format)?;
+    }
+    Ok(0)
+}
+
+const FIXED_DEFINITION: &str = "undamped critical speed: spin speed at which the forward whirl \
+                                speed of the linearized (eq. 2) lateral model equals the spin speed";
+
+const BODIES_DEFINITION: &str = "undamped critical speed: spin speed at which a forward whirl \
+                                 speed of the undamped linearized lateral model equals the spin speed";
+
+fn direction(l: f64) -> &'static str {
+    if l > 0.0 {
+        "forward"
+    } else {
+        "backward"
+    }
+}
+
+/// The modes of the fixed rotor at the speeds: the four lateral whirl speeds, then the axial
+/// mode.
+fn fixed_modes(r: &FixedRotor, w: f64) -> Vec<ModeJson> {
+    let mut out: Vec<ModeJson> = r
+        .whirl_speeds(w)
+        .iter()
+        .map(|l| ModeJson {
+            frequency_rad_s: l.re,
+            decay_rate_1_s: l.im,
+            damping_ratio: l.im / l.norm(),
+            kind: "lateral",
+            direction: direction(l.re),
+            relative_share: None,
+        })
+        .collect();
+    let wn = (2.0 * r.stiffness_n_m / r.mass_kg).sqrt();
+    let zeta = 2.0 * r.damping_n_s_m / (2.0 * r.mass_kg * wn);
+    out.push(ModeJson {
+        frequency_rad_s: wn * (1.0 - zeta * zeta).sqrt(),
+        decay_rate_1_s: zeta * wn,
+        damping_ratio: zeta,
+        kind: "axial",
+        direction: "none",
+        relative_share: None,
+    });
+    out
+}
+
+fn fixed(cfg: &Config, speeds: &[f64], format: Format) -> Result<()> {
+    let Some(r) = &cfg.fixed_rotor else {
+        bail!("no system to analyse")
+    };
+    let (lat, axial) = r.standstill_frequencies();
+    let crit = r.critical_speeds();
+    let def = FIXED_DEFINITION;
+    let sets: Vec<(f64, Vec<ModeJson>)> = speeds.iter().map(|&w| (w, fixed_modes(r, w))).collect();
+    match format {
+        Format::Text => {
+            println!("standstill natural frequencies (undamped):");
+            for (i, f) in lat.iter().enumerate() {
+                println!(
+                    "  lateral {}: {:10.4} rad/s  ({:.4} Hz)",
+                    i + 1,
+                    f,
+                    f / (2.0 * std::f64::consts::PI)
+                );
+            }
+            println!(
+                "  axial:     {axial:10.4} rad/s  ({:.4} Hz)",
+                axial / (2.0 * std::f64::consts::PI)
+            );
+            println!("  torsional: none (the rotor is free to spin)");
+            println!("critical speeds ({def}):");
+            for c in &crit {
+                println!("  {c:10.4} rad/s  ({:.1} rpm)", rad_s_to_rpm(*c));
+            }
+            for (w, modes) in &sets {
+                println!("whirl speeds at {w} rad/s (lambda = frequency + i decay rate):");
+                for m in modes {
+                    let label = if m.kind == "axial" {
+                        "axial"
+                    } else {
+                        m.direction
+                    };
+                    println!(
+                        "  {:>8}: {:12.4} {:+12.4}i  1/s   zeta = {:.5}",
+                        label, m.frequency_rad_s, m.decay_rate_1_s, m.damping_ratio
+                    );
+                }
+            }
+        }
+        Format::Json => {
+            let j = ModesJson {
+                system: "fixed_rotor",
+                natural_frequencies: lat
+                    .iter()
+                    .map(|&f| Speed {
+                        kind: "lateral",
+                        rad_s: f,
+                    })
+                    .chain(std::iter::once(Speed {
+                        kind: "axial",
+                        rad_s: axial,
+                    }))
+                    .collect(),
+                critical_speeds: crit
+                    .iter()
+                    .map(|&c| Speed {
+                        kind: "lateral",
+                        rad_s: c,
+                    })
+                    .collect(),
+                critical_speed_definition: def,
+                speeds: sets
+                    .into_iter()
+                    .map(|(w, modes)| AtSpeed {
+                        speed_rad_s: w,
+                        modes,
+                        rigid_body: None,
+                    })
+                    .collect(),
+            };
+            println!("{}", serde_json::to_string_pretty(&j)?);
+        }
+        Format::Csv => {
+            let mut c = CsvText::with_capacity(128 * (1 + 5 * sets.len()));
+            c.record([
+                "speed_rad_s",
+                "mode",
+                "frequency_rad_s",
+                "decay_rate_1_s",
+                "kind",
+                "damping_ratio",
+            ])?;
+            for (w, modes) in &sets {
+                for (i, m) in modes.iter().enumerate() {
+                    let kind = if m.kind == "axial" {
+                        "axial"
+                    } else {
+                        m.direction
+                    };
+                    c.fmt(format_args!("{w}"))?;
+                    c.fmt(format_args!("{i}"))?;
+                    c.fmt(format_args!("{:.9e}", m.frequency_rad_s))?;
+                    c.fmt(format_args!("{:.9e}", m.decay_rate_1_s))?;
+                    c.field(kind)?;
+                    c.fmt(format_args!("{:.9e}", m.damping_ratio))?;
+                    c.end()?;
+                }
+            }
+            print_csv(c)?;
+        }
+    }
+    Ok(())
+}
+
+fn bodies(sys: &System, speeds: &[f64], format: Format) -> Result<()> {
+    let nat = linear::natural_frequencies(sys)?;
+    let crit = linear::critical_speeds(sys)?;
+    let sets: Vec<_> = speeds
+        .iter()
+        .map(|&w| linear::modes(sys, w))
+        .collect::<Result<_, _>>()?;
+    let def = BODIES_DEFINITION;
+    match format {
+        Format::Text => {
+            println!("undamped natural frequencies at standstill:");
+            for (k, f) in &nat {
+                println!(
+                    "  {:<13} {f:12.4} rad/s  ({:.4} Hz)",
+                    k.name(),
+                    f / std::f64::consts::TAU
+                );
+            }
+            println!("critical speeds ({def}):");
+            if crit.is_empty() {
+                println!("  none");
+            }
+            for (k, c) in &crit {
+                println!(
+                    "  {:<13} {c:12.4} rad/s  ({:.1} rpm)",
+                    k.name(),
+                    rad_s_to_rpm(*c)
+                );
+            }
+            for s in &sets {
+                println!(
+                    "whirl speeds at {} rad/s (lambda = frequency + i decay rate; negative decay grows):",
+                    s.speed_rad_s
+                );
+                for m in &s.modes {
+                    let flag = if m.decay_rate_1_s < 0.0 {
+                        "  UNSTABLE"
+                    } else {
+                        ""
+                    };
+                    println!(
+                        "  {:<13} {:<8} {:14.4} {:+14.6e}i 1/s  zeta = {:+.5}  relative motion {:>5.1}%{flag}",
+                        m.kind.name(),
+                        m.direction.name(),
+                        m.frequency_rad_s,
+                        m.decay_rate_1_s,
+                        m.damping_ratio,
+                        100.0 * m.relative_share
+                    );
+                }
+                println!(
+                    "  rigid-body (zero) eigenvalues: lateral {}, axial {}, torsional {}",
+                    s.rigid_body.lateral, s.rigid_body.axial, s.rigid_body.torsional
+                );
+            }
+        }
+        Format::Json => {
+            let speed = |(k, f): &(linear::ModeKind, f64)| Speed {
+                kind: k.name(),
+                rad_s: *f,
+            };
+            let j = ModesJson {
+                system: "bodies",
+                natural_frequencies: nat.iter().map(speed).collect(),
+                critical_speeds: crit.iter().map(speed).collect(),
+                critical_speed_definition: def,
+                speeds: sets
+                    .iter()
+                    .map(|s| AtSpeed {
+                        speed_rad_s: s.speed_rad_s,
+                        modes: s
+                            .modes
+                            .iter()
+                            .map(|m| ModeJson {
+                                frequency_rad_s: m.frequency_rad_s,
+                                decay_rate_1_s: m.decay_rate_1_s,
+                                damping_ratio: m.damping_ratio,
+                                kind: m.kind.name(),
+                                direction: m.direction.name(),
+                                relative_share: Some(m.relative_share),
+                            })
+                            .collect(),
+                        rigid_body: Some(s.rigid_body),
+                    })
+                    .collect(),
+            };
+            println!("{}", serde_json::to_string_pretty(&j)?);
+        }
+        Format::Csv => {
+            let mut c = CsvText::with_capacity(4096);
+            c.record([
+                "speed_rad_s",
+                "kind",
+                "direction",
+                "frequency_rad_s",
+                "decay_rate_1_s",
+                "damping_ratio",
+                "relative_share",
+            ])?;
+            for s in &sets {
+                for m in &s.modes {
+                    c.fmt(format_args!("{}", s.speed_rad_s))?;
+                    c.field(m.kind.name())?;
+                    c.field(m.direction.name())?;
+                    c.fmt(format_args!("{:.12e}", m.frequency_rad_s))?;
+                    c.fmt(format_args!("{:.12e}", m.decay_rate_1_s))?;
+                    c.fmt(format_args!("{:.12e}", m.damping_ratio))?;
+                    c.fmt(format_args!("{:.6e}", m.relative_share))?;
+                    c.end()?;
+                }
+            }
+            print_csv(c)?;
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,593 @@
+//! `freerotor simulate`: one run of a fixed rotor or a system of bodies (open or closed loop),
+//! its CSV time history, its SVG and a summary; and the run files `reproduce` shares.
+
+use crate::common::{positive, print_csv, print_key_value_csv, Format, ModelArg};
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use freerotor::analysis::linear;
+use freerotor::config::control::ControlSpec;
+use freerotor::config::{self, Config, Start};
+use freerotor::control::closed_loop::{relative_lateral_amplitude, run_channels, ClosedLoopResult};
+use freerotor::control::damper::QpStatus;
+use freerotor::model::system::{Diagnostics, Formulation, Model, System};
+use freerotor::model::units::rpm_to_rad_s;
+use freerotor::numerics::integrate::{integrate, Trajectory};
+use freerotor::numerics::stats::percentile;
+use freerotor::output::files::{trajectory_csv, write_atomic, CsvText};
+use freerotor::output::plot::{write_svg, Panel, Series};
+use freerotor::reference::fixed_rotor::{FixedRotor, LinearFixedRotor};
+use freerotor::reproduce::{
+    self,
+    figures::{self, ModelRun},
+};
+use serde_json::json;
+use std::path::{Path, PathBuf};
+
+/// Integrates a configuration in time; writes a CSV time history and SVG plots.
+///
+/// CSV columns: t, then <body>.<coordinate> for X, Y, Z, phi_x, phi_y, theta, their rates
+/// <body>.<coordinate>_dot (SI units), dissipated_work, and energies.
+#[derive(Args)]
+pub struct SimulateArgs {
+    /// Configuration file (TOML)
+    config: PathBuf,
+    /// Which equations to integrate
+    #[arg(long, value_enum, default_value_t = ModelArg::Nonlinear)]
+    model: ModelArg,
+    /// Simulated time, s (overrides [simulation].duration_s)
+    #[arg(long, value_name = "S")]
+    duration: Option<f64>,
+    /// Output sampling interval, s (overrides [simulation].sample_dt_s)
+    #[arg(long, value_name = "S")]
+    sample_dt: Option<f64>,
+    /// Unbalance eccentricity, m (overrides [fixed_rotor].eccentricity_m)
+    #[arg(long, value_name = "M")]
+    eccentricity: Option<f64>,
+    /// Initial spin speed, rad/s (overrides [initial])
+    #[arg(long, value_name = "RAD_S")]
+    speed: Option<f64>,
+    /// Initial spin speed, rpm (overrides [initial])
+    #[arg(long, value_name = "RPM", conflicts_with = "speed")]
+    speed_rpm: Option<f64>,
+    /// Initial-state override for systems of bodies, BODY.COORD=VALUE (repeatable), e.g.
+    /// --set body1.phi_y=0.1 --set body2.theta_dot=1000
+    #[arg(long = "set", value_name = "BODY.COORD=VALUE")]
+    sets: Vec<String>,
+    /// Output folder (created); default out/<config name>
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Summary format on standard output
+    #[arg(long, value_enum, default_value_t = Format::Text)]
+    format: Format,
+}
+
+/// Runs `freerotor simulate`.
+pub fn run(a: SimulateArgs) -> Result<i32> {
+    let mut cfg = config::load(&a.config)?;
+    if let Some(d) = a.duration {
+        positive("--duration", d)?;
+        cfg.sim.duration_s = d;
+    }
+    if let Some(d) = a.sample_dt {
+        positive("--sample-dt", d)?;
+        cfg.sim.sample_dt_s = d;
+    }
+    if let (Some(e), Some(r)) = (a.eccentricity, cfg.fixed_rotor.as_mut()) {
+        if !(e.is_finite() && e >= 0.0 && e < r.a_m.min(r.b_m)) {
+            bail!("--eccentricity {e}: allowed 0 <= eccentricity < min(a_m, b_m)");
+        }
+        r.eccentricity_m = e;
+    }
+    if let Some(s) = a.speed.or(a.speed_rpm.map(rpm_to_rad_s)) {
+        if !(s.is_finite() && s >= 0.0) {
+            bail!("--speed {s}: allowed finite speeds >= 0");
+        }
+        cfg.speed_rad_s = s;
+    }
+    let out = a
+        .out
+        .unwrap_or_else(|| Path::new("out").join(a.config.file_stem().unwrap_or_default()));
+    if let Some(sys) = cfg.system.clone() {
+        if a.eccentricity.is_some() || a.speed.is_some() || a.speed_rpm.is_some() {
+            bail!("--eccentricity/--speed apply to [fixed_rotor] files; use --set BODY.theta_dot=... for systems of bodies");
+        }
+        if a.model == ModelArg::LinearDrag {
+            bail!("--model linear-drag applies to the fixed rotor only");
+        }
+        if let (_, Some(spec)) = config::control::load_with_control(&a.config)? {
+            if spec.enabled {
+                closed(&cfg, &sys, &spec, a.model, &a.sets, &out, a.format)?;
+                return Ok(0);
+            }
+        }
+        bodies(&cfg, &sys, a.model, &a.sets, &out, a.format)?;
+        return Ok(0);
+    }
+    if !a.sets.is_empty() {
+        bail!("--set applies to systems of bodies; for [fixed_rotor] files use --eccentricity and --speed");
+    }
+    fixed(&cfg, a.model, &out, a.format)?;
+    Ok(0)
+}
+
+/// One run of the fixed rotor: the nonlinear equations (also for `semi-linear`: one body has
+/// no relative coordinates) or eq. (2), with the drag of eq. (3) for `linear-drag`.
+pub fn run_fixed(cfg: &Config, r: &FixedRotor, model: ModelArg) -> Result<Trajectory> {
+    let w0 = cfg.speed_rad_s;
+    let y0 = match cfg.start {
+        Start::Steady => r.steady_state(w0, 0.0),
+        Start::Rest => {
+            let mut y = vec![0.0; 13];
+            y[11] = w0;
+            y
+        }
+    };
+    let traj = match model {
+        ModelArg::Nonlinear | ModelArg::SemiLinear => {
+            let sys = r.system();
+            let mut m = Model::new(&sys, Formulation::Nonlinear);
+            m.phi_y_limit_rad = cfg.phi_y_limit_rad;
+            integrate(&m, 0.0, &y0, &cfg.sim)?
+        }
+        ModelArg::Linear | ModelArg::LinearDrag => integrate(
+            &LinearFixedRotor::new(r.clone(), model == ModelArg::LinearDrag),
+            0.0,
+            &y0,
+            &cfg.sim,
+        )?,
+    };
+    Ok(traj)
+}
+
+fn energy_columns(r: &FixedRotor, traj: &Trajectory) -> Vec<(String, Vec<f64>)> {
+    let sys = r.system();
+    let (mut ke, mut pe) = (Vec::new(), Vec::new());
+    for y in &traj.y {
+        let (t, u) = sys.energies(Formulation::Nonlinear, y);
+        ke.push(t);
+        pe.push(u);
+    }
+    let tot: Vec<f64> = ke.iter().zip(&pe).map(|(a, b)| a + b).collect();
+    vec![
+        ("kinetic_energy".into(), ke),
+        ("potential_energy".into(), pe),
+        ("total_energy".into(), tot),
+    ]
+}
+
+fn fixed(cfg: &Config, model: ModelArg, out: &Path, format: Format) -> Result<()> {
+    let Some(r) = &cfg.fixed_rotor else {
+        bail!("no system to simulate")
+    };
+    let traj = run_fixed(cfg, r, model)?;
+    let names = r.system().state_names();
+    let extra = energy_columns(r, &traj);
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let csv = out.join("trajectory.csv");
+    write_atomic(&csv, trajectory_csv(&traj, &names, &extra)?.as_bytes())
+        .with_context(|| format!("writing {}", csv.display()))?;
+    let label = model.name();
+    let svg = out.join("fixed_rotor.svg");
+    write_svg(
+        &svg,
+        &format!("fixed rotor, {label}"),
+        &fixed_panels(&[(label, &traj)]),
+        2,
+    )
+    .with_context(|| format!("writing {}", svg.display()))?;
+    let m = reproduce::fixed_metrics(&traj, cfg.speed_rad_s.max(1e-300));
+    let e0 = extra[2].1[0] + traj.y[0][12];
+    let e1 = extra[2].1.last().copied().unwrap_or(e0) + traj.last()[12];
+    let summary = json!({
+        "model": label,
+        "samples": traj.t.len(),
+        "rhs_evaluations": traj.n_eval,
+        "orbit_radius_max_m": m.orbit_radius_m,
+        "dw_over_w": m.dw_over_w,
+        "z_max_m": m.z_max_m,
+        "energy_plus_dissipated_work_drift_rel": (e1 - e0) / e0.abs().max(1e-300),
+        "stopped": traj.stopped.as_ref().map(|s| s.1.clone()),
+        "csv": csv.display().to_string(),
+        "svg": svg.display().to_string(),
+    });
+    match format {
+        Format::Json => println!("{}", serde_json::to_string_pretty(&summary)?),
+        Format::Csv => print_key_value_csv(&summary)?,
+        Format::Text => {
+            println!(
+                "{label} run: {} samples, {} right-hand-side evaluations",
+                traj.t.len(),
+                traj.n_eval
+            );
+            println!("  max orbit radius of G: {:.6e} m", m.orbit_radius_m);
+            println!("  speed loss dw/w:       {:.6e}", m.dw_over_w);
+            println!("  max |Z|:               {:.6e} m", m.z_max_m);
+            println!(
+                "  energy + dissipated work drift: {:.3e} (relative)",
+                summary["energy_plus_dissipated_work_drift_rel"]
+                    .as_f64()
+                    .unwrap_or(f64::NAN)
+            );
+            println!("  wrote {} and {}", csv.display(), svg.display());
+        }
+    }
+    if let Some((t, msg)) = &traj.stopped {
+        bail!(
+            "run stopped at t = {t} s: {msg} (samples up to then are in {})",
+            csv.display()
+        );
+    }
+    Ok(())
+}
+
+/// The four panels of the fixed rotor's figures (lateral X, orbit radius, axial Z, spin
+/// speed), one series per run, the runs after the first dashed.
+pub fn fixed_panels(runs: &[(&str, &Trajectory)]) -> Vec<Panel> {
+    let mk = |title: &str, ylab: &str, f: &dyn Fn(&[f64]) -> f64| Panel {
+        title: title.into(),
+        x_label: "t [s]".into(),
+        y_label: ylab.into(),
+        series: runs
+            .iter()
+            .enumerate()
+            .map(|(i, (name, tr))| Series {
+                label: (*name).into(),
+                x: tr.t.clone(),
+                y: tr.y.iter().map(|y| f(y)).collect(),
+                dashed: i > 0,
+            })
+            .collect(),
+    };
+    vec![
+        mk("(a) lateral displacement X", "X [m]", &|y| y[0]),
+        mk("(b) orbit radius", "|X + iY| [m]", &|y| y[0].hypot(y[1])),
+        mk("(c) axial displacement Z", "Z [m]", &|y| y[2]),
+        mk("(d) spin speed", "dtheta/dt [rad/s]", &|y| y[11]),
+    ]
+}
+
+/// Applies `--set body.coord=value` overrides to an initial state.
+fn apply_sets(sys: &System, y: &mut [f64], sets: &[String]) -> Result<()> {
+    let names = sys.state_names();
+    for s in sets {
+        let Some((k, v)) = s.split_once('=') else {
+            bail!("--set {s}: expected BODY.COORD=VALUE, e.g. body1.phi_y=0.1")
+        };
+        let v: f64 = v
+            .trim()
+            .parse()
+            .with_context(|| format!("--set {s}: `{v}` is not a number"))?;
+        if !v.is_finite() {
+            bail!("--set {s}: the value must be finite");
+        }
+        let Some(i) = names.iter().position(|n| n == k.trim()) else {
+            bail!(
+                "--set {s}: unknown state `{k}` (allowed: <body>.<X|Y|Z|phi_x|phi_y|theta>[_dot], bodies: {})",
+                sys.bodies.iter().map(|b| b.name.as_str()).collect::<Vec<_>>().join(", ")
+            )
+        };
+        if i == names.len() - 1 {
+            bail!("--set {s}: the dissipated work cannot be set");
+        }
+        y[i] = v;
+    }
+    Ok(())
+}
+
+/// The formulation of a run of `reproduce::figures` (named `nonlinear`, `semi-linear` or
+/// `linear`).
+fn formulation_of(run: &ModelRun) -> Option<Formulation> {
+    match run.model {
+        "nonlinear" => Some(Formulation::Nonlinear),
+        "semi-linear" => Some(Formulation::SemiLinear),
+        _ => None,
+    }
+}
+
+fn diag_columns(
+    sys: &System,
+    form: Option<Formulation>,
+    run: &ModelRun,
+) -> Vec<(String, Vec<f64>)> {
+    let f = form.unwrap_or(Formulation::Nonlinear);
+    let d: Vec<_> = run.traj.y.iter().map(|y| sys.diagnostics(f, y)).collect();
+    let col = |g: &dyn Fn(&Diagnostics) -> f64| d.iter().map(g).collect::<Vec<_>>();
+    vec![
+        ("kinetic_energy".into(), col(&|d| d.kinetic_j)),
+        ("potential_energy".into(), col(&|d| d.potential_j)),
+        ("total_energy".into(), col(&|d| d.total_j())),
+        ("momentum_cm_x".into(), col(&|d| d.momentum_cm[0])),
+        ("momentum_cm_y".into(), col(&|d| d.momentum_cm[1])),
+        ("momentum_cm_z".into(), col(&|d| d.momentum_cm[2])),
+    ]
+}
+
+/// Writes the runs' CSV files and the figure SVG; returns the summary JSON.
+pub fn write_runs(
+    sys: &System,
+    runs: &[ModelRun],
+    out: &Path,
+    stem: &str,
+    title: &str,
+) -> Result<serde_json::Value> {
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let names = sys.state_names();
+    let mut files = Vec::new();
+    for r in runs {
+        let p = out.join(format!("{stem}_{}.csv", r.model));
+        let csv = trajectory_csv(&r.traj, &names, &diag_columns(sys, formulation_of(r), r))?;
+        write_atomic(&p, csv.as_bytes()).with_context(|| format!("writing {}", p.display()))?;
+        files.push(p.display().to_string());
+    }
+    let svg = out.join(format!("{stem}.svg"));
+    write_svg(&svg, title, &figures::panels(sys, runs), 2)
+        .with_context(|| format!("writing {}", svg.display()))?;
+    Ok(json!({
+        "csv": files,
+        "svg": svg.display().to_string(),
+        "runs": runs.iter().map(|r| json!({
+            "model": r.model,
+            "whirl_frequency_rad_s": r.whirl_rad_s,
+            "peak_to_peak_phi_x1_rad": r.ptp_phi_x1_rad,
+            "energy_plus_work_drift_rel": r.energy_drift,
+            "momentum_drift_rel": r.momentum_drift,
+            "rhs_evaluations": r.traj.n_eval,
+            "stopped": r.traj.stopped.as_ref().map(|s| s.1.clone()),
+        })).collect::<Vec<_>>(),
+    }))
+}
+
+/// Prints the summary of [`write_runs`].
+pub fn print_runs(v: &serde_json::Value, format: Format) -> Result<()> {
+    let runs = v["runs"].as_array().map(Vec::as_slice).unwrap_or(&[]);
+    match format {
+        Format::Json => println!("{}", serde_json::to_string_pretty(v)?),
+        Format::Csv => {
+            let mut c = CsvText::with_capacity(256 * (runs.len() + 1));
+            c.record([
+                "model",
+                "whirl_frequency_rad_s",
+                "peak_to_peak_phi_x1_rad",
+                "energy_plus_work_drift_rel",
+                "momentum_drift_rel",
+                "rhs_evaluations",
+            ])?;
+            for r in runs {
+                c.field(r["model"].as_str().unwrap_or(""))?;
+                for k in [
+                    "whirl_frequency_rad_s",
+                    "peak_to_peak_phi_x1_rad",
+                    "energy_plus_work_drift_rel",
+                    "momentum_drift_rel",
+                    "rhs_evaluations",
+                ] {
+                    c.fmt(format_args!("{}", r[k]))?;
+                }
+                c.end()?;
+            }
+            print_csv(c)?;
+        }
+        Format::Text => {
+            if let Some(n) = v.get("paper") {
+                println!("paper: {}", n.as_str().unwrap_or(""));
+            }
+            println!(
+                "{:<12} {:>16} {:>16} {:>18} {:>16} {:>10}",
+                "model",
+                "whirl [rad/s]",
+                "p-p phi_x1 [rad]",
+                "(T+U+W) drift",
+                "|H| drift",
+                "rhs evals"
+            );
+            for r in runs {
+                let f = |x: &serde_json::Value| {
+                    x.as_f64()
+                        .map(|v| format!("{v:.3e}"))
+                        .unwrap_or_else(|| "-".into())
+                };
+                println!(
+                    "{:<12} {:>16.3} {:>16.4} {:>18} {:>16} {:>10}",
+                    r["model"].as_str().unwrap_or(""),
+                    r["whirl_frequency_rad_s"].as_f64().unwrap_or(f64::NAN),
+                    r["peak_to_peak_phi_x1_rad"].as_f64().unwrap_or(f64::NAN),
+                    f(&r["energy_plus_work_drift_rel"]),
+                    f(&r["momentum_drift_rel"]),
+                    r["rhs_evaluations"]
+                );
+                if let Some(s) = r["stopped"].as_str() {
+                    println!("  stopped: {s}");
+                }
+            }
+            println!("wrote {} and {}", v["svg"].as_str().unwrap_or(""), v["csv"]);
+        }
+    }
+    Ok(())
+}
+
+/// A system of bodies, open loop.
+fn bodies(
+    cfg: &Config,
+    sys: &System,
+    model: ModelArg,
+    sets: &[String],
+    out: &Path,
+    format: Format,
+) -> Result<()> {
+    let mut y0 = cfg
+        .initial_state
+        .clone()
+        .unwrap_or_else(|| vec![0.0; sys.state_len()]);
+    apply_sets(sys, &mut y0, sets)?;
+    for (i, b) in sys.bodies.iter().enumerate() {
+        if y0[6 * i + 4].abs() >= cfg.phi_y_limit_rad {
+            bail!(
+                "initial phi_y of body `{}` is at or beyond the singularity guard ({:.1} deg)",
+                b.name,
+                cfg.phi_y_limit_rad.to_degrees()
+            );
+        }
+    }
+    let form = model.formulation();
+    let traj = match form {
+        Some(f) => {
+            let mut m = Model::new(sys, f);
+            m.phi_y_limit_rad = cfg.phi_y_limit_rad;
+            integrate(&m, 0.0, &y0, &cfg.sim)?
+        }
+        None => {
+            let nd = sys.n_dof();
+            let omega = (0..sys.n_bodies()).map(|i| y0[nd + 6 * i + 5]).sum::<f64>()
+                / sys.n_bodies() as f64;
+            integrate(&linear::LinearSim::new(sys, omega)?, 0.0, &y0, &cfg.sim)?
+        }
+    };
+    let mut run = ModelRun {
+        model: model.name(),
+        whirl_rad_s: figures::whirl_frequency(&traj, 0),
+        ptp_phi_x1_rad: {
+            let v: Vec<f64> = traj.y.iter().map(|y| y[3]).collect();
+            v.iter().cloned().fold(f64::NEG_INFINITY, f64::max)
+                - v.iter().cloned().fold(f64::INFINITY, f64::min)
+        },
+        energy_drift: None,
+        momentum_drift: None,
+        traj,
+    };
+    if let Some(f) = form {
+        let d0 = sys.diagnostics(f, &run.traj.y[0]);
+        let e0 = d0.total_j() + d0.dissipated_j;
+        let h0 = nalgebra::Vector3::from(d0.momentum_cm);
+        let (mut de, mut dh): (f64, f64) = (0.0, 0.0);
+        for y in &run.traj.y {
+            let d = sys.diagnostics(f, y);
+            de = de.max((d.total_j() + d.dissipated_j - e0).abs() / e0.abs().max(1e-300));
+            dh = dh
+                .max((nalgebra::Vector3::from(d.momentum_cm) - h0).norm() / h0.norm().max(1e-300));
+        }
+        run.energy_drift = Some(de);
+        run.momentum_drift = Some(dh);
+    }
+    let stopped = run.traj.stopped.clone();
+    let v = write_runs(
+        sys,
+        std::slice::from_ref(&run),
+        out,
+        "trajectory",
+        &format!("{} ({})", cfg.title, model.name()),
+    )?;
+    print_runs(&v, format)?;
+    if let Some((t, msg)) = stopped {
+        bail!("run stopped at t = {t} s: {msg}; the samples up to then are written");
+    }
+    Ok(())
+}
+
+/// A configuration with `[control]`: the closed loop (nonlinear or semi-linearized plant)
+/// beside the same run open loop.
+fn closed(
+    cfg: &Config,
+    sys: &System,
+    spec: &ControlSpec,
+    model: ModelArg,
+    sets: &[String],
+    out: &Path,
+    format: Format,
+) -> Result<()> {
+    let Some(form) = model.formulation() else {
+        bail!(
+            "--model {}: a closed loop runs the nonlinear or semi-linear plant",
+            model.name()
+        )
+    };
+    let model = model.name();
+    let mut y0 = cfg
+        .initial_state
+        .clone()
+        .unwrap_or_else(|| vec![0.0; sys.state_len()]);
+    apply_sets(sys, &mut y0, sets)?;
+    let opts = cfg.loop_options(form);
+    let closed = freerotor::control::run_closed_loop(sys, &y0, spec, &opts)?;
+    let open = run_channels(sys, &y0, &mut [], &opts)?;
+    let other = spec
+        .dampers
+        .first()
+        .map(|d| d.other)
+        .unwrap_or(spec.carrier);
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    freerotor::output::closed_loop::write_outputs(
+        out,
+        "closed_loop",
+        sys,
+        &closed,
+        Some(&open),
+        (spec.carrier, other),
+    )?;
+    let amp = |r: &ClosedLoopResult| {
+        let a = relative_lateral_amplitude(sys, &r.traj, spec.carrier, other);
+        (
+            a.first().copied().unwrap_or(0.0),
+            a.last().copied().unwrap_or(0.0),
+        )
+    };
+    let ((o0, o1), (c0, c1)) = (amp(&open), amp(&closed));
+    let mut solve: Vec<f64> = closed
+        .qp_solve_s
+        .iter()
+        .flatten()
+        .copied()
+        .filter(|x| x.is_finite())
+        .collect();
+    let shortcut_code = QpStatus::Unconstrained.code() as f64;
+    let shortcut_steps = closed
+        .qp_status
+        .iter()
+        .flatten()
+        .filter(|c| **c == shortcut_code)
+        .count();
+    solve.sort_by(f64::total_cmp);
+    let (median, p99) = (percentile(&solve, 0.5), percentile(&solve, 0.99));
+    let v = json!({
+        "model": model,
+        "relative_whirl_open_loop_m": [o0, o1],
+        "relative_whirl_closed_loop_m": [c0, c1],
+        "qp_steps": solve.len(),
+        "qp_shortcut_steps": shortcut_steps,
+        "qp_clarabel_steps": solve.len() - shortcut_steps,
+        "qp_fallbacks": closed.fallback_counts,
+        "qp_step_time_median_s": median,
+        "qp_step_time_p99_s": p99,
+        "rhs_evaluations_closed": closed.n_eval,
+        "csv": out.join("closed_loop.csv").display().to_string(),
+        "svg": out.join("closed_loop.svg").display().to_string(),
+        "stopped": closed.stopped.as_ref().map(|s| s.1.clone()),
+    });
+    match format {
+        Format::Json => println!("{}", serde_json::to_string_pretty(&v)?),
+        Format::Csv => print_key_value_csv(&v)?,
+        Format::Text => {
+            println!("closed loop ({model} plant), {} s:", cfg.sim.duration_s);
+            println!("  relative whirl amplitude, open loop:   {o0:.3e} m -> {o1:.3e} m");
+            println!("  relative whirl amplitude, closed loop: {c0:.3e} m -> {c1:.3e} m");
+            println!(
+                "  QP: {} steps ({} by Clarabel, {} by the exact shortcut), step time median \
+                 {:.1} us, p99 {:.1} us, fallbacks {:?}",
+                solve.len(),
+                solve.len() - shortcut_steps,
+                shortcut_steps,
+                median * 1e6,
+                p99 * 1e6,
+                closed.fallback_counts
+            );
+            println!(
+                "  wrote {} and {}",
+                v["csv"].as_str().unwrap_or(""),
+                v["svg"].as_str().unwrap_or("")
+            );
+        }
+    }
+    if let Some((t, msg)) = &closed.stopped {
+        bail!("closed-loop run stopped at t = {t} s: {msg}");
+    }
+    Ok(())
+}

@@ -1,0 +1,156 @@
+//! What the commands print for machines: CSV that a CSV parser reads back with one field per
+//! column, and one JSON shape of `modes` for a fixed rotor and a system of bodies.
+
+use std::path::Path;
+use std::process::Command;
+
+fn freerotor(args: &[&str]) -> String {
+    let out = Command::new(env!("CARGO_BIN_EXE_freerotor"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("freerotor runs");
+    assert!(
+        out.status.success(),
+        "freerotor {args:?} failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout).expect("UTF-8 output")
+}
+
+/// Parses CSV text strictly (every record as long as the header); returns header and records.
+fn parse_csv(text: &str) -> (Vec<String>, Vec<Vec<String>>) {
+    let mut r = csv::ReaderBuilder::new()
+        .flexible(false)
+        .from_reader(text.as_bytes());
+    let header: Vec<String> = r.headers().unwrap().iter().map(String::from).collect();
+    let rows: Vec<Vec<String>> = r
+        .records()
+        .map(|rec| {
+            let rec = rec.unwrap_or_else(|e| panic!("a record with the wrong field count: {e}"));
+            rec.iter().map(String::from).collect()
+        })
+        .collect();
+    for row in &rows {
+        assert_eq!(row.len(), header.len());
+    }
+    (header, rows)
+}
+
+#[test]
+fn reproduce_table1_csv_has_one_field_per_column() {
+    let text = freerotor(&["reproduce", "table1", "--format", "csv"]);
+    let (header, rows) = parse_csv(&text);
+    assert_eq!(
+        header,
+        ["table", "case", "quantity", "model", "paper", "value", "rel_diff"]
+    );
+    assert!(!rows.is_empty());
+    for row in &rows {
+        assert_eq!(row[0], "table1");
+        // the freerotor value is always a number
+        row[5]
+            .parse::<f64>()
+            .unwrap_or_else(|_| panic!("value `{}` in {row:?}", row[5]));
+    }
+    // some quantity or case of Table 1 holds a comma: it must arrive in one field
+    assert!(
+        rows.iter().any(|r| r.iter().any(|f| f.contains(','))),
+        "no field with a comma: the test would not see a quoting error"
+    );
+}
+
+#[test]
+fn modes_csv_parses_for_both_kinds_of_system() {
+    let fixed = freerotor(&[
+        "modes",
+        "config/fixed_rotor.toml",
+        "--speed",
+        "0",
+        "--speed",
+        "1000",
+        "--format",
+        "csv",
+    ]);
+    let (h, rows) = parse_csv(&fixed);
+    assert_eq!(h[0], "speed_rad_s");
+    assert_eq!(
+        rows.len(),
+        10,
+        "four whirl speeds and the axial mode at each speed"
+    );
+    let bodies = freerotor(&[
+        "modes",
+        "config/twin_case2.toml",
+        "--speed",
+        "1000",
+        "--format",
+        "csv",
+    ]);
+    let (h, rows) = parse_csv(&bodies);
+    assert_eq!(h.len(), 7);
+    assert!(!rows.is_empty());
+}
+
+#[test]
+fn a_trajectory_csv_quotes_names_with_commas() {
+    use freerotor::numerics::integrate::Trajectory;
+    let traj = Trajectory {
+        t: vec![0.0, 0.5],
+        y: vec![vec![1.0, 2.0], vec![3.0, 4.0]],
+        ..Default::default()
+    };
+    let names = vec!["a,b".to_string(), "c \"d\"".to_string()];
+    let extra = vec![("e".to_string(), vec![5.0, 6.0])];
+    let text = freerotor::output::files::trajectory_csv(&traj, &names, &extra).unwrap();
+    let (h, rows) = parse_csv(&text);
+    assert_eq!(h, ["t", "a,b", "c \"d\"", "e"]);
+    assert_eq!(rows.len(), 2);
+    assert_eq!(rows[1][0].parse::<f64>().unwrap(), 0.5);
+    assert_eq!(rows[1][3].parse::<f64>().unwrap(), 6.0);
+    // the numbers keep their format
+    assert_eq!(rows[0][1], "1.000000000000e0");
+}
+
+fn keys(v: &serde_json::Value) -> Vec<String> {
+    let mut k: Vec<String> = v.as_object().unwrap().keys().cloned().collect();
+    k.sort();
+    k
+}
+
+#[test]
+fn modes_json_has_one_shape_for_a_fixed_rotor_and_a_system_of_bodies() {
+    let parse = |config: &str| -> serde_json::Value {
+        let text = freerotor(&["modes", config, "--speed", "1000", "--format", "json"]);
+        serde_json::from_str(&text).unwrap()
+    };
+    let fixed = parse("config/fixed_rotor.toml");
+    let bodies = parse("config/twin_case2.toml");
+    assert_eq!(fixed["system"], "fixed_rotor");
+    assert_eq!(bodies["system"], "bodies");
+    assert_eq!(keys(&fixed), keys(&bodies));
+    for v in [&fixed, &bodies] {
+        assert_eq!(keys(&v["natural_frequencies"][0]), ["kind", "rad_s"]);
+        let at = &v["speeds"][0];
+        assert_eq!(keys(at), ["modes", "rigid_body", "speed_rad_s"]);
+        assert_eq!(at["speed_rad_s"], 1000.0);
+        assert_eq!(
+            keys(&at["modes"][0]),
+            [
+                "damping_ratio",
+                "decay_rate_1_s",
+                "direction",
+                "frequency_rad_s",
+                "kind",
+                "relative_share"
+            ]
+        );
+    }
+    // the fixed rotor: four lateral whirl speeds and the axial mode
+    let modes = fixed["speeds"][0]["modes"].as_array().unwrap();
+    assert_eq!(modes.len(), 5);
+    assert_eq!(modes[4]["kind"], "axial");
+    assert!(Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("config/twin_case2.toml")
+        .exists());
+}
