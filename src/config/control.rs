@@ -13,7 +13,6 @@ use nalgebra::Vector3;
 use serde::Deserialize;
 use toml::Spanned;
 
-/// The whole file, of which only `[control]` is read here.
 
 /// `[control]`.
 #[derive(Debug, Deserialize)]

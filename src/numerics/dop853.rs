@@ -60,7 +60,7 @@ const E: [f64; 12] = [0.1312004499419488073250102996E-01, 0.0, 0.0, 0.0, 0.0, -0
 
 // Hairer's continuous extension of order 7 (`contd8`): the three extra stages 14–16 and the
 // coefficients `d` of the interpolant, indexed by stage 1..=16 (stage 13 is `f(t + h, y_new)`).
-const C_DENSE: [f64; 3] = [0.1, 0.2, 0.777777777777777777777777777778E+00];
+const C_DENSE: [f64; 3] = [0.1, 0.2, 7.0 / 9.0];
 #[rustfmt::skip]
 #[allow(clippy::excessive_precision)]
 const A_DENSE: [[f64; 16]; 3] = [

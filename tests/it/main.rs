@@ -2,20 +2,26 @@
 //!
 //! Modules named `paper_*` check the paper (Genta, Delprete & Busa): its tables, figures and
 //! equations; the others check one feature each. `common` holds the reference models and
-//! helpers the modules share.
+//! helpers the modules share. The modules that run the `freerotor` binary need the cargo
+//! feature `cli`.
 
 mod active_damper;
 mod campbell_fast_paths;
 mod chain_config;
+#[cfg(feature = "cli")]
+mod cli_outputs;
 mod closed_loop;
 mod closed_loop_analysis;
 mod closed_loop_fast_paths;
 mod common;
+#[cfg(feature = "cli")]
 mod config_errors;
+#[cfg(feature = "cli")]
 mod config_one_pass;
 mod control_config;
 mod fixed_rotor;
 mod free_rotor_invariants;
+#[cfg(feature = "cli")]
 mod launch_files;
 mod layers;
 mod mode_tracking;
@@ -24,12 +30,15 @@ mod paper_figures4_9;
 mod paper_table1;
 mod paper_table2_configs;
 mod paper_tables3_4;
+#[cfg(feature = "cli")]
 mod recorded_outputs;
 mod rigid_body_mechanics;
-#[cfg(feature = "ros2")]
+#[cfg(all(feature = "cli", feature = "ros2"))]
 mod ros_plant;
 mod study_analysis;
+#[cfg(feature = "cli")]
 mod study_errors;
+#[cfg(feature = "cli")]
 mod study_report;
 mod system_config;
 mod twin_linearization;
