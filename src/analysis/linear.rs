@@ -99,7 +99,8 @@ fn point_jacobians(
         Anchor::Body(b, p) => {
             let (s, c) = theta0.sin_cos();
             let rho = Vector3::new(c * p.x - s * p.y, s * p.x + c * p.y, p.z);
-            let base = sys.rest_position(*b);
+            let b = b.index();
+            let base = sys.rest_position(b);
             let ez = Vector3::z();
             let sk = -crate::model::scalar::skew(&rho);
             let vq: Matrix3<f64> = (ez * rho.transpose() - rho * ez.transpose()) * omega;

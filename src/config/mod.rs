@@ -6,8 +6,9 @@
 
 pub mod control;
 
-use crate::model::body::{RigidBody, COORD_NAMES};
+use crate::model::body::{BodyId, RigidBody, COORD_NAMES};
 use crate::model::element::{Anchor, Damper, DampingFrame, Spring};
+use crate::model::joint::{Figure3Joint, JointFrame};
 use crate::model::system::System;
 use crate::numerics::integrate::SimOptions;
 use crate::reference::fixed_rotor::FixedRotor;
@@ -871,7 +872,7 @@ fn validate_system(ctx: &Ctx, raw: &RawConfig) -> Result<System, ConfigError> {
         let frame = match d.frame.get_ref().as_str() {
             "inertial" => DampingFrame::Inertial,
             f => {
-                let Some(j) = sys.body_index(f) else {
+                let Some(j) = sys.body_id(f) else {
                     return Err(ctx.invalid(
                         &fkey,
                         &d.frame,
@@ -927,26 +928,7 @@ fn name_list(sys: &System, quoted: bool) -> String {
     names.join(", ")
 }
 
-/// The Figure 3 joint of a `[chain.joint]` table, validated.
-struct Joint {
-    k: f64,
-    kt: f64,
-    a: f64,
-    b: f64,
-    c: f64,
-    ct: f64,
-    frame: JointFrame,
-}
-
-/// Where the dampers of a chain joint dissipate.
-#[derive(Clone, Copy)]
-enum JointFrame {
-    Lower,
-    Upper,
-    Inertial,
-}
-
-fn validate_joint(ctx: &Ctx, key: &str, j: &RawJoint) -> Result<Joint, ConfigError> {
+fn validate_joint(ctx: &Ctx, key: &str, j: &RawJoint) -> Result<Figure3Joint, ConfigError> {
     let k = |n: &str| format!("{key}.{n}");
     let frame = match &j.frame {
         None => JointFrame::Lower,
@@ -964,52 +946,15 @@ fn validate_joint(ctx: &Ctx, key: &str, j: &RawJoint) -> Result<Joint, ConfigErr
             }
         },
     };
-    Ok(Joint {
-        k: ctx.non_negative(&k("k_n_m"), &j.k_n_m)?,
-        kt: ctx.non_negative(&k("kt_n_m"), &j.kt_n_m)?,
-        a: ctx.positive(&k("a_m"), &j.a_m)?,
-        b: ctx.positive(&k("b_m"), &j.b_m)?,
-        c: ctx.non_negative(&k("c_n_s_m"), &j.c_n_s_m)?,
-        ct: ctx.non_negative(&k("ct_n_s_m"), &j.ct_n_s_m)?,
+    Ok(Figure3Joint {
+        k_n_m: ctx.non_negative(&k("k_n_m"), &j.k_n_m)?,
+        kt_n_m: ctx.non_negative(&k("kt_n_m"), &j.kt_n_m)?,
+        a_m: ctx.positive(&k("a_m"), &j.a_m)?,
+        b_m: ctx.positive(&k("b_m"), &j.b_m)?,
+        c_n_s_m: ctx.non_negative(&k("c_n_s_m"), &j.c_n_s_m)?,
+        ct_n_s_m: ctx.non_negative(&k("ct_n_s_m"), &j.ct_n_s_m)?,
         frame,
     })
-}
-
-/// Adds the six springs and six dampers of joint `j` between bodies `lower` and `upper` at the
-/// inertial height `z_i` of their interface (rest positions already in `sys`).
-fn add_joint(sys: &mut System, j: &Joint, lower: usize, upper: usize, z_i: f64) {
-    let (a, b) = (j.a, j.b);
-    let pts = [
-        ("k_top", Vector3::new(0.0, 0.0, a), j.k, j.c),
-        ("k_bottom", Vector3::new(0.0, 0.0, -a), j.k, j.c),
-        ("kt_x+", Vector3::new(b, 0.0, 0.0), j.kt, j.ct),
-        ("kt_x-", Vector3::new(-b, 0.0, 0.0), j.kt, j.ct),
-        ("kt_y+", Vector3::new(0.0, b, 0.0), j.kt, j.ct),
-        ("kt_y-", Vector3::new(0.0, -b, 0.0), j.kt, j.ct),
-    ];
-    let lever = |i: usize| Vector3::new(0.0, 0.0, z_i - sys.rest_position(i).z);
-    let (la, lb) = (lever(lower), lever(upper));
-    let frame = match j.frame {
-        JointFrame::Lower => DampingFrame::Body(lower),
-        JointFrame::Upper => DampingFrame::Body(upper),
-        JointFrame::Inertial => DampingFrame::Inertial,
-    };
-    let tag = format!("{}-{}", sys.bodies[lower].name, sys.bodies[upper].name);
-    for (name, p, k, c) in pts {
-        sys.springs.push(Spring {
-            name: format!("{tag}.{name}"),
-            a: Anchor::Body(lower, p + la),
-            b: Anchor::Body(upper, p + lb),
-            stiffness_n_m: k,
-        });
-        sys.dampers.push(Damper {
-            name: format!("{tag}.{}", name.replacen('k', "c", 1)),
-            a: Anchor::Body(lower, p + la),
-            b: Anchor::Body(upper, p + lb),
-            damping_n_s_m: c,
-            frame,
-        });
-    }
 }
 
 /// The bodies, joints and rest positions of a `[chain]`: segment `i` (1-based) of length
@@ -1126,20 +1071,18 @@ fn validate_chain(ctx: &Ctx, c: &RawChain) -> Result<System, ConfigError> {
             .push(Vector3::new(0.0, 0.0, (i as f64 + 0.5) * ls));
     }
     if first == 1 {
-        add_joint(
+        carrier_joint.as_ref().unwrap_or(&joint).add_at_height(
             &mut sys,
-            carrier_joint.as_ref().unwrap_or(&joint),
-            0,
-            1,
+            BodyId::from_index(0),
+            BodyId::from_index(1),
             0.0,
         );
     }
     for i in 0..n - 1 {
-        add_joint(
+        joint.add_at_height(
             &mut sys,
-            &joint,
-            first + i,
-            first + i + 1,
+            BodyId::from_index(first + i),
+            BodyId::from_index(first + i + 1),
             (i + 1) as f64 * ls,
         );
     }
@@ -1158,9 +1101,10 @@ fn element_ends(
     let aa = anchor(ctx, &format!("{key}.a"), a, sys, names)?;
     let bb = anchor(ctx, &format!("{key}.b"), b, sys, names)?;
     let same = match (aa.body(), bb.body()) {
-        (Some(i), Some(j)) if i == j => {
-            Some(format!("joins body `{}` to itself", sys.bodies[i].name))
-        }
+        (Some(i), Some(j)) if i == j => Some(format!(
+            "joins body `{}` to itself",
+            sys.bodies[i.index()].name
+        )),
         (None, None) => Some("joins the ground to the ground".to_string()),
         _ => None,
     };
@@ -1191,7 +1135,7 @@ fn anchor(
     }
     let one = "exactly one of body = \"<name>\" or ground = true";
     match (&r.body, &r.ground) {
-        (Some(b), None) => match sys.body_index(b.get_ref()) {
+        (Some(b), None) => match sys.body_id(b.get_ref()) {
             Some(i) => Ok(Anchor::Body(i, p)),
             None => Err(ctx.invalid(
                 &format!("{key}.body"),

@@ -37,7 +37,7 @@
 
 use super::sensor::{Measurement, SensorPoint};
 use super::{ControlError, Controller, StepInfo};
-use crate::model::body::Kinematics;
+use crate::model::body::{BodyId, Kinematics};
 use crate::model::element::{anchor_state, Anchor};
 use crate::model::system::ExternalWrench;
 use clarabel::algebra::CscMatrix;
@@ -820,8 +820,8 @@ impl Controller for ActiveDamper {
                 continue;
             }
             let f = rt * fb; // inertial, on the other body
-            let sa = anchor_state(&Anchor::Body(ia, *p), kin);
-            let sb = anchor_state(&Anchor::Body(ib, *p), kin);
+            let sa = anchor_state(&Anchor::Body(BodyId::from_index(ia), *p), kin);
+            let sb = anchor_state(&Anchor::Body(BodyId::from_index(ib), *p), kin);
             ext[ib].force_n += f;
             ext[ib].torque_n_m += sb.lever.cross(&f);
             ext[ia].force_n -= f;

@@ -16,7 +16,7 @@
 //! sample until `d` samples exist).
 
 use super::rng::SplitMix64;
-use crate::model::body::Kinematics;
+use crate::model::body::{BodyId, Kinematics};
 use crate::model::element::{anchor_state, Anchor};
 use nalgebra::{Matrix3, Vector3};
 
@@ -88,8 +88,8 @@ pub fn measure_exact(
     out.rel_disp_m.resize(points.len(), Vector3::zeros());
     out.rel_vel_m_s.resize(points.len(), Vector3::zeros());
     for (i, p) in points.iter().enumerate() {
-        let a = anchor_state(&Anchor::Body(carrier, p.point_m), kin);
-        let b = anchor_state(&Anchor::Body(p.other, p.point_m), kin);
+        let a = anchor_state(&Anchor::Body(BodyId::from_index(carrier), p.point_m), kin);
+        let b = anchor_state(&Anchor::Body(BodyId::from_index(p.other), p.point_m), kin);
         let r = ka.r * (b.pos - a.pos);
         out.rel_disp_m[i] = r;
         out.rel_vel_m_s[i] = ka.r * (b.vel - a.vel) - wb.cross(&r);

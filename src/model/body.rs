@@ -22,8 +22,30 @@
 use crate::model::scalar::{cross, Scalar};
 use nalgebra::{Matrix3, Vector3};
 
-/// Index of a body in a [`crate::model::system::System`].
-pub type BodyHandle = usize;
+/// A body of a [`crate::model::system::System`]: what
+/// [`crate::model::builder::SystemBuilder::body`] returns and what anchors, damping frames and
+/// state accessors take. It wraps the body's position in [`crate::model::system::System::bodies`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct BodyId(usize);
+
+impl BodyId {
+    /// The body at position `index` of [`crate::model::system::System::bodies`] (no check that
+    /// the system has it: [`crate::model::system::System::body`] checks).
+    pub const fn from_index(index: usize) -> Self {
+        Self(index)
+    }
+    /// The body's position in [`crate::model::system::System::bodies`]; its coordinates are
+    /// `6 index .. 6 index + 6` of the state, its rates `n_dof + 6 index ..`.
+    pub const fn index(self) -> usize {
+        self.0
+    }
+}
+
+impl std::fmt::Display for BodyId {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "body #{}", self.0)
+    }
+}
 
 /// The inertial data of one rigid body, in SI units.
 #[derive(Clone, Debug, PartialEq)]

@@ -20,7 +20,7 @@
 //!   relative coordinates it coincides with the exact element; eqs. (16)–(24) are its expansion
 //!   for the Figure 3 layout (checked term by term in `tests/semilinear_paper.rs`).
 
-use crate::model::body::{BodyHandle, Kinematics};
+use crate::model::body::{BodyId, Kinematics};
 use crate::model::scalar::{cross, dot, vre, Scalar};
 use nalgebra::{Matrix3, Vector3};
 
@@ -30,12 +30,12 @@ pub enum Anchor {
     /// A point fixed in the inertial frame, inertial coordinates, m.
     Ground(Vector3<f64>),
     /// A point of a body, body coordinates, m.
-    Body(BodyHandle, Vector3<f64>),
+    Body(BodyId, Vector3<f64>),
 }
 
 impl Anchor {
     /// The body this anchor belongs to, if any.
-    pub fn body(&self) -> Option<BodyHandle> {
+    pub fn body(&self) -> Option<BodyId> {
         match self {
             Anchor::Ground(_) => None,
             Anchor::Body(b, _) => Some(*b),
@@ -55,7 +55,7 @@ pub enum DampingFrame {
     /// Non-rotating damping: relative velocity in the inertial frame (A34–A36).
     Inertial,
     /// Rotating damping: relative velocity in the frame of this body (A31–A33).
-    Body(BodyHandle),
+    Body(BodyId),
 }
 
 /// Isotropic zero-rest-length spring, potential `½ k |P_a − P_b|²`.
@@ -107,7 +107,7 @@ pub fn anchor_state<T: Scalar>(a: &Anchor, kin: &[Kinematics<T>]) -> AnchorState
             lever: Vector3::zeros(),
         },
         Anchor::Body(b, p) => {
-            let (pos, vel, lever) = kin[*b].point(&vre(p));
+            let (pos, vel, lever) = kin[b.index()].point(&vre(p));
             AnchorState { pos, vel, lever }
         }
     }
@@ -137,17 +137,17 @@ impl<T: Scalar> Wrenches<T> {
     }
     /// Adds force `f` applied at the anchor with lever arm `lever`.
     #[inline(always)]
-    pub fn add_at(&mut self, body: Option<BodyHandle>, f: &Vector3<T>, lever: &Vector3<T>) {
+    pub fn add_at(&mut self, body: Option<BodyId>, f: &Vector3<T>, lever: &Vector3<T>) {
         if let Some(b) = body {
-            self.force[b] += f;
-            self.torque[b] += cross(lever, f);
+            self.force[b.index()] += f;
+            self.torque[b.index()] += cross(lever, f);
         }
     }
     /// Adds a pure torque.
     #[inline(always)]
-    pub fn add_torque(&mut self, body: Option<BodyHandle>, t: &Vector3<T>) {
+    pub fn add_torque(&mut self, body: Option<BodyId>, t: &Vector3<T>) {
         if let Some(b) = body {
-            self.torque[b] += t;
+            self.torque[b.index()] += t;
         }
     }
 }
@@ -184,7 +184,7 @@ impl Damper {
         let d = b.pos - a.pos;
         let mut w = b.vel - a.vel;
         if let DampingFrame::Body(f) = self.frame {
-            w -= cross(&kin[f].omega, &d);
+            w -= cross(&kin[f.index()].omega, &d);
         }
         (a, b, d, w)
     }
@@ -276,17 +276,17 @@ impl<T: Scalar> Relative<T> {
         ka: &Kinematics<T>,
         g: &Vector3<T>,
         pb: &Vector3<T>,
-        ia: BodyHandle,
-        ib: BodyHandle,
+        ia: BodyId,
+        ib: BodyId,
         w: &mut Wrenches<T>,
     ) {
         let g_s = cross(pb, g);
         let f = ka.r.transpose() * g;
         let h = ka.r.transpose() * (self.m.transpose() * g_s);
-        w.force[ia] += f;
-        w.force[ib] -= f;
-        w.torque[ia] += cross(&self.sep, &f) + h;
-        w.torque[ib] -= h;
+        w.force[ia.index()] += f;
+        w.force[ib.index()] -= f;
+        w.torque[ia.index()] += cross(&self.sep, &f) + h;
+        w.torque[ib.index()] -= h;
     }
 }
 
@@ -296,7 +296,7 @@ fn semi_roles(
     a: &Anchor,
     b: &Anchor,
     frame: Option<DampingFrame>,
-) -> Option<(BodyHandle, Vector3<f64>, BodyHandle, Vector3<f64>)> {
+) -> Option<(BodyId, Vector3<f64>, BodyId, Vector3<f64>)> {
     match (a, b) {
         (Anchor::Body(ia, pa), Anchor::Body(ib, pb)) => {
             if let Some(DampingFrame::Body(f)) = frame {
@@ -316,7 +316,7 @@ impl Spring {
         match semi_roles(&self.a, &self.b, None) {
             None => self.energy(kin),
             Some((ia, pa, ib, pb)) => {
-                let rel = Relative::new(&kin[ia], &kin[ib]);
+                let rel = Relative::new(&kin[ia.index()], &kin[ib.index()]);
                 let (d, _) = rel.stretch(&vre(&pa), &vre(&pb));
                 T::re(0.5 * self.stiffness_n_m) * dot(&d, &d)
             }
@@ -329,11 +329,11 @@ impl Spring {
         match semi_roles(&self.a, &self.b, None) {
             None => self.add_exact(kin, w),
             Some((ia, pa, ib, pb)) => {
-                let rel = Relative::new(&kin[ia], &kin[ib]);
+                let rel = Relative::new(&kin[ia.index()], &kin[ib.index()]);
                 let pb = vre(&pb);
                 let (d, _) = rel.stretch(&vre(&pa), &pb);
                 let g = d * T::re(self.stiffness_n_m);
-                rel.apply(&kin[ia], &g, &pb, ia, ib, w);
+                rel.apply(&kin[ia.index()], &g, &pb, ia, ib, w);
             }
         }
     }
@@ -348,8 +348,8 @@ impl Damper {
             return self.add_exact(kin, w);
         };
         let c = T::re(self.damping_n_s_m);
-        let ka = &kin[ia];
-        let rel = Relative::new(ka, &kin[ib]);
+        let ka = &kin[ia.index()];
+        let rel = Relative::new(ka, &kin[ib.index()]);
         let pb = vre(&pb);
         let (d, d_dot) = rel.stretch(&vre(&pa), &pb);
         match self.frame {
@@ -364,7 +364,7 @@ impl Damper {
                 let v_in = ka.r.transpose() * d_dot + cross(&ka.omega, &rho);
                 let cv = v_in * c;
                 rel.apply(ka, &(ka.r * cv), &pb, ia, ib, w);
-                w.torque[ia] -= cross(&rho, &cv);
+                w.torque[ia.index()] -= cross(&rho, &cv);
                 c * dot(&v_in, &v_in)
             }
             DampingFrame::Body(_) => self.add_exact(kin, w),

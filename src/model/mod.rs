@@ -2,6 +2,9 @@
 //! and evaluated in the nonlinear and semi-linearized formulations.
 
 pub mod body;
+pub mod builder;
 pub mod element;
+pub mod joint;
 pub mod scalar;
+pub mod state;
 pub mod system;

@@ -18,7 +18,7 @@
 //! `J_t φ̈ − i J_p ω φ̇ + C21 ż + C22 φ̇ + K21 z + K22 φ = ε (K21 + iωC21) e^{iθ}`, with
 //! `K = k [[2, a − b], [a − b, a² + b²]]`, `C = c [[2, a − b], [a − b, a² + b²]]`.
 
-use crate::model::body::RigidBody;
+use crate::model::body::{BodyId, RigidBody};
 use crate::model::element::{Anchor, Damper, DampingFrame, Spring};
 use crate::model::system::System;
 use crate::numerics::integrate::Dynamics;
@@ -73,7 +73,7 @@ impl FixedRotor {
             self.jp_kg_m2,
         ));
         for (name, z) in [("bearing_a", self.a_m), ("bearing_b", -self.b_m)] {
-            let rotor = Anchor::Body(0, Vector3::new(-e, 0.0, z));
+            let rotor = Anchor::Body(BodyId::from_index(0), Vector3::new(-e, 0.0, z));
             let stator = Anchor::Ground(Vector3::new(0.0, 0.0, z));
             s.springs.push(Spring {
                 name: name.into(),

@@ -6,10 +6,11 @@
 //! rotating with body 1. Shared by tests, benchmarks and the built-in studies; the files
 //! `config/twin_case*.toml` describe the same systems.
 
-use crate::model::body::RigidBody;
-use crate::model::element::{Anchor, Damper, DampingFrame, Spring};
+use crate::model::body::BodyId;
+use crate::model::builder::SystemBuilder;
+use crate::model::joint::Figure3Joint;
+use crate::model::state::Coord;
 use crate::model::system::System;
-use nalgebra::Vector3;
 
 /// Table 2 data of one case.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -83,83 +84,36 @@ pub fn paper_initial_state(n: usize) -> Vec<f64> {
 
 /// A twin-body state with the given tilts, common tilt rate about X and spin.
 pub fn initial_state(phi_y1: f64, phi_y2: f64, phix_dot: f64, spin: f64) -> Vec<f64> {
-    let mut y = vec![0.0; 25];
-    y[4] = phi_y1;
-    y[10] = phi_y2;
-    y[12 + 3] = phix_dot;
-    y[12 + 9] = phix_dot;
-    y[12 + 5] = spin;
-    y[12 + 11] = spin;
-    y
+    let sys = TABLE2[0].system();
+    let [b1, b2] = [BodyId::from_index(0), BodyId::from_index(1)];
+    let mut y = sys.initial_state();
+    y.set(b1, Coord::PhiY, phi_y1).set(b2, Coord::PhiY, phi_y2);
+    for b in [b1, b2] {
+        y.set(b, Coord::PhiXDot, phix_dot)
+            .set(b, Coord::ThetaDot, spin);
+    }
+    y.into_vec()
 }
 
 impl TwinData {
+    /// The Figure-3 joint of these data: `k = k_t`, `a = b`, dampers rotating with body 1.
+    pub fn joint(&self) -> Figure3Joint {
+        Figure3Joint::isotropic(self.k_n_m, self.a_m, self.c_n_s_m, self.ct_n_s_m)
+    }
+
     /// The system of Figure 3 with these data.
     pub fn system(&self) -> System {
-        let mut s = System::default();
-        for i in 0..2 {
-            s.bodies.push(RigidBody::axisymmetric(
+        let mut b = SystemBuilder::new();
+        let ids = [0, 1].map(|i| {
+            b.axisymmetric_body(
                 &format!("body{}", i + 1),
                 self.mass_kg,
                 self.jt_kg_m2[i],
                 self.jp_kg_m2[i],
-            ));
-        }
-        let a = self.a_m;
-        let pts = [
-            (
-                "axial_top",
-                Vector3::new(0.0, 0.0, a),
-                self.k_n_m,
-                self.c_n_s_m,
-            ),
-            (
-                "axial_bottom",
-                Vector3::new(0.0, 0.0, -a),
-                self.k_n_m,
-                self.c_n_s_m,
-            ),
-            (
-                "radial_px",
-                Vector3::new(a, 0.0, 0.0),
-                self.k_n_m,
-                self.ct_n_s_m,
-            ),
-            (
-                "radial_mx",
-                Vector3::new(-a, 0.0, 0.0),
-                self.k_n_m,
-                self.ct_n_s_m,
-            ),
-            (
-                "radial_py",
-                Vector3::new(0.0, a, 0.0),
-                self.k_n_m,
-                self.ct_n_s_m,
-            ),
-            (
-                "radial_my",
-                Vector3::new(0.0, -a, 0.0),
-                self.k_n_m,
-                self.ct_n_s_m,
-            ),
-        ];
-        for (name, p, k, c) in pts {
-            s.springs.push(Spring {
-                name: name.into(),
-                a: Anchor::Body(0, p),
-                b: Anchor::Body(1, p),
-                stiffness_n_m: k,
-            });
-            s.dampers.push(Damper {
-                name: name.into(),
-                a: Anchor::Body(0, p),
-                b: Anchor::Body(1, p),
-                damping_n_s_m: c,
-                frame: DampingFrame::Body(0),
-            });
-        }
-        s
+            )
+        });
+        b.joint(ids[0], ids[1], &self.joint());
+        b.build_unchecked()
     }
 }
 

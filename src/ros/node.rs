@@ -129,7 +129,8 @@ fn body_pairs(sys: &System) -> Vec<(usize, usize)> {
         .chain(sys.dampers.iter().map(|d| (&d.a, &d.b)));
     for (a, b) in ends {
         if let (Anchor::Body(i, _), Anchor::Body(j, _)) = (a, b) {
-            let p = ((*i).min(*j), (*i).max(*j));
+            let (i, j) = (i.index(), j.index());
+            let p = (i.min(j), i.max(j));
             if p.0 != p.1 && !out.contains(&p) {
                 out.push(p);
             }

@@ -26,7 +26,7 @@ fn system(cfg: &Config) -> &System {
 fn rest_point(sys: &System, a: &Anchor) -> Vector3<f64> {
     match a {
         Anchor::Ground(p) => *p,
-        Anchor::Body(b, p) => sys.rest_position(*b) + p,
+        Anchor::Body(b, p) => sys.rest_position(b.index()) + p,
     }
 }
 
@@ -90,7 +90,12 @@ fn chain_rest_state_is_undeflected() {
                 s.name
             );
             // joints are between consecutive bodies
-            assert_eq!(s.b.body().unwrap(), s.a.body().unwrap() + 1, "{}", s.name);
+            assert_eq!(
+                s.b.body().unwrap().index(),
+                s.a.body().unwrap().index() + 1,
+                "{}",
+                s.name
+            );
         }
         for d in &sys.dampers {
             let (pa, pb) = (rest_point(sys, &d.a), rest_point(sys, &d.b));

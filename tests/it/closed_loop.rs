@@ -171,8 +171,14 @@ fn issue_5_ideal_damper_equals_passive_nonrotating_damper() {
         for p in pts {
             passive.dampers.push(Damper {
                 name: "nr".into(),
-                a: Anchor::Body(0, Vector3::from(p)),
-                b: Anchor::Body(1, Vector3::from(p)),
+                a: Anchor::Body(
+                    freerotor::model::body::BodyId::from_index(0),
+                    Vector3::from(p),
+                ),
+                b: Anchor::Body(
+                    freerotor::model::body::BodyId::from_index(1),
+                    Vector3::from(p),
+                ),
                 damping_n_s_m: c_nr,
                 frame: DampingFrame::Inertial,
             });

@@ -62,33 +62,39 @@ pub fn mixed_system() -> System {
         let q = p + Vector3::new(0.01, 0.02 * i as f64, -0.015);
         s.springs.push(Spring {
             name: format!("s{i}"),
-            a: Anchor::Body(0, *p),
-            b: Anchor::Body(1, q),
+            a: Anchor::Body(freerotor::model::body::BodyId::from_index(0), *p),
+            b: Anchor::Body(freerotor::model::body::BodyId::from_index(1), q),
             stiffness_n_m: 1e4 * (i + 1) as f64,
         });
         let frame = match i {
-            0 => DampingFrame::Body(0),
-            1 => DampingFrame::Body(1),
+            0 => DampingFrame::Body(freerotor::model::body::BodyId::from_index(0)),
+            1 => DampingFrame::Body(freerotor::model::body::BodyId::from_index(1)),
             _ => DampingFrame::Inertial,
         };
         s.dampers.push(Damper {
             name: format!("d{i}"),
-            a: Anchor::Body(0, *p),
-            b: Anchor::Body(1, q),
+            a: Anchor::Body(freerotor::model::body::BodyId::from_index(0), *p),
+            b: Anchor::Body(freerotor::model::body::BodyId::from_index(1), q),
             damping_n_s_m: 10.0 * (i + 1) as f64,
             frame,
         });
     }
     s.springs.push(Spring {
         name: "g".into(),
-        a: Anchor::Body(1, Vector3::new(0.05, 0.0, -0.1)),
+        a: Anchor::Body(
+            freerotor::model::body::BodyId::from_index(1),
+            Vector3::new(0.05, 0.0, -0.1),
+        ),
         b: Anchor::Ground(Vector3::new(0.0, 0.02, -0.1)),
         stiffness_n_m: 5e3,
     });
     s.dampers.push(Damper {
         name: "gd".into(),
         a: Anchor::Ground(Vector3::new(0.0, 0.02, -0.1)),
-        b: Anchor::Body(0, Vector3::new(0.05, 0.0, -0.1)),
+        b: Anchor::Body(
+            freerotor::model::body::BodyId::from_index(0),
+            Vector3::new(0.05, 0.0, -0.1),
+        ),
         damping_n_s_m: 7.0,
         frame: DampingFrame::Inertial,
     });

@@ -34,8 +34,16 @@ const PRINTED: [(f64, f64, f64, f64, f64); 4] = [
 fn sums<'a>(elems: impl Iterator<Item = (f64, &'a Anchor, &'a Anchor)>) -> (f64, f64, f64) {
     let (mut s, mut tx, mut ty) = (0.0, 0.0, 0.0);
     for (c, a, b) in elems {
-        assert_eq!(a.body(), Some(0), "anchor a on body1");
-        assert_eq!(b.body(), Some(1), "anchor b on body2");
+        assert_eq!(
+            a.body(),
+            Some(freerotor::model::body::BodyId::from_index(0)),
+            "anchor a on body1"
+        );
+        assert_eq!(
+            b.body(),
+            Some(freerotor::model::body::BodyId::from_index(1)),
+            "anchor b on body2"
+        );
         assert_eq!(a.point(), b.point(), "coincident points (zero rest length)");
         let p = a.point();
         s += c;
@@ -78,7 +86,11 @@ fn twin_cases_load_with_the_figure_3_layout() {
         };
         assert_eq!(sys.bodies[1].inertia_kg_m2, [jt2, jt2, jp2], "case {n}");
         for d in &sys.dampers {
-            assert_eq!(d.frame, DampingFrame::Body(0), "rotating with body1");
+            assert_eq!(
+                d.frame,
+                DampingFrame::Body(freerotor::model::body::BodyId::from_index(0)),
+                "rotating with body1"
+            );
         }
         assert!(!sys.is_grounded());
         let (k, big_k, chi, _, _) = PRINTED[n - 1];

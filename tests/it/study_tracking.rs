@@ -24,9 +24,10 @@ fn crossing_and_veering() -> System {
         ..sb.bodies[0].clone()
     });
     let shift = |an: &freerotor::model::element::Anchor| match an {
-        freerotor::model::element::Anchor::Body(_, p) => {
-            freerotor::model::element::Anchor::Body(1, *p)
-        }
+        freerotor::model::element::Anchor::Body(_, p) => freerotor::model::element::Anchor::Body(
+            freerotor::model::body::BodyId::from_index(1),
+            *p,
+        ),
         g => g.clone(),
     };
     for mut s in sb.springs {
