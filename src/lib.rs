@@ -18,6 +18,38 @@
 //! | output | [`output`] | CSV, JSON, SVG and HTML, atomic files |
 //! | reproduction | [`reproduce`] | the paper's tables and figures beside the printed numbers |
 //! | ROS 2 | [`ros`] | the plant as a ROS 2 node |
+//!
+//! ## As a library
+//!
+//! A system is built in code with [`model::builder::SystemBuilder`]: bodies return
+//! [`model::body::BodyId`]s, elements join points of bodies or of the ground, and the paper's
+//! Figure-3 joint ([`model::joint::Figure3Joint`]) is one call. Initial states are set by name
+//! ([`model::state::Coord`]) rather than by index. The twin rotor of Table 2, case 1, and its
+//! whirl speeds at 1000 rad/s:
+//!
+//! ```
+//! use freerotor::analysis::linear::modes;
+//! use freerotor::model::builder::SystemBuilder;
+//! use freerotor::model::joint::Figure3Joint;
+//!
+//! let mut b = SystemBuilder::new();
+//! let rotor = b.axisymmetric_body("body1", 20.0, 0.010, 0.015);
+//! let stator = b.axisymmetric_body("body2", 20.0, 0.010, 0.014);
+//! b.joint(rotor, stator, &Figure3Joint::isotropic(4e6, 0.25, 45.1, 68.0));
+//! let sys = b.build()?;
+//!
+//! let set = modes(&sys, 1000.0)?;
+//! for m in &set.modes {
+//!     println!(
+//!         "{:?} {:?}: {:9.3} rad/s, decay {:8.3} 1/s",
+//!         m.kind, m.direction, m.frequency_rad_s, m.decay_rate_1_s
+//!     );
+//! }
+//! assert!(set.modes.iter().all(|m| m.decay_rate_1_s > 0.0), "case 1 is stable at 1000 rad/s");
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+//!
+//! `examples/chain_in_code.rs` builds a chain of bodies the same way.
 
 #![warn(missing_docs)]
 

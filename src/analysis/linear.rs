@@ -320,8 +320,8 @@ pub fn whirl_speed(s: C64) -> C64 {
 }
 
 /// Eigenvalues of a real matrix.
-pub fn eigenvalues(a: &DMatrix<f64>) -> Vec<C64> {
-    crate::numerics::linalg::real_eigenvalues_faer(a).expect("eigenvalue iteration converged")
+pub fn eigenvalues(a: &DMatrix<f64>) -> Result<Vec<C64>, LinearError> {
+    crate::numerics::linalg::real_eigenvalues_faer(a).ok_or(LinearError::NoConvergence)
 }
 
 /// The kind of a mode.
@@ -1491,9 +1491,9 @@ pub fn critical_speeds_order(
             .collect();
         let k2 = sub(&k, &keep);
         let m2 = sub(&meff, &keep);
-        return Ok(crit_from(&k2, &m2, &keep, n));
+        return crit_from(&k2, &m2, &keep, n);
     }
-    out.extend(crit_from(&k, &meff, &(0..2 * n).collect::<Vec<_>>(), n));
+    out.extend(crit_from(&k, &meff, &(0..2 * n).collect::<Vec<_>>(), n)?);
     Ok(out)
 }
 
@@ -1506,12 +1506,12 @@ fn crit_from(
     meff: &DMatrix<f64>,
     keep: &[usize],
     n: usize,
-) -> Vec<(ModeKind, f64)> {
+) -> Result<Vec<(ModeKind, f64)>, LinearError> {
     let minv = DMatrix::from_diagonal(&meff.diagonal().map(|v| 1.0 / v));
     let a = &minv * k;
     let scale = a.amax().max(1e-300);
     let mut out = Vec::new();
-    for mu in eigenvalues(&a) {
+    for mu in eigenvalues(&a)? {
         if mu.re <= 1e-9 * scale || mu.im.abs() > 1e-9 * mu.norm() {
             continue;
         }
@@ -1533,7 +1533,7 @@ fn crit_from(
         out.push((kind, mu.re.sqrt()));
     }
     out.sort_by(|a, b| a.1.total_cmp(&b.1));
-    out
+    Ok(out)
 }
 
 /// The linearized model as a time-domain [`crate::numerics::integrate::Dynamics`] in the system's state
@@ -1543,6 +1543,17 @@ pub struct LinearSim {
     /// The matrices.
     pub model: LinearModel,
     a: DMatrix<f64>,
+    scratch: std::cell::RefCell<LinearScratch>,
+}
+
+/// Buffers of [`LinearSim`]'s right-hand side, allocated once.
+#[derive(Clone, Debug)]
+struct LinearScratch {
+    x: DVector<f64>,
+    xd: DVector<f64>,
+    xt: nalgebra::RowDVector<f64>,
+    xt_d: nalgebra::RowDVector<f64>,
+    p: DMatrix<f64>,
 }
 
 impl LinearSim {
@@ -1550,7 +1561,15 @@ impl LinearSim {
     pub fn new(sys: &System, omega: f64) -> Result<Self, LinearError> {
         let model = LinearModel::new(sys, omega)?;
         let a = model.state_matrix();
-        Ok(Self { model, a })
+        let n2 = a.nrows();
+        let scratch = std::cell::RefCell::new(LinearScratch {
+            x: DVector::zeros(n2),
+            xd: DVector::zeros(n2),
+            xt: nalgebra::RowDVector::zeros(n2),
+            xt_d: nalgebra::RowDVector::zeros(n2),
+            p: DMatrix::zeros(1, 1),
+        });
+        Ok(Self { model, a, scratch })
     }
 }
 
@@ -1562,18 +1581,24 @@ impl crate::numerics::integrate::Dynamics for LinearSim {
         let n2 = self.a.nrows();
         let nd = n2 / 2;
         let w = self.model.omega_rad_s;
-        let mut x = DVector::from_column_slice(&y[..n2]);
+        let mut guard = self.scratch.borrow_mut();
+        let LinearScratch { x, xd, xt, xt_d, p } = &mut *guard;
+        x.copy_from_slice(&y[..n2]);
         for i in (5..nd).step_by(6) {
             x[i] -= w * t;
             x[nd + i] -= w;
         }
-        let xd = &self.a * &x;
+        // the products of `A x` and `xᵀ D x`, in place (the same kernels as the operators)
+        xd.gemm(1.0, &self.a, x, 0.0);
         for i in 0..n2 {
             dy[i] = xd[i];
         }
         for i in (5..nd).step_by(6) {
             dy[i] += w;
         }
-        dy[n2] = (x.transpose() * &self.model.diss * &x)[(0, 0)];
+        x.transpose_to(xt);
+        xt_d.gemm(1.0, xt, &self.model.diss, 0.0);
+        p.gemm(1.0, xt_d, x, 0.0);
+        dy[n2] = p[(0, 0)];
     }
 }

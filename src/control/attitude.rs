@@ -40,6 +40,52 @@ pub struct AttitudeSpec {
     pub delay_samples: usize,
 }
 
+impl AttitudeSpec {
+    /// Holds the spin axis of `carrier` on the inertial `Z` axis with gains `kp_n_m` (N m) and
+    /// `kd_n_m_s` (N m s/rad), sampled at `rate_hz` (Hz), the defaults of a config file's
+    /// `[control.attitude]`: no torque limit, no delay.
+    pub fn new(
+        carrier: crate::model::body::BodyId,
+        kp_n_m: f64,
+        kd_n_m_s: f64,
+        rate_hz: f64,
+    ) -> Self {
+        Self {
+            carrier: carrier.index(),
+            direction: Vector3::z(),
+            kp_n_m,
+            kd_n_m_s,
+            max_torque_n_m: f64::INFINITY,
+            rate_hz,
+            delay_samples: 0,
+        }
+    }
+
+    /// The same controller pointing the spin axis along `direction` (inertial, normalized here).
+    pub fn with_direction(self, direction: [f64; 3]) -> Self {
+        Self {
+            direction: Vector3::from(direction).normalize(),
+            ..self
+        }
+    }
+
+    /// The same controller with the torque limit `|τ| ≤ max_torque_n_m`, N m.
+    pub fn with_max_torque_n_m(self, max_torque_n_m: f64) -> Self {
+        Self {
+            max_torque_n_m,
+            ..self
+        }
+    }
+
+    /// The same controller with a measurement delay, samples.
+    pub fn with_delay_samples(self, delay_samples: usize) -> Self {
+        Self {
+            delay_samples,
+            ..self
+        }
+    }
+}
+
 /// The attitude controller (a [`Controller`]).
 #[derive(Clone, Debug)]
 pub struct AttitudeController {

@@ -99,7 +99,86 @@ pub struct DamperSpec {
     pub qp_shortcut: bool,
 }
 
+impl ActuatorSpec {
+    /// An actuator at `point_m` (body coordinates on both bodies, m) pushing along `direction`
+    /// (carrier axes, normalized here), without force or slew limits.
+    pub fn new(name: &str, point_m: [f64; 3], direction: [f64; 3]) -> Self {
+        Self {
+            name: name.into(),
+            point_m: Vector3::from(point_m),
+            direction: Vector3::from(direction).normalize(),
+            min_n: f64::NEG_INFINITY,
+            max_n: f64::INFINITY,
+            slew_n_s: f64::INFINITY,
+        }
+    }
+
+    /// The same actuator with force limits `min_n ..= max_n`, N.
+    pub fn with_limits_n(self, min_n: f64, max_n: f64) -> Self {
+        Self {
+            min_n,
+            max_n,
+            ..self
+        }
+    }
+
+    /// The same actuator with a slew-rate limit, N/s.
+    pub fn with_slew_n_s(self, slew_n_s: f64) -> Self {
+        Self { slew_n_s, ..self }
+    }
+}
+
 impl DamperSpec {
+    /// A damper between `carrier` and `other` synthesizing the non-rotating damping
+    /// `c_nr_n_s_m` (N s/m), sampled at `rate_hz` (Hz), with no actuators yet
+    /// ([`DamperSpec::actuator`]) and the defaults of a config file's `[[control.damper]]`: no
+    /// rotating damping to cancel, `ρ = σ = 0`, unit weights, no budget, no delay, 100 QP
+    /// iterations, the hold compensated, no shortcut.
+    pub fn new(name: &str, carrier: BodyId, other: BodyId, c_nr_n_s_m: f64, rate_hz: f64) -> Self {
+        Self {
+            name: name.into(),
+            carrier: carrier.index(),
+            other: other.index(),
+            actuators: Vec::new(),
+            c_nr_n_s_m,
+            cancel_rotating_n_s_m: 0.0,
+            rho: 0.0,
+            sigma: 0.0,
+            weights: [1.0; 3],
+            f_total_n: f64::INFINITY,
+            rate_hz,
+            delay_samples: 0,
+            qp_max_iter: 100,
+            compensate_hold: true,
+            qp_shortcut: false,
+        }
+    }
+
+    /// Adds an actuator.
+    pub fn actuator(mut self, a: ActuatorSpec) -> Self {
+        self.actuators.push(a);
+        self
+    }
+
+    /// Sets the effort and smoothing weights `ρ`, `σ` (dimensionless).
+    pub fn with_weights(mut self, rho: f64, sigma: f64) -> Self {
+        self.rho = rho;
+        self.sigma = sigma;
+        self
+    }
+
+    /// Sets the force budget `‖u‖₂ ≤ F_total`, N.
+    pub fn with_budget_n(mut self, f_total_n: f64) -> Self {
+        self.f_total_n = f_total_n;
+        self
+    }
+
+    /// Sets the measurement delay, samples.
+    pub fn with_delay_samples(mut self, delay_samples: usize) -> Self {
+        self.delay_samples = delay_samples;
+        self
+    }
+
     /// The distinct actuator points and, per actuator, the index of its point.
     pub fn points(&self) -> (Vec<Vector3<f64>>, Vec<usize>) {
         let mut pts: Vec<Vector3<f64>> = Vec::new();
@@ -296,6 +375,8 @@ pub struct ActiveDamper {
     point_of: Vec<usize>,
     points: Vec<Vector3<f64>>,
     f: DVector<f64>,
+    /// `BᵀW f`, one per actuator (written in place every step).
+    btw_f: DVector<f64>,
     q: Vec<f64>,
     bvec: Vec<f64>,
     u: Vec<f64>,
@@ -538,6 +619,7 @@ impl ActiveDamper {
             point_of,
             points,
             f,
+            btw_f: DVector::zeros(m),
             q,
             bvec,
             u,
@@ -648,9 +730,9 @@ impl ActiveDamper {
             };
         }
         // q = −2 (BᵀW f + σ u_prev)
-        let g = &self.btw * &self.f;
+        self.btw_f.gemm(1.0, &self.btw, &self.f, 0.0);
         for j in 0..m {
-            self.q[j] = -2.0 * (g[j] + self.spec.sigma * self.u[j]);
+            self.q[j] = -2.0 * (self.btw_f[j] + self.spec.sigma * self.u[j]);
         }
         for j in 0..m {
             if let Some(r) = self.rows.upper[j] {

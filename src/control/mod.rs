@@ -17,7 +17,8 @@
 //!   allocation-free DOP853 of `dop853.rs`.
 //! * [`analysis`]: the closed loop linearized about steady spin, continuous and discrete time
 //!   (zero-order hold), with whirl speeds and margins.
-//! * [`config`]: the `[control]` section of a configuration file.
+//! * [`scenario`]: a system, its initial state, controllers and settings set up in Rust and run
+//!   to a trajectory ([`Scenario`]).
 //!
 //! Every controller implements [`Controller`]. The equations are in `docs/control.md`.
 
@@ -27,11 +28,13 @@ pub mod closed_loop;
 pub mod damper;
 pub mod external;
 pub mod rng;
+pub mod scenario;
 pub mod sensor;
 
 use crate::model::body::Kinematics;
 use crate::model::system::ExternalWrench;
 pub use closed_loop::{run_closed_loop, ClosedLoopResult};
+pub use scenario::Scenario;
 use sensor::{Measurement, SensorPoint};
 use thiserror::Error;
 

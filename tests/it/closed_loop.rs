@@ -188,8 +188,8 @@ fn issue_5_ideal_damper_equals_passive_nonrotating_damper() {
         let dk = (&cl.kc - &pm.kc).amax() / pm.kc.amax().max(1.0);
         assert!(dc < 1e-12 && dk < 1e-12, "case {case}: {dc:e} {dk:e}");
         match_eigs(
-            &eigenvalues(&cl.state_matrix()),
-            &eigenvalues(&pm.state_matrix()),
+            &eigenvalues(&cl.state_matrix()).unwrap(),
+            &eigenvalues(&pm.state_matrix()).unwrap(),
             1e-8,
         );
     }

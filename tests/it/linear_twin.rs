@@ -21,8 +21,8 @@ fn analytic_linearization_equals_numerical_all_cases_several_speeds() {
                 diff < 1e-12,
                 "case {case} at {omega}: matrices differ by {diff:e}"
             );
-            let ea = eigenvalues(&aa);
-            let en = eigenvalues(&an);
+            let ea = eigenvalues(&aa).unwrap();
+            let en = eigenvalues(&an).unwrap();
             match_eigs(&ea, &en, 1e-8);
             // semi-linearized model: the same linearization
             let asl = numerical_state_matrix(&sys, Formulation::SemiLinear, omega);
