@@ -1,6 +1,6 @@
 //! A controller written by the user: a rate-feedback nutation damper implementing the
 //! `Controller` trait, run through a `Scenario` on the Table 2 case 2 twin rotor (unstable
-//! supercritical whirl under its rotating damping), printing the whirl amplitude as it decays.
+//! supercritical whirl under its rotating damping), printing the whirl amplitude (relative tilt of the two bodies) per tenth of the run.
 //!
 //! `cargo run --release --example closed_loop_custom_controller -- [gain_n_m_s]` (default 2).
 
@@ -82,9 +82,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     });
     let run = s.run()?;
 
-    // largest tilt of body 1 in each tenth of the run
+    // largest relative tilt of the two bodies (the whirl) in each tenth of the run
     println!("gain {gain_n_m_s} N m s/rad, {} samples", run.traj.t.len());
-    println!("{:>10} {:>16}", "until_s", "max_tilt_rad");
+    println!("{:>10} {:>16}", "until_s", "max_rel_tilt_rad");
     let windows = 10;
     let dt = s.options.duration_s / windows as f64;
     for w in 0..windows {
@@ -96,7 +96,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .zip(&run.traj.y)
             .filter(|(t, _)| **t > w as f64 * dt && **t <= until)
             .filter_map(|(_, y)| StateView::new(s.system(), y))
-            .map(|v| v.get(b1, Coord::PhiX).hypot(v.get(b1, Coord::PhiY)))
+            .map(|v| {
+                let dx = v.get(b2, Coord::PhiX) - v.get(b1, Coord::PhiX);
+                let dy = v.get(b2, Coord::PhiY) - v.get(b1, Coord::PhiY);
+                dx.hypot(dy)
+            })
             .fold(0.0_f64, f64::max);
         println!("{until:>10.2} {tilt:>16.6e}");
     }
