@@ -13,7 +13,6 @@ use nalgebra::Vector3;
 use serde::Deserialize;
 use toml::Spanned;
 
-
 /// `[control]`.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]

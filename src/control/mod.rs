@@ -19,6 +19,8 @@
 //!   (zero-order hold), with whirl speeds and margins.
 //! * [`ControlSpec`]: the controllers of a loop (read from the `[control]` section of a
 //!   configuration file by `crate::config::control`).
+//! * [`scenario`]: a system, its initial state, controllers and settings set up in Rust and run
+//!   to a trajectory ([`Scenario`]).
 //!
 //! Every controller implements [`Controller`]. The equations are in `docs/control.md`.
 
@@ -28,11 +30,13 @@ pub mod closed_loop;
 pub mod damper;
 pub mod external;
 pub mod rng;
+pub mod scenario;
 pub mod sensor;
 
 use crate::model::body::Kinematics;
 use crate::model::system::ExternalWrench;
 pub use closed_loop::{run_closed_loop, ClosedLoopResult};
+pub use scenario::Scenario;
 use sensor::{Measurement, SensorPoint};
 use thiserror::Error;
 

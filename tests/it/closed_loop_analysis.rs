@@ -12,6 +12,7 @@ use freerotor::control::analysis::{
     linear_controllers,
 };
 use freerotor::control::sensor::{measure_exact, Measurement};
+use freerotor::model::body::BodyId;
 use freerotor::model::element::{Anchor, Damper, DampingFrame};
 use freerotor::reference::twin::paper_case;
 use nalgebra::{DVector, Vector3};
@@ -33,8 +34,8 @@ fn ideal_damper_equals_passive_nonrotating_damper() {
         for p in pts {
             passive.dampers.push(Damper {
                 name: "nr".into(),
-                a: Anchor::Body(0, Vector3::from(p)),
-                b: Anchor::Body(1, Vector3::from(p)),
+                a: Anchor::Body(BodyId::from_index(0), Vector3::from(p)),
+                b: Anchor::Body(BodyId::from_index(1), Vector3::from(p)),
                 damping_n_s_m: c_nr,
                 frame: DampingFrame::Inertial,
             });
@@ -44,8 +45,8 @@ fn ideal_damper_equals_passive_nonrotating_damper() {
         let dk = (&cl.kc - &pm.kc).amax() / pm.kc.amax().max(1.0);
         assert!(dc < 1e-12 && dk < 1e-12, "case {case}: {dc:e} {dk:e}");
         match_eigs(
-            &eigenvalues(&cl.state_matrix()),
-            &eigenvalues(&pm.state_matrix()),
+            &eigenvalues(&cl.state_matrix()).unwrap(),
+            &eigenvalues(&pm.state_matrix()).unwrap(),
             1e-8,
         );
     }
