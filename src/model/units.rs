@@ -21,8 +21,9 @@ mod tests {
 
     #[test]
     fn rpm_round_trip() {
-        assert_eq!(rpm_to_rad_s(30.0), PI);
-        assert_eq!(rad_s_to_rpm(PI), 30.0);
+        // one rounding in each of the product and the quotient
+        assert!((rpm_to_rad_s(30.0) - PI).abs() <= 2.0 * f64::EPSILON * PI);
+        assert!((rad_s_to_rpm(PI) - 30.0).abs() <= 2.0 * f64::EPSILON * 30.0);
         assert!((rpm_to_rad_s(9000.0) - 942.477_796_076_938).abs() < 1e-9);
         assert_eq!(RAD_S_PER_RPM, rpm_to_rad_s(1.0));
     }

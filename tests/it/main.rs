@@ -3,7 +3,9 @@
 //! Modules named `paper_*` check the paper (Genta, Delprete & Busa): its tables, figures and
 //! equations; the others check one feature each. `common` holds the reference models and
 //! helpers the modules share. The modules that run the `freerotor` binary need the cargo
-//! feature `cli`.
+//! feature `cli`. The ROS 2 plant's tests are the other test binary, `tests/ros/`: run on their
+//! own, their DDS discovery and lockstep periods never share the two cores with the numerical
+//! tests of this binary (which made discovery time out under load).
 
 mod active_damper;
 mod campbell_fast_paths;
@@ -33,8 +35,6 @@ mod paper_tables3_4;
 #[cfg(feature = "cli")]
 mod recorded_outputs;
 mod rigid_body_mechanics;
-#[cfg(all(feature = "cli", feature = "ros2"))]
-mod ros_plant;
 mod study_analysis;
 #[cfg(feature = "cli")]
 mod study_errors;

@@ -5,6 +5,8 @@
 //! it; the tests run one at a time (a real-time run must not share the two cores with
 //! another).
 
+#![cfg(all(feature = "cli", feature = "ros2"))]
+
 use freerotor::config::control::load_with_control;
 use freerotor::control::closed_loop::{channels, run_channels};
 use freerotor::model::system::Formulation;
