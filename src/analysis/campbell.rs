@@ -19,7 +19,8 @@
 //! the fallback.
 
 use crate::analysis::linear::{
-    modes_of, Direction, LateralPath, LinearError, LinearModel, Mode, ModeKind, ModeSolver, Sweep,
+    modes_of, Direction, Family, LateralPath, LinearError, LinearModel, Mode, ModeKind, ModeSolver,
+    Sweep,
 };
 use crate::model::system::System;
 use num_complex::Complex64 as C64;
@@ -44,8 +45,25 @@ pub struct Branch {
     pub mac: Vec<f64>,
 }
 
+/// What a crossing is.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum CrossingKind {
+    /// An instability threshold: a branch's decay rate crosses zero; `becomes_unstable` when
+    /// it turns negative with increasing speed.
+    Threshold {
+        /// The mode becomes unstable (true) or stable again (false) with increasing speed.
+        becomes_unstable: bool,
+    },
+    /// A critical speed: the damped whirl speed of a forward branch equals `order × ω`.
+    Critical {
+        /// The excitation order `k` of `λ = k ω`.
+        order: f64,
+    },
+}
+
 /// A located crossing.
 #[derive(Clone, Debug, serde::Serialize, serde::Deserialize, PartialEq)]
+#[serde(into = "CrossingRecord", from = "CrossingRecord")]
 pub struct Crossing {
     /// Branch number.
     pub branch: usize,
@@ -53,14 +71,79 @@ pub struct Crossing {
     pub speed_rad_s: f64,
     /// Frequency of the branch there, rad/s.
     pub frequency_rad_s: f64,
-    /// For thresholds: true when the mode becomes unstable with increasing speed.
-    pub becomes_unstable: bool,
-    /// For critical speeds: the excitation order `k` of `λ = k ω`.
-    pub order: f64,
+    /// Threshold or critical speed.
+    pub kind: CrossingKind,
     /// Whether the crossing was located by root-finding (true) or the decay rate only rises
     /// out of the numerical noise band here (false: the mode is neutral within precision at
     /// lower speeds and this is the first grid speed where it is clearly unstable).
     pub resolved: bool,
+}
+
+impl Crossing {
+    /// A threshold where the mode becomes unstable with increasing speed.
+    pub fn becomes_unstable(&self) -> bool {
+        matches!(
+            self.kind,
+            CrossingKind::Threshold {
+                becomes_unstable: true
+            }
+        )
+    }
+
+    /// The excitation order of a critical speed (`None` for a threshold).
+    pub fn order(&self) -> Option<f64> {
+        match self.kind {
+            CrossingKind::Critical { order } => Some(order),
+            CrossingKind::Threshold { .. } => None,
+        }
+    }
+}
+
+/// The flat form of a [`Crossing`] in report files (`becomes_unstable` false and `order` the
+/// excitation order for critical speeds, `order` 0 for thresholds: orders are never zero).
+#[derive(serde::Serialize, serde::Deserialize)]
+struct CrossingRecord {
+    branch: usize,
+    speed_rad_s: f64,
+    frequency_rad_s: f64,
+    becomes_unstable: bool,
+    order: f64,
+    resolved: bool,
+}
+
+impl From<Crossing> for CrossingRecord {
+    fn from(c: Crossing) -> Self {
+        let (becomes_unstable, order) = match c.kind {
+            CrossingKind::Threshold { becomes_unstable } => (becomes_unstable, 0.0),
+            CrossingKind::Critical { order } => (false, order),
+        };
+        CrossingRecord {
+            branch: c.branch,
+            speed_rad_s: c.speed_rad_s,
+            frequency_rad_s: c.frequency_rad_s,
+            becomes_unstable,
+            order,
+            resolved: c.resolved,
+        }
+    }
+}
+
+impl From<CrossingRecord> for Crossing {
+    fn from(r: CrossingRecord) -> Self {
+        Crossing {
+            branch: r.branch,
+            speed_rad_s: r.speed_rad_s,
+            frequency_rad_s: r.frequency_rad_s,
+            kind: if r.order == 0.0 {
+                CrossingKind::Threshold {
+                    becomes_unstable: r.becomes_unstable,
+                }
+            } else {
+                CrossingKind::Critical { order: r.order }
+            },
+            resolved: r.resolved,
+        }
+    }
 }
 
 /// Campbell diagram of one system.
@@ -79,19 +162,11 @@ pub struct Campbell {
     pub decay_noise_1_s: f64,
 }
 
-fn family(k: ModeKind) -> u8 {
-    match k {
-        ModeKind::Translational | ModeKind::Rotational => 0,
-        ModeKind::Axial => 1,
-        ModeKind::Torsional => 2,
-    }
-}
-
 /// Shapes of lateral modes at standstill are in the one-plane coordinates `(X, φy)`; this maps
 /// them to the co-rotating circular shape in `(X, Y, φx, φy)`: `Y = −iX`, `φx = iφy`.
 fn lateral_shape(sys: &System, m: &Mode) -> Vec<C64> {
     let n = sys.n_bodies();
-    if family(m.kind) != 0 || m.shape.len() == 4 * n {
+    if m.kind.family() != Family::Lateral || m.shape.len() == 4 * n {
         return m.shape.clone();
     }
     let i = C64::new(0.0, 1.0);
@@ -133,8 +208,8 @@ struct Live {
 /// shapes come from one matrix product.
 fn scores(live: &[Live], ms: &[Mode], shapes: &[Vec<C64>]) -> Vec<(f64, f64, usize, usize)> {
     let mut pairs = Vec::new();
-    let key = |k: ModeKind, d: Direction| (family(k), d as u8);
-    let mut groups: Vec<(u8, u8)> = live.iter().map(|l| key(l.kind, l.dir)).collect();
+    let key = |k: ModeKind, d: Direction| (k.family(), d as u8);
+    let mut groups: Vec<(Family, u8)> = live.iter().map(|l| key(l.kind, l.dir)).collect();
     groups.sort_unstable();
     groups.dedup();
     let nsq = |v: &[C64]| v.iter().map(|x| x.norm_sqr()).sum::<f64>();
@@ -344,7 +419,7 @@ fn track(
         let l0 = live[li].lambda;
         let w0 = live[li].speed;
         let d_change = l0.im.signum() != m.decay_rate_1_s.signum();
-        let k_change = family(m.kind) == 0
+        let k_change = m.kind.family() == Family::Lateral
             && orders.iter().any(|&k| {
                 let g0 = l0.re - k * w0;
                 g0 != 0.0 && g0.signum() != (m.frequency_rad_s - k * w).signum()
@@ -403,7 +478,7 @@ fn follow(
     let ms = solver.at_speed(w)?.modes;
     let mut best: Option<(f64, C64, Vec<C64>)> = None;
     for m in ms {
-        if family(m.kind) != family(kind) || m.direction != dir {
+        if m.kind.family() != kind.family() || m.direction != dir {
             continue;
         }
         let sh = lateral_shape(sys, &m);
@@ -530,8 +605,9 @@ fn locate(
                     branch: br.id,
                     speed_rad_s: c.speeds_rad_s[br.speed_index[p]],
                     frequency_rad_s: br.frequency_rad_s[p],
-                    becomes_unstable: true,
-                    order: 0.0,
+                    kind: CrossingKind::Threshold {
+                        becomes_unstable: true,
+                    },
                     resolved: false,
                 });
             }
@@ -552,7 +628,7 @@ fn locate(
                 let ms = solver.at_speed(w)?.modes;
                 Ok(ms
                     .iter()
-                    .filter(|m| family(m.kind) == family(br.kind) && m.direction == br.direction)
+                    .filter(|m| m.kind.family() == br.kind.family() && m.direction == br.direction)
                     .min_by(|a, b| {
                         (a.frequency_rad_s - f0)
                             .abs()
@@ -577,8 +653,9 @@ fn locate(
                         branch: br.id,
                         speed_rad_s: ws,
                         frequency_rad_s: f,
-                        becomes_unstable: d1 < 0.0,
-                        order: 0.0,
+                        kind: CrossingKind::Threshold {
+                            becomes_unstable: d1 < 0.0,
+                        },
                         resolved: true,
                     });
                 }
@@ -590,7 +667,7 @@ fn locate(
                 d.abs() / f.hypot(d).max(1e-300)
             };
             if br.direction == Direction::Forward
-                && family(br.kind) == 0
+                && br.kind.family() == Family::Lateral
                 && zeta(p - 1) <= 0.3
                 && zeta(p) <= 0.3
             {
@@ -612,8 +689,7 @@ fn locate(
                                 branch: br.id,
                                 speed_rad_s: ws,
                                 frequency_rad_s: f,
-                                becomes_unstable: false,
-                                order: k,
+                                kind: CrossingKind::Critical { order: k },
                                 resolved: true,
                             });
                         }

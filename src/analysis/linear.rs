@@ -338,7 +338,37 @@ pub enum ModeKind {
     Torsional,
 }
 
+/// The coordinates a mode moves: lateral (translation and tilt, coupled by the gyroscopic
+/// terms), axial or torsional; the linearized model about steady spin keeps the three apart
+/// for axisymmetric systems.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Family {
+    /// `X, Y, φx, φy`: translational and rotational whirl.
+    Lateral,
+    /// `Z`: motion along the spin axis.
+    Axial,
+    /// `θ`: twist about the spin axis.
+    Torsional,
+}
+
+/// The coordinates of one eigen-problem block: one family, or all coordinates together (the
+/// general formulation of coupled systems).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Coords {
+    One(Family),
+    All,
+}
+
 impl ModeKind {
+    /// The family of modes of this kind.
+    pub fn family(self) -> Family {
+        match self {
+            ModeKind::Translational | ModeKind::Rotational => Family::Lateral,
+            ModeKind::Axial => Family::Axial,
+            ModeKind::Torsional => Family::Torsional,
+        }
+    }
+
     /// Lower-case name, as written in reports.
     pub fn name(self) -> &'static str {
         match self {
@@ -626,8 +656,8 @@ enum Use {
 /// largest entry of `M⁻¹K`.
 #[derive(Debug)]
 struct Block {
-    /// 0 lateral, 1 axial, 2 torsional, 3 all coordinates.
-    family: usize,
+    /// Which coordinates.
+    family: Coords,
     idx: Vec<usize>,
     complex: bool,
     when: Use,
@@ -765,7 +795,7 @@ fn to_c(a: &DMatrix<f64>) -> DMatrix<C64> {
 }
 
 impl Block {
-    fn new(lm: &LinearModel, family: usize, idx: Vec<usize>, complex: bool, when: Use) -> Self {
+    fn new(lm: &LinearModel, family: Coords, idx: Vec<usize>, complex: bool, when: Use) -> Self {
         let conv = |a: &DMatrix<f64>| {
             let a = sub(a, &idx);
             if complex {
@@ -898,14 +928,16 @@ impl Block {
             zeros: RigidCounts::default(),
         };
         let vecs: Vec<Vec<C64>> = vecs.into_iter().map(unscale).collect();
-        let (eig, vecs) = if !self.complex && (self.family == 0 && omega != 0.0 || self.family == 3)
+        let (eig, vecs) = if !self.complex
+            && (self.family == Coords::One(Family::Lateral) && omega != 0.0
+                || self.family == Coords::All)
         {
             split_degenerate(idx, &masses, eig, vecs, idx.len())
         } else {
             (eig, vecs)
         };
         let scale = eig.iter().map(|v| v.norm()).fold(0.0, f64::max).max(1.0);
-        let general = self.family == 3;
+        let general = self.family == Coords::All;
         // the real lateral problem sees every circular whirl twice (in `z` and its conjugate)
         let real_pairs = !self.complex && (omega != 0.0 || general);
         for (s, u) in eig.into_iter().zip(vecs) {
@@ -915,8 +947,8 @@ impl Block {
                 u[..nb].to_vec()
             };
             // family of this mode: the block's, or (general formulation) the dominant one
-            let family = if !general {
-                self.family
+            let family = if let Coords::One(f) = self.family {
+                f
             } else {
                 let e = |k: &[usize]| -> f64 {
                     idx.iter()
@@ -926,18 +958,19 @@ impl Block {
                         .sum()
                 };
                 let f = [e(&[0, 1, 3, 4]), e(&[2]), e(&[5])];
-                (0..3).max_by(|a, b| f[*a].total_cmp(&f[*b])).unwrap()
+                let dominant = (0..3).max_by(|a, b| f[*a].total_cmp(&f[*b])).unwrap_or(0);
+                [Family::Lateral, Family::Axial, Family::Torsional][dominant]
             };
             if s.norm() < 1e-7 * scale {
                 match family {
-                    0 => out.zeros.lateral += 1,
-                    1 => out.zeros.axial += 1,
-                    _ => out.zeros.torsional += 1,
+                    Family::Lateral => out.zeros.lateral += 1,
+                    Family::Axial => out.zeros.axial += 1,
+                    Family::Torsional => out.zeros.torsional += 1,
                 }
                 continue;
             }
             let l = whirl_speed(s);
-            let (kind, direction) = if family == 0 {
+            let (kind, direction) = if family == Family::Lateral {
                 let (mut tr, mut rot) = (0.0, 0.0);
                 for (j, &c) in idx.iter().enumerate() {
                     let e = masses[j] * v[j].norm_sqr();
@@ -967,7 +1000,7 @@ impl Block {
                     continue;
                 }
                 (
-                    if family == 1 {
+                    if family == Family::Axial {
                         ModeKind::Axial
                     } else {
                         ModeKind::Torsional
@@ -1221,13 +1254,25 @@ impl ModeSolver {
                 .iter()
                 .all(|a| isotropic(&sub(a, &lat)));
         let blocks = if path == LateralPath::General {
-            vec![Block::new(lm, 3, (0..6 * n).collect(), false, Use::Always)]
+            vec![Block::new(
+                lm,
+                Coords::All,
+                (0..6 * n).collect(),
+                false,
+                Use::Always,
+            )]
         } else {
             vec![
-                Block::new(lm, 0, plane, false, Use::Rest),
-                Block::new(lm, 0, lat, complex, Use::Spinning),
-                Block::new(lm, 1, ax, false, Use::Always),
-                Block::new(lm, 2, tor, false, Use::Always),
+                Block::new(lm, Coords::One(Family::Lateral), plane, false, Use::Rest),
+                Block::new(
+                    lm,
+                    Coords::One(Family::Lateral),
+                    lat,
+                    complex,
+                    Use::Spinning,
+                ),
+                Block::new(lm, Coords::One(Family::Axial), ax, false, Use::Always),
+                Block::new(lm, Coords::One(Family::Torsional), tor, false, Use::Always),
             ]
         };
         // entries that couple lateral, axial and torsional coordinates
@@ -1301,7 +1346,13 @@ impl ModeSolver {
         // layout that couples lateral, axial and torsional motion): the general real
         // formulation on all coordinates, each mode classified by where its kinetic energy is.
         if self.path != LateralPath::General && self.coupling(r) > 1e-10 {
-            let all = Block::new(&self.lm, 3, (0..6 * n).collect(), false, Use::Always);
+            let all = Block::new(
+                &self.lm,
+                Coords::All,
+                (0..6 * n).collect(),
+                false,
+                Use::Always,
+            );
             add(all.modes(&self.lm, n, omega, r)?);
         } else {
             for b in &self.blocks {
@@ -1369,15 +1420,10 @@ impl ModeSolver {
         if omega == 0.0 || self.path == LateralPath::General || self.coupling(r) > 1e-10 {
             return None;
         }
-        let family = match kind {
-            ModeKind::Translational | ModeKind::Rotational => 0,
-            ModeKind::Axial => 1,
-            ModeKind::Torsional => 2,
-        };
         let b = self
             .blocks
             .iter()
-            .find(|b| b.family == family && b.when != Use::Rest)?;
+            .find(|b| b.family == Coords::One(kind.family()) && b.when != Use::Rest)?;
         let start: Vec<C64> = if b.complex {
             real_to_complex(shape)
         } else {

@@ -538,12 +538,11 @@ fn closed(
         .copied()
         .filter(|x| x.is_finite())
         .collect();
-    let shortcut_code = QpStatus::Unconstrained.code() as f64;
     let shortcut_steps = closed
         .qp_status
         .iter()
         .flatten()
-        .filter(|c| **c == shortcut_code)
+        .filter(|c| **c == Some(QpStatus::Unconstrained))
         .count();
     solve.sort_by(f64::total_cmp);
     let (median, p99) = (percentile(&solve, 0.5), percentile(&solve, 0.99));

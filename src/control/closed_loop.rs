@@ -88,9 +88,9 @@ pub struct ClosedLoopResult {
     pub commands: Vec<Vec<f64>>,
     /// Names of the QP columns (one status and one solve time per damper).
     pub qp_names: Vec<String>,
-    /// QP status code ([`super::damper::QpStatus::code`]) per damper and row (NaN where the
-    /// damper did not sample at that instant).
-    pub qp_status: Vec<Vec<f64>>,
+    /// QP status per damper and row (`None` where the damper did not sample at that instant;
+    /// the CSV writes [`super::damper::QpStatus::code`], NaN for `None`).
+    pub qp_status: Vec<Vec<Option<super::damper::QpStatus>>>,
     /// QP solve time per damper and row, s (NaN where the damper did not sample).
     pub qp_solve_s: Vec<Vec<f64>>,
     /// Number of QP steps that used the fallback command, per damper.
@@ -448,7 +448,7 @@ impl<'s, 'c> Stepper<'s, 'c> {
         let mut s = self.scratch.borrow_mut();
         fill_kinematics(self.sys, &self.y, &mut s.kin);
         let nd = self.damper_idx.len();
-        let mut st = vec![f64::NAN; nd];
+        let mut st = vec![None; nd];
         let mut sv = vec![f64::NAN; nd];
         for ci in 0..self.channels.len() {
             if !self.is_due(ci) {
@@ -467,7 +467,7 @@ impl<'s, 'c> Stepper<'s, 'c> {
             let info = c.controller.step(self.t, m);
             if let Some(q) = info.qp {
                 if let Some(di) = self.damper_idx.iter().position(|&d| d == ci) {
-                    st[di] = q.status.code() as f64;
+                    st[di] = Some(q.status);
                     sv[di] = info.solve_time_s;
                     if q.fallback {
                         self.res.fallback_counts[di] += 1;

@@ -33,7 +33,11 @@ pub fn write_outputs(
     for (d, pair) in closed.qp_names.chunks(2).enumerate() {
         extra.push((
             pair[0].clone(),
-            closed.qp_status.iter().map(|r| r[d]).collect(),
+            closed
+                .qp_status
+                .iter()
+                .map(|r| r[d].map_or(f64::NAN, |s| s.code() as f64))
+                .collect(),
         ));
         extra.push((
             pair[1].clone(),

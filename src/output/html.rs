@@ -165,7 +165,7 @@ pub fn campbell_svg(p: &PointResult) -> String {
             ax.px(cr.speed_rad_s),
             ax.py(cr.frequency_rad_s.abs()),
             cr.speed_rad_s,
-            cr.order
+            cr.order().unwrap_or(f64::NAN)
         );
     }
     s.push_str("</g>");
@@ -449,7 +449,7 @@ section{{margin-top:28px}} svg{{border:1px solid #eee;margin:4px}}</style></head
                 format!(
                     "{:.6} rad/s ({})",
                     t.speed_rad_s,
-                    if t.becomes_unstable {
+                    if t.becomes_unstable() {
                         "becomes unstable"
                     } else {
                         "becomes stable"

@@ -837,8 +837,8 @@ fn diagnostics(
     for (i, n) in res.qp_names.iter().enumerate().filter(|(i, _)| i % 2 == 0) {
         let last = res.qp_status.last().and_then(|r| r.get(i / 2)).copied();
         let status = last
-            .filter(|v| v.is_finite())
-            .map(|v| format!("{}", v as usize))
+            .flatten()
+            .map(|s| s.code().to_string())
             .unwrap_or_else(|| "none".into());
         values.push(kv(&format!("{n}_code"), status));
     }

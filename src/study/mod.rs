@@ -481,7 +481,7 @@ pub fn analyse(study: &Study, i: usize) -> Result<PointResult, StudyError> {
     let threshold = c
         .thresholds
         .iter()
-        .filter(|t| t.becomes_unstable)
+        .filter(|t| t.becomes_unstable())
         .map(|t| t.speed_rad_s)
         .fold(None, |a: Option<f64>, b| Some(a.map_or(b, |a| a.min(b))));
     // unstable already at the lowest speed of the range: the threshold is at or below it

@@ -3,14 +3,11 @@
 //! Its force is the analytic non-rotating damping force, the unconstrained shortcut gives
 //! Clarabel's optimum, and the solves without static regularization are as good.
 
-use freerotor::config::control::{load_with_control, ControlSpec};
 use freerotor::control::damper::{ActiveDamper, ActuatorSpec, DamperSpec, QpStatus};
 use freerotor::control::sensor::{measure_exact, Measurement};
 use freerotor::control::Controller;
-use freerotor::model::system::System;
 use nalgebra::{DVector, Vector3};
 use rand::{Rng, SeedableRng};
-use std::path::Path;
 
 use crate::common::{ideal_damper, kin_of};
 
@@ -86,16 +83,7 @@ fn qp_lateral_layout_gives_projected_force() {
     }
 }
 
-fn load(case: usize) -> (System, Vec<f64>, ControlSpec, (f64, f64)) {
-    let (cfg, spec) =
-        load_with_control(Path::new(&format!("config/closed_loop_case{case}.toml"))).unwrap();
-    (
-        cfg.system.unwrap(),
-        cfg.initial_state.unwrap(),
-        spec.unwrap(),
-        (cfg.sim.rtol, cfg.sim.atol),
-    )
-}
+use crate::common::closed_loop_case as load;
 
 /// The shortcut, where it is taken, returns the QP's optimum (Clarabel's command to its
 /// accuracy, every constraint satisfied, zero gradient), and hands the steps where a

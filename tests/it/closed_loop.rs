@@ -195,7 +195,7 @@ fn actuator_limits_respected_over_a_long_run() {
     let solved = res
         .qp_status
         .iter()
-        .filter(|r| r[0] == QpStatus::Solved.code() as f64)
+        .filter(|r| r[0] == Some(QpStatus::Solved))
         .count();
     assert!(solved + res.fallback_counts[0] as usize >= res.steps[1] as usize - 1);
 }
@@ -221,8 +221,10 @@ fn forced_qp_failure_runs_on_the_fallback_command() {
         "fallbacks: {}",
         res.fallback_counts[0]
     );
-    let max_it = QpStatus::MaxIterations.code() as f64;
-    assert!(res.qp_status.iter().any(|r| r[0] == max_it));
+    assert!(res
+        .qp_status
+        .iter()
+        .any(|r| r[0] == Some(QpStatus::MaxIterations)));
     check_constraints(&res, &spec.dampers[0], 3);
 
     let mut d = ActiveDamper::new(spec.dampers[0].clone()).unwrap();

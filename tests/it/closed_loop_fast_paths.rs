@@ -3,39 +3,13 @@
 //! The damper's unconstrained shortcut gives that of Clarabel, and the rate-scaled tolerances
 //! (rates against `atol · Ω`) that of a much tighter uniform tolerance.
 
-use freerotor::config::control::{load_with_control, ControlSpec};
-use freerotor::control::closed_loop::{
-    channels, rate_atol_scale, relative_lateral_amplitude, run_channels, LoopOptions,
-};
+use freerotor::control::closed_loop::{rate_atol_scale, relative_lateral_amplitude, LoopOptions};
 use freerotor::control::damper::QpStatus;
 use freerotor::control::ClosedLoopResult;
-use freerotor::model::system::System;
-use std::path::Path;
 
-fn load(case: usize) -> (System, Vec<f64>, ControlSpec, (f64, f64)) {
-    let (cfg, spec) =
-        load_with_control(Path::new(&format!("config/closed_loop_case{case}.toml"))).unwrap();
-    (
-        cfg.system.unwrap(),
-        cfg.initial_state.unwrap(),
-        spec.unwrap(),
-        (cfg.sim.rtol, cfg.sim.atol),
-    )
-}
+use crate::common::closed_loop_case as load;
 
-fn run(
-    sys: &System,
-    y0: &[f64],
-    spec: &ControlSpec,
-    opts: &LoopOptions,
-    shortcut: bool,
-) -> ClosedLoopResult {
-    let mut ch = channels(spec).unwrap();
-    for c in ch.iter_mut() {
-        c.controller.set_unconstrained_shortcut(shortcut);
-    }
-    run_channels(sys, y0, &mut ch, opts).unwrap()
-}
+use crate::common::run_closed_loop as run;
 
 /// Relative lateral displacement of the centres, `(X₂ − X₁, Y₂ − Y₁)`, per row.
 fn rel_disp(res: &ClosedLoopResult) -> Vec<[f64; 2]> {
@@ -78,12 +52,11 @@ fn shortcut_closed_loop_matches_clarabel() {
     };
     let qp = run(&sys, &y0, &spec, &opts, false);
     let fast = run(&sys, &y0, &spec, &opts, true);
-    let code = |s: QpStatus| s.code() as f64;
-    assert!(qp.qp_status.iter().all(|r| r[0] == code(QpStatus::Solved)));
+    assert!(qp.qp_status.iter().all(|r| r[0] == Some(QpStatus::Solved)));
     assert!(fast
         .qp_status
         .iter()
-        .all(|r| r[0] == code(QpStatus::Unconstrained)));
+        .all(|r| r[0] == Some(QpStatus::Unconstrained)));
     let (e0, erel) = difference(&qp, &fast);
     assert!(e0 < 1e-8 && erel < 1e-5, "{e0:e} {erel:e}");
     let a = relative_lateral_amplitude(&sys, &fast.traj, 0, 1);

@@ -235,3 +235,33 @@ pub fn kin_of(y: &[f64], n: usize) -> Vec<Kinematics<f64>> {
         .map(|i| Kinematics::new(&y[6 * i..6 * i + 6], &y[nd + 6 * i..nd + 6 * i + 6]))
         .collect()
 }
+
+/// A shipped closed-loop configuration (`config/closed_loop_case{case}.toml`): its system,
+/// initial state, controllers and (rtol, atol).
+pub fn closed_loop_case(case: usize) -> (System, Vec<f64>, ControlSpec, (f64, f64)) {
+    let (cfg, spec) = freerotor::config::control::load_with_control(std::path::Path::new(
+        &format!("config/closed_loop_case{case}.toml"),
+    ))
+    .unwrap();
+    (
+        cfg.system.unwrap(),
+        cfg.initial_state.unwrap(),
+        spec.unwrap(),
+        (cfg.sim.rtol, cfg.sim.atol),
+    )
+}
+
+/// A closed-loop run of `spec`, with the damper's exact unconstrained shortcut on or off.
+pub fn run_closed_loop(
+    sys: &System,
+    y0: &[f64],
+    spec: &ControlSpec,
+    opts: &freerotor::control::closed_loop::LoopOptions,
+    shortcut: bool,
+) -> freerotor::control::closed_loop::ClosedLoopResult {
+    let mut ch = freerotor::control::closed_loop::channels(spec).unwrap();
+    for c in ch.iter_mut() {
+        c.controller.set_unconstrained_shortcut(shortcut);
+    }
+    freerotor::control::closed_loop::run_channels(sys, y0, &mut ch, opts).unwrap()
+}

@@ -3,37 +3,14 @@
 //! `qp_shortcut` and `[simulation] rate_atol_scale_1_s` do what the API does, and bad
 //! controller settings give errors naming the key and the line.
 
-use freerotor::config::control::{load_with_control, ControlSpec};
+use freerotor::config::control::load_with_control;
 use freerotor::control::closed_loop::{channels, rate_atol_scale, run_channels, LoopOptions};
 use freerotor::control::damper::QpStatus;
-use freerotor::control::ClosedLoopResult;
-use freerotor::model::system::System;
 use std::path::Path;
 
-fn load(case: usize) -> (System, Vec<f64>, ControlSpec, (f64, f64)) {
-    let (cfg, spec) =
-        load_with_control(Path::new(&format!("config/closed_loop_case{case}.toml"))).unwrap();
-    (
-        cfg.system.unwrap(),
-        cfg.initial_state.unwrap(),
-        spec.unwrap(),
-        (cfg.sim.rtol, cfg.sim.atol),
-    )
-}
+use crate::common::closed_loop_case as load;
 
-fn run(
-    sys: &System,
-    y0: &[f64],
-    spec: &ControlSpec,
-    opts: &LoopOptions,
-    shortcut: bool,
-) -> ClosedLoopResult {
-    let mut ch = channels(spec).unwrap();
-    for c in ch.iter_mut() {
-        c.controller.set_unconstrained_shortcut(shortcut);
-    }
-    run_channels(sys, y0, &mut ch, opts).unwrap()
-}
+use crate::common::run_closed_loop as run;
 
 /// `qp_shortcut = true` in a damper's table starts the damper with the shortcut on: the 2 s
 /// case-2 closed loop then takes it at every step (no Clarabel solve), and the trajectory is
@@ -61,17 +38,10 @@ fn qp_shortcut_config_key_starts_the_shortcut() {
     let keyed = run_channels(&sys, &y0, &mut ch, &opts).unwrap();
     let api = run(&sys, &y0, &plain, &opts, true);
     assert_eq!(keyed.traj.y, api.traj.y);
-    // every sampled step of the damper (its status column; NaN where it did not sample)
-    let sampled: Vec<f64> = keyed
-        .qp_status
-        .iter()
-        .map(|row| row[0])
-        .filter(|v| !v.is_nan())
-        .collect();
+    // every sampled step of the damper (its status column; None where it did not sample)
+    let sampled: Vec<QpStatus> = keyed.qp_status.iter().filter_map(|row| row[0]).collect();
     assert!(sampled.len() >= 500);
-    assert!(sampled
-        .iter()
-        .all(|v| *v == QpStatus::Unconstrained.code() as f64));
+    assert!(sampled.iter().all(|v| *v == QpStatus::Unconstrained));
 }
 
 /// `[simulation] rate_atol_scale_1_s` gives the closed loop the rate-scaled tolerances of

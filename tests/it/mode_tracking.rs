@@ -117,7 +117,7 @@ fn threshold_speed_by_root_finding_equals_closed_form() {
     let t = c
         .thresholds
         .iter()
-        .find(|t| t.becomes_unstable && t.resolved)
+        .find(|t| t.becomes_unstable() && t.resolved)
         .expect("a threshold");
     assert!(
         (t.speed_rad_s - exact).abs() <= 1e-6 * exact,

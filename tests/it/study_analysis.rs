@@ -21,7 +21,7 @@ fn default_study_reproduces_the_papers_stability_statements() {
         .campbell
         .thresholds
         .iter()
-        .filter(|t| t.becomes_unstable)
+        .filter(|t| t.becomes_unstable())
         .map(|t| t.speed_rad_s)
         .fold(f64::INFINITY, f64::min);
     assert!(
@@ -34,7 +34,7 @@ fn default_study_reproduces_the_papers_stability_statements() {
         .campbell
         .thresholds
         .iter()
-        .find(|t| t.becomes_unstable && t.resolved)
+        .find(|t| t.becomes_unstable() && t.resolved)
         .unwrap();
     assert!(
         (t2.speed_rad_s - 34.641016151377).abs() < 1e-6 * 34.64,
