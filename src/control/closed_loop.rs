@@ -335,6 +335,9 @@ pub struct Stepper<'s, 'c> {
     h_guess: f64,
     res: ClosedLoopResult,
     logging: bool,
+    /// QP status and solve time of each damper at the current instant.
+    status_row: Vec<Option<super::damper::QpStatus>>,
+    solve_row: Vec<f64>,
 }
 
 impl<'s, 'c> Stepper<'s, 'c> {
@@ -387,6 +390,8 @@ impl<'s, 'c> Stepper<'s, 'c> {
             h_guess: 0.0,
             res,
             logging: true,
+            status_row: Vec::new(),
+            solve_row: Vec::new(),
         }
     }
 
@@ -448,8 +453,12 @@ impl<'s, 'c> Stepper<'s, 'c> {
         let mut s = self.scratch.borrow_mut();
         fill_kinematics(self.sys, &self.y, &mut s.kin);
         let nd = self.damper_idx.len();
-        let mut st = vec![None; nd];
-        let mut sv = vec![f64::NAN; nd];
+        let mut st = std::mem::take(&mut self.status_row);
+        let mut sv = std::mem::take(&mut self.solve_row);
+        st.clear();
+        st.resize(nd, None);
+        sv.clear();
+        sv.resize(nd, f64::NAN);
         for ci in 0..self.channels.len() {
             if !self.is_due(ci) {
                 continue;
@@ -475,23 +484,40 @@ impl<'s, 'c> Stepper<'s, 'c> {
                 }
             }
         }
-        if !self.logging {
-            let r = &mut self.res;
+        let r = &mut self.res;
+        if !self.logging && r.traj.t.len() != 1 {
             r.traj.t.clear();
             r.traj.y.clear();
             r.commands.clear();
             r.qp_status.clear();
             r.qp_solve_s.clear();
         }
-        self.res.traj.t.push(self.t);
-        self.res.traj.y.push(self.y.clone());
-        let mut cmd = Vec::with_capacity(self.res.command_names.len());
-        for c in self.channels.iter() {
-            cmd.extend_from_slice(c.controller.command());
+        if !self.logging && r.traj.t.len() == 1 {
+            // a run without a log keeps only the latest instant, overwritten in place
+            r.traj.t[0] = self.t;
+            r.traj.y[0].copy_from_slice(&self.y);
+            let row = &mut r.commands[0];
+            let mut o = 0;
+            for c in self.channels.iter() {
+                let cmd = c.controller.command();
+                row[o..o + cmd.len()].copy_from_slice(cmd);
+                o += cmd.len();
+            }
+            r.qp_status[0].copy_from_slice(&st);
+            r.qp_solve_s[0].copy_from_slice(&sv);
+        } else {
+            r.traj.t.push(self.t);
+            r.traj.y.push(self.y.clone());
+            let mut cmd = Vec::with_capacity(r.command_names.len());
+            for c in self.channels.iter() {
+                cmd.extend_from_slice(c.controller.command());
+            }
+            r.commands.push(cmd);
+            r.qp_status.push(st.clone());
+            r.qp_solve_s.push(sv.clone());
         }
-        self.res.commands.push(cmd);
-        self.res.qp_status.push(st);
-        self.res.qp_solve_s.push(sv);
+        self.status_row = st;
+        self.solve_row = sv;
     }
 
     /// Integrates the plant, with the held commands, to the next sample instant. Returns

@@ -260,3 +260,37 @@ fn seeded_noise_is_reproducible() {
     let c = freerotor::control::run_closed_loop(&sys, &y0, &spec, &opts).unwrap();
     assert_ne!(a.commands, c.commands);
 }
+
+/// A run without a log (a plant without end) keeps only its latest instant, overwritten in place,
+/// and that instant is the last of the logged run to the bit.
+#[test]
+fn a_run_without_a_log_keeps_the_latest_instant_of_the_logged_run() {
+    let (cfg, spec) = load(2);
+    let sys = cfg.system.clone().unwrap();
+    let y0 = cfg.initial_state.clone().unwrap();
+    let opts = LoopOptions {
+        duration_s: 0.05,
+        ..cfg.loop_options(freerotor::model::system::Formulation::Nonlinear)
+    };
+    let run = |logging: bool| {
+        let mut ch = freerotor::control::closed_loop::channels(&spec).unwrap();
+        let mut st =
+            freerotor::control::closed_loop::Stepper::new(&sys, &y0, &mut ch, opts.clone());
+        st.set_logging(logging);
+        loop {
+            st.sample();
+            if !st.advance().unwrap() {
+                break;
+            }
+        }
+        st.finish()
+    };
+    let (logged, latest) = (run(true), run(false));
+    assert!(logged.traj.t.len() > 40);
+    assert_eq!(latest.traj.t.len(), 1);
+    assert_eq!(latest.traj.t[0], *logged.traj.t.last().unwrap());
+    assert_eq!(latest.traj.y[0], *logged.traj.y.last().unwrap());
+    assert_eq!(latest.commands[0], *logged.commands.last().unwrap());
+    assert_eq!(latest.qp_status[0], *logged.qp_status.last().unwrap());
+    assert_eq!(latest.steps, logged.steps);
+}
