@@ -265,3 +265,17 @@ pub fn run_closed_loop(
     }
     freerotor::control::closed_loop::run_channels(sys, y0, &mut ch, opts).unwrap()
 }
+
+/// The `freerotor` binary built for these tests (the modules that run it need feature `cli`).
+#[cfg(feature = "cli")]
+pub fn freerotor_bin() -> &'static str {
+    env!("CARGO_BIN_EXE_freerotor")
+}
+
+/// An empty folder under the system's temporary folder, unique to this test process and `name`.
+pub fn fresh_temp_dir(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("freerotor-{}-{}", name, std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}

@@ -1,18 +1,9 @@
 //! Bad studies: `freerotor report` exits 2, names the field and line, leaves no output.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 
-fn bin() -> &'static str {
-    env!("CARGO_BIN_EXE_freerotor")
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("freerotor-{}-{}", name, std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
+use crate::common::{freerotor_bin as bin, fresh_temp_dir as tmp};
 
 /// Runs `freerotor report` on a bad study; the error must exit 2 without a panic, contain every
 /// needle, name the line of `line_of` when given, and leave no output behind.

@@ -6,16 +6,7 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-fn bin() -> &'static str {
-    env!("CARGO_BIN_EXE_freerotor")
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("freerotor-{}-{}", name, std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
+use crate::common::{freerotor_bin as bin, fresh_temp_dir as tmp};
 
 /// A study big enough to interrupt: 36 points of case 2 at 1500 speeds.
 fn big_study(dir: &Path) -> PathBuf {
