@@ -32,8 +32,8 @@ impl Controller for RateDamper {
     fn delay_samples(&self) -> usize {
         0
     }
-    fn carrier(&self) -> usize {
-        self.carrier.index()
+    fn carrier(&self) -> BodyId {
+        self.carrier
     }
     fn sensor_points(&self) -> Vec<SensorPoint> {
         Vec::new()

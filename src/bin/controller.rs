@@ -188,7 +188,7 @@ fn run() -> Result<()> {
             fill_kinematics(&sys, &y, &mut kin);
             let t = stamp.secs_f64();
             for (c, out, topic) in run.iter_mut() {
-                let carrier = c.controller.carrier();
+                let carrier = c.controller.carrier().index();
                 let meas = c.sensor.sample(t, &y[6 * carrier..6 * carrier + 6], &kin);
                 c.controller.step(t, meas);
                 let cmd = c.controller.command().to_vec();

@@ -521,10 +521,10 @@ fn closed(
         sys,
         &closed,
         Some(&open),
-        (spec.carrier, other),
+        (spec.carrier.index(), other.index()),
     )?;
     let amp = |r: &ClosedLoopResult| {
-        let a = relative_lateral_amplitude(sys, &r.traj, spec.carrier, other);
+        let a = relative_lateral_amplitude(sys, &r.traj, spec.carrier.index(), other.index());
         (
             a.first().copied().unwrap_or(0.0),
             a.last().copied().unwrap_or(0.0),

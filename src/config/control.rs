@@ -3,18 +3,20 @@
 //! error names the key, the line and the allowed range (as [`crate::config`] does). Keys, units
 //! and ranges are documented in `docs/control.md`.
 
-use crate::config::{ConfigError, Ctx};
+use crate::config::sweep::leaves;
+use crate::config::{ConfigError, Ctx, Triple};
 use crate::control::attitude::AttitudeSpec;
 use crate::control::damper::{ActuatorSpec, DamperSpec};
 use crate::control::sensor::NoiseSpec;
 pub use crate::control::ControlSpec;
+use crate::model::body::BodyId;
 use crate::model::system::System;
 use nalgebra::Vector3;
 use serde::Deserialize;
 use toml::Spanned;
 
 /// `[control]`.
-#[derive(Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RawControl {
     /// Body carrying the sensors and actuators.
@@ -31,7 +33,7 @@ pub struct RawControl {
 }
 
 /// `[control.sensor]`.
-#[derive(Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RawSensor {
     /// Noise seed.
@@ -47,7 +49,7 @@ pub struct RawSensor {
 }
 
 /// `[control.attitude]`.
-#[derive(Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RawAttitude {
     /// Hz.
@@ -55,7 +57,7 @@ pub struct RawAttitude {
     /// Samples.
     pub delay_samples: Option<Spanned<i64>>,
     /// Commanded spin-axis direction (inertial).
-    pub direction: Option<Spanned<[f64; 3]>>,
+    pub direction: Option<Spanned<Triple>>,
     /// N m.
     pub kp_n_m: Spanned<f64>,
     /// N m s/rad.
@@ -65,7 +67,7 @@ pub struct RawAttitude {
 }
 
 /// `[[control.damper]]`.
-#[derive(Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RawDamper {
     /// Name.
@@ -85,7 +87,7 @@ pub struct RawDamper {
     /// Dimensionless.
     pub sigma: Option<Spanned<f64>>,
     /// Per carrier axis.
-    pub weights: Option<Spanned<[f64; 3]>>,
+    pub weights: Option<Spanned<Triple>>,
     /// N.
     pub f_total_n: Option<Spanned<f64>>,
     /// Iterations.
@@ -100,15 +102,15 @@ pub struct RawDamper {
 }
 
 /// `[[control.damper.actuator]]`.
-#[derive(Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RawActuator {
     /// Name.
     pub name: Option<Spanned<String>>,
     /// m, body coordinates on both bodies.
-    pub point_m: Spanned<[f64; 3]>,
+    pub point_m: Spanned<Triple>,
     /// Carrier axes.
-    pub direction: Spanned<[f64; 3]>,
+    pub direction: Spanned<Triple>,
     /// N.
     pub min_n: Option<Spanned<f64>>,
     /// N.
@@ -116,6 +118,12 @@ pub struct RawActuator {
     /// N/s.
     pub slew_n_s: Option<Spanned<f64>>,
 }
+
+leaves!(RawControl: sensor, attitude, damper);
+leaves!(RawSensor: seed, noise_attitude_rad, noise_rate_rad_s, noise_displacement_m, noise_velocity_m_s);
+leaves!(RawAttitude: rate_hz, delay_samples, direction, kp_n_m, kd_n_m_s, max_torque_n_m);
+leaves!(RawDamper: rate_hz, delay_samples, c_nr_n_s_m, cancel_rotating_n_s_m, rho, sigma, weights, f_total_n, qp_max_iter, actuator);
+leaves!(RawActuator: point_m, direction, min_n, max_n, slew_n_s);
 
 fn arr_str(a: &[f64; 3]) -> String {
     format!("[{}, {}, {}]", a[0], a[1], a[2])
@@ -146,8 +154,8 @@ fn delay(ctx: &Ctx, key: &str, v: &Option<Spanned<i64>>) -> Result<usize, Config
     }
 }
 
-fn unit(ctx: &Ctx, key: &str, v: &Spanned<[f64; 3]>) -> Result<Vector3<f64>, ConfigError> {
-    let a = v.get_ref();
+fn unit(ctx: &Ctx, key: &str, v: &Spanned<Triple>) -> Result<Vector3<f64>, ConfigError> {
+    let a = &v.get_ref().values();
     let d = Vector3::new(a[0], a[1], a[2]);
     let n = d.norm();
     if !n.is_finite() || n == 0.0 {
@@ -162,8 +170,8 @@ fn unit(ctx: &Ctx, key: &str, v: &Spanned<[f64; 3]>) -> Result<Vector3<f64>, Con
     Ok(d / n)
 }
 
-fn body(ctx: &Ctx, key: &str, v: &Spanned<String>, sys: &System) -> Result<usize, ConfigError> {
-    sys.body_index(v.get_ref()).ok_or_else(|| {
+fn body(ctx: &Ctx, key: &str, v: &Spanned<String>, sys: &System) -> Result<BodyId, ConfigError> {
+    sys.body_id(v.get_ref()).ok_or_else(|| {
         let names: Vec<String> = sys.bodies.iter().map(|b| format!("`{}`", b.name)).collect();
         ctx.invalid(
             key,
@@ -247,7 +255,7 @@ pub fn validate(ctx: &Ctx, raw: RawControl, sys: &System) -> Result<ControlSpec,
         let weights = match &d.weights {
             None => [1.0; 3],
             Some(w) => {
-                let a = *w.get_ref();
+                let a = w.get_ref().values();
                 if a.iter().any(|x| !x.is_finite() || *x <= 0.0) {
                     return Err(ctx.invalid_at(
                         &k("weights"),
@@ -284,7 +292,7 @@ pub fn validate(ctx: &Ctx, raw: RawControl, sys: &System) -> Result<ControlSpec,
         for (j, a) in d.actuator.iter().enumerate() {
             let a = a.get_ref();
             let ka = |s: &str| format!("control.damper[{i}].actuator[{j}].{s}");
-            let p = *a.point_m.get_ref();
+            let p = a.point_m.get_ref().values();
             if p.iter().any(|x| !x.is_finite()) {
                 return Err(ctx.invalid_at(
                     &ka("point_m"),

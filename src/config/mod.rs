@@ -6,6 +6,7 @@
 
 pub mod control;
 pub mod study;
+pub mod sweep;
 
 pub use crate::control::ControlSpec;
 
@@ -19,6 +20,7 @@ use nalgebra::Vector3;
 use serde::de::{Deserializer, MapAccess, Visitor};
 use serde::Deserialize;
 use std::path::Path;
+use sweep::{leaves, Leaves};
 use thiserror::Error;
 use toml::Spanned;
 
@@ -73,8 +75,47 @@ pub struct Invalid {
     pub allowed: String,
 }
 
+/// Three numbers `[x, y, z]` as written, each with its place in the file; an array of any
+/// other length is refused when the file is read, with its line.
+#[derive(Clone, Debug)]
+pub struct Triple(pub [Spanned<f64>; 3]);
+
+impl Triple {
+    /// The three numbers.
+    pub fn values(&self) -> [f64; 3] {
+        [
+            *self.0[0].get_ref(),
+            *self.0[1].get_ref(),
+            *self.0[2].get_ref(),
+        ]
+    }
+}
+
+impl std::ops::Deref for Triple {
+    type Target = [Spanned<f64>; 3];
+    fn deref(&self) -> &Self::Target {
+        &self.0
+    }
+}
+
+impl<'de> Deserialize<'de> for Triple {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let v: Vec<Spanned<f64>> = Vec::deserialize(d)?;
+        let n = v.len();
+        <[Spanned<f64>; 3]>::try_from(v)
+            .map(Triple)
+            .map_err(|_| serde::de::Error::invalid_length(n, &"exactly three numbers [x, y, z]"))
+    }
+}
+
+impl sweep::Leaves for Triple {
+    fn leaves<'a>(&'a mut self, out: &mut Vec<sweep::Leaf<'a>>) {
+        self.0.leaves(out);
+    }
+}
+
 /// Raw mirror of a configuration file.
-#[derive(Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RawConfig {
     /// Free-text title.
@@ -102,7 +143,7 @@ pub struct RawConfig {
 }
 
 /// `[fixed_rotor]`.
-#[derive(Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RawFixedRotor {
     /// kg
@@ -125,7 +166,7 @@ pub struct RawFixedRotor {
 
 /// `[[body]]`: one rigid body, given either by `jt_kg_m2` + `jp_kg_m2` (axisymmetric) or by
 /// `inertia_kg_m2 = [jx, jy, jz]` (principal moments about the body axes).
-#[derive(Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RawBody {
     /// Unique name (used by anchors, frames, `[initial.<name>]` and output columns).
@@ -137,14 +178,14 @@ pub struct RawBody {
     /// Polar moment, kg m².
     pub jp_kg_m2: Option<Spanned<f64>>,
     /// Principal moments `[Jx, Jy, Jz]`, kg m².
-    pub inertia_kg_m2: Option<Spanned<[Spanned<f64>; 3]>>,
+    pub inertia_kg_m2: Option<Spanned<Triple>>,
     /// Rest position of the centre of mass `[x, y, z]`, m, inertial (default the origin).
-    pub position_m: Option<[Spanned<f64>; 3]>,
+    pub position_m: Option<Triple>,
 }
 
 /// `[chain]`: `n_segments` equal rigid segments along the spin axis `z`, joined by Figure 3
 /// joints, with an optional carrier below segment 1.
-#[derive(Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RawChain {
     /// Number of segments, 1 ..= 10000.
@@ -167,7 +208,7 @@ pub struct RawChain {
 }
 
 /// `[chain.joint]` (and `[chain.carrier.joint]`): the Figure 3 layout at an interface.
-#[derive(Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RawJoint {
     /// Stiffness of each of the two axial-position springs (interface ± a along z), N/m.
@@ -187,7 +228,7 @@ pub struct RawJoint {
 }
 
 /// `[chain.carrier]`.
-#[derive(Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RawCarrier {
     /// Body name (default `"carrier"`).
@@ -206,7 +247,7 @@ pub struct RawCarrier {
 
 /// One end of an element: `{ body = "name", point_m = [x, y, z] }` (body coordinates) or
 /// `{ ground = true, point_m = [x, y, z] }` (inertial coordinates).
-#[derive(Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RawAnchor {
     /// The body the point belongs to.
@@ -214,11 +255,11 @@ pub struct RawAnchor {
     /// `true` for a point fixed in the inertial frame.
     pub ground: Option<Spanned<bool>>,
     /// m
-    pub point_m: [Spanned<f64>; 3],
+    pub point_m: Triple,
 }
 
 /// `[[spring]]`.
-#[derive(Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RawSpring {
     /// Element name (default `spring<i>`).
@@ -232,7 +273,7 @@ pub struct RawSpring {
 }
 
 /// `[[damper]]`.
-#[derive(Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RawDamper {
     /// Element name (default `damper<i>`).
@@ -249,7 +290,7 @@ pub struct RawDamper {
 }
 
 /// `[initial.<body>]`: initial coordinates and rates of one body (SI: m, rad, m/s, rad/s).
-#[derive(Debug, Default, Deserialize)]
+#[derive(Clone, Debug, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 #[allow(non_snake_case)]
 pub struct RawBodyInitial {
@@ -303,7 +344,7 @@ impl RawBodyInitial {
 
 /// `[initial]`: the fixed rotor's `speed_rad_s` / `speed_rpm` / `start`, or one
 /// `[initial.<body>]` table per body of a general system.
-#[derive(Debug, Default)]
+#[derive(Clone, Debug, Default)]
 pub struct RawInitial {
     /// Initial spin speed, rad/s.
     pub speed_rad_s: Option<Spanned<f64>>,
@@ -353,7 +394,7 @@ impl<'de> Deserialize<'de> for RawInitial {
 }
 
 /// `[simulation]`.
-#[derive(Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RawSimulation {
     /// s
@@ -368,6 +409,30 @@ pub struct RawSimulation {
     pub phi_y_limit_deg: Option<Spanned<f64>>,
     /// closed loop: the rates' absolute tolerance is `atol` times this, 1/s
     pub rate_atol_scale_1_s: Option<Spanned<f64>>,
+}
+
+leaves!(RawConfig: fixed_rotor, body, spring, damper, chain, initial, simulation, control);
+leaves!(RawFixedRotor: mass_kg, jt_kg_m2, jp_kg_m2, a_m, b_m, stiffness_n_m, damping_n_s_m, eccentricity_m);
+leaves!(RawBody: mass_kg, jt_kg_m2, jp_kg_m2, inertia_kg_m2, position_m);
+leaves!(RawChain: n_segments, length_m, total_mass_kg, total_jp_kg_m2, total_jt_kg_m2, joint, carrier);
+leaves!(RawJoint: k_n_m, kt_n_m, a_m, b_m, c_n_s_m, ct_n_s_m);
+leaves!(RawCarrier: mass_kg, jt_kg_m2, jp_kg_m2, half_length_m, joint);
+leaves!(RawAnchor: point_m);
+leaves!(RawSpring: a, b, stiffness_n_m);
+leaves!(RawDamper: a, b, damping_n_s_m);
+leaves!(RawBodyInitial: X, Y, Z, phi_x, phi_y, theta, X_dot, Y_dot, Z_dot, phi_x_dot, phi_y_dot, theta_dot, theta_dot_rpm);
+leaves!(RawSimulation: duration_s, sample_dt_s, rtol, atol, phi_y_limit_deg, rate_atol_scale_1_s);
+
+impl Leaves for RawInitial {
+    fn leaves<'a>(&'a mut self, out: &mut Vec<sweep::Leaf<'a>>) {
+        self.speed_rad_s.leaves(out);
+        self.speed_rpm.leaves(out);
+        self.theta_dot.leaves(out);
+        self.theta_dot_rpm.leaves(out);
+        for (_, b) in &mut self.bodies {
+            b.leaves(out);
+        }
+    }
 }
 
 /// How a fixed-rotor run starts.
@@ -534,12 +599,20 @@ pub fn load(path: &Path) -> Result<Config, ConfigError> {
 
 /// Parses and validates configuration text (`path` is used in messages).
 pub fn parse(path: &str, src: &str) -> Result<Config, ConfigError> {
-    let raw: RawConfig = toml::from_str(src).map_err(|e| ConfigError::Parse {
+    validate_raw(path, src, parse_raw(path, src)?)
+}
+
+/// Reads the raw mirror of a configuration (TOML syntax and shape only).
+pub(crate) fn parse_raw(path: &str, src: &str) -> Result<RawConfig, ConfigError> {
+    toml::from_str(src).map_err(|e| ConfigError::Parse {
         path: path.into(),
         message: e.to_string().trim_end().to_string(),
-    })?;
-    let ctx = Ctx { path, src };
-    validate(&ctx, raw)
+    })
+}
+
+/// Validates a raw mirror read from `src` (whose spans locate its errors in `path`).
+pub(crate) fn validate_raw(path: &str, src: &str, raw: RawConfig) -> Result<Config, ConfigError> {
+    validate(&Ctx { path, src }, raw)
 }
 
 fn validate(ctx: &Ctx, raw: RawConfig) -> Result<Config, ConfigError> {

@@ -2,7 +2,7 @@
 //! (errors name the key, the line and the allowed range) and the [`Study`] it gives, whose grid
 //! points are the base configuration with the swept fields set.
 
-use crate::config::{self, ConfigError};
+use crate::config::{self, sweep, ConfigError, RawConfig};
 use crate::model::system::System;
 use crate::study::{
     fnv, grid, io_error as io, PointBuilder, Points, Requirements, Study, StudyError, Sweep,
@@ -121,14 +121,15 @@ pub fn parse(path: &Path, src: &str) -> Result<Study, StudyError> {
             "a configuration file, relative to the study file",
         )
     })?;
-    // the base itself must be a valid system of bodies
-    let cfg = config::parse(&base_path.display().to_string(), &base_text).map_err(|e| {
-        StudyError::Point {
-            index: 0,
-            params: "base".into(),
-            source: Box::new(e),
-        }
-    })?;
+    // the base is read once; it must itself be a valid system of bodies
+    let base_name = base_path.display().to_string();
+    let as_base = |e| StudyError::Point {
+        index: 0,
+        params: "base".into(),
+        source: Box::new(e),
+    };
+    let base_raw = config::parse_raw(&base_name, &base_text).map_err(as_base)?;
+    let cfg = config::validate_raw(&base_name, &base_text, base_raw.clone()).map_err(as_base)?;
     if cfg.system.is_none() {
         return Err(ctx.bad(
             "base",
@@ -215,11 +216,12 @@ pub fn parse(path: &Path, src: &str) -> Result<Study, StudyError> {
             o
         }
     };
-    let base_value: toml::Table = toml::from_str(&base_text).map_err(|e| StudyError::Parse {
-        path: base_path.display().to_string(),
-        message: e.to_string(),
+    let doc = toml_edit::ImDocument::parse(base_text.as_str()).map_err(|e| StudyError::Parse {
+        path: base_name.clone(),
+        message: e.to_string().trim_end().to_string(),
     })?;
     let mut sweeps = Vec::new();
+    let mut places = Vec::new();
     for (i, sw) in raw.sweep.iter().enumerate() {
         let key = format!("sweep[{i}]");
         let values = match (&sw.values, &sw.from, &sw.to, &sw.points) {
@@ -280,9 +282,8 @@ pub fn parse(path: &Path, src: &str) -> Result<Study, StudyError> {
             }
         };
         // the path must name at least one numeric field of the base
-        let mut probe = base_value.clone();
-        let hits = set_path(&mut probe, sw.path.get_ref(), values[0]);
-        if hits == 0 {
+        let spans = sweep::resolve(&doc, sw.path.get_ref());
+        if spans.is_empty() {
             return Err(ctx.bad(
                 &format!("{key}.path"),
                 &sw.path,
@@ -290,6 +291,29 @@ pub fn parse(path: &Path, src: &str) -> Result<Study, StudyError> {
                 "a dotted path such as spring[*].stiffness_n_m, body[=body1].mass_kg, damper[2].damping_n_s_m",
             ));
         }
+        // and every value must fit the field (whole numbers for counts, delays and seeds)
+        for &v in &values {
+            sweep::set_at(&mut base_raw.clone(), &spans, v).map_err(|reason| {
+                let at = sw
+                    .values
+                    .as_ref()
+                    .map(|x| x.span())
+                    .unwrap_or(sw.path.span());
+                StudyError::Invalid {
+                    path: p.clone(),
+                    line: ctx.line(at.start),
+                    key: format!("{key}.values"),
+                    reason,
+                    allowed: format!("values that `{}` can take", sw.path.get_ref()),
+                }
+            })?;
+        }
+        places.push(SweepPlaces {
+            key: key.clone(),
+            study_line: ctx.line(sw.path.span().start),
+            base_lines: spans.iter().map(|r| line_of(&base_text, r.start)).collect(),
+            spans,
+        });
         sweeps.push(Sweep {
             path: sw.path.get_ref().clone(),
             values,
@@ -335,7 +359,7 @@ pub fn parse(path: &Path, src: &str) -> Result<Study, StudyError> {
         )
         .as_bytes())
     );
-    let build = grid_builder(base_path.display().to_string(), base_value);
+    let build = grid_builder(p.clone(), base_name, base_text, base_raw, places);
     let study = Study {
         title: raw.title.unwrap_or_else(|| p.clone()),
         points: Points::Grid(build),
@@ -351,81 +375,91 @@ pub fn parse(path: &Path, src: &str) -> Result<Study, StudyError> {
     Ok(study)
 }
 
-/// Sets every numeric field the path addresses to `v`; returns how many were set.
-/// Path segments are separated by `.`; `name[i]` picks element `i` of an array of tables,
-/// `name[*]` all of them, `name[=label]` the one whose `name` key is `label`.
-pub fn set_path(t: &mut toml::Table, path: &str, v: f64) -> usize {
-    let segs: Vec<&str> = path.split('.').collect();
-    set_rec(t, &segs, v)
+fn line_of(src: &str, off: usize) -> usize {
+    src[..off.min(src.len())]
+        .bytes()
+        .filter(|&b| b == b'\n')
+        .count()
+        + 1
 }
 
-fn set_rec(t: &mut toml::Table, segs: &[&str], v: f64) -> usize {
-    let Some((first, rest)) = segs.split_first() else {
-        return 0;
-    };
-    let (name, sel) = match first.find('[') {
-        Some(i) if first.ends_with(']') => (&first[..i], Some(&first[i + 1..first.len() - 1])),
-        _ => (*first, None),
-    };
-    let Some(val) = t.get_mut(name) else {
-        return 0;
-    };
-    match (val, sel) {
-        (toml::Value::Array(items), Some(sel)) => {
-            let mut n = 0;
-            for (i, it) in items.iter_mut().enumerate() {
-                let pick = match sel {
-                    "*" => true,
-                    s if s.starts_with('=') => {
-                        it.get("name").and_then(|x| x.as_str()) == Some(&s[1..])
-                    }
-                    s => s.parse::<usize>().ok() == Some(i),
-                };
-                if !pick {
-                    continue;
-                }
-                match it {
-                    toml::Value::Table(tt) if !rest.is_empty() => n += set_rec(tt, rest, v),
-                    x @ (toml::Value::Float(_) | toml::Value::Integer(_)) if rest.is_empty() => {
-                        *x = toml::Value::Float(v);
-                        n += 1;
-                    }
-                    _ => {}
-                }
-            }
-            n
-        }
-        (toml::Value::Table(tt), None) if !rest.is_empty() => set_rec(tt, rest, v),
-        (x @ (toml::Value::Float(_) | toml::Value::Integer(_)), None) if rest.is_empty() => {
-            *x = toml::Value::Float(v);
-            1
-        }
-        _ => 0,
-    }
+/// Where one sweep entry's numbers are written in the base file.
+struct SweepPlaces {
+    /// `sweep[i]`.
+    key: String,
+    /// The entry's line in the study file.
+    study_line: usize,
+    /// Byte ranges of the swept numbers in the base file.
+    spans: Vec<std::ops::Range<usize>>,
+    /// Their lines.
+    base_lines: Vec<usize>,
 }
 
-/// The builder of grid points: the base table with the swept fields set, validated as a
-/// configuration with its `[control]` section.
-fn grid_builder(base_path: String, base: toml::Table) -> PointBuilder {
+/// A study point whose swept values make the base configuration invalid: the study file and
+/// its sweep entries, then the base file's error at the line of the field.
+#[derive(Debug, thiserror::Error)]
+#[error("{entries}: {source}")]
+pub struct SweptPointError {
+    /// The sweep entries responsible, as `study.toml:12: sweep[0] `path` = value`.
+    pub entries: String,
+    /// The base configuration's error.
+    pub source: ConfigError,
+}
+
+/// The builder of grid points: the base's raw mirror, read once, with the swept numbers set in
+/// place and validated as the file is (with its `[control]` section).
+fn grid_builder(
+    study: String,
+    base_name: String,
+    base_text: String,
+    base: RawConfig,
+    places: Vec<SweepPlaces>,
+) -> PointBuilder {
     Arc::new(move |params: &[(String, f64)]| {
-        let mut t = base.clone();
-        for (p, v) in params {
-            set_path(&mut t, p, *v);
+        let mut raw = base.clone();
+        for ((path, v), pl) in params.iter().zip(&places) {
+            sweep::set_at(&mut raw, &pl.spans, *v).map_err(|reason| {
+                Box::new(SweptPointError {
+                    entries: format!("{study}:{}: {} `{path}` = {v}", pl.study_line, pl.key),
+                    source: ConfigError::Missing {
+                        path: base_name.clone(),
+                        key: path.clone(),
+                        hint: reason,
+                    },
+                })
+            })?;
         }
-        let s = toml::to_string(&t)
-            .map_err(|e| Box::new(e) as Box<dyn std::error::Error + Send + Sync>)?;
-        let label = format!(
-            "{base_path} with {}",
-            params
+        let wrap = |e: ConfigError| {
+            // name the sweep entry whose field the error is on, or all of them
+            let line = match &e {
+                ConfigError::Invalid(inv) => Some(inv.line),
+                _ => None,
+            };
+            let on: Vec<usize> = (0..places.len())
+                .filter(|&k| line.is_some_and(|l| places[k].base_lines.contains(&l)))
+                .collect();
+            let pick: Vec<usize> = if on.is_empty() {
+                (0..places.len()).collect()
+            } else {
+                on
+            };
+            let entries = pick
                 .iter()
-                .map(|(k, v)| format!("{k}={v}"))
+                .map(|&k| {
+                    let (path, v) = &params[k];
+                    format!(
+                        "{study}:{}: {} `{path}` = {v}",
+                        places[k].study_line, places[k].key
+                    )
+                })
                 .collect::<Vec<_>>()
-                .join(", ")
-        );
-        let cfg = config::parse(&label, &s).map_err(Box::new)?;
+                .join("; ");
+            Box::new(SweptPointError { entries, source: e })
+        };
+        let cfg = config::validate_raw(&base_name, &base_text, raw).map_err(wrap)?;
         let sys: System = cfg.system.ok_or_else(|| {
-            Box::new(ConfigError::Missing {
-                path: label.clone(),
+            wrap(ConfigError::Missing {
+                path: base_name.clone(),
                 key: "body".into(),
                 hint: "a study point needs a system of [[body]] tables".into(),
             })

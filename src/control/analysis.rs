@@ -148,7 +148,7 @@ pub fn linear_controllers(
                 "the attitude command must be the spin axis +Z of the reference state".into(),
             ));
         }
-        let c = a.carrier;
+        let c = a.carrier.index();
         let s = if omega < 0.0 { -1.0 } else { 1.0 };
         let mut f = DMatrix::zeros(3, 2 * nd);
         f[(0, 6 * c + 4)] = -a.kp_n_m * s;
@@ -188,8 +188,8 @@ pub fn linear_controllers(
         let ez = crate::model::scalar::skew(&Vector3::z()) * omega;
         let ezm = DMatrix::from_iterator(3, 3, ez.iter().copied());
         for (k, p) in pts.iter().enumerate() {
-            let (ja, va) = point_jacobians(nd, d.carrier, p, omega);
-            let (jb, vb) = point_jacobians(nd, d.other, p, omega);
+            let (ja, va) = point_jacobians(nd, d.carrier.index(), p, omega);
+            let (jb, vb) = point_jacobians(nd, d.other.index(), p, omega);
             let dj = &jb - &ja;
             let dv = &vb - &va;
             let dv_rot = &dv - &ezm * &dj;

@@ -17,7 +17,7 @@
 
 use super::sensor::{Measurement, SensorPoint};
 use super::{Controller, StepInfo};
-use crate::model::body::Kinematics;
+use crate::model::body::{BodyId, Kinematics};
 use crate::model::system::ExternalWrench;
 use nalgebra::Vector3;
 
@@ -25,7 +25,7 @@ use nalgebra::Vector3;
 #[derive(Clone, Debug, PartialEq)]
 pub struct AttitudeSpec {
     /// Carrier body.
-    pub carrier: usize,
+    pub carrier: BodyId,
     /// Commanded spin-axis direction, inertial, unit.
     pub direction: Vector3<f64>,
     /// Pointing gain `k_p`, N m (per unit of `|n − (n·b)b|`, ≈ per rad).
@@ -51,7 +51,7 @@ impl AttitudeSpec {
         rate_hz: f64,
     ) -> Self {
         Self {
-            carrier: carrier.index(),
+            carrier,
             direction: Vector3::z(),
             kp_n_m,
             kd_n_m_s,
@@ -129,7 +129,7 @@ impl Controller for AttitudeController {
     fn delay_samples(&self) -> usize {
         self.spec.delay_samples
     }
-    fn carrier(&self) -> usize {
+    fn carrier(&self) -> BodyId {
         self.spec.carrier
     }
     fn sensor_points(&self) -> Vec<SensorPoint> {
@@ -160,7 +160,7 @@ impl Controller for AttitudeController {
             .collect()
     }
     fn apply(&self, _kin: &[Kinematics<f64>], ext: &mut [ExternalWrench]) {
-        ext[self.spec.carrier].torque_n_m += Vector3::from(self.torque);
+        ext[self.spec.carrier.index()].torque_n_m += Vector3::from(self.torque);
     }
     fn hold(&mut self, command: &[f64]) -> Result<(), String> {
         let t: [f64; 3] = command

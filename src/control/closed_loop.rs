@@ -301,7 +301,7 @@ pub fn run_channels(
         };
         return Ok(res);
     }
-    let mut st = Stepper::new(sys, y0, channels, opts.clone());
+    let mut st = Stepper::new(sys, y0, channels, opts.clone())?;
     loop {
         st.sample();
         if !st.advance()? {
@@ -343,15 +343,28 @@ pub struct Stepper<'s, 'c> {
 impl<'s, 'c> Stepper<'s, 'c> {
     /// A loop at `t = 0`, state `y0`, every channel stepping its own controller.
     ///
-    /// # Panics
-    /// If `channels` is empty (an open loop has no sample instants: use [`run_channels`]).
+    /// # Errors
+    /// [`ControlError::NoChannels`] if `channels` is empty (an open loop has no sample
+    /// instants: use [`run_channels`]), [`ControlError::BadRate`] if a controller's rate is not
+    /// positive and finite.
     pub fn new(
         sys: &'s System,
         y0: &[f64],
         channels: &'c mut [Channel],
         opts: LoopOptions,
-    ) -> Self {
-        assert!(!channels.is_empty(), "a stepper needs at least one channel");
+    ) -> Result<Self, ControlError> {
+        if channels.is_empty() {
+            return Err(ControlError::NoChannels);
+        }
+        for c in channels.iter() {
+            let r = c.controller.rate_hz();
+            if !(r.is_finite() && r > 0.0) {
+                return Err(ControlError::BadRate {
+                    name: c.controller.name().to_string(),
+                    rate_hz: r,
+                });
+            }
+        }
         let mut res = ClosedLoopResult::default();
         for c in channels.iter() {
             res.command_names.extend(c.controller.command_names());
@@ -375,7 +388,7 @@ impl<'s, 'c> Stepper<'s, 'c> {
             .collect();
         let tol = 1e-9 * periods.iter().cloned().fold(f64::INFINITY, f64::min);
         let n = channels.len();
-        Self {
+        Ok(Self {
             sys,
             channels,
             opts,
@@ -392,7 +405,7 @@ impl<'s, 'c> Stepper<'s, 'c> {
             logging: true,
             status_row: Vec::new(),
             solve_row: Vec::new(),
-        }
+        })
     }
 
     /// Whether every instant is kept in the result (on by default). Off, only the latest
@@ -469,7 +482,7 @@ impl<'s, 'c> Stepper<'s, 'c> {
                 continue;
             }
             let c = &mut self.channels[ci];
-            let carrier = c.controller.carrier();
+            let carrier = c.controller.carrier().index();
             let m = c
                 .sensor
                 .sample(self.t, &self.y[6 * carrier..6 * carrier + 6], &s.kin);

@@ -67,9 +67,9 @@ pub struct DamperSpec {
     /// Name used in outputs.
     pub name: String,
     /// The body carrying the actuators (their directions are fixed in its frame).
-    pub carrier: usize,
+    pub carrier: BodyId,
     /// The other body.
-    pub other: usize,
+    pub other: BodyId,
     /// The actuators.
     pub actuators: Vec<ActuatorSpec>,
     /// Synthesized non-rotating damping `c_nr`, N s/m.
@@ -137,8 +137,8 @@ impl DamperSpec {
     pub fn new(name: &str, carrier: BodyId, other: BodyId, c_nr_n_s_m: f64, rate_hz: f64) -> Self {
         Self {
             name: name.into(),
-            carrier: carrier.index(),
-            other: other.index(),
+            carrier,
+            other,
             actuators: Vec::new(),
             c_nr_n_s_m,
             cancel_rotating_n_s_m: 0.0,
@@ -857,7 +857,7 @@ impl Controller for ActiveDamper {
     fn delay_samples(&self) -> usize {
         self.spec.delay_samples
     }
-    fn carrier(&self) -> usize {
+    fn carrier(&self) -> BodyId {
         self.spec.carrier
     }
     fn sensor_points(&self) -> Vec<SensorPoint> {
@@ -889,7 +889,7 @@ impl Controller for ActiveDamper {
             .collect()
     }
     fn apply(&self, kin: &[Kinematics<f64>], ext: &mut [ExternalWrench]) {
-        let (ia, ib) = (self.spec.carrier, self.spec.other);
+        let (ia, ib) = (self.spec.carrier.index(), self.spec.other.index());
         let rt = kin[ia].r.transpose();
         for (k, p) in self.points.iter().enumerate() {
             let mut fb = Vector3::zeros();

@@ -3,6 +3,7 @@
 
 use super::sensor::SensorPoint;
 use super::{Controller, StepInfo};
+use crate::model::body::BodyId;
 use crate::model::body::Kinematics;
 use crate::model::system::ExternalWrench;
 use nalgebra::Vector3;
@@ -13,14 +14,14 @@ use nalgebra::Vector3;
 pub struct HeldWrench {
     name: String,
     rate_hz: f64,
-    carrier: usize,
+    carrier: BodyId,
     /// `[F_x, F_y, F_z, T_x, T_y, T_z]`, N and N m, inertial axes.
     wrench: [f64; 6],
 }
 
 impl HeldWrench {
     /// A zero wrench on body `carrier`, sampled at `rate_hz`.
-    pub fn new(name: &str, rate_hz: f64, carrier: usize) -> Self {
+    pub fn new(name: &str, rate_hz: f64, carrier: BodyId) -> Self {
         Self {
             name: name.to_string(),
             rate_hz,
@@ -40,7 +41,7 @@ impl Controller for HeldWrench {
     fn delay_samples(&self) -> usize {
         0
     }
-    fn carrier(&self) -> usize {
+    fn carrier(&self) -> BodyId {
         self.carrier
     }
     fn sensor_points(&self) -> Vec<SensorPoint> {
@@ -70,8 +71,8 @@ impl Controller for HeldWrench {
     }
     fn apply(&self, _kin: &[Kinematics<f64>], ext: &mut [ExternalWrench]) {
         let w = &self.wrench;
-        ext[self.carrier].force_n += Vector3::new(w[0], w[1], w[2]);
-        ext[self.carrier].torque_n_m += Vector3::new(w[3], w[4], w[5]);
+        ext[self.carrier.index()].force_n += Vector3::new(w[0], w[1], w[2]);
+        ext[self.carrier.index()].torque_n_m += Vector3::new(w[3], w[4], w[5]);
     }
     fn hold(&mut self, command: &[f64]) -> Result<(), String> {
         self.wrench = command

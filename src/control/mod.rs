@@ -33,6 +33,7 @@ pub mod rng;
 pub mod scenario;
 pub mod sensor;
 
+use crate::model::body::BodyId;
 use crate::model::body::Kinematics;
 use crate::model::system::ExternalWrench;
 pub use closed_loop::{run_closed_loop, ClosedLoopResult};
@@ -57,6 +58,17 @@ pub enum ControlError {
     /// The linear model of the plant failed.
     #[error(transparent)]
     Linear(#[from] crate::analysis::linear::LinearError),
+    /// A sampled loop was asked for without any controller (run the open loop instead).
+    #[error("a sampled loop needs at least one controller channel (an open loop has no sample instants)")]
+    NoChannels,
+    /// A controller rate is not a positive finite number.
+    #[error("controller `{name}`: rate {rate_hz} Hz is not a positive finite number")]
+    BadRate {
+        /// Controller name.
+        name: String,
+        /// Its rate, Hz.
+        rate_hz: f64,
+    },
     /// The integrator failed.
     #[error(transparent)]
     Integrate(#[from] crate::numerics::integrate::IntegrateError),
@@ -81,7 +93,7 @@ pub trait Controller {
     /// Delay of the measurement used at each step, in whole samples of this controller.
     fn delay_samples(&self) -> usize;
     /// The body whose attitude and rates the sensor reports (the carrier).
-    fn carrier(&self) -> usize;
+    fn carrier(&self) -> BodyId;
     /// Relative-motion points the sensor must measure.
     fn sensor_points(&self) -> Vec<SensorPoint>;
     /// Computes and holds a new command from a (delayed, noisy) measurement.
@@ -114,7 +126,7 @@ pub trait Controller {
 #[derive(Clone, Debug, PartialEq)]
 pub struct ControlSpec {
     /// Carrier body.
-    pub carrier: usize,
+    pub carrier: BodyId,
     /// Whether the loop is closed (`enabled`).
     pub enabled: bool,
     /// Sensor noise (each controller's channel gets its own stream from this seed).

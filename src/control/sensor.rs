@@ -25,7 +25,7 @@ use nalgebra::{Matrix3, Vector3};
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SensorPoint {
     /// The body measured against the carrier.
-    pub other: usize,
+    pub other: BodyId,
     /// Body coordinates of the point on both bodies, m.
     pub point_m: Vector3<f64>,
 }
@@ -75,11 +75,11 @@ pub fn measure_exact(
     t_s: f64,
     q_carrier: &[f64],
     kin: &[Kinematics<f64>],
-    carrier: usize,
+    carrier: BodyId,
     points: &[SensorPoint],
     out: &mut Measurement,
 ) {
-    let ka = &kin[carrier];
+    let ka = &kin[carrier.index()];
     out.t_s = t_s;
     out.attitude = ka.r;
     out.spin_angle_rad = q_carrier[5];
@@ -88,8 +88,8 @@ pub fn measure_exact(
     out.rel_disp_m.resize(points.len(), Vector3::zeros());
     out.rel_vel_m_s.resize(points.len(), Vector3::zeros());
     for (i, p) in points.iter().enumerate() {
-        let a = anchor_state(&Anchor::Body(BodyId::from_index(carrier), p.point_m), kin);
-        let b = anchor_state(&Anchor::Body(BodyId::from_index(p.other), p.point_m), kin);
+        let a = anchor_state(&Anchor::Body(carrier, p.point_m), kin);
+        let b = anchor_state(&Anchor::Body(p.other, p.point_m), kin);
         let r = ka.r * (b.pos - a.pos);
         out.rel_disp_m[i] = r;
         out.rel_vel_m_s[i] = ka.r * (b.vel - a.vel) - wb.cross(&r);
@@ -100,7 +100,7 @@ pub fn measure_exact(
 #[derive(Clone, Debug)]
 pub struct Sensor {
     /// The carrier body.
-    pub carrier: usize,
+    pub carrier: BodyId,
     /// Relative-motion points.
     pub points: Vec<SensorPoint>,
     /// Noise levels.
@@ -115,7 +115,7 @@ pub struct Sensor {
 impl Sensor {
     /// A sensor for `carrier` and `points`.
     pub fn new(
-        carrier: usize,
+        carrier: BodyId,
         points: Vec<SensorPoint>,
         noise: NoiseSpec,
         delay_samples: usize,

@@ -679,7 +679,7 @@ pub fn plant_channels(
     use crate::control::closed_loop::{channels, Channel};
     use crate::control::external::HeldWrench;
     use crate::control::sensor::Sensor;
-    let held = |carrier: usize| {
+    let held = |carrier: crate::model::body::BodyId| {
         let c = HeldWrench::new("wrench", plan.rate_hz, carrier);
         Channel {
             sensor: Sensor::new(carrier, Vec::new(), Default::default(), 0),
@@ -688,7 +688,10 @@ pub fn plant_channels(
     };
     let Some(spec) = spec else {
         let ext = plan.external.iter().any(|e| e == "attitude");
-        return Ok((vec![held(0)], vec![ext]));
+        return Ok((
+            vec![held(crate::model::body::BodyId::from_index(0))],
+            vec![ext],
+        ));
     };
     let mut spec = spec.clone();
     for d in spec.dampers.iter_mut() {

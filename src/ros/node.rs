@@ -362,7 +362,7 @@ pub fn run_plant(
     }
     let carrier = channels
         .first()
-        .map(|c| c.controller.carrier())
+        .map(|c| c.controller.carrier().index())
         .unwrap_or(0);
     let carrier_frame = super::token_of(&sys.bodies[carrier].name);
     // discovery: every command input has a publisher and the state a subscriber
@@ -509,7 +509,7 @@ fn step_loop(c: StepCtx) -> Result<(Summary, crate::control::ClosedLoopResult), 
     if let Some(prio) = rt_priority {
         set_realtime(prio)?;
     }
-    let mut st = Stepper::new(sys, y0, channels, opts.clone());
+    let mut st = Stepper::new(sys, y0, channels, opts.clone())?;
     for (i, e) in external.iter().enumerate() {
         st.set_external(i, *e);
     }

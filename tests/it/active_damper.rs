@@ -6,6 +6,7 @@
 use freerotor::control::damper::{ActiveDamper, ActuatorSpec, DamperSpec, QpStatus};
 use freerotor::control::sensor::{measure_exact, Measurement};
 use freerotor::control::Controller;
+use freerotor::model::body::BodyId;
 use nalgebra::{DVector, Vector3};
 use rand::{Rng, SeedableRng};
 
@@ -28,6 +29,9 @@ fn random_state(rng: &mut impl Rng) -> Vec<f64> {
     y
 }
 
+/// The carrier of the dampers of these tests.
+const CARRIER: BodyId = BodyId::from_index(0);
+
 /// Unlimited actuators, ρ = σ = 0: the QP force equals the analytic non-rotating
 /// damping force, computed here directly from the point velocities, at random states.
 #[test]
@@ -41,7 +45,7 @@ fn qp_force_equals_analytic_nonrotating_force() {
     for _ in 0..50 {
         let y = random_state(&mut rng);
         let kin = kin_of(&y, 2);
-        measure_exact(0.0, &y[..6], &kin, 0, &d.sensor_points(), &mut m);
+        measure_exact(0.0, &y[..6], &kin, CARRIER, &d.sensor_points(), &mut m);
         let info = d.step(0.0, &m);
         assert_eq!(info.qp.unwrap().status, QpStatus::Solved);
         let f = d.force();
@@ -72,7 +76,7 @@ fn qp_lateral_layout_gives_projected_force() {
     for _ in 0..20 {
         let y = random_state(&mut rng);
         let kin = kin_of(&y, 2);
-        measure_exact(0.0, &y[..6], &kin, 0, &d.sensor_points(), &mut m);
+        measure_exact(0.0, &y[..6], &kin, CARRIER, &d.sensor_points(), &mut m);
         d.step(0.0, &m);
         let f = d.force();
         let want = kin[0].r * (-(kin[1].vel - kin[0].vel) * 300.0);

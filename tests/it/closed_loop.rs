@@ -275,7 +275,8 @@ fn a_run_without_a_log_keeps_the_latest_instant_of_the_logged_run() {
     let run = |logging: bool| {
         let mut ch = freerotor::control::closed_loop::channels(&spec).unwrap();
         let mut st =
-            freerotor::control::closed_loop::Stepper::new(&sys, &y0, &mut ch, opts.clone());
+            freerotor::control::closed_loop::Stepper::new(&sys, &y0, &mut ch, opts.clone())
+                .unwrap();
         st.set_logging(logging);
         loop {
             st.sample();

@@ -147,9 +147,9 @@ fn linear_controller_maps_match_nonlinear_laws() {
     let eval = |y: &[f64]| -> Vec<f64> {
         let kin = kin_of(y, 2);
         let mut m = Measurement::default();
-        measure_exact(0.0, &y[..6], &kin, 0, &[], &mut m);
+        measure_exact(0.0, &y[..6], &kin, BodyId::from_index(0), &[], &mut m);
         let tau = att.law(&m);
-        measure_exact(0.0, &y[..6], &kin, 0, &pts, &mut m);
+        measure_exact(0.0, &y[..6], &kin, BodyId::from_index(0), &pts, &mut m);
         let mut f = DVector::zeros(3 * pts.len());
         d.target(&m, &mut f);
         // carrier axes → inertial

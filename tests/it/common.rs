@@ -6,6 +6,7 @@
 
 use freerotor::config::control::ControlSpec;
 use freerotor::control::damper::{ActuatorSpec, DamperSpec};
+use freerotor::model::body::BodyId;
 use freerotor::model::body::{Kinematics, RigidBody};
 use freerotor::model::element::{Anchor, Damper, DampingFrame, Spring};
 use freerotor::model::system::System;
@@ -200,8 +201,8 @@ pub fn ideal_damper(points: &[[f64; 3]], c_nr: f64) -> DamperSpec {
     }
     DamperSpec {
         name: "ideal".into(),
-        carrier: 0,
-        other: 1,
+        carrier: BodyId::from_index(0),
+        other: BodyId::from_index(1),
         actuators: acts,
         c_nr_n_s_m: c_nr,
         cancel_rotating_n_s_m: 0.0,
@@ -220,7 +221,7 @@ pub fn ideal_damper(points: &[[f64; 3]], c_nr: f64) -> DamperSpec {
 /// A control specification of `dampers` on carrier body 0, without attitude control or noise.
 pub fn spec_of(dampers: Vec<DamperSpec>) -> ControlSpec {
     ControlSpec {
-        carrier: 0,
+        carrier: BodyId::from_index(0),
         enabled: true,
         noise: Default::default(),
         attitude: None,

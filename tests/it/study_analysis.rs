@@ -100,3 +100,18 @@ fn study_with_controllers_reports_open_and_closed_loop_side_by_side() {
         [false, false, true]
     );
 }
+
+#[test]
+fn sweep_of_a_counted_field_builds_each_chain() {
+    // the number of boom segments swept (the base names segment 50 in [initial]): each point's
+    // system has that many segments and the hub
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("config");
+    let src = "base = \"spacecraft_boom.toml\"\n[speed]\nfrom_rad_s = 0.0\nto_rad_s = 10.0\n\
+               points = 3\n[[sweep]]\npath = \"chain.n_segments\"\nvalues = [50, 60]\n";
+    let st = freerotor::config::study::parse(&dir.join("n.study.toml"), src).unwrap();
+    assert_eq!(st.n_points(), 2);
+    let n: Vec<usize> = (0..2)
+        .map(|i| st.system_and_control(i).unwrap().0.bodies.len())
+        .collect();
+    assert_eq!(n, vec![51, 61]);
+}
