@@ -1,10 +1,11 @@
 //! `freerotor modes`: natural frequencies, whirl speeds and critical speeds of a fixed rotor or
 //! a system of bodies, in one JSON shape for both.
 
-use crate::common::{print_csv, Format};
-use anyhow::{bail, Result};
+use crate::common::{ensure_finite, in_range, print_csv, Format, MemoryLimit};
+use anyhow::{bail, Context, Result};
 use clap::Args;
 use freerotor::analysis::linear;
+use freerotor::config::ranges::{show, Quantity};
 use freerotor::config::{self, Config};
 use freerotor::model::system::System;
 use freerotor::model::units::{rad_s_to_rpm, rpm_to_rad_s};
@@ -46,6 +47,8 @@ pub struct ModesArgs {
     /// Output format
     #[arg(long, value_enum, default_value_t = Format::Text)]
     format: Format,
+    #[command(flatten)]
+    limit: MemoryLimit,
 }
 
 /// A frequency or speed of one kind.
@@ -87,17 +90,28 @@ struct ModesJson {
 /// Runs `freerotor modes`.
 pub fn run(a: ModesArgs) -> Result<i32> {
     let cfg = config::load(&a.config)?;
-    let mut w: Vec<f64> = a.speeds;
-    w.extend(a.speeds_rpm.iter().map(|r| rpm_to_rad_s(*r)));
-    for s in &w {
-        if !s.is_finite() {
-            bail!("--speed {s}: not a finite number (allowed: finite spin speeds)");
+    let budget = a.limit.budget()?;
+    let mut w: Vec<f64> = Vec::new();
+    for s in &a.speeds {
+        w.push(in_range("--speed", *s, Quantity::AngularRate)?);
+    }
+    for r in &a.speeds_rpm {
+        if !Quantity::AngularRate.range().contains(rpm_to_rad_s(*r)) {
+            let max = rad_s_to_rpm(Quantity::AngularRate.range().max);
+            bail!(
+                "--speed-rpm {}: out of range (allowed: -{max:e} ..= {max:e} rpm)",
+                show(*r)
+            );
         }
+        w.push(rpm_to_rad_s(*r));
     }
     if let Some(sys) = &cfg.system {
-        bodies(sys, &w, a.format)?;
+        budget.check_dense(sys.state_len(), &format!("{} bodies", sys.n_bodies()))?;
+        bodies(sys, &w, a.format)
+            .with_context(|| format!("{}: the modes of its system", a.config.display()))?;
     } else {
-        fixed(&cfg, &w, a.format)?;
+        fixed(&cfg, &w, a.format)
+            .with_context(|| format!("{}: the modes of its rotor", a.config.display()))?;
     }
     Ok(0)
 }
@@ -133,9 +147,16 @@ fn fixed_modes(r: &FixedRotor, w: f64) -> Vec<ModeJson> {
         .collect();
     let wn = (2.0 * r.stiffness_n_m / r.mass_kg).sqrt();
     let zeta = 2.0 * r.damping_n_s_m / (2.0 * r.mass_kg * wn);
+    // underdamped: ω_n √(1 − ζ²) ± i ζ ω_n; overdamped: no frequency, the slower of the two
+    // real decay rates ω_n (ζ − √(ζ² − 1)), written as ω_n / (ζ + √(ζ² − 1)) to keep its digits
+    let (frequency_rad_s, decay_rate_1_s) = if zeta < 1.0 {
+        (wn * (1.0 - zeta * zeta).sqrt(), zeta * wn)
+    } else {
+        (0.0, wn / (zeta + (zeta * zeta - 1.0).sqrt()))
+    };
     out.push(ModeJson {
-        frequency_rad_s: wn * (1.0 - zeta * zeta).sqrt(),
-        decay_rate_1_s: zeta * wn,
+        frequency_rad_s,
+        decay_rate_1_s,
         damping_ratio: zeta,
         kind: "axial",
         direction: "none",
@@ -152,6 +173,25 @@ fn fixed(cfg: &Config, speeds: &[f64], format: Format) -> Result<()> {
     let crit = r.critical_speeds();
     let def = FIXED_DEFINITION;
     let sets: Vec<(f64, Vec<ModeJson>)> = speeds.iter().map(|&w| (w, fixed_modes(r, w))).collect();
+    ensure_finite(
+        "natural and critical speeds",
+        lat.iter()
+            .chain(std::iter::once(&axial))
+            .chain(&crit)
+            .map(|f| ("rad_s", *f)),
+    )?;
+    for (w, modes) in &sets {
+        ensure_finite(
+            &format!("modes at {w} rad/s"),
+            modes.iter().flat_map(|m| {
+                [
+                    ("frequency_rad_s", m.frequency_rad_s),
+                    ("decay_rate_1_s", m.decay_rate_1_s),
+                    ("damping_ratio", m.damping_ratio),
+                ]
+            }),
+        )?;
+    }
     match format {
         Format::Text => {
             println!("standstill natural frequencies (undamped):");
@@ -259,6 +299,22 @@ fn bodies(sys: &System, speeds: &[f64], format: Format) -> Result<()> {
         .iter()
         .map(|&w| linear::modes(sys, w))
         .collect::<Result<_, _>>()?;
+    ensure_finite(
+        "natural and critical speeds",
+        nat.iter().chain(&crit).map(|(k, f)| (k.name(), *f)),
+    )?;
+    for s in &sets {
+        ensure_finite(
+            &format!("modes at {} rad/s", s.speed_rad_s),
+            s.modes.iter().flat_map(|m| {
+                [
+                    ("frequency_rad_s", m.frequency_rad_s),
+                    ("decay_rate_1_s", m.decay_rate_1_s),
+                    ("damping_ratio", m.damping_ratio),
+                ]
+            }),
+        )?;
+    }
     let def = BODIES_DEFINITION;
     match format {
         Format::Text => {

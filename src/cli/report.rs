@@ -1,8 +1,9 @@
 //! `freerotor report`: batch stability studies, run or sharded and merged.
 
-use crate::common::{print_csv, Format};
+use crate::common::{print_csv, Format, MemoryLimit};
 use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand};
+use freerotor::numerics::budget::Budget;
 use freerotor::output::files::CsvText;
 use freerotor::study::{self, Report, Study};
 use std::io::IsTerminal;
@@ -33,6 +34,8 @@ pub struct ReportArgs {
     /// Summary format on standard output
     #[arg(long, value_enum, default_value_t = Format::Text)]
     format: Format,
+    #[command(flatten)]
+    limit: MemoryLimit,
 }
 
 #[derive(Subcommand)]
@@ -54,7 +57,13 @@ enum ReportSub {
 pub fn run(a: ReportArgs) -> Result<i32> {
     match a.merge {
         Some(ReportSub::Merge { dirs, out, format }) => merge(&dirs, &out, format),
-        None => report(a.study.as_deref(), a.out, a.shard.as_deref(), a.format),
+        None => report(
+            a.study.as_deref(),
+            a.out,
+            a.shard.as_deref(),
+            a.format,
+            &a.limit.budget()?,
+        ),
     }
 }
 
@@ -188,11 +197,21 @@ fn report(
     out: Option<PathBuf>,
     shard: Option<&str>,
     format: Format,
+    budget: &Budget,
 ) -> Result<i32> {
     let study: Study = match study_path {
         Some(p) => freerotor::config::study::load(p)?,
         None => study::default_study(),
     };
+    // the largest point's dense eigen-analysis must fit before any point starts
+    if let Some((i, n)) = (0..study.n_points())
+        .map(|i| Ok((i, study.system_and_control(i)?.0.state_len())))
+        .collect::<Result<Vec<_>, freerotor::study::StudyError>>()?
+        .into_iter()
+        .max_by_key(|&(_, n)| n)
+    {
+        budget.check_dense(n, &format!("study point {i} ({})", study.label(i)))?;
+    }
     let out = out.unwrap_or_else(|| {
         let stem = study_path
             .and_then(|p| p.file_name())
@@ -238,10 +257,22 @@ fn report(
         None => eprintln!("point {done}/{n} done"),
     };
     let store = freerotor::output::study::PointFolder::open(&out, &study)?;
-    let run = study::run(&study, &store, shard, &progress)?;
+    let stop = crate::common::stop_on_ctrl_c();
+    let run = study::run_until(&study, &store, shard, &progress, stop);
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
+    let run = match run {
+        Err(study::StudyError::Interrupted { done, total }) => {
+            eprintln!(
+                "interrupted: {done} of {total} points are done and kept in {}; run the same \
+                 command again to resume (finished points are not computed again)",
+                out.join("points").display()
+            );
+            return Ok(crate::common::EXIT_INTERRUPTED);
+        }
+        other => other?,
+    };
     if shard.1 > 1 {
         eprintln!(
             "shard {}/{}: {} points here ({} computed, {} resumed); join the shards with `freerotor report merge`",

@@ -1,16 +1,20 @@
 //! `freerotor simulate`: one run of a fixed rotor or a system of bodies (open or closed loop),
 //! its CSV time history, its SVG and a summary; and the run files `reproduce` shares.
 
-use crate::common::{positive, print_csv, print_key_value_csv, Format, ModelArg};
+use crate::common::{
+    ensure_finite, in_range, print_csv, print_key_value_csv, Format, ModelArg, RunLimits,
+};
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use freerotor::analysis::linear;
 use freerotor::config::control::ControlSpec;
+use freerotor::config::ranges::Quantity;
 use freerotor::config::{self, Config, Start};
 use freerotor::control::closed_loop::{relative_lateral_amplitude, run_channels, ClosedLoopResult};
 use freerotor::control::damper::QpStatus;
 use freerotor::model::system::{Diagnostics, Formulation, Model, System};
 use freerotor::model::units::rpm_to_rad_s;
+use freerotor::numerics::budget::Budget;
 use freerotor::numerics::integrate::{integrate, Trajectory};
 use freerotor::numerics::stats::percentile;
 use freerotor::output::files::{trajectory_csv, write_atomic, CsvText};
@@ -59,18 +63,29 @@ pub struct SimulateArgs {
     /// Summary format on standard output
     #[arg(long, value_enum, default_value_t = Format::Text)]
     format: Format,
+    #[command(flatten)]
+    limits: RunLimits,
 }
 
 /// Runs `freerotor simulate`.
 pub fn run(a: SimulateArgs) -> Result<i32> {
     let mut cfg = config::load(&a.config)?;
+    let budget = a.limits.budget()?;
+    // the same budget bounds the steps the integrator may take as it runs
+    cfg.sim.max_steps = budget.max_steps.min(u64::from(u32::MAX)) as u32;
     if let Some(d) = a.duration {
-        positive("--duration", d)?;
-        cfg.sim.duration_s = d;
+        cfg.sim.duration_s = in_range("--duration", d, Quantity::Duration)?;
     }
     if let Some(d) = a.sample_dt {
-        positive("--sample-dt", d)?;
-        cfg.sim.sample_dt_s = d;
+        cfg.sim.sample_dt_s = in_range("--sample-dt", d, Quantity::SampleInterval)?;
+    }
+    if cfg.sim.sample_dt_s > cfg.sim.duration_s {
+        bail!(
+            "the sample interval {} s exceeds the duration {} s (--sample-dt, --duration or \
+             [simulation])",
+            cfg.sim.sample_dt_s,
+            cfg.sim.duration_s
+        );
     }
     if let (Some(e), Some(r)) = (a.eccentricity, cfg.fixed_rotor.as_mut()) {
         if !(e.is_finite() && e >= 0.0 && e < r.a_m.min(r.b_m)) {
@@ -79,10 +94,15 @@ pub fn run(a: SimulateArgs) -> Result<i32> {
         r.eccentricity_m = e;
     }
     if let Some(s) = a.speed.or(a.speed_rpm.map(rpm_to_rad_s)) {
-        if !(s.is_finite() && s >= 0.0) {
-            bail!("--speed {s}: allowed finite speeds >= 0");
+        let flag = if a.speed.is_some() {
+            "--speed"
+        } else {
+            "--speed-rpm"
+        };
+        if s < 0.0 {
+            bail!("{flag}: the fixed rotor's spin is given >= 0");
         }
-        cfg.speed_rad_s = s;
+        cfg.speed_rad_s = in_range(flag, s, Quantity::AngularRate)?;
     }
     let out = a
         .out
@@ -94,19 +114,36 @@ pub fn run(a: SimulateArgs) -> Result<i32> {
         if a.model == ModelArg::LinearDrag {
             bail!("--model linear-drag applies to the fixed rotor only");
         }
-        if let (_, Some(spec)) = config::control::load_with_control(&a.config)? {
-            if spec.enabled {
-                closed(&cfg, &sys, &spec, a.model, &a.sets, &out, a.format)?;
-                return Ok(0);
-            }
+        if let Some(spec) = cfg.control.clone().filter(|s| s.enabled) {
+            closed(&cfg, &sys, &spec, a.model, &a.sets, &out, a.format, &budget)
+                .with_context(|| format!("{}: the closed-loop run", a.config.display()))?;
+            return Ok(0);
         }
-        bodies(&cfg, &sys, a.model, &a.sets, &out, a.format)?;
+        bodies(&cfg, &sys, a.model, &a.sets, &out, a.format, &budget)
+            .with_context(|| format!("{}: the run", a.config.display()))?;
         return Ok(0);
     }
     if !a.sets.is_empty() {
         bail!("--set applies to systems of bodies; for [fixed_rotor] files use --eccentricity and --speed");
     }
-    fixed(&cfg, a.model, &out, a.format)?;
+    if a.model == ModelArg::SemiLinear {
+        bail!(
+            "--model semi-linear applies to systems of bodies: it linearizes the elements between \
+             bodies, and the fixed rotor is one body on bearings (its nonlinear model is exact; \
+             use --model nonlinear, linear or linear-drag)"
+        );
+    }
+    if let Some(r) = &cfg.fixed_rotor {
+        budget.check_run(
+            cfg.sim.duration_s,
+            cfg.sim.sample_dt_s,
+            r.system().state_names().len(),
+            r.fastest_rate_rad_s(cfg.speed_rad_s),
+            &[],
+        )?;
+    }
+    fixed(&cfg, a.model, &out, a.format)
+        .with_context(|| format!("{}: the run", a.config.display()))?;
     Ok(0)
 }
 
@@ -178,6 +215,16 @@ fn fixed(cfg: &Config, model: ModelArg, out: &Path, format: Format) -> Result<()
     let m = reproduce::fixed_metrics(&traj, cfg.speed_rad_s.max(1e-300));
     let e0 = extra[2].1[0] + traj.y[0][12];
     let e1 = extra[2].1.last().copied().unwrap_or(e0) + traj.last()[12];
+    let drift = (e1 - e0) / e0.abs().max(1e-300);
+    ensure_finite(
+        &format!("{label} run of the fixed rotor"),
+        [
+            ("orbit_radius_max_m", m.orbit_radius_m),
+            ("dw_over_w", m.dw_over_w),
+            ("z_max_m", m.z_max_m),
+            ("energy_plus_dissipated_work_drift_rel", drift),
+        ],
+    )?;
     let summary = json!({
         "model": label,
         "samples": traj.t.len(),
@@ -185,7 +232,7 @@ fn fixed(cfg: &Config, model: ModelArg, out: &Path, format: Format) -> Result<()
         "orbit_radius_max_m": m.orbit_radius_m,
         "dw_over_w": m.dw_over_w,
         "z_max_m": m.z_max_m,
-        "energy_plus_dissipated_work_drift_rel": (e1 - e0) / e0.abs().max(1e-300),
+        "energy_plus_dissipated_work_drift_rel": drift,
         "stopped": traj.stopped.as_ref().map(|s| s.1.clone()),
         "csv": csv.display().to_string(),
         "svg": svg.display().to_string(),
@@ -310,6 +357,18 @@ pub fn write_runs(
     stem: &str,
     title: &str,
 ) -> Result<serde_json::Value> {
+    for r in runs {
+        ensure_finite(
+            &format!("{} run", r.model),
+            [
+                ("whirl_frequency_rad_s", r.whirl_rad_s),
+                ("peak_to_peak_phi_x1_rad", r.ptp_phi_x1_rad),
+            ]
+            .into_iter()
+            .chain(r.energy_drift.map(|x| ("energy_plus_work_drift_rel", x)))
+            .chain(r.momentum_drift.map(|x| ("momentum_drift_rel", x))),
+        )?;
+    }
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let names = sys.state_names();
     let mut files = Vec::new();
@@ -413,12 +472,20 @@ fn bodies(
     sets: &[String],
     out: &Path,
     format: Format,
+    budget: &Budget,
 ) -> Result<()> {
     let mut y0 = cfg
         .initial_state
         .clone()
         .unwrap_or_else(|| vec![0.0; sys.state_len()]);
     apply_sets(sys, &mut y0, sets)?;
+    budget.check_run(
+        cfg.sim.duration_s,
+        cfg.sim.sample_dt_s,
+        y0.len(),
+        sys.fastest_rate_rad_s(&y0),
+        &[],
+    )?;
     for (i, b) in sys.bodies.iter().enumerate() {
         if y0[6 * i + 4].abs() >= cfg.phi_y_limit_rad {
             bail!(
@@ -485,6 +552,7 @@ fn bodies(
 
 /// A configuration with `[control]`: the closed loop (nonlinear or semi-linearized plant)
 /// beside the same run open loop.
+#[allow(clippy::too_many_arguments)]
 fn closed(
     cfg: &Config,
     sys: &System,
@@ -493,6 +561,7 @@ fn closed(
     sets: &[String],
     out: &Path,
     format: Format,
+    budget: &Budget,
 ) -> Result<()> {
     let Some(form) = model.formulation() else {
         bail!(
@@ -506,6 +575,20 @@ fn closed(
         .clone()
         .unwrap_or_else(|| vec![0.0; sys.state_len()]);
     apply_sets(sys, &mut y0, sets)?;
+    let rates: Vec<f64> = spec
+        .attitude
+        .iter()
+        .map(|a| a.rate_hz)
+        .chain(spec.dampers.iter().map(|d| d.rate_hz))
+        .collect();
+    budget.check_run(
+        cfg.sim.duration_s,
+        cfg.sim.sample_dt_s,
+        // the closed and the open loop, and the commands
+        2 * y0.len() + 3 * rates.len(),
+        sys.fastest_rate_rad_s(&y0),
+        &rates,
+    )?;
     let opts = cfg.loop_options(form);
     let closed = freerotor::control::run_closed_loop(sys, &y0, spec, &opts)?;
     let open = run_channels(sys, &y0, &mut [], &opts)?;
@@ -531,6 +614,13 @@ fn closed(
         )
     };
     let ((o0, o1), (c0, c1)) = (amp(&open), amp(&closed));
+    ensure_finite(
+        &format!("{model} closed-loop run"),
+        [
+            ("relative_whirl_open_loop_m", o0.max(o1)),
+            ("relative_whirl_closed_loop_m", c0.max(c1)),
+        ],
+    )?;
     let mut solve: Vec<f64> = closed
         .qp_solve_s
         .iter()

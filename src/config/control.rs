@@ -3,6 +3,7 @@
 //! error names the key, the line and the allowed range (as [`crate::config`] does). Keys, units
 //! and ranges are documented in `docs/control.md`.
 
+use crate::config::ranges::Quantity;
 use crate::config::sweep::leaves;
 use crate::config::{ConfigError, Ctx, Triple};
 use crate::control::attitude::AttitudeSpec;
@@ -138,13 +139,22 @@ fn not_nan(ctx: &Ctx, key: &str, v: &Spanned<f64>) -> Result<f64, ConfigError> {
 }
 
 fn rate(ctx: &Ctx, key: &str, v: &Spanned<f64>) -> Result<f64, ConfigError> {
-    let x = ctx.finite(key, v)?;
-    if x > 0.0 {
+    ctx.quantity(key, v, Quantity::ControlRate)
+}
+
+/// A force limit: in the range of forces, or an infinity (no limit).
+fn force_limit(ctx: &Ctx, key: &str, v: &Spanned<f64>) -> Result<f64, ConfigError> {
+    let x = not_nan(ctx, key, v)?;
+    if x.is_infinite() || Quantity::Force.range().contains(x) {
         Ok(x)
     } else {
-        Err(ctx.invalid(key, v, "the control rate must be positive", "> 0 Hz"))
+        let allowed = format!("{}, or +-inf for none", Quantity::Force.range().describe());
+        Err(ctx.invalid(key, v, "out of range", &allowed))
     }
 }
+
+/// The most actuators one damper may have (the QP's size grows with their number).
+pub const MAX_ACTUATORS: usize = 64;
 
 fn delay(ctx: &Ctx, key: &str, v: &Option<Spanned<i64>>) -> Result<usize, ConfigError> {
     match v {
@@ -190,7 +200,7 @@ pub fn validate(ctx: &Ctx, raw: RawControl, sys: &System) -> Result<ControlSpec,
         noise.seed = s.seed.as_ref().map(|v| *v.get_ref()).unwrap_or(0);
         let nn = |k: &str, v: &Option<Spanned<f64>>| -> Result<f64, ConfigError> {
             v.as_ref()
-                .map(|v| ctx.non_negative(&format!("control.sensor.{k}"), v))
+                .map(|v| ctx.quantity(&format!("control.sensor.{k}"), v, Quantity::Noise))
                 .unwrap_or(Ok(0.0))
         };
         noise.attitude_rad = nn("noise_attitude_rad", &s.noise_attitude_rad)?;
@@ -225,8 +235,8 @@ pub fn validate(ctx: &Ctx, raw: RawControl, sys: &System) -> Result<ControlSpec,
             Some(AttitudeSpec {
                 carrier,
                 direction,
-                kp_n_m: ctx.non_negative(&k("kp_n_m"), &a.kp_n_m)?,
-                kd_n_m_s: ctx.non_negative(&k("kd_n_m_s"), &a.kd_n_m_s)?,
+                kp_n_m: ctx.quantity(&k("kp_n_m"), &a.kp_n_m, Quantity::Gain)?,
+                kd_n_m_s: ctx.quantity(&k("kd_n_m_s"), &a.kd_n_m_s, Quantity::Gain)?,
                 max_torque_n_m,
                 rate_hz: rate(ctx, &k("rate_hz"), &a.rate_hz)?,
                 delay_samples: delay(ctx, &k("delay_samples"), &a.delay_samples)?,
@@ -288,26 +298,43 @@ pub fn validate(ctx: &Ctx, raw: RawControl, sys: &System) -> Result<ControlSpec,
             Some(v) if (1..=10_000).contains(v.get_ref()) => *v.get_ref() as u32,
             Some(v) => return Err(ctx.invalid(&k("qp_max_iter"), v, "out of range", "1 to 10000")),
         };
-        let mut actuators = Vec::new();
-        for (j, a) in d.actuator.iter().enumerate() {
-            let a = a.get_ref();
+        let mut actuators: Vec<ActuatorSpec> = Vec::new();
+        for (j, a_sp) in d.actuator.iter().enumerate() {
+            let a = a_sp.get_ref();
             let ka = |s: &str| format!("control.damper[{i}].actuator[{j}].{s}");
-            let p = a.point_m.get_ref().values();
-            if p.iter().any(|x| !x.is_finite()) {
+            if j == MAX_ACTUATORS {
                 return Err(ctx.invalid_at(
-                    &ka("point_m"),
-                    a.point_m.span(),
-                    &arr_str(&p),
-                    "not finite",
-                    "three finite numbers, m",
+                    &k("actuator"),
+                    a_sp.span(),
+                    &format!("{} actuators", d.actuator.len()),
+                    "too many actuators for one damper",
+                    &format!("1 ..= {MAX_ACTUATORS} [[control.damper.actuator]] tables"),
                 ));
             }
+            let name = a
+                .name
+                .as_ref()
+                .map(|n| n.get_ref().clone())
+                .unwrap_or_else(|| format!("u{j}"));
+            if let Some(prev) = actuators.iter().position(|x| x.name == name) {
+                return Err(ctx.invalid_at(
+                    &ka("name"),
+                    a.name.as_ref().map(|n| n.span()).unwrap_or(a_sp.span()),
+                    &name,
+                    &format!("duplicate actuator name (also actuator[{prev}]): the output columns are named after it"),
+                    "a name unique within the damper",
+                ));
+            }
+            let p = a.point_m.get_ref().values();
+            for (c, x) in a.point_m.get_ref().iter().enumerate() {
+                ctx.quantity(&format!("{}[{c}]", ka("point_m")), x, Quantity::Coordinate)?;
+            }
             let min_n = match &a.min_n {
-                Some(v) => not_nan(ctx, &ka("min_n"), v)?,
+                Some(v) => force_limit(ctx, &ka("min_n"), v)?,
                 None => f64::NEG_INFINITY,
             };
             let max_n = match &a.max_n {
-                Some(v) => not_nan(ctx, &ka("max_n"), v)?,
+                Some(v) => force_limit(ctx, &ka("max_n"), v)?,
                 None => f64::INFINITY,
             };
             if min_n > max_n {
@@ -357,11 +384,7 @@ pub fn validate(ctx: &Ctx, raw: RawControl, sys: &System) -> Result<ControlSpec,
                 None => f64::INFINITY,
             };
             actuators.push(ActuatorSpec {
-                name: a
-                    .name
-                    .as_ref()
-                    .map(|n| n.get_ref().clone())
-                    .unwrap_or_else(|| format!("u{j}")),
+                name,
                 point_m: Vector3::new(p[0], p[1], p[2]),
                 direction: unit(ctx, &ka("direction"), &a.direction)?,
                 min_n,
@@ -377,16 +400,26 @@ pub fn validate(ctx: &Ctx, raw: RawControl, sys: &System) -> Result<ControlSpec,
             });
         }
         let qp_shortcut = d.qp_shortcut.as_ref().filter(|b| *b.get_ref());
+        let name = d
+            .name
+            .as_ref()
+            .map(|n| n.get_ref().clone())
+            .unwrap_or_else(|| format!("damper{i}"));
+        if let Some(prev) = dampers.iter().position(|x: &DamperSpec| x.name == name) {
+            return Err(ctx.invalid_at(
+                &k("name"),
+                d.name.as_ref().map(|n| n.span()).unwrap_or(span.clone()),
+                &name,
+                &format!("duplicate damper name (also control.damper[{prev}]): the output columns are named after it"),
+                "a name unique among the [[control.damper]] tables",
+            ));
+        }
         let spec = DamperSpec {
-            name: d
-                .name
-                .as_ref()
-                .map(|n| n.get_ref().clone())
-                .unwrap_or_else(|| format!("damper{i}")),
+            name,
             carrier,
             other,
             actuators,
-            c_nr_n_s_m: ctx.non_negative(&k("c_nr_n_s_m"), &d.c_nr_n_s_m)?,
+            c_nr_n_s_m: ctx.quantity(&k("c_nr_n_s_m"), &d.c_nr_n_s_m, Quantity::Damping)?,
             cancel_rotating_n_s_m: opt_nn("cancel_rotating_n_s_m", &d.cancel_rotating_n_s_m)?,
             rho: opt_nn("rho", &d.rho)?,
             sigma: opt_nn("sigma", &d.sigma)?,

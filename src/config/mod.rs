@@ -5,6 +5,7 @@
 //! The keys and their units are documented in `docs/config.md`.
 
 pub mod control;
+pub mod ranges;
 pub mod study;
 pub mod sweep;
 
@@ -17,6 +18,7 @@ use crate::model::system::System;
 use crate::numerics::integrate::SimOptions;
 use crate::reference::fixed_rotor::FixedRotor;
 use nalgebra::Vector3;
+use ranges::Quantity;
 use serde::de::{Deserializer, MapAccess, Visitor};
 use serde::Deserialize;
 use std::path::Path;
@@ -484,6 +486,14 @@ pub struct Ctx<'a> {
     pub src: &'a str,
 }
 
+/// A value as written, or in exponent form if it is a huge or tiny number ([`ranges::show`]).
+fn shown(s: &str) -> String {
+    match s.parse::<f64>() {
+        Ok(x) if s.len() > 16 => ranges::show(x),
+        _ => s.to_string(),
+    }
+}
+
 impl Ctx<'_> {
     /// 1-based line of a byte offset.
     pub fn line(&self, offset: usize) -> usize {
@@ -506,7 +516,7 @@ impl Ctx<'_> {
             path: self.path.into(),
             line: self.line(v.span().start),
             key: key.into(),
-            value: v.get_ref().to_string(),
+            value: shown(&v.get_ref().to_string()),
             reason: reason.into(),
             allowed: allowed.into(),
         }))
@@ -538,6 +548,34 @@ impl Ctx<'_> {
             Ok(x)
         } else {
             Err(self.invalid(key, v, "not a finite number", "finite real numbers"))
+        }
+    }
+
+    /// A number in the allowed range of its kind of quantity ([`ranges`]).
+    pub fn quantity(&self, key: &str, v: &Spanned<f64>, q: Quantity) -> Result<f64, ConfigError> {
+        let x = self.finite(key, v)?;
+        let r = q.range();
+        if r.contains(x) {
+            Ok(x)
+        } else {
+            Err(self.invalid(key, v, "out of range", &r.describe()))
+        }
+    }
+
+    /// A spin rate given in rpm, in rad/s, within the range of angular rates.
+    pub fn rpm(&self, key: &str, v: &Spanned<f64>) -> Result<f64, ConfigError> {
+        let w = crate::model::units::rpm_to_rad_s(self.finite(key, v)?);
+        let r = Quantity::AngularRate.range();
+        if r.contains(w) {
+            Ok(w)
+        } else {
+            let rpm = crate::model::units::rad_s_to_rpm(r.max);
+            Err(self.invalid(
+                key,
+                v,
+                "out of range",
+                &format!("{} ..= {} rpm", ranges::show(-rpm), ranges::show(rpm)),
+            ))
         }
     }
 
@@ -619,15 +657,27 @@ fn validate(ctx: &Ctx, raw: RawConfig) -> Result<Config, ConfigError> {
     let fixed_rotor = match &raw.fixed_rotor {
         None => None,
         Some(f) => {
-            let m = ctx.positive("fixed_rotor.mass_kg", &f.mass_kg)?;
-            let jt = ctx.positive("fixed_rotor.jt_kg_m2", &f.jt_kg_m2)?;
-            let jp = ctx.positive("fixed_rotor.jp_kg_m2", &f.jp_kg_m2)?;
+            let m = ctx.quantity("fixed_rotor.mass_kg", &f.mass_kg, Quantity::Mass)?;
+            let jt = ctx.quantity("fixed_rotor.jt_kg_m2", &f.jt_kg_m2, Quantity::Inertia)?;
+            let jp = ctx.quantity("fixed_rotor.jp_kg_m2", &f.jp_kg_m2, Quantity::Inertia)?;
             check_triangle(ctx, "fixed_rotor.jp_kg_m2", &f.jp_kg_m2, [jt, jt, jp])?;
-            let a = ctx.positive("fixed_rotor.a_m", &f.a_m)?;
-            let b = ctx.positive("fixed_rotor.b_m", &f.b_m)?;
-            let k = ctx.positive("fixed_rotor.stiffness_n_m", &f.stiffness_n_m)?;
-            let c = ctx.non_negative("fixed_rotor.damping_n_s_m", &f.damping_n_s_m)?;
-            let e = ctx.non_negative("fixed_rotor.eccentricity_m", &f.eccentricity_m)?;
+            let a = ctx.quantity("fixed_rotor.a_m", &f.a_m, Quantity::Length)?;
+            let b = ctx.quantity("fixed_rotor.b_m", &f.b_m, Quantity::Length)?;
+            let k = ctx.quantity(
+                "fixed_rotor.stiffness_n_m",
+                &f.stiffness_n_m,
+                Quantity::BearingStiffness,
+            )?;
+            let c = ctx.quantity(
+                "fixed_rotor.damping_n_s_m",
+                &f.damping_n_s_m,
+                Quantity::Damping,
+            )?;
+            let e = ctx.quantity(
+                "fixed_rotor.eccentricity_m",
+                &f.eccentricity_m,
+                Quantity::Eccentricity,
+            )?;
             if e >= a.min(b) {
                 return Err(ctx.invalid(
                     "fixed_rotor.eccentricity_m",
@@ -737,9 +787,13 @@ fn validate(ctx: &Ctx, raw: RawConfig) -> Result<Config, ConfigError> {
                         "either speed_rad_s or speed_rpm",
                     ))
                 }
-                (Some(w), None) => ctx.non_negative("initial.speed_rad_s", w)?,
+                (Some(w), None) => {
+                    ctx.non_negative("initial.speed_rad_s", w)?;
+                    ctx.quantity("initial.speed_rad_s", w, Quantity::AngularRate)?
+                }
                 (None, Some(r)) => {
-                    ctx.non_negative("initial.speed_rpm", r)? * std::f64::consts::PI / 30.0
+                    ctx.non_negative("initial.speed_rpm", r)?;
+                    ctx.rpm("initial.speed_rpm", r)?
                 }
                 (None, None) => 0.0,
             };
@@ -769,19 +823,20 @@ fn validate(ctx: &Ctx, raw: RawConfig) -> Result<Config, ConfigError> {
             rate_atol_scale = Some(ctx.positive("simulation.rate_atol_scale_1_s", v)?);
         }
         if let Some(v) = &s.duration_s {
-            sim.duration_s = ctx.positive("simulation.duration_s", v)?;
+            sim.duration_s = ctx.quantity("simulation.duration_s", v, Quantity::Duration)?;
         }
         if let Some(v) = &s.sample_dt_s {
-            sim.sample_dt_s = ctx.positive("simulation.sample_dt_s", v)?;
+            sim.sample_dt_s =
+                ctx.quantity("simulation.sample_dt_s", v, Quantity::SampleInterval)?;
         }
         if let Some(v) = &s.rtol {
-            sim.rtol = ctx.positive("simulation.rtol", v)?;
+            sim.rtol = ctx.quantity("simulation.rtol", v, Quantity::RelTol)?;
             if sim.rtol >= 1.0 {
                 return Err(ctx.invalid("simulation.rtol", v, "too loose", "0 < rtol < 1"));
             }
         }
         if let Some(v) = &s.atol {
-            sim.atol = ctx.positive("simulation.atol", v)?;
+            sim.atol = ctx.quantity("simulation.atol", v, Quantity::AbsTol)?;
         }
         if let Some(v) = &s.phi_y_limit_deg {
             let d = ctx.positive("simulation.phi_y_limit_deg", v)?;
@@ -880,19 +935,20 @@ fn validate_system(ctx: &Ctx, raw: &RawConfig) -> Result<System, ConfigError> {
                 "a unique name for every [[body]] and [chain] body",
             ));
         }
-        let m = ctx.positive(&format!("{key}.mass_kg"), &b.mass_kg)?;
+        let m = ctx.quantity(&format!("{key}.mass_kg"), &b.mass_kg, Quantity::Mass)?;
         let both = "either jt_kg_m2 and jp_kg_m2 (axisymmetric), or inertia_kg_m2 = [jx, jy, jz]";
         let j = match (&b.jt_kg_m2, &b.jp_kg_m2, &b.inertia_kg_m2) {
             (Some(jt), Some(jp), None) => {
-                let jt = ctx.positive(&format!("{key}.jt_kg_m2"), jt)?;
-                let jpv = ctx.positive(&format!("{key}.jp_kg_m2"), jp)?;
+                let jt = ctx.quantity(&format!("{key}.jt_kg_m2"), jt, Quantity::Inertia)?;
+                let jpv = ctx.quantity(&format!("{key}.jp_kg_m2"), jp, Quantity::Inertia)?;
                 check_triangle(ctx, &format!("{key}.jp_kg_m2"), jp, [jt, jt, jpv])?;
                 [jt, jt, jpv]
             }
             (None, None, Some(arr)) => {
                 let mut j = [0.0; 3];
                 for (k, v) in arr.get_ref().iter().enumerate() {
-                    j[k] = ctx.positive(&format!("{key}.inertia_kg_m2[{k}]"), v)?;
+                    j[k] =
+                        ctx.quantity(&format!("{key}.inertia_kg_m2[{k}]"), v, Quantity::Inertia)?;
                 }
                 check_triangle(ctx, &format!("{key}.inertia_kg_m2"), &arr.get_ref()[0], j)?;
                 j
@@ -931,7 +987,7 @@ fn validate_system(ctx: &Ctx, raw: &RawConfig) -> Result<System, ConfigError> {
         let mut r = Vector3::zeros();
         if let Some(p) = &b.position_m {
             for (k, v) in p.iter().enumerate() {
-                r[k] = ctx.finite(&format!("{key}.position_m[{k}]"), v)?;
+                r[k] = ctx.quantity(&format!("{key}.position_m[{k}]"), v, Quantity::Coordinate)?;
             }
         }
         sys.bodies.push(RigidBody {
@@ -945,12 +1001,19 @@ fn validate_system(ctx: &Ctx, raw: &RawConfig) -> Result<System, ConfigError> {
     for (i, s) in raw.spring.iter().enumerate() {
         let key = format!("spring[{i}]");
         let (a, b) = element_ends(ctx, &key, &s.a, &s.b, &sys, &names)?;
-        let k = ctx.non_negative(&format!("{key}.stiffness_n_m"), &s.stiffness_n_m)?;
+        let k = ctx.quantity(
+            &format!("{key}.stiffness_n_m"),
+            &s.stiffness_n_m,
+            Quantity::Stiffness,
+        )?;
+        let name = s
+            .name
+            .as_ref()
+            .map_or_else(|| format!("spring{i}"), |n| n.get_ref().clone());
+        let at = s.name.as_ref().map_or(s.stiffness_n_m.span(), |n| n.span());
+        unique_element(ctx, &key, at, &name, sys.springs.iter().map(|x| &x.name))?;
         sys.springs.push(Spring {
-            name: s
-                .name
-                .as_ref()
-                .map_or_else(|| format!("spring{i}"), |n| n.get_ref().clone()),
+            name,
             a,
             b,
             stiffness_n_m: k,
@@ -959,7 +1022,11 @@ fn validate_system(ctx: &Ctx, raw: &RawConfig) -> Result<System, ConfigError> {
     for (i, d) in raw.damper.iter().enumerate() {
         let key = format!("damper[{i}]");
         let (a, b) = element_ends(ctx, &key, &d.a, &d.b, &sys, &names)?;
-        let c = ctx.non_negative(&format!("{key}.damping_n_s_m"), &d.damping_n_s_m)?;
+        let c = ctx.quantity(
+            &format!("{key}.damping_n_s_m"),
+            &d.damping_n_s_m,
+            Quantity::Damping,
+        )?;
         let fkey = format!("{key}.frame");
         let frame = match d.frame.get_ref().as_str() {
             "inertial" => DampingFrame::Inertial,
@@ -984,11 +1051,14 @@ fn validate_system(ctx: &Ctx, raw: &RawConfig) -> Result<System, ConfigError> {
                 DampingFrame::Body(j)
             }
         };
+        let name = d
+            .name
+            .as_ref()
+            .map_or_else(|| format!("damper{i}"), |n| n.get_ref().clone());
+        let at = d.name.as_ref().map_or(d.damping_n_s_m.span(), |n| n.span());
+        unique_element(ctx, &key, at, &name, sys.dampers.iter().map(|x| &x.name))?;
         sys.dampers.push(Damper {
-            name: d
-                .name
-                .as_ref()
-                .map_or_else(|| format!("damper{i}"), |n| n.get_ref().clone()),
+            name,
             a,
             b,
             damping_n_s_m: c,
@@ -996,6 +1066,28 @@ fn validate_system(ctx: &Ctx, raw: &RawConfig) -> Result<System, ConfigError> {
         });
     }
     Ok(sys)
+}
+
+/// Refuses an element name already taken by an element of the same kind (a chain's included):
+/// outputs and studies address elements by name.
+fn unique_element<'n>(
+    ctx: &Ctx,
+    key: &str,
+    at: std::ops::Range<usize>,
+    name: &str,
+    taken: impl Iterator<Item = &'n String>,
+) -> Result<(), ConfigError> {
+    let mut taken = taken;
+    if taken.any(|n| n == name) {
+        return Err(ctx.invalid_at(
+            &format!("{key}.name"),
+            at,
+            name,
+            "duplicate element name (a [chain] names its joints' elements too)",
+            "a name unique among the elements of its kind",
+        ));
+    }
+    Ok(())
 }
 
 /// The body names of `sys` for messages (`"a", "b"`, or without quotes), shortened to the first
@@ -1039,12 +1131,12 @@ fn validate_joint(ctx: &Ctx, key: &str, j: &RawJoint) -> Result<Figure3Joint, Co
         },
     };
     Ok(Figure3Joint {
-        k_n_m: ctx.non_negative(&k("k_n_m"), &j.k_n_m)?,
-        kt_n_m: ctx.non_negative(&k("kt_n_m"), &j.kt_n_m)?,
-        a_m: ctx.positive(&k("a_m"), &j.a_m)?,
-        b_m: ctx.positive(&k("b_m"), &j.b_m)?,
-        c_n_s_m: ctx.non_negative(&k("c_n_s_m"), &j.c_n_s_m)?,
-        ct_n_s_m: ctx.non_negative(&k("ct_n_s_m"), &j.ct_n_s_m)?,
+        k_n_m: ctx.quantity(&k("k_n_m"), &j.k_n_m, Quantity::Stiffness)?,
+        kt_n_m: ctx.quantity(&k("kt_n_m"), &j.kt_n_m, Quantity::Stiffness)?,
+        a_m: ctx.quantity(&k("a_m"), &j.a_m, Quantity::Length)?,
+        b_m: ctx.quantity(&k("b_m"), &j.b_m, Quantity::Length)?,
+        c_n_s_m: ctx.quantity(&k("c_n_s_m"), &j.c_n_s_m, Quantity::Damping)?,
+        ct_n_s_m: ctx.quantity(&k("ct_n_s_m"), &j.ct_n_s_m, Quantity::Damping)?,
         frame,
     })
 }
@@ -1078,16 +1170,16 @@ fn validate_chain(ctx: &Ctx, c: &RawChain) -> Result<System, ConfigError> {
         }
         Some(p) => p.get_ref().clone(),
     };
-    let len = ctx.positive("chain.length_m", &c.length_m)?;
-    let mass = ctx.positive("chain.total_mass_kg", &c.total_mass_kg)?;
-    let jp = ctx.positive("chain.total_jp_kg_m2", &c.total_jp_kg_m2)?;
+    let len = ctx.quantity("chain.length_m", &c.length_m, Quantity::Length)?;
+    let mass = ctx.quantity("chain.total_mass_kg", &c.total_mass_kg, Quantity::Mass)?;
+    let jp = ctx.quantity("chain.total_jp_kg_m2", &c.total_jp_kg_m2, Quantity::Inertia)?;
     let (ls, ms, jps) = (len / nf, mass / nf, jp / nf);
     // parallel-axis part of the chain's transversal moment about its own centre of mass
     let spread = mass * len * len * (nf * nf - 1.0) / (12.0 * nf * nf);
     let jts = match &c.total_jt_kg_m2 {
         None => jps / 2.0 + ms * ls * ls / 12.0,
         Some(v) => {
-            let jt = ctx.positive("chain.total_jt_kg_m2", v)?;
+            let jt = ctx.quantity("chain.total_jt_kg_m2", v, Quantity::Inertia)?;
             let jts = (jt - spread) / nf;
             let least = spread + jp / 2.0;
             if jts * 2.0 < jps * (1.0 - 1e-12) {
@@ -1139,11 +1231,15 @@ fn validate_chain(ctx: &Ctx, c: &RawChain) -> Result<System, ConfigError> {
                 nm.get_ref().clone()
             }
         };
-        let m = ctx.positive("chain.carrier.mass_kg", &cr.mass_kg)?;
-        let jt = ctx.positive("chain.carrier.jt_kg_m2", &cr.jt_kg_m2)?;
-        let jpc = ctx.positive("chain.carrier.jp_kg_m2", &cr.jp_kg_m2)?;
+        let m = ctx.quantity("chain.carrier.mass_kg", &cr.mass_kg, Quantity::Mass)?;
+        let jt = ctx.quantity("chain.carrier.jt_kg_m2", &cr.jt_kg_m2, Quantity::Inertia)?;
+        let jpc = ctx.quantity("chain.carrier.jp_kg_m2", &cr.jp_kg_m2, Quantity::Inertia)?;
         check_triangle(ctx, "chain.carrier.jp_kg_m2", &cr.jp_kg_m2, [jt, jt, jpc])?;
-        let h = ctx.positive("chain.carrier.half_length_m", &cr.half_length_m)?;
+        let h = ctx.quantity(
+            "chain.carrier.half_length_m",
+            &cr.half_length_m,
+            Quantity::Length,
+        )?;
         carrier_joint = match &cr.joint {
             None => None,
             Some(j) => Some(validate_joint(ctx, "chain.carrier.joint", j)?),
@@ -1223,7 +1319,7 @@ fn anchor(
     let r = a.get_ref();
     let mut p = Vector3::zeros();
     for (i, v) in r.point_m.iter().enumerate() {
-        p[i] = ctx.finite(&format!("{key}.point_m[{i}]"), v)?;
+        p[i] = ctx.quantity(&format!("{key}.point_m[{i}]"), v, Quantity::Coordinate)?;
     }
     let one = "exactly one of body = \"<name>\" or ground = true";
     match (&r.body, &r.ground) {
@@ -1284,10 +1380,8 @@ fn validate_initial(
                 "either theta_dot (rad/s) or theta_dot_rpm",
             ))
         }
-        (Some(w), None) => Some(ctx.finite("initial.theta_dot", w)?),
-        (None, Some(r)) => {
-            Some(ctx.finite("initial.theta_dot_rpm", r)? * std::f64::consts::PI / 30.0)
-        }
+        (Some(w), None) => Some(ctx.quantity("initial.theta_dot", w, Quantity::AngularRate)?),
+        (None, Some(r)) => Some(ctx.rpm("initial.theta_dot_rpm", r)?),
         (None, None) => None,
     };
     if let Some(w) = spin {
@@ -1317,7 +1411,13 @@ fn validate_initial(
             } else {
                 format!("{}_dot", COORD_NAMES[k - 6])
             };
-            let x = ctx.finite(&format!("{key}.{c}"), v)?;
+            let q = [
+                Quantity::Coordinate,
+                Quantity::Angle,
+                Quantity::Velocity,
+                Quantity::AngularRate,
+            ][k / 3];
+            let x = ctx.quantity(&format!("{key}.{c}"), v, q)?;
             if k == 4 && x.abs() >= phi_lim {
                 return Err(ctx.invalid(
                     &format!("{key}.{c}"),
@@ -1348,8 +1448,7 @@ fn validate_initial(
                     "either theta_dot (rad/s) or theta_dot_rpm",
                 ));
             }
-            y[nd + 6 * i + 5] =
-                ctx.finite(&format!("{key}.theta_dot_rpm"), r)? * std::f64::consts::PI / 30.0;
+            y[nd + 6 * i + 5] = ctx.rpm(&format!("{key}.theta_dot_rpm"), r)?;
         }
     }
     Ok(y)

@@ -144,6 +144,15 @@ pub fn parse(path: &Path, src: &str) -> Result<Study, StudyError> {
     if from < 0.0 {
         return Err(ctx.bad("speed.from_rad_s", &s.from_rad_s, "negative speed", ">= 0"));
     }
+    let max_speed = crate::config::ranges::Quantity::AngularRate.range().max;
+    if to > max_speed {
+        return Err(ctx.bad(
+            "speed.to_rad_s",
+            &s.to_rad_s,
+            "out of range",
+            &format!("<= {max_speed:e} rad/s"),
+        ));
+    }
     if to <= from {
         return Err(ctx.bad(
             "speed.to_rad_s",
@@ -184,6 +193,19 @@ pub fn parse(path: &Path, src: &str) -> Result<Study, StudyError> {
         (None, Some(r)) => ctx.finite("speed.operating_rpm", r)? * std::f64::consts::PI / 30.0,
         (None, None) => to,
     };
+    if operating <= 0.0 {
+        let v = s
+            .operating_rad_s
+            .as_ref()
+            .or(s.operating_rpm.as_ref())
+            .unwrap_or(&s.to_rad_s);
+        return Err(ctx.bad(
+            "speed.operating_rad_s",
+            v,
+            "the operating speed must be positive (margins are ratios to it)",
+            "0 < operating <= to_rad_s",
+        ));
+    }
     if !(from..=to).contains(&operating) {
         let v = s
             .operating_rad_s

@@ -89,7 +89,7 @@ pub struct ClosedLoopResult {
     /// Names of the QP columns (one status and one solve time per damper).
     pub qp_names: Vec<String>,
     /// QP status per damper and row (`None` where the damper did not sample at that instant;
-    /// the CSV writes [`super::damper::QpStatus::code`], NaN for `None`).
+    /// the CSV writes [`super::damper::QpStatus::code`], an empty field for `None`).
     pub qp_status: Vec<Vec<Option<super::damper::QpStatus>>>,
     /// QP solve time per damper and row, s (NaN where the damper did not sample).
     pub qp_solve_s: Vec<Vec<f64>>,

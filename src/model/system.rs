@@ -5,7 +5,7 @@
 //! the dampers since the start (so that `T + U + W` is an invariant of every run).
 
 use crate::model::body::{Kinematics, RigidBody, COORD_NAMES};
-use crate::model::element::{Damper, Spring, Wrenches};
+use crate::model::element::{Anchor, Damper, Spring, Wrenches};
 use crate::model::scalar::Scalar;
 use nalgebra::Vector3;
 
@@ -62,6 +62,56 @@ pub struct ExternalWrench {
 }
 
 impl System {
+    /// An upper bound of the fastest motion of the system at state `y`, rad/s: per body, the
+    /// translational and angular natural frequencies of its elements on it alone
+    /// (`√(Σk/m)`, `√(Σk|r|²/J_min)`), the rates its dampers impose (`Σc/m`, `Σc|r|²/J_min`),
+    /// twice its angular rates (nutation of an oblate body is at most twice the spin) and its
+    /// translational rates over the element lever arms. What a time run costs follows from it
+    /// ([`crate::numerics::budget`]).
+    pub fn fastest_rate_rad_s(&self, y: &[f64]) -> f64 {
+        let nb = self.n_bodies();
+        let (mut k, mut kr, mut c, mut cr) =
+            (vec![0.0; nb], vec![0.0; nb], vec![0.0; nb], vec![0.0; nb]);
+        let mut add = |a: &Anchor, stiff: f64, damp: f64| {
+            if let Anchor::Body(b, p) = a {
+                let i = b.index();
+                k[i] += stiff;
+                kr[i] += stiff * p.norm_squared();
+                c[i] += damp;
+                cr[i] += damp * p.norm_squared();
+            }
+        };
+        for s in &self.springs {
+            add(&s.a, s.stiffness_n_m, 0.0);
+            add(&s.b, s.stiffness_n_m, 0.0);
+        }
+        for d in &self.dampers {
+            add(&d.a, 0.0, d.damping_n_s_m);
+            add(&d.b, 0.0, d.damping_n_s_m);
+        }
+        let nd = self.n_dof();
+        let mut w: f64 = 0.0;
+        for (i, b) in self.bodies.iter().enumerate() {
+            let j = b
+                .inertia_kg_m2
+                .iter()
+                .cloned()
+                .fold(f64::INFINITY, f64::min);
+            let m = b.mass_kg;
+            w = w
+                .max((k[i] / m).sqrt())
+                .max((kr[i] / j).sqrt())
+                .max(c[i] / m)
+                .max(cr[i] / j);
+            if y.len() >= nd + 6 * i + 6 {
+                for r in &y[nd + 6 * i + 3..nd + 6 * i + 6] {
+                    w = w.max(2.0 * r.abs());
+                }
+            }
+        }
+        w
+    }
+
     /// Reference position of body `i` (see [`System::rest_positions_m`]).
     pub fn rest_position(&self, i: usize) -> Vector3<f64> {
         self.rest_positions_m

@@ -64,7 +64,10 @@ pub enum IntegrateError {
         t_s: f64,
     },
     /// The step budget (accepted and rejected steps) ran out.
-    #[error("the step budget of {max_steps} steps ran out at t = {t_s} s")]
+    #[error(
+        "the step budget of {max_steps} steps ran out at t = {t_s} s (the motion became faster \
+         than its start promised; on the command line --max-steps raises the budget)"
+    )]
     StepBudget {
         /// The budget.
         max_steps: u64,

@@ -1,7 +1,8 @@
 //! The numerics layer: time integration (one allocation-free DOP853 with dense output, used by
 //! the open-loop runs through [`integrate`] and by the closed loop's hold segments) and linear
-//! algebra (eigenvalues, band LU).
+//! algebra (eigenvalues, band LU), and the budgets that refuse runaway work before it starts.
 
+pub mod budget;
 pub(crate) mod dop853;
 pub mod integrate;
 pub mod linalg;

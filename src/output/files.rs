@@ -112,7 +112,7 @@ impl CsvText {
 }
 
 /// CSV text of a trajectory: first column `t`, then `names` (one per state component), then
-/// any `extra` columns (name, values per sample).
+/// any `extra` columns (name, values per sample; NaN written as an empty field: missing).
 pub fn trajectory_csv(
     traj: &Trajectory,
     names: &[String],
@@ -130,7 +130,12 @@ pub fn trajectory_csv(
             c.fmt(format_args!("{v:.12e}"))?;
         }
         for (_, col) in extra {
-            c.fmt(format_args!("{:.12e}", col[i]))?;
+            // NaN marks a value missing at this sample (a controller that did not sample):
+            // an empty field, which CSV readers (pandas among them) take as missing
+            match col[i] {
+                x if x.is_nan() => c.field("")?,
+                x => c.fmt(format_args!("{x:.12e}"))?,
+            }
         }
         c.end()?;
     }

@@ -47,6 +47,27 @@ pub struct FixedRotor {
 }
 
 impl FixedRotor {
+    /// An upper bound of the fastest motion of the rotor at spin `speed_rad_s`, rad/s: the
+    /// bearings' natural frequencies and damping rates on the rotor alone, and twice the spin.
+    pub fn fastest_rate_rad_s(&self, speed_rad_s: f64) -> f64 {
+        let (k, c, m) = (
+            2.0 * self.stiffness_n_m,
+            2.0 * self.damping_n_s_m,
+            self.mass_kg,
+        );
+        let r2 = self.a_m * self.a_m + self.b_m * self.b_m;
+        let j = self.jt_kg_m2.min(self.jp_kg_m2);
+        [
+            (k / m).sqrt(),
+            (k * r2 / j).sqrt(),
+            c / m,
+            c * r2 / j,
+            2.0 * speed_rad_s.abs(),
+        ]
+        .into_iter()
+        .fold(0.0, f64::max)
+    }
+
     /// The rotor of section 2: m = 10 kg, J_t = 0.1, J_p = 0.15 kg m², a = 100 mm, b = 200 mm,
     /// k = 5×10⁶ N/m, c = 100 N s/m, with eccentricity `eps_m`.
     pub fn paper(eps_m: f64) -> Self {

@@ -14,6 +14,7 @@ use crate::control::ControlSpec;
 use crate::model::system::System;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use thiserror::Error;
 
@@ -49,6 +50,14 @@ pub enum StudyError {
         reason: String,
         /// Allowed values.
         allowed: String,
+    },
+    /// The run was stopped before every point was done (the done ones are kept).
+    #[error("interrupted with {done} of {total} points done")]
+    Interrupted {
+        /// Points done (saved).
+        done: usize,
+        /// Points of the run.
+        total: usize,
     },
     /// A sweep point gives an invalid system.
     #[error("sweep point {index} ({params}): {source}")]
@@ -494,7 +503,10 @@ pub fn analyse(study: &Study, i: usize) -> Result<PointResult, StudyError> {
     } else {
         threshold
     };
-    let ratio = threshold.map(|t| t / study.operating_rad_s);
+    // a ratio to a zero operating speed is undefined: no ratio (and no pass on it) then
+    let ratio = threshold
+        .map(|t| t / study.operating_rad_s)
+        .filter(|x| x.is_finite());
     let closed_loop = match &control {
         None => None,
         Some(spec) => {
@@ -550,6 +562,7 @@ pub fn analyse(study: &Study, i: usize) -> Result<PointResult, StudyError> {
     if let Some(req) = r.min_threshold_ratio {
         // no threshold in the range proves the margin only if the range reaches far enough
         let top = *study.speeds_rad_s.last().unwrap() / study.operating_rad_s;
+        let top = if top.is_finite() { top } else { 0.0 };
         let actual = ratio.unwrap_or(top);
         let pass = match ratio {
             Some(x) => x >= req,
@@ -668,6 +681,19 @@ pub fn run(
     shard: (usize, usize),
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<RunSummary, StudyError> {
+    run_until(study, store, shard, progress, &AtomicBool::new(false))
+}
+
+/// [`run`], stopping when `stop` is set (by a Ctrl-C handler, say): no new point starts, the
+/// points in progress finish and are saved, and the result is [`StudyError::Interrupted`]
+/// unless every point was done anyway. A later run with the same store resumes.
+pub fn run_until(
+    study: &Study,
+    store: &dyn PointStore,
+    shard: (usize, usize),
+    progress: &(dyn Fn(usize, usize) + Sync),
+    stop: &AtomicBool,
+) -> Result<RunSummary, StudyError> {
     let (k, n) = shard;
     if n == 0 || k == 0 || k > n {
         return Err(StudyError::Mismatch(format!(
@@ -697,7 +723,7 @@ pub fn run(
     std::thread::scope(|s| {
         for _ in 0..threads {
             s.spawn(|| loop {
-                if failed() {
+                if failed() || stop.load(Ordering::SeqCst) {
                     return;
                 }
                 let j = next.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
@@ -717,6 +743,13 @@ pub fn run(
     });
     if let Some(e) = err.into_inner().unwrap_or_else(|e| e.into_inner()) {
         return Err(e);
+    }
+    let finished = done.load(Ordering::SeqCst);
+    if finished < scope.len() {
+        return Err(StudyError::Interrupted {
+            done: finished,
+            total: scope.len(),
+        });
     }
     Ok(RunSummary {
         points_in_scope: scope.len(),

@@ -403,7 +403,7 @@ fn bad_joint_stiffness_damping_geometry_frame() {
     for key in ["k_n_m", "kt_n_m", "c_n_s_m", "ct_n_s_m"] {
         let (t, line) = set(&chain_text(5, "lower"), "chain.joint", key, "-1.0");
         let e = expect_error(&t, &format!("chain.joint.{key}"), line);
-        assert!(e.contains(">= 0"), "{e}");
+        assert!(e.contains("allowed: 0 or "), "{e}");
     }
     // zero stiffness and damping are allowed
     let (t, _) = set(&chain_text(5, "lower"), "chain.joint", "c_n_s_m", "0.0");

@@ -212,21 +212,27 @@ fn bad_config_negative_mass() {
     );
     let e = expect_config_error(&case, "mass_kg");
     assert!(e.contains("fixed_rotor.mass_kg"), "{e}");
-    assert!(e.contains("> 0"), "allowed range missing: {e}");
+    assert!(e.contains("1e-6 ..= 1e9 kg"), "allowed range missing: {e}");
 }
 
 #[test]
 fn bad_config_zero_transversal_inertia() {
     let case = write_case("zero_jt", "fixed_rotor", "jt_kg_m2", Edit::Set("0.0"));
     let e = expect_config_error(&case, "jt_kg_m2");
-    assert!(e.contains("> 0"), "allowed range missing: {e}");
+    assert!(
+        e.contains("1e-12 ..= 1e12 kg m²"),
+        "allowed range missing: {e}"
+    );
 }
 
 #[test]
 fn bad_config_negative_polar_inertia() {
     let case = write_case("negative_jp", "fixed_rotor", "jp_kg_m2", Edit::Set("-0.15"));
     let e = expect_config_error(&case, "jp_kg_m2");
-    assert!(e.contains("> 0"), "allowed range missing: {e}");
+    assert!(
+        e.contains("1e-12 ..= 1e12 kg m²"),
+        "allowed range missing: {e}"
+    );
 }
 
 #[test]

@@ -129,19 +129,19 @@ fn bad_controller_settings_name_key_and_line() {
             "kd_n_m_s = 0.02",
             "kd_n_m_s = -0.02",
             "control.attitude.kd_n_m_s",
-            ">= 0",
+            "0 or 1e-12 ..= 1e12 N m",
         ),
         (
             "kp_n_m = 5.0",
             "kp_n_m = -5.0",
             "control.attitude.kp_n_m",
-            ">= 0",
+            "0 or 1e-12 ..= 1e12 N m",
         ),
         (
             "c_nr_n_s_m = 500.0",
             "c_nr_n_s_m = -1.0",
             "control.damper[0].c_nr_n_s_m",
-            ">= 0",
+            "0 or 1e-9 ..= 1e9 N s/m",
         ),
         (
             "min_n = -50.0",
@@ -153,7 +153,7 @@ fn bad_controller_settings_name_key_and_line() {
             "rate_hz = 1000.0\ndelay",
             "rate_hz = 0.0\ndelay",
             "control.attitude.rate_hz",
-            "> 0 Hz",
+            "1e-3 ..= 1e6 Hz",
         ),
         (
             "\"centre\"\nbody = \"body2\"",

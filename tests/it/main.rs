@@ -24,6 +24,10 @@ mod control_config;
 mod fixed_rotor;
 mod free_rotor_invariants;
 #[cfg(feature = "cli")]
+mod input_fuzz;
+#[cfg(feature = "cli")]
+mod input_limits;
+#[cfg(feature = "cli")]
 mod launch_files;
 mod layers;
 mod mode_tracking;

@@ -115,7 +115,7 @@ fn bad_negative_damping() {
         1,
     );
     let e = expect_error(&t, "damper[3].damping_n_s_m", line);
-    assert!(e.contains(">= 0"), "{e}");
+    assert!(e.contains("0 or 1e-9 ..= 1e9 N s/m"), "{e}");
 }
 
 #[test]
