@@ -25,6 +25,11 @@ pub struct ReproduceArgs {
     /// Output format
     #[arg(long, value_enum, default_value_t = Format::Text)]
     format: Format,
+    /// Figures 4-9: also run eqs. (16)-(24) exactly as printed (misprints kept), beside the
+    /// nonlinear, semi-linear (freerotor's), semi-linear-paper (eqs. 16-24 corrected) and
+    /// linear models
+    #[arg(long)]
+    as_printed: bool,
 }
 
 #[derive(Clone, Copy, ValueEnum, PartialEq, Eq)]
@@ -37,15 +42,15 @@ enum Target {
     Table3,
     /// Table 4: twin-body free rotors, rotational modes
     Table4,
-    /// Figure 4: case 1, three models
+    /// Figure 4: case 1, nonlinear, both semi-linearized, linear
     Fig4,
-    /// Figure 5: case 2, three models
+    /// Figure 5: case 2, nonlinear, both semi-linearized, linear
     Fig5,
     /// Figure 6: case 2, initial conditions divided by 10
     Fig6,
-    /// Figure 7: case 3, three models
+    /// Figure 7: case 3, nonlinear, both semi-linearized, linear
     Fig7,
-    /// Figure 8: case 4, three models
+    /// Figure 8: case 4, nonlinear, both semi-linearized, linear
     Fig8,
     /// Figure 9: case 2 at large amplitude
     Fig9,
@@ -62,12 +67,12 @@ pub fn run(a: ReproduceArgs) -> Result<i32> {
         Target::Fig2 => fig2(out, format)?,
         Target::Table3 => tables(3, format)?,
         Target::Table4 => tables(4, format)?,
-        Target::Fig4 => figure("fig4", out, format)?,
-        Target::Fig5 => figure("fig5", out, format)?,
-        Target::Fig6 => figure("fig6", out, format)?,
-        Target::Fig7 => figure("fig7", out, format)?,
-        Target::Fig8 => figure("fig8", out, format)?,
-        Target::Fig9 => figure("fig9", out, format)?,
+        Target::Fig4 => figure("fig4", out, format, a.as_printed)?,
+        Target::Fig5 => figure("fig5", out, format, a.as_printed)?,
+        Target::Fig6 => figure("fig6", out, format, a.as_printed)?,
+        Target::Fig7 => figure("fig7", out, format, a.as_printed)?,
+        Target::Fig8 => figure("fig8", out, format, a.as_printed)?,
+        Target::Fig9 => figure("fig9", out, format, a.as_printed)?,
     }
     Ok(0)
 }
@@ -145,12 +150,17 @@ fn fig2(out: &Path, format: Format) -> Result<()> {
 }
 
 /// `freerotor reproduce fig4` … `fig9`.
-fn figure(name: &str, out: &Path, format: Format) -> Result<()> {
+fn figure(name: &str, out: &Path, format: Format, as_printed: bool) -> Result<()> {
     let spec = figures::spec(name)?;
-    let runs = figures::run_figure(&spec, &figures::figure_options())?;
+    let mut models = figures::FigureModel::DEFAULT.to_vec();
+    if as_printed {
+        models.insert(3, figures::FigureModel::SemiLinearPaperAsPrinted);
+    }
+    let runs = figures::run_figure(&spec, &figures::figure_options(), &models)?;
     let sys = freerotor::reference::twin::paper_case(spec.case);
     let title = format!(
-        "Figure {}: case {} (solid: nonlinear, dashed: semi-linearized and linear)",
+        "Figure {}: case {} (solid: nonlinear; dashed: semi-linear = freerotor's, \
+         semi-linear-paper = the paper's eqs. 16-24, linear)",
         &name[3..],
         spec.case
     );

@@ -29,7 +29,8 @@ DDS discovery uses UDP multicast: on shared machines run inside an isolated netw
 pub struct RosArgs {
     /// Configuration file (TOML) with [[body]] tables, optionally [control]
     config: PathBuf,
-    /// Plant equations
+    /// Plant equations: nonlinear, semi-linear (frame-invariant) or semi-linear-paper (the
+    /// paper's eqs. 16-24, derived in general)
     #[arg(long, value_enum, default_value_t = ModelArg::Nonlinear)]
     model: ModelArg,
     /// Lockstep (deterministic, waits for each period's commands) or real time (wall clock).
@@ -157,9 +158,7 @@ impl RosArgs {
 
 /// Runs (or, with `--check`, plans) the plant node.
 pub fn run(a: RosArgs) -> Result<i32> {
-    let Some(form) = a.model.formulation() else {
-        bail!("--model: the ROS 2 plant runs the nonlinear or semi-linear model")
-    };
+    let form = a.model.plant_formulation("the ROS 2 plant")?;
     let options = a.options();
     let config = &a.config;
     let (cfg, spec) = load_with_control(config)?;
@@ -170,6 +169,7 @@ pub fn run(a: RosArgs) -> Result<i32> {
             config.display()
         );
     };
+    a.model.check_system(&sys)?;
     let spec = spec.filter(|s| s.enabled);
     let p = plan(&sys, spec.as_ref(), cfg.sim.duration_s, &options)?;
     let (mut channels, external) = plant_channels(spec.as_ref(), &p)?;

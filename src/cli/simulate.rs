@@ -4,7 +4,6 @@
 use crate::common::{positive, print_csv, print_key_value_csv, Format, ModelArg};
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use freerotor::analysis::linear;
 use freerotor::config::control::ControlSpec;
 use freerotor::config::{self, Config, Start};
 use freerotor::control::closed_loop::{relative_lateral_amplitude, run_channels, ClosedLoopResult};
@@ -31,7 +30,10 @@ use std::path::{Path, PathBuf};
 pub struct SimulateArgs {
     /// Configuration file (TOML)
     config: PathBuf,
-    /// Which equations to integrate
+    /// Which equations to integrate: nonlinear (exact), semi-linear (freerotor's frame-invariant
+    /// semi-linearization), semi-linear-paper (the paper's, eqs. 16-24 in general),
+    /// semi-linear-paper-as-printed (eqs. 16-24 with their misprints, Figure 3 twin only),
+    /// linear, linear-drag (fixed rotor only)
     #[arg(long, value_enum, default_value_t = ModelArg::Nonlinear)]
     model: ModelArg,
     /// Simulated time, s (overrides [simulation].duration_s)
@@ -94,6 +96,7 @@ pub fn run(a: SimulateArgs) -> Result<i32> {
         if a.model == ModelArg::LinearDrag {
             bail!("--model linear-drag applies to the fixed rotor only");
         }
+        a.model.check_system(&sys)?;
         if let (_, Some(spec)) = config::control::load_with_control(&a.config)? {
             if spec.enabled {
                 closed(&cfg, &sys, &spec, a.model, &a.sets, &out, a.format)?;
@@ -135,6 +138,10 @@ pub fn run_fixed(cfg: &Config, r: &FixedRotor, model: ModelArg) -> Result<Trajec
             &y0,
             &cfg.sim,
         )?,
+        ModelArg::SemiLinearPaper | ModelArg::SemiLinearPaperAsPrinted => bail!(
+            "--model {}: the fixed rotor is one body, held by bearings to the ground; the              paper's semi-linearization expands elements between two bodies in the differences              of their coordinates, so it has nothing to expand here (use nonlinear)",
+            model.name()
+        ),
     };
     Ok(traj)
 }
@@ -274,16 +281,6 @@ fn apply_sets(sys: &System, y: &mut [f64], sets: &[String]) -> Result<()> {
     Ok(())
 }
 
-/// The formulation of a run of `reproduce::figures` (named `nonlinear`, `semi-linear` or
-/// `linear`).
-fn formulation_of(run: &ModelRun) -> Option<Formulation> {
-    match run.model {
-        "nonlinear" => Some(Formulation::Nonlinear),
-        "semi-linear" => Some(Formulation::SemiLinear),
-        _ => None,
-    }
-}
-
 fn diag_columns(
     sys: &System,
     form: Option<Formulation>,
@@ -315,7 +312,11 @@ pub fn write_runs(
     let mut files = Vec::new();
     for r in runs {
         let p = out.join(format!("{stem}_{}.csv", r.model));
-        let csv = trajectory_csv(&r.traj, &names, &diag_columns(sys, formulation_of(r), r))?;
+        let csv = trajectory_csv(
+            &r.traj,
+            &names,
+            &diag_columns(sys, r.kind.diagnostics_formulation(), r),
+        )?;
         write_atomic(&p, csv.as_bytes()).with_context(|| format!("writing {}", p.display()))?;
         files.push(p.display().to_string());
     }
@@ -428,46 +429,12 @@ fn bodies(
             );
         }
     }
-    let form = model.formulation();
-    let traj = match form {
-        Some(f) => {
-            let mut m = Model::new(sys, f);
-            m.phi_y_limit_rad = cfg.phi_y_limit_rad;
-            integrate(&m, 0.0, &y0, &cfg.sim)?
-        }
-        None => {
-            let nd = sys.n_dof();
-            let omega = (0..sys.n_bodies()).map(|i| y0[nd + 6 * i + 5]).sum::<f64>()
-                / sys.n_bodies() as f64;
-            integrate(&linear::LinearSim::new(sys, omega)?, 0.0, &y0, &cfg.sim)?
-        }
+    let Some(kind) = model.figure_model() else {
+        bail!("--model {}: applies to the fixed rotor only", model.name())
     };
-    let mut run = ModelRun {
-        model: model.name(),
-        whirl_rad_s: figures::whirl_frequency(&traj, 0),
-        ptp_phi_x1_rad: {
-            let v: Vec<f64> = traj.y.iter().map(|y| y[3]).collect();
-            v.iter().cloned().fold(f64::NEG_INFINITY, f64::max)
-                - v.iter().cloned().fold(f64::INFINITY, f64::min)
-        },
-        energy_drift: None,
-        momentum_drift: None,
-        traj,
-    };
-    if let Some(f) = form {
-        let d0 = sys.diagnostics(f, &run.traj.y[0]);
-        let e0 = d0.total_j() + d0.dissipated_j;
-        let h0 = nalgebra::Vector3::from(d0.momentum_cm);
-        let (mut de, mut dh): (f64, f64) = (0.0, 0.0);
-        for y in &run.traj.y {
-            let d = sys.diagnostics(f, y);
-            de = de.max((d.total_j() + d.dissipated_j - e0).abs() / e0.abs().max(1e-300));
-            dh = dh
-                .max((nalgebra::Vector3::from(d.momentum_cm) - h0).norm() / h0.norm().max(1e-300));
-        }
-        run.energy_drift = Some(de);
-        run.momentum_drift = Some(dh);
-    }
+    let run = figures::run_models(sys, &y0, &cfg.sim, cfg.phi_y_limit_rad, &[kind])?
+        .pop()
+        .context("no run")?;
     let stopped = run.traj.stopped.clone();
     let v = write_runs(
         sys,
@@ -494,12 +461,7 @@ fn closed(
     out: &Path,
     format: Format,
 ) -> Result<()> {
-    let Some(form) = model.formulation() else {
-        bail!(
-            "--model {}: a closed loop runs the nonlinear or semi-linear plant",
-            model.name()
-        )
-    };
+    let form = model.plant_formulation("a closed loop")?;
     let model = model.name();
     let mut y0 = cfg
         .initial_state

@@ -92,9 +92,29 @@ pub struct Kinematics<T: Scalar> {
     pub vel: Vector3<T>,
     /// Angular velocity, inertial components.
     pub omega: Vector3<T>,
+    /// The angles `[φx, φy, θ]`, rad.
+    pub angles: Vector3<T>,
+    /// Their rates `[φ̇x, φ̇y, θ̇]`, rad/s.
+    pub angle_rates: Vector3<T>,
     /// `(sin φx, cos φx, sin φy, cos φy)`, kept for [`RigidBody::accelerations`] so that the
     /// right-hand side evaluates them once.
     sc_xy: [T; 4],
+}
+
+/// First-order change of a body's [`Kinematics`] when its coordinates change by `δq` and its
+/// rates by `δq̇` (a directional derivative, exact in the scalar type).
+#[derive(Clone, Copy, Debug)]
+pub struct KinematicsTangent<T: Scalar> {
+    /// `δX`, m.
+    pub dpos: Vector3<T>,
+    /// `δẊ`, m/s.
+    pub dvel: Vector3<T>,
+    /// Small rotation `δϑ = E δφ`, inertial axes: `δ(Rᵀ) = [δϑ]× Rᵀ`.
+    pub drot: Vector3<T>,
+    /// `δω = E δφ̇ + δE φ̇`, inertial axes.
+    pub domega: Vector3<T>,
+    /// `δE = ∂E/∂φx δφx + ∂E/∂φy δφy`.
+    pub de: Matrix3<T>,
 }
 
 impl<T: Scalar> Kinematics<T> {
@@ -118,8 +138,48 @@ impl<T: Scalar> Kinematics<T> {
             pos: Vector3::new(q[0], q[1], q[2]),
             vel: Vector3::new(qd[0], qd[1], qd[2]),
             omega: e * wr,
+            angles: Vector3::new(q[3], q[4], q[5]),
+            angle_rates: wr,
             sc_xy: [sx, cx, sy, cy],
         }
+    }
+
+    /// The first-order change of these kinematics along `δq = dq`, `δq̇ = dqd`.
+    #[inline]
+    pub fn tangent(&self, dq: &[T; 6], dqd: &[T; 6]) -> KinematicsTangent<T> {
+        let [sx, cx, sy, cy] = self.sc_xy;
+        let (a, b) = (dq[3], dq[4]);
+        let z = T::re(0.0);
+        // ∂E/∂φx δφx + ∂E/∂φy δφy (E as in the module docs; E does not depend on θ)
+        let de = Matrix3::new(
+            z,
+            z,
+            cy * b,
+            z,
+            -sx * a,
+            -cx * cy * a + sx * sy * b,
+            z,
+            cx * a,
+            -sx * cy * a - cx * sy * b,
+        );
+        let dphi = Vector3::new(dq[3], dq[4], dq[5]);
+        let dphi_dot = Vector3::new(dqd[3], dqd[4], dqd[5]);
+        KinematicsTangent {
+            dpos: Vector3::new(dq[0], dq[1], dq[2]),
+            dvel: Vector3::new(dqd[0], dqd[1], dqd[2]),
+            drot: self.e * dphi,
+            domega: self.e * dphi_dot + de * self.angle_rates,
+            de,
+        }
+    }
+
+    /// The inertial torque `τ` whose generalized forces are `q_rot`: solves `Eᵀ τ = q_rot`
+    /// (singular at `cos φy = 0`).
+    #[inline]
+    pub fn torque_from_generalized(&self, q_rot: &Vector3<T>) -> Vector3<T> {
+        let [sx, cx, sy, cy] = self.sc_xy;
+        let u = (q_rot.z - sy * q_rot.x) / cy;
+        Vector3::new(q_rot.x, cx * q_rot.y - sx * u, sx * q_rot.y + cx * u)
     }
 
     /// Inertial position (relative to the centre of mass) of the body point `p` (body axes).

@@ -19,8 +19,21 @@
 //!   conservative (damping off) or exactly dissipative (damping on). To first order in the
 //!   relative coordinates it coincides with the exact element; eqs. (16)–(24) are its expansion
 //!   for the Figure 3 layout (checked term by term in `tests/it/paper_eqs16_24.rs`).
+//! * **the paper's semi-linearization** (eqs. 16–24, derived for any element between two
+//!   bodies): the exact generalized forces of the element are replaced by their first-order
+//!   expansion in the differences of the generalized coordinates of body `b` from a reference
+//!   pose carried by body `a`, `Q ≈ Q(q_a, q̇_a; q_b⁰) + ∂Q/∂q_b · Δq + ∂Q/∂q̇_b · Δq̇`, with the
+//!   derivatives taken at `q_b = q_b⁰`, `q̇_b = q̇_b⁰` (a function of body `a`'s state only). The
+//!   reference pose is body `b` rigidly attached to `a` as in the undeflected system:
+//!   `q_b⁰ = [X_a + R_aᵀ (r_b − r_a), φx_a, φy_a, θ_a]` with `r` the rest positions, so for the
+//!   twin rotor (coincident centres) `Δq = q_b − q_a`, `Δq̇ = q̇_b − q̇_a` as in the paper. The
+//!   derivatives are exact directional derivatives of the element's point kinematics
+//!   ([`crate::model::body::Kinematics::tangent`]); body `a` is the reference of
+//!   the semi-linearized model (the body the damper rotates with, else anchor `a`: body 1 of the
+//!   paper). The torque on body `b` is the one whose generalized forces, through `E(q_b)ᵀ`, are
+//!   the expanded ones, as in eqs. (22)–(24). Ground elements stay exact.
 
-use crate::model::body::{BodyId, Kinematics};
+use crate::model::body::{BodyId, Kinematics, KinematicsTangent};
 use crate::model::scalar::{cross, dot, vre, Scalar};
 use nalgebra::{Matrix3, Vector3};
 
@@ -375,5 +388,180 @@ impl Damper {
     pub fn power_semi<T: Scalar>(&self, kin: &[Kinematics<T>]) -> T {
         let mut scratch = Wrenches::zeros(kin.len());
         self.add_semi(kin, &mut scratch)
+    }
+}
+
+/// The force law of an element in the paper's semi-linearization.
+#[derive(Clone, Copy, Debug)]
+enum Law {
+    /// Spring of stiffness `k`, N/m: force `k d` on body `a`, `d = P_b − P_a`.
+    Spring(f64),
+    /// Damper of coefficient `c`, N s/m, dissipating in `frame`: force `c w` on body `a`.
+    Damper(f64, DampingFrame),
+}
+
+/// Rest offset `r_b − r_a` of two bodies (`rest` empty: all at the origin).
+fn rest_offset(rest: &[Vector3<f64>], a: BodyId, b: BodyId) -> Vector3<f64> {
+    let r = |i: BodyId| rest.get(i.index()).copied().unwrap_or_else(Vector3::zeros);
+    r(b) - r(a)
+}
+
+/// The reference kinematics of body `b` carried rigidly by body `a` (`q_b⁰`, `q̇_b⁰`) and the
+/// tangent along `Δq = q_b − q_b⁰`, `Δq̇ = q̇_b − q̇_b⁰`.
+#[inline]
+fn paper_reference<T: Scalar>(
+    ka: &Kinematics<T>,
+    kb: &Kinematics<T>,
+    offset: &Vector3<f64>,
+) -> (Kinematics<T>, KinematicsTangent<T>) {
+    let r = ka.lever(&vre(offset));
+    let mut kb0 = *ka;
+    kb0.pos = ka.pos + r;
+    kb0.vel = ka.vel + cross(&ka.omega, &r);
+    let dp = kb.pos - kb0.pos;
+    let dv = kb.vel - kb0.vel;
+    let da = kb.angles - ka.angles;
+    let dr = kb.angle_rates - ka.angle_rates;
+    let dq = [dp.x, dp.y, dp.z, da.x, da.y, da.z];
+    let dqd = [dv.x, dv.y, dv.z, dr.x, dr.y, dr.z];
+    let t = kb0.tangent(&dq, &dqd);
+    (kb0, t)
+}
+
+/// Adds the paper's first-order expansion of one body–body element (reference body `ia`,
+/// point `pa`; other body `ib`, point `pb`) to `w`; returns the power the expanded forces take
+/// out of the bodies, `−Σ Q·q̇` (the dissipated power, for a damper).
+#[allow(clippy::too_many_arguments)]
+#[inline]
+fn add_paper_element<T: Scalar>(
+    kin: &[Kinematics<T>],
+    (ia, pa): (BodyId, &Vector3<f64>),
+    (ib, pb): (BodyId, &Vector3<f64>),
+    law: Law,
+    rest: &[Vector3<f64>],
+    w: &mut Wrenches<T>,
+) -> T {
+    let ka = &kin[ia.index()];
+    let kb = &kin[ib.index()];
+    let (kb0, t) = paper_reference(ka, kb, &rest_offset(rest, ia, ib));
+    let (pos_a, vel_a, rho_a) = ka.point(&vre(pa));
+    let rho_b = kb0.lever(&vre(pb));
+    let d0 = kb0.pos + rho_b - pos_a;
+    let drho_b = cross(&t.drot, &rho_b);
+    let dd = t.dpos + drho_b;
+    let zero = Vector3::zeros();
+    // (f0, δf), the frame body and (the frame torque d × f to first order)
+    let (f0, df, frame) = match law {
+        Law::Spring(k) => (d0 * T::re(k), dd * T::re(k), None),
+        Law::Damper(c, frame) => {
+            let v_b0 = kb0.vel + cross(&ka.omega, &rho_b);
+            let dv_b = t.dvel + cross(&t.domega, &rho_b) + cross(&ka.omega, &drho_b);
+            let (omega_f0, domega_f, fb) = match frame {
+                DampingFrame::Inertial => (zero, zero, None),
+                DampingFrame::Body(f) if f == ib => (ka.omega, t.domega, Some(f)),
+                DampingFrame::Body(f) => (kin[f.index()].omega, zero, Some(f)),
+            };
+            let w0 = v_b0 - vel_a - cross(&omega_f0, &d0);
+            let dw = dv_b - cross(&domega_f, &d0) - cross(&omega_f0, &dd);
+            (w0 * T::re(c), dw * T::re(c), fb)
+        }
+    };
+    let f = f0 + df;
+    let frame_torque = frame.map(|_| cross(&d0, &f0) + cross(&dd, &f0) + cross(&d0, &df));
+    // body a: force f at its point, exact lever (body a is the expansion point)
+    let mut torque_a = cross(&rho_a, &f);
+    // body b: the expanded generalized forces E⁰ᵀ (τ⁰ + δτ) + δEᵀ τ⁰, then the torque of the
+    // actual body b with those generalized forces
+    let mut tau_b0 = -cross(&rho_b, &f0);
+    let mut dtau_b = -cross(&drho_b, &f0) - cross(&rho_b, &df);
+    let mut third = None;
+    if let (Some(fb), Some(tf)) = (frame, frame_torque) {
+        if fb == ia {
+            torque_a += tf;
+        } else if fb == ib {
+            tau_b0 += cross(&d0, &f0);
+            dtau_b += cross(&dd, &f0) + cross(&d0, &df);
+        } else {
+            third = Some((fb, tf));
+        }
+    }
+    let q_b = kb0.e.transpose() * (tau_b0 + dtau_b) + t.de.transpose() * tau_b0;
+    let torque_b = kb.torque_from_generalized(&q_b);
+    w.force[ia.index()] += f;
+    w.torque[ia.index()] += torque_a;
+    w.force[ib.index()] -= f;
+    w.torque[ib.index()] += torque_b;
+    let mut power = -(dot(&f, &ka.vel) + dot(&torque_a, &ka.omega))
+        + (dot(&f, &kb.vel) - dot(&torque_b, &kb.omega));
+    if let Some((fb, tf)) = third {
+        w.torque[fb.index()] += tf;
+        power -= dot(&tf, &kin[fb.index()].omega);
+    }
+    power
+}
+
+impl Spring {
+    /// Adds the spring forces of the paper's semi-linearization (module docs); ground springs
+    /// stay exact. `rest` are the bodies' rest positions (empty: all at the origin).
+    #[inline]
+    pub fn add_paper<T: Scalar>(
+        &self,
+        kin: &[Kinematics<T>],
+        rest: &[Vector3<f64>],
+        w: &mut Wrenches<T>,
+    ) {
+        match semi_roles(&self.a, &self.b, None) {
+            None => self.add_exact(kin, w),
+            Some((ia, pa, ib, pb)) => {
+                add_paper_element(
+                    kin,
+                    (ia, &pa),
+                    (ib, &pb),
+                    Law::Spring(self.stiffness_n_m),
+                    rest,
+                    w,
+                );
+            }
+        }
+    }
+
+    /// Potential of the paper's semi-linearization: `½ k |d⁰ + δd|²` with the separation
+    /// expanded to first order (the exact potential to second order when `d⁰ = 0`).
+    pub fn energy_paper<T: Scalar>(&self, kin: &[Kinematics<T>], rest: &[Vector3<f64>]) -> T {
+        match semi_roles(&self.a, &self.b, None) {
+            None => self.energy(kin),
+            Some((ia, pa, ib, pb)) => {
+                let ka = &kin[ia.index()];
+                let (kb0, t) = paper_reference(ka, &kin[ib.index()], &rest_offset(rest, ia, ib));
+                let (pos_a, _, _) = ka.point(&vre(&pa));
+                let rho_b = kb0.lever(&vre(&pb));
+                let d = kb0.pos + rho_b - pos_a + t.dpos + cross(&t.drot, &rho_b);
+                T::re(0.5 * self.stiffness_n_m) * dot(&d, &d)
+            }
+        }
+    }
+}
+
+impl Damper {
+    /// Adds the damper forces of the paper's semi-linearization (module docs); returns the power
+    /// they take out of the bodies. Ground dampers stay exact.
+    #[inline]
+    pub fn add_paper<T: Scalar>(
+        &self,
+        kin: &[Kinematics<T>],
+        rest: &[Vector3<f64>],
+        w: &mut Wrenches<T>,
+    ) -> T {
+        match semi_roles(&self.a, &self.b, Some(self.frame)) {
+            None => self.add_exact(kin, w),
+            Some((ia, pa, ib, pb)) => add_paper_element(
+                kin,
+                (ia, &pa),
+                (ib, &pb),
+                Law::Damper(self.damping_n_s_m, self.frame),
+                rest,
+                w,
+            ),
+        }
     }
 }

@@ -15,8 +15,34 @@ use nalgebra::Vector3;
 pub enum Formulation {
     /// Appendix A in full: large displacements and rotations, spin free to vary.
     Nonlinear,
-    /// Nonlinear body motion, elements linear in the relative coordinates.
+    /// Nonlinear body motion, elements linear in the frame-invariant relative coordinates
+    /// `δ = R_a (X_b − X_a)`, `s = vee(skew(R_a R_bᵀ))` (freerotor's semi-linearization;
+    /// conserves angular momentum exactly).
     SemiLinear,
+    /// Nonlinear body motion, each element's generalized forces expanded to first order in the
+    /// differences of the generalized coordinates `Δq = q_b − q_a`, `Δq̇ = q̇_b − q̇_a` about body
+    /// `a`'s state: the paper's semi-linearization, eqs. (16)–(24) for the twin rotor (see
+    /// [`crate::model::element`]). Angular momentum is conserved to first order only.
+    SemiLinearPaper,
+}
+
+impl Formulation {
+    /// All formulations.
+    pub const ALL: [Formulation; 3] = [
+        Formulation::Nonlinear,
+        Formulation::SemiLinear,
+        Formulation::SemiLinearPaper,
+    ];
+
+    /// The name on the command line and in outputs (`nonlinear`, `semi-linear`,
+    /// `semi-linear-paper`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Formulation::Nonlinear => "nonlinear",
+            Formulation::SemiLinear => "semi-linear",
+            Formulation::SemiLinearPaper => "semi-linear-paper",
+        }
+    }
 }
 
 /// Bodies and connection elements: the one description every model is a view of.
@@ -127,24 +153,35 @@ impl System {
     #[inline]
     fn element_wrenches<T: Scalar>(&self, form: Formulation, ws: &mut Workspace<T>) -> T {
         ws.wrench.clear();
+        self.add_elements(form, &ws.kin, &mut ws.wrench, true, true)
+    }
+
+    /// Adds the wrenches of the springs (if `springs`) and dampers (if `dampers`) in
+    /// formulation `form` to `w`; returns the dampers' dissipated power.
+    #[inline]
+    fn add_elements<T: Scalar>(
+        &self,
+        form: Formulation,
+        kin: &[Kinematics<T>],
+        w: &mut Wrenches<T>,
+        springs: bool,
+        dampers: bool,
+    ) -> T {
         let mut power = T::re(0.0);
-        match form {
-            Formulation::Nonlinear => {
-                for s in &self.springs {
-                    s.add_exact(&ws.kin, &mut ws.wrench);
-                }
-                for d in &self.dampers {
-                    power += d.add_exact(&ws.kin, &mut ws.wrench);
-                }
+        let rest = self.rest_positions_m.as_slice();
+        for s in self.springs.iter().filter(|_| springs) {
+            match form {
+                Formulation::Nonlinear => s.add_exact(kin, w),
+                Formulation::SemiLinear => s.add_semi(kin, w),
+                Formulation::SemiLinearPaper => s.add_paper(kin, rest, w),
             }
-            Formulation::SemiLinear => {
-                for s in &self.springs {
-                    s.add_semi(&ws.kin, &mut ws.wrench);
-                }
-                for d in &self.dampers {
-                    power += d.add_semi(&ws.kin, &mut ws.wrench);
-                }
-            }
+        }
+        for d in self.dampers.iter().filter(|_| dampers) {
+            power += match form {
+                Formulation::Nonlinear => d.add_exact(kin, w),
+                Formulation::SemiLinear => d.add_semi(kin, w),
+                Formulation::SemiLinearPaper => d.add_paper(kin, rest, w),
+            };
         }
         power
     }
@@ -216,6 +253,37 @@ impl System {
         dy[2 * nd] = power;
     }
 
+    /// The right-hand side of the bodies under given generalized forces `q_gen` (length
+    /// `n_dof`, the system's own elements ignored), with `power` as the rate of the dissipated
+    /// work: for equations whose forces are written in generalized coordinates, such as
+    /// eqs. (16)–(24) as printed.
+    pub fn rhs_from_generalized_forces(
+        &self,
+        y: &[f64],
+        q_gen: &[f64],
+        power: f64,
+        dy: &mut [f64],
+        ws: &mut Workspace<f64>,
+    ) {
+        self.kinematics(y, ws);
+        let nd = self.n_dof();
+        dy[..nd].copy_from_slice(&y[nd..2 * nd]);
+        for (i, b) in self.bodies.iter().enumerate() {
+            let g = &q_gen[6 * i..6 * i + 6];
+            let force = Vector3::new(g[0], g[1], g[2]);
+            let torque = ws.kin[i].torque_from_generalized(&Vector3::new(g[3], g[4], g[5]));
+            b.accelerations(
+                &y[6 * i..6 * i + 6],
+                &y[nd + 6 * i..nd + 6 * i + 6],
+                &ws.kin[i],
+                &force,
+                &torque,
+                &mut dy[nd + 6 * i..nd + 6 * i + 6],
+            );
+        }
+        dy[2 * nd] = power;
+    }
+
     /// Generalized forces of the elements, `Q` (length `n_dof`), at coordinates `q`, rates `qd`.
     pub fn generalized_forces<T: Scalar>(
         &self,
@@ -230,18 +298,7 @@ impl System {
             .map(|i| Kinematics::new(&q[6 * i..6 * i + 6], &qd[6 * i..6 * i + 6]))
             .collect();
         let mut w = Wrenches::zeros(n);
-        for s in self.springs.iter().filter(|_| springs) {
-            match form {
-                Formulation::Nonlinear => s.add_exact(&kin, &mut w),
-                Formulation::SemiLinear => s.add_semi(&kin, &mut w),
-            }
-        }
-        for d in self.dampers.iter().filter(|_| dampers) {
-            match form {
-                Formulation::Nonlinear => d.add_exact(&kin, &mut w),
-                Formulation::SemiLinear => d.add_semi(&kin, &mut w),
-            };
-        }
+        self.add_elements(form, &kin, &mut w, springs, dampers);
         let mut out = Vec::with_capacity(6 * n);
         for (i, k) in kin.iter().enumerate() {
             out.extend_from_slice(&crate::model::body::generalized_from_wrench(
@@ -269,6 +326,7 @@ impl System {
             .map(|s| match form {
                 Formulation::Nonlinear => s.energy(&ws.kin),
                 Formulation::SemiLinear => s.energy_semi(&ws.kin),
+                Formulation::SemiLinearPaper => s.energy_paper(&ws.kin, &self.rest_positions_m),
             })
             .sum();
         (t, u)

@@ -1,7 +1,8 @@
-//! Time-domain runs of free rotors with the three models side by side (Figures 4–9).
+//! Time-domain runs of free rotors with the models side by side (Figures 4–9).
 //!
 //! Each figure of section 3.2 is a twin-body case with given initial conditions, integrated with
-//! the nonlinear, semi-linearized and linearized models. From each time history freerotor
+//! the nonlinear model, both semi-linearized models (freerotor's frame-invariant one and the
+//! paper's, eqs. 16–24; optionally also eqs. 16–24 as printed) and the linearized model. From each time history freerotor
 //! measures the whirl frequency (the slope of the unwrapped phase of `φ = φy − iφx` of body 1,
 //! about its mean, over the second half of the run, after the relative motion has died out) and
 //! the peak-to-peak amplitude of `φx` of body 1, and records the energies, the dissipated work
@@ -10,6 +11,7 @@
 use crate::analysis::linear::{LinearError, LinearSim};
 use crate::model::system::{Formulation, Model, System};
 use crate::numerics::integrate::{integrate, IntegrateError, SimOptions, Trajectory};
+use crate::reference::eqs16_24::{Eqs16To24Error, PaperEquations, AS_PRINTED};
 use crate::reference::twin::{initial_state, paper_case, paper_initial_state};
 use thiserror::Error;
 
@@ -22,6 +24,9 @@ pub enum FigureError {
     /// The linearized model could not be built.
     #[error(transparent)]
     Linear(#[from] LinearError),
+    /// Eqs. (16)–(24) as printed asked for a system they do not describe.
+    #[error(transparent)]
+    Eqs16To24(#[from] Eqs16To24Error),
     /// Unknown figure.
     #[error("unknown figure `{0}` (allowed: fig4 … fig9)")]
     Unknown(String),
@@ -97,10 +102,73 @@ pub fn spec(name: &str) -> Result<FigureSpec, FigureError> {
     })
 }
 
+/// A model a figure overlays.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FigureModel {
+    /// [`Formulation::Nonlinear`].
+    Nonlinear,
+    /// [`Formulation::SemiLinear`]: freerotor's frame-invariant semi-linearization.
+    SemiLinear,
+    /// [`Formulation::SemiLinearPaper`]: the paper's semi-linearization, eqs. (16)–(24) as
+    /// corrected.
+    SemiLinearPaper,
+    /// Eqs. (16)–(24) as printed (misprints kept; the Figure 3 twin only).
+    SemiLinearPaperAsPrinted,
+    /// The linearized model about steady spin at the initial speed.
+    Linear,
+}
+
+impl FigureModel {
+    /// The models of a figure by default: all but eqs. (16)–(24) as printed.
+    pub const DEFAULT: [FigureModel; 4] = [
+        FigureModel::Nonlinear,
+        FigureModel::SemiLinear,
+        FigureModel::SemiLinearPaper,
+        FigureModel::Linear,
+    ];
+
+    /// The name in file names and summaries (as `--model` spells it).
+    pub fn name(self) -> &'static str {
+        match self {
+            FigureModel::Nonlinear => "nonlinear",
+            FigureModel::SemiLinear => "semi-linear",
+            FigureModel::SemiLinearPaper => "semi-linear-paper",
+            FigureModel::SemiLinearPaperAsPrinted => "semi-linear-paper-as-printed",
+            FigureModel::Linear => "linear",
+        }
+    }
+
+    /// The label in plot legends, which says which curve is the paper's.
+    pub fn legend(self) -> &'static str {
+        match self {
+            FigureModel::Nonlinear => "nonlinear",
+            FigureModel::SemiLinear => "semi-linear (frame-invariant, freerotor)",
+            FigureModel::SemiLinearPaper => "semi-linear-paper (the paper's eqs. 16-24, corrected)",
+            FigureModel::SemiLinearPaperAsPrinted => "semi-linear-paper-as-printed (eqs. 16-24)",
+            FigureModel::Linear => "linear",
+        }
+    }
+
+    /// The formulation whose energies and momentum describe a run of this model (eqs. (16)–(24)
+    /// as printed: the paper's potential); `None` for the linear model.
+    pub fn diagnostics_formulation(self) -> Option<Formulation> {
+        match self {
+            FigureModel::Nonlinear => Some(Formulation::Nonlinear),
+            FigureModel::SemiLinear => Some(Formulation::SemiLinear),
+            FigureModel::SemiLinearPaper | FigureModel::SemiLinearPaperAsPrinted => {
+                Some(Formulation::SemiLinearPaper)
+            }
+            FigureModel::Linear => None,
+        }
+    }
+}
+
 /// One model's run with its measurements.
 #[derive(Clone, Debug)]
 pub struct ModelRun {
-    /// `nonlinear`, `semi-linear` or `linear`.
+    /// Which model.
+    pub kind: FigureModel,
+    /// Its name ([`FigureModel::name`]).
     pub model: &'static str,
     /// The trajectory.
     pub traj: Trajectory,
@@ -169,32 +237,37 @@ fn drifts(sys: &System, form: Formulation, traj: &Trajectory) -> (f64, f64) {
     (de, dh)
 }
 
-/// Runs `sys` from `y0` in the three models. The linear model is linearized at the mean initial
+/// Runs `sys` from `y0` in each of `models`. The linear model is linearized at the mean initial
 /// spin speed.
-pub fn run_three(
+pub fn run_models(
     sys: &System,
     y0: &[f64],
     opts: &SimOptions,
     phi_y_limit_rad: f64,
+    models: &[FigureModel],
 ) -> Result<Vec<ModelRun>, FigureError> {
     let nd = sys.n_dof();
     let omega =
         (0..sys.n_bodies()).map(|i| y0[nd + 6 * i + 5]).sum::<f64>() / sys.n_bodies() as f64;
     let mut out = Vec::new();
-    for (name, form) in [
-        ("nonlinear", Some(Formulation::Nonlinear)),
-        ("semi-linear", Some(Formulation::SemiLinear)),
-        ("linear", None),
-    ] {
-        let traj = match form {
-            Some(f) => {
+    for &kind in models {
+        let traj = match kind {
+            FigureModel::Nonlinear | FigureModel::SemiLinear | FigureModel::SemiLinearPaper => {
+                let f = kind
+                    .diagnostics_formulation()
+                    .unwrap_or(Formulation::Nonlinear);
                 let mut m = Model::new(sys, f);
                 m.phi_y_limit_rad = phi_y_limit_rad;
                 integrate(&m, 0.0, y0, opts)?
             }
-            None => integrate(&LinearSim::new(sys, omega)?, 0.0, y0, opts)?,
+            FigureModel::SemiLinearPaperAsPrinted => {
+                let mut m = PaperEquations::new(sys, AS_PRINTED)?;
+                m.model.phi_y_limit_rad = phi_y_limit_rad;
+                integrate(&m, 0.0, y0, opts)?
+            }
+            FigureModel::Linear => integrate(&LinearSim::new(sys, omega)?, 0.0, y0, opts)?,
         };
-        let (e, h) = match form {
+        let (e, h) = match kind.diagnostics_formulation() {
             Some(f) => {
                 let (e, h) = drifts(sys, f, &traj);
                 (Some(e), Some(h))
@@ -205,7 +278,8 @@ pub fn run_three(
         let ptp = phix.iter().cloned().fold(f64::NEG_INFINITY, f64::max)
             - phix.iter().cloned().fold(f64::INFINITY, f64::min);
         out.push(ModelRun {
-            model: name,
+            kind,
+            model: kind.name(),
             whirl_rad_s: whirl_frequency(&traj, 0),
             ptp_phi_x1_rad: ptp,
             energy_drift: e,
@@ -227,9 +301,19 @@ pub fn figure_options() -> SimOptions {
     }
 }
 
-/// Runs one figure.
-pub fn run_figure(spec: &FigureSpec, opts: &SimOptions) -> Result<Vec<ModelRun>, FigureError> {
-    run_three(&paper_case(spec.case), &spec.y0, opts, 85f64.to_radians())
+/// Runs one figure in `models` ([`FigureModel::DEFAULT`] for the figure as freerotor draws it).
+pub fn run_figure(
+    spec: &FigureSpec,
+    opts: &SimOptions,
+    models: &[FigureModel],
+) -> Result<Vec<ModelRun>, FigureError> {
+    run_models(
+        &paper_case(spec.case),
+        &spec.y0,
+        opts,
+        85f64.to_radians(),
+        models,
+    )
 }
 
 /// Plot panels of a figure: (a) φx_i, (b) φy_i, (c) θ̇_i, (d) total and kinetic energy.
@@ -242,17 +326,17 @@ pub fn panels(sys: &System, runs: &[ModelRun]) -> Vec<crate::output::plot::Panel
         y_label: ylab.into(),
         series: runs
             .iter()
-            .filter(|r| with_linear || r.model != "linear")
+            .filter(|r| with_linear || r.kind != FigureModel::Linear)
             .flat_map(|r| {
                 (0..sys.n_bodies()).map(move |b| Series {
-                    label: format!("{} {}", r.model, sys.bodies[b].name),
+                    label: format!("{} {}", r.kind.legend(), sys.bodies[b].name),
                     x: r.traj.t.clone(),
                     y: r.traj
                         .y
                         .iter()
                         .map(|y| y[if rate { nd } else { 0 } + 6 * b + k])
                         .collect(),
-                    dashed: r.model != "nonlinear",
+                    dashed: r.kind != FigureModel::Nonlinear,
                 })
             })
             .collect(),
@@ -263,24 +347,23 @@ pub fn panels(sys: &System, runs: &[ModelRun]) -> Vec<crate::output::plot::Panel
         y_label: "energy [J]".into(),
         series: Vec::new(),
     };
-    for r in runs.iter().filter(|r| r.model != "linear") {
-        let form = if r.model == "nonlinear" {
-            Formulation::Nonlinear
-        } else {
-            Formulation::SemiLinear
+    for r in runs {
+        let Some(form) = r.kind.diagnostics_formulation() else {
+            continue;
         };
         let d: Vec<_> = r.traj.y.iter().map(|y| sys.diagnostics(form, y)).collect();
+        let dashed = r.kind != FigureModel::Nonlinear;
         energy.series.push(Series {
-            label: format!("{} total", r.model),
+            label: format!("{} total", r.kind.legend()),
             x: r.traj.t.clone(),
             y: d.iter().map(|d| d.total_j()).collect(),
-            dashed: r.model != "nonlinear",
+            dashed,
         });
         energy.series.push(Series {
-            label: format!("{} kinetic", r.model),
+            label: format!("{} kinetic", r.kind.legend()),
             x: r.traj.t.clone(),
             y: d.iter().map(|d| d.kinetic_j).collect(),
-            dashed: r.model != "nonlinear",
+            dashed,
         });
     }
     vec![

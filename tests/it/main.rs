@@ -35,6 +35,7 @@ mod paper_tables3_4;
 #[cfg(feature = "cli")]
 mod recorded_outputs;
 mod rigid_body_mechanics;
+mod semi_linear_paper;
 mod study_analysis;
 #[cfg(feature = "cli")]
 mod study_errors;

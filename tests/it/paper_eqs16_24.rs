@@ -12,11 +12,11 @@
 //! * an independent second route: central finite differences of `Formulation::Nonlinear` (the
 //!   exact forces, built from the point kinematics, not from relative coordinates), which must
 //!   have the same first-order coefficients;
-//! * the paper: [`paper_semilinear`], a transcription of eqs. (16)–(24) as printed, which is
-//!   linear in `Δ`, evaluated at unit `Δ` vectors.
+//! * the paper: `freerotor::reference::eqs16_24`, a transcription of eqs. (16)–(24) as printed,
+//!   which is linear in `Δ`, evaluated at unit `Δ` vectors.
 //!
 //! Four printed terms disagree with both routes; each is corrected by a named flag
-//! (`CORRECTION_*`) in [`paper_semilinear_with`], and the tests check that (1) the semi-linear
+//! (`CORRECTION_*`) of `reference::eqs16_24`, and the tests check that (1) the semi-linear
 //! coefficients equal the nonlinear ones, (2) the corrected equations equal freerotor to 1e-9,
 //! and (3) the equations as printed disagree exactly in the coefficients each correction lists,
 //! no more and no fewer. The list and the evidence are in docs/validation.md, section
@@ -26,44 +26,14 @@ use std::collections::BTreeSet;
 
 use freerotor::model::scalar::COMPLEX_STEP;
 use freerotor::model::system::{Formulation, System};
+use freerotor::reference::eqs16_24::{
+    Corrections, Eqs16To24, ALL_CORRECTIONS, AS_PRINTED, CORRECTION_EQ18_DY, CORRECTION_EQ19_CT,
+    CORRECTION_EQ19_GAMMA, CORRECTION_EQ21_SIGN,
+};
 use freerotor::reference::twin::{paper_case, TABLE2};
 use num_complex::Complex64;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-
-/// A set of corrections to the printed equations (bit flags).
-type Corrections = u32;
-
-/// Eqs. (16)–(24) exactly as printed.
-const AS_PRINTED: Corrections = 0;
-
-/// Eq. (18), the θ̇1 term: printed `− [(X2 − X1) sin(φx1) cos(φy1) + (Z2 − Z1) sin(φy1)] θ̇1`;
-/// the second difference must be `(Y2 − Y1)`. The rotating-damping velocity in Z is
-/// `−(ω1 × Δ)_z = ω1y ΔX − ω1x ΔY`, and `ω1x = φ̇x1 + sin(φy1) θ̇1`, so the `sin(φy1) θ̇1` goes with
-/// `ΔY`, like the `φ̇x1` of the same `ω1x` (printed correctly as `− (Y2 − Y1) φ̇x1`). A `ΔZ` term
-/// cannot appear in the Z component of a cross product with `ΔX`.
-const CORRECTION_EQ18_DY: Corrections = 1 << 0;
-
-/// Eq. (19), the damping coefficient of `(φ̇x2 − φ̇x1)`: printed
-/// `2{ca² cos²(φy1) + k_t b² [1 + sin²(φy1)]}`; it must be `c_t`, not `k_t` (the stiffness
-/// coefficient of the first term, copied). A damper force proportional to a stiffness.
-const CORRECTION_EQ19_CT: Corrections = 1 << 1;
-
-/// Eq. (19), the `φ̇y1` term: printed `2(ca² − 2c_t b²) sin(φy1) cos(φy1) (φx1 − φx2) φ̇y1`; it
-/// must be `2(ca² − c_t b²)`. With `Γ = 2(ca² + c_t b²)` (tilt) and `Γ_t = 4 c_t b²` (torsion),
-/// the coefficient is `(Γ − Γ_t) sin cos`: the printed one has dropped the `c_t b²` of `Γ`.
-const CORRECTION_EQ19_GAMMA: Corrections = 1 << 2;
-
-/// Eq. (21), the last term: printed `− 4c_t b² cos(φy1) (φx2 − φx1) φ̇y1`; the sign must be `+`.
-/// The torsional relative rate in body-1 axes is `σ̇z = Δθ̇ + sin(φy1) Δφ̇x + cos(φy1) φ̇y1 Δφx`
-/// (the time derivative of `σz = Δθ + sin(φy1) Δφx`), so every term of eq. (21) has the sign of
-/// `Γ_t σ̇z`. Eq. (19) as printed already uses `+ 4c_t b² sin cos φ̇y1 (φx2 − φx1)` for the same
-/// `Γ_t sin(φy1) σ̇z` (its `− 2·(−2c_t b²)` part).
-const CORRECTION_EQ21_SIGN: Corrections = 1 << 3;
-
-/// Every correction.
-const ALL_CORRECTIONS: Corrections =
-    CORRECTION_EQ18_DY | CORRECTION_EQ19_CT | CORRECTION_EQ19_GAMMA | CORRECTION_EQ21_SIGN;
 
 /// Rows: the 12 generalized forces, in freerotor's order.
 const ROWS: [&str; 12] = [
@@ -133,142 +103,6 @@ const CORRECTIONS: [Correction; 4] = [
     },
 ];
 
-/// Eqs. (16)–(24) as printed: the generalized forces `[Q_X1, …, Q_θ1, Q_X2, …, Q_θ2]` of the
-/// Figure 3 springs (`k` at `z = ±a`, `k_t` at `x, y = ±b`) and dampers (`c`, `c_t`, rotating with
-/// body 1), for body-1 coordinates `q1`, rates `qd1`, and relative coordinates `dq = q2 − q1`,
-/// `dqd = q̇2 − q̇1`.
-#[allow(clippy::too_many_arguments)]
-fn paper_semilinear(
-    k: f64,
-    kt: f64,
-    c: f64,
-    ct: f64,
-    a: f64,
-    b: f64,
-    q1: &[f64; 6],
-    qd1: &[f64; 6],
-    dq: &[f64; 6],
-    dqd: &[f64; 6],
-) -> [f64; 12] {
-    paper_semilinear_with(AS_PRINTED, k, kt, c, ct, a, b, q1, qd1, dq, dqd)
-}
-
-/// Eqs. (16)–(24) with the corrections in `fix` applied. Every printed term is written
-/// separately, with the printed text quoted above it.
-#[allow(clippy::too_many_arguments)]
-fn paper_semilinear_with(
-    fix: Corrections,
-    k: f64,
-    kt: f64,
-    c: f64,
-    ct: f64,
-    a: f64,
-    b: f64,
-    q1: &[f64; 6],
-    qd1: &[f64; 6],
-    dq: &[f64; 6],
-    dqd: &[f64; 6],
-) -> [f64; 12] {
-    let on = |flag: Corrections| fix & flag != 0;
-    let (sx, cx) = q1[3].sin_cos(); // sin(φx1), cos(φx1)
-    let (sy, cy) = q1[4].sin_cos(); // sin(φy1), cos(φy1)
-    let (phix_d, phiy_d, theta_d) = (qd1[3], qd1[4], qd1[5]); // φ̇x1, φ̇y1, θ̇1
-    let [dx, dy, dz, dphix, dphiy, dtheta] = *dq;
-    let [dx_d, dy_d, dz_d, dphix_d, dphiy_d, dtheta_d] = *dqd;
-    let (a2, b2) = (a * a, b * b);
-    let kk = 4.0 * kt + 2.0 * k; // "(4k_t + 2k)"
-    let cc = 4.0 * ct + 2.0 * c; // "(4c_t + 2c)"
-
-    // ---- eq. (16), Q_X1
-    // "(4k_t + 2k)(X_2 − X_1)"
-    let e16_k = kk * dx;
-    // "+ (4c_t + 2c){Ẋ_2 − Ẋ_1"
-    let e16_rate = cc * dx_d;
-    // "+ [(Y_2 − Y_1) sin(φ_x1) − (Z_2 − Z_1) cos(φ_x1)] φ̇_y1"
-    let e16_phiy = cc * (dy * sx - dz * cx) * phiy_d;
-    // "+ cos(φ_y1)[(Y_2 − Y_1) cos(φ_x1) + (Z_2 − Z_1) sin(φ_x1)] θ̇_1}"
-    let e16_theta = cc * cy * (dy * cx + dz * sx) * theta_d;
-    let q_x1 = e16_k + e16_rate + e16_phiy + e16_theta;
-
-    // ---- eq. (17), Q_Y1
-    // "(4k_t + 2k)(Y_2 − Y_1)"
-    let e17_k = kk * dy;
-    // "+ (4c_t + 2c){Ẏ_2 − Ẏ_1"
-    let e17_rate = cc * dy_d;
-    // "+ (Z_2 − Z_1) φ̇_x1"
-    let e17_phix = cc * dz * phix_d;
-    // "− (X_2 − X_1) sin(φ_x1) φ̇_y1"
-    let e17_phiy = -cc * dx * sx * phiy_d;
-    // "+ [−(X_2 − X_1) cos(φ_x1) cos(φ_y1)"
-    let e17_theta_x = -cc * dx * cx * cy * theta_d;
-    // "+ (Z_2 − Z_1) sin(φ_y1)] θ̇_1}"
-    let e17_theta_z = cc * dz * sy * theta_d;
-    let q_y1 = e17_k + e17_rate + e17_phix + e17_phiy + e17_theta_x + e17_theta_z;
-
-    // ---- eq. (18), Q_Z1
-    // "(4k_t + 2k)(Z_2 − Z_1)"
-    let e18_k = kk * dz;
-    // "+ (4c_t + 2c){Ż_2 − Ż_1"
-    let e18_rate = cc * dz_d;
-    // "− (Y_2 − Y_1) φ̇_x1"
-    let e18_phix = -cc * dy * phix_d;
-    // "+ (X_2 − X_1) cos(φ_x1) φ̇_y1"
-    let e18_phiy = cc * dx * cx * phiy_d;
-    // "− [(X_2 − X_1) sin(φ_x1) cos(φ_y1)"
-    let e18_theta_x = -cc * dx * sx * cy * theta_d;
-    // "+ (Z_2 − Z_1) sin(φ_y1)] θ̇_1}"  — CORRECTION_EQ18_DY: (Y_2 − Y_1)
-    let e18_theta_2 = -cc * (if on(CORRECTION_EQ18_DY) { dy } else { dz }) * sy * theta_d;
-    let q_z1 = e18_k + e18_rate + e18_phix + e18_phiy + e18_theta_x + e18_theta_2;
-
-    // ---- eq. (19), Q_φx1
-    // "2{ka² cos²(φ_y1) + k_t b²[1 + sin²(φ_y1)]}(φ_x2 − φ_x1)"
-    let e19_k = 2.0 * (k * a2 * cy * cy + kt * b2 * (1.0 + sy * sy)) * dphix;
-    // "+ 4k_t b² sin(φ_y1)(θ_2 − θ_1)"
-    let e19_k_theta = 4.0 * kt * b2 * sy * dtheta;
-    // "+ 2{ca² cos²(φ_y1) + k_t b²[1 + sin²(φ_y1)]}(φ̇_x2 − φ̇_x1)"  — CORRECTION_EQ19_CT: c_t
-    let e19_coef = if on(CORRECTION_EQ19_CT) { ct } else { kt };
-    let e19_rate = 2.0 * (c * a2 * cy * cy + e19_coef * b2 * (1.0 + sy * sy)) * dphix_d;
-    // "+ 2(ca² − 2c_t b²) sin(φ_y1) cos(φ_y1)(φ_x1 − φ_x2) φ̇_y1"
-    //   — CORRECTION_EQ19_GAMMA: 2(ca² − c_t b²)
-    let e19_n = if on(CORRECTION_EQ19_GAMMA) { 1.0 } else { 2.0 };
-    let e19_phiy = 2.0 * (c * a2 - e19_n * ct * b2) * sy * cy * (-dphix) * phiy_d;
-    // "+ 4c_t b² sin(φ_y1)(θ̇_2 − θ̇_1)"
-    let e19_theta_rate = 4.0 * ct * b2 * sy * dtheta_d;
-    // "+ 2(ca² + c_t b²) cos(φ_y1)(φ_y2 − φ_y1) θ̇_1"
-    let e19_theta = 2.0 * (c * a2 + ct * b2) * cy * dphiy * theta_d;
-    let q_phix1 = e19_k + e19_k_theta + e19_rate + e19_phiy + e19_theta_rate + e19_theta;
-
-    // ---- eq. (20), Q_φy1
-    // "2(ka² + k_t b²)(φ_y2 − φ_y1)"
-    let e20_k = 2.0 * (k * a2 + kt * b2) * dphiy;
-    // "+ 2(ca² + c_t b²)(φ̇_y2 − φ̇_y1)"
-    let e20_rate = 2.0 * (c * a2 + ct * b2) * dphiy_d;
-    // "+ 2(ca² + c_t b²) cos(φ_y1)(φ_x1 − φ_x2) θ̇_1"
-    let e20_theta = 2.0 * (c * a2 + ct * b2) * cy * (-dphix) * theta_d;
-    let q_phiy1 = e20_k + e20_rate + e20_theta;
-
-    // ---- eq. (21), Q_θ1
-    // "4k_t b²(θ_2 − θ_1)"
-    let e21_k = 4.0 * kt * b2 * dtheta;
-    // "+ 4k_t b² sin(φ_y1)(φ_x2 − φ_x1)"
-    let e21_k_phix = 4.0 * kt * b2 * sy * dphix;
-    // "+ 4c_t b²(θ̇_2 − θ̇_1)"
-    let e21_rate = 4.0 * ct * b2 * dtheta_d;
-    // "+ 4c_t b² sin(φ_y1)(φ̇_x2 − φ̇_x1)"
-    let e21_phix_rate = 4.0 * ct * b2 * sy * dphix_d;
-    // "− 4c_t b² cos(φ_y1)(φ_x2 − φ_x1) φ̇_y1"  — CORRECTION_EQ21_SIGN: +
-    let e21_sign = if on(CORRECTION_EQ21_SIGN) { 1.0 } else { -1.0 };
-    let e21_phiy = e21_sign * 4.0 * ct * b2 * cy * dphix * phiy_d;
-    let q_theta1 = e21_k + e21_k_phix + e21_rate + e21_phix_rate + e21_phiy;
-
-    // ---- eqs. (22)–(24)
-    // "Q_X2 = −Q_X1, Q_φX2 = −Q_φX1", "Q_Y2 = −Q_Y1, Q_φY2 = −Q_φY1", "Q_Z2 = −Q_Z1, Q_θ2 = −Q_θ1"
-    [
-        q_x1, q_y1, q_z1, q_phix1, q_phiy1, q_theta1, -q_x1, -q_y1, -q_z1, -q_phix1, -q_phiy1,
-        -q_theta1,
-    ]
-}
-
 /// Which elements are on.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Part {
@@ -331,6 +165,17 @@ fn semilinear_coefs(
     q1: &[f64; 6],
     qd1: &[f64; 6],
 ) -> (Coefs, Coefs, [f64; 12]) {
+    coefs_of(Formulation::SemiLinear, sys, part, q1, qd1)
+}
+
+/// The complex-step coefficients of formulation `form` (see [`semilinear_coefs`]).
+fn coefs_of(
+    form: Formulation,
+    sys: &System,
+    part: Part,
+    q1: &[f64; 6],
+    qd1: &[f64; 6],
+) -> (Coefs, Coefs, [f64; 12]) {
     let (springs, dampers) = part.flags();
     let mut d2 = [[0.0; 12]; 12];
     let mut d1 = [[0.0; 12]; 12];
@@ -344,7 +189,7 @@ fn semilinear_coefs(
             } else {
                 qd[slot].im = COMPLEX_STEP;
             }
-            let f = sys.generalized_forces(Formulation::SemiLinear, &q, &qd, springs, dampers);
+            let f = sys.generalized_forces(form, &q, &qd, springs, dampers);
             for ((row, q0r), fr) in out.iter_mut().zip(q0.iter_mut()).zip(&f) {
                 row[j] = fr.im / COMPLEX_STEP;
                 *q0r = fr.re;
@@ -403,11 +248,15 @@ fn paper_coefs(fix: Corrections, case: usize, part: Part, q1: &[f64; 6], qd1: &[
         } else {
             dqd[j - 6] = 1.0;
         }
-        let f = if fix == AS_PRINTED {
-            paper_semilinear(k, kt, c, ct, a, b, q1, qd1, &dq, &dqd)
-        } else {
-            paper_semilinear_with(fix, k, kt, c, ct, a, b, q1, qd1, &dq, &dqd)
+        let eqs = Eqs16To24 {
+            k_n_m: k,
+            kt_n_m: kt,
+            c_n_s_m: c,
+            ct_n_s_m: ct,
+            a_m: a,
+            b_m: b,
         };
+        let f = eqs.generalized_forces(fix, q1, qd1, &dq, &dqd);
         for r in 0..12 {
             out[r][j] = f[r];
         }
@@ -604,5 +453,117 @@ fn paper_eq16_has_no_phix_rate_terms() {
         let cc = 4.0 * TABLE2[0].ct_n_s_m + 2.0 * TABLE2[0].c_n_s_m;
         assert!((moved[1][2] - base[1][2] - 100.0 * cc).abs() <= 1e-9 * cc * 100.0);
         assert!((moved[2][1] - base[2][1] + 100.0 * cc).abs() <= 1e-9 * cc * 100.0);
+    }
+}
+
+/// The generally derived paper model (`Formulation::SemiLinearPaper`: the exact element forces
+/// expanded to first order in `Δq`, `Δq̇` about body 1's state, by directional derivatives of the
+/// point kinematics) equals eqs. (16)–(24) with the four corrections term by term: every one of
+/// the 144 first-order coefficients of each part (springs, dampers), and the forces themselves at
+/// random non-zero `Δ` (the model is linear in `Δ`, with no constant term), for all four cases.
+#[test]
+fn paper_eqs16_24_general_derivation_equals_corrected_equations() {
+    let mut rng = ChaCha8Rng::seed_from_u64(1624);
+    let mut worst = 0.0f64;
+    for case in 1..=4 {
+        let sys = paper_case(case);
+        let d = TABLE2[case - 1];
+        let eqs = Eqs16To24 {
+            k_n_m: d.k_n_m,
+            kt_n_m: d.k_n_m,
+            c_n_s_m: d.c_n_s_m,
+            ct_n_s_m: d.ct_n_s_m,
+            a_m: d.a_m,
+            b_m: d.a_m,
+        };
+        for n in 0..STATES_PER_CASE {
+            let (q1, qd1) = random_body1_state(&mut rng);
+            let at = format!("case {case}, state {n}");
+            for part in [Part::Spring, Part::Damper] {
+                let (paper, paper_body1, q0) =
+                    coefs_of(Formulation::SemiLinearPaper, &sys, part, &q1, &qd1);
+                let scales = row_scales(&paper);
+                let corrected = paper_coefs(ALL_CORRECTIONS, case, part, &q1, &qd1);
+                let (diff, w) = differences(&paper, &corrected, TOL_EXACT);
+                worst = worst.max(w);
+                assert!(
+                    diff.is_empty(),
+                    "{at}, {part:?}: the general derivation differs from the corrected eqs. \
+                     (16)-(24) in {:?} ({w:e})",
+                    names(&diff)
+                );
+                // the coefficients are those of the differences: dQ/dq1 = -dQ/dq2
+                let neg: Coefs =
+                    std::array::from_fn(|r| std::array::from_fn(|j| -paper_body1[r][j]));
+                let (diff, w) = differences(&neg, &paper, TOL_EXACT);
+                assert!(
+                    diff.is_empty(),
+                    "{at}: dQ/dq1 != -dQ/dq2 in {:?} ({w:e})",
+                    names(&diff)
+                );
+                for r in 0..12 {
+                    assert!(
+                        q0[r].abs() <= 1e-12 * scales[r],
+                        "{at}: {} at Δ = 0",
+                        ROWS[r]
+                    );
+                }
+            }
+            // the forces at a random Δ, springs and dampers together
+            let dq: [f64; 6] = std::array::from_fn(|_| rng.gen_range(-0.05..0.05));
+            let dqd: [f64; 6] = std::array::from_fn(|_| rng.gen_range(-20.0..20.0));
+            let q: Vec<f64> = q1
+                .iter()
+                .chain(&std::array::from_fn::<f64, 6, _>(|i| q1[i] + dq[i]))
+                .copied()
+                .collect();
+            let qd: Vec<f64> = qd1
+                .iter()
+                .chain(&std::array::from_fn::<f64, 6, _>(|i| qd1[i] + dqd[i]))
+                .copied()
+                .collect();
+            let model = sys.generalized_forces(Formulation::SemiLinearPaper, &q, &qd, true, true);
+            let printed = eqs.generalized_forces(ALL_CORRECTIONS, &q1, &qd1, &dq, &dqd);
+            let scale = printed.iter().fold(0.0f64, |s, x| s.max(x.abs()));
+            for r in 0..12 {
+                assert!(
+                    (model[r] - printed[r]).abs() <= 1e-10 * scale,
+                    "{at}: {} = {} (general derivation) vs {} (corrected eqs. 16-24)",
+                    ROWS[r],
+                    model[r],
+                    printed[r]
+                );
+            }
+        }
+    }
+    println!(
+        "general derivation vs corrected eqs. (16)-(24): largest relative difference {worst:.2e}"
+    );
+}
+
+/// Eqs. (16)–(24) as printed differ from the generally derived paper model in exactly the
+/// coefficients of the four misprints (each correction's own list) and nowhere else.
+#[test]
+fn paper_eqs16_24_as_printed_differs_from_general_derivation_in_exactly_the_four_misprints() {
+    let mut rng = ChaCha8Rng::seed_from_u64(2416);
+    for case in 1..=4 {
+        let sys = paper_case(case);
+        for n in 0..10 {
+            let (q1, qd1) = random_body1_state(&mut rng);
+            for part in [Part::Spring, Part::Damper] {
+                let (paper, _, _) = coefs_of(Formulation::SemiLinearPaper, &sys, part, &q1, &qd1);
+                let printed = paper_coefs(AS_PRINTED, case, part, &q1, &qd1);
+                let expected: BTreeSet<(usize, usize)> = CORRECTIONS
+                    .iter()
+                    .flat_map(|c| part.entries(c).iter().copied())
+                    .collect();
+                let (diff, _) = differences(&printed, &paper, TOL_EXACT);
+                assert_eq!(
+                    names(&diff),
+                    names(&expected),
+                    "case {case}, state {n}, {part:?} part"
+                );
+            }
+        }
     }
 }

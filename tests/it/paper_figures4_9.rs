@@ -1,14 +1,14 @@
-//! Figures 4–9: the nonlinear, semi-linearized and linearized models agree in the small.
+//! Figures 4–9: the nonlinear, both semi-linearized and the linearized models agree in the small.
 //!
-//! The three-model runs of the figures, for every Table 2 case, at initial conditions scaled
+//! The runs of the figures, for every Table 2 case, at initial conditions scaled
 //! down a hundredfold.
 
 use freerotor::numerics::integrate::SimOptions;
 use freerotor::reference::twin::{paper_case, paper_initial_state};
-use freerotor::reproduce::figures::{run_three, whirl_frequency};
+use freerotor::reproduce::figures::{run_models, whirl_frequency, FigureModel};
 
 #[test]
-fn three_models_agree_in_the_small() {
+fn all_models_agree_in_the_small() {
     for case in 1..=4 {
         let sys = paper_case(case);
         let mut y0 = paper_initial_state(case);
@@ -25,7 +25,7 @@ fn three_models_agree_in_the_small() {
             atol: 1e-15,
             ..Default::default()
         };
-        let runs = run_three(&sys, &y0, &opts, 85f64.to_radians()).unwrap();
+        let runs = run_models(&sys, &y0, &opts, 85f64.to_radians(), &FigureModel::DEFAULT).unwrap();
         let (nl, rest) = runs.split_first().unwrap();
         let amp = nl
             .traj

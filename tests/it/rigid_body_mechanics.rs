@@ -83,6 +83,7 @@ fn potential(sys: &System, form: Formulation, q: &[C64], qd: &[C64]) -> C64 {
         .map(|s| match form {
             Formulation::Nonlinear => s.energy(&kin),
             Formulation::SemiLinear => s.energy_semi(&kin),
+            Formulation::SemiLinearPaper => unreachable!("not a gradient model (paper_eqs16_24)"),
         })
         .sum()
 }
@@ -94,6 +95,7 @@ fn rayleigh(sys: &System, form: Formulation, q: &[C64], qd: &[C64]) -> C64 {
         .map(|d| match form {
             Formulation::Nonlinear => d.rayleigh(&kin),
             Formulation::SemiLinear => d.power_semi(&kin) * 0.5,
+            Formulation::SemiLinearPaper => unreachable!("not a gradient model (paper_eqs16_24)"),
         })
         .sum()
 }
@@ -157,10 +159,10 @@ fn spring_and_damper_forces_are_gradients_semilinear() {
 
 #[test]
 fn rayleigh_power_is_twice_rayleigh_function() {
-    // Q · q̇ = −2F = −(dissipated power), for every formulation
+    // Q · q̇ = −(dissipated power) for every formulation, = −2F for the gradient ones
     let sys = crate::common::mixed_system();
     let mut r = crate::common::rng(4);
-    for form in [Formulation::Nonlinear, Formulation::SemiLinear] {
+    for form in Formulation::ALL {
         for _ in 0..20 {
             let (q, qd) = crate::common::random_state(&mut r, 2);
             let qdmp = sys.generalized_forces::<f64>(form, &q, &qd, false, true);
@@ -172,7 +174,9 @@ fn rayleigh_power_is_twice_rayleigh_function() {
             let mut ws = freerotor::model::system::Workspace::new(2);
             sys.rhs(form, &y, &mut dy, None, &mut ws);
             assert_relative_eq!(-work, dy[24], max_relative = 1e-10);
-            assert!(dy[24] >= 0.0);
+            // the paper's expanded damper forces are not a Rayleigh function's gradient: their
+            // power can change sign
+            assert!(dy[24] >= 0.0 || form == Formulation::SemiLinearPaper);
         }
     }
 }
