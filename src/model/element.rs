@@ -431,12 +431,10 @@ fn paper_reference<T: Scalar>(
 /// Adds the paper's first-order expansion of one body–body element (reference body `ia`,
 /// point `pa`; other body `ib`, point `pb`) to `w`; returns the power the expanded forces take
 /// out of the bodies, `−Σ Q·q̇` (the dissipated power, for a damper).
-#[allow(clippy::too_many_arguments)]
 #[inline]
 fn add_paper_element<T: Scalar>(
     kin: &[Kinematics<T>],
-    (ia, pa): (BodyId, &Vector3<f64>),
-    (ib, pb): (BodyId, &Vector3<f64>),
+    (ia, pa, ib, pb): (BodyId, Vector3<f64>, BodyId, Vector3<f64>),
     law: Law,
     rest: &[Vector3<f64>],
     w: &mut Wrenches<T>,
@@ -444,8 +442,8 @@ fn add_paper_element<T: Scalar>(
     let ka = &kin[ia.index()];
     let kb = &kin[ib.index()];
     let (kb0, t) = paper_reference(ka, kb, &rest_offset(rest, ia, ib));
-    let (pos_a, vel_a, rho_a) = ka.point(&vre(pa));
-    let rho_b = kb0.lever(&vre(pb));
+    let (pos_a, vel_a, rho_a) = ka.point(&vre(&pa));
+    let rho_b = kb0.lever(&vre(&pb));
     let d0 = kb0.pos + rho_b - pos_a;
     let drho_b = cross(&t.drot, &rho_b);
     let dd = t.dpos + drho_b;
@@ -512,15 +510,8 @@ impl Spring {
     ) {
         match semi_roles(&self.a, &self.b, None) {
             None => self.add_exact(kin, w),
-            Some((ia, pa, ib, pb)) => {
-                add_paper_element(
-                    kin,
-                    (ia, &pa),
-                    (ib, &pb),
-                    Law::Spring(self.stiffness_n_m),
-                    rest,
-                    w,
-                );
+            Some(roles) => {
+                add_paper_element(kin, roles, Law::Spring(self.stiffness_n_m), rest, w);
             }
         }
     }
@@ -552,16 +543,10 @@ impl Damper {
         rest: &[Vector3<f64>],
         w: &mut Wrenches<T>,
     ) -> T {
+        let law = Law::Damper(self.damping_n_s_m, self.frame);
         match semi_roles(&self.a, &self.b, Some(self.frame)) {
             None => self.add_exact(kin, w),
-            Some((ia, pa, ib, pb)) => add_paper_element(
-                kin,
-                (ia, &pa),
-                (ib, &pb),
-                Law::Damper(self.damping_n_s_m, self.frame),
-                rest,
-                w,
-            ),
+            Some(roles) => add_paper_element(kin, roles, law, rest, w),
         }
     }
 }

@@ -232,13 +232,7 @@ fn nonlinear_coefs_fd(
 
 /// The printed (with corrections `fix`) coefficients: the printed forces at unit `Δ` vectors.
 fn paper_coefs(fix: Corrections, case: usize, part: Part, q1: &[f64; 6], qd1: &[f64; 6]) -> Coefs {
-    let d = TABLE2[case - 1];
-    // Table 2: k = k_t and a = b
-    let (k, kt, c, ct) = match part {
-        Part::Spring => (d.k_n_m, d.k_n_m, 0.0, 0.0),
-        Part::Damper => (0.0, 0.0, d.c_n_s_m, d.ct_n_s_m),
-    };
-    let (a, b) = (d.a_m, d.a_m);
+    let eqs = paper_eqs(case, Some(part));
     let mut out = [[0.0; 12]; 12];
     for j in 0..12 {
         let mut dq = [0.0; 6];
@@ -248,20 +242,27 @@ fn paper_coefs(fix: Corrections, case: usize, part: Part, q1: &[f64; 6], qd1: &[
         } else {
             dqd[j - 6] = 1.0;
         }
-        let eqs = Eqs16To24 {
-            k_n_m: k,
-            kt_n_m: kt,
-            c_n_s_m: c,
-            ct_n_s_m: ct,
-            a_m: a,
-            b_m: b,
-        };
         let f = eqs.generalized_forces(fix, q1, qd1, &dq, &dqd);
         for r in 0..12 {
             out[r][j] = f[r];
         }
     }
     out
+}
+
+/// The parameters of eqs. (16)–(24) of Table 2 case `case` (read from its system), with only
+/// the elements of `part` (`None`: all).
+fn paper_eqs(case: usize, part: Option<Part>) -> Eqs16To24 {
+    let full = Eqs16To24::from_system(&paper_case(case)).unwrap();
+    match part {
+        None => full,
+        Some(Part::Spring) => full.springs_only(),
+        Some(Part::Damper) => Eqs16To24 {
+            k_n_m: 0.0,
+            kt_n_m: 0.0,
+            ..full
+        },
+    }
 }
 
 /// The largest coefficient of each row.
@@ -467,15 +468,7 @@ fn paper_eqs16_24_general_derivation_equals_corrected_equations() {
     let mut worst = 0.0f64;
     for case in 1..=4 {
         let sys = paper_case(case);
-        let d = TABLE2[case - 1];
-        let eqs = Eqs16To24 {
-            k_n_m: d.k_n_m,
-            kt_n_m: d.k_n_m,
-            c_n_s_m: d.c_n_s_m,
-            ct_n_s_m: d.ct_n_s_m,
-            a_m: d.a_m,
-            b_m: d.a_m,
-        };
+        let eqs = paper_eqs(case, None);
         for n in 0..STATES_PER_CASE {
             let (q1, qd1) = random_body1_state(&mut rng);
             let at = format!("case {case}, state {n}");
