@@ -64,7 +64,9 @@ impl ModelArg {
         match self.formulation() {
             Some(f) => Ok(f),
             None => bail!(
-                "--model {}: {what} runs the nonlinear, semi-linear or semi-linear-paper model                  (eqs. (16)-(24) as printed are a check of the paper, for `simulate` and                  `reproduce` of the Figure 3 twin)",
+                "--model {}: {what} runs the nonlinear, semi-linear or semi-linear-paper model \
+                 (eqs. (16)-(24) as printed are a check of the paper, for `simulate` and \
+                 `reproduce` of the Figure 3 twin)",
                 self.name()
             ),
         }
@@ -86,7 +88,9 @@ impl ModelArg {
             .any(|(a, b)| a.body().is_some() && b.body().is_some());
         if paper && !between_bodies {
             bail!(
-                "--model {}: the paper's semi-linearization expands the elements between two                  bodies in the differences of their coordinates; this system has none (use                  nonlinear)",
+                "--model {}: the paper's semi-linearization expands the elements between two \
+                 bodies in the differences of their coordinates; this system has none (use \
+                 nonlinear)",
                 self.name()
             );
         }

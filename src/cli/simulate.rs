@@ -139,7 +139,9 @@ pub fn run_fixed(cfg: &Config, r: &FixedRotor, model: ModelArg) -> Result<Trajec
             &cfg.sim,
         )?,
         ModelArg::SemiLinearPaper | ModelArg::SemiLinearPaperAsPrinted => bail!(
-            "--model {}: the fixed rotor is one body, held by bearings to the ground; the              paper's semi-linearization expands elements between two bodies in the differences              of their coordinates, so it has nothing to expand here (use nonlinear)",
+            "--model {}: the fixed rotor is one body, held by bearings to the ground; the \
+             paper's semi-linearization expands elements between two bodies in the differences \
+             of their coordinates, so it has nothing to expand here (use nonlinear)",
             model.name()
         ),
     };
@@ -373,7 +375,7 @@ pub fn print_runs(v: &serde_json::Value, format: Format) -> Result<()> {
                 println!("paper: {}", n.as_str().unwrap_or(""));
             }
             println!(
-                "{:<12} {:>16} {:>16} {:>18} {:>16} {:>10}",
+                "{:<28} {:>16} {:>16} {:>18} {:>16} {:>10}",
                 "model",
                 "whirl [rad/s]",
                 "p-p phi_x1 [rad]",
@@ -388,7 +390,7 @@ pub fn print_runs(v: &serde_json::Value, format: Format) -> Result<()> {
                         .unwrap_or_else(|| "-".into())
                 };
                 println!(
-                    "{:<12} {:>16.3} {:>16.4} {:>18} {:>16} {:>10}",
+                    "{:<28} {:>16.3} {:>16.4} {:>18} {:>16} {:>10}",
                     r["model"].as_str().unwrap_or(""),
                     r["whirl_frequency_rad_s"].as_f64().unwrap_or(f64::NAN),
                     r["peak_to_peak_phi_x1_rad"].as_f64().unwrap_or(f64::NAN),
