@@ -104,13 +104,13 @@ fn shared_point(a: &Anchor, b: &Anchor) -> Option<Vector3<f64>> {
     }
 }
 
-/// Sorts a Figure-3 point into axial (`Some(true)`, distance `a`) or radial (`Some(false)`,
-/// distance `b`); `None` for any other point.
-fn position_of(p: &Vector3<f64>) -> Option<(bool, f64, usize)> {
+/// The distance and position (0, 1: `(0, 0, ±a)`; 2–5: `(±b, 0, 0)`, `(0, ±b, 0)`) of a
+/// Figure-3 point; `None` for any other point.
+fn position_of(p: &Vector3<f64>) -> Option<(f64, usize)> {
     let nz: Vec<usize> = (0..3).filter(|&i| p[i] != 0.0).collect();
     match nz.as_slice() {
-        [2] => Some((true, p.z.abs(), if p.z > 0.0 { 0 } else { 1 })),
-        [i] => Some((false, p[*i].abs(), 2 + 2 * i + usize::from(p[*i] < 0.0))),
+        [2] => Some((p.z.abs(), usize::from(p.z < 0.0))),
+        [i] => Some((p[*i].abs(), 2 + 2 * i + usize::from(p[*i] < 0.0))),
         _ => None,
     }
 }
@@ -136,33 +136,28 @@ impl Eqs16To24 {
         // per position (top, bottom, +x, -x, +y, -y): (distance, stiffness) and (distance, c)
         let mut springs = [None; 6];
         let mut dampers = [None; 6];
-        for s in &sys.springs {
-            let p = shared_point(&s.a, &s.b).ok_or_else(|| {
+        // the position slot and distance of an element joining anchors `a`, `b`
+        let slot = |what: &str, name: &str, a: &Anchor, b: &Anchor| {
+            let p = shared_point(a, b).ok_or_else(|| {
                 not_twin(format!(
-                    "spring `{}` does not join one point of body 1 to the same point of body 2",
-                    s.name
+                    "{what} `{name}` does not join one point of body 1 to the same point of body 2"
                 ))
             })?;
-            let (_, dist, slot) = position_of(&p)
-                .ok_or_else(|| not_twin(format!("spring `{}` is off the axes", s.name)))?;
-            springs[slot] = Some((dist, s.stiffness_n_m));
+            position_of(&p).ok_or_else(|| not_twin(format!("{what} `{name}` is off the axes")))
+        };
+        for s in &sys.springs {
+            let (dist, i) = slot("spring", &s.name, &s.a, &s.b)?;
+            springs[i] = Some((dist, s.stiffness_n_m));
         }
         for d in &sys.dampers {
-            let p = shared_point(&d.a, &d.b).ok_or_else(|| {
-                not_twin(format!(
-                    "damper `{}` does not join one point of body 1 to the same point of body 2",
-                    d.name
-                ))
-            })?;
             if d.frame != DampingFrame::Body(crate::model::body::BodyId::from_index(0)) {
                 return Err(not_twin(format!(
                     "damper `{}` does not rotate with body 1",
                     d.name
                 )));
             }
-            let (_, dist, slot) = position_of(&p)
-                .ok_or_else(|| not_twin(format!("damper `{}` is off the axes", d.name)))?;
-            dampers[slot] = Some((dist, d.damping_n_s_m));
+            let (dist, i) = slot("damper", &d.name, &d.a, &d.b)?;
+            dampers[i] = Some((dist, d.damping_n_s_m));
         }
         let same = |v: &[Option<(f64, f64)>], what: &str| -> Result<(f64, f64), Eqs16To24Error> {
             let first = v[0].ok_or_else(|| not_twin(format!("no {what} at a position")))?;

@@ -154,3 +154,74 @@ fn modes_json_has_one_shape_for_a_fixed_rotor_and_a_system_of_bodies() {
         .join("config/twin_case2.toml")
         .exists());
 }
+
+/// The paper's semi-linearization from the command line: `simulate` runs it for a twin (the
+/// summary names it and reports a non-zero momentum drift) and refuses it, with the reason, for
+/// the fixed rotor (one body, nothing between two bodies); eqs. (16)-(24) as printed are refused
+/// for a system other than the Figure 3 twin and for a closed loop.
+#[test]
+fn simulate_semi_linear_paper_runs_a_twin_and_refuses_what_it_does_not_describe() {
+    let out = crate::common::fresh_temp_dir("semi_linear_paper_cli");
+    let dir = out.join("twin");
+    let text = freerotor(&[
+        "simulate",
+        "config/twin_case1.toml",
+        "--model",
+        "semi-linear-paper",
+        "--duration",
+        "0.01",
+        "--format",
+        "json",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let run = &v["runs"][0];
+    assert_eq!(run["model"], "semi-linear-paper");
+    assert!(run["momentum_drift_rel"].as_f64().unwrap() > 1e-6, "{run}");
+    let refused = |args: &[&str], reason: &str| {
+        let o = Command::new(env!("CARGO_BIN_EXE_freerotor"))
+            .args(args)
+            .args([
+                "--duration",
+                "0.01",
+                "--out",
+                out.join("refused").to_str().unwrap(),
+            ])
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            !o.status.success() && err.contains(reason),
+            "{args:?}: {err}"
+        );
+    };
+    refused(
+        &[
+            "simulate",
+            "config/fixed_rotor.toml",
+            "--model",
+            "semi-linear-paper",
+        ],
+        "the fixed rotor is one body",
+    );
+    refused(
+        &[
+            "simulate",
+            "config/spacecraft_boom.toml",
+            "--model",
+            "semi-linear-paper-as-printed",
+        ],
+        "describe only the twin rotor of Figure 3",
+    );
+    refused(
+        &[
+            "simulate",
+            "config/closed_loop_case2.toml",
+            "--model",
+            "semi-linear-paper-as-printed",
+        ],
+        "a closed loop runs the nonlinear, semi-linear or semi-linear-paper model",
+    );
+}

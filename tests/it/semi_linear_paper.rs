@@ -185,9 +185,10 @@ fn paper_semilinear_drifts_in_angular_momentum_frame_invariant_does_not() {
             .momentum_drift
             .unwrap();
         println!("{fig} / 10: paper drift {small:.3e}");
+        let ratio = drifts[1] / small;
         assert!(
-            small < 1e-2 * drifts[1],
-            "{fig}: drift {small:e} at a tenth of {:e}",
+            (50.0..200.0).contains(&ratio),
+            "{fig}: drift {small:e} at a tenth of the amplitude, {:e} at full (ratio {ratio})",
             drifts[1]
         );
     }
