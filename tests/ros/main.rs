@@ -80,10 +80,25 @@ fn lockstep(dir: &Path, controller_flags: &str) -> serde_json::Value {
     lockstep_env(dir, "", controller_flags)
 }
 
+/// As [`lockstep`], the plant in formulation `form` (`--model`).
+fn lockstep_model(dir: &Path, form: Formulation) -> serde_json::Value {
+    lockstep_run(dir, "", &format!("--model {}", form.name()), "")
+}
+
 /// As [`lockstep`], with environment assignments `env` for both processes.
 fn lockstep_env(dir: &Path, env: &str, controller_flags: &str) -> serde_json::Value {
+    lockstep_run(dir, env, "", controller_flags)
+}
+
+/// As [`lockstep_env`], with `plant_flags` for the plant.
+fn lockstep_run(
+    dir: &Path,
+    env: &str,
+    plant_flags: &str,
+    controller_flags: &str,
+) -> serde_json::Value {
     let script = format!(
-        "{env} {PLANT} ros {CASE2} --external all --out {out} --timeout 30 > {out}/plant.json 2> {out}/plant.err & P=$!; \
+        "{env} {PLANT} ros {CASE2} {plant_flags} --external all --out {out} --timeout 30 > {out}/plant.json 2> {out}/plant.err & P=$!; \
          {env} {CONTROLLER} {CASE2} {controller_flags} > {out}/controller.json; \
          wait $P",
         out = dir.display()
@@ -94,8 +109,13 @@ fn lockstep_env(dir: &Path, env: &str, controller_flags: &str) -> serde_json::Va
 
 /// The same closed loop in process, state rows as in the plant's trajectory.
 fn in_process() -> (Vec<f64>, Vec<Vec<f64>>) {
+    in_process_model(Formulation::Nonlinear)
+}
+
+/// [`in_process`] with the plant in formulation `form`.
+fn in_process_model(form: Formulation) -> (Vec<f64>, Vec<Vec<f64>>) {
     let (cfg, spec) = load_with_control(Path::new(CASE2)).unwrap();
-    let opts = cfg.loop_options(Formulation::Nonlinear);
+    let opts = cfg.loop_options(form);
     let sys = cfg.system.unwrap();
     let spec = spec.unwrap();
     let mut ch = channels(&spec).unwrap();
@@ -156,6 +176,26 @@ fn lockstep_over_ros2_equals_the_in_process_closed_loop() {
     assert_eq!(s["accepted"]["/cmd/wrench"], 2001);
     assert_eq!(s["accepted"]["/cmd/centre"], 2001);
     assert_eq!(s["rejected"], serde_json::json!({}));
+}
+
+/// The plant runs the paper's semi-linearization (`--model semi-linear-paper`) over ROS 2 as in
+/// process, and it is not the nonlinear plant.
+#[test]
+fn lockstep_over_ros2_with_the_paper_semi_linearization_equals_the_in_process_loop() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = tmp("lockstep_paper");
+    let report = lockstep_model(&dir, Formulation::SemiLinearPaper);
+    assert_eq!(report["steps"], 2001);
+    let csv = read_csv(&dir.join("trajectory.csv"));
+    let (t, y) = in_process_model(Formulation::SemiLinearPaper);
+    let worst = compare(&csv, &t, &y);
+    assert!(worst <= 1e-12, "plant over ROS 2 vs in process: {worst:e}");
+    let (t, y) = in_process();
+    let other = compare(&csv, &t, &y);
+    assert!(
+        other > 1e-9,
+        "the paper plant equals the nonlinear one: {other:e}"
+    );
 }
 
 #[test]
