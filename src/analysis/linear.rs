@@ -1011,7 +1011,8 @@ impl Block {
             out.modes.push(Mode {
                 frequency_rad_s: l.re,
                 decay_rate_1_s: l.im,
-                damping_ratio: l.im / l.norm(),
+                // a zero whirl speed (a neutral mode) neither grows nor decays
+                damping_ratio: if l.norm() > 0.0 { l.im / l.norm() } else { 0.0 },
                 kind,
                 direction,
                 relative_share: relative_share(&v, &masses, &kinds),

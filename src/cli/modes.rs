@@ -139,7 +139,8 @@ fn fixed_modes(r: &FixedRotor, w: f64) -> Vec<ModeJson> {
         .map(|l| ModeJson {
             frequency_rad_s: l.re,
             decay_rate_1_s: l.im,
-            damping_ratio: l.im / l.norm(),
+            // a zero whirl speed (a neutral mode) neither grows nor decays
+            damping_ratio: if l.norm() > 0.0 { l.im / l.norm() } else { 0.0 },
             kind: "lateral",
             direction: direction(l.re),
             relative_share: None,

@@ -357,3 +357,84 @@ fn a_study_stopped_by_ctrl_c_says_how_to_resume_and_resumes_to_the_same_report()
         std::fs::read(whole.join("report.json")).unwrap()
     );
 }
+
+#[test]
+fn every_fixed_rotor_inside_the_documented_ranges_runs_or_is_refused_by_a_work_limit() {
+    use freerotor::config::ranges::Quantity;
+    use rand::Rng;
+    let mut r = crate::common::rng(77);
+    // log-uniform inside a range (its positive part)
+    let pick = |q: Quantity, r: &mut rand_chacha::ChaCha8Rng| {
+        let g = q.range();
+        let lo = if g.min > 0.0 { g.min } else { 1e-6 * g.max };
+        (r.gen_range(lo.ln()..g.max.ln())).exp()
+    };
+    let dir = fresh_temp_dir("in-range");
+    let p = dir.join("rotor.toml");
+    for case in 0..40 {
+        let m = pick(Quantity::Mass, &mut r);
+        let jt = pick(Quantity::Inertia, &mut r);
+        // the polar moment inside the range and the triangle inequality
+        let jp = (jt * r.gen_range(0.01..2.0)).clamp(1e-12, 1e12);
+        let (a, b) = (
+            pick(Quantity::Length, &mut r),
+            pick(Quantity::Length, &mut r),
+        );
+        let k = pick(Quantity::BearingStiffness, &mut r);
+        let c = if r.gen_bool(0.3) {
+            0.0
+        } else {
+            pick(Quantity::Damping, &mut r)
+        };
+        let e = if r.gen_bool(0.5) {
+            0.0
+        } else {
+            (0.5 * a.min(b)).min(1.0)
+        };
+        let w = pick(Quantity::AngularRate, &mut r);
+        let text = format!(
+            "[fixed_rotor]\nmass_kg = {m:e}\njt_kg_m2 = {jt:e}\njp_kg_m2 = {jp:e}\na_m = {a:e}\n\
+             b_m = {b:e}\nstiffness_n_m = {k:e}\ndamping_n_s_m = {c:e}\neccentricity_m = {e:e}\n\
+             [initial]\nspeed_rad_s = {w:e}\n[simulation]\nduration_s = 1e-3\nsample_dt_s = 1e-5\n"
+        );
+        std::fs::write(&p, &text).unwrap();
+        let (ps, out) = (p.to_str().unwrap(), dir.join("out"));
+        for args in [
+            vec![
+                "modes",
+                ps,
+                "--speed",
+                &format!("{w:e}"),
+                "--format",
+                "json",
+            ],
+            vec![
+                "simulate",
+                ps,
+                "--format",
+                "json",
+                "--out",
+                out.to_str().unwrap(),
+            ],
+        ] {
+            let o = freerotor(&args);
+            let (so, se) = (
+                String::from_utf8_lossy(&o.stdout),
+                String::from_utf8_lossy(&o.stderr),
+            );
+            match o.status.code() {
+                Some(0) => assert!(
+                    !so.contains("NaN") && !so.contains("inf"),
+                    "case {case} {}: {so}\n{text}",
+                    args[0]
+                ),
+                Some(2) => assert!(
+                    se.contains("--max-"),
+                    "case {case} {}: refused without a work limit: {se}\n{text}",
+                    args[0]
+                ),
+                c => panic!("case {case} {}: exit {c:?}: {se}\n{text}", args[0]),
+            }
+        }
+    }
+}
