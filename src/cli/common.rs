@@ -226,6 +226,48 @@ pub fn stop_on_ctrl_c() -> &'static std::sync::atomic::AtomicBool {
     &CTRL_C
 }
 
+/// A time run's progress: a bar over the simulated time on a terminal (updated at most 20
+/// times a second), and Ctrl-C stopping the run at its next step (the samples up to then are
+/// kept). Returns the callback for [`freerotor::numerics::integrate::SimOptions::progress`] and
+/// the bar, to be cleared when the run ends.
+pub fn run_progress(
+    duration_s: f64,
+) -> (
+    freerotor::numerics::integrate::Progress,
+    Option<indicatif::ProgressBar>,
+) {
+    use std::io::IsTerminal;
+    let stop = stop_on_ctrl_c();
+    let bar = std::io::stderr().is_terminal().then(|| {
+        let b = indicatif::ProgressBar::new(1000);
+        b.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{bar:40.cyan/blue} {msg} simulated  {elapsed} (eta {eta})",
+            )
+            .expect("a valid template"),
+        );
+        b
+    });
+    let shown = bar.clone();
+    let last = std::sync::Mutex::new(std::time::Instant::now());
+    let f = move |t: f64| {
+        if let Some(b) = &shown {
+            if let Ok(mut l) = last.try_lock() {
+                if l.elapsed().as_millis() >= 50 {
+                    *l = std::time::Instant::now();
+                    b.set_position((1000.0 * t / duration_s).clamp(0.0, 1000.0) as u64);
+                    b.set_message(format!("{t:.4} of {duration_s} s"));
+                }
+            }
+        }
+        !stop.load(std::sync::atomic::Ordering::SeqCst)
+    };
+    (
+        freerotor::numerics::integrate::Progress(Some(std::sync::Arc::new(f))),
+        bar,
+    )
+}
+
 /// Prints CSV text to standard output.
 pub fn print_csv(c: CsvText) -> Result<()> {
     print!("{}", c.finish()?);

@@ -75,6 +75,21 @@ pub fn run(a: SimulateArgs) -> Result<i32> {
     let budget = a.limits.budget()?;
     // the same budget bounds the steps the integrator may take as it runs
     cfg.sim.max_steps = budget.max_steps.min(u64::from(u32::MAX)) as u32;
+    let mut bar = None;
+    let done = run_inner(a, cfg, &budget, &mut bar);
+    // the bar's line is ended whatever happened
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    done
+}
+
+fn run_inner(
+    a: SimulateArgs,
+    mut cfg: Config,
+    budget: &Budget,
+    bar: &mut Option<indicatif::ProgressBar>,
+) -> Result<i32> {
     if let Some(d) = a.duration {
         cfg.sim.duration_s = in_range("--duration", d, Quantity::Duration)?;
     }
@@ -106,6 +121,9 @@ pub fn run(a: SimulateArgs) -> Result<i32> {
         }
         cfg.speed_rad_s = in_range(flag, s, Quantity::AngularRate)?;
     }
+    let (progress, shown) = crate::common::run_progress(cfg.sim.duration_s);
+    cfg.sim.progress = progress;
+    *bar = shown;
     let out = a
         .out
         .unwrap_or_else(|| Path::new("out").join(a.config.file_stem().unwrap_or_default()));
@@ -118,11 +136,11 @@ pub fn run(a: SimulateArgs) -> Result<i32> {
         }
         a.model.check_system(&sys)?;
         if let Some(spec) = cfg.control.clone().filter(|s| s.enabled) {
-            closed(&cfg, &sys, &spec, a.model, &a.sets, &out, a.format, &budget)
+            closed(&cfg, &sys, &spec, a.model, &a.sets, &out, a.format, budget)
                 .with_context(|| format!("{}: the closed-loop run", a.config.display()))?;
             return Ok(0);
         }
-        bodies(&cfg, &sys, a.model, &a.sets, &out, a.format, &budget)
+        bodies(&cfg, &sys, a.model, &a.sets, &out, a.format, budget)
             .with_context(|| format!("{}: the run", a.config.display()))?;
         return Ok(0);
     }

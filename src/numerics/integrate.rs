@@ -37,6 +37,32 @@ pub struct SimOptions {
     pub atol: f64,
     /// Step budget.
     pub max_steps: u32,
+    /// Called with the time after every accepted step; returning `false` stops the run there
+    /// (as a stop condition does: the samples up to then are kept). For progress bars and
+    /// Ctrl-C.
+    #[serde(skip)]
+    pub progress: Progress,
+}
+
+/// An optional progress callback of a run ([`SimOptions::progress`]).
+#[derive(Clone, Default)]
+pub struct Progress(pub Option<std::sync::Arc<dyn Fn(f64) -> bool + Send + Sync>>);
+
+impl std::fmt::Debug for Progress {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(if self.0.is_some() {
+            "Progress(callback)"
+        } else {
+            "Progress(none)"
+        })
+    }
+}
+
+/// Progress callbacks do not change what a run computes: any two compare equal.
+impl PartialEq for Progress {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
 }
 
 impl Default for SimOptions {
@@ -47,6 +73,7 @@ impl Default for SimOptions {
             rtol: 1e-9,
             atol: 1e-12,
             max_steps: 50_000_000,
+            progress: Progress::default(),
         }
     }
 }
@@ -196,7 +223,14 @@ pub fn integrate<D: Dynamics>(
         let mut ws = Workspace::new(n);
         let out = solve(
             |t, y, dy| model.rhs(t, y, dy),
-            |t, y| model.check(t, y),
+            |t, y| {
+                if let Some(p) = &opts.progress.0 {
+                    if !p(t) {
+                        return Some("stopped by the caller (Ctrl-C)".to_string());
+                    }
+                }
+                model.check(t, y)
+            },
             &mut grid,
             (t0, t1),
             &mut y,

@@ -438,3 +438,36 @@ fn every_fixed_rotor_inside_the_documented_ranges_runs_or_is_refused_by_a_work_l
         }
     }
 }
+
+#[cfg(unix)]
+#[test]
+fn a_run_stopped_by_ctrl_c_keeps_its_samples_up_to_then() {
+    let dir = fresh_temp_dir("ctrl-c-run");
+    let f = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/twin_case1.toml");
+    let out = dir.join("out");
+    let child = Command::new(freerotor_bin())
+        .arg("simulate")
+        .arg(&f)
+        .args(["--duration", "100", "--sample-dt", "1e-2", "--out"])
+        .arg(&out)
+        .stderr(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(500));
+    // SAFETY: sending SIGINT to our own child.
+    unsafe {
+        libc::kill(child.id() as libc::pid_t, libc::SIGINT);
+    }
+    let o = child.wait_with_output().unwrap();
+    let e = String::from_utf8_lossy(&o.stderr).to_string();
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(e.contains("stopped by the caller (Ctrl-C)"), "{e}");
+    // the samples up to the stop are written, and end before the requested 100 s
+    let csv = std::fs::read_to_string(out.join("trajectory_nonlinear.csv"))
+        .or_else(|_| std::fs::read_to_string(out.join("trajectory.csv")))
+        .unwrap_or_else(|_| panic!("no CSV in {}: {e}", out.display()));
+    let last = csv.lines().last().unwrap();
+    let t: f64 = last.split(',').next().unwrap().parse().unwrap();
+    assert!(t > 0.0 && t < 100.0, "{t}");
+}
