@@ -142,7 +142,8 @@ pub struct RunLimits {
     #[arg(long, value_name = "N", default_value_t = Budget::default().max_samples)]
     pub max_samples: u64,
     /// Refuse a run estimated to need more integration or controller steps than this (at least
-    /// 8 steps per period of its fastest motion: the stiffest element or twice the spin)
+    /// 8 steps per period of its fastest motion: the stiffest element or twice the spin), and
+    /// stop one that takes more as it runs (its motion grew faster than its start promised)
     #[arg(long, value_name = "N", default_value_t = Budget::default().max_steps)]
     pub max_steps: u64,
     /// Refuse a run whose time history would need more memory than this, GiB
