@@ -479,7 +479,15 @@ pub fn print_runs(v: &serde_json::Value, format: Format) -> Result<()> {
                     println!("  stopped: {s}");
                 }
             }
-            println!("wrote {} and {}", v["svg"].as_str().unwrap_or(""), v["csv"]);
+            let csv: Vec<&str> = v["csv"]
+                .as_array()
+                .map(|a| a.iter().filter_map(|x| x.as_str()).collect())
+                .unwrap_or_default();
+            println!(
+                "wrote {} and {}",
+                v["svg"].as_str().unwrap_or(""),
+                csv.join(", ")
+            );
         }
     }
     Ok(())
