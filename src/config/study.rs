@@ -60,11 +60,11 @@ struct Ctx<'a> {
 
 impl Ctx<'_> {
     fn line(&self, off: usize) -> usize {
-        self.src[..off.min(self.src.len())]
-            .bytes()
-            .filter(|&b| b == b'\n')
-            .count()
-            + 1
+        config::Ctx {
+            path: self.path,
+            src: self.src,
+        }
+        .line(off)
     }
     fn bad<T>(&self, key: &str, v: &Spanned<T>, reason: &str, allowed: &str) -> StudyError {
         StudyError::Invalid {
@@ -242,6 +242,10 @@ pub fn parse(path: &Path, src: &str) -> Result<Study, StudyError> {
         path: base_name.clone(),
         message: e.to_string().trim_end().to_string(),
     })?;
+    let base_ctx = config::Ctx {
+        path: &base_name,
+        src: &base_text,
+    };
     let mut sweeps = Vec::new();
     let mut places = Vec::new();
     for (i, sw) in raw.sweep.iter().enumerate() {
@@ -333,7 +337,7 @@ pub fn parse(path: &Path, src: &str) -> Result<Study, StudyError> {
         places.push(SweepPlaces {
             key: key.clone(),
             study_line: ctx.line(sw.path.span().start),
-            base_lines: spans.iter().map(|r| line_of(&base_text, r.start)).collect(),
+            base_lines: spans.iter().map(|r| base_ctx.line(r.start)).collect(),
             spans,
         });
         sweeps.push(Sweep {
@@ -395,14 +399,6 @@ pub fn parse(path: &Path, src: &str) -> Result<Study, StudyError> {
     // every point must give a valid system: check them all now, before any output
     study.check_points()?;
     Ok(study)
-}
-
-fn line_of(src: &str, off: usize) -> usize {
-    src[..off.min(src.len())]
-        .bytes()
-        .filter(|&b| b == b'\n')
-        .count()
-        + 1
 }
 
 /// Where one sweep entry's numbers are written in the base file.

@@ -293,26 +293,18 @@ fn an_overdamped_fixed_rotor_has_finite_modes() {
     assert!((got - slow).abs() < 1e-12 * slow, "{got} against {slow}");
 }
 
+/// Starts `cmd`, sends it SIGINT (Ctrl-C) once `ready` holds (polled every 10 ms, at most
+/// 120 s), and returns its output and stderr.
 #[cfg(unix)]
-#[test]
-fn a_study_stopped_by_ctrl_c_says_how_to_resume_and_resumes_to_the_same_report() {
-    let dir = fresh_temp_dir("ctrl-c");
-    let study = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/twin_case2_sweep.study.toml");
-    let out = dir.join("out");
-    let child = Command::new(freerotor_bin())
-        .arg("report")
-        .arg(&study)
-        .arg("--out")
-        .arg(&out)
+fn interrupted(mut cmd: Command, ready: impl Fn() -> bool) -> (Output, String) {
+    let child = cmd
         .stderr(std::process::Stdio::piped())
         .stdout(std::process::Stdio::null())
         .spawn()
         .unwrap();
-    // interrupt once the first point is saved
-    let points = out.join("points");
     let t0 = std::time::Instant::now();
-    while std::fs::read_dir(&points).map_or(0, |d| d.count()) == 0 {
-        assert!(t0.elapsed().as_secs() < 120, "no point was saved");
+    while !ready() {
+        assert!(t0.elapsed().as_secs() < 120, "never ready to interrupt");
         std::thread::sleep(std::time::Duration::from_millis(10));
     }
     // SAFETY: sending SIGINT to our own child.
@@ -321,6 +313,22 @@ fn a_study_stopped_by_ctrl_c_says_how_to_resume_and_resumes_to_the_same_report()
     }
     let o = child.wait_with_output().unwrap();
     let e = String::from_utf8_lossy(&o.stderr).to_string();
+    (o, e)
+}
+
+#[cfg(unix)]
+#[test]
+fn a_study_stopped_by_ctrl_c_says_how_to_resume_and_resumes_to_the_same_report() {
+    let dir = fresh_temp_dir("ctrl-c");
+    let study = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/twin_case2_sweep.study.toml");
+    let out = dir.join("out");
+    let mut cmd = Command::new(freerotor_bin());
+    cmd.arg("report").arg(&study).arg("--out").arg(&out);
+    // interrupt once the first point is saved
+    let points = out.join("points");
+    let (o, e) = interrupted(cmd, || {
+        std::fs::read_dir(&points).map_or(0, |d| d.count()) > 0
+    });
     if o.status.code() == Some(0) {
         // the study finished before the signal arrived: nothing to resume
         return;
@@ -445,22 +453,14 @@ fn a_run_stopped_by_ctrl_c_keeps_its_samples_up_to_then() {
     let dir = fresh_temp_dir("ctrl-c-run");
     let f = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/twin_case1.toml");
     let out = dir.join("out");
-    let child = Command::new(freerotor_bin())
-        .arg("simulate")
+    let mut cmd = Command::new(freerotor_bin());
+    cmd.arg("simulate")
         .arg(&f)
         .args(["--duration", "100", "--sample-dt", "1e-2", "--out"])
-        .arg(&out)
-        .stderr(std::process::Stdio::piped())
-        .stdout(std::process::Stdio::null())
-        .spawn()
-        .unwrap();
-    std::thread::sleep(std::time::Duration::from_millis(500));
-    // SAFETY: sending SIGINT to our own child.
-    unsafe {
-        libc::kill(child.id() as libc::pid_t, libc::SIGINT);
-    }
-    let o = child.wait_with_output().unwrap();
-    let e = String::from_utf8_lossy(&o.stderr).to_string();
+        .arg(&out);
+    // interrupt half a second into the run (it takes several seconds)
+    let t0 = std::time::Instant::now();
+    let (o, e) = interrupted(cmd, || t0.elapsed().as_millis() >= 500);
     assert_eq!(o.status.code(), Some(2), "{e}");
     assert!(e.contains("stopped by the caller (Ctrl-C)"), "{e}");
     // the samples up to the stop are written, and end before the requested 100 s
