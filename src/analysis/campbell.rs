@@ -160,6 +160,41 @@ pub struct Campbell {
     /// Decay rates smaller than this in magnitude are within the rounding error of the
     /// eigen-solution (`10 ε max|A|` at the top speed), 1/s: their sign is not significant.
     pub decay_noise_1_s: f64,
+    /// How the grid speeds were solved (not part of the diagram's data).
+    #[serde(skip)]
+    pub solves: Solves,
+}
+
+/// How the speeds of a Campbell diagram were solved.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Solves {
+    /// Speeds whose lateral eigenpairs were continued from the speed before.
+    pub continued: usize,
+    /// Speeds solved by a dense eigen-solve of the lateral block.
+    pub dense: usize,
+}
+
+/// How [`campbell_with`] solves the speeds of a grid.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct CampbellOptions {
+    /// Threads, each sweeping a contiguous part of the grid (at least 1).
+    pub threads: usize,
+    /// Continue the eigenpairs from one speed to the next (`O(n · bandwidth²)` per mode and
+    /// speed); false solves every speed by dense eigen-solves (`O(n³)`), the reference the
+    /// continuation is tested against.
+    pub continuation: bool,
+}
+
+impl Default for CampbellOptions {
+    /// All cores, with continuation.
+    fn default() -> Self {
+        Self {
+            threads: std::thread::available_parallelism()
+                .map(|x| x.get())
+                .unwrap_or(1),
+            continuation: true,
+        }
+    }
 }
 
 /// Shapes of lateral modes at standstill are in the one-plane coordinates `(X, φy)`; this maps
@@ -178,20 +213,7 @@ fn lateral_shape(sys: &System, m: &Mode) -> Vec<C64> {
     v
 }
 
-/// Modal assurance criterion of two complex shapes.
-pub fn mac(a: &[C64], b: &[C64]) -> f64 {
-    if a.len() != b.len() {
-        return 0.0;
-    }
-    let dot: C64 = a.iter().zip(b).map(|(x, y)| x.conj() * y).sum();
-    let na: f64 = a.iter().map(|x| x.norm_sqr()).sum();
-    let nb: f64 = b.iter().map(|x| x.norm_sqr()).sum();
-    if na == 0.0 || nb == 0.0 {
-        0.0
-    } else {
-        dot.norm_sqr() / (na * nb)
-    }
-}
+pub use super::linear::mac;
 
 struct Live {
     branch: usize,
@@ -203,9 +225,19 @@ struct Live {
     speed: f64,
 }
 
-/// The scores `MAC − ½ |Δλ| / (|λ₁| + |λ₂|)` (and the MACs) of every pair of a live branch and
-/// a mode of the same family and direction, best first. The inner products of each family's
-/// shapes come from one matrix product.
+/// Groups of at most this many live branches and modes are scored in full (one matrix
+/// product); larger ones against a window of the nearest modes in whirl speed.
+const FULL_SCORES: usize = 256;
+
+/// Modes in the window of a live branch of a large group: the nearest in whirl speed.
+const WINDOW: usize = 12;
+
+/// The scores `MAC − ½ |Δλ| / (|λ₁| + |λ₂|)` (and the MACs) of pairs of a live branch and a mode
+/// of the same family and direction, best first. Groups of up to [`FULL_SCORES`] branches
+/// score every pair, the inner products of the group's shapes from one matrix product. Larger
+/// groups (chains of many bodies) score each branch against the [`WINDOW`] modes nearest its
+/// whirl speed, and against every mode of the group only where none of those matches its shape
+/// (MAC < 0.9): `O(window · n)` per branch instead of `O(n²)`.
 fn scores(live: &[Live], ms: &[Mode], shapes: &[Vec<C64>]) -> Vec<(f64, f64, usize, usize)> {
     let mut pairs = Vec::new();
     let key = |k: ModeKind, d: Direction| (k.family(), d as u8);
@@ -213,6 +245,7 @@ fn scores(live: &[Live], ms: &[Mode], shapes: &[Vec<C64>]) -> Vec<(f64, f64, usi
     groups.sort_unstable();
     groups.dedup();
     let nsq = |v: &[C64]| v.iter().map(|x| x.norm_sqr()).sum::<f64>();
+    let abs = |z: C64| z.norm_sqr().sqrt();
     for g in groups {
         let ls: Vec<usize> = (0..live.len())
             .filter(|&i| key(live[i].kind, live[i].dir) == g)
@@ -229,40 +262,108 @@ fn scores(live: &[Live], ms: &[Mode], shapes: &[Vec<C64>]) -> Vec<(f64, f64, usi
             .into_iter()
             .filter(|&i| live[i].shape.len() == len)
             .collect();
-        let cx = |z: C64| faer::c64::new(z.re, z.im);
-        let a = faer::Mat::<faer::c64>::from_fn(len, ls.len(), |r, c| cx(live[ls[c]].shape[r]));
-        let b = faer::Mat::<faer::c64>::from_fn(len, mm.len(), |r, c| cx(shapes[mm[c]][r]));
-        let dots = a.adjoint() * &b;
         let na: Vec<f64> = ls.iter().map(|&i| nsq(&live[i].shape)).collect();
         let nb: Vec<f64> = mm.iter().map(|&i| nsq(&shapes[i])).collect();
         let lm: Vec<C64> = mm
             .iter()
             .map(|&i| C64::new(ms[i].frequency_rad_s, ms[i].decay_rate_1_s))
             .collect();
-        let abs = |z: C64| z.norm_sqr().sqrt();
         let am: Vec<f64> = lm.iter().map(|&z| abs(z)).collect();
+        let mac_of = |p: usize, q: usize, d: C64| {
+            let den = na[p] * nb[q];
+            if den == 0.0 {
+                0.0
+            } else {
+                (d.re * d.re + d.im * d.im) / den
+            }
+        };
+        let mut push = |p: usize, q: usize, mac: f64| {
+            let a = live[ls[p]].lambda;
+            let jump = abs(lm[q] - a) / (abs(a) + am[q] + 1e-300);
+            let score = mac - 0.5 * jump;
+            // pairs below 0.2 are never assigned
+            if score >= 0.2 {
+                pairs.push((score, mac, ls[p], mm[q]));
+            }
+        };
+        if ls.len().max(mm.len()) <= FULL_SCORES {
+            let cx = |z: C64| faer::c64::new(z.re, z.im);
+            let a = faer::Mat::<faer::c64>::from_fn(len, ls.len(), |r, c| cx(live[ls[c]].shape[r]));
+            let b = faer::Mat::<faer::c64>::from_fn(len, mm.len(), |r, c| cx(shapes[mm[c]][r]));
+            let dots = a.adjoint() * &b;
+            for p in 0..ls.len() {
+                for q in 0..mm.len() {
+                    let d = dots[(p, q)];
+                    push(p, q, mac_of(p, q, C64::new(d.re, d.im)));
+                }
+            }
+            continue;
+        }
+        // modes of the group by frequency, to find each branch's nearest
+        let mut by_re: Vec<usize> = (0..mm.len()).collect();
+        by_re.sort_by(|&a, &b| lm[a].re.total_cmp(&lm[b].re));
+        let dot =
+            |x: &[C64], y: &[C64]| -> C64 { x.iter().zip(y).map(|(a, b)| a.conj() * b).sum() };
         for (p, &li) in ls.iter().enumerate() {
             let a = live[li].lambda;
-            let aa = abs(a);
-            for (q, &mi) in mm.iter().enumerate() {
-                let d = dots[(p, q)];
-                let den = na[p] * nb[q];
-                let mac = if den == 0.0 {
-                    0.0
-                } else {
-                    (d.re * d.re + d.im * d.im) / den
-                };
-                let jump = abs(lm[q] - a) / (aa + am[q] + 1e-300);
-                let score = mac - 0.5 * jump;
-                // pairs below 0.2 are never assigned
-                if score >= 0.2 {
-                    pairs.push((score, mac, li, mi));
+            let near = nearest(&by_re, &lm, a, WINDOW);
+            let mut best: f64 = 0.0;
+            for &q in &near {
+                let m = mac_of(p, q, dot(&live[li].shape, &shapes[mm[q]]));
+                best = best.max(m);
+                push(p, q, m);
+            }
+            if best < 0.9 {
+                for q in (0..mm.len()).filter(|q| !near.contains(q)) {
+                    push(p, q, mac_of(p, q, dot(&live[li].shape, &shapes[mm[q]])));
                 }
             }
         }
     }
     pairs.sort_by(|a, b| b.0.total_cmp(&a.0));
     pairs
+}
+
+/// The (at most) `k` entries of `lm` nearest `a`, given `order`, the indices of `lm` by
+/// ascending real part: the window grows outward from `a`'s place in that order while the
+/// real parts alone are nearer than the `k`-th nearest found.
+fn nearest(order: &[usize], lm: &[C64], a: C64, k: usize) -> Vec<usize> {
+    let start = order.partition_point(|&i| lm[i].re < a.re);
+    let (mut lo, mut hi) = (start, start);
+    // (distance, index), kept sorted, at most k
+    let mut best: Vec<(f64, usize)> = Vec::with_capacity(k + 1);
+    let kth = |best: &Vec<(f64, usize)>| {
+        if best.len() < k {
+            f64::INFINITY
+        } else {
+            best[k - 1].0
+        }
+    };
+    loop {
+        let dl = (lo > 0).then(|| a.re - lm[order[lo - 1]].re);
+        let dh = (hi < order.len()).then(|| lm[order[hi]].re - a.re);
+        let take_low = match (dl, dh) {
+            (None, None) => break,
+            (Some(l), Some(h)) => l <= h,
+            (Some(_), None) => true,
+            (None, Some(_)) => false,
+        };
+        let (gap, i) = if take_low {
+            lo -= 1;
+            (dl.unwrap_or(0.0), order[lo])
+        } else {
+            hi += 1;
+            (dh.unwrap_or(0.0), order[hi - 1])
+        };
+        if gap > kth(&best) {
+            break;
+        }
+        let d = (lm[i] - a).norm();
+        let at = best.partition_point(|e| e.0 <= d);
+        best.insert(at, (d, i));
+        best.truncate(k);
+    }
+    best.into_iter().map(|e| e.1).collect()
 }
 
 /// The modes of `lm1` (built at any non-zero speed) at speed `omega`.
@@ -274,10 +375,7 @@ pub fn modes_at(sys: &System, lm1: &LinearModel, omega: f64) -> Result<Vec<Mode>
 /// Builds the Campbell diagram of `sys` on the speed grid `speeds` (ascending), with critical
 /// speeds for the excitation `orders`, solving the grid speeds on all available cores.
 pub fn campbell(sys: &System, speeds: &[f64], orders: &[f64]) -> Result<Campbell, LinearError> {
-    let threads = std::thread::available_parallelism()
-        .map(|x| x.get())
-        .unwrap_or(1);
-    campbell_threads(sys, speeds, orders, threads)
+    campbell_with(sys, speeds, orders, &CampbellOptions::default())
 }
 
 /// The shapes at both ends of a grid interval of a branch where a threshold or a critical speed
@@ -296,6 +394,21 @@ pub fn campbell_threads(
     orders: &[f64],
     threads: usize,
 ) -> Result<Campbell, LinearError> {
+    let opts = CampbellOptions {
+        threads,
+        ..CampbellOptions::default()
+    };
+    campbell_with(sys, speeds, orders, &opts)
+}
+
+/// As [`campbell`], solved as `opts` says.
+pub fn campbell_with(
+    sys: &System,
+    speeds: &[f64],
+    orders: &[f64],
+    opts: &CampbellOptions,
+) -> Result<Campbell, LinearError> {
+    let threads = opts.threads;
     let lm1 = LinearModel::new(sys, 1.0)?;
     let solver = ModeSolver::new(sys, &lm1, LateralPath::Auto);
     let mut branches: Vec<Branch> = Vec::new();
@@ -314,42 +427,61 @@ pub fn campbell_threads(
         )
     };
     let t = threads.clamp(1, speeds.len().max(1));
+    let continuation = opts.continuation;
+    // one speed of a sweep: continued from the speed before, or solved densely
+    let step = |w: f64, sw: &mut Sweep| -> Result<Vec<Mode>, LinearError> {
+        if continuation {
+            Ok(solver.sweep_at(w, sw)?.modes)
+        } else {
+            sw.dense += 1;
+            Ok(solver.at_speed(w)?.modes)
+        }
+    };
+    let mut solves = Solves::default();
     if t == 1 {
         // one sweep, tracked as it goes
         let mut sw = Sweep::default();
         for (si, &w) in speeds.iter().enumerate() {
-            track_at(si, solver.sweep_at(w, &mut sw)?.modes);
+            track_at(si, step(w, &mut sw)?);
         }
+        solves.continued += sw.continued;
+        solves.dense += sw.dense;
     } else {
         // one sweep per thread over contiguous parts of the grid, each speed sent on as it is
         // solved and tracked in order while the sweeps go on
         let seg = speeds.len().div_ceil(t);
         std::thread::scope(|s| -> Result<(), LinearError> {
-            let rxs: Vec<_> = speeds
+            let (rxs, handles): (Vec<_>, Vec<_>) = speeds
                 .chunks(seg)
                 .map(|ws| {
                     let (tx, rx) = std::sync::mpsc::channel();
-                    let solver = &solver;
-                    s.spawn(move || {
+                    let step = &step;
+                    let h = s.spawn(move || {
                         let mut sw = Sweep::default();
                         for &w in ws {
-                            let r = solver.sweep_at(w, &mut sw).map(|m| m.modes);
+                            let r = step(w, &mut sw);
                             let failed = r.is_err();
                             // a closed channel: the tracking stopped at an error
                             if tx.send(r).is_err() || failed {
-                                return;
+                                break;
                             }
                         }
+                        (sw.continued, sw.dense)
                     });
-                    rx
+                    (rx, h)
                 })
-                .collect();
+                .unzip();
             let mut si = 0;
             for rx in rxs {
                 for r in rx {
                     track_at(si, r?);
                     si += 1;
                 }
+            }
+            for h in handles {
+                let (c, d) = h.join().unwrap_or((0, 0));
+                solves.continued += c;
+                solves.dense += d;
             }
             Ok(())
         })?;
@@ -361,6 +493,7 @@ pub fn campbell_threads(
         thresholds: Vec::new(),
         critical: Vec::new(),
         decay_noise_1_s: 10.0 * f64::EPSILON * top,
+        solves,
     };
     locate(sys, &solver, &mut c, orders, &ends)?;
     Ok(c)

@@ -694,6 +694,10 @@ pub struct Sweep {
     pairs: Vec<(C64, Vec<C64>, C64)>,
     /// Zero (rigid-body) eigenvalues.
     zeros: usize,
+    /// Displacements of the zero eigenvalues' eigenvectors at the last dense solve: where an
+    /// eigenvalue counted among them grows away from zero along the sweep, the start of its
+    /// refinement.
+    zero_vecs: Vec<Vec<C64>>,
     /// Speeds solved by continuation.
     pub continued: usize,
     /// Speeds solved by a dense eigen-solve.
@@ -1032,6 +1036,9 @@ impl Block {
 struct Pencil {
     d: crate::numerics::linalg::Band,
     e: crate::numerics::linalg::Band,
+    /// `∂D/∂r = G` and `∂E/∂r = K_c`.
+    g: crate::numerics::linalg::Band,
+    kc: crate::numerics::linalg::Band,
     dmax: f64,
     emax: f64,
 }
@@ -1046,19 +1053,59 @@ impl Block {
         let e = crate::numerics::linalg::Band::from_fn(n, kl, ku, |i, j| {
             self.k[(i, j)] + self.kc[(i, j)] * r
         });
+        let g = crate::numerics::linalg::Band::from_fn(n, kl, ku, |i, j| self.g[(i, j)]);
+        let kc = crate::numerics::linalg::Band::from_fn(n, kl, ku, |i, j| self.kc[(i, j)]);
         let (dmax, emax) = (d.amax(), e.amax());
-        Pencil { d, e, dmax, emax }
+        Pencil {
+            d,
+            e,
+            g,
+            kc,
+            dmax,
+            emax,
+        }
+    }
+
+    /// Rate of change `ds/dr` of the eigenvalue `s` (displacement `x`) of `p` with the speed
+    /// factor, to first order: `−xᴴ (s G + K_c) x / xᴴ (2 s + D) x`, the derivative of
+    /// `det Q(s, r) = 0` with the right eigenvector standing in for the left one (exact where
+    /// the damping vanishes: the undamped gyroscopic quadratic is Hermitian on the imaginary
+    /// axis). `O(n · bandwidth)`.
+    fn rate(p: &Pencil, s: C64, x: &[C64]) -> C64 {
+        let n = x.len();
+        let mut gx = vec![C64::new(0.0, 0.0); n];
+        let mut kx = vec![C64::new(0.0, 0.0); n];
+        let mut dx = vec![C64::new(0.0, 0.0); n];
+        p.g.mul(x, &mut gx);
+        p.kc.mul(x, &mut kx);
+        p.d.mul(x, &mut dx);
+        let (mut num, mut den) = (C64::new(0.0, 0.0), C64::new(0.0, 0.0));
+        for i in 0..n {
+            let xc = x[i].conj();
+            num += xc * (s * gx[i] + kx[i]);
+            den += xc * (s * 2.0 * x[i] + dx[i]);
+        }
+        if den.norm() > 0.0 {
+            -num / den
+        } else {
+            C64::new(0.0, 0.0)
+        }
     }
 
     /// All eigenpairs at speed factor `r`, continued from those of `sw` (a nearby speed): each
-    /// non-zero eigenvalue predicted from its rate of change and refined with its eigenvector
-    /// ([`Block::refine_pair`]). The continued set is accepted only if every pair converged,
-    /// stays clear of zero (`|s| ≥ 1e-7 max|s|`, the rigid-body threshold), no two coincide
-    /// (`|s_i − s_j| ≥ 1e-8 max|s|`) and their sum, with the zeros of the last dense solve,
-    /// is the trace of the state matrix (`−tr D`, to 1e-9): then they are distinct eigenvalues
-    /// of the right number, the whole spectrum. Otherwise (and at the first speed) a dense
-    /// eigen-solve. Returns the eigenvalues and displacements as [`Block::dense_pairs`], zeros
-    /// included.
+    /// non-zero eigenvalue predicted from its rate of change ([`Block::rate`]) and refined with
+    /// its eigenvector ([`Block::refine_pair`]); where two refinements meet one eigenvalue, the
+    /// cluster around it is solved together ([`Block::resolve_cluster`]); an eigenvalue that
+    /// the last dense solve counted among the zeros and that has grown since is found at the
+    /// trace defect. The continued set is accepted only if every pair converged, no two are
+    /// one eigenpair found twice (eigenvalues within 1e-8 of the largest and parallel
+    /// eigenvectors) and their sum, with the zeros, is the trace of the state matrix (`−tr D`,
+    /// to 1e-9 of the sum of magnitudes and to half the zero threshold, `0.5e-7 max|s|`): then
+    /// they are distinct eigenpairs of the right number, the whole spectrum, and no eigenvalue
+    /// that a dense solve would count as non-zero is missing. A refused step is tried again in
+    /// halves ([`Block::continue_to`]); then (and at the first speed) a dense eigen-solve.
+    /// Each step costs `O(n · bandwidth²)` per eigenpair. Returns the eigenvalues and
+    /// displacements as [`Block::dense_pairs`], zeros included.
     fn continued_pairs(
         &self,
         r: f64,
@@ -1081,35 +1128,194 @@ impl Block {
                 .collect();
             (eig, vecs)
         };
-        if !sw.pairs.is_empty() && r != sw.r {
-            let p = self.pencil(r);
-            let dr = r - sw.r;
-            let mut next = Vec::with_capacity(sw.pairs.len());
-            for (s, x, ds) in &sw.pairs {
-                match self.refine_pair(&p, s + ds * dr, x) {
-                    Some((t, y)) => next.push((t, y, (t - s) / dr)),
-                    None => break,
-                }
-            }
-            if next.len() == sw.pairs.len() && complete(&next, &p) {
-                sw.r = r;
-                sw.pairs = next;
-                sw.continued += 1;
-                return Ok(with_zeros(sw));
-            }
+        if !sw.pairs.is_empty() && r != sw.r && self.continue_to(r, sw, 0) {
+            sw.continued += 1;
+            return Ok(with_zeros(sw));
         }
         let (eig, vecs) = self.dense_pairs(r)?;
         let scale = eig.iter().map(|v| v.norm()).fold(0.0, f64::max).max(1.0);
         sw.r = r;
         sw.zeros = eig.iter().filter(|s| s.norm() < 1e-7 * scale).count();
+        sw.zero_vecs = eig
+            .iter()
+            .zip(&vecs)
+            .filter(|(s, _)| s.norm() < 1e-7 * scale)
+            .map(|(_, v)| v.clone())
+            .collect();
         sw.pairs = eig
             .iter()
             .zip(&vecs)
             .filter(|(s, _)| s.norm() >= 1e-7 * scale)
             .map(|(s, v)| (*s, v.clone(), zero))
             .collect();
+        let p = self.pencil(r);
+        for q in &mut sw.pairs {
+            q.2 = Self::rate(&p, q.0, &q.1);
+        }
         sw.dense += 1;
         Ok((eig, vecs))
+    }
+
+    /// Continues the pairs of `sw` to speed factor `r`: in one step, or where that step is
+    /// refused, in two halves (recursively, down to 1/16 of the step). Leaves `sw` at the last
+    /// speed factor reached and returns whether it is `r`.
+    fn continue_to(&self, r: f64, sw: &mut Sweep, depth: u32) -> bool {
+        if self.continue_step(r, sw) {
+            return true;
+        }
+        if depth >= 4 {
+            return false;
+        }
+        let mid = 0.5 * (sw.r + r);
+        self.continue_to(mid, sw, depth + 1) && self.continue_to(r, sw, depth + 1)
+    }
+
+    /// One continuation step of the pairs of `sw` to speed factor `r`: each eigenvalue
+    /// predicted from its rate ([`Block::rate`]) and refined with its eigenvector
+    /// ([`Block::refine_pair`]); the set accepted if complete.
+    fn continue_step(&self, r: f64, sw: &mut Sweep) -> bool {
+        let p = self.pencil(r);
+        let dr = r - sw.r;
+        let mut next = Vec::with_capacity(sw.pairs.len());
+        for (s, x, ds) in &sw.pairs {
+            let Some((t, y)) = self.refine_pair(&p, s + ds * dr, x) else {
+                return false;
+            };
+            let rate = Self::rate(&p, t, &y);
+            next.push((t, y, rate));
+        }
+        // where two refinements met one eigenvalue (a tight cluster), the cluster is solved
+        // together
+        for _ in 0..64 {
+            let dups = duplicates(&next);
+            let Some(&(i, _)) = dups.first() else {
+                break;
+            };
+            if !self.resolve_cluster(&p, sw, dr, next[i].0, &mut next) {
+                return false;
+            }
+        }
+        let mut zeros = sw.zeros;
+        if duplicates(&next).is_empty() && zeros > 0 {
+            // an eigenvalue that the last dense solve counted among the zeros and that has
+            // grown since: it is what the sum of the others misses of the trace
+            let missing = trace_defect(&next, &p);
+            let scale = next.iter().map(|q| q.0.norm()).fold(1.0, f64::max);
+            if missing.norm() > 0.5e-7 * scale && missing.norm() < 1e-5 * scale {
+                let found = sw.zero_vecs.iter().find_map(|v| {
+                    let (t, y) = self.refine_pair(&p, missing, v)?;
+                    ((t - missing).norm() <= 0.1 * missing.norm()).then_some((t, y))
+                });
+                if let Some((t, y)) = found {
+                    let rate = Self::rate(&p, t, &y);
+                    next.push((t, y, rate));
+                    zeros -= 1;
+                }
+            }
+        }
+        if complete(&next, &p) {
+            sw.r = r;
+            sw.pairs = next;
+            sw.zeros = zeros;
+            true
+        } else {
+            false
+        }
+    }
+
+    /// Re-solves the eigenpairs of a cluster around `c`, where two continued pairs of `next`
+    /// converged to one eigenvalue: the previous eigenvectors of the pairs whose predictions
+    /// lie near `c` span the cluster's invariant subspace to first order; two steps of block
+    /// inverse iteration at `c` sharpen it, the Rayleigh–Ritz projection of the state matrix on
+    /// it separates the eigenvalues, and each Ritz pair is refined ([`Block::refine_pair`]).
+    /// The results replace the cluster's entries of `next`. Returns false when the cluster is
+    /// too large or a refinement fails.
+    fn resolve_cluster(
+        &self,
+        p: &Pencil,
+        sw: &Sweep,
+        dr: f64,
+        c: C64,
+        next: &mut [(C64, Vec<C64>, C64)],
+    ) -> bool {
+        let nb = self.sqrt_m.len();
+        let w0 = self.w0;
+        let pred: Vec<C64> = sw.pairs.iter().map(|q| q.0 + q.2 * dr).collect();
+        // radius: how far the members that met at `c` travelled from their predictions
+        let travel = next
+            .iter()
+            .zip(&pred)
+            .filter(|(q, _)| (q.0 - c).norm() <= 1e-8 * c.norm().max(1.0))
+            .map(|(_, &s)| (s - c).norm())
+            .fold(0.0, f64::max);
+        let radius = 3.0 * travel + 1e-8 * c.norm().max(1.0);
+        let members: Vec<usize> = (0..pred.len())
+            .filter(|&m| (pred[m] - c).norm() <= radius || (next[m].0 - c).norm() <= radius)
+            .collect();
+        let k = members.len();
+        if !(2..=64).contains(&k) {
+            return false;
+        }
+        // state vectors [x, s x / w0] of the previous pairs
+        let mut basis: Vec<Vec<C64>> = members
+            .iter()
+            .map(|&m| {
+                let (s, x, _) = &sw.pairs[m];
+                x.iter()
+                    .copied()
+                    .chain(x.iter().map(|v| v * s / w0))
+                    .collect()
+            })
+            .collect();
+        // the shift at the centre of the predictions, not on the eigenvalue found twice (whose
+        // direction would swamp the others)
+        let sigma = members.iter().map(|&m| pred[m]).sum::<C64>() / k as f64;
+        let Some(mut op) = ShiftInvert::new(p, w0, sigma) else {
+            return false;
+        };
+        let mut y = vec![C64::new(0.0, 0.0); 2 * nb];
+        for _ in 0..2 {
+            if !orthonormalize(&mut basis) {
+                return false;
+            }
+            for v in basis.iter_mut() {
+                op.apply(v, &mut y);
+                v.copy_from_slice(&y);
+            }
+        }
+        if !orthonormalize(&mut basis) {
+            return false;
+        }
+        // H = Qᴴ A Q
+        let av: Vec<Vec<C64>> = basis
+            .iter()
+            .map(|v| {
+                let mut out = vec![C64::new(0.0, 0.0); 2 * nb];
+                apply_state(p, w0, v, &mut out);
+                out
+            })
+            .collect();
+        let h = DMatrix::from_fn(k, k, |i, j| {
+            basis[i]
+                .iter()
+                .zip(&av[j])
+                .map(|(a, b)| a.conj() * b)
+                .sum::<C64>()
+        });
+        let Some((theta, z)) = crate::numerics::linalg::complex_eigen(&h) else {
+            return false;
+        };
+        for ((&m, t), zj) in members.iter().zip(theta).zip(z) {
+            let x1: Vec<C64> = (0..nb)
+                .map(|i| (0..k).map(|q| basis[q][i] * zj[q]).sum())
+                .collect();
+            let Some((s, x)) = self.refine_pair(p, t, &x1) else {
+                return false;
+            };
+            let rate = Self::rate(p, s, &x);
+            next[m] = (s, x, rate);
+        }
+        true
     }
 
     /// One eigenpair of the balanced state matrix `[[0, w0 I], [−E/w0, −D]]` near `sigma0`,
@@ -1199,27 +1405,133 @@ impl Block {
 /// Whether continued eigenpairs are the whole non-zero spectrum (see
 /// [`Block::continued_pairs`]).
 fn complete(pairs: &[(C64, Vec<C64>, C64)], p: &Pencil) -> bool {
-    let scale = pairs.iter().map(|q| q.0.norm()).fold(1.0, f64::max);
-    if pairs.iter().any(|q| q.0.norm() < 1e-7 * scale) {
+    if !duplicates(pairs).is_empty() {
         return false;
     }
-    let mut s: Vec<C64> = pairs.iter().map(|q| q.0).collect();
-    s.sort_by(|a, b| a.re.total_cmp(&b.re));
+    let scale = pairs.iter().map(|q| q.0.norm()).fold(1.0, f64::max);
+    let abs: f64 = pairs.iter().map(|q| q.0.norm()).sum();
+    // rounding leaves the sum at the trace to well below this; a missing eigenvalue (one that
+    // collapsed onto a zero, or one that the last dense solve counted among the zeros,
+    // `|s| < 1e-7 max|s|`, and that has grown beyond half that bound) does not
+    trace_defect(pairs, p).norm() <= (1e-9 * abs.max(1.0)).min(0.5e-7 * scale)
+}
+
+/// What the sum of the eigenvalues of `pairs` misses of the trace of the state matrix, `−tr D`.
+fn trace_defect(pairs: &[(C64, Vec<C64>, C64)], p: &Pencil) -> C64 {
+    let sum: C64 = pairs.iter().map(|q| q.0).sum();
+    let trace: C64 = (0..p.d.n()).map(|i| -p.d.get(i, i)).sum();
+    trace - sum
+}
+
+/// Pairs of entries of `pairs` that are one eigenpair found twice: eigenvalues within 1e-8 of
+/// the largest and parallel eigenvectors (a cluster of distinct eigenvalues, or a semisimple
+/// multiple one, has independent eigenvectors).
+fn duplicates(pairs: &[(C64, Vec<C64>, C64)]) -> Vec<(usize, usize)> {
+    let scale = pairs.iter().map(|q| q.0.norm()).fold(1.0, f64::max);
+    let mut order: Vec<usize> = (0..pairs.len()).collect();
+    order.sort_by(|&a, &b| pairs[a].0.re.total_cmp(&pairs[b].0.re));
     let tol = 1e-8 * scale;
-    for i in 0..s.len() {
-        for t in &s[i + 1..] {
-            if t.re - s[i].re >= tol {
+    let mut out = Vec::new();
+    for (k, &i) in order.iter().enumerate() {
+        for &j in &order[k + 1..] {
+            if pairs[j].0.re - pairs[i].0.re >= tol {
                 break;
             }
-            if (t - s[i]).norm() < tol {
-                return false;
+            if (pairs[j].0 - pairs[i].0).norm() < tol && mac(&pairs[i].1, &pairs[j].1) > 0.5 {
+                out.push((i, j));
             }
         }
     }
-    let sum: C64 = s.iter().sum();
-    let abs: f64 = s.iter().map(|v| v.norm()).sum();
-    let trace: C64 = (0..p.d.n()).map(|i| -p.d.get(i, i)).sum();
-    (sum - trace).norm() <= 1e-9 * abs.max(1.0)
+    out
+}
+
+/// Orthonormalizes `basis` in place (modified Gram–Schmidt, twice). False if the vectors are
+/// dependent.
+fn orthonormalize(basis: &mut [Vec<C64>]) -> bool {
+    for i in 0..basis.len() {
+        let (done, rest) = basis.split_at_mut(i);
+        let v = &mut rest[0];
+        let n0: f64 = v.iter().map(|x| x.norm_sqr()).sum::<f64>().sqrt();
+        for _ in 0..2 {
+            for q in done.iter() {
+                let d: C64 = q.iter().zip(v.iter()).map(|(a, b)| a.conj() * b).sum();
+                v.iter_mut().zip(q).for_each(|(x, a)| *x -= a * d);
+            }
+        }
+        let n: f64 = v.iter().map(|x| x.norm_sqr()).sum::<f64>().sqrt();
+        if n.is_nan() || n <= 1e-10 * n0 || !n.is_finite() {
+            return false;
+        }
+        v.iter_mut().for_each(|x| *x /= n);
+    }
+    true
+}
+
+/// `y = A x` for the balanced state matrix `A = [[0, w0 I], [−E/w0, −D]]` of `p`.
+fn apply_state(p: &Pencil, w0: f64, x: &[C64], y: &mut [C64]) {
+    let nb = x.len() / 2;
+    let (x1, x2) = x.split_at(nb);
+    let (y1, y2) = y.split_at_mut(nb);
+    p.e.mul(x1, y2);
+    let mut dx = vec![C64::new(0.0, 0.0); nb];
+    p.d.mul(x2, &mut dx);
+    for i in 0..nb {
+        y1[i] = x2[i] * w0;
+        y2[i] = -y2[i] / w0 - dx[i];
+    }
+}
+
+/// `(A − σ)⁻¹` of the balanced state matrix `A = [[0, w0 I], [−E/w0, −D]]` of a pencil, applied
+/// through one band LU of the quadratic `Q(σ) = σ² + σ D + E`:
+/// `Q(σ) y₁ = −w0 x₂ − (D + σ) x₁`, `y₂ = (x₁ + σ y₁) / w0`.
+struct ShiftInvert<'a> {
+    p: &'a Pencil,
+    lu: crate::numerics::linalg::BandLu,
+    sigma: C64,
+    w0: f64,
+    dx: Vec<C64>,
+}
+
+impl<'a> ShiftInvert<'a> {
+    fn new(p: &'a Pencil, w0: f64, sigma: C64) -> Option<Self> {
+        let lu = crate::numerics::linalg::BandLu::quadratic(&p.d, &p.e, sigma)?;
+        Some(Self {
+            p,
+            lu,
+            sigma,
+            w0,
+            dx: vec![C64::new(0.0, 0.0); p.d.n()],
+        })
+    }
+
+    fn apply(&mut self, x: &[C64], y: &mut [C64]) {
+        let nb = self.dx.len();
+        let (x1, x2) = x.split_at(nb);
+        self.p.d.mul(x1, &mut self.dx);
+        for i in 0..nb {
+            y[i] = -(x2[i] * self.w0 + self.dx[i] + x1[i] * self.sigma);
+        }
+        self.lu.solve_in_place(&mut y[..nb]);
+        for i in 0..nb {
+            y[nb + i] = (x1[i] + self.sigma * y[i]) / self.w0;
+        }
+    }
+}
+
+/// Modal assurance criterion of two complex shapes, `|aᴴ b|² / (|a|² |b|²)`: 1 for parallel
+/// vectors, 0 for orthogonal ones (and for shapes of different lengths).
+pub fn mac(a: &[C64], b: &[C64]) -> f64 {
+    if a.len() != b.len() {
+        return 0.0;
+    }
+    let dot: C64 = a.iter().zip(b).map(|(x, y)| x.conj() * y).sum();
+    let na: f64 = a.iter().map(|x| x.norm_sqr()).sum();
+    let nb: f64 = b.iter().map(|x| x.norm_sqr()).sum();
+    if na == 0.0 || nb == 0.0 {
+        0.0
+    } else {
+        dot.norm_sqr() / (na * nb)
+    }
 }
 
 /// Whether an eigenvector of the real lateral problem lives mostly in the counter-rotating

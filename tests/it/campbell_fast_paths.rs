@@ -241,3 +241,113 @@ fn campbell_on_one_thread_equals_campbell_on_several() {
         }
     }
 }
+
+/// Both diagrams hold the same branches (kinds, directions, speed indices; whirl speeds to
+/// `1e-10` of the largest, the normwise accuracy of either solver) and the same thresholds and
+/// critical speeds (to 1e-9 of their speed, with the same resolved flags). Thresholds are
+/// compared on the branches whose decay rates rise well above that accuracy: where a decay
+/// rate stays below it, its sign is rounding (returns how many branches those were).
+fn same_diagram(
+    a: &freerotor::analysis::campbell::Campbell,
+    b: &freerotor::analysis::campbell::Campbell,
+    what: &str,
+) -> usize {
+    let scale = a
+        .branches
+        .iter()
+        .flat_map(|b| b.frequency_rad_s.iter().zip(&b.decay_rate_1_s))
+        .fold(0.0, |m: f64, (f, d)| m.max(f.hypot(*d)));
+    assert_eq!(a.branches.len(), b.branches.len(), "{what}: branches");
+    for (x, y) in a.branches.iter().zip(&b.branches) {
+        assert_eq!((x.kind, x.direction), (y.kind, y.direction), "{what}");
+        assert_eq!(x.speed_index, y.speed_index, "{what}: branch {}", x.id);
+        for j in 0..x.speed_index.len() {
+            for (p, q) in [
+                (x.frequency_rad_s[j], y.frequency_rad_s[j]),
+                (x.decay_rate_1_s[j], y.decay_rate_1_s[j]),
+            ] {
+                assert!(
+                    (p - q).abs() <= 1e-10 * scale,
+                    "{what}: branch {} at speed {}: {p} vs {q}",
+                    x.id,
+                    x.speed_index[j]
+                );
+            }
+        }
+    }
+    let neutral: Vec<usize> = a
+        .branches
+        .iter()
+        .filter(|br| br.decay_rate_1_s.iter().all(|d| d.abs() <= 1e-8 * scale))
+        .map(|br| br.id)
+        .collect();
+    let significant = |cs: &[freerotor::analysis::campbell::Crossing]| {
+        cs.iter()
+            .filter(|c| !neutral.contains(&c.branch))
+            .cloned()
+            .collect::<Vec<_>>()
+    };
+    let (ta, tb) = (significant(&a.thresholds), significant(&b.thresholds));
+    for (name, x, y) in [
+        ("thresholds", &ta, &tb),
+        ("critical speeds", &a.critical, &b.critical),
+    ] {
+        assert_eq!(x.len(), y.len(), "{what}: {name}");
+        for (p, q) in x.iter().zip(y.iter()) {
+            assert_eq!(
+                (p.branch, p.resolved),
+                (q.branch, q.resolved),
+                "{what}: {name}"
+            );
+            assert!(
+                (p.speed_rad_s - q.speed_rad_s).abs() <= 1e-9 * p.speed_rad_s.abs(),
+                "{what}: {name}: {} vs {}",
+                p.speed_rad_s,
+                q.speed_rad_s
+            );
+        }
+    }
+    neutral.len()
+}
+
+#[test]
+fn campbell_of_an_80_body_chain_continued_equals_dense_solves_at_every_speed() {
+    use freerotor::analysis::campbell::{campbell_with, CampbellOptions};
+    // 80 bodies: beyond the size where the continuation used to be refused at every speed
+    // (tight clusters of the chain's high tilting modes, the whole-chain nutation growing
+    // out of the rigid-body zeros), on a grid coarse enough to make it work
+    let sys = free_chain(80);
+    let speeds: Vec<f64> = (0..=40).map(|i| i as f64 * 1.0).collect();
+    let continued = campbell_with(
+        &sys,
+        &speeds,
+        &[1.0],
+        &CampbellOptions {
+            threads: 1,
+            continuation: true,
+        },
+    )
+    .unwrap();
+    let dense = campbell_with(
+        &sys,
+        &speeds,
+        &[1.0],
+        &CampbellOptions {
+            threads: 2,
+            continuation: false,
+        },
+    )
+    .unwrap();
+    assert!(
+        continued.solves.continued >= speeds.len() - 3,
+        "continued {:?}",
+        continued.solves
+    );
+    assert_eq!(dense.solves.continued, 0);
+    assert!(!dense.thresholds.is_empty() && !dense.critical.is_empty());
+    // the one neutral branch: the nutation of the whole chain, an eigenvalue next to the
+    // rigid-body zeros (whirl speed ∝ J_p / J_t of the chain, decay rate ~1e-9 1/s), whose
+    // decay rate's sign is rounding in both solvers
+    assert!(same_diagram(&continued, &dense, "80-body chain") <= 1);
+    assert!(continued.thresholds.len() >= 10);
+}
