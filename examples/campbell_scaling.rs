@@ -11,49 +11,25 @@
 //! ```text
 //! cargo build --release --example campbell_scaling
 //! target/release/examples/campbell_scaling --bodies 10,25,50 [--speeds 200] [--from 0]
-//!     [--to 99.5] [--threads T] [--modes all]
+//!     [--to 99.5] [--threads T] [--modes all|lowest:K|nearest:F:K]
 //! ```
 //!
 //! The grid is `--speeds` points from `--from` to `--to` inclusive (default 200 speeds,
 //! 0–99.5 rad/s, the grid of `cargo bench --bench study`). Without `--threads` the diagram is
-//! solved on all available cores (`campbell`), with it on at most `T` threads
-//! (`campbell_threads`). With several sizes in `--bodies` the program runs itself once per size
+//! solved on all available cores, with it on at most `T` threads (`campbell_with`). With several sizes in `--bodies` the program runs itself once per size
 //! as a child process, so that each line's peak memory is that size's alone (`VmHWM` only grows
-//! within a process). `--modes` selects the modes the diagram follows; only `all` exists so far.
+//! within a process). `--modes` selects the modes the diagram follows: every mode (`all`, dense solves
+//! continued along the sweep), or the modes of interest by shift-invert Krylov iteration at
+//! each speed: the `K` of lowest natural frequency (`lowest:K`) or those nearest a whirl
+//! frequency (`nearest:F:K`).
 
-use freerotor::analysis::campbell::{campbell, campbell_threads, Campbell};
+use freerotor::analysis::campbell::{campbell_with, Campbell, CampbellOptions};
 use freerotor::reference::chain::free_chain;
 use std::process::{Command, ExitCode};
-use std::str::FromStr;
 use std::time::Instant;
 
-/// Which modes the diagram follows (`--modes`). Only `all` so far; a selection of the lowest
-/// modes (`--modes lowest:K`) is to be added here and in [`diagram`].
-#[derive(Clone, Copy, Debug, PartialEq)]
-enum Selection {
-    /// Every mode of the system at every speed.
-    All,
-}
-
-impl FromStr for Selection {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        match s {
-            "all" => Ok(Selection::All),
-            _ => Err(format!(
-                "--modes {s}: only `all` is supported (every mode at every speed)"
-            )),
-        }
-    }
-}
-
-impl std::fmt::Display for Selection {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            Selection::All => write!(f, "all"),
-        }
-    }
-}
+/// Which modes the diagram follows (`--modes all`, `lowest:K`, `nearest:F:K`).
+type Selection = freerotor::analysis::linear::ModeSelection;
 
 /// The command line.
 #[derive(Debug)]
@@ -146,21 +122,21 @@ fn peak_rss_mib() -> f64 {
         .map_or(f64::NAN, |kb| kb / 1024.0)
 }
 
-/// The diagram of the selected modes: where `--modes lowest:K` will choose its solver.
+/// The diagram of the selected modes.
 fn diagram(
     sys: &freerotor::model::system::System,
     speeds: &[f64],
     threads: Option<usize>,
     modes: Selection,
 ) -> Result<Campbell, String> {
-    let orders = [1.0];
-    match modes {
-        Selection::All => match threads {
-            Some(t) => campbell_threads(sys, speeds, &orders, t),
-            None => campbell(sys, speeds, &orders),
-        }
-        .map_err(|e| e.to_string()),
+    let mut opts = CampbellOptions {
+        modes,
+        ..CampbellOptions::default()
+    };
+    if let Some(t) = threads {
+        opts.threads = t;
     }
+    campbell_with(sys, speeds, &[1.0], &opts).map_err(|e| e.to_string())
 }
 
 /// Times one chain size in this process and prints its JSON line.

@@ -19,8 +19,8 @@
 //! the fallback.
 
 use crate::analysis::linear::{
-    modes_of, Direction, Family, LateralPath, LinearError, LinearModel, Mode, ModeKind, ModeSolver,
-    Sweep,
+    modes_of, Direction, Family, LateralPath, LinearError, LinearModel, Mode, ModeKind,
+    ModeSelection, ModeSolver, Sweep,
 };
 use crate::model::system::System;
 use num_complex::Complex64 as C64;
@@ -175,7 +175,7 @@ pub struct Solves {
 }
 
 /// How [`campbell_with`] solves the speeds of a grid.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CampbellOptions {
     /// Threads, each sweeping a contiguous part of the grid (at least 1).
     pub threads: usize,
@@ -183,6 +183,9 @@ pub struct CampbellOptions {
     /// speed); false solves every speed by dense eigen-solves (`O(n³)`), the reference the
     /// continuation is tested against.
     pub continuation: bool,
+    /// Which modes the diagram follows: all (the default), or the modes of interest, solved
+    /// at each speed by shift-invert Krylov iteration ([`ModeSelection`]).
+    pub modes: ModeSelection,
 }
 
 impl Default for CampbellOptions {
@@ -193,6 +196,7 @@ impl Default for CampbellOptions {
                 .map(|x| x.get())
                 .unwrap_or(1),
             continuation: true,
+            modes: ModeSelection::All,
         }
     }
 }
@@ -410,7 +414,7 @@ pub fn campbell_with(
 ) -> Result<Campbell, LinearError> {
     let threads = opts.threads;
     let lm1 = LinearModel::new(sys, 1.0)?;
-    let solver = ModeSolver::new(sys, &lm1, LateralPath::Auto);
+    let solver = ModeSolver::new(sys, &lm1, LateralPath::Auto).with_selection(opts.modes);
     let mut branches: Vec<Branch> = Vec::new();
     let mut live: Vec<Live> = Vec::new();
     let mut ends: Ends = HashMap::new();

@@ -639,6 +639,109 @@ pub enum LateralPath {
     General,
 }
 
+/// Which modes [`ModeSolver`] computes.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub enum ModeSelection {
+    /// Every mode (dense eigen-solves, continued along a sweep).
+    #[default]
+    All,
+    /// The `k` modes of lowest natural frequency `|λ|` (forward and backward whirls counted
+    /// apart, all kinds together; rigid-body zeros aside), by shift-invert Krylov iteration
+    /// near zero: `O(n · bandwidth²)` per factorization and `O(n k)` per iteration.
+    Lowest(usize),
+    /// The `count` modes whose whirl speed `λ` is nearest `frequency_rad_s` (on the real axis
+    /// of `λ`: an undamped whirl at that frequency), by shift-invert Krylov iteration there.
+    Nearest {
+        /// Target whirl frequency, rad/s (negative for backward whirls).
+        frequency_rad_s: f64,
+        /// Modes wanted.
+        count: usize,
+    },
+}
+
+impl ModeSelection {
+    /// The number of modes asked for (`None` for all).
+    pub fn count(self) -> Option<usize> {
+        match self {
+            ModeSelection::All => None,
+            ModeSelection::Lowest(k) => Some(k),
+            ModeSelection::Nearest { count, .. } => Some(count),
+        }
+    }
+
+    /// The eigenvalue `s` of `ẋ = A x` the selection is centred on: 0, or `i f`.
+    fn target(self) -> C64 {
+        match self {
+            ModeSelection::Nearest {
+                frequency_rad_s, ..
+            } => C64::new(0.0, frequency_rad_s),
+            _ => C64::new(0.0, 0.0),
+        }
+    }
+
+    /// Distance of a whirl speed `λ` from the selection's centre (the order of the selection).
+    fn distance(self, l: C64) -> f64 {
+        match self {
+            ModeSelection::Nearest {
+                frequency_rad_s, ..
+            } => (l - frequency_rad_s).norm(),
+            _ => l.norm(),
+        }
+    }
+}
+
+impl std::fmt::Display for ModeSelection {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ModeSelection::All => write!(f, "all"),
+            ModeSelection::Lowest(k) => write!(f, "lowest:{k}"),
+            ModeSelection::Nearest {
+                frequency_rad_s,
+                count,
+            } => write!(f, "nearest:{frequency_rad_s}:{count}"),
+        }
+    }
+}
+
+impl std::str::FromStr for ModeSelection {
+    type Err = String;
+
+    /// `all`, `lowest:K` or `nearest:F:K` (`K` modes, at least 1; `F` a whirl frequency in
+    /// rad/s).
+    fn from_str(text: &str) -> Result<Self, String> {
+        let form = "expected `all`, `lowest:K` (the K modes of lowest natural frequency) or \
+                    `nearest:F:K` (the K modes whose whirl speed is nearest F rad/s), K >= 1";
+        let count = |k: &str| -> Result<usize, String> {
+            match k.trim().parse::<usize>() {
+                Ok(k) if k >= 1 => Ok(k),
+                _ => Err(format!(
+                    "`{text}`: the count `{k}` is not a whole number >= 1; {form}"
+                )),
+            }
+        };
+        let parts: Vec<&str> = text.trim().split(':').collect();
+        match parts.as_slice() {
+            ["all"] => Ok(ModeSelection::All),
+            ["lowest", k] => Ok(ModeSelection::Lowest(count(k)?)),
+            ["nearest", f, k] => {
+                let f: f64 = f
+                    .trim()
+                    .parse()
+                    .ok()
+                    .filter(|f: &f64| f.is_finite())
+                    .ok_or_else(|| {
+                        format!("`{text}`: the frequency `{f}` is not a finite number; {form}")
+                    })?;
+                Ok(ModeSelection::Nearest {
+                    frequency_rad_s: f,
+                    count: count(k)?,
+                })
+            }
+            _ => Err(format!("`{text}`: {form}")),
+        }
+    }
+}
+
 /// At which speeds a block is solved.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Use {
@@ -674,6 +777,8 @@ struct Block {
     band: (usize, usize),
     /// The modes, for a block whose matrices do not depend on the speed (`G = K_c = 0`).
     cache: Option<OnceLock<Result<BlockModes, LinearError>>>,
+    /// The selected modes of such a block (for the selection of its [`ModeSolver`]).
+    selected_cache: Option<OnceLock<Result<BlockModes, LinearError>>>,
 }
 
 #[derive(Clone, Debug)]
@@ -682,6 +787,10 @@ struct BlockModes {
     /// Zero (rigid-body) eigenvalues by family (lateral ones as in the complex formulation).
     zeros: RigidCounts,
 }
+
+/// Eigenvalues, mass-normalized displacements and the size `|A|` that the rigid-body threshold
+/// of a partial set is relative to ([`Block::selected_pairs`]).
+type SelectedPairs = (Vec<C64>, Vec<Vec<C64>>, f64);
 
 /// The eigenpairs of the complex lateral sub-problem carried from one speed of a sweep to the
 /// next by [`ModeSolver::sweep_at`].
@@ -717,6 +826,8 @@ pub struct ModeSolver {
     /// Positions of the non-zero entries of `K`, `K_c`, `C` or `G` that couple lateral, axial
     /// and torsional coordinates.
     cross: Vec<(usize, usize)>,
+    /// Which modes.
+    selection: ModeSelection,
 }
 
 /// Quarter turn about the spin axis on the lateral coordinates `(X, Y, φx, φy)` of a body, row
@@ -844,6 +955,7 @@ impl Block {
             kc,
             band,
             cache: fixed.then(OnceLock::new),
+            selected_cache: fixed.then(OnceLock::new),
         }
     }
 
@@ -871,7 +983,7 @@ impl Block {
     ) -> Result<BlockModes, LinearError> {
         let solve = || {
             let (eig, vecs) = self.dense_pairs(r)?;
-            Ok(self.classify(lm, n, omega, eig, vecs))
+            Ok(self.classify(lm, n, omega, eig, vecs, None))
         };
         match &self.cache {
             Some(cell) => cell.get_or_init(solve).clone(),
@@ -911,6 +1023,120 @@ impl Block {
         ))
     }
 
+    /// The modes of `sel` at speed factor `r` (once, for a speed-independent block).
+    fn selected_modes(
+        &self,
+        lm: &LinearModel,
+        n: usize,
+        omega: f64,
+        r: f64,
+        sel: ModeSelection,
+    ) -> Result<BlockModes, LinearError> {
+        let solve = || {
+            let (eig, vecs, scale) = self.selected_pairs(r, sel)?;
+            Ok(self.classify(lm, n, omega, eig, vecs, Some(scale)))
+        };
+        match &self.selected_cache {
+            Some(cell) => cell.get_or_init(solve).clone(),
+            None => solve(),
+        }
+    }
+
+    /// The eigenpairs of `sel` at speed factor `r`: those nearest the selection's centre (with
+    /// the rigid-body zeros found beside them), by shift-invert Krylov–Schur iteration
+    /// ([`crate::numerics::arnoldi`]) on `(A − σ)⁻¹` of the balanced state matrix, applied by
+    /// band solves ([`ShiftInvert`]), each pair then refined ([`Block::refine_pair`]). The
+    /// shift `σ` sits beside the centre (by `1e-4 |A|`, off the imaginary axis, so that it is
+    /// no eigenvalue and the band solves stay well conditioned beside the rigid-body zeros). The found set is accepted when it provably holds the wanted pairs: the
+    /// iteration finds the eigenvalues nearest `σ`, so every eigenvalue left out lies farther
+    /// from `σ` than the farthest found, `R`; the wanted ones must lie within `R − |σ − c|` of
+    /// the centre `c`; otherwise more are asked for. A block small enough is solved densely.
+    /// Returns the eigenvalues, the mass-normalized displacements and the size `|A|` that the
+    /// rigid-body threshold is relative to.
+    fn selected_pairs(&self, r: f64, sel: ModeSelection) -> Result<SelectedPairs, LinearError> {
+        use crate::numerics::arnoldi::{eigs, shift_invert_eigenvalue, KrylovOptions};
+        let nb = self.sqrt_m.len();
+        let dim = 2 * nb;
+        let p = self.pencil(r);
+        let anorm = self.w0.max(p.dmax).max(p.emax / self.w0);
+        let k = sel.count().unwrap_or(dim);
+        // a real block gives each mode twice (its conjugate), a complex one once
+        let want = if self.complex { k } else { 2 * k };
+        let c = sel.target();
+        let zero_tol = 1e-7 * anorm;
+        let wanted = |eig: &[C64]| -> Vec<usize> {
+            let mut idx: Vec<usize> = (0..eig.len())
+                .filter(|&i| eig[i].norm() >= zero_tol)
+                .collect();
+            idx.sort_by(|&a, &b| (eig[a] - c).norm().total_cmp(&(eig[b] - c).norm()));
+            idx.truncate(want);
+            idx
+        };
+        if dim <= 4 * (want + 24) {
+            let (eig, vecs) = self.dense_pairs(r)?;
+            let scale = eig.iter().map(|v| v.norm()).fold(0.0, f64::max).max(1.0);
+            let keep = wanted(&eig);
+            let (mut e, mut v): (Vec<C64>, Vec<Vec<C64>>) =
+                keep.iter().map(|&i| (eig[i], vecs[i].clone())).unzip();
+            for (s, x) in eig
+                .iter()
+                .zip(&vecs)
+                .filter(|(s, _)| s.norm() < 1e-7 * scale)
+            {
+                e.push(*s);
+                v.push(x.clone());
+            }
+            return Ok((e, v, scale));
+        }
+        let sigma = c + C64::new(1e-4 * anorm, 0.0);
+        let mut op = ShiftInvert::new(&p, self.w0, sigma).ok_or(LinearError::NoConvergence)?;
+        let mut nev = (want + 8).min(dim - 1);
+        loop {
+            let opts = KrylovOptions::new(nev);
+            let found = eigs(dim, |x, y| op.apply(x, y), &[], &opts)
+                .map_err(|_| LinearError::NoConvergence)?;
+            let eig: Vec<C64> = found
+                .values
+                .iter()
+                .map(|&mu| shift_invert_eigenvalue(sigma, mu))
+                .collect();
+            let reach = eig.iter().map(|s| (s - sigma).norm()).fold(0.0, f64::max);
+            let keep = wanted(&eig);
+            let sure = reach - (sigma - c).norm();
+            let enough = keep.len() == want && keep.iter().all(|&i| (eig[i] - c).norm() < sure);
+            if enough || nev == dim - 1 {
+                let mut e = Vec::with_capacity(keep.len());
+                let mut v = Vec::with_capacity(keep.len());
+                let pick = keep
+                    .iter()
+                    .copied()
+                    .chain((0..eig.len()).filter(|&i| eig[i].norm() < zero_tol));
+                for i in pick {
+                    let x1 = &found.vectors[i][..nb];
+                    // polished to the accuracy of the other paths (the band solves at a shift
+                    // beside the zeros lose digits to their conditioning): kept where the
+                    // refinement stays nearer this eigenvalue than any other found
+                    let gap = (0..eig.len())
+                        .filter(|&j| j != i)
+                        .map(|j| (eig[j] - eig[i]).norm())
+                        .fold(f64::INFINITY, f64::min);
+                    match self.refine_pair(&p, eig[i], x1) {
+                        Some((t, y)) if (t - eig[i]).norm() < 0.5 * gap => {
+                            e.push(t);
+                            v.push(y);
+                        }
+                        _ => {
+                            e.push(eig[i]);
+                            v.push(x1.to_vec());
+                        }
+                    }
+                }
+                return Ok((e, v, anorm));
+            }
+            nev = (2 * nev).min(dim - 1);
+        }
+    }
+
     /// The modes of eigenpairs (eigenvalues `s` of `ẋ = A x`, mass-normalized displacements).
     fn classify(
         &self,
@@ -919,6 +1145,7 @@ impl Block {
         omega: f64,
         eig: Vec<C64>,
         vecs: Vec<Vec<C64>>,
+        scale: Option<f64>,
     ) -> BlockModes {
         let nb = self.sqrt_m.len();
         // displacement part of an eigenvector in model units
@@ -940,7 +1167,10 @@ impl Block {
         } else {
             (eig, vecs)
         };
-        let scale = eig.iter().map(|v| v.norm()).fold(0.0, f64::max).max(1.0);
+        // the rigid-body threshold is relative to the largest eigenvalue (of a partial set: to
+        // the norm of the state matrix, given)
+        let scale =
+            scale.unwrap_or_else(|| eig.iter().map(|v| v.norm()).fold(0.0, f64::max).max(1.0));
         let general = self.family == Coords::All;
         // the real lateral problem sees every circular whirl twice (in `z` and its conjugate)
         let real_pairs = !self.complex && (omega != 0.0 || general);
@@ -1609,7 +1839,20 @@ impl ModeSolver {
             lm: lm.clone(),
             blocks,
             cross,
+            selection: ModeSelection::All,
         }
+    }
+
+    /// The same solver computing only the modes of `selection` (for every speed; a sweep then
+    /// solves each speed afresh, without continuation).
+    pub fn with_selection(mut self, selection: ModeSelection) -> Self {
+        self.selection = selection;
+        self
+    }
+
+    /// Which modes the solver computes.
+    pub fn selection(&self) -> ModeSelection {
+        self.selection
     }
 
     /// Speed factor on `G` and `K_c` at spin speed `omega` (the prepared model's matrices are
@@ -1658,6 +1901,7 @@ impl ModeSolver {
         // Decoupled (the usual axisymmetric case): three sub-problems. Coupled (an element
         // layout that couples lateral, axial and torsional motion): the general real
         // formulation on all coordinates, each mode classified by where its kinetic energy is.
+        let sel = self.selection;
         if self.path != LateralPath::General && self.coupling(r) > 1e-10 {
             let all = Block::new(
                 &self.lm,
@@ -1666,7 +1910,11 @@ impl ModeSolver {
                 false,
                 Use::Always,
             );
-            add(all.modes(&self.lm, n, omega, r)?);
+            if sel == ModeSelection::All {
+                add(all.modes(&self.lm, n, omega, r)?);
+            } else {
+                add(all.selected_modes(&self.lm, n, omega, r, sel)?);
+            }
         } else {
             for b in &self.blocks {
                 let used = match b.when {
@@ -1678,13 +1926,22 @@ impl ModeSolver {
                     continue;
                 }
                 match sweep.as_deref_mut() {
+                    _ if sel != ModeSelection::All => {
+                        add(b.selected_modes(&self.lm, n, omega, r, sel)?)
+                    }
                     Some(sw) if b.complex && b.cache.is_none() => {
                         let (eig, vecs) = b.continued_pairs(r, sw)?;
-                        add(b.classify(&self.lm, n, omega, eig, vecs));
+                        add(b.classify(&self.lm, n, omega, eig, vecs, None));
                     }
                     _ => add(b.modes(&self.lm, n, omega, r)?),
                 }
             }
+        }
+        if let Some(k) = sel.count() {
+            // the selection over all sub-problems
+            let d = |m: &Mode| sel.distance(C64::new(m.frequency_rad_s, m.decay_rate_1_s));
+            out.modes.sort_by(|a, b| d(a).total_cmp(&d(b)));
+            out.modes.truncate(k);
         }
         out.modes.sort_by(|a, b| {
             (a.kind as u8, a.frequency_rad_s)

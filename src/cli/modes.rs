@@ -44,6 +44,13 @@ pub struct ModesArgs {
     /// Spin speed in rpm (repeatable)
     #[arg(long = "speed-rpm", value_name = "RPM")]
     speeds_rpm: Vec<f64>,
+    /// Which modes: all (every mode, dense eigen-solves), lowest:K (the K modes of lowest
+    /// natural frequency |lambda|, forward and backward whirls apart) or nearest:F:K (the K
+    /// modes whose whirl speed is nearest F rad/s). The modes of interest come from
+    /// shift-invert Krylov iteration on band factorizations, for systems of many bodies;
+    /// natural frequencies and critical speeds (dense) are then left out.
+    #[arg(long, value_name = "SPEC", default_value = "all")]
+    modes: linear::ModeSelection,
     /// Output format
     #[arg(long, value_enum, default_value_t = Format::Text)]
     format: Format,
@@ -107,9 +114,15 @@ pub fn run(a: ModesArgs) -> Result<i32> {
     }
     if let Some(sys) = &cfg.system {
         budget.check_dense(sys.state_len(), &format!("{} bodies", sys.n_bodies()))?;
-        bodies(sys, &w, a.format)
+        bodies(sys, &w, a.modes, a.format)
             .with_context(|| format!("{}: the modes of its system", a.config.display()))?;
     } else {
+        if a.modes != linear::ModeSelection::All {
+            bail!(
+                "--modes {}: a fixed rotor has five modes; give --modes all",
+                a.modes
+            );
+        }
         fixed(&cfg, &w, a.format)
             .with_context(|| format!("{}: the modes of its rotor", a.config.display()))?;
     }
@@ -293,13 +306,30 @@ fn fixed(cfg: &Config, speeds: &[f64], format: Format) -> Result<()> {
     Ok(())
 }
 
-fn bodies(sys: &System, speeds: &[f64], format: Format) -> Result<()> {
-    let nat = linear::natural_frequencies(sys)?;
-    let crit = linear::critical_speeds(sys)?;
-    let sets: Vec<_> = speeds
-        .iter()
-        .map(|&w| linear::modes(sys, w))
-        .collect::<Result<_, _>>()?;
+fn bodies(sys: &System, speeds: &[f64], sel: linear::ModeSelection, format: Format) -> Result<()> {
+    let all = sel == linear::ModeSelection::All;
+    let (nat, crit) = if all {
+        (
+            linear::natural_frequencies(sys)?,
+            linear::critical_speeds(sys)?,
+        )
+    } else {
+        (Vec::new(), Vec::new())
+    };
+    let sets: Vec<_> = if all {
+        speeds
+            .iter()
+            .map(|&w| linear::modes(sys, w))
+            .collect::<Result<_, _>>()?
+    } else {
+        let lm = linear::LinearModel::new(sys, 1.0)?;
+        let solver =
+            linear::ModeSolver::new(sys, &lm, linear::LateralPath::Auto).with_selection(sel);
+        speeds
+            .iter()
+            .map(|&w| solver.at_speed(w))
+            .collect::<Result<_, _>>()?
+    };
     ensure_finite(
         "natural and critical speeds",
         nat.iter().chain(&crit).map(|(k, f)| (k.name(), *f)),
@@ -318,6 +348,10 @@ fn bodies(sys: &System, speeds: &[f64], format: Format) -> Result<()> {
     }
     let def = BODIES_DEFINITION;
     match format {
+        Format::Text if !all => {
+            println!("modes {sel} (natural frequencies and critical speeds: run with --modes all)");
+            print_whirls(&sets);
+        }
         Format::Text => {
             println!("undamped natural frequencies at standstill:");
             for (k, f) in &nat {
@@ -338,32 +372,7 @@ fn bodies(sys: &System, speeds: &[f64], format: Format) -> Result<()> {
                     rad_s_to_rpm(*c)
                 );
             }
-            for s in &sets {
-                println!(
-                    "whirl speeds at {} rad/s (lambda = frequency + i decay rate; negative decay grows):",
-                    s.speed_rad_s
-                );
-                for m in &s.modes {
-                    let flag = if m.decay_rate_1_s < 0.0 {
-                        "  UNSTABLE"
-                    } else {
-                        ""
-                    };
-                    println!(
-                        "  {:<13} {:<8} {:14.4} {:+14.6e}i 1/s  zeta = {:+.5}  relative motion {:>5.1}%{flag}",
-                        m.kind.name(),
-                        m.direction.name(),
-                        m.frequency_rad_s,
-                        m.decay_rate_1_s,
-                        m.damping_ratio,
-                        100.0 * m.relative_share
-                    );
-                }
-                println!(
-                    "  rigid-body (zero) eigenvalues: lateral {}, axial {}, torsional {}",
-                    s.rigid_body.lateral, s.rigid_body.axial, s.rigid_body.torsional
-                );
-            }
+            print_whirls(&sets);
         }
         Format::Json => {
             let speed = |(k, f): &(linear::ModeKind, f64)| Speed {
@@ -424,4 +433,34 @@ fn bodies(sys: &System, speeds: &[f64], format: Format) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// The whirl speeds of each speed's mode set, as text.
+fn print_whirls(sets: &[linear::ModeSet]) {
+    for s in sets {
+        println!(
+            "whirl speeds at {} rad/s (lambda = frequency + i decay rate; negative decay grows):",
+            s.speed_rad_s
+        );
+        for m in &s.modes {
+            let flag = if m.decay_rate_1_s < 0.0 {
+                "  UNSTABLE"
+            } else {
+                ""
+            };
+            println!(
+                        "  {:<13} {:<8} {:14.4} {:+14.6e}i 1/s  zeta = {:+.5}  relative motion {:>5.1}%{flag}",
+                        m.kind.name(),
+                        m.direction.name(),
+                        m.frequency_rad_s,
+                        m.decay_rate_1_s,
+                        m.damping_ratio,
+                        100.0 * m.relative_share
+                    );
+        }
+        println!(
+            "  rigid-body (zero) eigenvalues: lateral {}, axial {}, torsional {}",
+            s.rigid_body.lateral, s.rigid_body.axial, s.rigid_body.torsional
+        );
+    }
 }

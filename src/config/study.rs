@@ -33,6 +33,7 @@ struct RawSpeed {
     operating_rad_s: Option<Spanned<f64>>,
     operating_rpm: Option<Spanned<f64>>,
     orders: Option<Vec<Spanned<f64>>>,
+    modes: Option<Spanned<String>>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -386,12 +387,24 @@ pub fn parse(path: &Path, src: &str) -> Result<Study, StudyError> {
         .as_bytes())
     );
     let build = grid_builder(p.clone(), base_name, base_text, base_raw, places);
+    let modes = match &raw.speed.modes {
+        None => crate::analysis::linear::ModeSelection::All,
+        Some(m) => m.get_ref().parse().map_err(|e: String| {
+            ctx.bad(
+                "speed.modes",
+                m,
+                &e,
+                "\"all\", \"lowest:K\" or \"nearest:F:K\" (K >= 1 modes, F rad/s)",
+            )
+        })?,
+    };
     let study = Study {
         title: raw.title.unwrap_or_else(|| p.clone()),
         points: Points::Grid(build),
         speeds_rad_s: speeds,
         operating_rad_s: operating,
         orders,
+        modes,
         sweeps,
         requirements: req,
         signature,

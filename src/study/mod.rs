@@ -8,7 +8,7 @@
 //! (the output layer's folder of point files gives resume after interruption; [`MemoryStore`]
 //! keeps them in memory); [`Report::assemble`] joins them.
 
-use crate::analysis::campbell::{campbell_threads, Campbell};
+use crate::analysis::campbell::{campbell_with, Campbell, CampbellOptions};
 use crate::analysis::linear::{modes, Direction, LinearError, ModeKind};
 use crate::control::ControlSpec;
 use crate::model::system::System;
@@ -164,6 +164,8 @@ pub struct Study {
     pub operating_rad_s: f64,
     /// Excitation orders for critical speeds.
     pub orders: Vec<f64>,
+    /// Which modes the Campbell diagrams follow (all, or the modes of interest).
+    pub modes: crate::analysis::linear::ModeSelection,
     /// Swept parameters (grid = Cartesian product).
     pub sweeps: Vec<Sweep>,
     /// Required margins.
@@ -288,6 +290,7 @@ pub fn default_study() -> Study {
         speeds_rad_s: grid(0.0, 2000.0, 401, false),
         operating_rad_s: 1000.0,
         orders: vec![1.0],
+        modes: crate::analysis::linear::ModeSelection::All,
         sweeps: Vec::new(),
         requirements: Requirements::default(),
         signature: format!("builtin-default-{}", env!("CARGO_PKG_VERSION")),
@@ -372,6 +375,7 @@ impl Study {
             operating_rad_s: speeds_rad_s.last().copied().unwrap_or(0.0),
             speeds_rad_s,
             orders: vec![1.0],
+            modes: crate::analysis::linear::ModeSelection::All,
             sweeps: Vec::new(),
             requirements: Requirements::default(),
             signature: String::new(),
@@ -467,7 +471,12 @@ pub fn analyse(study: &Study, i: usize) -> Result<PointResult, StudyError> {
         .map(|x| x.get())
         .unwrap_or(1);
     let threads = (cores / study.n_points().max(1)).max(1);
-    let c = campbell_threads(&sys, &study.speeds_rad_s, &study.orders, threads).map_err(lin)?;
+    let opts = CampbellOptions {
+        threads,
+        modes: study.modes,
+        ..CampbellOptions::default()
+    };
+    let c = campbell_with(&sys, &study.speeds_rad_s, &study.orders, &opts).map_err(lin)?;
     let mut undamped = Vec::new();
     for &k in &study.orders {
         for (kind, w) in crate::analysis::linear::critical_speeds_order(&sys, k).map_err(lin)? {
@@ -607,6 +616,9 @@ pub struct Header {
     pub requirements: Requirements,
     /// Sweeps.
     pub sweeps: Vec<Sweep>,
+    /// The modes the Campbell diagrams follow, where not all (`lowest:K`, `nearest:F:K`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub modes: Option<String>,
 }
 
 impl Study {
@@ -620,6 +632,8 @@ impl Study {
             operating_rad_s: self.operating_rad_s,
             requirements: self.requirements.clone(),
             sweeps: self.sweeps.clone(),
+            modes: (self.modes != crate::analysis::linear::ModeSelection::All)
+                .then(|| self.modes.to_string()),
         }
     }
 }

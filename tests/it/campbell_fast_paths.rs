@@ -325,6 +325,7 @@ fn campbell_of_an_80_body_chain_continued_equals_dense_solves_at_every_speed() {
         &CampbellOptions {
             threads: 1,
             continuation: true,
+            ..CampbellOptions::default()
         },
     )
     .unwrap();
@@ -335,6 +336,7 @@ fn campbell_of_an_80_body_chain_continued_equals_dense_solves_at_every_speed() {
         &CampbellOptions {
             threads: 2,
             continuation: false,
+            ..CampbellOptions::default()
         },
     )
     .unwrap();

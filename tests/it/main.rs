@@ -31,6 +31,7 @@ mod input_limits;
 mod launch_files;
 mod layers;
 mod mode_tracking;
+mod modes_of_interest;
 mod paper_eqs16_24;
 mod paper_figures4_9;
 mod paper_table1;

@@ -180,3 +180,19 @@ fn fractional_value_of_a_counted_field_is_refused_at_its_sweep() {
     assert!(err.contains("bad.study.toml:8:"), "{err}");
     assert!(err.contains("2.5 is not a whole number"), "{err}");
 }
+
+#[test]
+fn bad_study_mode_selection() {
+    for (name, v) in [
+        ("lowest0", "lowest:0"),
+        ("unknown", "lowermost:3"),
+        ("nan", "nearest:x:4"),
+    ] {
+        bad_study(
+            name,
+            &format!("{HEAD}modes = \"{v}\"\n"),
+            &["speed.modes", "lowest:K"],
+            Some("modes ="),
+        );
+    }
+}

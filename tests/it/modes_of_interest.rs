@@ -1,0 +1,133 @@
+//! Modes of interest (shift-invert Krylov iteration on band factorizations) against dense
+//! solves of the same system: the same modes, to the normwise accuracy of the dense solver.
+
+use freerotor::analysis::campbell::{campbell_with, CampbellOptions};
+use freerotor::analysis::linear::{LateralPath, LinearModel, Mode, ModeSelection, ModeSolver};
+use freerotor::reference::chain::free_chain;
+use num_complex::Complex64 as C64;
+
+fn lambda(m: &Mode) -> C64 {
+    C64::new(m.frequency_rad_s, m.decay_rate_1_s)
+}
+
+/// The `k` modes of `all` nearest `centre` in whirl speed against the selected `modes`: the
+/// same kinds, directions and whirl speeds to `tol` of the largest whirl speed of `all`.
+fn same_as_nearest(all: &[Mode], modes: &[Mode], centre: C64, tol: f64, what: &str) {
+    let scale = all.iter().map(|m| lambda(m).norm()).fold(0.0, f64::max);
+    let by = |ms: &[Mode]| {
+        let mut v: Vec<Mode> = ms.to_vec();
+        v.sort_by(|a, b| {
+            (lambda(a) - centre)
+                .norm()
+                .total_cmp(&(lambda(b) - centre).norm())
+        });
+        v
+    };
+    let (want, got) = (by(all), by(modes));
+    assert!(!got.is_empty(), "{what}: no modes");
+    for (i, (x, y)) in got.iter().zip(&want).enumerate() {
+        assert_eq!(
+            (x.kind, x.direction),
+            (y.kind, y.direction),
+            "{what}: mode {i} at {}",
+            lambda(x)
+        );
+        let err = (lambda(x) - lambda(y)).norm();
+        assert!(
+            err <= tol * scale,
+            "{what}: mode {i}: {} vs dense {}: {:.2e} of {scale:.3e}",
+            lambda(x),
+            lambda(y),
+            err / scale
+        );
+    }
+}
+
+#[test]
+fn lowest_20_modes_of_a_500_body_chain_equal_dense_solves() {
+    let sys = free_chain(500);
+    let lm = LinearModel::new(&sys, 1.0).unwrap();
+    let dense = ModeSolver::new(&sys, &lm, LateralPath::Auto);
+    let lowest =
+        ModeSolver::new(&sys, &lm, LateralPath::Auto).with_selection(ModeSelection::Lowest(20));
+    let w = 30.0;
+    let all = dense.at_speed(w).unwrap();
+    let few = lowest.at_speed(w).unwrap();
+    assert_eq!(few.modes.len(), 20);
+    same_as_nearest(
+        &all.modes,
+        &few.modes,
+        C64::new(0.0, 0.0),
+        1e-9,
+        "lowest 20 at 30 rad/s",
+    );
+    // the rigid-body zeros beside them, as the dense solve counts them
+    assert_eq!(few.rigid_body.lateral, all.rigid_body.lateral);
+    // modes nearest a whirl frequency, forward and backward
+    for f in [150.0, -400.0] {
+        let near =
+            ModeSolver::new(&sys, &lm, LateralPath::Auto).with_selection(ModeSelection::Nearest {
+                frequency_rad_s: f,
+                count: 8,
+            });
+        let got = near.at_speed(w).unwrap();
+        assert_eq!(got.modes.len(), 8);
+        same_as_nearest(
+            &all.modes,
+            &got.modes,
+            C64::new(f, 0.0),
+            1e-9,
+            &format!("nearest {f}"),
+        );
+    }
+}
+
+#[test]
+fn campbell_of_the_lowest_modes_follows_the_lowest_of_all_modes_at_every_speed() {
+    let sys = free_chain(30);
+    let speeds: Vec<f64> = (0..=30).map(|i| i as f64 * 2.0).collect();
+    let opts = |modes| CampbellOptions {
+        threads: 1,
+        modes,
+        ..CampbellOptions::default()
+    };
+    let all = campbell_with(&sys, &speeds, &[1.0], &opts(ModeSelection::All)).unwrap();
+    let few = campbell_with(&sys, &speeds, &[1.0], &opts(ModeSelection::Lowest(6))).unwrap();
+    let scale = all
+        .branches
+        .iter()
+        .flat_map(|b| b.frequency_rad_s.iter().zip(&b.decay_rate_1_s))
+        .fold(0.0, |m: f64, (f, d)| m.max(f.hypot(*d)));
+    let at = |c: &freerotor::analysis::campbell::Campbell, i: usize| -> Vec<C64> {
+        let mut v: Vec<C64> = c
+            .branches
+            .iter()
+            .filter_map(|b| {
+                let j = b.speed_index.iter().position(|&s| s == i)?;
+                Some(C64::new(b.frequency_rad_s[j], b.decay_rate_1_s[j]))
+            })
+            .collect();
+        v.sort_by(|a, b| a.norm().total_cmp(&b.norm()));
+        v
+    };
+    for (i, w) in speeds.iter().enumerate() {
+        let (a, b) = (at(&all, i), at(&few, i));
+        assert_eq!(b.len(), 6, "at {w} rad/s");
+        for (x, y) in b.iter().zip(&a) {
+            assert!((x - y).norm() <= 1e-9 * scale, "at {w} rad/s: {x} vs {y}");
+        }
+    }
+    // a threshold of the lowest branches is located as in the whole diagram (the onsets not
+    // resolved, where a decay rate leaves the rounding band of a near-neutral mode, the
+    // nutation of the whole chain, lie at a grid speed that rounding decides)
+    assert!(few.thresholds.iter().filter(|t| t.resolved).count() >= 2);
+    for t in few.thresholds.iter().filter(|t| t.resolved) {
+        assert!(
+            all.thresholds
+                .iter()
+                .any(|u| (u.speed_rad_s - t.speed_rad_s).abs() <= 1e-9 * t.speed_rad_s.abs()),
+            "threshold at {} rad/s not in the whole diagram",
+            t.speed_rad_s
+        );
+    }
+}
