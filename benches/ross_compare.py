@@ -313,16 +313,16 @@ def fmt(x: float) -> str:
 def markdown(rows: list[dict], meta: dict) -> str:
     out = [
         "| ROSS example ↔ freerotor chain | DOF | grid | threads | ROSS K | ROSS CPU s | ROSS wall s "
-        "| ROSS busy threads | freerotor CPU s | freerotor wall s | freerotor threads "
-        "| CPU ratio ROSS/freerotor | wall ratio ROSS/freerotor |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| ROSS busy threads | freerotor modes | freerotor CPU s | freerotor wall s "
+        "| freerotor threads | CPU ratio ROSS/freerotor | wall ratio ROSS/freerotor |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         out.append(
             f"| {r['ross_example']} ↔ free_chain({r['bodies']}) | {r['dof']} "
             f"| {r['speeds']} speeds, {r['from']:g}–{r['to']:g} rad/s | {r['threads']} "
             f"| {r['k']} | {fmt(r['ross_cpu_s'])} | {fmt(r['ross_wall_s'])} "
-            f"| {r['ross_busy_threads']} | {fmt(r['freerotor_cpu_s'])} "
+            f"| {r['ross_busy_threads']} | `{r['freerotor_modes']}` | {fmt(r['freerotor_cpu_s'])} "
             f"| {fmt(r['freerotor_wall_s'])} | {r['freerotor_threads']} "
             f"| {r['ratio_cpu']:.1f} | {r['ratio_wall']:.1f} |"
         )
@@ -334,11 +334,12 @@ def markdown(rows: list[dict], meta: dict) -> str:
     out.append("|---|---|---|---|---|---|---|")
     seen = set()
     for r in rows:
-        key = (r["dof"], r["from"], r["to"], r["speeds"])
+        key = (r["dof"], r["from"], r["to"], r["speeds"], r["freerotor_modes"])
         if key in seen:
             continue
         seen.add(key)
-        ks = sorted({x["k"] for x in rows if (x["dof"], x["from"], x["to"], x["speeds"]) == key})
+        ks = sorted({x["k"] for x in rows
+                     if (x["dof"], x["from"], x["to"], x["speeds"], x["freerotor_modes"]) == key})
         out.append(
             f"| {r['dof']} DOF | {r['speeds']} speeds, {r['from']:g}–{r['to']:g} rad/s "
             f"| K = {', '.join(map(str, ks))} "
@@ -380,7 +381,8 @@ def main() -> None:
                     help="`default` (each tool as installed) and/or a thread count for both")
     ap.add_argument("--repeat", type=int, default=1, help="timed runs per case (median kept)")
     ap.add_argument("--freerotor-modes", default="all",
-                    help="passed to campbell_scaling --modes (only `all` so far)")
+                    help="comma-separated campbell_scaling --modes specs, `K` standing for "
+                         "ROSS's K of each case (e.g. all,lowest:K)")
     ap.add_argument("--build", action="store_true", help="rebuild the freerotor example first")
     ap.add_argument("--json", type=Path, default=None, help="default: target/ross_compare.json")
     ap.add_argument("--from-json", type=Path, default=None,
@@ -404,7 +406,9 @@ def main() -> None:
     version = probe["version"]
     exe = freerotor_binary(a.build)
     # a tiny diagram first, so that an unknown --freerotor-modes fails before ROSS's long runs
-    run_freerotor(exe, 2, {"from": 0.0, "to": 1.0, "speeds": 2}, "1", a.freerotor_modes)
+    templates = [m.strip() for m in a.freerotor_modes.split(",")]
+    for m in templates:
+        run_freerotor(exe, 2, {"from": 0.0, "to": 1.0, "speeds": 2}, "1", m.replace("K", "6"))
     systems = [s.strip() for s in a.systems.split(",")]
     for s in systems:
         if s not in SYSTEMS:
@@ -438,47 +442,57 @@ def main() -> None:
                 case = {"from": a.from_, "to": top, "speeds": a.speeds}
                 print(f"freerotor free_chain({sysd['bodies']}), 0–{top:g}, threads {t}",
                       file=sys.stderr)
-                fr = [run_freerotor(exe, sysd["bodies"], case, t, a.freerotor_modes)
-                      for _ in range(a.repeat)]
-                fr_runs.append({"system": s, "threads": t, **case, "runs": fr})
-                f_cpu, f_wall = med([x["cpu_s"] for x in fr]), med([x["wall_s"] for x in fr])
+                cache = {}
                 for rc in info["cases"]:
                     if rc["to"] != top:
                         continue
-                    r_cpu = med([x["cpu_s"] for x in rc["runs"]])
-                    r_wall = med([x["wall_s"] for x in rc["runs"]])
-                    rows.append(
-                        {
-                            "system": s,
-                            "ross_example": sysd["ross"],
-                            "bodies": sysd["bodies"],
-                            "dof": sysd["dof"],
-                            "from": a.from_,
-                            "to": top,
-                            "speeds": a.speeds,
-                            "threads": t,
-                            "k": rc["k"],
-                            "k_is_ross_default": rc["k"] == info["default_frequencies"],
-                            "ross_cpu_s": r_cpu,
-                            "ross_wall_s": r_wall,
-                            "ross_busy_threads": max(x["busy_threads"] for x in rc["runs"]),
-                            "ross_modes_per_speed": rc["modes_per_speed"],
-                            "ross_load_avg_1min": [x["load_avg_1min"] for x in rc["runs"]],
-                            "freerotor_cpu_s": f_cpu,
-                            "freerotor_wall_s": f_wall,
-                            "freerotor_threads": fr[0]["threads"],
-                            "freerotor_modes": fr[0]["modes"],
-                            "freerotor_modes_per_speed": fr[0]["modes_per_speed"],
-                            "freerotor_branches": fr[0]["branches"],
-                            "freerotor_thresholds": fr[0]["thresholds"],
-                            "freerotor_critical": fr[0]["critical"],
-                            "freerotor_peak_rss_mib": fr[0]["peak_rss_mib"],
-                            "freerotor_load_avg_1min": [x["load_avg_1min"] for x in fr],
-                            "ratio_cpu": r_cpu / f_cpu,
-                            "ratio_wall": r_wall / f_wall,
-                        }
-                    )
-    rows.sort(key=lambda r: (-r["dof"], r["to"], r["threads"] != "default", r["threads"], r["k"]))
+                    for tmpl in templates:
+                        # `K` in a template: the number of modes ROSS computes in this case
+                        spec = tmpl.replace("K", str(rc["k"]))
+                        if spec not in cache:
+                            fr = [run_freerotor(exe, sysd["bodies"], case, t, spec)
+                                  for _ in range(a.repeat)]
+                            fr_runs.append({"system": s, "threads": t, "modes": spec, **case,
+                                            "runs": fr})
+                            cache[spec] = fr
+                        fr = cache[spec]
+                        f_cpu = med([x["cpu_s"] for x in fr])
+                        f_wall = med([x["wall_s"] for x in fr])
+                        r_cpu = med([x["cpu_s"] for x in rc["runs"]])
+                        r_wall = med([x["wall_s"] for x in rc["runs"]])
+                        rows.append(
+                            {
+                                "system": s,
+                                "ross_example": sysd["ross"],
+                                "bodies": sysd["bodies"],
+                                "dof": sysd["dof"],
+                                "from": a.from_,
+                                "to": top,
+                                "speeds": a.speeds,
+                                "threads": t,
+                                "k": rc["k"],
+                                "k_is_ross_default": rc["k"] == info["default_frequencies"],
+                                "ross_cpu_s": r_cpu,
+                                "ross_wall_s": r_wall,
+                                "ross_busy_threads": max(x["busy_threads"] for x in rc["runs"]),
+                                "ross_modes_per_speed": rc["modes_per_speed"],
+                                "ross_load_avg_1min": [x["load_avg_1min"] for x in rc["runs"]],
+                                "freerotor_cpu_s": f_cpu,
+                                "freerotor_wall_s": f_wall,
+                                "freerotor_threads": fr[0]["threads"],
+                                "freerotor_modes": fr[0]["modes"],
+                                "freerotor_modes_per_speed": fr[0]["modes_per_speed"],
+                                "freerotor_branches": fr[0]["branches"],
+                                "freerotor_thresholds": fr[0]["thresholds"],
+                                "freerotor_critical": fr[0]["critical"],
+                                "freerotor_peak_rss_mib": fr[0]["peak_rss_mib"],
+                                "freerotor_load_avg_1min": [x["load_avg_1min"] for x in fr],
+                                "ratio_cpu": r_cpu / f_cpu,
+                                "ratio_wall": r_wall / f_wall,
+                            }
+                        )
+    rows.sort(key=lambda r: (-r["dof"], r["to"], r["threads"] != "default", r["threads"], r["k"],
+                             r["freerotor_modes"] != "all"))
     meta = {
         "started": started,
         "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z"),

@@ -20,7 +20,7 @@
 
 use crate::analysis::linear::{
     modes_of, Direction, Family, LateralPath, LinearError, LinearModel, Mode, ModeKind,
-    ModeSelection, ModeSolver, Sweep,
+    ModeSelection, ModeSolver, SparseModel, Sweep,
 };
 use crate::model::system::System;
 use num_complex::Complex64 as C64;
@@ -413,8 +413,7 @@ pub fn campbell_with(
     opts: &CampbellOptions,
 ) -> Result<Campbell, LinearError> {
     let threads = opts.threads;
-    let lm1 = LinearModel::new(sys, 1.0)?;
-    let solver = ModeSolver::new(sys, &lm1, LateralPath::Auto).with_selection(opts.modes);
+    let solver = ModeSolver::for_system(sys, LateralPath::Auto)?.with_selection(opts.modes);
     let mut branches: Vec<Branch> = Vec::new();
     let mut live: Vec<Live> = Vec::new();
     let mut ends: Ends = HashMap::new();
@@ -490,7 +489,10 @@ pub fn campbell_with(
             Ok(())
         })?;
     }
-    let top = state_amax(&lm1, speeds.iter().fold(0.0, |a: f64, b| a.max(b.abs())));
+    let top = state_amax(
+        solver.model(),
+        speeds.iter().fold(0.0, |a: f64, b| a.max(b.abs())),
+    );
     let mut c = Campbell {
         speeds_rad_s: speeds.to_vec(),
         branches,
@@ -503,20 +505,11 @@ pub fn campbell_with(
     Ok(c)
 }
 
-/// Largest entry of the state matrix of `lm1` (built at 1 rad/s) at speed `w`: the entries of
+/// Largest entry of the state matrix of `sp` (built at 1 rad/s) at speed `w`: the entries of
 /// `[[0, I], [−M⁻¹(K + w K_c), −M⁻¹(C + w G)]]`, without forming it.
-fn state_amax(lm1: &LinearModel, w: f64) -> f64 {
-    let n = lm1.m.nrows();
-    let mut top: f64 = if n > 0 { 1.0 } else { 0.0 };
-    for j in 0..n {
-        for i in 0..n {
-            let minv = 1.0 / lm1.m[(i, i)];
-            let k = lm1.k[(i, j)] + lm1.kc[(i, j)] * w;
-            let c = lm1.c[(i, j)] + lm1.g[(i, j)] * w;
-            top = top.max((minv * k).abs()).max((minv * c).abs());
-        }
-    }
-    top
+fn state_amax(sp: &SparseModel, w: f64) -> f64 {
+    let top: f64 = if sp.n_dof() > 0 { 1.0 } else { 0.0 };
+    top.max(sp.state_amax(w))
 }
 
 /// Joins the modes `ms` at grid speed `si` to the live branches (greedy assignment by

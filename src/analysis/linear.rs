@@ -32,6 +32,7 @@ use crate::model::body::RigidBody;
 use crate::model::element::Anchor;
 use crate::model::scalar::COMPLEX_STEP;
 use crate::model::system::{Formulation, System, Workspace};
+use crate::numerics::linalg::Band;
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 use num_complex::Complex64 as C64;
 use std::sync::OnceLock;
@@ -85,17 +86,46 @@ pub struct LinearModel {
     pub diss: DMatrix<f64>,
 }
 
+/// A `3 × n` point Jacobian by its non-zero columns, ascending: `(column, entries)`. An element
+/// touches at most two bodies, six columns each.
+type Columns = Vec<(usize, [f64; 3])>;
+
+/// `x − y` of two point Jacobians by columns.
+fn sub_columns(x: &Columns, y: &Columns) -> Columns {
+    let mut out: Columns = Vec::with_capacity(x.len() + y.len());
+    let (mut i, mut j) = (0, 0);
+    while i < x.len() || j < y.len() {
+        let cx = x.get(i).map_or(usize::MAX, |c| c.0);
+        let cy = y.get(j).map_or(usize::MAX, |c| c.0);
+        let (c, v) = if cx == cy {
+            let v = [0, 1, 2].map(|r| x[i].1[r] - y[j].1[r]);
+            i += 1;
+            j += 1;
+            (cx, v)
+        } else if cx < cy {
+            i += 1;
+            (cx, x[i - 1].1)
+        } else {
+            j += 1;
+            (cy, [0, 1, 2].map(|r| 0.0 - y[j - 1].1[r]))
+        };
+        if v.iter().any(|x| *x != 0.0) {
+            out.push((c, v));
+        }
+    }
+    out
+}
+
+/// The Jacobians of a point's inertial position and velocity with respect to `q` and `q̇` at
+/// the steady-spin reference (by their non-zero columns), its position and velocity there.
 fn point_jacobians(
     sys: &System,
     a: &Anchor,
     theta0: f64,
     omega: f64,
-) -> (DMatrix<f64>, DMatrix<f64>, Vector3<f64>, Vector3<f64>) {
-    let nd = sys.n_dof();
-    let mut j = DMatrix::zeros(3, nd);
-    let mut v = DMatrix::zeros(3, nd);
+) -> (Columns, Columns, Vector3<f64>, Vector3<f64>) {
     match a {
-        Anchor::Ground(p) => (j, v, *p, Vector3::zeros()),
+        Anchor::Ground(p) => (Vec::new(), Vec::new(), *p, Vector3::zeros()),
         Anchor::Body(b, p) => {
             let (s, c) = theta0.sin_cos();
             let rho = Vector3::new(c * p.x - s * p.y, s * p.x + c * p.y, p.z);
@@ -104,15 +134,288 @@ fn point_jacobians(
             let ez = Vector3::z();
             let sk = -crate::model::scalar::skew(&rho);
             let vq: Matrix3<f64> = (ez * rho.transpose() - rho * ez.transpose()) * omega;
-            for r in 0..3 {
-                j[(r, 6 * b + r)] = 1.0;
-                for cidx in 0..3 {
-                    j[(r, 6 * b + 3 + cidx)] = sk[(r, cidx)];
-                    v[(r, 6 * b + 3 + cidx)] = vq[(r, cidx)];
-                }
-            }
+            let nonzero = |v: [f64; 3]| v.iter().any(|x| *x != 0.0);
+            let mut j: Columns = (0..3)
+                .map(|r| {
+                    let mut e = [0.0; 3];
+                    e[r] = 1.0;
+                    (6 * b + r, e)
+                })
+                .collect();
+            j.extend((0..3).map(|c| (6 * b + 3 + c, [0, 1, 2].map(|r| sk[(r, c)]))));
+            j.retain(|c| nonzero(c.1));
+            let mut v: Columns = (0..3)
+                .map(|c| (6 * b + 3 + c, [0, 1, 2].map(|r| vq[(r, c)])))
+                .collect();
+            v.retain(|c| nonzero(c.1));
             (j, v, base + rho, omega * ez.cross(&(base + rho)))
         }
+    }
+}
+
+/// Which matrix of the linear model an entry belongs to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Part {
+    G,
+    C,
+    K,
+    Kc,
+}
+
+/// Where [`assemble`] puts the entries of the linear model.
+trait Assembly {
+    /// Mass matrix entry (diagonal).
+    fn mass(&mut self, i: usize, v: f64);
+    /// `part[(i, j)] += v`.
+    fn add(&mut self, part: Part, i: usize, j: usize, v: f64);
+    /// Dissipation form entry `D[(i, j)] += v` (of `x = [q, q̇]`).
+    fn diss(&mut self, i: usize, j: usize, v: f64);
+}
+
+/// `part += s xᵀ y` for point Jacobians `x`, `y` by their non-zero columns.
+fn add_outer(out: &mut impl Assembly, part: Part, x: &Columns, y: &Columns, s: f64) {
+    for (p, xp) in x {
+        for (q, yq) in y {
+            let dot: f64 = (0..3).map(|r| xp[r] * yq[r]).sum();
+            out.add(part, *p, *q, dot * s);
+        }
+    }
+}
+
+/// The linear model of `sys` at spin speed `omega` and reference spin angle `theta0`, entry by
+/// entry into `out`: `O(1)` work per element.
+fn assemble(
+    sys: &System,
+    omega: f64,
+    theta0: f64,
+    out: &mut impl Assembly,
+) -> Result<(), LinearError> {
+    let nd = sys.n_dof();
+    for (i, b) in sys.bodies.iter().enumerate() {
+        check_axisymmetric(b)?;
+        let [jt, _, jp] = b.inertia_kg_m2;
+        for r in 0..3 {
+            out.mass(6 * i + r, b.mass_kg);
+        }
+        out.mass(6 * i + 3, jt);
+        out.mass(6 * i + 4, jt);
+        out.mass(6 * i + 5, jp);
+        out.add(Part::G, 6 * i + 3, 6 * i + 4, jp * omega);
+        out.add(Part::G, 6 * i + 4, 6 * i + 3, -jp * omega);
+    }
+    let tol = 1e-12;
+    for s in &sys.springs {
+        let (ja, _, ra, _) = point_jacobians(sys, &s.a, theta0, omega);
+        let (jb, _, rb, _) = point_jacobians(sys, &s.b, theta0, omega);
+        if (rb - ra).norm() > tol {
+            return Err(LinearError::NotSteady {
+                element: s.name.clone(),
+                what: "stretched".into(),
+            });
+        }
+        let d = sub_columns(&jb, &ja);
+        add_outer(out, Part::K, &d, &d, s.stiffness_n_m);
+    }
+    for dmp in &sys.dampers {
+        let (ja, va, ra, vra) = point_jacobians(sys, &dmp.a, theta0, omega);
+        let (jb, vb, rb, vrb) = point_jacobians(sys, &dmp.b, theta0, omega);
+        let rotating = matches!(dmp.frame, crate::model::element::DampingFrame::Body(_));
+        let slide = if rotating {
+            vrb - vra - omega * Vector3::z().cross(&(rb - ra))
+        } else {
+            vrb - vra
+        };
+        if (rb - ra).norm() > tol || slide.norm() > tol * omega.abs().max(1.0) {
+            return Err(LinearError::NotSteady {
+                element: dmp.name.clone(),
+                what: if (rb - ra).norm() > tol {
+                    "stretched".into()
+                } else {
+                    "sliding".into()
+                },
+            });
+        }
+        let d = sub_columns(&jb, &ja);
+        add_outer(out, Part::C, &d, &d, dmp.damping_n_s_m);
+        let mut dq = sub_columns(&vb, &va);
+        if rotating {
+            // the rate of the relative displacement seen in the rotating frame: − ω ẑ × d
+            let ez = crate::model::scalar::skew(&Vector3::z()) * omega;
+            let rot: Columns = d
+                .iter()
+                .map(|(c, v)| {
+                    let x = ez * Vector3::new(v[0], v[1], v[2]);
+                    (*c, [x.x, x.y, x.z])
+                })
+                .filter(|c| c.1.iter().any(|x| *x != 0.0))
+                .collect();
+            dq = sub_columns(&dq, &rot);
+        }
+        add_outer(out, Part::Kc, &d, &dq, dmp.damping_n_s_m);
+        let w: Columns = dq
+            .iter()
+            .copied()
+            .chain(d.iter().map(|(c, v)| (c + nd, *v)))
+            .collect();
+        for (p, xp) in &w {
+            for (q, yq) in &w {
+                let dot: f64 = (0..3).map(|r| xp[r] * yq[r]).sum();
+                out.diss(*p, *q, dot * dmp.damping_n_s_m);
+            }
+        }
+    }
+    Ok(())
+}
+
+impl Assembly for LinearModel {
+    fn mass(&mut self, i: usize, v: f64) {
+        self.m[(i, i)] = v;
+    }
+    fn add(&mut self, part: Part, i: usize, j: usize, v: f64) {
+        let a = match part {
+            Part::G => &mut self.g,
+            Part::C => &mut self.c,
+            Part::K => &mut self.k,
+            Part::Kc => &mut self.kc,
+        };
+        a[(i, j)] += v;
+    }
+    fn diss(&mut self, i: usize, j: usize, v: f64) {
+        self.diss[(i, j)] += v;
+    }
+}
+
+/// The matrices of a [`LinearModel`] by their non-zero entries, `O(bodies + elements)` in
+/// memory: what the band solvers of [`ModeSolver`] are built from, for systems of any size.
+#[derive(Clone, Debug)]
+pub struct SparseModel {
+    /// Spin speed, rad/s.
+    pub omega_rad_s: f64,
+    /// Diagonal of the mass matrix.
+    pub m: Vec<f64>,
+    g: Entries,
+    c: Entries,
+    k: Entries,
+    kc: Entries,
+}
+
+/// Entries of a sparse matrix by `(row, column)`.
+type Entries = std::collections::BTreeMap<(usize, usize), f64>;
+
+impl Assembly for SparseModel {
+    fn mass(&mut self, i: usize, v: f64) {
+        self.m[i] = v;
+    }
+    fn add(&mut self, part: Part, i: usize, j: usize, v: f64) {
+        *self.part_mut(part).entry((i, j)).or_insert(0.0) += v;
+    }
+    fn diss(&mut self, _: usize, _: usize, _: f64) {}
+}
+
+impl SparseModel {
+    fn empty(n_dof: usize, omega: f64) -> Self {
+        Self {
+            omega_rad_s: omega,
+            m: vec![0.0; n_dof],
+            g: Entries::new(),
+            c: Entries::new(),
+            k: Entries::new(),
+            kc: Entries::new(),
+        }
+    }
+
+    fn part_mut(&mut self, part: Part) -> &mut Entries {
+        match part {
+            Part::G => &mut self.g,
+            Part::C => &mut self.c,
+            Part::K => &mut self.k,
+            Part::Kc => &mut self.kc,
+        }
+    }
+
+    fn part(&self, part: Part) -> &Entries {
+        match part {
+            Part::G => &self.g,
+            Part::C => &self.c,
+            Part::K => &self.k,
+            Part::Kc => &self.kc,
+        }
+    }
+
+    /// The model of `sys` at spin speed `omega`, checking (as [`LinearModel::new`]) that the
+    /// matrices do not depend on the spin angle.
+    pub fn new(sys: &System, omega: f64) -> Result<Self, LinearError> {
+        let mut a = Self::empty(sys.n_dof(), omega);
+        assemble(sys, omega, 0.0, &mut a)?;
+        let mut b = Self::empty(sys.n_dof(), omega);
+        assemble(sys, omega, 0.731, &mut b)?;
+        let mut rel: f64 = 0.0;
+        for part in [Part::K, Part::C, Part::Kc] {
+            let (x, y) = (a.part(part), b.part(part));
+            let scale = x.values().fold(0.0, |m: f64, v| m.max(v.abs())).max(1e-300);
+            let diff = x
+                .iter()
+                .map(|(ij, v)| (v - y.get(ij).copied().unwrap_or(0.0)).abs())
+                .chain(
+                    y.iter()
+                        .filter(|(ij, _)| !x.contains_key(ij))
+                        .map(|(_, v)| v.abs()),
+                )
+                .fold(0.0, f64::max);
+            rel = rel.max(diff / scale);
+        }
+        if rel > 1e-9 {
+            return Err(LinearError::NotAxisymmetricLayout { rel });
+        }
+        Ok(a)
+    }
+
+    /// The non-zero entries of a dense model.
+    pub fn from_dense(lm: &LinearModel) -> Self {
+        let n = lm.m.nrows();
+        let mut out = Self::empty(n, lm.omega_rad_s);
+        for i in 0..n {
+            out.m[i] = lm.m[(i, i)];
+        }
+        for (part, a) in [
+            (Part::G, &lm.g),
+            (Part::C, &lm.c),
+            (Part::K, &lm.k),
+            (Part::Kc, &lm.kc),
+        ] {
+            let e = out.part_mut(part);
+            for j in 0..n {
+                for i in 0..n {
+                    if a[(i, j)] != 0.0 {
+                        e.insert((i, j), a[(i, j)]);
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    /// Degrees of freedom.
+    pub fn n_dof(&self) -> usize {
+        self.m.len()
+    }
+
+    /// Largest entry magnitude of `M⁻¹(K + w K_c)` and `M⁻¹(C + w G)` (the lower blocks of
+    /// the state matrix at speed `w`, for a model built at 1 rad/s).
+    pub fn state_amax(&self, w: f64) -> f64 {
+        let mut top: f64 = 0.0;
+        for (a, b) in [(Part::K, Part::Kc), (Part::C, Part::G)] {
+            for &(i, j) in self.part(a).keys().chain(self.part(b).keys()) {
+                let v = (1.0 / self.m[i]) * (self.get(a, i, j) + self.get(b, i, j) * w);
+                top = top.max(v.abs());
+            }
+        }
+        top
+    }
+
+    /// Entry `(i, j)` of `part`.
+    fn get(&self, part: Part, i: usize, j: usize) -> f64 {
+        self.part(part).get(&(i, j)).copied().unwrap_or(0.0)
     }
 }
 
@@ -120,79 +423,17 @@ impl LinearModel {
     /// Builds the matrices analytically at spin speed `omega` and reference spin angle `theta0`.
     pub fn at_angle(sys: &System, omega: f64, theta0: f64) -> Result<Self, LinearError> {
         let nd = sys.n_dof();
-        let mut m = DMatrix::zeros(nd, nd);
-        let mut g = DMatrix::zeros(nd, nd);
-        for (i, b) in sys.bodies.iter().enumerate() {
-            check_axisymmetric(b)?;
-            let [jt, _, jp] = b.inertia_kg_m2;
-            for r in 0..3 {
-                m[(6 * i + r, 6 * i + r)] = b.mass_kg;
-            }
-            m[(6 * i + 3, 6 * i + 3)] = jt;
-            m[(6 * i + 4, 6 * i + 4)] = jt;
-            m[(6 * i + 5, 6 * i + 5)] = jp;
-            g[(6 * i + 3, 6 * i + 4)] = jp * omega;
-            g[(6 * i + 4, 6 * i + 3)] = -jp * omega;
-        }
-        let mut k = DMatrix::zeros(nd, nd);
-        let mut c = DMatrix::zeros(nd, nd);
-        let mut kc = DMatrix::zeros(nd, nd);
-        let mut diss = DMatrix::zeros(2 * nd, 2 * nd);
-        let tol = 1e-12;
-        for s in &sys.springs {
-            let (ja, _, ra, _) = point_jacobians(sys, &s.a, theta0, omega);
-            let (jb, _, rb, _) = point_jacobians(sys, &s.b, theta0, omega);
-            if (rb - ra).norm() > tol {
-                return Err(LinearError::NotSteady {
-                    element: s.name.clone(),
-                    what: "stretched".into(),
-                });
-            }
-            let d = &jb - &ja;
-            add_outer(&mut k, &d, &d, s.stiffness_n_m);
-        }
-        for dmp in &sys.dampers {
-            let (ja, va, ra, vra) = point_jacobians(sys, &dmp.a, theta0, omega);
-            let (jb, vb, rb, vrb) = point_jacobians(sys, &dmp.b, theta0, omega);
-            let rotating = matches!(dmp.frame, crate::model::element::DampingFrame::Body(_));
-            let slide = if rotating {
-                vrb - vra - omega * Vector3::z().cross(&(rb - ra))
-            } else {
-                vrb - vra
-            };
-            if (rb - ra).norm() > tol || slide.norm() > tol * omega.abs().max(1.0) {
-                return Err(LinearError::NotSteady {
-                    element: dmp.name.clone(),
-                    what: if (rb - ra).norm() > tol {
-                        "stretched".into()
-                    } else {
-                        "sliding".into()
-                    },
-                });
-            }
-            let d = &jb - &ja;
-            add_outer(&mut c, &d, &d, dmp.damping_n_s_m);
-            let mut dq = &vb - &va;
-            if rotating {
-                let ez = crate::model::scalar::skew(&Vector3::z()) * omega;
-                let ezm = DMatrix::from_iterator(3, 3, ez.iter().copied());
-                dq -= ezm * &d;
-            }
-            add_outer(&mut kc, &d, &dq, dmp.damping_n_s_m);
-            let mut w = DMatrix::zeros(3, 2 * nd);
-            w.view_mut((0, 0), (3, nd)).copy_from(&dq);
-            w.view_mut((0, nd), (3, nd)).copy_from(&d);
-            add_outer(&mut diss, &w, &w, dmp.damping_n_s_m);
-        }
-        Ok(Self {
+        let mut lm = Self {
             omega_rad_s: omega,
-            m,
-            g,
-            c,
-            k,
-            kc,
-            diss,
-        })
+            m: DMatrix::zeros(nd, nd),
+            g: DMatrix::zeros(nd, nd),
+            c: DMatrix::zeros(nd, nd),
+            k: DMatrix::zeros(nd, nd),
+            kc: DMatrix::zeros(nd, nd),
+            diss: DMatrix::zeros(2 * nd, 2 * nd),
+        };
+        assemble(sys, omega, theta0, &mut lm)?;
+        Ok(lm)
     }
 
     /// Builds the matrices at spin speed `omega`, checking that they do not depend on the spin
@@ -249,23 +490,6 @@ impl LinearModel {
         a.view_mut((n, n), (n, n))
             .copy_from(&(-&minv * (&self.c + &self.g)));
         a
-    }
-}
-
-/// `a += s xᵀ y` for `3 × n` point Jacobians `x`, `y`, over their non-zero columns only (an
-/// element touches at most two bodies, so this is `O(1)` instead of `O(n²)` per element).
-fn add_outer(a: &mut DMatrix<f64>, x: &DMatrix<f64>, y: &DMatrix<f64>, s: f64) {
-    let nz = |m: &DMatrix<f64>| -> Vec<usize> {
-        (0..m.ncols())
-            .filter(|&j| (0..m.nrows()).any(|r| m[(r, j)] != 0.0))
-            .collect()
-    };
-    let (cx, cy) = (nz(x), nz(y));
-    for &p in &cx {
-        for &q in &cy {
-            let dot: f64 = (0..x.nrows()).map(|r| x[(r, p)] * y[(r, q)]).sum();
-            a[(p, q)] += dot * s;
-        }
     }
 }
 
@@ -437,7 +661,7 @@ pub struct ModeSet {
 }
 
 /// Numbers of zero eigenvalues.
-#[derive(Clone, Copy, Debug, Default, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct RigidCounts {
     /// Lateral (complex formulation: each counts one complex zero).
     pub lateral: usize,
@@ -769,10 +993,10 @@ struct Block {
     /// Velocity scale of the state `[M^{1/2} u, M^{1/2} u̇ / w0]`: the square root of the
     /// largest entry of the normalized stiffness, rad/s.
     w0: f64,
-    c: DMatrix<C64>,
-    g: DMatrix<C64>,
-    k: DMatrix<C64>,
-    kc: DMatrix<C64>,
+    c: Band,
+    g: Band,
+    k: Band,
+    kc: Band,
     /// Lower and upper bandwidths of the block's matrices.
     band: (usize, usize),
     /// The modes, for a block whose matrices do not depend on the speed (`G = K_c = 0`).
@@ -821,7 +1045,7 @@ pub struct Sweep {
 pub struct ModeSolver {
     n: usize,
     path: LateralPath,
-    lm: LinearModel,
+    sp: SparseModel,
     blocks: Vec<Block>,
     /// Positions of the non-zero entries of `K`, `K_c`, `C` or `G` that couple lateral, axial
     /// and torsional coordinates.
@@ -839,26 +1063,35 @@ fn quarter_turn(i: usize) -> (usize, f64) {
     }
 }
 
-/// Whether the real lateral matrix `a` (coordinates `(X, Y, φx, φy)` per body) commutes with
-/// the quarter turn, to rounding.
-fn isotropic(a: &DMatrix<f64>) -> bool {
-    let scale = a.amax();
+/// Whether the lateral part of a matrix of the model (entries by model coordinates; lateral
+/// coordinates `(X, Y, φx, φy)` of each body) commutes with the quarter turn, to
+/// rounding: `(R A)_ij = (A R)_ij` wherever either side has an entry.
+fn isotropic_entries(e: &Entries) -> bool {
+    // lateral index (4 per body) of a model coordinate
+    let lateral = |c: usize| match c % 6 {
+        0 => Some(4 * (c / 6)),
+        1 => Some(4 * (c / 6) + 1),
+        3 => Some(4 * (c / 6) + 2),
+        4 => Some(4 * (c / 6) + 3),
+        _ => None,
+    };
+    let lat: Entries = e
+        .iter()
+        .filter_map(|(&(i, j), &v)| Some(((lateral(i)?, lateral(j)?), v)))
+        .collect();
+    let scale = lat.values().fold(0.0, |m: f64, v| m.max(v.abs()));
     if scale == 0.0 {
         return true;
     }
-    let n = a.nrows();
-    for i in 0..n {
-        let (pi, si) = quarter_turn(i);
-        for j in 0..n {
+    let at = |i: usize, j: usize| lat.get(&(i, j)).copied().unwrap_or(0.0);
+    let partner = |i: usize| quarter_turn(i).0;
+    lat.keys()
+        .flat_map(|&(r, c)| [(partner(r), c), (r, partner(c))])
+        .all(|(i, j)| {
+            let (pi, si) = quarter_turn(i);
             let (pj, sj) = quarter_turn(j);
-            let ra = si * a[(pi, j)];
-            let ar = -sj * a[(i, pj)];
-            if (ra - ar).abs() > 1e-12 * scale {
-                return false;
-            }
-        }
-    }
-    true
+            (si * at(pi, j) + sj * at(i, pj)).abs() <= 1e-12 * scale
+        })
 }
 
 /// Entries of the co-rotating basis vector `p` (complex coordinate `z` or `φ` of body `p / 2`)
@@ -871,20 +1104,6 @@ fn corotating(p: usize) -> [(usize, C64); 2] {
     } else {
         [(4 * b + 2, C64::new(0.0, h)), (4 * b + 3, C64::new(h, 0.0))]
     }
-}
-
-/// `Eᴴ A E` for the co-rotating basis `E` of the real lateral coordinates.
-fn to_complex(a: &DMatrix<f64>) -> DMatrix<C64> {
-    let nc = a.nrows() / 2;
-    DMatrix::from_fn(nc, nc, |p, q| {
-        let mut s = C64::new(0.0, 0.0);
-        for (i, ei) in corotating(p) {
-            for (j, ej) in corotating(q) {
-                s += ei.conj() * a[(i, j)] * ej;
-            }
-        }
-        s
-    })
 }
 
 /// Real lateral shape `E u` of a complex-coordinate shape `u`.
@@ -905,43 +1124,69 @@ fn real_to_complex(v: &[C64]) -> Vec<C64> {
         .collect()
 }
 
-fn to_c(a: &DMatrix<f64>) -> DMatrix<C64> {
-    a.map(|v| C64::new(v, 0.0))
-}
-
 impl Block {
-    fn new(lm: &LinearModel, family: Coords, idx: Vec<usize>, complex: bool, when: Use) -> Self {
-        let conv = |a: &DMatrix<f64>| {
-            let a = sub(a, &idx);
-            if complex {
-                to_complex(&a)
-            } else {
-                to_c(&a)
-            }
-        };
-        let (c, g, k, kc) = (conv(&lm.c), conv(&lm.g), conv(&lm.k), conv(&lm.kc));
+    fn new(sp: &SparseModel, family: Coords, idx: Vec<usize>, complex: bool, when: Use) -> Self {
+        // local index of each model coordinate in the block
+        let mut local = vec![usize::MAX; sp.n_dof()];
+        for (l, &i) in idx.iter().enumerate() {
+            local[i] = l;
+        }
         let sqrt_m: Vec<f64> = if complex {
-            idx.iter()
-                .step_by(2)
-                .map(|&i| lm.m[(i, i)].sqrt())
-                .collect()
+            idx.iter().step_by(2).map(|&i| sp.m[i].sqrt()).collect()
         } else {
-            idx.iter().map(|&i| lm.m[(i, i)].sqrt()).collect()
+            idx.iter().map(|&i| sp.m[i].sqrt()).collect()
         };
-        let norm = |a: DMatrix<C64>| {
-            DMatrix::from_fn(a.nrows(), a.ncols(), |i, j| {
-                a[(i, j)] / (sqrt_m[i] * sqrt_m[j])
+        let nb = sqrt_m.len();
+        // the block's entries of one matrix (co-rotating complex ones: `Eᴴ A E`, as
+        // `to_complex`), mass-normalized
+        let conv = |part: Part| -> std::collections::HashMap<(usize, usize), C64> {
+            let real: Entries = sp
+                .part(part)
+                .iter()
+                .filter(|((i, j), _)| local[*i] != usize::MAX && local[*j] != usize::MAX)
+                .map(|((i, j), v)| ((local[*i], local[*j]), *v))
+                .collect();
+            let mut out = std::collections::HashMap::new();
+            if complex {
+                // real lateral row `l` belongs to complex coordinate 2 (l / 4) + (l % 4) / 2
+                let of = |l: usize| 2 * (l / 4) + (l % 4) / 2;
+                let pairs: std::collections::BTreeSet<(usize, usize)> =
+                    real.keys().map(|&(i, j)| (of(i), of(j))).collect();
+                for (pp, qq) in pairs {
+                    let mut z = C64::new(0.0, 0.0);
+                    for (i, ei) in corotating(pp) {
+                        for (j, ej) in corotating(qq) {
+                            z += ei.conj() * real.get(&(i, j)).copied().unwrap_or(0.0) * ej;
+                        }
+                    }
+                    if z != C64::new(0.0, 0.0) {
+                        out.insert((pp, qq), z / (sqrt_m[pp] * sqrt_m[qq]));
+                    }
+                }
+            } else {
+                for ((i, j), v) in real {
+                    out.insert((i, j), C64::new(v, 0.0) / (sqrt_m[i] * sqrt_m[j]));
+                }
+            }
+            out
+        };
+        let parts = [conv(Part::C), conv(Part::G), conv(Part::K), conv(Part::Kc)];
+        let (mut kl, mut ku) = (0, 0);
+        for (i, j) in parts.iter().flat_map(|p| p.keys()) {
+            kl = kl.max(i.saturating_sub(*j));
+            ku = ku.max(j.saturating_sub(*i));
+        }
+        let band = |p: &std::collections::HashMap<(usize, usize), C64>| {
+            Band::from_fn(nb, kl, ku, |i, j| {
+                p.get(&(i, j)).copied().unwrap_or(C64::new(0.0, 0.0))
             })
         };
-        let (c, g, k, kc) = (norm(c), norm(g), norm(k), norm(kc));
-        let kmax = k
-            .iter()
-            .chain(kc.iter())
+        let kmax = parts[2]
+            .values()
+            .chain(parts[3].values())
             .fold(0.0, |a: f64, z| a.max(z.norm()));
         let w0 = if kmax > 0.0 { kmax.sqrt() } else { 1.0 };
-        let band = crate::numerics::linalg::bandwidths(&[&c, &g, &k, &kc]);
-
-        let fixed = g.iter().chain(kc.iter()).all(|z| *z == C64::new(0.0, 0.0));
+        let fixed = parts[1].is_empty() && parts[3].is_empty();
         Self {
             family,
             idx,
@@ -949,41 +1194,36 @@ impl Block {
             when,
             sqrt_m,
             w0,
-            c,
-            g,
-            k,
-            kc,
-            band,
+            c: band(&parts[0]),
+            g: band(&parts[1]),
+            k: band(&parts[2]),
+            kc: band(&parts[3]),
+            band: (kl, ku),
             cache: fixed.then(OnceLock::new),
             selected_cache: fixed.then(OnceLock::new),
         }
     }
 
-    /// `(C + r G, K + r K_c)`.
+    /// `(C + r G, K + r K_c)` as dense matrices (for a dense eigen-solve).
     fn damping_stiffness(&self, r: f64) -> (DMatrix<C64>, DMatrix<C64>) {
+        let n = self.sqrt_m.len();
         (
-            &self.c + &self.g * C64::new(r, 0.0),
-            &self.k + &self.kc * C64::new(r, 0.0),
+            DMatrix::from_fn(n, n, |i, j| self.c.get(i, j) + self.g.get(i, j) * r),
+            DMatrix::from_fn(n, n, |i, j| self.k.get(i, j) + self.kc.get(i, j) * r),
         )
     }
 
     /// Masses of the block's real coordinates (the lateral ones for a complex block).
-    fn real_masses(&self, lm: &LinearModel) -> Vec<f64> {
-        self.idx.iter().map(|&i| lm.m[(i, i)]).collect()
+    fn real_masses(&self, m: &[f64]) -> Vec<f64> {
+        self.idx.iter().map(|&i| m[i]).collect()
     }
 
     /// The modes at speed factor `r` by a dense eigen-solve (once, for a speed-independent
     /// block).
-    fn modes(
-        &self,
-        lm: &LinearModel,
-        n: usize,
-        omega: f64,
-        r: f64,
-    ) -> Result<BlockModes, LinearError> {
+    fn modes(&self, m: &[f64], n: usize, omega: f64, r: f64) -> Result<BlockModes, LinearError> {
         let solve = || {
             let (eig, vecs) = self.dense_pairs(r)?;
-            Ok(self.classify(lm, n, omega, eig, vecs, None))
+            Ok(self.classify(m, n, omega, eig, vecs, None))
         };
         match &self.cache {
             Some(cell) => cell.get_or_init(solve).clone(),
@@ -1026,7 +1266,7 @@ impl Block {
     /// The modes of `sel` at speed factor `r` (once, for a speed-independent block).
     fn selected_modes(
         &self,
-        lm: &LinearModel,
+        m: &[f64],
         n: usize,
         omega: f64,
         r: f64,
@@ -1034,7 +1274,7 @@ impl Block {
     ) -> Result<BlockModes, LinearError> {
         let solve = || {
             let (eig, vecs, scale) = self.selected_pairs(r, sel)?;
-            Ok(self.classify(lm, n, omega, eig, vecs, Some(scale)))
+            Ok(self.classify(m, n, omega, eig, vecs, Some(scale)))
         };
         match &self.selected_cache {
             Some(cell) => cell.get_or_init(solve).clone(),
@@ -1092,7 +1332,12 @@ impl Block {
         let mut op = ShiftInvert::new(&p, self.w0, sigma).ok_or(LinearError::NoConvergence)?;
         let mut nev = (want + 8).min(dim - 1);
         loop {
-            let opts = KrylovOptions::new(nev);
+            // a few dozen restarts converge a well-separated set; more mean a cluster too
+            // tight for this shift (the modes of a very long chain crowd at zero)
+            let opts = KrylovOptions {
+                max_restarts: 60,
+                ..KrylovOptions::new(nev)
+            };
             let found = eigs(dim, |x, y| op.apply(x, y), &[], &opts)
                 .map_err(|_| LinearError::NoConvergence)?;
             let eig: Vec<C64> = found
@@ -1140,7 +1385,7 @@ impl Block {
     /// The modes of eigenpairs (eigenvalues `s` of `ẋ = A x`, mass-normalized displacements).
     fn classify(
         &self,
-        lm: &LinearModel,
+        m: &[f64],
         n: usize,
         omega: f64,
         eig: Vec<C64>,
@@ -1152,7 +1397,7 @@ impl Block {
         let unscale =
             |x: Vec<C64>| -> Vec<C64> { (0..nb).map(|i| x[i] / self.sqrt_m[i]).collect() };
         let idx = &self.idx;
-        let masses = self.real_masses(lm);
+        let masses = self.real_masses(m);
         let kinds: Vec<usize> = idx.iter().map(|&i| i % 6).collect();
         let mut out = BlockModes {
             modes: Vec::new(),
@@ -1277,14 +1522,9 @@ impl Block {
     fn pencil(&self, r: f64) -> Pencil {
         let n = self.sqrt_m.len();
         let (kl, ku) = self.band;
-        let d = crate::numerics::linalg::Band::from_fn(n, kl, ku, |i, j| {
-            self.c[(i, j)] + self.g[(i, j)] * r
-        });
-        let e = crate::numerics::linalg::Band::from_fn(n, kl, ku, |i, j| {
-            self.k[(i, j)] + self.kc[(i, j)] * r
-        });
-        let g = crate::numerics::linalg::Band::from_fn(n, kl, ku, |i, j| self.g[(i, j)]);
-        let kc = crate::numerics::linalg::Band::from_fn(n, kl, ku, |i, j| self.kc[(i, j)]);
+        let d = Band::from_fn(n, kl, ku, |i, j| self.c.get(i, j) + self.g.get(i, j) * r);
+        let e = Band::from_fn(n, kl, ku, |i, j| self.k.get(i, j) + self.kc.get(i, j) * r);
+        let (g, kc) = (self.g.clone(), self.kc.clone());
         let (dmax, emax) = (d.amax(), e.amax());
         Pencil {
             d,
@@ -1785,6 +2025,18 @@ fn counter_rotating(idx: &[usize], n: usize, masses: &[f64], v: &[C64]) -> bool 
 impl ModeSolver {
     /// Prepares the sub-problems of `lm` (matrices of `sys`).
     pub fn new(sys: &System, lm: &LinearModel, path: LateralPath) -> Self {
+        Self::of_sparse(sys, SparseModel::from_dense(lm), path)
+    }
+
+    /// Prepares the sub-problems of `sys` from its sparse model at 1 rad/s
+    /// ([`SparseModel::new`]): memory and work linear in the number of bodies, where
+    /// [`ModeSolver::new`] starts from dense matrices.
+    pub fn for_system(sys: &System, path: LateralPath) -> Result<Self, LinearError> {
+        Ok(Self::of_sparse(sys, SparseModel::new(sys, 1.0)?, path))
+    }
+
+    /// Prepares the sub-problems of the model `sp` of `sys`.
+    pub fn of_sparse(sys: &System, sp: SparseModel, path: LateralPath) -> Self {
         let n = sys.n_bodies();
         let lat: Vec<usize> = (0..n)
             .flat_map(|b| [0, 1, 3, 4].map(|k| coord(b, k)))
@@ -1793,12 +2045,12 @@ impl ModeSolver {
         let tor: Vec<usize> = (0..n).map(|b| coord(b, 5)).collect();
         let plane: Vec<usize> = (0..n).flat_map(|b| [0, 4].map(|k| coord(b, k))).collect();
         let complex = path == LateralPath::Auto
-            && [&lm.c, &lm.g, &lm.k, &lm.kc]
+            && [Part::C, Part::G, Part::K, Part::Kc]
                 .iter()
-                .all(|a| isotropic(&sub(a, &lat)));
+                .all(|&part| isotropic_entries(sp.part(part)));
         let blocks = if path == LateralPath::General {
             vec![Block::new(
-                lm,
+                &sp,
                 Coords::All,
                 (0..6 * n).collect(),
                 false,
@@ -1806,16 +2058,16 @@ impl ModeSolver {
             )]
         } else {
             vec![
-                Block::new(lm, Coords::One(Family::Lateral), plane, false, Use::Rest),
+                Block::new(&sp, Coords::One(Family::Lateral), plane, false, Use::Rest),
                 Block::new(
-                    lm,
+                    &sp,
                     Coords::One(Family::Lateral),
                     lat,
                     complex,
                     Use::Spinning,
                 ),
-                Block::new(lm, Coords::One(Family::Axial), ax, false, Use::Always),
-                Block::new(lm, Coords::One(Family::Torsional), tor, false, Use::Always),
+                Block::new(&sp, Coords::One(Family::Axial), ax, false, Use::Always),
+                Block::new(&sp, Coords::One(Family::Torsional), tor, false, Use::Always),
             ]
         };
         // entries that couple lateral, axial and torsional coordinates
@@ -1824,23 +2076,26 @@ impl ModeSolver {
             2 => 1,
             _ => 2,
         };
-        let cross = (0..6 * n)
-            .flat_map(|i| (0..6 * n).map(move |j| (i, j)))
-            .filter(|&(i, j)| {
-                group(i) != group(j)
-                    && [&lm.k, &lm.kc, &lm.c, &lm.g]
-                        .iter()
-                        .any(|a| a[(i, j)] != 0.0)
-            })
-            .collect();
+        let cross: std::collections::BTreeSet<(usize, usize)> =
+            [Part::K, Part::Kc, Part::C, Part::G]
+                .iter()
+                .flat_map(|&part| sp.part(part).keys().copied())
+                .filter(|&(i, j)| group(i) != group(j))
+                .collect();
         Self {
             n,
             path,
-            lm: lm.clone(),
+            sp,
             blocks,
-            cross,
+            cross: cross.into_iter().collect(),
             selection: ModeSelection::All,
         }
+    }
+
+    /// The sparse model the solver was prepared from (at 1 rad/s for
+    /// [`ModeSolver::for_system`]).
+    pub fn model(&self) -> &SparseModel {
+        &self.sp
     }
 
     /// The same solver computing only the modes of `selection` (for every speed; a sweep then
@@ -1858,8 +2113,8 @@ impl ModeSolver {
     /// Speed factor on `G` and `K_c` at spin speed `omega` (the prepared model's matrices are
     /// those of its own speed).
     fn factor(&self, omega: f64) -> f64 {
-        if self.lm.omega_rad_s != 0.0 {
-            omega / self.lm.omega_rad_s
+        if self.sp.omega_rad_s != 0.0 {
+            omega / self.sp.omega_rad_s
         } else {
             0.0
         }
@@ -1904,16 +2159,16 @@ impl ModeSolver {
         let sel = self.selection;
         if self.path != LateralPath::General && self.coupling(r) > 1e-10 {
             let all = Block::new(
-                &self.lm,
+                &self.sp,
                 Coords::All,
                 (0..6 * n).collect(),
                 false,
                 Use::Always,
             );
             if sel == ModeSelection::All {
-                add(all.modes(&self.lm, n, omega, r)?);
+                add(all.modes(&self.sp.m, n, omega, r)?);
             } else {
-                add(all.selected_modes(&self.lm, n, omega, r, sel)?);
+                add(all.selected_modes(&self.sp.m, n, omega, r, sel)?);
             }
         } else {
             for b in &self.blocks {
@@ -1927,13 +2182,13 @@ impl ModeSolver {
                 }
                 match sweep.as_deref_mut() {
                     _ if sel != ModeSelection::All => {
-                        add(b.selected_modes(&self.lm, n, omega, r, sel)?)
+                        add(b.selected_modes(&self.sp.m, n, omega, r, sel)?)
                     }
                     Some(sw) if b.complex && b.cache.is_none() => {
                         let (eig, vecs) = b.continued_pairs(r, sw)?;
-                        add(b.classify(&self.lm, n, omega, eig, vecs, None));
+                        add(b.classify(&self.sp.m, n, omega, eig, vecs, None));
                     }
-                    _ => add(b.modes(&self.lm, n, omega, r)?),
+                    _ => add(b.modes(&self.sp.m, n, omega, r)?),
                 }
             }
         }
@@ -1957,15 +2212,18 @@ impl ModeSolver {
         if self.cross.is_empty() {
             return 0.0;
         }
-        let lm = &self.lm;
+        let sp = &self.sp;
         let mut worst: f64 = 0.0;
-        for (a, b) in [(&lm.k, &lm.kc), (&lm.c, &lm.g)] {
-            let scale = a
-                .iter()
-                .zip(b.iter())
-                .fold(0.0, |m: f64, (x, y)| m.max((x + r * y).abs()));
+        for (a, b) in [(Part::K, Part::Kc), (Part::C, Part::G)] {
+            let scale = sp
+                .part(a)
+                .keys()
+                .chain(sp.part(b).keys())
+                .fold(0.0, |m: f64, &(i, j)| {
+                    m.max((sp.get(a, i, j) + r * sp.get(b, i, j)).abs())
+                });
             let cross = self.cross.iter().fold(0.0, |m: f64, &(i, j)| {
-                m.max((a[(i, j)] + r * b[(i, j)]).abs())
+                m.max((sp.get(a, i, j) + r * sp.get(b, i, j)).abs())
             });
             worst = worst.max(cross / scale.max(1e-300));
         }

@@ -131,3 +131,30 @@ fn campbell_of_the_lowest_modes_follows_the_lowest_of_all_modes_at_every_speed()
         );
     }
 }
+
+#[test]
+fn solver_from_the_sparse_model_equals_the_solver_from_dense_matrices() {
+    // the band path never forms the dense matrices: the same modes, twin and chains
+    for (name, sys) in [
+        ("twin case 2", freerotor::reference::twin::paper_case(2)),
+        ("twin case 4", freerotor::reference::twin::paper_case(4)),
+        ("free chain", free_chain(25)),
+    ] {
+        let lm = LinearModel::new(&sys, 1.0).unwrap();
+        let dense = ModeSolver::new(&sys, &lm, LateralPath::Auto);
+        let sparse = ModeSolver::for_system(&sys, LateralPath::Auto).unwrap();
+        for w in [0.0, 40.0, 900.0] {
+            let (a, b) = (dense.at_speed(w).unwrap(), sparse.at_speed(w).unwrap());
+            assert_eq!(a.modes.len(), b.modes.len(), "{name} at {w}");
+            assert_eq!(a.rigid_body, b.rigid_body, "{name} at {w}");
+            for (x, y) in a.modes.iter().zip(&b.modes) {
+                assert_eq!(
+                    (x.kind, x.direction),
+                    (y.kind, y.direction),
+                    "{name} at {w}"
+                );
+                assert_eq!(lambda(x), lambda(y), "{name} at {w}");
+            }
+        }
+    }
+}
