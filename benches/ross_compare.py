@@ -352,7 +352,8 @@ def markdown(rows: list[dict], meta: dict) -> str:
         "ROSS: the K lowest positive damped frequencies at each speed (with log dec, damping "
         "ratio, whirl), from ARPACK shift-invert about σ = 1 for min(4(K+2), 2·DOF−2) "
         "eigenpairs of the 2·DOF state matrix (dense `eig` where ARPACK fails), ordered by MAC "
-        "over K+2 modes. freerotor: every mode at each speed, tracked into branches by MAC, with "
+        "over K+2 modes. freerotor: the modes of `--modes` at each speed (`all`: every mode; "
+        "`lowest:K`: the K of lowest natural frequency), tracked into branches by MAC, with "
         "instability thresholds and first-order critical speeds located."
     )
     loads = [x for r in rows for k in ("ross_load_avg_1min", "freerotor_load_avg_1min")

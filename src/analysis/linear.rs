@@ -1050,9 +1050,15 @@ pub struct ModeSolver {
     /// Positions of the non-zero entries of `K`, `K_c`, `C` or `G` that couple lateral, axial
     /// and torsional coordinates.
     cross: Vec<(usize, usize)>,
+    /// `(K, K_c)` and `(C, G)` entry pairs, all and the coupling ones (for
+    /// [`ModeSolver::coupling`]).
+    pairs: [(EntryPairs, EntryPairs); 2],
     /// Which modes.
     selection: ModeSelection,
 }
+
+/// Entries `(a_ij, b_ij)` of two matrices at the same positions.
+type EntryPairs = Vec<(f64, f64)>;
 
 /// Quarter turn about the spin axis on the lateral coordinates `(X, Y, φx, φy)` of a body, row
 /// `i`: `(Rv)_i = sign · v_partner`.
@@ -2082,12 +2088,27 @@ impl ModeSolver {
                 .flat_map(|&part| sp.part(part).keys().copied())
                 .filter(|&(i, j)| group(i) != group(j))
                 .collect();
+        let cross: Vec<(usize, usize)> = cross.into_iter().collect();
+        let pairs = [(Part::K, Part::Kc), (Part::C, Part::G)].map(|(a, b)| {
+            let keys: std::collections::BTreeSet<(usize, usize)> = sp
+                .part(a)
+                .keys()
+                .chain(sp.part(b).keys())
+                .copied()
+                .collect();
+            let at = |&(i, j): &(usize, usize)| (sp.get(a, i, j), sp.get(b, i, j));
+            (
+                keys.iter().map(at).collect(),
+                cross.iter().map(at).collect(),
+            )
+        });
         Self {
             n,
             path,
             sp,
             blocks,
-            cross: cross.into_iter().collect(),
+            cross,
+            pairs,
             selection: ModeSelection::All,
         }
     }
@@ -2212,20 +2233,13 @@ impl ModeSolver {
         if self.cross.is_empty() {
             return 0.0;
         }
-        let sp = &self.sp;
         let mut worst: f64 = 0.0;
-        for (a, b) in [(Part::K, Part::Kc), (Part::C, Part::G)] {
-            let scale = sp
-                .part(a)
-                .keys()
-                .chain(sp.part(b).keys())
-                .fold(0.0, |m: f64, &(i, j)| {
-                    m.max((sp.get(a, i, j) + r * sp.get(b, i, j)).abs())
-                });
-            let cross = self.cross.iter().fold(0.0, |m: f64, &(i, j)| {
-                m.max((sp.get(a, i, j) + r * sp.get(b, i, j)).abs())
-            });
-            worst = worst.max(cross / scale.max(1e-300));
+        for (all, cross) in &self.pairs {
+            let top = |v: &[(f64, f64)]| {
+                v.iter()
+                    .fold(0.0, |m: f64, (x, y)| m.max((x + r * y).abs()))
+            };
+            worst = worst.max(top(cross) / top(all).max(1e-300));
         }
         worst
     }

@@ -113,7 +113,10 @@ pub fn run(a: ModesArgs) -> Result<i32> {
         w.push(rpm_to_rad_s(*r));
     }
     if let Some(sys) = &cfg.system {
-        budget.check_dense(sys.state_len(), &format!("{} bodies", sys.n_bodies()))?;
+        // all modes: dense eigen-solves; modes of interest: band factorizations only
+        if a.modes == linear::ModeSelection::All {
+            budget.check_dense(sys.state_len(), &format!("{} bodies", sys.n_bodies()))?;
+        }
         bodies(sys, &w, a.modes, a.format)
             .with_context(|| format!("{}: the modes of its system", a.config.display()))?;
     } else {
@@ -322,9 +325,8 @@ fn bodies(sys: &System, speeds: &[f64], sel: linear::ModeSelection, format: Form
             .map(|&w| linear::modes(sys, w))
             .collect::<Result<_, _>>()?
     } else {
-        let lm = linear::LinearModel::new(sys, 1.0)?;
         let solver =
-            linear::ModeSolver::new(sys, &lm, linear::LateralPath::Auto).with_selection(sel);
+            linear::ModeSolver::for_system(sys, linear::LateralPath::Auto)?.with_selection(sel);
         speeds
             .iter()
             .map(|&w| solver.at_speed(w))
