@@ -10,7 +10,7 @@
 //!
 //! ```text
 //! cargo build --release --example campbell_scaling
-//! target/release/examples/campbell_scaling --bodies 10,25,50 [--speeds 200] [--from 0]
+//! target/release/examples/campbell_scaling [--bodies 10,25,50] [--speeds 200] [--from 0]
 //!     [--to 99.5] [--threads T] [--modes all|lowest:K|nearest:F:K]
 //! ```
 //!
@@ -42,12 +42,12 @@ struct Args {
     modes: Selection,
 }
 
-const USAGE: &str = "usage: campbell_scaling --bodies N[,N...] [--speeds 200] [--from 0] \
-                     [--to 99.5] [--threads T] [--modes all]";
+const USAGE: &str = "usage: campbell_scaling [--bodies 10,25,50] [--speeds 200] [--from 0] \
+                     [--to 99.5] [--threads T] [--modes all|lowest:K|nearest:F:K]";
 
 fn parse_args(args: &[String]) -> Result<Args, String> {
     let mut a = Args {
-        bodies: Vec::new(),
+        bodies: vec![10, 25, 50],
         speeds: 200,
         from: 0.0,
         to: 99.5,
@@ -76,7 +76,7 @@ fn parse_args(args: &[String]) -> Result<Args, String> {
         }
     }
     if a.bodies.is_empty() {
-        return Err(format!("--bodies is required\n{USAGE}"));
+        return Err(format!("--bodies: no size given\n{USAGE}"));
     }
     if let Some(&n) = a.bodies.iter().find(|&&n| n < 2) {
         return Err(format!("--bodies {n}: a chain needs at least two bodies"));

@@ -1031,6 +1031,9 @@ pub struct Sweep {
     /// eigenvalue counted among them grows away from zero along the sweep, the start of its
     /// refinement.
     zero_vecs: Vec<Vec<C64>>,
+    /// Start of the Krylov iteration of a selection at the next speed (the sum of this
+    /// speed's selected eigenvectors of the lateral block).
+    warm: Vec<C64>,
     /// Speeds solved by continuation.
     pub continued: usize,
     /// Speeds solved by a dense eigen-solve.
@@ -1277,14 +1280,19 @@ impl Block {
         omega: f64,
         r: f64,
         sel: ModeSelection,
+        warm: Option<&mut Vec<C64>>,
     ) -> Result<BlockModes, LinearError> {
-        let solve = || {
-            let (eig, vecs, scale) = self.selected_pairs(r, sel)?;
-            Ok(self.classify(m, n, omega, eig, vecs, Some(scale)))
-        };
         match &self.selected_cache {
-            Some(cell) => cell.get_or_init(solve).clone(),
-            None => solve(),
+            Some(cell) => cell
+                .get_or_init(|| {
+                    let (eig, vecs, scale) = self.selected_pairs(r, sel, None)?;
+                    Ok(self.classify(m, n, omega, eig, vecs, Some(scale)))
+                })
+                .clone(),
+            None => {
+                let (eig, vecs, scale) = self.selected_pairs(r, sel, warm)?;
+                Ok(self.classify(m, n, omega, eig, vecs, Some(scale)))
+            }
         }
     }
 
@@ -1293,13 +1301,21 @@ impl Block {
     /// ([`crate::numerics::arnoldi`]) on `(A − σ)⁻¹` of the balanced state matrix, applied by
     /// band solves ([`ShiftInvert`]), each pair then refined ([`Block::refine_pair`]). The
     /// shift `σ` sits beside the centre (by `1e-4 |A|`, off the imaginary axis, so that it is
-    /// no eigenvalue and the band solves stay well conditioned beside the rigid-body zeros). The found set is accepted when it provably holds the wanted pairs: the
-    /// iteration finds the eigenvalues nearest `σ`, so every eigenvalue left out lies farther
-    /// from `σ` than the farthest found, `R`; the wanted ones must lie within `R − |σ − c|` of
-    /// the centre `c`; otherwise more are asked for. A block small enough is solved densely.
-    /// Returns the eigenvalues, the mass-normalized displacements and the size `|A|` that the
-    /// rigid-body threshold is relative to.
-    fn selected_pairs(&self, r: f64, sel: ModeSelection) -> Result<SelectedPairs, LinearError> {
+    /// no eigenvalue and the band solves stay well conditioned beside the rigid-body zeros).
+    /// The found set is accepted when it provably holds the wanted pairs: the iteration finds
+    /// the eigenvalues nearest `σ`, so every eigenvalue left out lies farther from `σ` than the
+    /// farthest found, `R`; the wanted ones must lie within `R − |σ − c|` of the centre `c`;
+    /// otherwise more are asked for. A block small enough is solved densely. `warm`, the start
+    /// left by a sweep's previous speed, starts the iteration (when it fits) and is replaced by
+    /// this speed's, the sum of the selected eigenvectors. Returns the eigenvalues, the
+    /// mass-normalized displacements and the size `|A|` that the rigid-body threshold is
+    /// relative to.
+    fn selected_pairs(
+        &self,
+        r: f64,
+        sel: ModeSelection,
+        mut warm: Option<&mut Vec<C64>>,
+    ) -> Result<SelectedPairs, LinearError> {
         use crate::numerics::arnoldi::{eigs, shift_invert_eigenvalue, KrylovOptions};
         let nb = self.sqrt_m.len();
         let dim = 2 * nb;
@@ -1344,7 +1360,11 @@ impl Block {
                 max_restarts: 60,
                 ..KrylovOptions::new(nev)
             };
-            let found = eigs(dim, |x, y| op.apply(x, y), &[], &opts)
+            let start: &[C64] = match warm.as_deref() {
+                Some(w) if w.len() == dim => w,
+                _ => &[],
+            };
+            let found = eigs(dim, |x, y| op.apply(x, y), start, &opts)
                 .map_err(|_| LinearError::NoConvergence)?;
             let eig: Vec<C64> = found
                 .values
@@ -1356,6 +1376,15 @@ impl Block {
             let sure = reach - (sigma - c).norm();
             let enough = keep.len() == want && keep.iter().all(|&i| (eig[i] - c).norm() < sure);
             if enough || nev == dim - 1 {
+                if let Some(w) = warm.as_deref_mut() {
+                    // the next speed starts from the wanted eigenvectors of this one
+                    *w = vec![C64::new(0.0, 0.0); dim];
+                    for &i in &keep {
+                        w.iter_mut()
+                            .zip(&found.vectors[i])
+                            .for_each(|(a, b)| *a += b);
+                    }
+                }
                 let mut e = Vec::with_capacity(keep.len());
                 let mut v = Vec::with_capacity(keep.len());
                 let pick = keep
@@ -2189,7 +2218,7 @@ impl ModeSolver {
             if sel == ModeSelection::All {
                 add(all.modes(&self.sp.m, n, omega, r)?);
             } else {
-                add(all.selected_modes(&self.sp.m, n, omega, r, sel)?);
+                add(all.selected_modes(&self.sp.m, n, omega, r, sel, None)?);
             }
         } else {
             for b in &self.blocks {
@@ -2203,7 +2232,8 @@ impl ModeSolver {
                 }
                 match sweep.as_deref_mut() {
                     _ if sel != ModeSelection::All => {
-                        add(b.selected_modes(&self.sp.m, n, omega, r, sel)?)
+                        let warm = sweep.as_deref_mut().map(|sw| &mut sw.warm);
+                        add(b.selected_modes(&self.sp.m, n, omega, r, sel, warm)?)
                     }
                     Some(sw) if b.complex && b.cache.is_none() => {
                         let (eig, vecs) = b.continued_pairs(r, sw)?;
