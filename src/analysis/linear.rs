@@ -1031,9 +1031,6 @@ pub struct Sweep {
     /// eigenvalue counted among them grows away from zero along the sweep, the start of its
     /// refinement.
     zero_vecs: Vec<Vec<C64>>,
-    /// Start of the Krylov iteration of a selection at the next speed (the sum of this
-    /// speed's selected eigenvectors of the lateral block).
-    warm: Vec<C64>,
     /// Speeds solved by continuation.
     pub continued: usize,
     /// Speeds solved by a dense eigen-solve.
@@ -1280,19 +1277,14 @@ impl Block {
         omega: f64,
         r: f64,
         sel: ModeSelection,
-        warm: Option<&mut Vec<C64>>,
     ) -> Result<BlockModes, LinearError> {
+        let solve = || {
+            let (eig, vecs, scale) = self.selected_pairs(r, sel)?;
+            Ok(self.classify(m, n, omega, eig, vecs, Some(scale)))
+        };
         match &self.selected_cache {
-            Some(cell) => cell
-                .get_or_init(|| {
-                    let (eig, vecs, scale) = self.selected_pairs(r, sel, None)?;
-                    Ok(self.classify(m, n, omega, eig, vecs, Some(scale)))
-                })
-                .clone(),
-            None => {
-                let (eig, vecs, scale) = self.selected_pairs(r, sel, warm)?;
-                Ok(self.classify(m, n, omega, eig, vecs, Some(scale)))
-            }
+            Some(cell) => cell.get_or_init(solve).clone(),
+            None => solve(),
         }
     }
 
@@ -1305,17 +1297,11 @@ impl Block {
     /// The found set is accepted when it provably holds the wanted pairs: the iteration finds
     /// the eigenvalues nearest `σ`, so every eigenvalue left out lies farther from `σ` than the
     /// farthest found, `R`; the wanted ones must lie within `R − |σ − c|` of the centre `c`;
-    /// otherwise more are asked for. A block small enough is solved densely. `warm`, the start
-    /// left by a sweep's previous speed, starts the iteration (when it fits) and is replaced by
-    /// this speed's, the sum of the selected eigenvectors. Returns the eigenvalues, the
-    /// mass-normalized displacements and the size `|A|` that the rigid-body threshold is
-    /// relative to.
-    fn selected_pairs(
-        &self,
-        r: f64,
-        sel: ModeSelection,
-        mut warm: Option<&mut Vec<C64>>,
-    ) -> Result<SelectedPairs, LinearError> {
+    /// otherwise more are asked for. A block small enough is solved densely. Each speed starts
+    /// from the same seeded vector: starting from the previous speed's eigenvectors was
+    /// slower (measured, BENCHMARKS.md). Returns the eigenvalues, the mass-normalized
+    /// displacements and the size `|A|` that the rigid-body threshold is relative to.
+    fn selected_pairs(&self, r: f64, sel: ModeSelection) -> Result<SelectedPairs, LinearError> {
         use crate::numerics::arnoldi::{eigs, shift_invert_eigenvalue, KrylovOptions};
         let nb = self.sqrt_m.len();
         let dim = 2 * nb;
@@ -1360,11 +1346,7 @@ impl Block {
                 max_restarts: 60,
                 ..KrylovOptions::new(nev)
             };
-            let start: &[C64] = match warm.as_deref() {
-                Some(w) if w.len() == dim => w,
-                _ => &[],
-            };
-            let found = eigs(dim, |x, y| op.apply(x, y), start, &opts)
+            let found = eigs(dim, |x, y| op.apply(x, y), &[], &opts)
                 .map_err(|_| LinearError::NoConvergence)?;
             let eig: Vec<C64> = found
                 .values
@@ -1376,15 +1358,6 @@ impl Block {
             let sure = reach - (sigma - c).norm();
             let enough = keep.len() == want && keep.iter().all(|&i| (eig[i] - c).norm() < sure);
             if enough || nev == dim - 1 {
-                if let Some(w) = warm.as_deref_mut() {
-                    // the next speed starts from the wanted eigenvectors of this one
-                    *w = vec![C64::new(0.0, 0.0); dim];
-                    for &i in &keep {
-                        w.iter_mut()
-                            .zip(&found.vectors[i])
-                            .for_each(|(a, b)| *a += b);
-                    }
-                }
                 let mut e = Vec::with_capacity(keep.len());
                 let mut v = Vec::with_capacity(keep.len());
                 let pick = keep
@@ -2218,7 +2191,7 @@ impl ModeSolver {
             if sel == ModeSelection::All {
                 add(all.modes(&self.sp.m, n, omega, r)?);
             } else {
-                add(all.selected_modes(&self.sp.m, n, omega, r, sel, None)?);
+                add(all.selected_modes(&self.sp.m, n, omega, r, sel)?);
             }
         } else {
             for b in &self.blocks {
@@ -2232,8 +2205,7 @@ impl ModeSolver {
                 }
                 match sweep.as_deref_mut() {
                     _ if sel != ModeSelection::All => {
-                        let warm = sweep.as_deref_mut().map(|sw| &mut sw.warm);
-                        add(b.selected_modes(&self.sp.m, n, omega, r, sel, warm)?)
+                        add(b.selected_modes(&self.sp.m, n, omega, r, sel)?)
                     }
                     Some(sw) if b.complex && b.cache.is_none() => {
                         let (eig, vecs) = b.continued_pairs(r, sw)?;
