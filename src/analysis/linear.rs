@@ -1519,9 +1519,6 @@ impl Block {
 struct Pencil {
     d: crate::numerics::linalg::Band,
     e: crate::numerics::linalg::Band,
-    /// `∂D/∂r = G` and `∂E/∂r = K_c`.
-    g: crate::numerics::linalg::Band,
-    kc: crate::numerics::linalg::Band,
     dmax: f64,
     emax: f64,
 }
@@ -1532,16 +1529,8 @@ impl Block {
         let (kl, ku) = self.band;
         let d = Band::from_fn(n, kl, ku, |i, j| self.c.get(i, j) + self.g.get(i, j) * r);
         let e = Band::from_fn(n, kl, ku, |i, j| self.k.get(i, j) + self.kc.get(i, j) * r);
-        let (g, kc) = (self.g.clone(), self.kc.clone());
         let (dmax, emax) = (d.amax(), e.amax());
-        Pencil {
-            d,
-            e,
-            g,
-            kc,
-            dmax,
-            emax,
-        }
+        Pencil { d, e, dmax, emax }
     }
 
     /// Rate of change `ds/dr` of the eigenvalue `s` (displacement `x`) of `p` with the speed
@@ -1549,19 +1538,20 @@ impl Block {
     /// `det Q(s, r) = 0` with the right eigenvector standing in for the left one (exact where
     /// the damping vanishes: the undamped gyroscopic quadratic is Hermitian on the imaginary
     /// axis). `O(n · bandwidth)`.
-    fn rate(p: &Pencil, s: C64, x: &[C64]) -> C64 {
-        let n = x.len();
-        let mut gx = vec![C64::new(0.0, 0.0); n];
-        let mut kx = vec![C64::new(0.0, 0.0); n];
-        let mut dx = vec![C64::new(0.0, 0.0); n];
-        p.g.mul(x, &mut gx);
-        p.kc.mul(x, &mut kx);
-        p.d.mul(x, &mut dx);
+    fn rate(&self, p: &Pencil, s: C64, x: &[C64]) -> C64 {
+        // row by row, without temporaries: the products G x, K_c x, D x of the same band rows
         let (mut num, mut den) = (C64::new(0.0, 0.0), C64::new(0.0, 0.0));
-        for i in 0..n {
+        for i in 0..x.len() {
             let xc = x[i].conj();
-            num += xc * (s * gx[i] + kx[i]);
-            den += xc * (s * 2.0 * x[i] + dx[i]);
+            let (j0, g) = self.g.row(i);
+            let (_, kc) = self.kc.row(i);
+            let (_, d) = p.d.row(i);
+            let xs = &x[j0..];
+            let gx: C64 = g.iter().zip(xs).map(|(a, b)| a * b).sum();
+            let kx: C64 = kc.iter().zip(xs).map(|(a, b)| a * b).sum();
+            let dx: C64 = d.iter().zip(xs).map(|(a, b)| a * b).sum();
+            num += xc * (s * gx + kx);
+            den += xc * (s * 2.0 * x[i] + dx);
         }
         if den.norm() > 0.0 {
             -num / den
@@ -1628,7 +1618,7 @@ impl Block {
             .collect();
         let p = self.pencil(r);
         for q in &mut sw.pairs {
-            q.2 = Self::rate(&p, q.0, &q.1);
+            q.2 = self.rate(&p, q.0, &q.1);
         }
         sw.dense += 1;
         Ok((eig, vecs))
@@ -1659,7 +1649,7 @@ impl Block {
             let Some((t, y)) = self.refine_pair(&p, s + ds * dr, x) else {
                 return false;
             };
-            let rate = Self::rate(&p, t, &y);
+            let rate = self.rate(&p, t, &y);
             next.push((t, y, rate));
         }
         // where two refinements met one eigenvalue (a tight cluster), the cluster is solved
@@ -1685,7 +1675,7 @@ impl Block {
                     ((t - missing).norm() <= 0.1 * missing.norm()).then_some((t, y))
                 });
                 if let Some((t, y)) = found {
-                    let rate = Self::rate(&p, t, &y);
+                    let rate = self.rate(&p, t, &y);
                     next.push((t, y, rate));
                     zeros -= 1;
                 }
@@ -1790,7 +1780,7 @@ impl Block {
             let Some((s, x)) = self.refine_pair(p, t, &x1) else {
                 return false;
             };
-            let rate = Self::rate(p, s, &x);
+            let rate = self.rate(p, s, &x);
             next[m] = (s, x, rate);
         }
         true
@@ -1800,11 +1790,10 @@ impl Block {
     /// from the (mass-normalized) displacement `start`: three steps of inverse iteration at the
     /// shift `sigma0`, then Rayleigh quotient steps (the shift updated to the quotient
     /// `θ = σ + 1/(xᴴ y)`, `y = (A − σ)⁻¹ x`), until the backward error of the eigenpair,
-    /// `|x − (θ − σ) y| / (|y| |A|)`, is at rounding level (1e-13). `(A − σ)⁻¹` is applied through one band LU
-    /// of `Q(σ)`: `Q(σ) y₁ = −w0 x₂ − (D + σ) x₁`, `y₂ = (x₁ + σ y₁) / w0`. Returns the
+    /// `|x − (θ − σ) y| / (|y| |A|)`, is at rounding level (1e-13). `(A − σ)⁻¹` is applied by
+    /// [`ShiftInvert`] (one band LU of `Q(σ)`, refactored when the shift moves). Returns the
     /// eigenvalue `s` and the normalized displacement part, or `None` without convergence.
     fn refine_pair(&self, p: &Pencil, sigma0: C64, start: &[C64]) -> Option<(C64, Vec<C64>)> {
-        use crate::numerics::linalg::BandLu;
         let nb = self.sqrt_m.len();
         let w0 = self.w0;
         let nrm = |x: &[C64]| x.iter().map(|v| v.norm_sqr()).sum::<f64>().sqrt();
@@ -1819,23 +1808,13 @@ impl Block {
             return None;
         }
         x.iter_mut().for_each(|v| *v /= n0);
-        let mut lu = BandLu::quadratic(&p.d, &p.e, sigma)?;
+        let mut op = ShiftInvert::new(p, w0, sigma)?;
         let mut prev = sigma;
-        let mut dx = vec![C64::new(0.0, 0.0); nb];
         let mut y = vec![C64::new(0.0, 0.0); 2 * nb];
         // size of the balanced state matrix [[0, w0 I], [−E/w0, −D]]
         let anorm = w0.max(p.dmax).max(p.emax / w0);
-        p.d.mul(&x[..nb], &mut dx);
         for it in 0..30 {
-            // dx = D x₁ here
-            let (x1, x2) = x.split_at(nb);
-            for i in 0..nb {
-                y[i] = -(x2[i] * w0 + dx[i] + x1[i] * sigma);
-            }
-            lu.solve_in_place(&mut y[..nb]);
-            for i in 0..nb {
-                y[nb + i] = (x1[i] + sigma * y[i]) / w0;
-            }
+            op.apply(&x, &mut y);
             let xy: C64 = x.iter().zip(&y).map(|(a, b)| a.conj() * b).sum();
             let ny = nrm(&y);
             if xy.norm() == 0.0 || ny == 0.0 || !ny.is_finite() {
@@ -1868,10 +1847,9 @@ impl Block {
             if berr <= 1e-13 && (t >= 1e-2 * w0 || step <= 1e-12 * w0) {
                 return Some((theta, x[..nb].to_vec()));
             }
-            p.d.mul(&x[..nb], &mut dx);
             if it >= 2 {
                 sigma = theta;
-                if !lu.refactor_quadratic(&p.d, &p.e, sigma) {
+                if !op.reshift(sigma) {
                     return None;
                 }
             }
@@ -1982,6 +1960,13 @@ impl<'a> ShiftInvert<'a> {
         })
     }
 
+    /// Moves the shift to `sigma` (one new factorization). False where `Q(σ)` is singular.
+    fn reshift(&mut self, sigma: C64) -> bool {
+        self.sigma = sigma;
+        self.lu.refactor_quadratic(&self.p.d, &self.p.e, sigma)
+    }
+
+    /// `y = (A − σ)⁻¹ x`.
     fn apply(&mut self, x: &[C64], y: &mut [C64]) {
         let nb = self.dx.len();
         let (x1, x2) = x.split_at(nb);

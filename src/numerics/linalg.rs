@@ -224,26 +224,6 @@ pub struct BandLu {
     piv: Vec<usize>,
 }
 
-/// Lower and upper bandwidths of the nonzero pattern of the given matrices (all square and of
-/// one size).
-pub fn bandwidths(mats: &[&DMatrix<C64>]) -> (usize, usize) {
-    let (mut kl, mut ku) = (0, 0);
-    for a in mats {
-        for j in 0..a.ncols() {
-            for i in 0..a.nrows() {
-                if a[(i, j)] != C64::new(0.0, 0.0) {
-                    if i > j {
-                        kl = kl.max(i - j);
-                    } else {
-                        ku = ku.max(j - i);
-                    }
-                }
-            }
-        }
-    }
-    (kl, ku)
-}
-
 impl BandLu {
     /// Factorizes `a`. Returns `None` for an exactly singular matrix.
     pub fn new(a: &Band) -> Option<Self> {
