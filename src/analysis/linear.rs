@@ -170,6 +170,9 @@ trait Assembly {
     fn add(&mut self, part: Part, i: usize, j: usize, v: f64);
     /// Dissipation form entry `D[(i, j)] += v` (of `x = [q, q̇]`).
     fn diss(&mut self, i: usize, j: usize, v: f64);
+    /// Whether [`Assembly::diss`] keeps its entries (the dissipation form is `O(n²)` work
+    /// per damper otherwise wasted).
+    const DISSIPATION: bool = true;
 }
 
 /// `part += s xᵀ y` for point Jacobians `x`, `y` by their non-zero columns.
@@ -184,11 +187,11 @@ fn add_outer(out: &mut impl Assembly, part: Part, x: &Columns, y: &Columns, s: f
 
 /// The linear model of `sys` at spin speed `omega` and reference spin angle `theta0`, entry by
 /// entry into `out`: `O(1)` work per element.
-fn assemble(
+fn assemble<A: Assembly>(
     sys: &System,
     omega: f64,
     theta0: f64,
-    out: &mut impl Assembly,
+    out: &mut A,
 ) -> Result<(), LinearError> {
     let nd = sys.n_dof();
     for (i, b) in sys.bodies.iter().enumerate() {
@@ -252,6 +255,9 @@ fn assemble(
             dq = sub_columns(&dq, &rot);
         }
         add_outer(out, Part::Kc, &d, &dq, dmp.damping_n_s_m);
+        if !A::DISSIPATION {
+            continue;
+        }
         let w: Columns = dq
             .iter()
             .copied()
@@ -302,14 +308,56 @@ pub struct SparseModel {
 /// Entries of a sparse matrix by `(row, column)`.
 type Entries = std::collections::BTreeMap<(usize, usize), f64>;
 
-impl Assembly for SparseModel {
+/// Entries gathered row by row while [`assemble`] runs: a row of a chain's matrices holds a
+/// few dozen entries, so a linear search in it beats a search in one map of all entries (which
+/// took most of the assembly of long chains); sorted into [`Entries`] once at the end.
+struct RowEntries {
+    m: Vec<f64>,
+    parts: [Vec<Vec<(usize, f64)>>; 4],
+}
+
+impl RowEntries {
+    fn new(n_dof: usize) -> Self {
+        Self {
+            m: vec![0.0; n_dof],
+            parts: std::array::from_fn(|_| vec![Vec::new(); n_dof]),
+        }
+    }
+
+    fn into_sparse(self, omega: f64) -> SparseModel {
+        let [g, c, k, kc] = self.parts.map(|rows| {
+            rows.into_iter()
+                .enumerate()
+                .flat_map(|(i, mut row)| {
+                    row.sort_unstable_by_key(|e| e.0);
+                    row.into_iter().map(move |(j, v)| ((i, j), v))
+                })
+                .collect::<Entries>()
+        });
+        SparseModel {
+            omega_rad_s: omega,
+            m: self.m,
+            g,
+            c,
+            k,
+            kc,
+        }
+    }
+}
+
+impl Assembly for RowEntries {
     fn mass(&mut self, i: usize, v: f64) {
         self.m[i] = v;
     }
     fn add(&mut self, part: Part, i: usize, j: usize, v: f64) {
-        *self.part_mut(part).entry((i, j)).or_insert(0.0) += v;
+        let row = &mut self.parts[part as usize][i];
+        match row.iter_mut().find(|e| e.0 == j) {
+            Some(e) => e.1 += v,
+            None => row.push((j, v)),
+        }
     }
     fn diss(&mut self, _: usize, _: usize, _: f64) {}
+    const DISSIPATION: bool = false;
 }
 
 impl SparseModel {
@@ -345,10 +393,12 @@ impl SparseModel {
     /// The model of `sys` at spin speed `omega`, checking (as [`LinearModel::new`]) that the
     /// matrices do not depend on the spin angle.
     pub fn new(sys: &System, omega: f64) -> Result<Self, LinearError> {
-        let mut a = Self::empty(sys.n_dof(), omega);
+        let mut a = RowEntries::new(sys.n_dof());
         assemble(sys, omega, 0.0, &mut a)?;
-        let mut b = Self::empty(sys.n_dof(), omega);
+        let a = a.into_sparse(omega);
+        let mut b = RowEntries::new(sys.n_dof());
         assemble(sys, omega, 0.731, &mut b)?;
+        let b = b.into_sparse(omega);
         let mut rel: f64 = 0.0;
         for part in [Part::K, Part::C, Part::Kc] {
             let (x, y) = (a.part(part), b.part(part));
@@ -1145,14 +1195,15 @@ impl Block {
         let nb = sqrt_m.len();
         // the block's entries of one matrix (co-rotating complex ones: `Eᴴ A E`, as
         // `to_complex`), mass-normalized
-        let conv = |part: Part| -> std::collections::HashMap<(usize, usize), C64> {
+        let conv = |part: Part| -> Vec<((usize, usize), C64)> {
+            // block coordinates keep the order of the model's, so the entries stay sorted
             let real: Entries = sp
                 .part(part)
                 .iter()
                 .filter(|((i, j), _)| local[*i] != usize::MAX && local[*j] != usize::MAX)
                 .map(|((i, j), v)| ((local[*i], local[*j]), *v))
                 .collect();
-            let mut out = std::collections::HashMap::new();
+            let mut out = Vec::new();
             if complex {
                 // real lateral row `l` belongs to complex coordinate 2 (l / 4) + (l % 4) / 2
                 let of = |l: usize| 2 * (l / 4) + (l % 4) / 2;
@@ -1166,31 +1217,27 @@ impl Block {
                         }
                     }
                     if z != C64::new(0.0, 0.0) {
-                        out.insert((pp, qq), z / (sqrt_m[pp] * sqrt_m[qq]));
+                        out.push(((pp, qq), z / (sqrt_m[pp] * sqrt_m[qq])));
                     }
                 }
             } else {
                 for ((i, j), v) in real {
-                    out.insert((i, j), C64::new(v, 0.0) / (sqrt_m[i] * sqrt_m[j]));
+                    out.push(((i, j), C64::new(v, 0.0) / (sqrt_m[i] * sqrt_m[j])));
                 }
             }
             out
         };
         let parts = [conv(Part::C), conv(Part::G), conv(Part::K), conv(Part::Kc)];
         let (mut kl, mut ku) = (0, 0);
-        for (i, j) in parts.iter().flat_map(|p| p.keys()) {
+        for ((i, j), _) in parts.iter().flatten() {
             kl = kl.max(i.saturating_sub(*j));
             ku = ku.max(j.saturating_sub(*i));
         }
-        let band = |p: &std::collections::HashMap<(usize, usize), C64>| {
-            Band::from_fn(nb, kl, ku, |i, j| {
-                p.get(&(i, j)).copied().unwrap_or(C64::new(0.0, 0.0))
-            })
-        };
+        let band = |p: &[((usize, usize), C64)]| Band::from_entries(nb, kl, ku, p.iter().copied());
         let kmax = parts[2]
-            .values()
-            .chain(parts[3].values())
-            .fold(0.0, |a: f64, z| a.max(z.norm()));
+            .iter()
+            .chain(&parts[3])
+            .fold(0.0, |a: f64, (_, z)| a.max(z.norm()));
         let w0 = if kmax > 0.0 { kmax.sqrt() } else { 1.0 };
         let fixed = parts[1].is_empty() && parts[3].is_empty();
         Self {

@@ -427,16 +427,29 @@ impl Krylov {
         let mut vectors = Vec::with_capacity(pairs.len());
         let mut residuals = Vec::with_capacity(pairs.len());
         let mut ax = vec![ZERO; n];
-        for (mu, y, res) in pairs {
-            let z: Vec<C64> = (0..m)
-                .map(|i| (0..m).map(|j| q[(i, j)] * y[j]).sum())
-                .collect();
-            let mut x = vec![ZERO; n];
-            for (col, zj) in self.v.chunks_exact(n).zip(&z) {
-                for (xi, vi) in x.iter_mut().zip(col) {
-                    *xi += vi * zj;
-                }
+        // Ritz vectors of all pairs at once: X = V_m (Q Y)
+        let p = pairs.len();
+        let mut qy = vec![ZERO; m * p];
+        for (c, (_, y, _)) in pairs.iter().enumerate() {
+            for i in 0..m {
+                qy[c * m + i] = (0..m).map(|j| q[(i, j)] * y[j]).sum();
             }
+        }
+        let mut xs = vec![ZERO; n * p];
+        {
+            use faer::linalg::matmul::matmul;
+            use faer::{Accum, MatMut, MatRef, Par};
+            matmul(
+                MatMut::from_column_major_slice_mut(&mut xs, n, p),
+                Accum::Replace,
+                MatRef::from_column_major_slice(&self.v[..n * m], n, m),
+                MatRef::from_column_major_slice(&qy, m, p),
+                C64::new(1.0, 0.0),
+                Par::Seq,
+            );
+        }
+        for ((mu, _, res), x) in pairs.into_iter().zip(xs.chunks_exact(n)) {
+            let mut x = x.to_vec();
             // V Q y is a unit vector as long as the basis is orthonormal
             let norm = nrm2(&x);
             let deviation = (norm - 1.0).abs();
@@ -470,29 +483,23 @@ impl Krylov {
     }
 }
 
-/// `V[.., ..k] ← V[.., ..m] Q[.., ..k]` in place, by blocks of rows (`V` is `n × ≥m`, by
-/// columns).
+/// `V[.., ..k] ← V[.., ..m] Q[.., ..k]` in place (`V` is `n × ≥m`, by columns), one matrix
+/// product of faer's kernels into scratch.
 fn combine_columns(v: &mut [C64], n: usize, m: usize, q: &Dense, k: usize) {
-    const ROWS: usize = 64;
-    let mut tmp = vec![ZERO; ROWS * k];
-    for r0 in (0..n).step_by(ROWS) {
-        let len = ROWS.min(n - r0);
-        tmp.fill(ZERO);
-        for j in 0..m {
-            let col = &v[j * n + r0..j * n + r0 + len];
-            for c in 0..k {
-                let qjc = q[(j, c)];
-                if qjc != ZERO {
-                    for (t, x) in tmp[c * ROWS..c * ROWS + len].iter_mut().zip(col) {
-                        *t += x * qjc;
-                    }
-                }
-            }
-        }
-        for c in 0..k {
-            v[c * n + r0..c * n + r0 + len].copy_from_slice(&tmp[c * ROWS..c * ROWS + len]);
-        }
-    }
+    use faer::linalg::matmul::matmul;
+    use faer::{Accum, MatMut, MatRef, Par};
+    let mut tmp = vec![ZERO; n * k];
+    matmul(
+        MatMut::from_column_major_slice_mut(&mut tmp, n, k),
+        Accum::Replace,
+        MatRef::from_column_major_slice(&v[..n * m], n, m),
+        MatRef::from_column_major_slice(&q.a, q.rows, q.a.len() / q.rows)
+            .subcols(0, k)
+            .subrows(0, m),
+        C64::new(1.0, 0.0),
+        Par::Seq,
+    );
+    v[..n * k].copy_from_slice(&tmp);
 }
 
 /// Euclidean norm.
@@ -500,17 +507,35 @@ fn nrm2(x: &[C64]) -> f64 {
     x.iter().map(|z| z.norm_sqr()).sum::<f64>().sqrt()
 }
 
-/// One classical Gram–Schmidt pass: `c = V* w`, `w ← w − V c`.
+/// One classical Gram–Schmidt pass: `c = V* w`, `w ← w − V c`, as two matrix–vector
+/// products of faer's SIMD kernels (the loop over columns it replaces was most of the cost of
+/// a long chain's Krylov iteration).
 fn gram_schmidt(basis: &[C64], w: &mut [C64], c: &mut [C64]) {
+    use faer::linalg::matmul::matmul;
+    use faer::{Accum, MatMut, MatRef, Par};
     let n = w.len();
-    for (ci, col) in c.iter_mut().zip(basis.chunks_exact(n)) {
-        *ci = col.iter().zip(w.iter()).map(|(v, w)| v.conj() * w).sum();
+    let k = basis.len() / n;
+    if k == 0 {
+        return;
     }
-    for (ci, col) in c.iter().zip(basis.chunks_exact(n)) {
-        for (wi, vi) in w.iter_mut().zip(col) {
-            *wi -= vi * ci;
-        }
-    }
+    let v = MatRef::from_column_major_slice(basis, n, k);
+    let c = &mut c[..k];
+    matmul(
+        MatMut::from_column_major_slice_mut(c, k, 1),
+        Accum::Replace,
+        v.adjoint(),
+        MatRef::from_column_major_slice(w, n, 1),
+        C64::new(1.0, 0.0),
+        Par::Seq,
+    );
+    matmul(
+        MatMut::from_column_major_slice_mut(w, n, 1),
+        Accum::Add,
+        v,
+        MatRef::from_column_major_slice(c, k, 1),
+        C64::new(-1.0, 0.0),
+        Par::Seq,
+    );
 }
 
 /// Orthogonalizes `w` against the orthonormal columns of `basis` by classical Gram–Schmidt

@@ -170,6 +170,22 @@ impl Band {
         Self { n, kl, ku, a }
     }
 
+    /// A band matrix holding `entries` (positions inside the band).
+    pub fn from_entries(
+        n: usize,
+        kl: usize,
+        ku: usize,
+        entries: impl IntoIterator<Item = ((usize, usize), C64)>,
+    ) -> Self {
+        let w = kl + ku + 1;
+        let mut a = vec![C64::new(0.0, 0.0); n * w];
+        for ((i, j), v) in entries {
+            debug_assert!(j + kl >= i && j <= i + ku);
+            a[i * w + j + kl - i] += v;
+        }
+        Self { n, kl, ku, a }
+    }
+
     /// Dimension.
     pub fn n(&self) -> usize {
         self.n
