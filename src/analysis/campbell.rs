@@ -449,6 +449,50 @@ pub fn campbell_with(
         }
         solves.continued += sw.continued;
         solves.dense += sw.dense;
+    } else if !continuation || opts.modes != ModeSelection::All {
+        // every speed solved on its own (dense, or modes of interest): speeds handed out one
+        // at a time to whichever thread is free (their cost varies along the grid: at low
+        // speed a long chain's lowest modes crowd and take a larger Krylov basis), tracked in
+        // order as they arrive
+        let next = std::sync::atomic::AtomicUsize::new(0);
+        std::thread::scope(|s| -> Result<(), LinearError> {
+            let (tx, rx) = std::sync::mpsc::channel();
+            let handles: Vec<_> = (0..t)
+                .map(|_| {
+                    let (tx, step, next) = (tx.clone(), &step, &next);
+                    s.spawn(move || {
+                        let mut sw = Sweep::default();
+                        loop {
+                            let si = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                            let Some(&w) = speeds.get(si) else { break };
+                            let r = step(w, &mut sw);
+                            let failed = r.is_err();
+                            if tx.send((si, r)).is_err() || failed {
+                                break;
+                            }
+                        }
+                        (sw.continued, sw.dense)
+                    })
+                })
+                .collect();
+            drop(tx);
+            // results that arrived ahead of their turn (at most about one per thread)
+            let mut ahead = std::collections::BTreeMap::new();
+            let mut si = 0;
+            for (i, r) in rx {
+                ahead.insert(i, r);
+                while let Some(r) = ahead.remove(&si) {
+                    track_at(si, r?);
+                    si += 1;
+                }
+            }
+            for h in handles {
+                let (c, d) = h.join().unwrap_or((0, 0));
+                solves.continued += c;
+                solves.dense += d;
+            }
+            Ok(())
+        })?;
     } else {
         // one sweep per thread over contiguous parts of the grid, each speed sent on as it is
         // solved and tracked in order while the sweeps go on

@@ -1385,7 +1385,10 @@ impl Block {
         }
         let sigma = c + C64::new(1e-4 * anorm, 0.0);
         let mut op = ShiftInvert::new(&p, self.w0, sigma).ok_or(LinearError::NoConvergence)?;
-        let mut nev = (want + 8).min(dim - 1);
+        // 16 beyond the wanted: with the default basis (2 nev + 1) the wanted pairs of a long
+        // chain converge without a restart, and the set usually passes the test below at once
+        // (with 8, the crowded low speeds needed a second, larger iteration)
+        let mut nev = (want + 16).min(dim - 1);
         loop {
             // a few dozen restarts converge a well-separated set; more mean a cluster too
             // tight for this shift (the modes of a very long chain crowd at zero)
@@ -1407,11 +1410,7 @@ impl Block {
             if enough || nev == dim - 1 {
                 let mut e = Vec::with_capacity(keep.len());
                 let mut v = Vec::with_capacity(keep.len());
-                let pick = keep
-                    .iter()
-                    .copied()
-                    .chain((0..eig.len()).filter(|&i| eig[i].norm() < zero_tol));
-                for i in pick {
+                for &i in &keep {
                     let x1 = &found.vectors[i][..nb];
                     // polished to the accuracy of the other paths (the band solves at a shift
                     // beside the zeros lose digits to their conditioning): kept where the
@@ -1431,9 +1430,17 @@ impl Block {
                         }
                     }
                 }
+                // the rigid-body zeros as found: only counted, and a refinement, whose
+                // quotient does not settle beside a zero, ran out its iterations there
+                for i in (0..eig.len()).filter(|&i| eig[i].norm() < zero_tol) {
+                    e.push(eig[i]);
+                    v.push(found.vectors[i][..nb].to_vec());
+                }
                 return Ok((e, v, anorm));
             }
-            nev = (2 * nev).min(dim - 1);
+            // a quarter more (at least 8): what was missing is usually a few pairs at the edge,
+            // and the cost grows with the square of the basis
+            nev = (nev + 8.max(nev / 4)).min(dim - 1);
         }
     }
 

@@ -158,3 +158,38 @@ fn solver_from_the_sparse_model_equals_the_solver_from_dense_matrices() {
         }
     }
 }
+
+#[test]
+fn campbell_of_the_lowest_modes_is_the_same_on_any_number_of_threads() {
+    // the speeds are handed to whichever thread is free, so the order they are solved in
+    // changes from run to run; the diagram must not
+    let sys = free_chain(60);
+    let speeds: Vec<f64> = (0..=24).map(|i| i as f64 * 4.0).collect();
+    let run = |threads| {
+        let opts = CampbellOptions {
+            threads,
+            modes: ModeSelection::Lowest(8),
+            ..CampbellOptions::default()
+        };
+        campbell_with(&sys, &speeds, &[1.0], &opts).unwrap()
+    };
+    let one = run(1);
+    assert!(one.branches.len() >= 8);
+    for t in [2, 3] {
+        let par = run(t);
+        assert_eq!(one.branches.len(), par.branches.len(), "{t} threads");
+        for (a, b) in one.branches.iter().zip(&par.branches) {
+            assert_eq!(a.speed_index, b.speed_index, "{t} threads, branch {}", a.id);
+            assert_eq!(a.frequency_rad_s, b.frequency_rad_s, "{t} threads, branch {}", a.id);
+            assert_eq!(a.decay_rate_1_s, b.decay_rate_1_s, "{t} threads, branch {}", a.id);
+        }
+        let key = |c: &freerotor::analysis::campbell::Campbell| -> Vec<(usize, u64)> {
+            c.thresholds
+                .iter()
+                .chain(&c.critical)
+                .map(|x| (x.branch, x.speed_rad_s.to_bits()))
+                .collect()
+        };
+        assert_eq!(key(&one), key(&par), "{t} threads: crossings");
+    }
+}
