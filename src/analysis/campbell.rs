@@ -174,6 +174,17 @@ pub struct Solves {
     pub dense: usize,
 }
 
+impl Solves {
+    /// Adds the `(continued, dense)` counts of finished sweep threads.
+    fn add_joined(&mut self, handles: Vec<std::thread::ScopedJoinHandle<'_, (usize, usize)>>) {
+        for h in handles {
+            let (c, d) = h.join().unwrap_or((0, 0));
+            self.continued += c;
+            self.dense += d;
+        }
+    }
+}
+
 /// How [`campbell_with`] solves the speeds of a grid.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CampbellOptions {
@@ -486,11 +497,7 @@ pub fn campbell_with(
                     si += 1;
                 }
             }
-            for h in handles {
-                let (c, d) = h.join().unwrap_or((0, 0));
-                solves.continued += c;
-                solves.dense += d;
-            }
+            solves.add_joined(handles);
             Ok(())
         })?;
     } else {
@@ -525,11 +532,7 @@ pub fn campbell_with(
                     si += 1;
                 }
             }
-            for h in handles {
-                let (c, d) = h.join().unwrap_or((0, 0));
-                solves.continued += c;
-                solves.dense += d;
-            }
+            solves.add_joined(handles);
             Ok(())
         })?;
     }
