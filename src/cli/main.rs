@@ -4,6 +4,7 @@
 
 use clap::{Parser, Subcommand};
 
+mod closed_loop;
 mod common;
 mod modes;
 mod report;

@@ -33,6 +33,23 @@ use std::path::PathBuf;
 /// for bodies. direction is forward, backward or none. relative_share (the share of a mode's
 /// kinetic energy in relative motion between bodies) and rigid_body are null for a fixed
 /// rotor.
+///
+/// A file with a [control] section also gets its closed loop at each speed (at the file's
+/// spin speed when no --speed is given; with --modes all):
+///   closed_loop                {controllers, effective_damping, modes, least_decay_*,
+///                               sampled_period_s, c_nr_multiplier, delay_margins}
+///     modes                    [{kind, direction, open, continuous, sampled}], each a
+///                               {frequency_rad_s, decay_rate_1_s, damping_ratio}: ideal
+///                               (continuous) controllers, and sampled with zero-order hold
+///                               at the control rates (frequencies aliased modulo
+///                               2 pi / sampled_period_s)
+///     effective_damping        the non-rotating damping each damper's QP synthesizes:
+///                               c_nr times the QP gain beta/(beta + rho) of its effort weight
+///     c_nr_multiplier          stable range of a factor on every c_nr, continuous and sampled
+///     delay_margins            extra samples of delay each controller tolerates
+/// The CSV has a loop column: open, closed (continuous) or sampled.
+///
+/// Example: freerotor modes config/closed_loop_case2.toml --speed 1000
 #[derive(Args)]
 #[command(verbatim_doc_comment)]
 pub struct ModesArgs {
@@ -82,6 +99,9 @@ struct AtSpeed {
     speed_rad_s: f64,
     modes: Vec<ModeJson>,
     rigid_body: Option<linear::RigidCounts>,
+    /// The closed loop of a `[control]` file.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    closed_loop: Option<crate::closed_loop::ClosedLoop>,
 }
 
 /// The JSON of `freerotor modes`.
@@ -117,7 +137,12 @@ pub fn run(a: ModesArgs) -> Result<i32> {
         if a.modes == linear::ModeSelection::All {
             budget.check_dense(sys.state_len(), &format!("{} bodies", sys.n_bodies()))?;
         }
-        bodies(sys, &w, a.modes, a.format)
+        let control = cfg.control.as_ref();
+        if control.is_some() && w.is_empty() {
+            // the controllers are designed for the file's spin speed
+            w.push(cfg.speed_rad_s);
+        }
+        bodies(sys, control, &w, a.modes, a.format)
             .with_context(|| format!("{}: the modes of its system", a.config.display()))?;
     } else {
         if a.modes != linear::ModeSelection::All {
@@ -272,6 +297,7 @@ fn fixed(cfg: &Config, speeds: &[f64], format: Format) -> Result<()> {
                         speed_rad_s: w,
                         modes,
                         rigid_body: None,
+                        closed_loop: None,
                     })
                     .collect(),
             };
@@ -309,7 +335,13 @@ fn fixed(cfg: &Config, speeds: &[f64], format: Format) -> Result<()> {
     Ok(())
 }
 
-fn bodies(sys: &System, speeds: &[f64], sel: linear::ModeSelection, format: Format) -> Result<()> {
+fn bodies(
+    sys: &System,
+    control: Option<&freerotor::control::ControlSpec>,
+    speeds: &[f64],
+    sel: linear::ModeSelection,
+    format: Format,
+) -> Result<()> {
     let all = sel == linear::ModeSelection::All;
     let (nat, crit) = if all {
         (
@@ -348,11 +380,31 @@ fn bodies(sys: &System, speeds: &[f64], sel: linear::ModeSelection, format: Form
             }),
         )?;
     }
+    // the closed loop (dense: with all modes only)
+    let closed: Vec<crate::closed_loop::ClosedLoop> = match control {
+        Some(spec) if all => sets
+            .iter()
+            .map(|s| {
+                crate::closed_loop::analyse(sys, spec, s)
+                    .with_context(|| format!("the closed loop at {} rad/s", s.speed_rad_s))
+            })
+            .collect::<Result<_>>()?,
+        _ => Vec::new(),
+    };
+    for cl in &closed {
+        ensure_finite(
+            &format!("the closed loop at {} rad/s", cl_speed(cl)),
+            crate::closed_loop::finite_values(cl),
+        )?;
+    }
     let def = BODIES_DEFINITION;
     match format {
         Format::Text if !all => {
             println!("modes {sel} (natural frequencies and critical speeds: run with --modes all)");
             print_whirls(&sets);
+            if control.is_some() {
+                println!("closed loop: analysed with --modes all only (dense)");
+            }
         }
         Format::Text => {
             println!("undamped natural frequencies at standstill:");
@@ -375,8 +427,12 @@ fn bodies(sys: &System, speeds: &[f64], sel: linear::ModeSelection, format: Form
                 );
             }
             print_whirls(&sets);
+            for cl in &closed {
+                crate::closed_loop::print_text(cl);
+            }
         }
         Format::Json => {
+            let mut closed = closed.into_iter();
             let speed = |(k, f): &(linear::ModeKind, f64)| Speed {
                 kind: k.name(),
                 rad_s: *f,
@@ -403,6 +459,7 @@ fn bodies(sys: &System, speeds: &[f64], sel: linear::ModeSelection, format: Form
                             })
                             .collect(),
                         rigid_body: Some(s.rigid_body),
+                        closed_loop: closed.next(),
                     })
                     .collect(),
             };
@@ -412,6 +469,7 @@ fn bodies(sys: &System, speeds: &[f64], sel: linear::ModeSelection, format: Form
             let mut c = CsvText::with_capacity(4096);
             c.record([
                 "speed_rad_s",
+                "loop",
                 "kind",
                 "direction",
                 "frequency_rad_s",
@@ -422,6 +480,7 @@ fn bodies(sys: &System, speeds: &[f64], sel: linear::ModeSelection, format: Form
             for s in &sets {
                 for m in &s.modes {
                     c.fmt(format_args!("{}", s.speed_rad_s))?;
+                    c.field("open")?;
                     c.field(m.kind.name())?;
                     c.field(m.direction.name())?;
                     c.fmt(format_args!("{:.12e}", m.frequency_rad_s))?;
@@ -431,10 +490,17 @@ fn bodies(sys: &System, speeds: &[f64], sel: linear::ModeSelection, format: Form
                     c.end()?;
                 }
             }
+            for cl in &closed {
+                crate::closed_loop::csv_rows(&mut c, cl)?;
+            }
             print_csv(c)?;
         }
     }
     Ok(())
+}
+
+fn cl_speed(cl: &crate::closed_loop::ClosedLoop) -> f64 {
+    cl.speed_rad_s()
 }
 
 /// The whirl speeds of each speed's mode set, as text.

@@ -526,3 +526,120 @@ pub fn delay_margins(
     }
     Ok(out)
 }
+
+/// The damping a damper synthesizes where no constraint binds: the QP returns `g = L₁ f` of the
+/// target `f = −c_nr v_rel` (continuous time), and its effort term `ρ‖u‖²` makes `L₁` less than
+/// the identity: `L₁ = B (BᵀWB + ρI)⁺ BᵀW`, on an axisymmetric layout `κ` times the identity
+/// on the plane the actuators span (`κ = β / (β + ρ)`, `β` the eigenvalue of `BᵀWB` there:
+/// 2 for a pair of opposed actuators per axis). The loop then acts as a passive non-rotating
+/// damper of `κ c_nr` ([`passive_equivalent`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct EffectiveDamping {
+    /// Damper name.
+    pub damper: String,
+    /// Configured `c_nr`, N s/m.
+    pub c_nr_n_s_m: f64,
+    /// `κ` in the plane normal to the spin axis (the mean over the damper's points).
+    pub lateral_gain: f64,
+    /// `κ` along the spin axis.
+    pub axial_gain: f64,
+    /// `β` of the lateral plane (`None` where `ρ = 0` or no actuator acts there).
+    pub lateral_beta: Option<f64>,
+    /// Whether `L₁` is `diag(κ, κ, κ_z)` at every point, so that the loop is exactly a passive
+    /// damper of `κ c_nr` laterally and `κ_z c_nr` axially.
+    pub isotropic: bool,
+}
+
+impl EffectiveDamping {
+    /// Synthesized non-rotating damping in the lateral plane, N s/m.
+    pub fn lateral_n_s_m(&self) -> f64 {
+        self.lateral_gain * self.c_nr_n_s_m
+    }
+
+    /// Synthesized non-rotating damping along the spin axis, N s/m.
+    pub fn axial_n_s_m(&self) -> f64 {
+        self.axial_gain * self.c_nr_n_s_m
+    }
+}
+
+/// The effective non-rotating damping of a damper (continuous time, no constraint binding).
+pub fn effective_damping(d: &DamperSpec) -> EffectiveDamping {
+    let (l1, _) = qp_maps(d, d.rho, 0.0);
+    let np = l1.nrows() / 3;
+    let (mut lat, mut ax) = (0.0, 0.0);
+    let mut isotropic = true;
+    let first = (l1[(0, 0)], l1[(2, 2)]);
+    let tol = 1e-12 * l1.amax().max(1.0);
+    for i in 0..l1.nrows() {
+        for j in 0..l1.ncols() {
+            if i != j && l1[(i, j)].abs() > tol {
+                isotropic = false;
+            }
+        }
+    }
+    for k in 0..np {
+        let (x, y, z) = (
+            l1[(3 * k, 3 * k)],
+            l1[(3 * k + 1, 3 * k + 1)],
+            l1[(3 * k + 2, 3 * k + 2)],
+        );
+        if (x - y).abs() > tol || (x - first.0).abs() > tol || (z - first.1).abs() > tol {
+            isotropic = false;
+        }
+        lat += 0.5 * (x + y);
+        ax += z;
+    }
+    let n = np.max(1) as f64;
+    let (lateral_gain, axial_gain) = (lat / n, ax / n);
+    let lateral_beta = (d.rho > 0.0 && lateral_gain > 0.0 && lateral_gain < 1.0)
+        .then(|| d.rho * lateral_gain / (1.0 - lateral_gain));
+    EffectiveDamping {
+        damper: d.name.clone(),
+        c_nr_n_s_m: d.c_nr_n_s_m,
+        lateral_gain,
+        axial_gain,
+        lateral_beta,
+        isotropic,
+    }
+}
+
+/// `sys` with every damper of `spec` replaced by what it synthesizes: at each of its points a
+/// passive non-rotating damper of `κ c_nr` between its two bodies (and, for
+/// `cancel_rotating_n_s_m`, a rotating one of `−κ c_x` in the carrier's frame). Exact for an
+/// isotropic damper with `κ = κ_z` ([`EffectiveDamping::isotropic`]); with `κ_z ≠ κ` (no axial
+/// actuator) the lateral motion is still exact, since the linear model decouples it from the
+/// axial. Errors for a damper that is not isotropic.
+pub fn passive_equivalent(sys: &System, spec: &ControlSpec) -> Result<System, ControlError> {
+    use crate::model::element::{Anchor, Damper, DampingFrame};
+    let mut out = sys.clone();
+    for d in &spec.dampers {
+        let e = effective_damping(d);
+        if !e.isotropic {
+            return Err(ControlError::NotLinearizable(format!(
+                "damper `{}`: its QP map is not isotropic, so it is no passive damper",
+                d.name
+            )));
+        }
+        let (pts, _) = d.points();
+        for (k, p) in pts.iter().enumerate() {
+            let anchor = |body| Anchor::Body(body, *p);
+            out.dampers.push(Damper {
+                name: format!("{}_passive{k}", d.name),
+                a: anchor(d.carrier),
+                b: anchor(d.other),
+                damping_n_s_m: e.lateral_n_s_m(),
+                frame: DampingFrame::Inertial,
+            });
+            if d.cancel_rotating_n_s_m != 0.0 {
+                out.dampers.push(Damper {
+                    name: format!("{}_cancel{k}", d.name),
+                    a: anchor(d.carrier),
+                    b: anchor(d.other),
+                    damping_n_s_m: -e.lateral_gain * d.cancel_rotating_n_s_m,
+                    frame: DampingFrame::Body(d.carrier),
+                });
+            }
+        }
+    }
+    Ok(out)
+}

@@ -88,8 +88,95 @@ fn modes_csv_parses_for_both_kinds_of_system() {
         "csv",
     ]);
     let (h, rows) = parse_csv(&bodies);
-    assert_eq!(h.len(), 7);
+    assert_eq!(h.len(), 8);
+    assert_eq!(h[1], "loop");
     assert!(!rows.is_empty());
+    assert!(rows.iter().all(|r| r[1] == "open"));
+}
+
+/// `modes` of a `[control]` file: the closed loop beside the open loop. Case 2 at 1000 rad/s
+/// (docs/control.md): the forward translational whirl speed 36.38 − 10.73i open loop becomes
+/// 27.72 + 10.78i with ideal controllers and 28.60 + 10.54i sampled at 1 kHz; the continuous
+/// value equals the rotor with passive non-rotating dampers of the damping the QP synthesizes
+/// (`c_nr · 2/(2 + ρ)`), computed here through the library.
+#[test]
+fn modes_of_a_control_file_show_the_closed_loop_beside_the_open_loop() {
+    use freerotor::control::analysis::passive_equivalent;
+    let json = freerotor(&[
+        "modes",
+        "config/closed_loop_case2.toml",
+        "--speed",
+        "1000",
+        "--format",
+        "json",
+    ]);
+    let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    let cl = &v["speeds"][0]["closed_loop"];
+    let fwd = cl["modes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|m| m["kind"] == "translational" && m["direction"] == "forward")
+        .expect("forward translational mode");
+    let num = |x: &serde_json::Value| x.as_f64().unwrap();
+    let round2 = |x: f64| (x * 100.0).round() / 100.0;
+    let (f, d) = (
+        num(&fwd["continuous"]["frequency_rad_s"]),
+        num(&fwd["continuous"]["decay_rate_1_s"]),
+    );
+    assert_eq!((round2(f), round2(d)), (27.72, 10.78));
+    assert_eq!(
+        (
+            round2(num(&fwd["open"]["frequency_rad_s"])),
+            round2(num(&fwd["open"]["decay_rate_1_s"]))
+        ),
+        (36.38, -10.73)
+    );
+    assert_eq!(
+        (
+            round2(num(&fwd["sampled"]["frequency_rad_s"])),
+            round2(num(&fwd["sampled"]["decay_rate_1_s"]))
+        ),
+        (28.60, 10.54)
+    );
+    let (cfg, spec) =
+        freerotor::config::control::load_with_control(Path::new("config/closed_loop_case2.toml"))
+            .unwrap();
+    let sys = cfg.system.unwrap();
+    let passive = passive_equivalent(&sys, &spec.unwrap()).unwrap();
+    let p = freerotor::analysis::linear::modes(&passive, 1000.0)
+        .unwrap()
+        .modes
+        .into_iter()
+        .find(|m| {
+            m.kind == freerotor::analysis::linear::ModeKind::Translational
+                && m.direction == freerotor::analysis::linear::Direction::Forward
+        })
+        .unwrap();
+    let rel = (f - p.frequency_rad_s).hypot(d - p.decay_rate_1_s) / f.hypot(d);
+    assert!(rel < 1e-8, "{rel:e}");
+    let e = &cl["effective_damping"][0];
+    assert!((num(&e["lateral_n_s_m"]) - 1000.0 / 2.001).abs() < 1e-9);
+    assert_eq!(cl["delay_margins"][1]["extra_samples"], 0);
+    assert!(num(&cl["c_nr_multiplier"]["sampled"]["upper"]) > 40.0);
+
+    // the same in text and CSV
+    let text = freerotor(&["modes", "config/closed_loop_case2.toml", "--speed", "1000"]);
+    assert!(text.contains("closed loop at 1000 rad/s"), "{text}");
+    assert!(text.contains("27.7240"), "{text}");
+    let csv = freerotor(&[
+        "modes",
+        "config/closed_loop_case2.toml",
+        "--speed",
+        "1000",
+        "--format",
+        "csv",
+    ]);
+    let (h, rows) = parse_csv(&csv);
+    assert_eq!(h[1], "loop");
+    for lp in ["open", "closed", "sampled"] {
+        assert!(rows.iter().any(|r| r[1] == lp), "no {lp} rows");
+    }
 }
 
 #[test]

@@ -180,3 +180,72 @@ fn linear_controller_maps_match_nonlinear_laws() {
         }
     }
 }
+
+/// The shipped case-2 damper (four opposed actuators at the centres, effort weight
+/// `rho = 1e-3`): its QP synthesizes `c_nr · 2 / (2 + rho)` of non-rotating damping, not
+/// `c_nr`. By hand: `B` holds `±e_x`, `±e_y`, so `BᵀWB` has the eigenvalue 2 on the differences
+/// of each opposed pair, and `L₁ = B (BᵀWB + ρ)⁻¹ Bᵀ = 2 / (2 + ρ)` on the lateral plane, 0
+/// axially. The damper's closed loop (no attitude controller) equals the rotor with passive
+/// non-rotating dampers of that coefficient, and differs from dampers of `c_nr` itself.
+#[test]
+fn shipped_case2_damper_acts_as_passive_damping_of_its_effective_coefficient() {
+    use freerotor::control::analysis::{effective_damping, passive_equivalent};
+    let (cfg, mut spec) = load(2);
+    let sys = cfg.system.unwrap();
+    spec.attitude = None;
+    let d = &spec.dampers[0];
+    let e = effective_damping(d);
+    let rho = d.rho;
+    assert_eq!(rho, 1e-3);
+    assert!(e.isotropic);
+    assert!(
+        (e.lateral_gain - 2.0 / (2.0 + rho)).abs() < 1e-12,
+        "{:e}",
+        e.lateral_gain - 2.0 / (2.0 + rho)
+    );
+    assert!(e.axial_gain.abs() < 1e-12);
+    assert!((e.lateral_beta.unwrap() - 2.0).abs() < 1e-9);
+    assert!((e.lateral_n_s_m() - 500.0 * 2.0 / 2.001).abs() < 1e-9);
+
+    let lateral = |ms: &freerotor::analysis::linear::ModeSet| -> Vec<num_complex::Complex64> {
+        ms.modes
+            .iter()
+            .filter(|m| m.kind.family() == freerotor::analysis::linear::Family::Lateral)
+            .map(|m| num_complex::Complex64::new(m.frequency_rad_s, m.decay_rate_1_s))
+            .collect()
+    };
+    let cl = lateral(&closed_loop_modes(&sys, &spec, OMEGA).unwrap());
+    let passive = passive_equivalent(&sys, &spec).unwrap();
+    let pm = lateral(&modes(&passive, OMEGA).unwrap());
+    assert_eq!(cl.len(), pm.len());
+    match_eigs(&cl, &pm, 1e-8);
+    // the forward translational whirl speed of the damped rotor (docs/control.md)
+    let fwd = closed_loop_modes(&sys, &spec, OMEGA)
+        .unwrap()
+        .modes
+        .into_iter()
+        .find(|m| m.kind == ModeKind::Translational && m.direction == Direction::Forward)
+        .unwrap();
+    assert!(fwd.decay_rate_1_s > 10.0, "{}", fwd.decay_rate_1_s);
+
+    // dampers of the configured c_nr are a different rotor: the largest change of a lateral
+    // whirl speed is far above the 1e-8 the equivalence holds to
+    let mut nominal = passive.clone();
+    for x in nominal
+        .dampers
+        .iter_mut()
+        .filter(|x| x.name.contains("_passive"))
+    {
+        x.damping_n_s_m = d.c_nr_n_s_m;
+    }
+    let nm = lateral(&modes(&nominal, OMEGA).unwrap());
+    let worst = cl
+        .iter()
+        .map(|x| {
+            nm.iter()
+                .map(|y| (x - y).norm() / x.norm())
+                .fold(f64::INFINITY, f64::min)
+        })
+        .fold(0.0, f64::max);
+    assert!(worst > 1e-6, "{worst:e}");
+}

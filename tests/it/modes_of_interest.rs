@@ -180,8 +180,16 @@ fn campbell_of_the_lowest_modes_is_the_same_on_any_number_of_threads() {
         assert_eq!(one.branches.len(), par.branches.len(), "{t} threads");
         for (a, b) in one.branches.iter().zip(&par.branches) {
             assert_eq!(a.speed_index, b.speed_index, "{t} threads, branch {}", a.id);
-            assert_eq!(a.frequency_rad_s, b.frequency_rad_s, "{t} threads, branch {}", a.id);
-            assert_eq!(a.decay_rate_1_s, b.decay_rate_1_s, "{t} threads, branch {}", a.id);
+            assert_eq!(
+                a.frequency_rad_s, b.frequency_rad_s,
+                "{t} threads, branch {}",
+                a.id
+            );
+            assert_eq!(
+                a.decay_rate_1_s, b.decay_rate_1_s,
+                "{t} threads, branch {}",
+                a.id
+            );
         }
         let key = |c: &freerotor::analysis::campbell::Campbell| -> Vec<(usize, u64)> {
             c.thresholds
