@@ -11,6 +11,9 @@
 //! (`closed_loop::rate_atol_scale`, `Ω` the initial spin; docs/control.md has the convergence
 //! check); `_shortcut` turns the damper's exact shortcut on (Clarabel solves only the steps
 //! where a constraint binds).
+//!
+//! `closed_loop_campbell`: the closed-loop Campbell diagram of the case-2 loop at 1000 speeds
+//! over 0–2000 rad/s (`control::campbell`), continuous and sampled, thresholds located.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use freerotor::config::control::load_with_control;
@@ -159,5 +162,20 @@ fn closed_loop(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, qp, closed_loop);
+fn closed_loop_campbell(c: &mut Criterion) {
+    use freerotor::control::campbell::closed_loop_campbell;
+    let mut g = c.benchmark_group("closed_loop_campbell");
+    g.sample_size(10);
+    let (cfg, spec) = load_with_control(Path::new("config/closed_loop_case2.toml")).unwrap();
+    let (sys, spec) = (cfg.system.unwrap(), spec.unwrap());
+    let speeds: Vec<f64> = (0..1000).map(|i| i as f64 * 2000.0 / 999.0).collect();
+    for (label, sampled) in [("continuous", false), ("continuous_and_sampled", true)] {
+        g.bench_function(format!("twin_case2_1000_speeds_{label}"), |b| {
+            b.iter(|| black_box(closed_loop_campbell(&sys, &spec, &speeds, sampled).unwrap()))
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, qp, closed_loop, closed_loop_campbell);
 criterion_main!(benches);

@@ -1105,6 +1105,9 @@ pub struct ModeSolver {
     pairs: [(EntryPairs, EntryPairs); 2],
     /// Which modes.
     selection: ModeSelection,
+    /// Whether `(C, K)` and `(G, K_c)` couple the lateral planes: then the standstill plane
+    /// block does not hold the lateral problem, and the whole lateral block is solved.
+    planes_coupled: [bool; 2],
 }
 
 /// Entries `(a_ij, b_ij)` of two matrices at the same positions.
@@ -2117,6 +2120,23 @@ impl ModeSolver {
                 Block::new(&sp, Coords::One(Family::Torsional), tor, false, Use::Always),
             ]
         };
+        // at standstill the lateral problem is one plane (X, φy) twice, unless the matrices
+        // couple the planes (a circulatory stiffness such as a pointing controller's
+        // τ = k (e_z × φ) does)
+        let plane_of = |c: usize| match c % 6 {
+            0 | 4 => Some(0),
+            1 | 3 => Some(1),
+            _ => None,
+        };
+        let couple = |part: Part| {
+            sp.part(part).iter().any(|(&(i, j), &v)| {
+                v != 0.0 && matches!((plane_of(i), plane_of(j)), (Some(a), Some(b)) if a != b)
+            })
+        };
+        let planes_coupled = [
+            couple(Part::C) || couple(Part::K),
+            couple(Part::G) || couple(Part::Kc),
+        ];
         // entries that couple lateral, axial and torsional coordinates
         let group = |c: usize| match c % 6 {
             0 | 1 | 3 | 4 => 0,
@@ -2151,6 +2171,7 @@ impl ModeSolver {
             cross,
             pairs,
             selection: ModeSelection::All,
+            planes_coupled,
         }
     }
 
@@ -2234,10 +2255,13 @@ impl ModeSolver {
             }
         } else {
             for b in &self.blocks {
+                let rest = omega == 0.0
+                    && !self.planes_coupled[0]
+                    && (r == 0.0 || !self.planes_coupled[1]);
                 let used = match b.when {
                     Use::Always => true,
-                    Use::Rest => omega == 0.0,
-                    Use::Spinning => omega != 0.0,
+                    Use::Rest => rest,
+                    Use::Spinning => !rest,
                 };
                 if !used {
                     continue;

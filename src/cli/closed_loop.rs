@@ -7,6 +7,7 @@ use freerotor::analysis::linear::{Mode, ModeSet};
 use freerotor::control::analysis::{
     c_nr_range, closed_loop_modes, delay_margins, discrete_modes, effective_damping, StableRange,
 };
+use freerotor::control::campbell::pair_nearest;
 use freerotor::control::ControlSpec;
 use freerotor::model::system::System;
 use freerotor::output::files::CsvText;
@@ -161,33 +162,6 @@ pub struct ClosedLoop {
     /// Stable multipliers of every damper's `c_nr` (null without dampers).
     c_nr_multiplier: Option<Ranges>,
     delay_margins: Vec<DelayMargin>,
-}
-
-/// Greedy pairing: each of `a` with the nearest unused of `b` where `ok`, nearest pairs first.
-fn pair_nearest(
-    a: &[C64],
-    b: &[C64],
-    dist: impl Fn(C64, C64) -> f64,
-    ok: impl Fn(usize, usize) -> bool,
-) -> Vec<Option<usize>> {
-    let mut cand: Vec<(f64, usize, usize)> = Vec::new();
-    for (i, x) in a.iter().enumerate() {
-        for (j, y) in b.iter().enumerate() {
-            if ok(i, j) {
-                cand.push((dist(*x, *y), i, j));
-            }
-        }
-    }
-    cand.sort_by(|p, q| p.0.total_cmp(&q.0));
-    let mut out = vec![None; a.len()];
-    let mut used = vec![false; b.len()];
-    for (_, i, j) in cand {
-        if out[i].is_none() && !used[j] {
-            out[i] = Some(j);
-            used[j] = true;
-        }
-    }
-    out
 }
 
 fn lambda(m: &Mode) -> C64 {

@@ -17,6 +17,8 @@
 //!   allocation-free DOP853 of `dop853.rs`.
 //! * [`analysis`]: the closed loop linearized about steady spin, continuous and discrete time
 //!   (zero-order hold), with whirl speeds and margins.
+//! * [`campbell`]: closed-loop Campbell diagrams over a speed range, continuous and sampled,
+//!   with their thresholds located.
 //! * [`ControlSpec`]: the controllers of a loop (read from the `[control]` section of a
 //!   configuration file by `crate::config::control`).
 //! * [`scenario`]: a system, its initial state, controllers and settings set up in Rust and run
@@ -26,6 +28,7 @@
 
 pub mod analysis;
 pub mod attitude;
+pub mod campbell;
 pub mod closed_loop;
 pub mod damper;
 pub mod external;

@@ -14,6 +14,7 @@ mod chain_config;
 mod cli_outputs;
 mod closed_loop;
 mod closed_loop_analysis;
+mod closed_loop_campbell;
 mod closed_loop_fast_paths;
 mod common;
 #[cfg(feature = "cli")]
