@@ -452,3 +452,205 @@ pub fn csv_rows(c: &mut CsvText, cl: &ClosedLoop) -> Result<()> {
     }
     Ok(())
 }
+
+/// A speed grid `FROM:TO:N` (rad/s, `N` ≥ 2 speeds, evenly spaced).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Grid {
+    from: f64,
+    to: f64,
+    n: usize,
+}
+
+impl std::str::FromStr for Grid {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let bad = || format!("`{s}`: expected FROM:TO:N (rad/s, N ≥ 2 speeds), e.g. 0:2000:201");
+        let p: Vec<&str> = s.split(':').collect();
+        let [a, b, n] = p.as_slice() else {
+            return Err(bad());
+        };
+        let (from, to): (f64, f64) = (a.parse().map_err(|_| bad())?, b.parse().map_err(|_| bad())?);
+        let n: usize = n.parse().map_err(|_| bad())?;
+        let max = freerotor::config::ranges::Quantity::AngularRate.range().max;
+        if !(from.is_finite() && to.is_finite() && from < to && (2..=100_000).contains(&n))
+            || from.abs() > max
+            || to.abs() > max
+        {
+            return Err(format!(
+                "{}; FROM < TO within ±{max:e} rad/s, 2 ≤ N ≤ 100000",
+                bad()
+            ));
+        }
+        Ok(Self { from, to, n })
+    }
+}
+
+impl Grid {
+    fn speeds(&self) -> Vec<f64> {
+        let h = (self.to - self.from) / (self.n - 1) as f64;
+        (0..self.n)
+            .map(|i| {
+                if i + 1 == self.n {
+                    self.to
+                } else {
+                    self.from + i as f64 * h
+                }
+            })
+            .collect()
+    }
+}
+
+#[derive(Serialize)]
+struct BranchJson {
+    id: usize,
+    kind: &'static str,
+    direction: &'static str,
+    speed_index: Vec<usize>,
+    continuous: Vec<Whirl>,
+    sampled: Vec<Option<Whirl>>,
+}
+
+#[derive(Serialize)]
+struct CampbellJson<'a> {
+    speeds_rad_s: &'a [f64],
+    branches: Vec<BranchJson>,
+    least_decay_continuous_1_s: &'a [f64],
+    least_decay_sampled_1_s: &'a [Option<f64>],
+    thresholds: &'a [freerotor::control::campbell::Threshold],
+}
+
+/// `freerotor modes CONFIG --campbell FROM:TO:N` of a `[control]` file: the closed-loop
+/// Campbell diagram, continuous and sampled.
+pub fn campbell(
+    sys: &System,
+    spec: &ControlSpec,
+    grid: Grid,
+    format: crate::common::Format,
+) -> Result<()> {
+    use crate::common::Format;
+    use freerotor::control::campbell::{closed_loop_campbell, Loop};
+    let speeds = grid.speeds();
+    let c = closed_loop_campbell(sys, spec, &speeds, true)?;
+    crate::common::ensure_finite(
+        "the closed-loop Campbell diagram",
+        c.branches
+            .iter()
+            .flat_map(|b| b.continuous.iter().chain(b.sampled.iter().flatten()))
+            .flat_map(|l| [("frequency_rad_s", l.re), ("decay_rate_1_s", l.im)]),
+    )?;
+    match format {
+        Format::Text => {
+            println!(
+                "closed-loop Campbell diagram, {} speeds over {}–{} rad/s, {} branches",
+                speeds.len(),
+                grid.from,
+                grid.to,
+                c.branches.len()
+            );
+            for (name, v) in [
+                ("continuous", c.least_decay_continuous_1_s.clone()),
+                (
+                    "sampled",
+                    c.least_decay_sampled_1_s
+                        .iter()
+                        .map(|d| d.unwrap_or(f64::INFINITY))
+                        .collect(),
+                ),
+            ] {
+                let (i, d) =
+                    v.iter().enumerate().fold(
+                        (0, f64::INFINITY),
+                        |a, (i, &d)| if d < a.1 { (i, d) } else { a },
+                    );
+                let unstable = v.iter().filter(|d| **d < 0.0).count();
+                println!(
+                    "  {name:<10} least decay rate {d:+.6} 1/s at {} rad/s; unstable at {unstable} of {} speeds",
+                    speeds[i],
+                    speeds.len()
+                );
+            }
+            if c.thresholds.is_empty() {
+                println!("  no thresholds: no decay rate changes sign on the grid");
+            } else {
+                println!("  thresholds (a branch's decay rate changes sign):");
+            }
+            for t in &c.thresholds {
+                let b = &c.branches[t.branch];
+                let what = if t.becomes_unstable {
+                    "turns unstable"
+                } else {
+                    "turns stable"
+                };
+                let at = if t.resolved {
+                    format!("at {:.6} rad/s", t.speed_rad_s)
+                } else {
+                    format!("near {:.1} rad/s (not resolved)", t.speed_rad_s)
+                };
+                println!(
+                    "    {:<10} {} {} (branch {}, {:.2} rad/s) {what} {at}",
+                    match t.of {
+                        Loop::Continuous => "continuous",
+                        Loop::Sampled => "sampled",
+                    },
+                    b.kind.name(),
+                    b.direction.name(),
+                    b.id,
+                    t.frequency_rad_s
+                );
+            }
+        }
+        Format::Json => {
+            let j = CampbellJson {
+                speeds_rad_s: &c.speeds_rad_s,
+                branches: c
+                    .branches
+                    .iter()
+                    .map(|b| BranchJson {
+                        id: b.id,
+                        kind: b.kind.name(),
+                        direction: b.direction.name(),
+                        speed_index: b.speed_index.clone(),
+                        continuous: b.continuous.iter().map(|l| Whirl::of(*l)).collect(),
+                        sampled: b.sampled.iter().map(|l| l.map(Whirl::of)).collect(),
+                    })
+                    .collect(),
+                least_decay_continuous_1_s: &c.least_decay_continuous_1_s,
+                least_decay_sampled_1_s: &c.least_decay_sampled_1_s,
+                thresholds: &c.thresholds,
+            };
+            println!("{}", serde_json::to_string_pretty(&j)?);
+        }
+        Format::Csv => {
+            let mut out = CsvText::with_capacity(96 * speeds.len() * (1 + c.branches.len()));
+            out.record([
+                "speed_rad_s",
+                "branch",
+                "kind",
+                "direction",
+                "loop",
+                "frequency_rad_s",
+                "decay_rate_1_s",
+            ])?;
+            for b in &c.branches {
+                for (k, &si) in b.speed_index.iter().enumerate() {
+                    for (lp, l) in [
+                        ("continuous", Some(b.continuous[k])),
+                        ("sampled", b.sampled[k]),
+                    ] {
+                        let Some(l) = l else { continue };
+                        out.fmt(format_args!("{}", speeds[si]))?;
+                        out.fmt(format_args!("{}", b.id))?;
+                        out.field(b.kind.name())?;
+                        out.field(b.direction.name())?;
+                        out.field(lp)?;
+                        out.fmt(format_args!("{:.12e}", l.re))?;
+                        out.fmt(format_args!("{:.12e}", l.im))?;
+                        out.end()?;
+                    }
+                }
+            }
+            crate::common::print_csv(out)?;
+        }
+    }
+    Ok(())
+}

@@ -68,6 +68,13 @@ pub struct ModesArgs {
     /// natural frequencies and critical speeds (dense) are then left out.
     #[arg(long, value_name = "SPEC", default_value = "all")]
     modes: linear::ModeSelection,
+    /// A file with [control]: the closed-loop Campbell diagram over FROM:TO:N (rad/s, N
+    /// evenly spaced speeds; e.g. 0:2000:201) instead of single speeds: every closed-loop mode
+    /// tracked over the range, continuous and sampled at the control rates, with the speeds
+    /// where a decay rate changes sign located (JSON: speeds_rad_s, branches, least decay
+    /// rates, thresholds; CSV: a row per speed, branch and loop)
+    #[arg(long, value_name = "FROM:TO:N")]
+    campbell: Option<crate::closed_loop::Grid>,
     /// Output format
     #[arg(long, value_enum, default_value_t = Format::Text)]
     format: Format,
@@ -138,6 +145,22 @@ pub fn run(a: ModesArgs) -> Result<i32> {
             budget.check_dense(sys.state_len(), &format!("{} bodies", sys.n_bodies()))?;
         }
         let control = cfg.control.as_ref();
+        if let Some(grid) = a.campbell {
+            let Some(spec) = control else {
+                bail!(
+                    "--campbell: {} has no [control] section (open-loop Campbell diagrams: \
+                     freerotor report with a study)",
+                    a.config.display()
+                );
+            };
+            if !w.is_empty() {
+                bail!("--campbell: give either --speed or --campbell");
+            }
+            crate::closed_loop::campbell(sys, spec, grid, a.format).with_context(|| {
+                format!("{}: the closed-loop Campbell diagram", a.config.display())
+            })?;
+            return Ok(0);
+        }
         if control.is_some() && w.is_empty() {
             // the controllers are designed for the file's spin speed
             w.push(cfg.speed_rad_s);

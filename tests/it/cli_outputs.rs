@@ -312,3 +312,37 @@ fn simulate_semi_linear_paper_runs_a_twin_and_refuses_what_it_does_not_describe(
         "a closed loop runs the nonlinear, semi-linear or semi-linear-paper model",
     );
 }
+
+/// `modes --campbell` of a `[control]` file: the closed-loop Campbell diagram as JSON and CSV
+/// (the diagram itself is checked in closed_loop_campbell.rs).
+#[test]
+fn modes_campbell_of_a_control_file_gives_the_closed_loop_diagram() {
+    let json = freerotor(&[
+        "modes",
+        "config/closed_loop_case2.toml",
+        "--campbell",
+        "0:2000:101",
+        "--format",
+        "json",
+    ]);
+    let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    assert_eq!(v["speeds_rad_s"].as_array().unwrap().len(), 101);
+    assert_eq!(v["branches"].as_array().unwrap().len(), 8);
+    let th = v["thresholds"].as_array().unwrap();
+    assert_eq!(th.len(), 3, "{th:?}");
+    assert!(th
+        .iter()
+        .any(|t| t["of"] == "sampled" && t["becomes_unstable"] == true));
+    let csv = freerotor(&[
+        "modes",
+        "config/closed_loop_case2.toml",
+        "--campbell",
+        "0:2000:11",
+        "--format",
+        "csv",
+    ]);
+    let (h, rows) = parse_csv(&csv);
+    assert_eq!(h[4], "loop");
+    // 8 branches at 11 speeds, continuous and sampled
+    assert_eq!(rows.len(), 8 * 11 * 2);
+}
