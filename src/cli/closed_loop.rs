@@ -64,6 +64,8 @@ pub struct Controller {
     kind: &'static str,
     rate_hz: f64,
     delay_samples: usize,
+    /// Actuator bandwidth, Hz (null: ideal actuators).
+    bandwidth_hz: Option<f64>,
 }
 
 /// The damping a damper synthesizes (no constraint binding).
@@ -179,6 +181,7 @@ pub fn analyse(sys: &System, spec: &ControlSpec, open: &ModeSet) -> Result<Close
             kind: "attitude",
             rate_hz: a.rate_hz,
             delay_samples: a.delay_samples,
+            bandwidth_hz: None,
         });
     }
     for d in &spec.dampers {
@@ -187,6 +190,7 @@ pub fn analyse(sys: &System, spec: &ControlSpec, open: &ModeSet) -> Result<Close
             kind: "damper",
             rate_hz: d.rate_hz,
             delay_samples: d.delay_samples,
+            bandwidth_hz: d.bandwidth_hz.is_finite().then_some(d.bandwidth_hz),
         });
     }
     let nc = controllers.len();
@@ -353,7 +357,10 @@ pub fn print_text(cl: &ClosedLoop) {
             } else {
                 c.name.clone()
             };
-            format!("{name} ({} Hz, delay {})", c.rate_hz, c.delay_samples)
+            let lag = c
+                .bandwidth_hz
+                .map_or(String::new(), |b| format!(", actuators {b} Hz"));
+            format!("{name} ({} Hz, delay {}{lag})", c.rate_hz, c.delay_samples)
         })
         .collect();
     println!(

@@ -97,6 +97,8 @@ pub struct RawDamper {
     pub compensate_hold: Option<Spanned<bool>>,
     /// Use the exact unconstrained minimizer where it satisfies every constraint.
     pub qp_shortcut: Option<Spanned<bool>>,
+    /// Hz: first-order lag of every actuator.
+    pub bandwidth_hz: Option<Spanned<f64>>,
     /// `[[control.damper.actuator]]`.
     #[serde(default)]
     pub actuator: Vec<Spanned<RawActuator>>,
@@ -123,7 +125,7 @@ pub struct RawActuator {
 leaves!(RawControl: sensor, attitude, damper);
 leaves!(RawSensor: seed, noise_attitude_rad, noise_rate_rad_s, noise_displacement_m, noise_velocity_m_s);
 leaves!(RawAttitude: rate_hz, delay_samples, direction, kp_n_m, kd_n_m_s, max_torque_n_m);
-leaves!(RawDamper: rate_hz, delay_samples, c_nr_n_s_m, cancel_rotating_n_s_m, rho, sigma, weights, f_total_n, qp_max_iter, actuator);
+leaves!(RawDamper: rate_hz, delay_samples, c_nr_n_s_m, cancel_rotating_n_s_m, rho, sigma, weights, f_total_n, qp_max_iter, bandwidth_hz, actuator);
 leaves!(RawActuator: point_m, direction, min_n, max_n, slew_n_s);
 
 fn arr_str(a: &[f64; 3]) -> String {
@@ -276,6 +278,21 @@ pub fn validate(ctx: &Ctx, raw: RawControl, sys: &System) -> Result<ControlSpec,
                     ));
                 }
                 a
+            }
+        };
+        let bandwidth_hz = match &d.bandwidth_hz {
+            None => f64::INFINITY,
+            Some(v) => {
+                let x = not_nan(ctx, &k("bandwidth_hz"), v)?;
+                if x <= 0.0 || (x.is_finite() && x > 1e9) {
+                    return Err(ctx.invalid(
+                        &k("bandwidth_hz"),
+                        v,
+                        "the actuator bandwidth must be positive",
+                        "> 0 up to 1e9 Hz, or inf for ideal actuators",
+                    ));
+                }
+                x
             }
         };
         let f_total_n = match &d.f_total_n {
@@ -434,6 +451,7 @@ pub fn validate(ctx: &Ctx, raw: RawControl, sys: &System) -> Result<ControlSpec,
                 .map(|b| *b.get_ref())
                 .unwrap_or(true),
             qp_shortcut: qp_shortcut.is_some(),
+            bandwidth_hz,
         };
         if let Some(v) = qp_shortcut.filter(|_| spec.shortcut_maps().is_none()) {
             return Err(ctx.invalid(

@@ -61,6 +61,9 @@ pub struct LinearController {
     pub period_s: f64,
     /// Delay, samples.
     pub delay_samples: usize,
+    /// Actuator lag per sample `α` (0: ideal): the held output becomes
+    /// `g_k = α g_{k−1} + (1 − α)(L₁ y + L₂ g_{k−1})`.
+    pub lag_alpha: f64,
 }
 
 fn point_jacobians(
@@ -169,6 +172,7 @@ pub fn linear_controllers(
             bq,
             period_s: 1.0 / a.rate_hz,
             delay_samples: a.delay_samples,
+            lag_alpha: 0.0,
         });
     }
     for d in &spec.dampers {
@@ -199,6 +203,14 @@ pub fn linear_controllers(
             f.view_mut((3 * k, nd), (3, nd)).copy_from(&fqd);
             bq.view_mut((0, 3 * k), (nd, 3)).copy_from(&dj.transpose());
         }
+        if d.lag_alpha() > 0.0 && d.sigma > 0.0 {
+            return Err(ControlError::NotLinearizable(format!(
+                "damper `{}`: an actuator lag (bandwidth_hz) with smoothing sigma > 0 (the QP \
+                 then remembers its command, the plant the lagged force: two states the \
+                 linear analysis does not hold)",
+                d.name
+            )));
+        }
         let (l1c, _) = qp_maps(d, d.rho, 0.0);
         let (mut l1d, l2d) = qp_maps(d, d.rho + d.sigma, d.sigma);
         for m in [&l1c, &l1d, &l2d] {
@@ -225,6 +237,7 @@ pub fn linear_controllers(
             bq,
             period_s: 1.0 / d.rate_hz,
             delay_samples: d.delay_samples,
+            lag_alpha: d.lag_alpha(),
         });
     }
     Ok(out)
@@ -335,19 +348,24 @@ pub fn monodromy(
             let mut r = DMatrix::identity(n, n);
             // clear the controller's rows
             r.view_mut((o, 0), (no * (1 + d), n)).fill(0.0);
+            // the actuator lag: a share 1 − α of the new output, α of the held one
+            let a = c.lag_alpha;
             if d == 0 {
-                let lf = &c.l1_disc * &c.f;
+                let lf = &c.l1_disc * &c.f * (1.0 - a);
                 r.view_mut((o, 0), (no, nx)).copy_from(&lf);
             } else {
                 let last = o + d * no;
-                r.view_mut((o, last), (no, no)).copy_from(&c.l1_disc);
+                r.view_mut((o, last), (no, no))
+                    .copy_from(&(&c.l1_disc * (1.0 - a)));
                 for i in (2..=d).rev() {
                     r.view_mut((o + i * no, o + (i - 1) * no), (no, no))
                         .fill_with_identity();
                 }
                 r.view_mut((o + no, 0), (no, nx)).copy_from(&c.f);
             }
-            let cur = r.view((o, o), (no, no)) + &c.l2_disc;
+            let cur = r.view((o, o), (no, no))
+                + &c.l2_disc * (1.0 - a)
+                + DMatrix::<f64>::identity(no, no) * a;
             r.view_mut((o, o), (no, no)).copy_from(&cur);
             r
         })

@@ -97,6 +97,10 @@ pub struct DamperSpec {
     /// Start with the exact unconstrained shortcut on
     /// ([`ActiveDamper::set_unconstrained_shortcut`]); needs `H` positive definite.
     pub qp_shortcut: bool,
+    /// Actuator bandwidth `f_b`, Hz (`+∞`: ideal actuators): each actuator's force follows its
+    /// command through a first-order lag sampled at the control rate, `a_k = α a_{k−1} +
+    /// (1 − α) u_k` with `α = exp(−2π f_b T)`, held over the sample.
+    pub bandwidth_hz: f64,
 }
 
 impl ActuatorSpec {
@@ -151,6 +155,22 @@ impl DamperSpec {
             qp_max_iter: 100,
             compensate_hold: true,
             qp_shortcut: false,
+            bandwidth_hz: f64::INFINITY,
+        }
+    }
+
+    /// Sets the actuator bandwidth, Hz ([`DamperSpec::bandwidth_hz`]).
+    pub fn with_bandwidth_hz(mut self, bandwidth_hz: f64) -> Self {
+        self.bandwidth_hz = bandwidth_hz;
+        self
+    }
+
+    /// The lag factor `α = exp(−2π f_b T)` of the actuators (0: ideal).
+    pub fn lag_alpha(&self) -> f64 {
+        if self.bandwidth_hz.is_finite() {
+            (-std::f64::consts::TAU * self.bandwidth_hz / self.rate_hz).exp()
+        } else {
+            0.0
         }
     }
 
@@ -394,6 +414,9 @@ pub struct ActiveDamper {
     /// `K` and `S` of the shortcut, computed once (`None` when `H` is singular).
     shortcut_maps: Option<Shortcut>,
     u_star: DVector<f64>,
+    /// Forces the actuators apply (the commands `u` through the lag of
+    /// [`DamperSpec::bandwidth_hz`]; equal to `u` for ideal actuators).
+    applied: Vec<f64>,
 }
 
 /// The unconstrained minimizer `u* = K f + S u_prev`, with `H = BᵀWB + (ρ + σ) I`,
@@ -631,6 +654,7 @@ impl ActiveDamper {
             shortcut,
             shortcut_maps,
             u_star: DVector::zeros(m),
+            applied: vec![0.0; m],
         })
     }
 
@@ -807,6 +831,14 @@ impl ActiveDamper {
         out
     }
 
+    /// The applied forces after a new command: through the actuator lag.
+    fn lag(&mut self) {
+        let a = self.spec.lag_alpha();
+        for (f, u) in self.applied.iter_mut().zip(&self.u) {
+            *f = a * *f + (1.0 - a) * u;
+        }
+    }
+
     fn record(&mut self, out: QpOutcome) {
         self.status_counts[out.status.code()] += 1;
         if out.fallback {
@@ -870,12 +902,14 @@ impl Controller for ActiveDamper {
         self.f = f;
         let out = self.solve_step();
         self.record(out);
+        self.lag();
         StepInfo {
             qp: Some(out),
             solve_time_s: t0.elapsed().as_secs_f64(),
         }
     }
     fn command(&self) -> &[f64] {
+        // the QP's command; the plant gets it through the actuator lag (`apply`)
         &self.u
     }
     fn set_unconstrained_shortcut(&mut self, on: bool) -> bool {
@@ -895,7 +929,7 @@ impl Controller for ActiveDamper {
             let mut fb = Vector3::zeros();
             for (j, a) in self.spec.actuators.iter().enumerate() {
                 if self.point_of[j] == k {
-                    fb += a.direction * self.u[j];
+                    fb += a.direction * self.applied[j];
                 }
             }
             if fb == Vector3::zeros() {
@@ -920,6 +954,7 @@ impl Controller for ActiveDamper {
             ));
         }
         self.u.copy_from_slice(command);
+        self.lag();
         Ok(())
     }
 }

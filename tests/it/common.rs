@@ -215,6 +215,7 @@ pub fn ideal_damper(points: &[[f64; 3]], c_nr: f64) -> DamperSpec {
         qp_max_iter: 100,
         compensate_hold: false,
         qp_shortcut: false,
+        bandwidth_hz: f64::INFINITY,
     }
 }
 

@@ -210,6 +210,18 @@ fn bad_controller_settings_name_key_and_line() {
             && msg.contains("rho > 0 or sigma > 0"),
         "{msg}"
     );
+    // the actuator bandwidth, a key added below rho: zero, negative, NaN
+    for bad in ["0.0", "-5.0", "nan"] {
+        let (msg, line) = config_error(
+            "rho = 1.0e-3",
+            &format!("rho = 1.0e-3\nbandwidth_hz = {bad}"),
+        );
+        assert!(
+            msg.contains("key `control.damper[0].bandwidth_hz`")
+                && msg.contains(&format!(":{}:", line + 1)),
+            "{msg}"
+        );
+    }
     // unknown keys are refused by the raw mirror, with the line
     let (msg, _) = config_error("kp_n_m = 5.0", "kp_n_m = 5.0\nkp_gain = 1.0");
     assert!(msg.contains("kp_gain") && msg.contains("line"), "{msg}");

@@ -151,9 +151,17 @@ fn run_case(
     } else {
         let dur = if has_chain { "2e-4" } else { "2e-3" };
         let fmt = ["text", "json", "csv"][(pick / 2 % 3) as usize];
-        cmd.arg("simulate")
-            .arg(file)
-            .args(["--duration", dur, "--format", fmt]);
+        // a tenth of the default step budget: a mutated file may ask for a run that the budget
+        // admits but that takes it all (a spring anchored 10 km away needs ~2e6 steps for
+        // 2 ms, ~16 s); the case must still end cleanly, and within the time bound
+        cmd.arg("simulate").arg(file).args([
+            "--duration",
+            dur,
+            "--format",
+            fmt,
+            "--max-steps",
+            "200000",
+        ]);
         cmd.arg("--out").arg(&out);
     }
     let mut child = cmd

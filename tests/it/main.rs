@@ -8,6 +8,7 @@
 //! tests of this binary (which made discovery time out under load).
 
 mod active_damper;
+mod actuator_lag;
 mod campbell_fast_paths;
 mod chain_config;
 #[cfg(feature = "cli")]
