@@ -5,9 +5,10 @@
 use anyhow::Result;
 use freerotor::analysis::linear::{Mode, ModeSet};
 use freerotor::control::analysis::{
-    c_nr_range, closed_loop_modes, delay_margins, discrete_modes, effective_damping, StableRange,
+    c_nr_range, closed_loop_modes, delay_margins, discrete_modes, effective_damping, hyperperiod,
+    StableRange,
 };
-use freerotor::control::campbell::pair_nearest;
+use freerotor::control::campbell::{aliased_distance, pair_nearest};
 use freerotor::control::ControlSpec;
 use freerotor::model::system::System;
 use freerotor::output::files::CsvText;
@@ -199,16 +200,7 @@ pub fn analyse(sys: &System, spec: &ControlSpec, open: &ModeSet) -> Result<Close
     } else {
         Vec::new()
     };
-    // hyperperiod: the least common multiple of the periods, as the monodromy takes it
-    let t0 = controllers
-        .iter()
-        .map(|c| 1.0 / c.rate_hz)
-        .fold(f64::INFINITY, f64::min);
-    let hyper = controllers
-        .iter()
-        .map(|c| ((1.0 / c.rate_hz) / t0).round() as u64)
-        .fold(1u64, |l, n| l / gcd(l, n) * n) as f64
-        * t0;
+    let hyper = hyperperiod(spec).unwrap_or(f64::INFINITY);
     let cl: Vec<C64> = cont.modes.iter().map(lambda).collect();
     let ol: Vec<C64> = open.modes.iter().map(lambda).collect();
     let to_open = pair_nearest(
@@ -223,16 +215,7 @@ pub fn analyse(sys: &System, spec: &ControlSpec, open: &ModeSet) -> Result<Close
     // sampled frequencies are aliased modulo 2π / T_h: compare them so
     let alias = std::f64::consts::TAU / hyper;
     let sl: Vec<C64> = sampled.iter().map(|m| m.lambda).collect();
-    let to_sampled = pair_nearest(
-        &cl,
-        &sl,
-        |x, y| {
-            let df = x.re - y.re;
-            let df = df - alias * (df / alias).round();
-            df.hypot(x.im - y.im)
-        },
-        |_, _| true,
-    );
+    let to_sampled = pair_nearest(&cl, &sl, |x, y| aliased_distance(x, y, alias), |_, _| true);
     let modes = cont
         .modes
         .iter()
@@ -305,14 +288,6 @@ impl ClosedLoop {
     /// Spin speed, rad/s.
     pub fn speed_rad_s(&self) -> f64 {
         self.speed_rad_s
-    }
-}
-
-fn gcd(a: u64, b: u64) -> u64 {
-    if b == 0 {
-        a
-    } else {
-        gcd(b, a % b)
     }
 }
 

@@ -416,7 +416,7 @@ fn bodies(
     };
     for cl in &closed {
         ensure_finite(
-            &format!("the closed loop at {} rad/s", cl_speed(cl)),
+            &format!("the closed loop at {} rad/s", cl.speed_rad_s()),
             crate::closed_loop::finite_values(cl),
         )?;
     }
@@ -520,10 +520,6 @@ fn bodies(
         }
     }
     Ok(())
-}
-
-fn cl_speed(cl: &crate::closed_loop::ClosedLoop) -> f64 {
-    cl.speed_rad_s()
 }
 
 /// The whirl speeds of each speed's mode set, as text.

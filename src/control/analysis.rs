@@ -270,6 +270,26 @@ pub fn closed_loop_modes(
     Ok(modes_of(sys, &lm, omega)?)
 }
 
+/// Hyperperiod of the control rates of `spec` (the least common multiple of the periods, as
+/// [`monodromy`] takes it), s; `None` without controllers.
+pub fn hyperperiod(spec: &ControlSpec) -> Option<f64> {
+    let periods: Vec<f64> = spec
+        .attitude
+        .iter()
+        .map(|a| 1.0 / a.rate_hz)
+        .chain(spec.dampers.iter().map(|d| 1.0 / d.rate_hz))
+        .collect();
+    let t0 = periods.iter().copied().fold(f64::INFINITY, f64::min);
+    if !t0.is_finite() {
+        return None;
+    }
+    let n = periods
+        .iter()
+        .map(|p| (p / t0).round() as u64)
+        .fold(1u64, |l, k| l / gcd(l, k) * k);
+    Some(n as f64 * t0)
+}
+
 fn gcd(a: u64, b: u64) -> u64 {
     if b == 0 {
         a

@@ -12,7 +12,7 @@
 //! located by the Illinois variant of regula falsi on the decay rate of the mode nearest the
 //! interpolated whirl speed, to a relative speed tolerance of `1e-10`.
 
-use super::analysis::{closed_loop_modes, discrete_modes};
+use super::analysis::{closed_loop_modes, discrete_modes, hyperperiod};
 use super::{ControlError, ControlSpec};
 use crate::analysis::linear::{Direction, ModeKind};
 use crate::model::system::System;
@@ -83,31 +83,6 @@ struct AtSpeed {
     sampled: Vec<C64>,
 }
 
-/// Hyperperiod of the control rates of `spec`, s.
-fn hyperperiod(spec: &ControlSpec) -> Option<f64> {
-    let periods: Vec<f64> = spec
-        .attitude
-        .iter()
-        .map(|a| 1.0 / a.rate_hz)
-        .chain(spec.dampers.iter().map(|d| 1.0 / d.rate_hz))
-        .collect();
-    let t0 = periods.iter().copied().fold(f64::INFINITY, f64::min);
-    if !t0.is_finite() {
-        return None;
-    }
-    let gcd = |mut a: u64, mut b: u64| {
-        while b != 0 {
-            (a, b) = (b, a % b);
-        }
-        a
-    };
-    let n = periods
-        .iter()
-        .map(|p| (p / t0).round() as u64)
-        .fold(1u64, |l, k| l / gcd(l, k) * k);
-    Some(n as f64 * t0)
-}
-
 fn solve(sys: &System, spec: &ControlSpec, w: f64, sampled: bool) -> Result<AtSpeed, ControlError> {
     let cont = closed_loop_modes(sys, spec, w)?
         .modes
@@ -133,7 +108,7 @@ fn solve(sys: &System, spec: &ControlSpec, w: f64, sampled: bool) -> Result<AtSp
 }
 
 /// Distance of whirl speeds with frequencies compared modulo `alias` (none where infinite).
-fn aliased_distance(x: C64, y: C64, alias: f64) -> f64 {
+pub fn aliased_distance(x: C64, y: C64, alias: f64) -> f64 {
     let mut df = x.re - y.re;
     if alias.is_finite() {
         df -= alias * (df / alias).round();
@@ -297,17 +272,23 @@ fn mode_at(
     w: f64,
     guess: C64,
 ) -> Result<Option<C64>, ControlError> {
-    let at = solve(sys, spec, w, of == Loop::Sampled)?;
     Ok(match of {
-        Loop::Continuous => at
+        Loop::Continuous => solve(sys, spec, w, false)?
             .cont
-            .iter()
+            .into_iter()
             .filter(|m| m.0 == br.kind && m.1 == br.direction)
             .map(|m| m.2)
             .min_by(|x, y| (x - guess).norm().total_cmp(&(y - guess).norm())),
-        Loop::Sampled => at.sampled.iter().copied().min_by(|x, y| {
-            aliased_distance(*x, guess, alias).total_cmp(&aliased_distance(*y, guess, alias))
-        }),
+        Loop::Sampled => {
+            let nc = spec.dampers.len() + spec.attitude.is_some() as usize;
+            discrete_modes(sys, spec, w, 1.0, &vec![0; nc])?
+                .into_iter()
+                .map(|m| m.lambda)
+                .min_by(|x, y| {
+                    aliased_distance(*x, guess, alias)
+                        .total_cmp(&aliased_distance(*y, guess, alias))
+                })
+        }
     })
 }
 
