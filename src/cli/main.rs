@@ -6,6 +6,7 @@ use clap::{Parser, Subcommand};
 
 mod closed_loop;
 mod common;
+mod design;
 mod modes;
 mod report;
 mod reproduce;
@@ -28,6 +29,7 @@ freerotor simulate config/fixed_rotor.toml --model nonlinear --out out/fixed\n  
 freerotor reproduce fig2 --out out/fig2     Figure 2 as SVG + CSV\n  \
 freerotor simulate config/closed_loop_case2.toml --out out/cl2   active damper: whirl open vs closed loop\n  \
 freerotor report config/twin_case2_sweep.study.toml --out out/sweep   batch stability report\n  \
+freerotor design config/design_case2.design.toml --out out/design2   choose an active damper's c_nr\n  \
 freerotor ros config/closed_loop_case2.toml --check    the plant as a ROS 2 node (dry run)"
 )]
 struct Cli {
@@ -38,6 +40,7 @@ struct Cli {
 #[derive(Subcommand)]
 enum Cmd {
     Modes(modes::ModesArgs),
+    Design(design::DesignArgs),
     Ros(ros::RosArgs),
     Simulate(simulate::SimulateArgs),
     Report(report::ReportArgs),
@@ -54,6 +57,7 @@ fn main() {
     }
     let r = match Cli::parse().cmd {
         Cmd::Modes(a) => modes::run(a),
+        Cmd::Design(a) => design::run(a),
         Cmd::Ros(a) => ros::run(a),
         Cmd::Simulate(a) => simulate::run(a),
         Cmd::Report(a) => report::run(a),

@@ -5,6 +5,7 @@
 //! The keys and their units are documented in `docs/config.md`.
 
 pub mod control;
+pub mod design;
 pub mod ranges;
 pub mod study;
 pub mod sweep;

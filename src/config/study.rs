@@ -54,20 +54,26 @@ struct RawMargins {
     min_damping_ratio: Option<Spanned<f64>>,
     min_threshold_ratio: Option<Spanned<f64>>,
 }
-struct Ctx<'a> {
-    path: &'a str,
-    src: &'a str,
+pub(crate) struct Ctx<'a> {
+    pub(crate) path: &'a str,
+    pub(crate) src: &'a str,
 }
 
 impl Ctx<'_> {
-    fn line(&self, off: usize) -> usize {
+    pub(crate) fn line(&self, off: usize) -> usize {
         config::Ctx {
             path: self.path,
             src: self.src,
         }
         .line(off)
     }
-    fn bad<T>(&self, key: &str, v: &Spanned<T>, reason: &str, allowed: &str) -> StudyError {
+    pub(crate) fn bad<T>(
+        &self,
+        key: &str,
+        v: &Spanned<T>,
+        reason: &str,
+        allowed: &str,
+    ) -> StudyError {
         StudyError::Invalid {
             path: self.path.into(),
             line: self.line(v.span().start),
@@ -76,7 +82,7 @@ impl Ctx<'_> {
             allowed: allowed.into(),
         }
     }
-    fn finite(&self, key: &str, v: &Spanned<f64>) -> Result<f64, StudyError> {
+    pub(crate) fn finite(&self, key: &str, v: &Spanned<f64>) -> Result<f64, StudyError> {
         let x = *v.get_ref();
         if x.is_finite() {
             Ok(x)
@@ -84,7 +90,11 @@ impl Ctx<'_> {
             Err(self.bad(key, v, "not a finite number", "finite numbers"))
         }
     }
-    fn spacing(&self, key: &str, v: &Option<Spanned<String>>) -> Result<bool, StudyError> {
+    pub(crate) fn spacing(
+        &self,
+        key: &str,
+        v: &Option<Spanned<String>>,
+    ) -> Result<bool, StudyError> {
         match v {
             None => Ok(false),
             Some(s) => match s.get_ref().as_str() {
@@ -110,77 +120,11 @@ pub fn parse(path: &Path, src: &str) -> Result<Study, StudyError> {
         message: e.to_string().trim_end().to_string(),
     })?;
     let ctx = Ctx { path: &p, src };
-    let base_path = path
-        .parent()
-        .unwrap_or(Path::new("."))
-        .join(raw.base.get_ref());
-    let base_text = std::fs::read_to_string(&base_path).map_err(|e| {
-        ctx.bad(
-            "base",
-            &raw.base,
-            &format!("cannot read `{}`: {e}", base_path.display()),
-            "a configuration file, relative to the study file",
-        )
-    })?;
-    // the base is read once; it must itself be a valid system of bodies
-    let base_name = base_path.display().to_string();
-    let as_base = |e| StudyError::Point {
-        index: 0,
-        params: "base".into(),
-        source: Box::new(e),
-    };
-    let base_raw = config::parse_raw(&base_name, &base_text).map_err(as_base)?;
-    let cfg = config::validate_raw(&base_name, &base_text, base_raw.clone()).map_err(as_base)?;
-    if cfg.system.is_none() {
-        return Err(ctx.bad(
-            "base",
-            &raw.base,
-            "the base has no [[body]] system",
-            "a configuration with [[body]] tables",
-        ));
-    }
+    let base = read_base(&ctx, path, &raw.base)?;
+    let (base_name, base_text, base_raw) = (base.name.clone(), base.text.clone(), base.raw.clone());
     let s = &raw.speed;
-    let from = ctx.finite("speed.from_rad_s", &s.from_rad_s)?;
-    let to = ctx.finite("speed.to_rad_s", &s.to_rad_s)?;
-    if from < 0.0 {
-        return Err(ctx.bad("speed.from_rad_s", &s.from_rad_s, "negative speed", ">= 0"));
-    }
-    let max_speed = crate::config::ranges::Quantity::AngularRate.range().max;
-    if to > max_speed {
-        return Err(ctx.bad(
-            "speed.to_rad_s",
-            &s.to_rad_s,
-            "out of range",
-            &format!("<= {max_speed:e} rad/s"),
-        ));
-    }
-    if to <= from {
-        return Err(ctx.bad(
-            "speed.to_rad_s",
-            &s.to_rad_s,
-            "empty speed range",
-            "to_rad_s > from_rad_s",
-        ));
-    }
-    let n = *s.points.get_ref();
-    if !(2..=1_000_000).contains(&n) {
-        return Err(ctx.bad(
-            "speed.points",
-            &s.points,
-            "too few or too many speeds",
-            "2 ..= 1000000",
-        ));
-    }
-    let log = ctx.spacing("speed.spacing", &s.spacing)?;
-    if log && from <= 0.0 {
-        return Err(ctx.bad(
-            "speed.from_rad_s",
-            &s.from_rad_s,
-            "log spacing needs a positive start",
-            "> 0 with spacing = \"log\"",
-        ));
-    }
-    let speeds = grid(from, to, n as usize, log);
+    let speeds = speed_grid(&ctx, &s.from_rad_s, &s.to_rad_s, &s.points, &s.spacing)?;
+    let (from, to) = (speeds[0], speeds[speeds.len() - 1]);
     let operating = match (&s.operating_rad_s, &s.operating_rpm) {
         (Some(_), Some(r)) => {
             return Err(ctx.bad(
@@ -238,14 +182,6 @@ pub fn parse(path: &Path, src: &str) -> Result<Study, StudyError> {
             }
             o
         }
-    };
-    let doc = toml_edit::ImDocument::parse(base_text.as_str()).map_err(|e| StudyError::Parse {
-        path: base_name.clone(),
-        message: e.to_string().trim_end().to_string(),
-    })?;
-    let base_ctx = config::Ctx {
-        path: &base_name,
-        src: &base_text,
     };
     let mut sweeps = Vec::new();
     let mut places = Vec::new();
@@ -308,39 +244,13 @@ pub fn parse(path: &Path, src: &str) -> Result<Study, StudyError> {
                 ))
             }
         };
-        // the path must name at least one numeric field of the base
-        let spans = sweep::resolve(&doc, sw.path.get_ref());
-        if spans.is_empty() {
-            return Err(ctx.bad(
-                &format!("{key}.path"),
-                &sw.path,
-                &format!("`{}` names no numeric field of the base `{}`", sw.path.get_ref(), raw.base.get_ref()),
-                "a dotted path such as spring[*].stiffness_n_m, body[=body1].mass_kg, damper[2].damping_n_s_m",
-            ));
-        }
-        // and every value must fit the field (whole numbers for counts, delays and seeds)
-        for &v in &values {
-            sweep::set_at(&mut base_raw.clone(), &spans, v).map_err(|reason| {
-                let at = sw
-                    .values
-                    .as_ref()
-                    .map(|x| x.span())
-                    .unwrap_or(sw.path.span());
-                StudyError::Invalid {
-                    path: p.clone(),
-                    line: ctx.line(at.start),
-                    key: format!("{key}.values"),
-                    reason,
-                    allowed: format!("values that `{}` can take", sw.path.get_ref()),
-                }
-            })?;
-        }
-        places.push(SweepPlaces {
-            key: key.clone(),
-            study_line: ctx.line(sw.path.span().start),
-            base_lines: spans.iter().map(|r| base_ctx.line(r.start)).collect(),
-            spans,
-        });
+        places.push(base.place(
+            &ctx,
+            &key,
+            &sw.path,
+            &values,
+            sw.values.as_ref().map(|x| x.span()),
+        )?);
         sweeps.push(Sweep {
             path: sw.path.get_ref().clone(),
             values,
@@ -414,16 +324,172 @@ pub fn parse(path: &Path, src: &str) -> Result<Study, StudyError> {
     Ok(study)
 }
 
+/// The speed grid of keys `speed.from_rad_s`, `to_rad_s`, `points` and `spacing`.
+pub(crate) fn speed_grid(
+    ctx: &Ctx<'_>,
+    from_rad_s: &Spanned<f64>,
+    to_rad_s: &Spanned<f64>,
+    points: &Spanned<i64>,
+    spacing: &Option<Spanned<String>>,
+) -> Result<Vec<f64>, StudyError> {
+    let from = ctx.finite("speed.from_rad_s", from_rad_s)?;
+    let to = ctx.finite("speed.to_rad_s", to_rad_s)?;
+    if from < 0.0 {
+        return Err(ctx.bad("speed.from_rad_s", from_rad_s, "negative speed", ">= 0"));
+    }
+    let max_speed = crate::config::ranges::Quantity::AngularRate.range().max;
+    if to > max_speed {
+        return Err(ctx.bad(
+            "speed.to_rad_s",
+            to_rad_s,
+            "out of range",
+            &format!("<= {max_speed:e} rad/s"),
+        ));
+    }
+    if to <= from {
+        return Err(ctx.bad(
+            "speed.to_rad_s",
+            to_rad_s,
+            "empty speed range",
+            "to_rad_s > from_rad_s",
+        ));
+    }
+    let n = *points.get_ref();
+    if !(2..=1_000_000).contains(&n) {
+        return Err(ctx.bad(
+            "speed.points",
+            points,
+            "too few or too many speeds",
+            "2 ..= 1000000",
+        ));
+    }
+    let log = ctx.spacing("speed.spacing", spacing)?;
+    if log && from <= 0.0 {
+        return Err(ctx.bad(
+            "speed.from_rad_s",
+            from_rad_s,
+            "log spacing needs a positive start",
+            "> 0 with spacing = \"log\"",
+        ));
+    }
+    Ok(grid(from, to, n as usize, log))
+}
+
+/// The base configuration of a study or design file, read and parsed once.
+pub(crate) struct Base {
+    /// Its path as given to messages.
+    pub(crate) name: String,
+    /// Its text.
+    pub(crate) text: String,
+    /// Its raw mirror.
+    pub(crate) raw: RawConfig,
+    /// Its validated form.
+    pub(crate) config: config::Config,
+    /// The `base` key as written.
+    pub(crate) rel: String,
+}
+
+/// Reads the file that key `base` of `path` names (relative to it); it must be a valid
+/// configuration of a system of bodies.
+pub(crate) fn read_base(
+    ctx: &Ctx<'_>,
+    path: &Path,
+    base: &Spanned<String>,
+) -> Result<Base, StudyError> {
+    let base_path = path.parent().unwrap_or(Path::new(".")).join(base.get_ref());
+    let text = std::fs::read_to_string(&base_path).map_err(|e| {
+        ctx.bad(
+            "base",
+            base,
+            &format!("cannot read `{}`: {e}", base_path.display()),
+            "a configuration file, relative to this file",
+        )
+    })?;
+    let name = base_path.display().to_string();
+    let as_base = |e| StudyError::Point {
+        index: 0,
+        params: "base".into(),
+        source: Box::new(e),
+    };
+    let raw = config::parse_raw(&name, &text).map_err(as_base)?;
+    let cfg = config::validate_raw(&name, &text, raw.clone()).map_err(as_base)?;
+    if cfg.system.is_none() {
+        return Err(ctx.bad(
+            "base",
+            base,
+            "the base has no [[body]] system",
+            "a configuration with [[body]] tables",
+        ));
+    }
+    Ok(Base {
+        name,
+        text,
+        raw,
+        config: cfg,
+        rel: base.get_ref().clone(),
+    })
+}
+
+impl Base {
+    /// The places in the base of the numbers `path` names (entry `key` of the file of `ctx`),
+    /// each of `values` checked to fit them (whole numbers for counts, delays and seeds).
+    pub(crate) fn place(
+        &self,
+        ctx: &Ctx<'_>,
+        key: &str,
+        path: &Spanned<String>,
+        values: &[f64],
+        values_at: Option<std::ops::Range<usize>>,
+    ) -> Result<SweepPlaces, StudyError> {
+        let doc =
+            toml_edit::ImDocument::parse(self.text.as_str()).map_err(|e| StudyError::Parse {
+                path: self.name.clone(),
+                message: e.to_string().trim_end().to_string(),
+            })?;
+        let spans = sweep::resolve(&doc, path.get_ref());
+        if spans.is_empty() {
+            return Err(ctx.bad(
+                &format!("{key}.path"),
+                path,
+                &format!("`{}` names no numeric field of the base `{}`", path.get_ref(), self.rel),
+                "a dotted path such as spring[*].stiffness_n_m, body[=body1].mass_kg, damper[2].damping_n_s_m",
+            ));
+        }
+        for &v in values {
+            sweep::set_at(&mut self.raw.clone(), &spans, v).map_err(|reason| {
+                let at = values_at.clone().unwrap_or(path.span());
+                StudyError::Invalid {
+                    path: ctx.path.into(),
+                    line: ctx.line(at.start),
+                    key: format!("{key}.values"),
+                    reason,
+                    allowed: format!("values that `{}` can take", path.get_ref()),
+                }
+            })?;
+        }
+        let base_ctx = config::Ctx {
+            path: &self.name,
+            src: &self.text,
+        };
+        Ok(SweepPlaces {
+            key: key.into(),
+            study_line: ctx.line(path.span().start),
+            base_lines: spans.iter().map(|r| base_ctx.line(r.start)).collect(),
+            spans,
+        })
+    }
+}
+
 /// Where one sweep entry's numbers are written in the base file.
-struct SweepPlaces {
+pub(crate) struct SweepPlaces {
     /// `sweep[i]`.
-    key: String,
+    pub(crate) key: String,
     /// The entry's line in the study file.
-    study_line: usize,
+    pub(crate) study_line: usize,
     /// Byte ranges of the swept numbers in the base file.
-    spans: Vec<std::ops::Range<usize>>,
+    pub(crate) spans: Vec<std::ops::Range<usize>>,
     /// Their lines.
-    base_lines: Vec<usize>,
+    pub(crate) base_lines: Vec<usize>,
 }
 
 /// A study point whose swept values make the base configuration invalid: the study file and
@@ -437,8 +503,11 @@ pub struct SweptPointError {
     pub source: ConfigError,
 }
 
-/// The builder of grid points: the base's raw mirror, read once, with the swept numbers set in
-/// place and validated as the file is (with its `[control]` section).
+/// A builder of whole configurations from (path, value) pairs in the order of its places.
+pub(crate) type ConfigBuilder =
+    Arc<dyn Fn(&[(String, f64)]) -> Result<config::Config, Box<SweptPointError>> + Send + Sync>;
+
+/// The builder of grid points: [`config_builder`] and the system it gives.
 fn grid_builder(
     study: String,
     base_name: String,
@@ -446,6 +515,47 @@ fn grid_builder(
     base: RawConfig,
     places: Vec<SweepPlaces>,
 ) -> PointBuilder {
+    let n = places.len();
+    let lines: Vec<(String, usize)> = places
+        .iter()
+        .map(|p| (p.key.clone(), p.study_line))
+        .collect();
+    let build = config_builder(study.clone(), base_name.clone(), base_text, base, places);
+    Arc::new(move |params: &[(String, f64)]| {
+        let cfg = build(params)?;
+        let sys: System = cfg.system.ok_or_else(|| {
+            let entries = (0..n)
+                .map(|k| {
+                    format!(
+                        "{study}:{}: {} `{}` = {}",
+                        lines[k].1, lines[k].0, params[k].0, params[k].1
+                    )
+                })
+                .collect::<Vec<_>>()
+                .join("; ");
+            Box::new(SweptPointError {
+                entries,
+                source: ConfigError::Missing {
+                    path: base_name.clone(),
+                    key: "body".into(),
+                    hint: "a study point needs a system of [[body]] tables".into(),
+                },
+            })
+        })?;
+        Ok((sys, cfg.control))
+    })
+}
+
+/// The builder of configurations: the base's raw mirror, read once, with the numbers at
+/// `places` set and validated as the file is (with its `[control]` section); an error names the
+/// entries (of the study or design file `study`) whose fields it is on.
+pub(crate) fn config_builder(
+    study: String,
+    base_name: String,
+    base_text: String,
+    base: RawConfig,
+    places: Vec<SweepPlaces>,
+) -> ConfigBuilder {
     Arc::new(move |params: &[(String, f64)]| {
         let mut raw = base.clone();
         for ((path, v), pl) in params.iter().zip(&places) {
@@ -487,14 +597,6 @@ fn grid_builder(
                 .join("; ");
             Box::new(SweptPointError { entries, source: e })
         };
-        let cfg = config::validate_raw(&base_name, &base_text, raw).map_err(wrap)?;
-        let sys: System = cfg.system.ok_or_else(|| {
-            wrap(ConfigError::Missing {
-                path: base_name.clone(),
-                key: "body".into(),
-                hint: "a study point needs a system of [[body]] tables".into(),
-            })
-        })?;
-        Ok((sys, cfg.control))
+        config::validate_raw(&base_name, &base_text, raw).map_err(wrap)
     })
 }

@@ -648,6 +648,23 @@ pub fn effective_damping(d: &DamperSpec) -> EffectiveDamping {
 /// actuator) the lateral motion is still exact, since the linear model decouples it from the
 /// axial. Errors for a damper that is not isotropic.
 pub fn passive_equivalent(sys: &System, spec: &ControlSpec) -> Result<System, ControlError> {
+    passive_dampers(sys, spec, false)
+}
+
+/// `sys` with every damper of `spec` replaced by a passive *rotating* damper of the same
+/// coefficient `κ c_nr`, dissipating in the carrier's frame (A31–A33) at the damper's points: the
+/// passive alternative a designer compares an active non-rotating damper with (above the first
+/// critical speed rotating damping drives the forward whirl unstable). Errors as
+/// [`passive_equivalent`].
+pub fn passive_rotating(sys: &System, spec: &ControlSpec) -> Result<System, ControlError> {
+    passive_dampers(sys, spec, true)
+}
+
+fn passive_dampers(
+    sys: &System,
+    spec: &ControlSpec,
+    rotating: bool,
+) -> Result<System, ControlError> {
     use crate::model::element::{Anchor, Damper, DampingFrame};
     let mut out = sys.clone();
     for d in &spec.dampers {
@@ -666,9 +683,13 @@ pub fn passive_equivalent(sys: &System, spec: &ControlSpec) -> Result<System, Co
                 a: anchor(d.carrier),
                 b: anchor(d.other),
                 damping_n_s_m: e.lateral_n_s_m(),
-                frame: DampingFrame::Inertial,
+                frame: if rotating {
+                    DampingFrame::Body(d.carrier)
+                } else {
+                    DampingFrame::Inertial
+                },
             });
-            if d.cancel_rotating_n_s_m != 0.0 {
+            if d.cancel_rotating_n_s_m != 0.0 && !rotating {
                 out.dampers.push(Damper {
                     name: format!("{}_cancel{k}", d.name),
                     a: anchor(d.carrier),

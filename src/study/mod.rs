@@ -8,6 +8,8 @@
 //! (the output layer's folder of point files gives resume after interruption; [`MemoryStore`]
 //! keeps them in memory); [`Report::assemble`] joins them.
 
+pub mod design;
+
 use crate::analysis::campbell::{campbell_with, Campbell, CampbellOptions};
 use crate::analysis::linear::{modes, Direction, LinearError, ModeKind};
 use crate::control::ControlSpec;

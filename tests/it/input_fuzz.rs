@@ -114,18 +114,25 @@ fn mutate(text: &str, r: &mut impl Rng) -> (String, String) {
     (l.join("\n") + "\n", what)
 }
 
-/// The shipped file, made quick to run as a fuzz case (studies: three speeds; a chain base:
-/// eight segments).
+/// The shipped file, made quick to run as a fuzz case (studies: three speeds; designs: three
+/// speeds, three scan points, a 20 ms budget run; a chain base: eight segments).
 fn quick(name: &str, text: &str) -> String {
     let mut t = String::new();
     for line in text.lines() {
         let key = line.split('=').next().unwrap_or("").trim();
-        if name.ends_with(".study.toml") && key == "points" {
+        if (name.ends_with(".study.toml") || name.ends_with(".design.toml")) && key == "points" {
             t += "points = 3\n";
+        } else if name.ends_with(".design.toml") && key == "scan_points" {
+            t += "scan_points = 3\n";
+        } else if name.ends_with(".design.toml") && key == "duration_s" {
+            t += "duration_s = 0.02\n";
         } else {
             t += line;
             t += "\n";
         }
+    }
+    if name.ends_with(".design.toml") && !t.contains("[search]") {
+        t += "\n[search]\nscan_points = 3\n";
     }
     t
 }
@@ -141,7 +148,14 @@ fn run_case(
     let out = dir.join("out");
     let _ = std::fs::remove_dir_all(&out);
     let mut cmd = Command::new(freerotor_bin());
-    if study {
+    let name = file.file_name().unwrap().to_str().unwrap();
+    if name.ends_with(".design.toml") {
+        let fmt = ["text", "json", "csv"][(pick % 3) as usize];
+        cmd.arg("design")
+            .arg(file)
+            .args(["--format", fmt, "--out"])
+            .arg(&out);
+    } else if study {
         cmd.arg("report").arg(file).arg("--out").arg(&out);
     } else if pick % 2 == 0 {
         let fmt = ["text", "json", "csv"][(pick / 2 % 3) as usize];

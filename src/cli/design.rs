@@ -1,0 +1,369 @@
+//! `freerotor design`: chooses an active damper's parameters from a design file.
+
+use crate::common::{stop_on_ctrl_c, Format};
+use anyhow::{Context, Result};
+use clap::Args;
+use freerotor::output::files::{write_atomic, CsvText};
+use freerotor::output::plot::{write_svg, Panel, Series};
+use freerotor::study::design::{describe, design, Design, DesignError, Evaluation};
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+
+/// Chooses an active damper's parameters (its c_nr, and optionally its control rate and force
+/// budget) to maximize the least closed-loop decay rate over a speed range.
+///
+/// The design file (config/*.design.toml, keys in docs/config.md) names a base configuration
+/// with a [control] section, the parameters and their allowed values, the speed range, the loop
+/// analysed (sampled at the control rates, or continuous) and the constraints: a delay margin
+/// of at least d samples, and a force budget that an initial disturbance does not exceed in a
+/// nonlinear run (or sized: the least allowed budget it does not exceed).
+///
+/// The objective counts the modes the parameters move; modes no allowed design moves (the
+/// attitude controller's pointing modes, for a damper between two centres of mass) are
+/// reported apart, and with them whether any allowed design can be stable over the whole
+/// range. Intervals are scanned on a grid, then refined with Brent's method (one parameter)
+/// or Nelder-Mead (several), from the argmin crate; listed values are enumerated.
+///
+/// Writes into the output folder: designed.toml (the base with the designed values, ready for
+/// `freerotor simulate` or `modes`), design.json (the design, its constraints, the per-speed
+/// comparison and every evaluation), least_decay.csv (per speed: the design, the base, passive
+/// non-rotating and rotating dampers of the design's effective coefficient, no damper),
+/// evaluations.csv and least_decay.svg. Exit status 3 when no design meets the constraints.
+///
+/// Example: freerotor design config/design_case2.design.toml --out out/design2
+#[derive(Args)]
+pub struct DesignArgs {
+    /// Design file (config/*.design.toml)
+    design: PathBuf,
+    /// Output folder; default out/<design file name>
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Summary format on standard output
+    #[arg(long, value_enum, default_value_t = Format::Text)]
+    format: Format,
+}
+
+/// Exit status when no design meets the constraints.
+pub const EXIT_INFEASIBLE: i32 = 3;
+
+/// Runs `freerotor design`; returns the exit status.
+pub fn run(a: DesignArgs) -> Result<i32> {
+    let file = freerotor::config::design::load(&a.design)?;
+    let pb = &file.problem;
+    let out = a.out.clone().unwrap_or_else(|| {
+        let stem = a
+            .design
+            .file_name()
+            .and_then(|s| s.to_str())
+            .unwrap_or("design")
+            .trim_end_matches(".toml")
+            .trim_end_matches(".design")
+            .to_string();
+        Path::new("out").join(stem)
+    });
+    let stop = stop_on_ctrl_c();
+    let bar = std::io::stderr().is_terminal().then(|| {
+        let b = indicatif::ProgressBar::new_spinner();
+        b.set_style(
+            indicatif::ProgressStyle::with_template("{spinner} {msg}  {elapsed}")
+                .expect("a valid template"),
+        );
+        b
+    });
+    let shown = bar.clone();
+    let n_speeds = pb.speeds_rad_s.len();
+    let progress = move |n: usize| {
+        if let Some(b) = &shown {
+            b.set_message(format!("{n} designs evaluated ({n_speeds} speeds each)"));
+            b.tick();
+        }
+    };
+    let d = match design(pb, Some(stop), &progress) {
+        Ok(d) => d,
+        Err(DesignError::Interrupted(n)) => {
+            if let Some(b) = &bar {
+                b.finish_and_clear();
+            }
+            anyhow::bail!("interrupted after {n} evaluations; nothing written");
+        }
+        Err(e) => return Err(e.into()),
+    };
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
+    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    let header = format!(
+        "Designed by `freerotor design {}` from the base {}:\n{}\n{}",
+        a.design.display(),
+        file.base_path,
+        describe(&pb.parameters, &d.best.values)
+            + &d.best
+                .budget_n
+                .map(|b| format!(", budget {b} N"))
+                .unwrap_or_default(),
+        d.verdict
+    );
+    let designed = file.designed_text(&d.best, &header);
+    // it must load as the base does
+    freerotor::config::parse(&out.join("designed.toml").display().to_string(), &designed)
+        .context("the designed configuration does not load (a bug: please report it)")?;
+    write_atomic(&out.join("designed.toml"), designed.as_bytes())?;
+    let json = serde_json::json!({
+        "title": pb.title,
+        "base": file.base_path,
+        "loop": if pb.sampled { "sampled" } else { "continuous" },
+        "parameters": pb.parameters,
+        "constraints": {
+            "min_delay_margin_samples": pb.min_delay_margin_samples,
+            "budget": pb.budget,
+        },
+        "design": d,
+    });
+    write_atomic(
+        &out.join("design.json"),
+        serde_json::to_string_pretty(&json)?.as_bytes(),
+    )?;
+    write_atomic(&out.join("least_decay.csv"), decay_csv(&d)?.as_bytes())?;
+    write_atomic(
+        &out.join("evaluations.csv"),
+        evaluations_csv(&d, &pb.parameters)?.as_bytes(),
+    )?;
+    write_svg(&out.join("least_decay.svg"), &pb.title, &panels(&d), 1)?;
+    match a.format {
+        Format::Json => println!("{}", serde_json::to_string_pretty(&json)?),
+        Format::Csv => print!("{}", decay_csv(&d)?),
+        Format::Text => print!("{}", summary(&d, pb, &out)),
+    }
+    Ok(if d.best.feasible() {
+        0
+    } else {
+        EXIT_INFEASIBLE
+    })
+}
+
+/// A number with 6 decimals, or `none` where there is none (no moved mode at any speed).
+fn f6(x: f64) -> String {
+    if x.is_finite() {
+        format!("{x:.6}")
+    } else {
+        "none".into()
+    }
+}
+
+fn summary(d: &Design, pb: &freerotor::study::design::DesignProblem, out: &Path) -> String {
+    use std::fmt::Write;
+    let mut s = String::new();
+    let b = &d.best;
+    let range = format!(
+        "{}-{} rad/s ({} speeds)",
+        pb.speeds_rad_s[0],
+        pb.speeds_rad_s[pb.speeds_rad_s.len() - 1],
+        pb.speeds_rad_s.len()
+    );
+    let _ = writeln!(s, "{}", pb.title);
+    let _ = writeln!(
+        s,
+        "  {} loop over {range}; {} designs evaluated ({} on the scan grid)",
+        if pb.sampled { "sampled" } else { "continuous" },
+        d.evaluations.len(),
+        d.scan_evaluations
+    );
+    let _ = writeln!(s, "designed: {}", describe(&pb.parameters, &b.values));
+    let _ = writeln!(
+        s,
+        "  least decay rate of the modes the parameters move: {} 1/s at {} rad/s (whirl {} rad/s)",
+        f6(b.least_decay_1_s),
+        f6(b.worst_speed_rad_s),
+        f6(b.worst_frequency_rad_s)
+    );
+    let _ = writeln!(
+        s,
+        "  least decay rate of every mode: {} 1/s",
+        f6(b.least_decay_all_1_s)
+    );
+    if pb.min_delay_margin_samples > 0 {
+        let _ = writeln!(
+            s,
+            "  delay margin >= {} samples: {} (least decay rate with the extra delay {})",
+            pb.min_delay_margin_samples,
+            if b.delayed_least_decay_1_s.is_none_or(|x| x > 0.0) {
+                "holds"
+            } else {
+                "FAILS"
+            },
+            b.delayed_least_decay_1_s
+                .map(|x| format!("{} 1/s", f6(x)))
+                .unwrap_or_else(|| "not defined: no stable speed".into())
+        );
+    }
+    if let (Some(p), Some(bud)) = (b.peak_force_n, b.budget_n) {
+        let _ = writeln!(
+            s,
+            "  force budget: peak {} N of {bud} N in the nonlinear run from the disturbance{}{}",
+            f6(p),
+            if b.box_limited {
+                ", an actuator at its box limit"
+            } else {
+                ""
+            },
+            b.run_stopped
+                .as_ref()
+                .map(|r| format!(", run stopped {r}"))
+                .unwrap_or_default()
+        );
+    }
+    if !b.feasible() {
+        let _ = writeln!(
+            s,
+            "  NO design meets the constraints; the least violation is shown"
+        );
+    }
+    if d.floor.least_decay_1_s.is_finite() {
+        let _ = writeln!(
+            s,
+            "modes the parameters do not move (or move by less than {} 1/s): least decay rate {:.6} 1/s at {} rad/s (whirl {:.3} rad/s)",
+            pb.insensitive_1_s, d.floor.least_decay_1_s, d.floor.speed_rad_s, d.floor.frequency_rad_s
+        );
+    }
+    let _ = writeln!(s, "{}", d.verdict);
+    let _ = writeln!(
+        s,
+        "against the alternatives (the attitude controller kept):"
+    );
+    for (name, k) in &d.comparison.effective_n_s_m {
+        let _ = writeln!(
+            s,
+            "  damper {name}: effective non-rotating coefficient {} N s/m, the passive dampers' coefficient",
+            f6(*k)
+        );
+    }
+    let _ = writeln!(
+        s,
+        "  {:<22} {:>16} {:>16} {:>18}",
+        "loop", "least (moved)", "least (all)", "unstable speeds"
+    );
+    for (name, l) in &d.comparison.loops {
+        let _ = writeln!(
+            s,
+            "  {:<22} {:>16} {:>16} {:>12} of {}",
+            name,
+            f6(l.least_reached()),
+            f6(l.least_all()),
+            l.unstable_count(),
+            l.all_1_s.len()
+        );
+    }
+    let _ = writeln!(
+        s,
+        "wrote {}/designed.toml, design.json, least_decay.csv, evaluations.csv, least_decay.svg",
+        out.display()
+    );
+    s
+}
+
+fn decay_csv(d: &Design) -> Result<String> {
+    let mut c = CsvText::with_capacity(256 * d.speeds_rad_s.len());
+    let mut head = vec!["speed_rad_s".to_string(), "counted".to_string()];
+    for (n, _) in &d.comparison.loops {
+        head.push(format!("{n}_moved_1_s"));
+        head.push(format!("{n}_all_1_s"));
+    }
+    c.record(&head)?;
+    for (i, w) in d.speeds_rad_s.iter().enumerate() {
+        let mut row = vec![
+            format!("{w}"),
+            d.comparison.loops[0].1.counted[i].to_string(),
+        ];
+        for (_, l) in &d.comparison.loops {
+            row.push(num(l.reached_1_s[i]));
+            row.push(num(l.all_1_s[i]));
+        }
+        c.record(&row)?;
+    }
+    Ok(c.finish()?)
+}
+
+/// A number for CSV: empty where there is none (no mode moved at that speed).
+fn num(x: f64) -> String {
+    if x.is_finite() {
+        format!("{x}")
+    } else {
+        String::new()
+    }
+}
+
+fn evaluations_csv(d: &Design, params: &[freerotor::study::design::Parameter]) -> Result<String> {
+    let mut c = CsvText::with_capacity(256 * d.evaluations.len());
+    let mut head = vec!["index".to_string(), "stage".to_string()];
+    head.extend(params.iter().map(|p| p.path.clone()));
+    head.extend(
+        [
+            "budget_n",
+            "least_decay_moved_1_s",
+            "worst_speed_rad_s",
+            "least_decay_all_1_s",
+            "delayed_least_decay_1_s",
+            "peak_force_n",
+            "box_limited",
+            "feasible",
+            "violation",
+        ]
+        .map(String::from),
+    );
+    c.record(&head)?;
+    let opt = |x: Option<f64>| x.map(num).unwrap_or_default();
+    for (i, e) in d.evaluations.iter().enumerate() {
+        let e: &Evaluation = e;
+        let mut row = vec![
+            i.to_string(),
+            if i < d.scan_evaluations {
+                "scan"
+            } else {
+                "search"
+            }
+            .to_string(),
+        ];
+        row.extend(e.values.iter().map(|v| format!("{v}")));
+        row.extend([
+            opt(e.budget_n),
+            num(e.least_decay_1_s),
+            num(e.worst_speed_rad_s),
+            num(e.least_decay_all_1_s),
+            opt(e.delayed_least_decay_1_s),
+            opt(e.peak_force_n),
+            e.box_limited.to_string(),
+            e.feasible().to_string(),
+            format!("{}", e.violation),
+        ]);
+        c.record(&row)?;
+    }
+    Ok(c.finish()?)
+}
+
+fn panels(d: &Design) -> Vec<Panel> {
+    let mk = |title: &str, f: &dyn Fn(&freerotor::study::design::LoopDecay) -> Vec<f64>| Panel {
+        title: title.into(),
+        x_label: "spin speed [rad/s]".into(),
+        y_label: "least decay rate [1/s]".into(),
+        series: d
+            .comparison
+            .loops
+            .iter()
+            .enumerate()
+            .map(|(i, (n, l))| Series {
+                label: n.replace('_', " "),
+                x: d.speeds_rad_s.clone(),
+                y: f(l),
+                dashed: i > 1,
+            })
+            .collect(),
+    };
+    vec![
+        mk("(a) modes the design parameters move", &|l| {
+            l.reached_1_s.clone()
+        }),
+        mk("(b) every mode (below zero: unstable)", &|l| {
+            l.all_1_s.clone()
+        }),
+    ]
+}
