@@ -165,6 +165,40 @@ pub struct ClosedLoop {
     /// Stable multipliers of every damper's `c_nr` (null without dampers).
     c_nr_multiplier: Option<Ranges>,
     delay_margins: Vec<DelayMargin>,
+    /// With sensor biases, where the sampled loop is stable: its steady response (null
+    /// otherwise).
+    bias_response: Option<BiasSteady>,
+    /// Per damper with a command resolution: the limit cycle it leaves.
+    quantization: Vec<Quantization>,
+}
+
+/// The steady response to the sensor biases, per damper.
+#[derive(Serialize)]
+struct BiasSteady {
+    dampers: Vec<BiasDamper>,
+    carrier_tilt_rad: f64,
+}
+
+#[derive(Serialize)]
+struct BiasDamper {
+    damper: String,
+    /// Steady relative displacement at each point, carrier axes, m.
+    offset_m: Vec<[f64; 3]>,
+    /// Steady actuator forces, N, and their 2-norm (the share of the force budget the bias
+    /// takes).
+    actuator_forces_n: Vec<f64>,
+    force_norm_n: f64,
+    f_total_n: Option<f64>,
+}
+
+#[derive(Serialize)]
+struct Quantization {
+    damper: String,
+    quantum_n: f64,
+    /// Least stable multiplier of c_nr (sampled loop).
+    gain_floor: Option<f64>,
+    /// Actuator command amplitude of the limit cycle, N (null: none predicted).
+    limit_cycle_command_n: Option<f64>,
 }
 
 fn lambda(m: &Mode) -> C64 {
@@ -267,7 +301,47 @@ pub fn analyse(sys: &System, spec: &ControlSpec, open: &ModeSet) -> Result<Close
             }
         })
         .collect();
+    // a steady state exists only where the sampled loop is stable
+    let stable = sampled.first().is_none_or(|m| m.lambda.im > 0.0);
+    let bias_response = if spec.noise.bias.is_zero() || spec.dampers.is_empty() || !stable {
+        None
+    } else {
+        let b = freerotor::control::analysis::bias_response(sys, spec, omega, true)?;
+        Some(BiasSteady {
+            dampers: b
+                .dampers
+                .iter()
+                .zip(&b.actuator_forces_n)
+                .map(|((name, pts), (_, u, norm))| BiasDamper {
+                    damper: name.clone(),
+                    offset_m: pts.iter().map(|(r, _)| [r.x, r.y, r.z]).collect(),
+                    actuator_forces_n: u.clone(),
+                    force_norm_n: *norm,
+                    f_total_n: spec
+                        .dampers
+                        .iter()
+                        .find(|d| &d.name == name)
+                        .map(|d| d.f_total_n)
+                        .filter(|f| f.is_finite()),
+                })
+                .collect(),
+            carrier_tilt_rad: b.carrier_tilt_rad,
+        })
+    };
+    let mut quantization = Vec::new();
+    for d in spec.dampers.iter().filter(|d| d.quantum_n > 0.0) {
+        let lim =
+            freerotor::control::analysis::quantization_limit(sys, spec, omega, d.quantum_n, true)?;
+        quantization.push(Quantization {
+            damper: d.name.clone(),
+            quantum_n: d.quantum_n,
+            gain_floor: lim.map(|l| l.gain_floor),
+            limit_cycle_command_n: lim.and_then(|l| l.command_amplitude_n),
+        });
+    }
     Ok(ClosedLoop {
+        bias_response,
+        quantization,
         speed_rad_s: omega,
         controllers,
         effective_damping,
@@ -413,6 +487,47 @@ pub fn print_text(cl: &ClosedLoop) {
              other controllers unchanged): {}",
             dm.join(", ")
         );
+    }
+    if let Some(b) = &cl.bias_response {
+        for d in &b.dampers {
+            let off = d
+                .offset_m
+                .iter()
+                .map(|r| format!("{:.4e}", r[0].hypot(r[1])))
+                .collect::<Vec<_>>()
+                .join(", ");
+            println!(
+                "  sensor bias, steady state (sampled loop): damper {} offset {off} m, actuator forces {:.4e} N (2-norm){}",
+                d.damper,
+                d.force_norm_n,
+                d.f_total_n
+                    .map(|f| format!(" of the {f} N budget ({:.2} %)", 100.0 * d.force_norm_n / f))
+                    .unwrap_or_default()
+            );
+        }
+        println!(
+            "  sensor bias: steady tilt of the carrier's spin axis {:.4e} rad",
+            b.carrier_tilt_rad
+        );
+    }
+    for q in &cl.quantization {
+        match (q.gain_floor, q.limit_cycle_command_n) {
+            (_, Some(a)) => println!(
+                "  command resolution {} N of damper {}: limit cycle of command amplitude ~{:.4e} N (describing function; c_nr may fall to {:.4} of its value)",
+                q.quantum_n,
+                q.damper,
+                a,
+                q.gain_floor.unwrap_or(f64::NAN)
+            ),
+            (Some(0.0), None) => println!(
+                "  command resolution {} N of damper {}: the loop is stable without the damper, motion decays into the dead zone",
+                q.quantum_n, q.damper
+            ),
+            _ => println!(
+                "  command resolution {} N of damper {}: no limit cycle predicted",
+                q.quantum_n, q.damper
+            ),
+        }
     }
 }
 

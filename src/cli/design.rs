@@ -1,6 +1,6 @@
 //! `freerotor design`: chooses an active damper's parameters from a design file.
 
-use crate::common::{stop_on_ctrl_c, Format};
+use crate::common::{stop_on_ctrl_c, Format, RunLimits};
 use anyhow::{Context, Result};
 use clap::Args;
 use freerotor::output::files::{write_atomic, CsvText};
@@ -41,6 +41,9 @@ pub struct DesignArgs {
     /// Summary format on standard output
     #[arg(long, value_enum, default_value_t = Format::Text)]
     format: Format,
+    /// Limits of each nonlinear budget run
+    #[command(flatten)]
+    limits: RunLimits,
 }
 
 /// Exit status when no design meets the constraints.
@@ -48,7 +51,47 @@ pub const EXIT_INFEASIBLE: i32 = 3;
 
 /// Runs `freerotor design`; returns the exit status.
 pub fn run(a: DesignArgs) -> Result<i32> {
-    let file = freerotor::config::design::load(&a.design)?;
+    let mut file = freerotor::config::design::load(&a.design)
+        .with_context(|| format!("design file {}", a.design.display()))?;
+    let budget = a.limits.budget()?;
+    if let Some(b) = file.problem.budget.as_mut() {
+        b.max_steps = budget.max_steps;
+    }
+    // the budget run's cost, estimated before any work starts (the base design)
+    if let Some(b) = &file.problem.budget {
+        let base: Vec<(String, f64)> = file
+            .problem
+            .parameters
+            .iter()
+            .map(|p| (p.path.clone(), p.base_value))
+            .chain(b.disturbance.iter().cloned())
+            .collect();
+        let pt = (file.problem.build)(&base)
+            .map_err(|e| anyhow::anyhow!("{e}"))
+            .with_context(|| format!("design file {}", a.design.display()))?;
+        let rates: Vec<f64> = pt
+            .control
+            .attitude
+            .iter()
+            .map(|x| x.rate_hz)
+            .chain(pt.control.dampers.iter().map(|d| d.rate_hz))
+            .collect();
+        budget
+            .check_run(
+                b.duration_s,
+                pt.loop_options.open_loop_dt_s,
+                pt.initial_state.len(),
+                pt.system.fastest_rate_rad_s(&pt.initial_state),
+                &rates,
+            )
+            .with_context(|| {
+                format!(
+                    "design file {}: the force-budget run (budget.duration_s = {} s)",
+                    a.design.display(),
+                    b.duration_s
+                )
+            })?;
+    }
     let pb = &file.problem;
     let out = a.out.clone().unwrap_or_else(|| {
         let stem = a
@@ -86,7 +129,9 @@ pub fn run(a: DesignArgs) -> Result<i32> {
             }
             anyhow::bail!("interrupted after {n} evaluations; nothing written");
         }
-        Err(e) => return Err(e.into()),
+        Err(e) => {
+            return Err(anyhow::Error::new(e).context(format!("design file {}", a.design.display())))
+        }
     };
     if let Some(b) = &bar {
         b.finish_and_clear();

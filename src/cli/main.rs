@@ -27,7 +27,7 @@ freerotor reproduce table1                 Table 1 of the paper, side by side\n 
 freerotor modes config/fixed_rotor.toml --speed 0 --speed 1000\n  \
 freerotor simulate config/fixed_rotor.toml --model nonlinear --out out/fixed\n  \
 freerotor reproduce fig2 --out out/fig2     Figure 2 as SVG + CSV\n  \
-freerotor simulate config/closed_loop_case2.toml --out out/cl2   active damper: whirl open vs closed loop\n  \
+freerotor simulate config/closed_loop_case2.toml --compare-open-loop --out out/cl2   active damper: whirl open vs closed loop\n  \
 freerotor report config/twin_case2_sweep.study.toml --out out/sweep   batch stability report\n  \
 freerotor design config/design_case2.design.toml --out out/design2   choose an active damper's c_nr\n  \
 freerotor ros config/closed_loop_case2.toml --check    the plant as a ROS 2 node (dry run)"

@@ -101,7 +101,16 @@ fn summary(
                 "pass": r.pass,
                 "points": r.points.len(),
                 "run": computed,
-                "margins": r.points.iter().map(|p| serde_json::json!({"label": p.label, "margins": p.margins})).collect::<Vec<_>>(),
+                "margins": r.points.iter().map(|p| serde_json::json!({
+                    "label": p.label,
+                    "margins": p.margins,
+                    "closed_loop_over_range": p.closed_loop.as_ref().map(|c| serde_json::json!({
+                        "least_decay_continuous": c.least_continuous,
+                        "least_decay_sampled": c.least_sampled,
+                        "thresholds": c.thresholds,
+                        "effective_damping": c.effective_damping,
+                    })),
+                })).collect::<Vec<_>>(),
             });
             println!("{}", serde_json::to_string_pretty(&v)?);
         }
@@ -176,6 +185,51 @@ fn summary(
                         c.min_decay_rate_1_s,
                         c.weakest_mode,
                         c.sampled_min_decay_rate_1_s
+                    );
+                    if let Some((f, share)) = c.bias_force_n {
+                        println!(
+                            "{:<34} sensor bias: steady actuator forces {f:.4e} N{}",
+                            "",
+                            share
+                                .map(|s| format!(" ({:.2} % of the budget)", 100.0 * s))
+                                .unwrap_or_default()
+                        );
+                    }
+                    if let Some(a) = c.quantization_command_n {
+                        println!(
+                            "{:<34} command resolution: limit cycle of command amplitude ~{a:.4e} N",
+                            ""
+                        );
+                    }
+                }
+                if let Some(c) = &p.closed_loop {
+                    let at = |v: Option<(f64, f64)>| {
+                        v.filter(|x| x.0.is_finite())
+                            .map(|(d, w)| format!("{d:+.5e} at {w} rad/s"))
+                            .unwrap_or_else(|| "none".into())
+                    };
+                    let turns: Vec<String> = c
+                        .thresholds
+                        .iter()
+                        .filter(|t| t.sampled && t.becomes_unstable)
+                        .map(|t| format!("{:.6}", t.speed_rad_s))
+                        .collect();
+                    let eff: Vec<String> = c
+                        .effective_damping
+                        .iter()
+                        .map(|(n, lat, _)| format!("{n} synthesizes {lat:.6} N s/m"))
+                        .collect();
+                    println!(
+                        "{:<34} closed loop over the range: least decay {} (sampled {}); the sampled loop turns unstable at {}; {}",
+                        "",
+                        at(Some(c.least_continuous)),
+                        at(c.least_sampled),
+                        if turns.is_empty() {
+                            "no speed".to_string()
+                        } else {
+                            turns.join(", ") + " rad/s"
+                        },
+                        eff.join(", ")
                     );
                 }
             }
@@ -271,7 +325,10 @@ fn report(
             );
             return Ok(crate::common::EXIT_INTERRUPTED);
         }
-        other => other?,
+        other => other.with_context(|| match study_path {
+            Some(p) => format!("study {}", p.display()),
+            None => "the built-in study".to_string(),
+        })?,
     };
     if shard.1 > 1 {
         eprintln!(

@@ -197,6 +197,8 @@ pub fn run(a: RosArgs) -> Result<i32> {
         .unwrap_or_else(|| vec![0.0; sys.state_len()]);
     let opts = LoopOptions {
         duration_s: p.duration_s,
+        // a plant serves for as long as it is asked to: no evaluation budget
+        max_rhs_evaluations: u64::MAX,
         ..cfg.loop_options(form)
     };
     node(&sys, &y0, &mut channels, &external, &p, &opts, &options)?;

@@ -59,6 +59,11 @@ pub struct SimulateArgs {
     /// --set body1.phi_y=0.1 --set body2.theta_dot=1000
     #[arg(long = "set", value_name = "BODY.COORD=VALUE")]
     sets: Vec<String>,
+    /// A file with [control]: also run the plant open loop (controllers off) from the same
+    /// state, for the figure's dashed curves and the summary's open-loop amplitude (costs about
+    /// as much again as the closed loop)
+    #[arg(long)]
+    compare_open_loop: bool,
     /// Output folder (created); default out/<config name>
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
@@ -136,8 +141,17 @@ fn run_inner(
         }
         a.model.check_system(&sys)?;
         if let Some(spec) = cfg.control.clone().filter(|s| s.enabled) {
-            closed(&cfg, &sys, &spec, a.model, &a.sets, &out, a.format, budget)
-                .with_context(|| format!("{}: the closed-loop run", a.config.display()))?;
+            closed(
+                &cfg,
+                &sys,
+                &spec,
+                a.model,
+                &a.sets,
+                &out,
+                (a.format, a.compare_open_loop),
+                budget,
+            )
+            .with_context(|| format!("{}: the closed-loop run", a.config.display()))?;
             return Ok(0);
         }
         bodies(&cfg, &sys, a.model, &a.sets, &out, a.format, budget)
@@ -545,8 +559,8 @@ fn bodies(
     Ok(())
 }
 
-/// A configuration with `[control]`: the closed loop (nonlinear or semi-linearized plant)
-/// beside the same run open loop.
+/// A configuration with `[control]`: the closed loop (nonlinear or semi-linearized plant),
+/// with `compare` beside the same run open loop.
 #[allow(clippy::too_many_arguments)]
 fn closed(
     cfg: &Config,
@@ -555,7 +569,7 @@ fn closed(
     model: ModelArg,
     sets: &[String],
     out: &Path,
-    format: Format,
+    (format, compare): (Format, bool),
     budget: &Budget,
 ) -> Result<()> {
     let form = model.plant_formulation("a closed loop")?;
@@ -574,14 +588,18 @@ fn closed(
     budget.check_run(
         cfg.sim.duration_s,
         cfg.sim.sample_dt_s,
-        // the closed and the open loop, and the commands
-        2 * y0.len() + 3 * rates.len(),
+        // the closed (and the open) loop, and the commands
+        (1 + compare as usize) * y0.len() + 3 * rates.len(),
         sys.fastest_rate_rad_s(&y0),
         &rates,
     )?;
     let opts = cfg.loop_options(form);
     let closed = freerotor::control::run_closed_loop(sys, &y0, spec, &opts)?;
-    let open = run_channels(sys, &y0, &mut [], &opts)?;
+    let open = if compare {
+        Some(run_channels(sys, &y0, &mut [], &opts)?)
+    } else {
+        None
+    };
     let other = spec
         .dampers
         .first()
@@ -593,7 +611,7 @@ fn closed(
         "closed_loop",
         sys,
         &closed,
-        Some(&open),
+        open.as_ref(),
         (spec.carrier.index(), other.index()),
     )?;
     let amp = |r: &ClosedLoopResult| {
@@ -603,11 +621,14 @@ fn closed(
             a.last().copied().unwrap_or(0.0),
         )
     };
-    let ((o0, o1), (c0, c1)) = (amp(&open), amp(&closed));
+    let (open_amp, (c0, c1)) = (open.as_ref().map(amp), amp(&closed));
     ensure_finite(
         &format!("{model} closed-loop run"),
         [
-            ("relative_whirl_open_loop_m", o0.max(o1)),
+            (
+                "relative_whirl_open_loop_m",
+                open_amp.map_or(0.0, |(o0, o1)| o0.max(o1)),
+            ),
             ("relative_whirl_closed_loop_m", c0.max(c1)),
         ],
     )?;
@@ -628,7 +649,7 @@ fn closed(
     let (median, p99) = (percentile(&solve, 0.5), percentile(&solve, 0.99));
     let v = json!({
         "model": model,
-        "relative_whirl_open_loop_m": [o0, o1],
+        "relative_whirl_open_loop_m": open_amp.map(|(o0, o1)| [o0, o1]),
         "relative_whirl_closed_loop_m": [c0, c1],
         "qp_steps": solve.len(),
         "qp_shortcut_steps": shortcut_steps,
@@ -646,7 +667,9 @@ fn closed(
         Format::Csv => print_key_value_csv(&v)?,
         Format::Text => {
             println!("closed loop ({model} plant), {} s:", cfg.sim.duration_s);
-            println!("  relative whirl amplitude, open loop:   {o0:.3e} m -> {o1:.3e} m");
+            if let Some((o0, o1)) = open_amp {
+                println!("  relative whirl amplitude, open loop:   {o0:.3e} m -> {o1:.3e} m");
+            }
             println!("  relative whirl amplitude, closed loop: {c0:.3e} m -> {c1:.3e} m");
             println!(
                 "  QP: {} steps ({} by Clarabel, {} by the exact shortcut), step time median \

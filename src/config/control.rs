@@ -47,6 +47,14 @@ pub struct RawSensor {
     pub noise_displacement_m: Option<Spanned<f64>>,
     /// m/s.
     pub noise_velocity_m_s: Option<Spanned<f64>>,
+    /// `bias_attitude_rad`.
+    pub bias_attitude_rad: Option<Spanned<Triple>>,
+    /// `bias_rate_rad_s`.
+    pub bias_rate_rad_s: Option<Spanned<Triple>>,
+    /// `bias_displacement_m`.
+    pub bias_displacement_m: Option<Spanned<Triple>>,
+    /// `bias_velocity_m_s`.
+    pub bias_velocity_m_s: Option<Spanned<Triple>>,
 }
 
 /// `[control.attitude]`.
@@ -99,6 +107,8 @@ pub struct RawDamper {
     pub qp_shortcut: Option<Spanned<bool>>,
     /// Hz: first-order lag of every actuator.
     pub bandwidth_hz: Option<Spanned<f64>>,
+    /// `quantum_n`.
+    pub quantum_n: Option<Spanned<f64>>,
     /// `[[control.damper.actuator]]`.
     #[serde(default)]
     pub actuator: Vec<Spanned<RawActuator>>,
@@ -123,9 +133,9 @@ pub struct RawActuator {
 }
 
 leaves!(RawControl: sensor, attitude, damper);
-leaves!(RawSensor: seed, noise_attitude_rad, noise_rate_rad_s, noise_displacement_m, noise_velocity_m_s);
+leaves!(RawSensor: seed, noise_attitude_rad, noise_rate_rad_s, noise_displacement_m, noise_velocity_m_s, bias_attitude_rad, bias_rate_rad_s, bias_displacement_m, bias_velocity_m_s);
 leaves!(RawAttitude: rate_hz, delay_samples, direction, kp_n_m, kd_n_m_s, max_torque_n_m);
-leaves!(RawDamper: rate_hz, delay_samples, c_nr_n_s_m, cancel_rotating_n_s_m, rho, sigma, weights, f_total_n, qp_max_iter, bandwidth_hz, actuator);
+leaves!(RawDamper: rate_hz, delay_samples, c_nr_n_s_m, cancel_rotating_n_s_m, rho, sigma, weights, f_total_n, qp_max_iter, bandwidth_hz, quantum_n, actuator);
 leaves!(RawActuator: point_m, direction, min_n, max_n, slew_n_s);
 
 fn arr_str(a: &[f64; 3]) -> String {
@@ -209,6 +219,29 @@ pub fn validate(ctx: &Ctx, raw: RawControl, sys: &System) -> Result<ControlSpec,
         noise.rate_rad_s = nn("noise_rate_rad_s", &s.noise_rate_rad_s)?;
         noise.displacement_m = nn("noise_displacement_m", &s.noise_displacement_m)?;
         noise.velocity_m_s = nn("noise_velocity_m_s", &s.noise_velocity_m_s)?;
+        let bias =
+            |k: &str, v: &Option<Spanned<Triple>>, max: f64| -> Result<Vector3<f64>, ConfigError> {
+                let Some(t) = v else {
+                    return Ok(Vector3::zeros());
+                };
+                let key = format!("control.sensor.{k}");
+                for c in &t.get_ref().0 {
+                    let x = not_nan(ctx, &key, c)?;
+                    if x.abs() > max {
+                        return Err(ctx.invalid(
+                            &key,
+                            c,
+                            "out of range",
+                            &format!("three finite numbers, each within ±{max:e}"),
+                        ));
+                    }
+                }
+                Ok(Vector3::from(t.get_ref().values()))
+            };
+        noise.bias.attitude_rad = bias("bias_attitude_rad", &s.bias_attitude_rad, 0.1)?;
+        noise.bias.rate_rad_s = bias("bias_rate_rad_s", &s.bias_rate_rad_s, 1.0e2)?;
+        noise.bias.displacement_m = bias("bias_displacement_m", &s.bias_displacement_m, 1.0)?;
+        noise.bias.velocity_m_s = bias("bias_velocity_m_s", &s.bias_velocity_m_s, 1.0e2)?;
     }
     let attitude = match &raw.attitude {
         None => None,
@@ -290,6 +323,21 @@ pub fn validate(ctx: &Ctx, raw: RawControl, sys: &System) -> Result<ControlSpec,
                         v,
                         "the actuator bandwidth must be positive",
                         "> 0 up to 1e9 Hz, or inf for ideal actuators",
+                    ));
+                }
+                x
+            }
+        };
+        let quantum_n = match &d.quantum_n {
+            None => 0.0,
+            Some(v) => {
+                let x = not_nan(ctx, &k("quantum_n"), v)?;
+                if !(0.0..=1.0e6).contains(&x) {
+                    return Err(ctx.invalid(
+                        &k("quantum_n"),
+                        v,
+                        "the command resolution must be zero or positive",
+                        "0 (none) ..= 1e6 N",
                     ));
                 }
                 x
@@ -452,6 +500,7 @@ pub fn validate(ctx: &Ctx, raw: RawControl, sys: &System) -> Result<ControlSpec,
                 .unwrap_or(true),
             qp_shortcut: qp_shortcut.is_some(),
             bandwidth_hz,
+            quantum_n,
         };
         if let Some(v) = qp_shortcut.filter(|_| spec.shortcut_maps().is_none()) {
             return Err(ctx.invalid(

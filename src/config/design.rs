@@ -278,6 +278,7 @@ pub fn parse(path: &Path, src: &str) -> Result<DesignFile, StudyError> {
             disturbance,
             duration_s: duration,
             size_within_n: size,
+            max_steps: crate::numerics::budget::Budget::default().max_steps,
         });
     }
     let scan_points = match raw.search.as_ref().and_then(|s| s.scan_points.as_ref()) {
@@ -314,6 +315,19 @@ pub fn parse(path: &Path, src: &str) -> Result<DesignFile, StudyError> {
     );
     let build: crate::study::design::DesignBuilder = Arc::new(move |params: &[(String, f64)]| {
         let cfg = cfgs(params)?;
+        if let (Some(sys), Some(y)) = (&cfg.system, &cfg.initial_state) {
+            for (i, b) in sys.bodies.iter().enumerate() {
+                if y[6 * i + 4].abs() >= cfg.phi_y_limit_rad {
+                    return Err(format!(
+                        "initial phi_y of body `{}` ({} rad) is at or beyond the singularity guard ({:.1} deg): the nonlinear run of the force budget cannot start",
+                        b.name,
+                        y[6 * i + 4],
+                        cfg.phi_y_limit_rad.to_degrees()
+                    )
+                    .into());
+                }
+            }
+        }
         let point = || -> Option<DesignPoint> {
             Some(DesignPoint {
                 loop_options: cfg.loop_options(Formulation::Nonlinear),

@@ -1473,6 +1473,8 @@ impl Config {
             },
             form,
             phi_y_limit_rad: self.phi_y_limit_rad,
+            // DOP853 takes 12 evaluations a step
+            max_rhs_evaluations: u64::from(self.sim.max_steps).saturating_mul(12),
         }
     }
 }

@@ -37,7 +37,7 @@ use super::ControlError;
 use super::ControlSpec;
 use crate::analysis::linear::{modes_of, whirl_speed, LinearModel, ModeSet};
 use crate::model::system::System;
-use nalgebra::{DMatrix, Matrix3, Vector3};
+use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 use num_complex::Complex64 as C64;
 
 /// One controller as a linear map.
@@ -701,4 +701,252 @@ fn passive_dampers(
         }
     }
     Ok(out)
+}
+
+/// The steady response of the continuous closed loop to the sensor's constant biases
+/// ([`super::sensor::SensorBias`], carrier axes) at steady spin `omega`.
+///
+/// A bias is an input, not a change of the loop: it moves no eigenvalue. Fixed in the carrier,
+/// it offsets each controller's output by a constant in carrier axes (damper:
+/// `Δg = L₁ Δf`, `Δf = −c_nr (b_v + Ω_m × b_d) + c_x b_v` at every point, `Ω_m = Ω e_z + b_ω`;
+/// attitude: `Δτ = −k_p s (e_z × b_att) − k_d (b_ω − b_ω,z e_z)`, first order), whose inertial
+/// image turns with the carrier: a forward synchronous forcing, like an unbalance. The steady
+/// state solves `(−Ω² M + iΩ (C + G) + K + K_c) q̂ = Q̂` with the closed-loop matrices; in the
+/// carrier it is constant. The axial and spin-axis parts of a bias (a constant force along
+/// `e_z` between two free bodies, a torque about the spin axis) have no steady state and are
+/// left out.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BiasResponse {
+    /// Spin speed, rad/s.
+    pub omega_rad_s: f64,
+    /// Steady generalized coordinates, complex amplitudes of the inertial synchronous whirl
+    /// (`q(t) = Re(q̂ e^{iΩt})`).
+    pub q_hat: Vec<C64>,
+    /// Per damper: name, and per point the steady relative displacement and the steady force
+    /// on the other body, carrier axes (constant).
+    pub dampers: Vec<(String, Vec<SteadyPoint>)>,
+    /// Per damper: the steady actuator forces (least-norm split of the steady force over the
+    /// actuators, the QP's where no limit binds and `W = I`), N, and their 2-norm.
+    pub actuator_forces_n: Vec<(String, Vec<f64>, f64)>,
+    /// Steady tilt of the carrier's spin axis, rad (the pointing error the bias leaves).
+    pub carrier_tilt_rad: f64,
+}
+
+/// At one damper point: the steady relative displacement and the steady force on the other
+/// body, carrier axes.
+pub type SteadyPoint = (Vector3<f64>, Vector3<f64>);
+
+/// The complex amplitude `ŵ` of `R3(Ωt) v` per 3-vector block (`z` dropped: not synchronous).
+fn turning(v: &DVector<f64>) -> DVector<C64> {
+    let mut w = DVector::from_element(v.len(), C64::new(0.0, 0.0));
+    for k in 0..v.len() / 3 {
+        let c = C64::new(v[3 * k], v[3 * k + 1]);
+        w[3 * k] = c;
+        w[3 * k + 1] = C64::new(0.0, -1.0) * c;
+    }
+    w
+}
+
+/// The steady response to the sensor biases of `spec` (see [`BiasResponse`]); `sampled`: of
+/// the sampled loop.
+///
+/// In the steady state every damper signal is constant in the carrier: measurements, targets
+/// and commands. A held constant is exact, a delayed or lagged one unchanged, so the sampled
+/// damper acts on it exactly as `L = (I − L₂)⁻¹ L₁` of discrete time (the hold compensation's
+/// turn included): the sampled steady state is exact for the dampers. The attitude torque is
+/// held in inertial axes, where the steady signal turns: it is taken in continuous time.
+pub fn bias_response(
+    sys: &System,
+    spec: &ControlSpec,
+    omega: f64,
+    sampled: bool,
+) -> Result<BiasResponse, ControlError> {
+    let b = spec.noise.bias;
+    let nd = sys.n_dof();
+    let mut ctrls = linear_controllers(sys, spec, omega, 1.0)?;
+    if sampled {
+        for c in ctrls.iter_mut().filter(|c| c.name != "attitude") {
+            let n = c.l2_disc.nrows();
+            let inv = (DMatrix::identity(n, n) - &c.l2_disc)
+                .try_inverse()
+                .ok_or_else(|| {
+                    ControlError::NotLinearizable(format!(
+                        "damper `{}`: I − L₂ is singular: no steady command",
+                        c.name
+                    ))
+                })?;
+            c.l1_cont = inv * &c.l1_disc;
+        }
+    }
+    let mut lm = LinearModel::new(sys, omega)?;
+    for c in &ctrls {
+        let k = &c.bq * &c.l1_cont * &c.f;
+        lm.kc -= k.view((0, 0), (nd, nd));
+        lm.c -= k.view((0, nd), (nd, nd));
+    }
+    let ez = Vector3::z();
+    let mut q = DVector::from_element(nd, C64::new(0.0, 0.0));
+    // each controller's steady output offset, carrier axes = inertial at spin angle 0
+    let mut offsets: Vec<DVector<f64>> = Vec::new();
+    for c in &ctrls {
+        let dg = if c.name == "attitude" {
+            let a = spec.attitude.as_ref().expect("an attitude controller");
+            let s = if omega < 0.0 { -1.0 } else { 1.0 };
+            let tau = -ez.cross(&b.attitude_rad) * (a.kp_n_m * s)
+                - (b.rate_rad_s - ez * b.rate_rad_s.z) * a.kd_n_m_s;
+            DVector::from_column_slice(tau.as_slice())
+        } else {
+            let d = spec
+                .dampers
+                .iter()
+                .find(|d| d.name == c.name)
+                .expect("a damper of the spec");
+            let w = ez * omega + b.rate_rad_s;
+            let df = -(b.velocity_m_s + w.cross(&b.displacement_m)) * d.c_nr_n_s_m
+                + b.velocity_m_s * d.cancel_rotating_n_s_m;
+            let np = c.l1_cont.nrows() / 3;
+            let mut f = DVector::zeros(3 * np);
+            for k in 0..np {
+                f.rows_mut(3 * k, 3).copy_from(&df);
+            }
+            &c.l1_cont * f
+        };
+        let w = turning(&dg);
+        q += c.bq.map(|x| C64::new(x, 0.0)) * &w;
+        offsets.push(dg);
+    }
+    let i = C64::new(0.0, 1.0);
+    let cm = |m: &DMatrix<f64>| m.map(|x| C64::new(x, 0.0));
+    let dyn_stiff = cm(&(&lm.k + &lm.kc)) - cm(&lm.m) * C64::new(omega * omega, 0.0)
+        + cm(&(&lm.c + &lm.g)) * (i * omega);
+    let q_hat = dyn_stiff.lu().solve(&q).ok_or_else(|| {
+        ControlError::NotLinearizable(format!(
+            "the closed loop resonates at the spin speed {omega} rad/s: no steady bias response"
+        ))
+    })?;
+    let mut x_hat = DVector::from_element(2 * nd, C64::new(0.0, 0.0));
+    x_hat.rows_mut(0, nd).copy_from(&q_hat);
+    x_hat.rows_mut(nd, nd).copy_from(&(&q_hat * (i * omega)));
+    // a forward synchronous vector v̂ (v̂_y = −i v̂_x) is the constant (Re v̂_x, Im v̂_x) in the
+    // carrier
+    let carrier = |vx: C64| Vector3::new(vx.re, vx.im, 0.0);
+    let mut dampers = Vec::new();
+    let mut actuator_forces_n = Vec::new();
+    for (c, dg) in ctrls.iter().zip(&offsets) {
+        if c.name == "attitude" {
+            continue;
+        }
+        let d = spec
+            .dampers
+            .iter()
+            .find(|d| d.name == c.name)
+            .expect("a damper of the spec");
+        let g_hat = c.l1_cont.map(|x| C64::new(x, 0.0)) * (c.f.map(|x| C64::new(x, 0.0)) * &x_hat)
+            + turning(dg);
+        let np = c.l1_cont.nrows() / 3;
+        let mut pts = Vec::new();
+        let mut g_carrier = DVector::zeros(3 * np);
+        for k in 0..np {
+            // relative displacement: the damper's B_q is the relative point Jacobian's transpose
+            let dj = c.bq.columns(3 * k, 3).transpose();
+            let r_hat = dj.map(|x| C64::new(x, 0.0)) * &q_hat;
+            let g = carrier(g_hat[3 * k]);
+            g_carrier.rows_mut(3 * k, 3).copy_from(&g);
+            pts.push((carrier(r_hat[0]), g));
+        }
+        let bm = d.b_matrix();
+        let u = bm
+            .clone()
+            .pseudo_inverse(1e-12)
+            .map_err(|e| ControlError::NotLinearizable(e.to_string()))?
+            * &g_carrier;
+        let norm = u.norm();
+        actuator_forces_n.push((d.name.clone(), u.iter().copied().collect(), norm));
+        dampers.push((d.name.clone(), pts));
+    }
+    let ci = spec.carrier.index();
+    let carrier_tilt_rad = q_hat[6 * ci + 3].norm().hypot(q_hat[6 * ci + 4].norm()) / 2f64.sqrt();
+    Ok(BiasResponse {
+        omega_rad_s: omega,
+        q_hat: q_hat.iter().copied().collect(),
+        dampers,
+        actuator_forces_n,
+        carrier_tilt_rad,
+    })
+}
+
+/// Describing function of a mid-tread quantizer of step `q` for a sinusoid of amplitude `a`:
+/// the gain of its fundamental, `N(a) = (4q/(πa)) Σᵢ √(1 − ((2i−1) q/(2a))²)` over the levels
+/// `(2i−1) q/2 < a`; 0 below `q/2`, at most 1.27 (near `a = 0.71 q`), 1 for `a ≫ q`.
+pub fn quantizer_gain(a: f64, q: f64) -> f64 {
+    if a <= 0.5 * q || q <= 0.0 {
+        return if q <= 0.0 { 1.0 } else { 0.0 };
+    }
+    let n = (a / q + 0.5).floor() as usize;
+    let mut sum = 0.0;
+    for i in 1..=n {
+        let r = (2 * i - 1) as f64 * q / (2.0 * a);
+        if r < 1.0 {
+            sum += (1.0 - r * r).sqrt();
+        }
+    }
+    4.0 * q / (std::f64::consts::PI * a) * sum
+}
+
+/// What a command resolution does to a damper where the plant without it is unstable
+/// (describing-function estimate).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct QuantizationLimit {
+    /// Least multiplier of `c_nr` that keeps the loop stable (the gain floor).
+    pub gain_floor: f64,
+    /// Actuator command amplitude of the limit cycle, N (the amplitude on the rising branch of
+    /// [`quantizer_gain`] where it equals the gain floor; `None` when the loop is stable without
+    /// the damper, so that the motion decays into the dead zone).
+    pub command_amplitude_n: Option<f64>,
+}
+
+/// The limit cycle a resolution of `quantum_n` on every damper's commands leaves at `omega`:
+/// below a command amplitude of about half a step the quantizer outputs nothing, the damper is
+/// off and an unstable whirl grows; at large amplitudes its gain is 1. The motion settles
+/// where the describing function equals the least stable multiplier of `c_nr` ([`c_nr_range`]).
+/// The amplitude scales with `quantum_n`. `None` where the configured loop is unstable.
+pub fn quantization_limit(
+    sys: &System,
+    spec: &ControlSpec,
+    omega: f64,
+    quantum_n: f64,
+    discrete: bool,
+) -> Result<Option<QuantizationLimit>, ControlError> {
+    let r = c_nr_range(sys, spec, omega, discrete)?;
+    if !r.nominal_stable {
+        return Ok(None);
+    }
+    if r.lower == 0.0 {
+        return Ok(Some(QuantizationLimit {
+            gain_floor: 0.0,
+            command_amplitude_n: None,
+        }));
+    }
+    // the rising branch: from q/2 up to the peak of N near 0.707 q (bisection on N = floor)
+    let q = quantum_n;
+    let peak = q / 2f64.sqrt();
+    if quantizer_gain(peak, q) < r.lower {
+        return Ok(Some(QuantizationLimit {
+            gain_floor: r.lower,
+            command_amplitude_n: None,
+        }));
+    }
+    let (mut lo, mut hi) = (0.5 * q, peak);
+    for _ in 0..100 {
+        let mid = 0.5 * (lo + hi);
+        if quantizer_gain(mid, q) < r.lower {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    Ok(Some(QuantizationLimit {
+        gain_floor: r.lower,
+        command_amplitude_n: Some(0.5 * (lo + hi)),
+    }))
 }

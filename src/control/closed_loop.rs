@@ -61,6 +61,10 @@ pub struct LoopOptions {
     pub form: Formulation,
     /// Singularity guard, rad.
     pub phi_y_limit_rad: f64,
+    /// Right-hand-side evaluations after which the run stops (with
+    /// [`ClosedLoopResult::stopped`] saying so, the samples up to then kept): a motion that grew
+    /// faster than its start promised cannot take unbounded time.
+    pub max_rhs_evaluations: u64,
 }
 
 impl Default for LoopOptions {
@@ -73,6 +77,7 @@ impl Default for LoopOptions {
             atol_scale: Vec::new(),
             form: Formulation::Nonlinear,
             phi_y_limit_rad: 85f64.to_radians(),
+            max_rhs_evaluations: u64::MAX,
         }
     }
 }
@@ -209,6 +214,7 @@ fn segment(
     y0: &[f64],
     opts: &LoopOptions,
     h0: f64,
+    max_steps: u64,
 ) -> Result<Segment, ControlError> {
     let n = y0.len();
     let atol = atol_vector(opts, n);
@@ -221,7 +227,7 @@ fn segment(
         &mut y,
         (opts.rtol, &atol),
         h0,
-        50_000_000,
+        max_steps,
         &mut ws,
     )?;
     if out.stopped.is_none() && (out.t_s - t1).abs() > 1e-9 * (t1 - t0).max(1e-300) {
@@ -547,17 +553,51 @@ impl<'s, 'c> Stepper<'s, 'c> {
             .map(|(k, p)| *k as f64 * p)
             .fold(f64::INFINITY, f64::min)
             .min(self.opts.duration_s);
-        let seg = segment(
+        // the segment may spend what the run has left (DOP853: 12 evaluations a step)
+        let left = self
+            .opts
+            .max_rhs_evaluations
+            .saturating_sub(self.res.n_eval)
+            / 12;
+        let seg = match segment(
             &self.plant(),
             self.t,
             t_next,
             &self.y,
             &self.opts,
             self.h_guess,
-        )?;
+            left.clamp(1, 50_000_000),
+        ) {
+            Err(ControlError::Integrate(IntegrateError::StepBudget { t_s, .. }))
+                if left < 50_000_000 =>
+            {
+                self.res.stopped = Some((
+                    t_s,
+                    format!(
+                        "the step budget ran out at t = {t_s} s after {} right-hand-side \
+                         evaluations (the motion became faster than its start promised; \
+                         --max-steps raises the budget)",
+                        self.opts.max_rhs_evaluations
+                    ),
+                ));
+                return Ok(false);
+            }
+            other => other?,
+        };
         self.res.n_eval += seg.n_eval;
         if let Some(stop) = seg.stopped {
             self.res.stopped = Some(stop);
+            return Ok(false);
+        }
+        if self.res.n_eval > self.opts.max_rhs_evaluations {
+            self.res.stopped = Some((
+                self.t,
+                format!(
+                    "the step budget ran out: {} right-hand-side evaluations before t = {} s (the \
+                     motion became faster than its start promised; --max-steps raises the budget)",
+                    self.res.n_eval, t_next
+                ),
+            ));
             return Ok(false);
         }
         self.y.copy_from_slice(&seg.y);

@@ -101,6 +101,9 @@ pub struct DamperSpec {
     /// command through a first-order lag sampled at the control rate, `a_k = α a_{k−1} +
     /// (1 − α) u_k` with `α = exp(−2π f_b T)`, held over the sample.
     pub bandwidth_hz: f64,
+    /// Command resolution `q`, N (0: none): each actuator applies its command rounded to the
+    /// nearest multiple of `q` (a DAC or a force step), before the lag.
+    pub quantum_n: f64,
 }
 
 impl ActuatorSpec {
@@ -156,7 +159,14 @@ impl DamperSpec {
             compensate_hold: true,
             qp_shortcut: false,
             bandwidth_hz: f64::INFINITY,
+            quantum_n: 0.0,
         }
+    }
+
+    /// Sets the command resolution, N ([`DamperSpec::quantum_n`]).
+    pub fn with_quantum_n(mut self, quantum_n: f64) -> Self {
+        self.quantum_n = quantum_n;
+        self
     }
 
     /// Sets the actuator bandwidth, Hz ([`DamperSpec::bandwidth_hz`]).
@@ -831,11 +841,14 @@ impl ActiveDamper {
         out
     }
 
-    /// The applied forces after a new command: through the actuator lag.
+    /// The applied forces after a new command: rounded to the resolution, then through the
+    /// actuator lag.
     fn lag(&mut self) {
         let a = self.spec.lag_alpha();
+        let q = self.spec.quantum_n;
         for (f, u) in self.applied.iter_mut().zip(&self.u) {
-            *f = a * *f + (1.0 - a) * u;
+            let uq = if q > 0.0 { q * (u / q).round() } else { *u };
+            *f = a * *f + (1.0 - a) * uq;
         }
     }
 

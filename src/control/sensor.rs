@@ -12,6 +12,7 @@
 //!
 //! Noise is white and Gaussian, from a seeded [`SplitMix64`]: a small rotation vector of standard
 //! deviation `attitude_rad` composed with `R_a`, and additive noise on the other channels. A
+//! constant bias per channel ([`SensorBias`], carrier axes) is added after the noise. A
 //! delay of `d` whole samples returns, at sample `k`, the sample taken at `k − d` (the first
 //! sample until `d` samples exist).
 
@@ -30,7 +31,27 @@ pub struct SensorPoint {
     pub point_m: Vector3<f64>,
 }
 
-/// Standard deviations of the sensor noise (0: noiseless).
+/// Constant sensor errors, carrier axes (0: none): added to every sample after the noise.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SensorBias {
+    /// Attitude error (rotation vector, composed with `R_a` like the noise), rad.
+    pub attitude_rad: Vector3<f64>,
+    /// Body-rate error, rad/s.
+    pub rate_rad_s: Vector3<f64>,
+    /// Relative-displacement error at every sensor point, m.
+    pub displacement_m: Vector3<f64>,
+    /// Relative-velocity error at every sensor point, m/s.
+    pub velocity_m_s: Vector3<f64>,
+}
+
+impl SensorBias {
+    /// Whether every bias is zero.
+    pub fn is_zero(&self) -> bool {
+        *self == Self::default()
+    }
+}
+
+/// Standard deviations of the sensor noise (0: noiseless), and the sensor's constant biases.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct NoiseSpec {
     /// Attitude error (rotation vector), rad.
@@ -43,6 +64,8 @@ pub struct NoiseSpec {
     pub velocity_m_s: f64,
     /// Seed of the noise generator.
     pub seed: u64,
+    /// Constant biases.
+    pub bias: SensorBias,
 }
 
 /// One sensor sample.
@@ -163,6 +186,18 @@ impl Sensor {
         for i in 0..self.points.len() {
             m.rel_disp_m[i] += self.gauss3(nz.displacement_m);
             m.rel_vel_m_s[i] += self.gauss3(nz.velocity_m_s);
+        }
+        let b = &nz.bias;
+        if !b.is_zero() {
+            if b.attitude_rad != Vector3::zeros() {
+                m.attitude = rotation(&b.attitude_rad) * m.attitude;
+                m.spin_angle_rad += b.attitude_rad.z;
+            }
+            m.rate_body_rad_s += b.rate_rad_s;
+            for i in 0..self.points.len() {
+                m.rel_disp_m[i] += b.displacement_m;
+                m.rel_vel_m_s[i] += b.velocity_m_s;
+            }
         }
         self.ring[slot] = m;
         self.count += 1;

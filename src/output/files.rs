@@ -86,6 +86,18 @@ impl CsvText {
         Ok(self.w.write_field(&self.buf)?)
     }
 
+    /// Appends a number in its shortest form that reads back to the same `f64` (`ryu`: exact
+    /// and several times faster than formatting to a fixed number of digits); `inf`, `-inf` and
+    /// `NaN` as Rust writes them.
+    pub fn num(&mut self, x: f64) -> Result<(), OutputError> {
+        if x.is_finite() {
+            let mut b = ryu::Buffer::new();
+            Ok(self.w.write_field(b.format_finite(x))?)
+        } else {
+            self.fmt(format_args!("{x}"))
+        }
+    }
+
     /// Ends the current record.
     pub fn end(&mut self) -> Result<(), OutputError> {
         Ok(self.w.write_record(None::<&[u8]>)?)
@@ -112,7 +124,8 @@ impl CsvText {
 }
 
 /// CSV text of a trajectory: first column `t`, then `names` (one per state component), then
-/// any `extra` columns (name, values per sample; NaN written as an empty field: missing).
+/// any `extra` columns (name, values per sample; NaN written as an empty field: missing). The
+/// numbers are written exactly (shortest round-trip form, [`CsvText::num`]).
 pub fn trajectory_csv(
     traj: &Trajectory,
     names: &[String],
@@ -127,14 +140,14 @@ pub fn trajectory_csv(
     for (i, (t, y)) in traj.t.iter().zip(&traj.y).enumerate() {
         c.fmt(format_args!("{t:.9e}"))?;
         for v in y.iter().take(names.len()) {
-            c.fmt(format_args!("{v:.12e}"))?;
+            c.num(*v)?;
         }
         for (_, col) in extra {
             // NaN marks a value missing at this sample (a controller that did not sample):
             // an empty field, which CSV readers (pandas among them) take as missing
             match col[i] {
                 x if x.is_nan() => c.field("")?,
-                x => c.fmt(format_args!("{x:.12e}"))?,
+                x => c.num(x)?,
             }
         }
         c.end()?;

@@ -182,11 +182,92 @@ pub fn campbell_svg(p: &PointResult) -> String {
 /// Decay rate against speed, unstable region shaded, thresholds marked.
 pub fn decay_svg(p: &PointResult) -> String {
     let c = &p.campbell;
-    let ws = &c.speeds_rad_s;
-    let all: Vec<f64> = c
+    let curves: Vec<Curve> = c
         .branches
         .iter()
-        .flat_map(|b| b.decay_rate_1_s.iter().copied())
+        .enumerate()
+        .map(|(bi, b)| Curve {
+            color: bi,
+            dashed: b.direction == Direction::Backward,
+            points: b
+                .speed_index
+                .iter()
+                .zip(&b.decay_rate_1_s)
+                .map(|(&i, d)| (i, *d))
+                .collect(),
+        })
+        .collect();
+    let thr: Vec<f64> = c.thresholds.iter().map(|t| t.speed_rad_s).collect();
+    decay_plot(
+        "decay",
+        &format!("d{}", p.index),
+        &format!("Decay rates: {}", p.label),
+        &c.speeds_rad_s,
+        &curves,
+        &thr,
+    )
+}
+
+/// The closed loop's decay rates over the speed range (sampled loop solid, continuous dashed,
+/// one colour per branch), its thresholds marked; `None` without controllers.
+pub fn closed_decay_svg(p: &PointResult) -> Option<String> {
+    let cl = p.closed_loop.as_ref()?;
+    let mut curves = Vec::new();
+    for (bi, b) in cl.branches.iter().enumerate() {
+        curves.push(Curve {
+            color: bi,
+            dashed: true,
+            points: b
+                .speed_index
+                .iter()
+                .zip(&b.decay_rate_1_s)
+                .map(|(&i, d)| (i, *d))
+                .collect(),
+        });
+        curves.push(Curve {
+            color: bi,
+            dashed: false,
+            points: b
+                .speed_index
+                .iter()
+                .zip(&b.sampled_decay_rate_1_s)
+                .filter_map(|(&i, d)| d.map(|d| (i, d)))
+                .collect(),
+        });
+    }
+    let thr: Vec<f64> = cl.thresholds.iter().map(|t| t.speed_rad_s).collect();
+    Some(decay_plot(
+        "closed-decay",
+        &format!("c{}", p.index),
+        &format!(
+            "Closed-loop decay rates: {} (sampled solid, continuous dashed)",
+            p.label
+        ),
+        &p.campbell.speeds_rad_s,
+        &curves,
+        &thr,
+    ))
+}
+
+/// One curve of a decay-rate plot: (speed index, decay rate) points.
+struct Curve {
+    color: usize,
+    dashed: bool,
+    points: Vec<(usize, f64)>,
+}
+
+fn decay_plot(
+    class: &str,
+    id: &str,
+    title: &str,
+    ws: &[f64],
+    curves: &[Curve],
+    thresholds: &[f64],
+) -> String {
+    let all: Vec<f64> = curves
+        .iter()
+        .flat_map(|c| c.points.iter().map(|p| p.1))
+        .filter(|d| d.is_finite())
         .collect();
     // robust vertical range: the lightly damped modes matter; cap at the 90th percentile
     let mut sorted = all.clone();
@@ -200,10 +281,10 @@ pub fn decay_svg(p: &PointResult) -> String {
         y0: lo - 0.05 * (hi - lo),
         y1: hi * 1.05,
     };
-    let mut s = open_svg("decay");
+    let mut s = open_svg(class);
     ax.frame(
         &mut s,
-        &format!("Decay rates: {}", p.label),
+        title,
         "spin speed [rad/s]",
         "decay rate [1/s] (negative: unstable)",
     );
@@ -216,19 +297,17 @@ pub fn decay_svg(p: &PointResult) -> String {
     );
     let _ = write!(
         s,
-        r##"<clipPath id="dclip{0}"><rect x="{ML}" y="{MT}" width="{1}" height="{2}"/></clipPath><g clip-path="url(#dclip{0})">"##,
-        p.index,
+        r##"<clipPath id="clip{id}"><rect x="{ML}" y="{MT}" width="{0}" height="{1}"/></clipPath><g clip-path="url(#clip{id})">"##,
         W - ML - MR,
         H - MT - MB
     );
-    for (bi, b) in c.branches.iter().enumerate() {
-        let pts: Vec<String> = b
-            .speed_index
+    for c in curves {
+        let pts: Vec<String> = c
+            .points
             .iter()
-            .zip(&b.decay_rate_1_s)
-            .map(|(&i, d)| format!("{:.1},{:.1}", ax.px(ws[i]), ax.py(*d)))
+            .map(|&(i, d)| format!("{:.1},{:.1}", ax.px(ws[i]), ax.py(d)))
             .collect();
-        let dash = if b.direction == Direction::Backward {
+        let dash = if c.dashed {
             r#" stroke-dasharray="6,4""#
         } else {
             ""
@@ -236,24 +315,32 @@ pub fn decay_svg(p: &PointResult) -> String {
         let _ = write!(
             s,
             r#"<polyline class="branch" fill="none" stroke="{}" stroke-width="1.6"{dash} points="{}"/>"#,
-            color_hex(bi),
+            color_hex(c.color),
             pts.join(" ")
         );
     }
-    for t in &c.thresholds {
-        let x = ax.px(t.speed_rad_s);
+    for &t in thresholds {
+        let x = ax.px(t);
         let _ = write!(
             s,
             r##"<line class="threshold" x1="{x:.1}" y1="{MT}" x2="{x:.1}" y2="{:.1}" stroke="#b00" stroke-width="1.5"><title>threshold {:.6} rad/s</title></line><text x="{:.1}" y="{:.1}" font-size="11" fill="#b00">{:.2}</text>"##,
             H - MB,
-            t.speed_rad_s,
+            t,
             x + 3.0,
             MT + 26.0,
-            t.speed_rad_s
+            t
         );
     }
     s.push_str("</g></svg>");
     s
+}
+
+/// `d 1/s at w rad/s`, or `none`.
+fn fmt_at(v: Option<(f64, f64)>) -> String {
+    match v {
+        Some((d, w)) if d.is_finite() => format!("{d:.6} 1/s at {w} rad/s"),
+        _ => "none".into(),
+    }
 }
 
 /// Stability map over two swept parameters: the least decay rate at the operating speed.
@@ -473,6 +560,44 @@ section{{margin-top:28px}} svg{{border:1px solid #eee;margin:4px}}</style></head
         );
         s.push_str(&campbell_svg(p));
         s.push_str(&decay_svg(p));
+        if let Some(cl) = &p.closed_loop {
+            let thr: Vec<String> = cl
+                .thresholds
+                .iter()
+                .map(|t| {
+                    format!(
+                        "{:.6} rad/s ({}, {})",
+                        t.speed_rad_s,
+                        if t.sampled { "sampled" } else { "continuous" },
+                        if t.becomes_unstable {
+                            "becomes unstable"
+                        } else {
+                            "becomes stable"
+                        }
+                    )
+                })
+                .collect();
+            let eff: Vec<String> = cl
+                .effective_damping
+                .iter()
+                .map(|(n, lat, _)| format!("{} synthesizes {:.6} N s/m non-rotating", esc(n), lat))
+                .collect();
+            let _ = write!(
+                s,
+                "<p>Closed loop over the range: least decay rate {} (continuous), {} (sampled); thresholds: {}. {}.</p>",
+                fmt_at(Some(cl.least_continuous)),
+                fmt_at(cl.least_sampled),
+                if thr.is_empty() {
+                    "none in range".into()
+                } else {
+                    thr.join(", ")
+                },
+                eff.join("; ")
+            );
+            if let Some(svg) = closed_decay_svg(p) {
+                s.push_str(&svg);
+            }
+        }
         s.push_str("</section>");
     }
     if r.points.len() > MAX_PLOTTED {

@@ -98,30 +98,51 @@ pub fn collect(dirs: &[PathBuf]) -> Result<Report, StudyError> {
 
 /// Tidy CSV: one row per point, speed and branch.
 pub fn modes_csv(r: &Report) -> String {
-    let mut s = String::from("point,label,speed_rad_s,branch,kind,direction,frequency_rad_s,decay_rate_1_s,damping_ratio\n");
+    let mut s = String::from("point,label,loop,speed_rad_s,branch,kind,direction,frequency_rad_s,decay_rate_1_s,damping_ratio\n");
+    let dir = |d: Direction| match d {
+        Direction::Forward => "forward",
+        Direction::Backward => "backward",
+        Direction::None => "none",
+    };
     for p in &r.points {
         let label = p.label.replace('"', "'");
+        let mut row = |lp: &str, si: usize, id: usize, kind: &str, d: &str, f: f64, dr: f64| {
+            let z = dr / f.hypot(dr);
+            s.push_str(&format!(
+                "{},\"{}\",{lp},{},{id},{kind},{d},{f:.9e},{dr:.9e},{z:.6e}\n",
+                p.index, label, p.campbell.speeds_rad_s[si],
+            ));
+        };
         for b in &p.campbell.branches {
-            let dir = match b.direction {
-                Direction::Forward => "forward",
-                Direction::Backward => "backward",
-                Direction::None => "none",
-            };
             for (j, &si) in b.speed_index.iter().enumerate() {
-                let (f, d) = (b.frequency_rad_s[j], b.decay_rate_1_s[j]);
-                let z = d / f.hypot(d);
-                s.push_str(&format!(
-                    "{},\"{}\",{},{},{},{},{:.9e},{:.9e},{:.6e}\n",
-                    p.index,
-                    label,
-                    p.campbell.speeds_rad_s[si],
+                row(
+                    "open",
+                    si,
                     b.id,
                     b.kind.name(),
-                    dir,
-                    f,
-                    d,
-                    z
-                ));
+                    dir(b.direction),
+                    b.frequency_rad_s[j],
+                    b.decay_rate_1_s[j],
+                );
+            }
+        }
+        // the closed loop: its own branch numbers, continuous (`closed`) and `sampled`
+        for b in p.closed_loop.iter().flat_map(|c| &c.branches) {
+            for (j, &si) in b.speed_index.iter().enumerate() {
+                row(
+                    "closed",
+                    si,
+                    b.id,
+                    b.kind.name(),
+                    dir(b.direction),
+                    b.frequency_rad_s[j],
+                    b.decay_rate_1_s[j],
+                );
+                if let (Some(f), Some(d)) =
+                    (b.sampled_frequency_rad_s[j], b.sampled_decay_rate_1_s[j])
+                {
+                    row("sampled", si, b.id, b.kind.name(), dir(b.direction), f, d);
+                }
             }
         }
     }

@@ -114,6 +114,8 @@ pub struct BudgetCheck {
     pub duration_s: f64,
     /// Size the budget within `[lower, upper]` N instead of checking the configured one.
     pub size_within_n: Option<(f64, f64)>,
+    /// Integration steps a run may take before it stops (and counts as a violation).
+    pub max_steps: u64,
 }
 
 /// A design problem.
@@ -175,6 +177,9 @@ pub enum DesignError {
     /// The optimizer failed.
     #[error("optimizer: {0}")]
     Optimizer(String),
+    /// The base design's nonlinear budget run stopped early.
+    #[error("the force-budget run of the base design stopped {0}: give a smaller [budget.disturbance] or a shorter budget.duration_s")]
+    BudgetRun(String),
     /// Stopped by the caller.
     #[error("interrupted after {0} evaluations")]
     Interrupted(usize),
@@ -518,6 +523,8 @@ impl Evaluator<'_> {
             dspec.f_total_n = f64::INFINITY;
             let opts = LoopOptions {
                 duration_s: b.duration_s,
+                // DOP853 takes 12 evaluations a step
+                max_rhs_evaluations: b.max_steps.saturating_mul(12),
                 ..pt.loop_options.clone()
             };
             let r = run_closed_loop(&pt.system, &pt.initial_state, &spec, &opts)

@@ -434,6 +434,142 @@ pub struct ClosedLoopMargins {
     pub weakest_mode: String,
     /// Least decay rate of the sampled loop (zero-order hold at the control rates), 1/s.
     pub sampled_min_decay_rate_1_s: f64,
+    /// With sensor biases, where the sampled loop is stable: the largest 2-norm of a damper's
+    /// steady actuator forces (sampled loop), N, and its share of that damper's budget (`None`:
+    /// no budget).
+    #[serde(default)]
+    pub bias_force_n: Option<(f64, Option<f64>)>,
+    /// With command resolutions: the largest limit-cycle command amplitude a damper's
+    /// resolution leaves (describing function), N.
+    #[serde(default)]
+    pub quantization_command_n: Option<f64>,
+}
+
+/// The closed loop of a point over the study's speed range (linearized, constraints inactive):
+/// its Campbell diagram, continuous and sampled at the control rates
+/// ([`crate::control::campbell::closed_loop_campbell`]), its thresholds, its least decay rates
+/// and the non-rotating damping each damper's QP synthesizes.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct ClosedLoopRange {
+    /// Per damper: name, synthesized non-rotating damping laterally and axially, N s/m.
+    pub effective_damping: Vec<(String, f64, f64)>,
+    /// Tracked closed-loop modes.
+    pub branches: Vec<ClosedBranch>,
+    /// Least decay rate at each speed, continuous loop, 1/s.
+    pub least_decay_continuous_1_s: Vec<f64>,
+    /// Least decay rate at each speed, sampled loop, 1/s.
+    pub least_decay_sampled_1_s: Vec<Option<f64>>,
+    /// Speeds where a branch's decay rate changes sign, both loops.
+    pub thresholds: Vec<ClosedThreshold>,
+    /// Least decay rate over the range and its speed, continuous loop.
+    pub least_continuous: (f64, f64),
+    /// Least decay rate over the range and its speed, sampled loop.
+    pub least_sampled: Option<(f64, f64)>,
+}
+
+/// One tracked closed-loop mode over the speed range.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct ClosedBranch {
+    /// Branch number.
+    pub id: usize,
+    /// Kind.
+    pub kind: ModeKind,
+    /// Direction.
+    pub direction: Direction,
+    /// Indices of the study speeds where the branch exists.
+    pub speed_index: Vec<usize>,
+    /// Continuous loop: frequency, rad/s.
+    pub frequency_rad_s: Vec<f64>,
+    /// Continuous loop: decay rate, 1/s.
+    pub decay_rate_1_s: Vec<f64>,
+    /// Sampled loop: frequency (aliased), rad/s (`None`: not paired at that speed).
+    pub sampled_frequency_rad_s: Vec<Option<f64>>,
+    /// Sampled loop: decay rate, 1/s.
+    pub sampled_decay_rate_1_s: Vec<Option<f64>>,
+}
+
+/// A closed-loop threshold.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct ClosedThreshold {
+    /// Branch.
+    pub branch: usize,
+    /// Of the sampled loop (else the continuous one).
+    pub sampled: bool,
+    /// Spin speed, rad/s.
+    pub speed_rad_s: f64,
+    /// Frequency there, rad/s.
+    pub frequency_rad_s: f64,
+    /// Turns unstable with rising speed (else stable).
+    pub becomes_unstable: bool,
+    /// Located by root-finding (else the grid bracket's midpoint).
+    pub resolved: bool,
+}
+
+impl ClosedLoopRange {
+    /// The closed loop of `sys` under `spec` over `speeds`.
+    pub fn of(
+        sys: &System,
+        spec: &ControlSpec,
+        speeds: &[f64],
+    ) -> Result<Self, crate::control::ControlError> {
+        use crate::control::campbell::{closed_loop_campbell, Loop};
+        let c = closed_loop_campbell(sys, spec, speeds, true)?;
+        let least = |v: &mut dyn Iterator<Item = (usize, f64)>| {
+            v.fold(None, |acc: Option<(f64, f64)>, (i, d)| match acc {
+                Some((x, _)) if x <= d => acc,
+                _ => Some((d, speeds[i])),
+            })
+        };
+        let least_continuous = least(&mut c.least_decay_continuous_1_s.iter().copied().enumerate())
+            .unwrap_or((f64::INFINITY, f64::NAN));
+        let least_sampled = least(
+            &mut c
+                .least_decay_sampled_1_s
+                .iter()
+                .enumerate()
+                .filter_map(|(i, d)| d.map(|d| (i, d))),
+        );
+        Ok(Self {
+            effective_damping: spec
+                .dampers
+                .iter()
+                .map(|d| {
+                    let e = crate::control::analysis::effective_damping(d);
+                    (d.name.clone(), e.lateral_n_s_m(), e.axial_n_s_m())
+                })
+                .collect(),
+            branches: c
+                .branches
+                .iter()
+                .map(|b| ClosedBranch {
+                    id: b.id,
+                    kind: b.kind,
+                    direction: b.direction,
+                    speed_index: b.speed_index.clone(),
+                    frequency_rad_s: b.continuous.iter().map(|l| l.re).collect(),
+                    decay_rate_1_s: b.continuous.iter().map(|l| l.im).collect(),
+                    sampled_frequency_rad_s: b.sampled.iter().map(|l| l.map(|l| l.re)).collect(),
+                    sampled_decay_rate_1_s: b.sampled.iter().map(|l| l.map(|l| l.im)).collect(),
+                })
+                .collect(),
+            least_decay_continuous_1_s: c.least_decay_continuous_1_s,
+            least_decay_sampled_1_s: c.least_decay_sampled_1_s,
+            thresholds: c
+                .thresholds
+                .iter()
+                .map(|t| ClosedThreshold {
+                    branch: t.branch,
+                    sampled: t.of == Loop::Sampled,
+                    speed_rad_s: t.speed_rad_s,
+                    frequency_rad_s: t.frequency_rad_s,
+                    becomes_unstable: t.becomes_unstable,
+                    resolved: t.resolved,
+                })
+                .collect(),
+            least_continuous,
+            least_sampled,
+        })
+    }
 }
 
 /// Result of one point.
@@ -451,6 +587,9 @@ pub struct PointResult {
     pub undamped_critical: Vec<(f64, ModeKind, f64)>,
     /// Margins at the operating speed.
     pub margins: Margins,
+    /// With controllers: the closed loop over the speed range.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub closed_loop: Option<ClosedLoopRange>,
 }
 
 /// "rotational forward", "axial", …
@@ -526,6 +665,8 @@ pub fn analyse(study: &Study, i: usize) -> Result<PointResult, StudyError> {
                 StudyError::Mismatch(format!("point {i}: closed loop: {e}"))
             };
             let cl = closed_loop_modes(&sys, spec, study.operating_rad_s).map_err(ctl)?;
+            let sampled =
+                least_decay(&sys, spec, study.operating_rad_s, 1.0, true, &[]).map_err(ctl)?;
             let w = cl
                 .modes
                 .iter()
@@ -538,17 +679,61 @@ pub fn analyse(study: &Study, i: usize) -> Result<PointResult, StudyError> {
                     .map(|m| m.damping_ratio)
                     .fold(f64::INFINITY, f64::min),
                 weakest_mode: w.map(mode_label).unwrap_or_default(),
-                sampled_min_decay_rate_1_s: least_decay(
-                    &sys,
-                    spec,
-                    study.operating_rad_s,
-                    1.0,
-                    true,
-                    &[],
-                )
-                .map_err(ctl)?,
+                sampled_min_decay_rate_1_s: sampled,
+                // a steady state exists only where the sampled loop is stable
+                bias_force_n: if spec.noise.bias.is_zero()
+                    || spec.dampers.is_empty()
+                    || sampled <= 0.0
+                {
+                    None
+                } else {
+                    let b = crate::control::analysis::bias_response(
+                        &sys,
+                        spec,
+                        study.operating_rad_s,
+                        true,
+                    )
+                    .map_err(ctl)?;
+                    b.actuator_forces_n
+                        .iter()
+                        .map(|(name, _, norm)| {
+                            let budget = spec
+                                .dampers
+                                .iter()
+                                .find(|d| &d.name == name)
+                                .map(|d| d.f_total_n)
+                                .filter(|f| f.is_finite());
+                            (*norm, budget.map(|f| norm / f))
+                        })
+                        .max_by(|a, b| a.0.total_cmp(&b.0))
+                },
+                quantization_command_n: {
+                    let mut worst: Option<f64> = None;
+                    for d in spec.dampers.iter().filter(|d| d.quantum_n > 0.0) {
+                        let lim = crate::control::analysis::quantization_limit(
+                            &sys,
+                            spec,
+                            study.operating_rad_s,
+                            d.quantum_n,
+                            true,
+                        )
+                        .map_err(ctl)?;
+                        if let Some(a) = lim.and_then(|l| l.command_amplitude_n) {
+                            worst = Some(worst.map_or(a, |w: f64| w.max(a)));
+                        }
+                    }
+                    worst
+                },
             })
         }
+    };
+    let range = match &control {
+        None => None,
+        Some(spec) => Some(
+            ClosedLoopRange::of(&sys, spec, &study.speeds_rad_s).map_err(|e| {
+                StudyError::Mismatch(format!("point {i}: closed loop over the speed range: {e}"))
+            })?,
+        ),
     };
     let r = &study.requirements;
     let mut checks = Vec::new();
@@ -598,6 +783,7 @@ pub fn analyse(study: &Study, i: usize) -> Result<PointResult, StudyError> {
             checks,
             pass,
         },
+        closed_loop: range,
     })
 }
 

@@ -195,8 +195,18 @@ fn a_trajectory_csv_quotes_names_with_commas() {
     assert_eq!(rows.len(), 2);
     assert_eq!(rows[1][0].parse::<f64>().unwrap(), 0.5);
     assert_eq!(rows[1][3].parse::<f64>().unwrap(), 6.0);
-    // the numbers keep their format
-    assert_eq!(rows[0][1], "1.000000000000e0");
+    // the numbers in their shortest exact form (they read back to the same f64)
+    assert_eq!(rows[0][1], "1.0");
+    let x = 0.1 + 0.2;
+    let traj = Trajectory {
+        t: vec![0.0],
+        y: vec![vec![x, 1e-300]],
+        ..Default::default()
+    };
+    let text = freerotor::output::files::trajectory_csv(&traj, &names, &[]).unwrap();
+    let (_, rows) = parse_csv(&text);
+    assert_eq!(rows[0][1].parse::<f64>().unwrap(), x);
+    assert_eq!(rows[0][2].parse::<f64>().unwrap(), 1e-300);
 }
 
 fn keys(v: &serde_json::Value) -> Vec<String> {

@@ -216,6 +216,7 @@ pub fn ideal_damper(points: &[[f64; 3]], c_nr: f64) -> DamperSpec {
         compensate_hold: false,
         qp_shortcut: false,
         bandwidth_hz: f64::INFINITY,
+        quantum_n: 0.0,
     }
 }
 

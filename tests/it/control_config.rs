@@ -210,15 +210,12 @@ fn bad_controller_settings_name_key_and_line() {
             && msg.contains("rho > 0 or sigma > 0"),
         "{msg}"
     );
-    // the actuator bandwidth, a key added below rho: zero, negative, NaN
+    // the actuator bandwidth (the shipped file writes `bandwidth_hz = inf`): zero, negative, NaN
     for bad in ["0.0", "-5.0", "nan"] {
-        let (msg, line) = config_error(
-            "rho = 1.0e-3",
-            &format!("rho = 1.0e-3\nbandwidth_hz = {bad}"),
-        );
+        let (msg, line) = config_error("bandwidth_hz = inf", &format!("bandwidth_hz = {bad}"));
         assert!(
             msg.contains("key `control.damper[0].bandwidth_hz`")
-                && msg.contains(&format!(":{}:", line + 1)),
+                && msg.contains(&format!(":{line}:")),
             "{msg}"
         );
     }

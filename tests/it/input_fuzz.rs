@@ -151,9 +151,13 @@ fn run_case(
     let name = file.file_name().unwrap().to_str().unwrap();
     if name.ends_with(".design.toml") {
         let fmt = ["text", "json", "csv"][(pick % 3) as usize];
+        // a design runs its nonlinear budget run once per design evaluated (a hundred or more):
+        // each run gets 2000 steps, so that a mutated budget.duration_s is refused up front
+        // (a 2.5 s run at 1 kHz needs 2500 control steps) and a disturbance the plant cannot
+        // follow stops early, within the time bound
         cmd.arg("design")
             .arg(file)
-            .args(["--format", fmt, "--out"])
+            .args(["--format", fmt, "--max-steps", "2000", "--out"])
             .arg(&out);
     } else if study {
         cmd.arg("report").arg(file).arg("--out").arg(&out);

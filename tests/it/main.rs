@@ -44,6 +44,7 @@ mod paper_tables3_4;
 mod recorded_outputs;
 mod rigid_body_mechanics;
 mod semi_linear_paper;
+mod sensor_realism;
 mod study_analysis;
 #[cfg(feature = "cli")]
 mod study_errors;

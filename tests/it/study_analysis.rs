@@ -94,6 +94,38 @@ fn study_with_controllers_reports_open_and_closed_loop_side_by_side() {
     // continuous and sampled
     assert!(cl[1].min_decay_rate_1_s > cl[0].min_decay_rate_1_s);
     assert!(cl[2].min_decay_rate_1_s > 0.0 && cl[2].sampled_min_decay_rate_1_s > 0.0);
+    // over the speed range (0-1200 rad/s): the closed loop's own Campbell diagram, equal at the
+    // operating speed to the single-speed analysis, and different for each c_nr
+    let range: Vec<_> = r
+        .iter()
+        .map(|p| p.closed_loop.clone().expect("closed loop over the range"))
+        .collect();
+    let op = st
+        .speeds_rad_s
+        .iter()
+        .position(|w| *w == st.operating_rad_s)
+        .unwrap();
+    for (p, (c, m)) in r.iter().zip(range.iter().zip(&cl)) {
+        assert!(
+            (c.least_decay_continuous_1_s[op] - m.min_decay_rate_1_s).abs() < 1e-9,
+            "{}: {} vs {}",
+            p.label,
+            c.least_decay_continuous_1_s[op],
+            m.min_decay_rate_1_s
+        );
+        assert!(
+            (c.least_decay_sampled_1_s[op].unwrap() - m.sampled_min_decay_rate_1_s).abs() < 1e-9
+        );
+        assert_eq!(c.least_decay_continuous_1_s.len(), st.speeds_rad_s.len());
+    }
+    assert!(range[1].least_decay_continuous_1_s[op] < range[2].least_decay_continuous_1_s[op]);
+    // the shipped damper: 499.75 N s/m synthesized, and the pointing mode turning stable at
+    // 170.976 rad/s (continuous loop), as the closed-loop Campbell diagram of the config finds
+    assert!((range[2].effective_damping[0].1 - 499.750124937).abs() < 1e-6);
+    assert!(range[2]
+        .thresholds
+        .iter()
+        .any(|t| !t.sampled && !t.becomes_unstable && (t.speed_rad_s - 170.976).abs() < 1e-3));
     // the requirement (decay >= 0) is checked on the closed loop
     assert_eq!(
         r.iter().map(|p| p.margins.pass).collect::<Vec<_>>(),
