@@ -186,15 +186,13 @@ pub fn decay_svg(p: &PointResult) -> String {
         .branches
         .iter()
         .enumerate()
-        .map(|(bi, b)| Curve {
-            color: bi,
-            dashed: b.direction == Direction::Backward,
-            points: b
-                .speed_index
-                .iter()
-                .zip(&b.decay_rate_1_s)
-                .map(|(&i, d)| (i, *d))
-                .collect(),
+        .map(|(bi, b)| {
+            Curve::of(
+                bi,
+                b.direction == Direction::Backward,
+                &b.speed_index,
+                b.decay_rate_1_s.iter().map(|d| Some(*d)),
+            )
         })
         .collect();
     let thr: Vec<f64> = c.thresholds.iter().map(|t| t.speed_rad_s).collect();
@@ -214,26 +212,10 @@ pub fn closed_decay_svg(p: &PointResult) -> Option<String> {
     let cl = p.closed_loop.as_ref()?;
     let mut curves = Vec::new();
     for (bi, b) in cl.branches.iter().enumerate() {
-        curves.push(Curve {
-            color: bi,
-            dashed: true,
-            points: b
-                .speed_index
-                .iter()
-                .zip(&b.decay_rate_1_s)
-                .map(|(&i, d)| (i, *d))
-                .collect(),
-        });
-        curves.push(Curve {
-            color: bi,
-            dashed: false,
-            points: b
-                .speed_index
-                .iter()
-                .zip(&b.sampled_decay_rate_1_s)
-                .filter_map(|(&i, d)| d.map(|d| (i, d)))
-                .collect(),
-        });
+        let cont = b.decay_rate_1_s.iter().map(|d| Some(*d));
+        curves.push(Curve::of(bi, true, &b.speed_index, cont));
+        let sampled = b.sampled_decay_rate_1_s.iter().copied();
+        curves.push(Curve::of(bi, false, &b.speed_index, sampled));
     }
     let thr: Vec<f64> = cl.thresholds.iter().map(|t| t.speed_rad_s).collect();
     Some(decay_plot(
@@ -254,6 +236,26 @@ struct Curve {
     color: usize,
     dashed: bool,
     points: Vec<(usize, f64)>,
+}
+
+impl Curve {
+    /// The points of a branch at its speed indices, where it has a value.
+    fn of(
+        color: usize,
+        dashed: bool,
+        speed_index: &[usize],
+        decay: impl Iterator<Item = Option<f64>>,
+    ) -> Self {
+        Self {
+            color,
+            dashed,
+            points: speed_index
+                .iter()
+                .zip(decay)
+                .filter_map(|(&i, d)| d.map(|d| (i, d)))
+                .collect(),
+        }
+    }
 }
 
 fn decay_plot(

@@ -35,8 +35,7 @@ fn steady(sys: &System, cfg: &freerotor::config::Config, w: f64) -> Vec<f64> {
 
 /// The relative displacement of body 2's centre from body 1's, in body 1's frame, at the end
 /// of a run (what the damper's sensor sees, bias aside).
-fn relative_in_carrier(y: &[f64], nd: usize) -> Vector3<f64> {
-    let _ = nd;
+fn relative_in_carrier(y: &[f64]) -> Vector3<f64> {
     let d = Vector3::new(y[6] - y[0], y[7] - y[1], y[8] - y[2]);
     // body 1's rotation (A1-A3): nearly a turn by its spin angle about Z
     let th = y[5];
@@ -64,9 +63,8 @@ fn a_sensor_bias_leaves_the_steady_offset_and_force_the_linear_analysis_predicts
     let mut ch = channels(&spec).unwrap();
     let r = run_channels(&sys, &y0, &mut ch, &opts).unwrap();
     assert!(r.stopped.is_none());
-    let nd = sys.n_dof();
     let y = r.traj.y.last().unwrap();
-    let r_sim = relative_in_carrier(y, nd);
+    let r_sim = relative_in_carrier(y);
     let u_sim: Vec<f64> = r.commands.last().unwrap().clone();
     let u_norm = u_sim.iter().map(|u| u * u).sum::<f64>().sqrt();
     println!(
@@ -110,7 +108,6 @@ fn quantizer_describing_function_by_hand() {
 fn quantized_commands_leave_the_limit_cycle_the_describing_function_predicts() {
     let (sys, spec, cfg) = case2();
     let w = 1000.0;
-    let nd = sys.n_dof();
     let run = |q: f64, offset: f64| {
         let mut s = spec.clone();
         s.dampers[0].quantum_n = q;
@@ -133,7 +130,7 @@ fn quantized_commands_leave_the_limit_cycle_the_describing_function_predicts() {
         let tail = &r.traj.y[n * 2 / 3..];
         let whirl = (tail
             .iter()
-            .map(|y| relative_in_carrier(y, nd).xy().norm_squared())
+            .map(|y| relative_in_carrier(y).xy().norm_squared())
             .sum::<f64>()
             / tail.len() as f64)
             .sqrt();
