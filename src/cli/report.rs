@@ -5,6 +5,7 @@ use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand};
 use freerotor::numerics::budget::Budget;
 use freerotor::output::files::CsvText;
+use freerotor::output::style::{plain, ratio_text, sig, threshold_text};
 use freerotor::study::{self, Report, Study};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -146,11 +147,18 @@ fn summary(
         }
         Format::Text => {
             println!("{}", r.study.title);
-            println!(
-                "{:<34} {:>14} {:<26} {:>16} {:>9}  verdict",
-                "point", "decay [1/s]", "weakest mode", "threshold [rad/s]", "ratio"
-            );
             let none = r.study.requirements == Default::default();
+            // the swept fields by their last name where that is unambiguous
+            let short = short_names(&r.study.sweeps);
+            let mut table = vec![[
+                "point".to_string(),
+                "decay [1/s]".into(),
+                "weakest mode".into(),
+                "log dec".into(),
+                "threshold".into(),
+                "ratio".into(),
+                "verdict".into(),
+            ]];
             for p in &r.points {
                 let m = &p.margins;
                 let verdict = if none {
@@ -166,30 +174,86 @@ fn summary(
                         .collect();
                     format!("FAIL ({})", failed.join(", "))
                 };
-                println!(
-                    "{:<34} {:>+14.5e} {:<26} {:>16} {:>9}  {verdict}",
-                    p.label,
-                    m.min_decay_rate_1_s,
-                    m.weakest_mode,
-                    m.threshold_rad_s
-                        .map(|x| format!("{x:.6}"))
-                        .unwrap_or_else(|| "none".into()),
-                    m.threshold_ratio
-                        .map(|x| format!("{x:.4}"))
-                        .unwrap_or_else(|| "-".into())
+                let ratio = ratio_text(
+                    m.threshold_ratio,
+                    m.threshold_bracket_rad_s,
+                    r.study.operating_rad_s,
                 );
+                table.push([
+                    short_label(p, &short),
+                    sig(m.min_decay_rate_1_s, 4),
+                    m.weakest_mode.clone(),
+                    m.min_log_decrement
+                        .as_ref()
+                        .map(|x| sig(x.0, 3))
+                        .unwrap_or_else(|| "-".into()),
+                    m.threshold_rad_s
+                        .map(|x| threshold_text(x, m.threshold_bracket_rad_s))
+                        .unwrap_or_else(|| "none".into()),
+                    ratio,
+                    verdict,
+                ]);
+            }
+            let width: Vec<usize> = (0..7)
+                .map(|k| {
+                    table
+                        .iter()
+                        .map(|row| row[k].chars().count())
+                        .max()
+                        .unwrap_or(0)
+                })
+                .collect();
+            // text columns left, numbers right
+            let right = [false, true, false, true, false, true, false];
+            let line = |row: &[String; 7]| {
+                let cells: Vec<String> = row
+                    .iter()
+                    .zip(&width)
+                    .zip(right)
+                    .map(|((c, &w), r)| {
+                        let pad = " ".repeat(w - c.chars().count());
+                        if r {
+                            format!("{pad}{c}")
+                        } else {
+                            format!("{c}{pad}")
+                        }
+                    })
+                    .collect();
+                cells.join("  ").trim_end().to_string()
+            };
+            let indent = width[0] + 2;
+            for (k, row) in table.iter().enumerate() {
+                println!("{}", line(row));
+                if k == 0 {
+                    continue;
+                }
+                let p = &r.points[k - 1];
+                let m = &p.margins;
+                for sp in &m.separation {
+                    println!(
+                        "{:indent$}critical speed {} rad/s ({}): separation margin {} %{}",
+                        "",
+                        sig(sp.speed_rad_s, 6),
+                        sp.mode,
+                        sig(sp.margin_percent, 3),
+                        sp.required_percent
+                            .map(|q| format!(" (required {} %)", sig(q, 3)))
+                            .unwrap_or_default()
+                    );
+                }
                 if let Some(c) = &m.closed_loop {
                     println!(
-                        "{:<34} {:>+14.5e} {:<26} closed loop at the operating speed (sampled: {:+.5e})",
+                        "{:indent$}closed loop at the operating speed: least decay {} 1/s, {} (sampled: {} 1/s)",
                         "",
-                        c.min_decay_rate_1_s,
+                        sig(c.min_decay_rate_1_s, 4),
                         c.weakest_mode,
-                        c.sampled_min_decay_rate_1_s
+                        sig(c.sampled_min_decay_rate_1_s, 4)
                     );
                     if let Some((f, share)) = c.bias_force_n {
                         println!(
-                            "{:<34} sensor bias: steady actuator forces {f:.4e} N{}",
+                            "{:indent$}sensor bias: steady actuator forces {} N{}",
                             "",
+                            sig(f, 4),
                             share
                                 .map(|s| format!(" ({:.2} % of the budget)", 100.0 * s))
                                 .unwrap_or_default()
@@ -197,37 +261,45 @@ fn summary(
                     }
                     if let Some(a) = c.quantization_command_n {
                         println!(
-                            "{:<34} command resolution: limit cycle of command amplitude ~{a:.4e} N",
-                            ""
+                            "{:indent$}command resolution: limit cycle of command amplitude ~{} N",
+                            "",
+                            sig(a, 3)
                         );
                     }
                 }
                 if let Some(c) = &p.closed_loop {
                     let at = |v: Option<(f64, f64)>| {
                         v.filter(|x| x.0.is_finite())
-                            .map(|(d, w)| format!("{d:+.5e} at {w} rad/s"))
+                            .map(|(d, w)| format!("{} at {} rad/s", sig(d, 4), plain(w)))
                             .unwrap_or_else(|| "none".into())
                     };
                     let turns: Vec<String> = c
                         .thresholds
                         .iter()
                         .filter(|t| t.sampled && t.becomes_unstable)
-                        .map(|t| format!("{:.6}", t.speed_rad_s))
+                        .map(|t| {
+                            let br = study::grid_bracket(
+                                &r.study.speeds_rad_s,
+                                t.speed_rad_s,
+                                t.resolved,
+                            );
+                            threshold_text(t.speed_rad_s, br)
+                        })
                         .collect();
                     let eff: Vec<String> = c
                         .effective_damping
                         .iter()
-                        .map(|(n, lat, _)| format!("{n} synthesizes {lat:.6} N s/m"))
+                        .map(|(n, lat, _)| format!("{n} synthesizes {} N s/m", sig(*lat, 6)))
                         .collect();
                     println!(
-                        "{:<34} closed loop over the range: least decay {} (sampled {}); the sampled loop turns unstable at {}; {}",
+                        "{:indent$}closed loop over the range: least decay {} (sampled {}); the sampled loop turns unstable at {}; {}",
                         "",
                         at(Some(c.least_continuous)),
                         at(c.least_sampled),
                         if turns.is_empty() {
                             "no speed".to_string()
                         } else {
-                            turns.join(", ") + " rad/s"
+                            turns.join(", ")
                         },
                         eff.join(", ")
                     );
@@ -243,6 +315,40 @@ fn summary(
         }
     }
     Ok(())
+}
+
+/// The names the text table gives the swept fields: the last part of each path
+/// (`bandwidth_hz` for `control.damper[0].bandwidth_hz`) where those are unique, else the paths.
+fn short_names(sweeps: &[study::Sweep]) -> Vec<(String, String)> {
+    let last = |p: &str| p.rsplit('.').next().unwrap_or(p).to_string();
+    let names: Vec<String> = sweeps.iter().map(|s| last(&s.path)).collect();
+    let unique = names
+        .iter()
+        .all(|n| names.iter().filter(|m| *m == n).count() == 1);
+    sweeps
+        .iter()
+        .zip(names)
+        .map(|(s, n)| (s.path.clone(), if unique { n } else { s.path.clone() }))
+        .collect()
+}
+
+/// A point's label in the text table: its swept values under their short names.
+fn short_label(p: &study::PointResult, short: &[(String, String)]) -> String {
+    if p.params.is_empty() || short.is_empty() {
+        return p.label.clone();
+    }
+    p.params
+        .iter()
+        .map(|(k, v)| {
+            let name = short
+                .iter()
+                .find(|(path, _)| path == k)
+                .map(|(_, n)| n.as_str())
+                .unwrap_or(k);
+            format!("{name}={}", plain(*v))
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 /// Runs a study (or the built-in one) into `out`; returns the process exit code.

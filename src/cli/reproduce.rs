@@ -30,6 +30,13 @@ pub struct ReproduceArgs {
     /// linear models
     #[arg(long)]
     as_printed: bool,
+    /// Interval of the samples written to the figures' CSV and SVG files, s (a multiple of the
+    /// integration's output interval, 2e-5 s for Figure 2 and 1e-5 s for Figures 4-9; the
+    /// metrics are always computed on every sample). Default: 2e-4 s for Figure 2 (~31 samples
+    /// per whirl period at 1000 rad/s, ~5 MB of CSV), 1e-4 s for Figures 4-9 (~2 MB). 0 writes
+    /// every sample.
+    #[arg(long, value_name = "S")]
+    sample_dt: Option<f64>,
 }
 
 #[derive(Clone, Copy, ValueEnum, PartialEq, Eq)]
@@ -64,17 +71,36 @@ pub fn run(a: ReproduceArgs) -> Result<i32> {
             let rows = reproduce::table1(&reproduce::table1_options())?;
             print_rows(&rows, format)?;
         }
-        Target::Fig2 => fig2(out, format)?,
+        Target::Fig2 => fig2(out, format, stride(a.sample_dt, 2e-4, 2e-5)?)?,
         Target::Table3 => tables(3, format)?,
         Target::Table4 => tables(4, format)?,
-        Target::Fig4 => figure("fig4", out, format, a.as_printed)?,
-        Target::Fig5 => figure("fig5", out, format, a.as_printed)?,
-        Target::Fig6 => figure("fig6", out, format, a.as_printed)?,
-        Target::Fig7 => figure("fig7", out, format, a.as_printed)?,
-        Target::Fig8 => figure("fig8", out, format, a.as_printed)?,
-        Target::Fig9 => figure("fig9", out, format, a.as_printed)?,
+        fig => {
+            // figures 4-9, by the name they have on the command line (`fig4` …)
+            let name = fig.to_possible_value().map(|v| v.get_name().to_string());
+            let name = name.unwrap_or_default();
+            let every = stride(a.sample_dt, 1e-4, 1e-5)?;
+            figure(&name, out, format, a.as_printed, every)?
+        }
     }
     Ok(0)
+}
+
+/// The stride of the written samples: `sample_dt` (or `default`) over the integration's output
+/// interval `native`; an error names `--sample-dt` if it is not a multiple of it.
+fn stride(sample_dt: Option<f64>, default: f64, native: f64) -> Result<usize> {
+    let dt = sample_dt.unwrap_or(default);
+    if dt == 0.0 {
+        return Ok(1);
+    }
+    let k = (dt / native).round();
+    if !(dt.is_finite() && dt > 0.0 && k >= 1.0 && (k * native - dt).abs() <= 1e-9 * dt && k <= 1e6)
+    {
+        anyhow::bail!(
+            "--sample-dt {dt}: must be 0 (every sample) or a multiple of the figure's output interval {native} s, at most {} s",
+            1e6 * native
+        );
+    }
+    Ok(k as usize)
 }
 
 fn print_rows(rows: &[Row], format: Format) -> Result<()> {
@@ -86,7 +112,7 @@ fn print_rows(rows: &[Row], format: Format) -> Result<()> {
     Ok(())
 }
 
-fn fig2(out: &Path, format: Format) -> Result<()> {
+fn fig2(out: &Path, format: Format, stride: usize) -> Result<()> {
     let r = FixedRotor::paper(1e-3);
     let cfg = Config {
         title: "Figure 2".into(),
@@ -108,6 +134,10 @@ fn fig2(out: &Path, format: Format) -> Result<()> {
     };
     let nl = run_fixed(&cfg, &r, ModelArg::Nonlinear)?;
     let lin = run_fixed(&cfg, &r, ModelArg::LinearDrag)?;
+    // the amplitude ratio from every sample; the files at the written interval
+    let zr = nl.y.iter().map(|y| y[2].abs()).fold(0.0, f64::max)
+        / nl.y.iter().map(|y| y[0].hypot(y[1])).fold(0.0, f64::max);
+    let (nl, lin) = (nl.every(stride), lin.every(stride));
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let svg = out.join("fig2.svg");
     write_svg(
@@ -123,8 +153,6 @@ fn fig2(out: &Path, format: Format) -> Result<()> {
         write_atomic(&p, trajectory_csv(traj, &names, &[])?.as_bytes())
             .with_context(|| format!("writing {}", p.display()))?;
     }
-    let zr = nl.y.iter().map(|y| y[2].abs()).fold(0.0, f64::max)
-        / nl.y.iter().map(|y| y[0].hypot(y[1])).fold(0.0, f64::max);
     let summary = json!({
         "svg": svg.display().to_string(),
         "final_speed_nonlinear_rad_s": nl.last()[11],
@@ -150,13 +178,17 @@ fn fig2(out: &Path, format: Format) -> Result<()> {
 }
 
 /// `freerotor reproduce fig4` … `fig9`.
-fn figure(name: &str, out: &Path, format: Format, as_printed: bool) -> Result<()> {
+fn figure(name: &str, out: &Path, format: Format, as_printed: bool, stride: usize) -> Result<()> {
     let spec = figures::spec(name)?;
     let mut models = figures::FigureModel::DEFAULT.to_vec();
     if as_printed {
         models.insert(3, figures::FigureModel::SemiLinearPaperAsPrinted);
     }
-    let runs = figures::run_figure(&spec, &figures::figure_options(), &models)?;
+    let mut runs = figures::run_figure(&spec, &figures::figure_options(), &models)?;
+    // the metrics were taken on every sample; the files at the written interval
+    for r in &mut runs {
+        r.traj = r.traj.every(stride);
+    }
     let sys = freerotor::reference::twin::paper_case(spec.case);
     let title = format!(
         "Figure {}: case {} (solid: nonlinear; dashed: semi-linear = freerotor's, \

@@ -241,11 +241,12 @@ fn fixed(cfg: &Config, model: ModelArg, out: &Path, format: Format) -> Result<()
     let names = r.system().state_names();
     let extra = energy_columns(r, &traj);
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    let csv = out.join("trajectory.csv");
+    // one naming scheme with systems of bodies: trajectory_<model>.csv beside trajectory.svg
+    let label = model.name();
+    let csv = out.join(format!("trajectory_{label}.csv"));
     write_atomic(&csv, trajectory_csv(&traj, &names, &extra)?.as_bytes())
         .with_context(|| format!("writing {}", csv.display()))?;
-    let label = model.name();
-    let svg = out.join("fixed_rotor.svg");
+    let svg = out.join("trajectory.svg");
     write_svg(
         &svg,
         &format!("fixed rotor, {label}"),

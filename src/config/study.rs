@@ -34,6 +34,8 @@ struct RawSpeed {
     operating_rpm: Option<Spanned<f64>>,
     orders: Option<Vec<Spanned<f64>>>,
     modes: Option<Spanned<String>>,
+    operating_range_rad_s: Option<Spanned<Vec<f64>>>,
+    frequency_max_rad_s: Option<Spanned<f64>>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -53,6 +55,8 @@ struct RawMargins {
     min_decay_rate_1_s: Option<Spanned<f64>>,
     min_damping_ratio: Option<Spanned<f64>>,
     min_threshold_ratio: Option<Spanned<f64>>,
+    min_log_decrement: Option<Spanned<f64>>,
+    separation: Option<Spanned<toml::Value>>,
 }
 pub(crate) struct Ctx<'a> {
     pub(crate) path: &'a str,
@@ -164,6 +168,44 @@ pub fn parse(path: &Path, src: &str) -> Result<Study, StudyError> {
             "from_rad_s <= operating <= to_rad_s",
         ));
     }
+    let operating_range = match &s.operating_range_rad_s {
+        None => [operating, operating],
+        Some(v) => match v.get_ref().as_slice() {
+            &[a, b]
+                if a.is_finite()
+                    && b.is_finite()
+                    && a > 0.0
+                    && a <= operating
+                    && operating <= b
+                    && b <= to =>
+            {
+                [a, b]
+            }
+            _ => {
+                return Err(ctx.bad(
+                    "speed.operating_range_rad_s",
+                    v,
+                    "not a range around the operating speed inside the speed range",
+                    "[min, max] with 0 < min <= operating_rad_s <= max <= to_rad_s",
+                ))
+            }
+        },
+    };
+    let frequency_max = match &s.frequency_max_rad_s {
+        None => None,
+        Some(v) => {
+            let f = ctx.finite("speed.frequency_max_rad_s", v)?;
+            if f <= 0.0 {
+                return Err(ctx.bad(
+                    "speed.frequency_max_rad_s",
+                    v,
+                    "the frequency range of the diagrams must have a positive top",
+                    "> 0 rad/s",
+                ));
+            }
+            Some(f)
+        }
+    };
     let orders = match &s.orders {
         None => vec![1.0],
         Some(v) => {
@@ -285,6 +327,38 @@ pub fn parse(path: &Path, src: &str) -> Result<Study, StudyError> {
             }
             req.min_threshold_ratio = Some(r);
         }
+        if let Some(v) = &m.min_log_decrement {
+            let d = ctx.finite("margins.min_log_decrement", v)?;
+            if d < 0.0 {
+                return Err(ctx.bad(
+                    "margins.min_log_decrement",
+                    v,
+                    "a log decrement margin below zero allows unstable modes",
+                    ">= 0 (API 684 screening: 0.1)",
+                ));
+            }
+            req.min_log_decrement = Some(d);
+        }
+        if let Some(v) = &m.separation {
+            let allowed = "\"api617\" or a margin in percent, 0 <= margin < 100";
+            req.separation = Some(match v.get_ref() {
+                toml::Value::String(s) if s == "api617" => crate::study::SeparationRule::Api617,
+                toml::Value::Float(p) if p.is_finite() && (0.0..100.0).contains(p) => {
+                    crate::study::SeparationRule::Percent(*p)
+                }
+                toml::Value::Integer(p) if (0..100).contains(p) => {
+                    crate::study::SeparationRule::Percent(*p as f64)
+                }
+                _ => {
+                    return Err(ctx.bad(
+                        "margins.separation",
+                        v,
+                        "unknown separation rule",
+                        allowed,
+                    ))
+                }
+            });
+        }
     }
     let signature = format!(
         "{:016x}",
@@ -313,6 +387,8 @@ pub fn parse(path: &Path, src: &str) -> Result<Study, StudyError> {
         points: Points::Grid(build),
         speeds_rad_s: speeds,
         operating_rad_s: operating,
+        operating_range_rad_s: operating_range,
+        frequency_max_rad_s: frequency_max,
         orders,
         modes,
         sweeps,

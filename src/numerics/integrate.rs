@@ -137,6 +137,25 @@ impl Trajectory {
     pub fn series(&self, i: usize) -> Vec<f64> {
         self.y.iter().map(|v| v[i]).collect()
     }
+
+    /// Every `stride`-th sample (the first and the last always kept): the trajectory written at a
+    /// coarser interval. The counters and the stop are kept.
+    pub fn every(&self, stride: usize) -> Trajectory {
+        let stride = stride.max(1);
+        let n = self.t.len();
+        let keep = |i: usize| i % stride == 0 || i + 1 == n;
+        Trajectory {
+            t: (0..n).filter(|&i| keep(i)).map(|i| self.t[i]).collect(),
+            y: (0..n)
+                .filter(|&i| keep(i))
+                .map(|i| self.y[i].clone())
+                .collect(),
+            n_eval: self.n_eval,
+            n_accepted: self.n_accepted,
+            n_rejected: self.n_rejected,
+            stopped: self.stopped.clone(),
+        }
+    }
 }
 
 /// The sample grid `t0 + k·dt`, `k = 0..=k_last`, filled from the accepted steps: a sample

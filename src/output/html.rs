@@ -1,16 +1,29 @@
-//! The self-contained HTML study report with inline SVG plots (no scripts, no external files).
+//! The study report: `index.html`, interactive diagrams drawn by plotly.js (written once into
+//! the report folder, so the folder works offline), and static SVG figures for print
+//! (`figures/`). What a diagram shows (the frequency range of interest, the focus of the decay
+//! axis, which branches are heavily damped, one diagram per distinct plant) is decided here,
+//! once for both.
 
-use super::style::{color_hex, tick_label};
-use crate::analysis::linear::Direction;
-use crate::study::{PointResult, Report};
+use super::style::{grid_decimals, plain, ratio_text, sig, threshold_text};
+use crate::analysis::campbell::Campbell;
+use crate::analysis::linear::{Direction, ModeKind};
+use crate::study::{grid_bracket, PointResult, Report};
+use serde_json::{json, Value};
 use std::fmt::Write;
 
-const W: f64 = 640.0;
-const H: f64 = 380.0;
-const ML: f64 = 70.0;
-const MR: f64 = 20.0;
-const MT: f64 = 30.0;
-const MB: f64 = 50.0;
+/// The plotly.js bundle the report folder carries (plotly.js-cartesian-dist-min, MIT licence in
+/// `assets/plotly/LICENSE`).
+pub const PLOTLY_FILE: &str = "plotly-cartesian.min.js";
+const PLOTLY_JS: &str = include_str!("../../assets/plotly/plotly-cartesian.min.js");
+const REPORT_JS: &str = include_str!("../../assets/report.js");
+
+/// At most this many distinct plants get diagrams (every point is in report.json and
+/// modes.csv).
+pub const MAX_PLANTS: usize = 24;
+
+/// Branches whose damping ratio exceeds this at every speed (and that never turn unstable) are
+/// heavily damped: drawn faint in the Campbell diagram and apart from the decay-rate focus.
+pub const HEAVY_ZETA: f64 = 0.3;
 
 fn esc(s: &str) -> String {
     s.replace('&', "&amp;")
@@ -19,440 +32,523 @@ fn esc(s: &str) -> String {
         .replace('"', "&quot;")
 }
 
-struct Axes {
-    x0: f64,
-    x1: f64,
-    y0: f64,
-    y1: f64,
+/// "translational forward", "axial", …
+fn mode_name(kind: ModeKind, d: Direction) -> String {
+    match d {
+        Direction::None => kind.name().to_string(),
+        d => format!("{} {}", kind.name(), d.name()),
+    }
 }
 
-impl Axes {
-    fn px(&self, x: f64) -> f64 {
-        ML + (x - self.x0) / (self.x1 - self.x0) * (W - ML - MR)
+/// `v` to 7 significant digits (the diagrams' data; report.json keeps every digit).
+fn r7(v: f64) -> Value {
+    if !v.is_finite() {
+        return Value::Null;
     }
-    fn py(&self, y: f64) -> f64 {
-        H - MB - (y - self.y0) / (self.y1 - self.y0) * (H - MT - MB)
-    }
-    fn frame(&self, s: &mut String, title: &str, xl: &str, yl: &str) {
-        let _ = write!(
-            s,
-            r##"<rect x="{ML}" y="{MT}" width="{}" height="{}" fill="none" stroke="#444"/>"##,
-            W - ML - MR,
-            H - MT - MB
-        );
-        for i in 0..=5 {
-            let xv = self.x0 + (self.x1 - self.x0) * i as f64 / 5.0;
-            let yv = self.y0 + (self.y1 - self.y0) * i as f64 / 5.0;
-            let (x, y) = (self.px(xv), self.py(yv));
-            let _ = write!(
-                s,
-                r##"<line x1="{x:.1}" y1="{MT}" x2="{x:.1}" y2="{:.1}" stroke="#e4e4e4"/><text x="{x:.1}" y="{:.1}" font-size="11" text-anchor="middle">{}</text>"##,
-                H - MB,
-                H - MB + 16.0,
-                tick_label(xv, self.x0, self.x1)
-            );
-            let _ = write!(
-                s,
-                r##"<line x1="{ML}" y1="{y:.1}" x2="{:.1}" y2="{y:.1}" stroke="#e4e4e4"/><text x="{:.1}" y="{:.1}" font-size="11" text-anchor="end">{}</text>"##,
-                W - MR,
-                ML - 6.0,
-                y + 4.0,
-                tick_label(yv, self.y0, self.y1)
-            );
+    let t: f64 = format!("{v:.6e}").parse().unwrap_or(v);
+    json!(t)
+}
+
+fn r7s(v: impl IntoIterator<Item = f64>) -> Value {
+    Value::Array(v.into_iter().map(r7).collect())
+}
+
+/// The top of the frequency range of interest: as the study says, or 1.5 × the highest
+/// excitation order × the top speed (no excitation in the range reaches above).
+pub fn frequency_max(r: &Report) -> f64 {
+    r.study.frequency_max_rad_s.unwrap_or_else(|| {
+        let k = r
+            .study
+            .orders
+            .iter()
+            .map(|k| k.abs())
+            .fold(1.0_f64, f64::max);
+        1.5 * k
+            * r.study
+                .speeds_rad_s
+                .last()
+                .copied()
+                .unwrap_or(1.0)
+                .max(1e-9)
+    })
+}
+
+/// How one branch is drawn.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct BranchView {
+    /// Some whirl speed of the branch lies in the frequency range of interest.
+    pub in_band: bool,
+    /// The branch is in the decay-rate focus: lightly damped (damping ratio at most
+    /// [`HEAVY_ZETA`] somewhere) and in the frequency range, or unstable somewhere.
+    pub focus: bool,
+}
+
+/// What the diagrams of one set of branches show.
+#[derive(Clone, Debug, PartialEq)]
+pub struct View {
+    /// Per branch.
+    pub branches: Vec<BranchView>,
+    /// The decay-rate axis: the focus branches' range, padded, always with zero in it.
+    pub decay_range: [f64; 2],
+}
+
+impl View {
+    /// The view of branches given as (frequencies, decay rates) with the frequency range of
+    /// interest `[0, f_max]`.
+    pub fn of<'a>(branches: impl Iterator<Item = (&'a [f64], &'a [f64])>, f_max: f64) -> Self {
+        let (mut lo, mut hi) = (0.0_f64, f64::NEG_INFINITY);
+        let views = branches
+            .map(|(f, d)| {
+                let in_band = f.iter().any(|f| f.abs() <= f_max);
+                let light = f
+                    .iter()
+                    .zip(d)
+                    .any(|(f, d)| *d / f.hypot(*d) <= HEAVY_ZETA || *d <= 0.0);
+                let unstable = d.iter().any(|d| *d < 0.0);
+                let focus = (in_band && light) || unstable;
+                if focus {
+                    for &x in d.iter().filter(|x| x.is_finite()) {
+                        lo = lo.min(x);
+                        hi = hi.max(x);
+                    }
+                }
+                BranchView { in_band, focus }
+            })
+            .collect();
+        if !hi.is_finite() || hi <= 0.0 {
+            hi = (0.2 * lo.abs()).max(1.0);
         }
-        let _ = write!(
-            s,
-            r##"<text x="{:.1}" y="18" font-size="14" text-anchor="middle">{}</text><text x="{:.1}" y="{:.1}" font-size="12" text-anchor="middle">{}</text><text x="16" y="{:.1}" font-size="12" text-anchor="middle" transform="rotate(-90 16 {:.1})">{}</text>"##,
-            W / 2.0,
-            esc(title),
-            (ML + W - MR) / 2.0,
-            H - 12.0,
-            esc(xl),
-            (MT + H - MB) / 2.0,
-            (MT + H - MB) / 2.0,
-            esc(yl)
-        );
+        let pad = 0.05 * (hi - lo);
+        Self {
+            branches: views,
+            decay_range: [lo - pad, hi + pad],
+        }
+    }
+
+    /// The view of an open-loop Campbell diagram.
+    pub fn of_campbell(c: &Campbell, f_max: f64) -> Self {
+        Self::of(
+            c.branches
+                .iter()
+                .map(|b| (b.frequency_rad_s.as_slice(), b.decay_rate_1_s.as_slice())),
+            f_max,
+        )
     }
 }
 
-fn fmt(v: f64) -> String {
-    if v == 0.0 {
-        "0".into()
-    } else if v.abs() >= 1e4 || v.abs() < 1e-2 {
-        format!("{v:.2e}")
+/// The points of `r` grouped by plant: points whose open-loop results are the same (a sweep of
+/// the controller only) share one open-loop diagram. At most [`MAX_PLANTS`] groups (the points
+/// of further plants are not drawn).
+pub fn plant_groups(r: &Report) -> Vec<Vec<usize>> {
+    let mut groups: Vec<Vec<usize>> = Vec::new();
+    for (i, p) in r.points.iter().enumerate() {
+        let same = groups.iter().position(|g| {
+            let q = &r.points[g[0]];
+            q.campbell == p.campbell && q.undamped_critical == p.undamped_critical
+        });
+        match same {
+            Some(k) => groups[k].push(i),
+            None if groups.len() < MAX_PLANTS => groups.push(vec![i]),
+            None => {}
+        }
+    }
+    groups
+}
+
+/// The title of a plant group: the point's label, or the swept values its points share.
+fn group_title(r: &Report, g: &[usize]) -> String {
+    if g.len() == 1 {
+        return r.points[g[0]].label.clone();
+    }
+    let p0 = &r.points[g[0]];
+    let shared: Vec<String> = p0
+        .params
+        .iter()
+        .filter(|(k, v)| {
+            g.iter()
+                .all(|&i| r.points[i].params.iter().any(|(k2, v2)| k2 == k && v2 == v))
+        })
+        .map(|(k, v)| format!("{k}={}", plain(*v)))
+        .collect();
+    if shared.is_empty() {
+        format!(
+            "plant of {} points (the swept parameters leave it unchanged)",
+            g.len()
+        )
     } else {
-        format!("{v:.4}")
-            .trim_end_matches('0')
-            .trim_end_matches('.')
-            .to_string()
+        format!("{} ({} points)", shared.join(", "), g.len())
     }
 }
 
-fn open_svg(class: &str) -> String {
-    format!(
-        r#"<svg class="{class}" xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" viewBox="0 0 {W} {H}">"#
-    )
+/// The short label of a threshold on a plot: its speed (`16.1616`), or the bracket
+/// (`15.8–16.2`) of one the grid only brackets.
+fn threshold_label(w: f64, br: Option<[f64; 2]>) -> String {
+    match br {
+        None => sig(w, 6),
+        Some([a, b]) if a == b => format!("≤ {}", plain(a)),
+        Some([a, b]) => {
+            let d = grid_decimals(b - a);
+            format!("{a:.d$}–{b:.d$}")
+        }
+    }
 }
 
-/// Campbell diagram: forward branches solid, backward dashed, synchronous (and order) lines,
-/// critical speeds as circles.
-pub fn campbell_svg(p: &PointResult) -> String {
+/// A threshold on a plot: its speed or grid bracket, the short label and the whole text.
+fn threshold_json(ws: &[f64], w: f64, resolved: bool, how: &str) -> Value {
+    let br = grid_bracket(ws, w, resolved);
+    json!({
+        "w": r7(w),
+        "bracket": br.map(|[a, b]| json!([r7(a), r7(b)])),
+        "label": threshold_label(w, br),
+        "text": format!("{} ({how})", threshold_text(w, br)),
+    })
+}
+
+fn turn(up: bool) -> &'static str {
+    if up {
+        "becomes unstable"
+    } else {
+        "becomes stable"
+    }
+}
+
+/// The diagram data of one plant (the first point of its group stands for it).
+fn plant_data(r: &Report, g: &[usize], f_max: f64) -> Value {
+    let p = &r.points[g[0]];
     let c = &p.campbell;
     let ws = &c.speeds_rad_s;
-    let fmax = c
+    let view = View::of_campbell(c, f_max);
+    let traces: Vec<Value> = c
         .branches
         .iter()
-        .flat_map(|b| b.frequency_rad_s.iter().map(|f| f.abs()))
-        .fold(0.0, f64::max)
-        .max(1e-9);
-    let ax = Axes {
-        x0: ws[0],
-        x1: *ws.last().unwrap(),
-        y0: 0.0,
-        y1: fmax * 1.05,
-    };
-    let mut s = open_svg("campbell");
-    ax.frame(
-        &mut s,
-        &format!("Campbell diagram: {}", p.label),
-        "spin speed [rad/s]",
-        "|whirl frequency| [rad/s]",
-    );
-    let _ = write!(
-        s,
-        r##"<clipPath id="clip{0}"><rect x="{ML}" y="{MT}" width="{1}" height="{2}"/></clipPath><g clip-path="url(#clip{0})">"##,
-        p.index,
-        W - ML - MR,
-        H - MT - MB
-    );
-    // synchronous line
-    let _ = write!(
-        s,
-        r##"<line class="sync" x1="{:.1}" y1="{:.1}" x2="{:.1}" y2="{:.1}" stroke="#999" stroke-dasharray="2,3"/>"##,
-        ax.px(ax.x0),
-        ax.py(ax.x0),
-        ax.px(ax.x1),
-        ax.py(ax.x1)
-    );
-    for (bi, b) in c.branches.iter().enumerate() {
-        let pts: Vec<String> = b
-            .speed_index
-            .iter()
-            .zip(&b.frequency_rad_s)
-            .map(|(&i, f)| format!("{:.1},{:.1}", ax.px(ws[i]), ax.py(f.abs())))
-            .collect();
-        let dash = if b.direction == Direction::Backward {
-            r#" stroke-dasharray="6,4""#
-        } else {
-            ""
-        };
-        let cls = match b.direction {
-            Direction::Forward => "forward",
-            Direction::Backward => "backward",
-            Direction::None => "nowhirl",
-        };
-        let _ = write!(
-            s,
-            r#"<polyline class="branch {cls}" fill="none" stroke="{}" stroke-width="1.6"{dash} points="{}"/>"#,
-            color_hex(bi),
-            pts.join(" ")
-        );
-    }
-    for cr in &c.critical {
-        let _ = write!(
-            s,
-            r##"<circle class="critical" cx="{:.1}" cy="{:.1}" r="5" fill="none" stroke="#000" stroke-width="1.5"><title>critical speed {:.4} rad/s (order {})</title></circle>"##,
-            ax.px(cr.speed_rad_s),
-            ax.py(cr.frequency_rad_s.abs()),
-            cr.speed_rad_s,
-            cr.order().unwrap_or(f64::NAN)
-        );
-    }
-    s.push_str("</g>");
-    let _ = write!(
-        s,
-        r##"<text x="{:.0}" y="{:.0}" font-size="11">solid: forward, dashed: backward, dotted: synchronous (λ = ω), circles: critical speeds</text>"##,
-        ML + 6.0,
-        MT + 14.0
-    );
-    s.push_str("</svg>");
-    s
+        .zip(&view.branches)
+        .map(|(b, v)| {
+            json!({
+                "id": b.id, "kind": b.kind.name(), "dir": b.direction.name(),
+                "w": r7s(b.speed_index.iter().map(|&i| ws[i])),
+                "f": r7s(b.frequency_rad_s.iter().copied()),
+                "d": r7s(b.decay_rate_1_s.iter().copied()),
+                "heavy": !v.focus, "inband": v.in_band,
+            })
+        })
+        .collect();
+    let critical: Vec<Value> = c
+        .critical
+        .iter()
+        .map(|cr| {
+            let mode = c
+                .branches
+                .iter()
+                .find(|b| b.id == cr.branch)
+                .map(|b| mode_name(b.kind, b.direction))
+                .unwrap_or_default();
+            let sep = p
+                .margins
+                .separation
+                .iter()
+                .find(|s| s.speed_rad_s == cr.speed_rad_s);
+            let mut text = format!(
+                "critical speed {} rad/s (order {}): {mode}",
+                sig(cr.speed_rad_s, 6),
+                plain(cr.order().unwrap_or(f64::NAN))
+            );
+            if let Some(s) = sep {
+                let _ = write!(
+                    text,
+                    "<br>damping ratio {}, amplification factor {}<br>separation margin {} %{}",
+                    sig(s.damping_ratio, 3),
+                    s.amplification_factor
+                        .map(|a| sig(a, 3))
+                        .unwrap_or_else(|| "unbounded".into()),
+                    sig(s.margin_percent, 3),
+                    s.required_percent
+                        .map(|q| format!(" (required {} %)", sig(q, 3)))
+                        .unwrap_or_default()
+                );
+            }
+            json!({"w": r7(cr.speed_rad_s), "f": r7(cr.frequency_rad_s), "text": text})
+        })
+        .collect();
+    let thresholds: Vec<Value> = c
+        .thresholds
+        .iter()
+        .map(|t| threshold_json(ws, t.speed_rad_s, t.resolved, turn(t.becomes_unstable())))
+        .collect();
+    let closed: Vec<Value> = g
+        .iter()
+        .filter_map(|&i| {
+            let q = &r.points[i];
+            q.closed_loop
+                .as_ref()
+                .map(|cl| closed_data(&q.label, cl, ws, f_max))
+        })
+        .collect();
+    json!({
+        "title": group_title(r, g),
+        "points": g.iter().map(|&i| r.points[i].label.clone()).collect::<Vec<_>>(),
+        "campbell": {
+            "traces": traces, "critical": critical, "thresholds": thresholds,
+            "decay_range": r7s(view.decay_range),
+        },
+        "closed": closed,
+        "shapes": Value::Null,
+    })
 }
 
-/// Decay rate against speed, unstable region shaded, thresholds marked.
-pub fn decay_svg(p: &PointResult) -> String {
-    let c = &p.campbell;
-    let curves: Vec<Curve> = c
+fn closed_data(label: &str, cl: &crate::study::ClosedLoopRange, ws: &[f64], f_max: f64) -> Value {
+    // the focus of the sampled loop where it exists, else of the continuous loop
+    let sampled: Vec<(Vec<f64>, Vec<f64>)> = cl
+        .branches
+        .iter()
+        .map(|b| {
+            let f = b
+                .sampled_frequency_rad_s
+                .iter()
+                .zip(&b.frequency_rad_s)
+                .map(|(s, c)| s.unwrap_or(*c))
+                .collect();
+            let d = b
+                .sampled_decay_rate_1_s
+                .iter()
+                .zip(&b.decay_rate_1_s)
+                .map(|(s, c)| s.unwrap_or(*c))
+                .collect();
+            (f, d)
+        })
+        .collect();
+    let view = View::of(
+        sampled
+            .iter()
+            .map(|(f, d)| (f.as_slice(), d.as_slice()))
+            .chain(
+                cl.branches
+                    .iter()
+                    .map(|b| (b.frequency_rad_s.as_slice(), b.decay_rate_1_s.as_slice())),
+            ),
+        f_max,
+    );
+    let n = cl.branches.len();
+    let traces: Vec<Value> = cl
         .branches
         .iter()
         .enumerate()
-        .map(|(bi, b)| {
-            Curve::of(
-                bi,
-                b.direction == Direction::Backward,
-                &b.speed_index,
-                b.decay_rate_1_s.iter().map(|d| Some(*d)),
-            )
+        .map(|(k, b)| {
+            let focus = view.branches[k].focus || view.branches[n + k].focus;
+            json!({
+                "id": b.id, "kind": b.kind.name(), "dir": b.direction.name(),
+                "w": r7s(b.speed_index.iter().map(|&i| ws[i])),
+                "f": r7s(b.frequency_rad_s.iter().copied()),
+                "d": r7s(b.decay_rate_1_s.iter().copied()),
+                "fs": r7s(b.sampled_frequency_rad_s.iter().map(|x| x.unwrap_or(f64::NAN))),
+                "ds": r7s(b.sampled_decay_rate_1_s.iter().map(|x| x.unwrap_or(f64::NAN))),
+                "heavy": !focus, "inband": view.branches[k].in_band,
+            })
         })
         .collect();
-    let thr: Vec<f64> = c.thresholds.iter().map(|t| t.speed_rad_s).collect();
-    decay_plot(
-        "decay",
-        &format!("d{}", p.index),
-        &format!("Decay rates: {}", p.label),
-        &c.speeds_rad_s,
-        &curves,
-        &thr,
-    )
-}
-
-/// The closed loop's decay rates over the speed range (sampled loop solid, continuous dashed,
-/// one colour per branch), its thresholds marked; `None` without controllers.
-pub fn closed_decay_svg(p: &PointResult) -> Option<String> {
-    let cl = p.closed_loop.as_ref()?;
-    let mut curves = Vec::new();
-    for (bi, b) in cl.branches.iter().enumerate() {
-        let cont = b.decay_rate_1_s.iter().map(|d| Some(*d));
-        curves.push(Curve::of(bi, true, &b.speed_index, cont));
-        let sampled = b.sampled_decay_rate_1_s.iter().copied();
-        curves.push(Curve::of(bi, false, &b.speed_index, sampled));
-    }
-    let thr: Vec<f64> = cl.thresholds.iter().map(|t| t.speed_rad_s).collect();
-    Some(decay_plot(
-        "closed-decay",
-        &format!("c{}", p.index),
-        &format!(
-            "Closed-loop decay rates: {} (sampled solid, continuous dashed)",
-            p.label
-        ),
-        &p.campbell.speeds_rad_s,
-        &curves,
-        &thr,
-    ))
-}
-
-/// One curve of a decay-rate plot: (speed index, decay rate) points.
-struct Curve {
-    color: usize,
-    dashed: bool,
-    points: Vec<(usize, f64)>,
-}
-
-impl Curve {
-    /// The points of a branch at its speed indices, where it has a value.
-    fn of(
-        color: usize,
-        dashed: bool,
-        speed_index: &[usize],
-        decay: impl Iterator<Item = Option<f64>>,
-    ) -> Self {
-        Self {
-            color,
-            dashed,
-            points: speed_index
-                .iter()
-                .zip(decay)
-                .filter_map(|(&i, d)| d.map(|d| (i, d)))
-                .collect(),
-        }
-    }
-}
-
-fn decay_plot(
-    class: &str,
-    id: &str,
-    title: &str,
-    ws: &[f64],
-    curves: &[Curve],
-    thresholds: &[f64],
-) -> String {
-    let all: Vec<f64> = curves
+    let thresholds: Vec<Value> = cl
+        .thresholds
         .iter()
-        .flat_map(|c| c.points.iter().map(|p| p.1))
-        .filter(|d| d.is_finite())
+        .map(|t| {
+            let how = format!(
+                "{}, {}",
+                if t.sampled { "sampled" } else { "continuous" },
+                turn(t.becomes_unstable)
+            );
+            threshold_json(ws, t.speed_rad_s, t.resolved, &how)
+        })
         .collect();
-    // robust vertical range: the lightly damped modes matter; cap at the 90th percentile
-    let mut sorted = all.clone();
-    sorted.sort_by(|a, b| a.total_cmp(b));
-    let lo = sorted.first().copied().unwrap_or(-1.0).min(0.0);
-    let p90 = crate::numerics::stats::percentile(&sorted, 0.9);
-    let hi = if p90.is_nan() { 1.0 } else { p90 }.max(lo.abs()).max(1e-6);
-    let ax = Axes {
-        x0: ws[0],
-        x1: *ws.last().unwrap(),
-        y0: lo - 0.05 * (hi - lo),
-        y1: hi * 1.05,
-    };
-    let mut s = open_svg(class);
-    ax.frame(
-        &mut s,
-        title,
-        "spin speed [rad/s]",
-        "decay rate [1/s] (negative: unstable)",
-    );
-    let _ = write!(
-        s,
-        r##"<rect class="unstable-region" x="{ML}" y="{:.1}" width="{:.1}" height="{:.1}" fill="#f4c7c3" opacity="0.6"/>"##,
-        ax.py(0.0),
-        W - ML - MR,
-        (H - MB - ax.py(0.0)).max(0.0)
-    );
-    let _ = write!(
-        s,
-        r##"<clipPath id="clip{id}"><rect x="{ML}" y="{MT}" width="{0}" height="{1}"/></clipPath><g clip-path="url(#clip{id})">"##,
-        W - ML - MR,
-        H - MT - MB
-    );
-    for c in curves {
-        let pts: Vec<String> = c
-            .points
-            .iter()
-            .map(|&(i, d)| format!("{:.1},{:.1}", ax.px(ws[i]), ax.py(d)))
-            .collect();
-        let dash = if c.dashed {
-            r#" stroke-dasharray="6,4""#
-        } else {
-            ""
-        };
-        let _ = write!(
-            s,
-            r#"<polyline class="branch" fill="none" stroke="{}" stroke-width="1.6"{dash} points="{}"/>"#,
-            color_hex(c.color),
-            pts.join(" ")
-        );
-    }
-    for &t in thresholds {
-        let x = ax.px(t);
-        let _ = write!(
-            s,
-            r##"<line class="threshold" x1="{x:.1}" y1="{MT}" x2="{x:.1}" y2="{:.1}" stroke="#b00" stroke-width="1.5"><title>threshold {:.6} rad/s</title></line><text x="{:.1}" y="{:.1}" font-size="11" fill="#b00">{:.2}</text>"##,
-            H - MB,
-            t,
-            x + 3.0,
-            MT + 26.0,
-            t
-        );
-    }
-    s.push_str("</g></svg>");
-    s
+    json!({
+        "title": label, "traces": traces, "thresholds": thresholds,
+        "decay_range": r7s(view.decay_range),
+    })
 }
 
-/// `d 1/s at w rad/s`, or `none`.
-fn fmt_at(v: Option<(f64, f64)>) -> String {
-    match v {
-        Some((d, w)) if d.is_finite() => format!("{d:.6} 1/s at {w} rad/s"),
-        _ => "none".into(),
-    }
-}
-
-/// Stability map over two swept parameters: the least decay rate at the operating speed.
-pub fn stability_map_svg(r: &Report) -> Option<String> {
+/// The stability map over two swept parameters: least decay rate at the operating speed, on a
+/// colour scale symmetric about zero (asinh of the rate over its median magnitude, so rates of
+/// different orders of magnitude stay apart), each cell with its value.
+fn map_data(r: &Report) -> Option<Value> {
     if r.study.sweeps.len() != 2 {
         return None;
     }
     let (sa, sb) = (&r.study.sweeps[0], &r.study.sweeps[1]);
-    let (na, nb) = (sa.values.len(), sb.values.len());
-    let vals: Vec<f64> = r
+    let nb = sb.values.len();
+    let mut mags: Vec<f64> = r
         .points
         .iter()
-        .map(|p| p.margins.min_decay_rate_1_s)
+        .map(|p| p.margins.min_decay_rate_1_s.abs())
+        .filter(|x| *x > 0.0 && x.is_finite())
         .collect();
-    // stable and unstable cells are scaled apart (their decay rates may differ by orders of
-    // magnitude), each on a log scale over its own range
-    let range = |pos: bool| {
-        let v: Vec<f64> = vals
-            .iter()
-            .filter(|x| (**x > 0.0) == pos && **x != 0.0)
-            .map(|x| x.abs().log10())
-            .collect();
-        (
-            v.iter().cloned().fold(f64::INFINITY, f64::min),
-            v.iter().cloned().fold(f64::NEG_INFINITY, f64::max),
-        )
+    mags.sort_by(|a, b| a.total_cmp(b));
+    let dref = crate::numerics::stats::percentile(&mags, 0.5);
+    let dref = if dref.is_finite() && dref > 0.0 {
+        dref
+    } else {
+        1.0
     };
-    let (stable_range, unstable_range) = (range(true), range(false));
-    let (gw, gh) = ((W - ML - MR) / nb as f64, (H - MT - MB) / na as f64);
-    let mut s = open_svg("stability-map");
-    let _ = write!(
-        s,
-        r##"<text x="{:.0}" y="18" font-size="14" text-anchor="middle">Stability map: least decay rate at {} rad/s (blue stable, red unstable; log shades)</text>"##,
-        W / 2.0,
-        fmt(r.study.operating_rad_s)
-    );
+    let z = |d: f64| (d / dref).asinh();
+    let mut zg = vec![vec![Value::Null; nb]; sa.values.len()];
+    let mut text = vec![vec![Value::Null; nb]; sa.values.len()];
+    let mut labels = vec![vec![Value::Null; nb]; sa.values.len()];
+    let mut zabs = 1e-9_f64;
     for p in &r.points {
         let (ia, ib) = (p.index / nb, p.index % nb);
         let d = p.margins.min_decay_rate_1_s;
-        let (lo, hi) = if d < 0.0 {
-            unstable_range
-        } else {
-            stable_range
-        };
-        // intensity 0.35 (weakest of its kind) .. 1 (strongest)
-        let t = if d == 0.0 || hi <= lo {
-            1.0
-        } else {
-            0.35 + 0.65 * (d.abs().log10() - lo) / (hi - lo)
-        };
-        let (red, blue) = if d < 0.0 {
-            (255.0, 255.0 * (1.0 - t))
-        } else {
-            (255.0 * (1.0 - t), 255.0)
-        };
-        let g = red.min(blue);
-        let _ = write!(
-            s,
-            r#"<rect class="cell" x="{:.1}" y="{:.1}" width="{:.1}" height="{:.1}" fill="rgb({:.0},{:.0},{:.0})" stroke="white"><title>{}: least decay {:.4e} 1/s</title></rect>"#,
-            ML + ib as f64 * gw,
-            MT + (na - 1 - ia) as f64 * gh,
-            gw,
-            gh,
-            red,
-            g,
-            blue,
-            esc(&p.label),
-            p.margins.min_decay_rate_1_s
-        );
+        if ia < zg.len() {
+            zg[ia][ib] = r7(z(d));
+            zabs = zabs.max(z(d).abs());
+            text[ia][ib] = json!(sig(d, 3));
+            labels[ia][ib] = json!(p.label);
+        }
     }
-    for (j, v) in sb.values.iter().enumerate() {
-        let _ = write!(
-            s,
-            r#"<text x="{:.1}" y="{:.1}" font-size="10" text-anchor="middle">{}</text>"#,
-            ML + (j as f64 + 0.5) * gw,
-            H - MB + 14.0,
-            fmt(*v)
-        );
+    // ticks at the real rates 0, ±dref·10^k
+    let (mut tv, mut tt) = (vec![json!(0.0)], vec![json!("0")]);
+    let mut v = dref;
+    while z(v) <= zabs * 1.0001 {
+        for s in [1.0, -1.0] {
+            tv.push(r7(z(s * v)));
+            tt.push(json!(sig(s * v, 2)));
+        }
+        v *= 10.0;
     }
-    for (i, v) in sa.values.iter().enumerate() {
-        let _ = write!(
-            s,
-            r#"<text x="{:.1}" y="{:.1}" font-size="10" text-anchor="end">{}</text>"#,
-            ML - 4.0,
-            MT + (na as f64 - i as f64 - 0.5) * gh + 3.0,
-            fmt(*v)
-        );
-    }
-    let _ = write!(
-        s,
-        r#"<text x="{:.0}" y="{:.0}" font-size="12" text-anchor="middle">{}</text><text x="14" y="{:.0}" font-size="12" text-anchor="middle" transform="rotate(-90 14 {:.0})">{}</text></svg>"#,
-        (ML + W - MR) / 2.0,
-        H - 12.0,
-        esc(&sb.path),
-        (MT + H - MB) / 2.0,
-        (MT + H - MB) / 2.0,
-        esc(&sa.path)
-    );
-    Some(s)
+    Some(json!({
+        "x": sb.values.iter().map(|v| sig(*v, 4)).collect::<Vec<_>>(),
+        "y": sa.values.iter().map(|v| sig(*v, 4)).collect::<Vec<_>>(),
+        "x_title": sb.path, "y_title": sa.path,
+        "z": zg, "text": text, "labels": labels,
+        "zabs": r7(zabs), "dref": sig(dref, 2), "tickvals": tv, "ticktext": tt,
+    }))
 }
 
-/// The report page.
+/// All the data the page's script draws.
+fn report_data(r: &Report, groups: &[Vec<usize>]) -> Value {
+    let f_max = frequency_max(r);
+    let ws = &r.study.speeds_rad_s;
+    // colour scale of the log decrement: the API 684 criterion where required, else 1
+    let ld = r.study.requirements.min_log_decrement.unwrap_or(0.1);
+    json!({
+        "title": r.study.title,
+        "operating": r7(r.study.operating_rad_s),
+        "operating_range": r7s(r.study.operating_range_rad_s),
+        "speed_range": r7s([ws[0], *ws.last().unwrap_or(&ws[0])]),
+        "frequency_max": r7(f_max),
+        "orders": r.study.orders,
+        "logdec_colour_max": r7((10.0 * ld).max(0.5)),
+        "plants": groups.iter().map(|g| plant_data(r, g, f_max)).collect::<Vec<_>>(),
+        "map": map_data(r),
+    })
+}
+
+/// A margin value as printed: to 4 significant digits.
+fn num(v: f64) -> String {
+    sig(v, 4).replacen('-', "\u{2212}", 1)
+}
+
+fn margins_table(r: &Report) -> String {
+    let mut s = String::from(
+        r#"<h2>Margins</h2><table id="margins"><tr><th>point</th><th>least decay rate at the operating speed [1/s]</th><th>weakest mode</th><th>least damping ratio</th><th>least log decrement over the operating range</th><th>lowest instability threshold</th><th>threshold / operating</th><th>synchronous critical speeds: separation margin</th><th>closed loop: least decay [1/s] (sampled)</th><th>requirements</th></tr>"#,
+    );
+    for p in &r.points {
+        let m = &p.margins;
+        let checks = if m.checks.is_empty() {
+            r#"<span class="na">-</span>"#.to_string()
+        } else {
+            m.checks
+                .iter()
+                .map(|(n, req, act, ok)| {
+                    let note = if n == "min_threshold_ratio" {
+                        m.threshold_bracket_rad_s
+                            .filter(|_| m.threshold_rad_s.is_some())
+                            .map(|[a, b]| {
+                                let d = grid_decimals(b - a);
+                                format!(
+                                    " — decided on a threshold the grid only brackets, at its lower end {a:.d$} rad/s"
+                                )
+                            })
+                            .unwrap_or_default()
+                    } else {
+                        String::new()
+                    };
+                    format!(
+                        r#"<span class="{}">{} {n}: {} (required {}){note}</span>"#,
+                        if *ok { "pass" } else { "fail" },
+                        if *ok { "PASS" } else { "FAIL" },
+                        num(*act),
+                        num(*req)
+                    )
+                })
+                .collect::<Vec<_>>()
+                .join("<br>")
+        };
+        let threshold = m
+            .threshold_rad_s
+            .map(|t| esc(&threshold_text(t, m.threshold_bracket_rad_s)))
+            .unwrap_or_else(|| "none in range".into());
+        let ratio = ratio_text(
+            m.threshold_ratio,
+            m.threshold_bracket_rad_s,
+            r.study.operating_rad_s,
+        );
+        let ld = m
+            .min_log_decrement
+            .as_ref()
+            .map(|(d, mode, w)| format!("{} ({}, {} rad/s)", num(*d), esc(mode), sig(*w, 5)))
+            .unwrap_or_else(|| "-".into());
+        let sep = if m.separation.is_empty() {
+            "none in range".to_string()
+        } else {
+            m.separation
+                .iter()
+                .map(|s| {
+                    format!(
+                        "{} rad/s: {} %{}",
+                        sig(s.speed_rad_s, 5),
+                        num(s.margin_percent),
+                        s.required_percent
+                            .map(|q| format!(" (required {} %)", sig(q, 3)))
+                            .unwrap_or_default()
+                    )
+                })
+                .collect::<Vec<_>>()
+                .join("<br>")
+        };
+        let cl = m
+            .closed_loop
+            .as_ref()
+            .map(|c| {
+                format!(
+                    "{} ({}), {}",
+                    num(c.min_decay_rate_1_s),
+                    num(c.sampled_min_decay_rate_1_s),
+                    esc(&c.weakest_mode)
+                )
+            })
+            .unwrap_or_else(|| "-".into());
+        let _ = write!(
+            s,
+            r#"<tr><td class="l">{}</td><td>{}</td><td class="l">{}</td><td>{}</td><td class="l">{ld}</td><td class="l">{threshold}</td><td>{ratio}</td><td class="l">{sep}</td><td class="l">{cl}</td><td class="l">{checks}</td></tr>"#,
+            esc(&p.label),
+            num(m.min_decay_rate_1_s),
+            esc(&m.weakest_mode),
+            num(m.min_damping_ratio),
+        );
+    }
+    s.push_str("</table>");
+    s
+}
+
+/// The page (`index.html`); it loads [`PLOTLY_FILE`] from its folder.
 pub fn report_html(r: &Report) -> String {
+    let groups = plant_groups(r);
+    let f_max = frequency_max(r);
     let mut s = String::new();
     let _ = write!(
         s,
         r#"<!DOCTYPE html><html lang="en"><head><meta charset="utf-8"><title>{}</title><style>
-body{{font-family:sans-serif;margin:24px;color:#222}} table{{border-collapse:collapse}} td,th{{border:1px solid #ccc;padding:4px 8px;text-align:right}}
+body{{font-family:sans-serif;margin:24px;color:#222;max-width:1500px}} table{{border-collapse:collapse;font-size:13px}} td,th{{border:1px solid #ccc;padding:4px 8px;text-align:right;vertical-align:top}}
 th{{background:#f2f2f2}} td.l{{text-align:left}} .pass{{color:#176617;font-weight:bold}} .fail{{color:#b00;font-weight:bold}} .na{{color:#777}}
-section{{margin-top:28px}} svg{{border:1px solid #eee;margin:4px}}</style></head><body>"#,
+section{{margin-top:28px}} .row{{display:flex;flex-wrap:wrap;gap:8px}} .plot{{width:700px;min-height:300px}} .note{{color:#555;font-size:13px}}
+@media print{{.plot,.controls{{display:none}} .print{{display:block}}}} .print{{display:none}}</style>
+<script src="{PLOTLY_FILE}"></script></head><body>"#,
         esc(&r.study.title)
     );
     let verdict = if r.study.requirements == Default::default() {
@@ -462,93 +558,75 @@ section{{margin-top:28px}} svg{{border:1px solid #eee;margin:4px}}</style></head
     } else {
         r#"<span class="fail">required margins fail</span>"#.to_string()
     };
+    let ws = &r.study.speeds_rad_s;
+    let [lo, hi] = r.study.operating_range_rad_s;
+    let range = if hi > lo {
+        format!(
+            ", operating range {}–{} rad/s (shaded)",
+            plain(lo),
+            plain(hi)
+        )
+    } else {
+        String::new()
+    };
     let _ = write!(
         s,
-        "<h1>{}</h1><p>{} points, {} speeds from {} to {} rad/s, operating speed {} rad/s: {}</p>",
+        "<h1>{}</h1><p>{} points ({} distinct plants), {} speeds from {} to {} rad/s, operating speed {} rad/s{range}: {}</p>",
         esc(&r.study.title),
         r.points.len(),
-        r.study.speeds_rad_s.len(),
-        fmt(r.study.speeds_rad_s[0]),
-        fmt(*r.study.speeds_rad_s.last().unwrap()),
-        fmt(r.study.operating_rad_s),
+        groups.len(),
+        ws.len(),
+        plain(ws[0]),
+        plain(*ws.last().unwrap()),
+        plain(r.study.operating_rad_s),
         verdict
     );
-    s.push_str(r#"<h2>Margins at the operating speed</h2><table id="margins"><tr><th>point</th><th>least decay rate [1/s]</th><th>weakest mode</th><th>least damping ratio</th><th>instability threshold [rad/s]</th><th>threshold / operating</th><th>closed loop: least decay [1/s] (sampled)</th><th>requirements</th></tr>"#);
-    for p in &r.points {
-        let m = &p.margins;
-        let checks = if m.checks.is_empty() {
-            r#"<span class="na">-</span>"#.to_string()
-        } else {
-            m.checks
-                .iter()
-                .map(|(n, req, act, ok)| {
-                    format!(
-                        r#"<span class="{}">{} {n}: {} (required {})</span>"#,
-                        if *ok { "pass" } else { "fail" },
-                        if *ok { "PASS" } else { "FAIL" },
-                        fmt(*act),
-                        fmt(*req)
-                    )
-                })
-                .collect::<Vec<_>>()
-                .join("<br>")
-        };
-        let _ = write!(
-            s,
-            r#"<tr><td class="l">{}</td><td>{:.4e}</td><td class="l">{}</td><td>{:.4e}</td><td>{}</td><td>{}</td><td class="l">{}</td><td class="l">{}</td></tr>"#,
-            esc(&p.label),
-            m.min_decay_rate_1_s,
-            esc(&m.weakest_mode),
-            m.min_damping_ratio,
-            m.threshold_rad_s
-                .map(|t| format!("{t:.6}"))
-                .unwrap_or_else(|| "none in range".into()),
-            m.threshold_ratio
-                .map(|t| format!("{t:.4}"))
-                .unwrap_or_else(|| "-".into()),
-            m.closed_loop
-                .as_ref()
-                .map(|c| format!(
-                    "{:.4e} ({:.4e}), {}",
-                    c.min_decay_rate_1_s,
-                    c.sampled_min_decay_rate_1_s,
-                    esc(&c.weakest_mode)
-                ))
-                .unwrap_or_else(|| "-".into()),
-            checks
-        );
+    s.push_str(&margins_table(r));
+    let _ = write!(
+        s,
+        r#"<p class="controls">Colour the branches by <select id="colour-by"><option value="kind">mode kind</option><option value="logdec">log decrement</option></select>. Hover a branch for its values; drag to zoom, double-click to reset; click a legend entry to hide or show that kind of mode. Campbell diagrams show whirl speeds up to {} rad/s (the frequency range of interest); the decay-rate axis is focused on the modes near neutral, heavily damped modes (damping ratio above {HEAVY_ZETA} at every speed) and modes above the frequency range are drawn apart on a log scale. Static SVG figures for print are in <code>figures/</code>.</p>"#,
+        sig(f_max, 4)
+    );
+    if r.study.sweeps.len() == 2 {
+        s.push_str(r#"<section><h2>Stability map</h2><div class="plot" id="stability-map"></div></section>"#);
     }
-    s.push_str("</table>");
-    if let Some(map) = stability_map_svg(r) {
-        let _ = write!(s, "<section><h2>Stability map</h2>{map}</section>");
-    }
-    const MAX_PLOTTED: usize = 24;
-    for p in r.points.iter().take(MAX_PLOTTED) {
-        let _ = write!(s, "<section><h2>{}</h2>", esc(&p.label));
+    for (g, members) in groups.iter().enumerate() {
+        let p = &r.points[members[0]];
+        let c = &p.campbell;
         let crit: Vec<String> = p
             .undamped_critical
             .iter()
-            .map(|(k, kind, w)| format!("{w:.4} rad/s ({kind:?}, order {k})"))
+            .map(|(k, kind, w)| {
+                format!(
+                    "{} rad/s ({}, order {})",
+                    sig(*w, 6),
+                    kind.name(),
+                    plain(*k)
+                )
+            })
             .collect();
-        let thr: Vec<String> = p
-            .campbell
+        let thr: Vec<String> = c
             .thresholds
             .iter()
             .map(|t| {
                 format!(
-                    "{:.6} rad/s ({})",
-                    t.speed_rad_s,
-                    if t.becomes_unstable() {
-                        "becomes unstable"
-                    } else {
-                        "becomes stable"
-                    }
+                    "{} ({})",
+                    threshold_text(t.speed_rad_s, grid_bracket(ws, t.speed_rad_s, t.resolved)),
+                    turn(t.becomes_unstable())
                 )
             })
             .collect();
+        let view = View::of_campbell(c, f_max);
+        let hidden = view.branches.iter().filter(|b| !b.in_band).count();
+        let heavy = view
+            .branches
+            .iter()
+            .filter(|b| b.in_band && !b.focus)
+            .count();
         let _ = write!(
             s,
-            "<p>Undamped critical speeds: {}. Instability thresholds: {}.</p>",
+            r#"<section><h2>{}</h2><p>Undamped critical speeds: {}. Instability thresholds: {}.</p><p class="note">{} branches: {} in the frequency range ({} of them heavily damped, drawn grey), {} above {} rad/s (in the lower decay panel only).</p><div class="row"><div class="plot campbell" id="campbell-{g}"></div><div class="plot decay" id="decay-{g}"></div></div><div class="row"><div class="plot heavy" id="heavy-{g}"></div></div><p class="print"><img src="figures/campbell_{g}.svg" alt="Campbell diagram"><img src="figures/decay_{g}.svg" alt="decay rates"></p>"#,
+            esc(&group_title(r, members)),
             if crit.is_empty() {
                 "none in range".into()
             } else {
@@ -557,54 +635,72 @@ section{{margin-top:28px}} svg{{border:1px solid #eee;margin:4px}}</style></head
             if thr.is_empty() {
                 "none in range".into()
             } else {
-                thr.join(", ")
-            }
+                esc(&thr.join(", "))
+            },
+            c.branches.len(),
+            c.branches.len() - hidden,
+            heavy,
+            hidden,
+            sig(f_max, 4)
         );
-        s.push_str(&campbell_svg(p));
-        s.push_str(&decay_svg(p));
-        if let Some(cl) = &p.closed_loop {
-            let thr: Vec<String> = cl
-                .thresholds
-                .iter()
-                .map(|t| {
-                    format!(
-                        "{:.6} rad/s ({}, {})",
-                        t.speed_rad_s,
-                        if t.sampled { "sampled" } else { "continuous" },
-                        if t.becomes_unstable {
-                            "becomes unstable"
-                        } else {
-                            "becomes stable"
-                        }
-                    )
-                })
-                .collect();
-            let eff: Vec<String> = cl
-                .effective_damping
-                .iter()
-                .map(|(n, lat, _)| format!("{} synthesizes {:.6} N s/m non-rotating", esc(n), lat))
-                .collect();
-            let _ = write!(
-                s,
-                "<p>Closed loop over the range: least decay rate {} (continuous), {} (sampled); thresholds: {}. {}.</p>",
-                fmt_at(Some(cl.least_continuous)),
-                fmt_at(cl.least_sampled),
-                if thr.is_empty() {
-                    "none in range".into()
-                } else {
-                    thr.join(", ")
-                },
-                eff.join("; ")
-            );
-            if let Some(svg) = closed_decay_svg(p) {
-                s.push_str(&svg);
+        let closed: Vec<&PointResult> = members
+            .iter()
+            .map(|&i| &r.points[i])
+            .filter(|q| q.closed_loop.is_some())
+            .collect();
+        if !closed.is_empty() {
+            s.push_str(r#"<div class="row">"#);
+            for (j, q) in closed.iter().enumerate() {
+                let cl = q.closed_loop.as_ref().unwrap();
+                let eff: Vec<String> = cl
+                    .effective_damping
+                    .iter()
+                    .map(|(n, lat, _)| {
+                        format!("{} synthesizes {} N s/m non-rotating", esc(n), sig(*lat, 6))
+                    })
+                    .collect();
+                let at = |v: Option<(f64, f64)>| match v {
+                    Some((d, w)) if d.is_finite() => {
+                        format!("{} 1/s at {} rad/s", num(d), sig(w, 6))
+                    }
+                    _ => "none".into(),
+                };
+                let _ = write!(
+                    s,
+                    r#"<div style="width:700px"><p class="note">Closed loop of {}: least decay {} (continuous), {} (sampled); {}.</p><div class="plot closed" id="closed-{g}-{j}"></div></div>"#,
+                    esc(&q.label),
+                    at(Some(cl.least_continuous)),
+                    at(cl.least_sampled),
+                    eff.join("; ")
+                );
             }
+            s.push_str("</div>");
         }
         s.push_str("</section>");
     }
-    if r.points.len() > MAX_PLOTTED {
-        let _ = write!(s, "<p>Plots are shown for the first {MAX_PLOTTED} points; every point is in report.json and modes.csv.</p>");
+    let drawn: usize = groups.iter().map(|g| g.len()).sum();
+    if drawn < r.points.len() {
+        let _ = write!(
+            s,
+            "<p>Diagrams are drawn for the first {MAX_PLANTS} distinct plants ({drawn} of {} points); every point is in report.json and modes.csv.</p>",
+            r.points.len()
+        );
     }
-    s.push_str("</body></html>\n");
+    let data = report_data(r, &groups).to_string().replace("</", "<\\/");
+    let _ = write!(
+        s,
+        "<script id=\"report-data\" type=\"application/json\">{data}</script>\n<script>\n{REPORT_JS}</script>\n</body></html>\n"
+    );
     s
+}
+
+/// Every file of the report page: `index.html`, the plotly.js bundle and the SVG figures, as
+/// (path in the folder, contents).
+pub fn report_files(r: &Report) -> Vec<(String, Vec<u8>)> {
+    let mut files = vec![
+        ("index.html".to_string(), report_html(r).into_bytes()),
+        (PLOTLY_FILE.to_string(), PLOTLY_JS.as_bytes().to_vec()),
+    ];
+    files.extend(super::figures::figures(r));
+    files
 }

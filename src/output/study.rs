@@ -98,7 +98,7 @@ pub fn collect(dirs: &[PathBuf]) -> Result<Report, StudyError> {
 
 /// Tidy CSV: one row per point, speed and branch.
 pub fn modes_csv(r: &Report) -> String {
-    let mut s = String::from("point,label,loop,speed_rad_s,branch,kind,direction,frequency_rad_s,decay_rate_1_s,damping_ratio\n");
+    let mut s = String::from("point,label,loop,speed_rad_s,branch,kind,direction,frequency_rad_s,decay_rate_1_s,damping_ratio,log_decrement\n");
     let dir = |d: Direction| match d {
         Direction::Forward => "forward",
         Direction::Backward => "backward",
@@ -108,8 +108,12 @@ pub fn modes_csv(r: &Report) -> String {
         let label = p.label.replace('"', "'");
         let mut row = |lp: &str, si: usize, id: usize, kind: &str, d: &str, f: f64, dr: f64| {
             let z = dr / f.hypot(dr);
+            // empty for a mode that does not oscillate
+            let ld = crate::study::log_decrement(f, dr)
+                .map(|x| format!("{x:.6e}"))
+                .unwrap_or_default();
             s.push_str(&format!(
-                "{},\"{}\",{lp},{},{id},{kind},{d},{f:.9e},{dr:.9e},{z:.6e}\n",
+                "{},\"{}\",{lp},{},{id},{kind},{d},{f:.9e},{dr:.9e},{z:.6e},{ld}\n",
                 p.index, label, p.campbell.speeds_rad_s[si],
             ));
         };
@@ -149,7 +153,8 @@ pub fn modes_csv(r: &Report) -> String {
     s
 }
 
-/// Writes `report.json`, `modes.csv` and `index.html` into `out`.
+/// Writes `report.json`, `modes.csv`, `index.html`, the plotly.js bundle it loads and the SVG
+/// figures for print (`figures/`) into `out`.
 pub fn write_report(r: &Report, out: &Path) -> Result<(), StudyError> {
     let w = |name: &str, bytes: &[u8]| {
         let p = out.join(name);
@@ -158,6 +163,10 @@ pub fn write_report(r: &Report, out: &Path) -> Result<(), StudyError> {
     let json = serde_json::to_string_pretty(r).map_err(|e| StudyError::Mismatch(e.to_string()))?;
     w("report.json", json.as_bytes())?;
     w("modes.csv", modes_csv(r).as_bytes())?;
-    w("index.html", super::html::report_html(r).as_bytes())?;
+    let figures = out.join("figures");
+    std::fs::create_dir_all(&figures).map_err(|e| io(&figures, e))?;
+    for (name, bytes) in super::html::report_files(r) {
+        w(&name, &bytes)?;
+    }
     Ok(())
 }

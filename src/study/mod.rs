@@ -10,7 +10,7 @@
 
 pub mod design;
 
-use crate::analysis::campbell::{campbell_with, Campbell, CampbellOptions};
+use crate::analysis::campbell::{campbell_with, Branch, Campbell, CampbellOptions};
 use crate::analysis::linear::{modes, Direction, LinearError, ModeKind};
 use crate::control::ControlSpec;
 use crate::model::system::System;
@@ -101,6 +101,80 @@ pub struct Requirements {
     pub min_damping_ratio: Option<f64>,
     /// Least ratio of the lowest instability threshold to the operating speed.
     pub min_threshold_ratio: Option<f64>,
+    /// Least logarithmic decrement of any whirling mode over the operating speed range (API
+    /// 684's stability criterion; 0.1 is its usual screening value).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub min_log_decrement: Option<f64>,
+    /// Required separation of the synchronous critical speeds from the operating speed range.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub separation: Option<SeparationRule>,
+}
+
+/// The separation margin a synchronous critical speed must keep from the operating speed range.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(rename_all = "snake_case")]
+pub enum SeparationRule {
+    /// API 617's rule from the amplification factor `AF ≈ 1/(2ζ)`: none below `AF = 2.5`, else
+    /// `17 (1 − 1/(AF − 1.5))` % below the range and `10 + 17 (1 − 1/(AF − 1.5))` % above it.
+    Api617,
+    /// The same margin, in percent, for every critical speed.
+    Percent(f64),
+}
+
+impl SeparationRule {
+    /// The required margin in percent of a critical speed of damping ratio `zeta`, below
+    /// (`below` true) or above the operating range; `None` where none is required.
+    pub fn required_percent(&self, zeta: f64, below: bool) -> Option<f64> {
+        match *self {
+            SeparationRule::Percent(p) => Some(p),
+            SeparationRule::Api617 => {
+                let af = amplification_factor(zeta);
+                if af < 2.5 {
+                    None
+                } else {
+                    let base = 17.0 * (1.0 - 1.0 / (af - 1.5));
+                    Some(if below { base } else { 10.0 + base })
+                }
+            }
+        }
+    }
+}
+
+/// The amplification factor of a mode of damping ratio `zeta`, `1/(2ζ)` (the half-power
+/// estimate of API 684; infinite for a neutral or unstable mode).
+pub fn amplification_factor(zeta: f64) -> f64 {
+    if zeta > 0.0 {
+        1.0 / (2.0 * zeta)
+    } else {
+        f64::INFINITY
+    }
+}
+
+/// The logarithmic decrement of a mode of whirl speed `frequency + i decay`: `2π decay /
+/// |frequency|` (the log of the ratio of successive peaks of its free response); `None` for a
+/// mode that does not oscillate.
+pub fn log_decrement(frequency_rad_s: f64, decay_rate_1_s: f64) -> Option<f64> {
+    let f = frequency_rad_s.abs();
+    (f > 1e-12 * decay_rate_1_s.abs().max(1e-300))
+        .then(|| 2.0 * std::f64::consts::PI * decay_rate_1_s / f)
+        .filter(|d| d.is_finite())
+}
+
+/// A synchronous critical speed against the operating speed range.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct Separation {
+    /// Critical speed (damped whirl speed equal to the spin), rad/s.
+    pub speed_rad_s: f64,
+    /// The mode: kind and direction.
+    pub mode: String,
+    /// Damping ratio of the mode at the critical speed.
+    pub damping_ratio: f64,
+    /// Amplification factor `1/(2ζ)` (`null` for a neutral or unstable mode).
+    pub amplification_factor: Option<f64>,
+    /// Separation from the operating range in percent of its nearer end (negative: inside).
+    pub margin_percent: f64,
+    /// The margin required of it, percent (`None`: no rule given or none required).
+    pub required_percent: Option<f64>,
 }
 
 /// One swept parameter.
@@ -164,6 +238,12 @@ pub struct Study {
     pub speeds_rad_s: Vec<f64>,
     /// Operating speed, rad/s.
     pub operating_rad_s: f64,
+    /// Operating speed range (minimum operating to maximum continuous speed), rad/s; both ends
+    /// the operating speed where none is given.
+    pub operating_range_rad_s: [f64; 2],
+    /// Top of the frequency range the report's diagrams show, rad/s (`None`: from the speed
+    /// range and the excitation orders).
+    pub frequency_max_rad_s: Option<f64>,
     /// Excitation orders for critical speeds.
     pub orders: Vec<f64>,
     /// Which modes the Campbell diagrams follow (all, or the modes of interest).
@@ -291,6 +371,8 @@ pub fn default_study() -> Study {
         points: Points::Systems(systems),
         speeds_rad_s: grid(0.0, 2000.0, 401, false),
         operating_rad_s: 1000.0,
+        operating_range_rad_s: [1000.0, 1000.0],
+        frequency_max_rad_s: None,
         orders: vec![1.0],
         modes: crate::analysis::linear::ModeSelection::All,
         sweeps: Vec::new(),
@@ -352,6 +434,15 @@ impl Study {
     /// The operating speed, rad/s.
     pub fn with_operating_rad_s(mut self, w: f64) -> Self {
         self.operating_rad_s = w;
+        self.operating_range_rad_s = [w, w];
+        self.sign();
+        self
+    }
+
+    /// The operating speed range `[minimum operating, maximum continuous]`, rad/s (the
+    /// operating speed must lie in it).
+    pub fn with_operating_range_rad_s(mut self, range: [f64; 2]) -> Self {
+        self.operating_range_rad_s = range;
         self.sign();
         self
     }
@@ -375,6 +466,8 @@ impl Study {
             title: title.into(),
             points,
             operating_rad_s: speeds_rad_s.last().copied().unwrap_or(0.0),
+            operating_range_rad_s: [speeds_rad_s.last().copied().unwrap_or(0.0); 2],
+            frequency_max_rad_s: None,
             speeds_rad_s,
             orders: vec![1.0],
             modes: crate::analysis::linear::ModeSelection::All,
@@ -413,6 +506,17 @@ pub struct Margins {
     pub threshold_rad_s: Option<f64>,
     /// `threshold / operating` (None: no threshold in the range).
     pub threshold_ratio: Option<f64>,
+    /// Where the threshold was not located by root-finding: the grid speeds it lies between
+    /// (`[s0, s0]`: unstable already at the lowest speed `s0`); `None` for a located threshold.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub threshold_bracket_rad_s: Option<[f64; 2]>,
+    /// Least logarithmic decrement of any whirling mode over the operating speed range, with the
+    /// mode and the speed (`None`: no whirling mode).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub min_log_decrement: Option<(f64, String, f64)>,
+    /// The synchronous critical speeds in the speed range against the operating range.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub separation: Vec<Separation>,
     /// With controllers in the study: the closed loop at the operating speed.
     pub closed_loop: Option<ClosedLoopMargins>,
     /// Pass/fail of each requirement: (name, required, actual, pass). With controllers, the
@@ -594,9 +698,101 @@ pub struct PointResult {
 
 /// "rotational forward", "axial", …
 fn mode_label(m: &crate::analysis::linear::Mode) -> String {
-    match m.direction {
-        Direction::None => m.kind.name().to_string(),
-        d => format!("{} {}", m.kind.name(), d.name()),
+    branch_label(m.kind, m.direction)
+}
+
+/// The least logarithmic decrement of the whirling modes over the operating range `[lo, hi]`:
+/// along every branch at the grid speeds in the range, and at the operating speed; with the mode
+/// and the speed.
+fn least_log_decrement(
+    c: &Campbell,
+    op: &crate::analysis::linear::ModeSet,
+    operating: f64,
+    [lo, hi]: [f64; 2],
+) -> Option<(f64, String, f64)> {
+    let ws = &c.speeds_rad_s;
+    let along = c.branches.iter().flat_map(|b| {
+        b.speed_index
+            .iter()
+            .enumerate()
+            .filter(move |(_, &si)| ws[si] >= lo && ws[si] <= hi)
+            .filter_map(move |(j, &si)| {
+                log_decrement(b.frequency_rad_s[j], b.decay_rate_1_s[j])
+                    .map(|d| (d, branch_label(b.kind, b.direction), ws[si]))
+            })
+    });
+    let at_op = op.modes.iter().filter_map(|m| {
+        log_decrement(m.frequency_rad_s, m.decay_rate_1_s).map(|d| (d, mode_label(m), operating))
+    });
+    along
+        .chain(at_op)
+        .min_by(|a, b| a.0.total_cmp(&b.0).then(a.2.total_cmp(&b.2)))
+}
+
+/// The grid speeds `[previous, w]` that bracket a crossing at the grid speed `w` not located by
+/// root-finding (`None` for a located one: `resolved`).
+pub fn grid_bracket(ws: &[f64], w: f64, resolved: bool) -> Option<[f64; 2]> {
+    (!resolved).then(|| {
+        let j = ws.partition_point(|&x| x < w);
+        [ws[j.saturating_sub(1)], w]
+    })
+}
+
+/// The frequency and decay rate of branch `b` at speed `w`, linear between its grid speeds.
+fn branch_at(b: &Branch, ws: &[f64], w: f64) -> Option<(f64, f64)> {
+    let k = b.speed_index.iter().position(|&si| ws[si] >= w)?;
+    if k == 0 || ws[b.speed_index[k]] == w {
+        return Some((b.frequency_rad_s[k], b.decay_rate_1_s[k]));
+    }
+    let (w0, w1) = (ws[b.speed_index[k - 1]], ws[b.speed_index[k]]);
+    let t = (w - w0) / (w1 - w0);
+    let lerp = |v: &[f64]| v[k - 1] + t * (v[k] - v[k - 1]);
+    Some((lerp(&b.frequency_rad_s), lerp(&b.decay_rate_1_s)))
+}
+
+/// The synchronous (order 1) critical speeds of `c` against the operating range, with the
+/// margin `rule` requires of each.
+fn separations(c: &Campbell, [lo, hi]: [f64; 2], rule: Option<&SeparationRule>) -> Vec<Separation> {
+    let ws = &c.speeds_rad_s;
+    c.critical
+        .iter()
+        .filter(|cr| cr.order() == Some(1.0))
+        .filter_map(|cr| {
+            let b = c.branches.iter().find(|b| b.id == cr.branch)?;
+            let (f, d) = branch_at(b, ws, cr.speed_rad_s)?;
+            let zeta = d / f.hypot(d);
+            let n = cr.speed_rad_s;
+            let (margin, below) = if n < lo {
+                (100.0 * (lo - n) / lo, true)
+            } else if n > hi {
+                (100.0 * (n - hi) / hi, false)
+            } else if n - lo <= hi - n {
+                (-100.0 * (n - lo) / lo, true)
+            } else {
+                (-100.0 * (hi - n) / hi, false)
+            };
+            // a range ending at (almost) zero speed gives no percentage: no margin to report
+            if !(margin.is_finite() && zeta.is_finite()) {
+                return None;
+            }
+            let af = amplification_factor(zeta);
+            Some(Separation {
+                speed_rad_s: n,
+                mode: branch_label(b.kind, b.direction),
+                damping_ratio: zeta,
+                amplification_factor: af.is_finite().then_some(af),
+                margin_percent: margin,
+                required_percent: rule.and_then(|r| r.required_percent(zeta, below)),
+            })
+        })
+        .collect()
+}
+
+/// "rotational forward", "axial", … of a branch.
+fn branch_label(kind: ModeKind, direction: Direction) -> String {
+    match direction {
+        Direction::None => kind.name().to_string(),
+        d => format!("{} {}", kind.name(), d.name()),
     }
 }
 
@@ -637,22 +833,29 @@ pub fn analyse(study: &Study, i: usize) -> Result<PointResult, StudyError> {
         .iter()
         .map(|m| m.damping_ratio)
         .fold(f64::INFINITY, f64::min);
-    let threshold = c
+    let ws = &study.speeds_rad_s;
+    let lowest = c
         .thresholds
         .iter()
         .filter(|t| t.becomes_unstable())
-        .map(|t| t.speed_rad_s)
-        .fold(None, |a: Option<f64>, b| Some(a.map_or(b, |a| a.min(b))));
+        .min_by(|a, b| a.speed_rad_s.total_cmp(&b.speed_rad_s));
+    let threshold = lowest.map(|t| t.speed_rad_s);
+    // a threshold not located by root-finding lies between its grid speed and the one before
+    let mut bracket = lowest.and_then(|t| grid_bracket(ws, t.speed_rad_s, t.resolved));
     // unstable already at the lowest speed of the range: the threshold is at or below it
     let unstable_at_start = c
         .branches
         .iter()
         .any(|b| b.speed_index.first() == Some(&0) && b.decay_rate_1_s[0] < 0.0);
     let threshold = if unstable_at_start {
-        Some(study.speeds_rad_s[0])
+        bracket = Some([ws[0], ws[0]]);
+        Some(ws[0])
     } else {
         threshold
     };
+    let [lo, hi] = study.operating_range_rad_s;
+    let min_log_decrement = least_log_decrement(&c, &op, study.operating_rad_s, [lo, hi]);
+    let separation = separations(&c, [lo, hi], study.requirements.separation.as_ref());
     // a ratio to a zero operating speed is undefined: no ratio (and no pass on it) then
     let ratio = threshold
         .map(|t| t / study.operating_rad_s)
@@ -755,10 +958,31 @@ pub fn analyse(study: &Study, i: usize) -> Result<PointResult, StudyError> {
     if let Some(req) = r.min_damping_ratio {
         checks.push(("min_damping_ratio".into(), req, zeta_req, zeta_req >= req));
     }
+    if let Some(req) = r.min_log_decrement {
+        // no whirling mode in the operating range: nothing can fail the criterion
+        if let Some((d, _, _)) = &min_log_decrement {
+            checks.push(("min_log_decrement".into(), req, *d, *d >= req));
+        }
+    }
+    if r.separation.is_some() {
+        // the critical speed nearest to failing its required margin decides
+        let worst = separation
+            .iter()
+            .filter_map(|s| s.required_percent.map(|q| (q, s.margin_percent)))
+            .min_by(|a, b| (a.1 - a.0).total_cmp(&(b.1 - b.0)));
+        if let Some((q, m)) = worst {
+            checks.push(("separation_margin_percent".into(), q, m, m >= q));
+        }
+    }
     if let Some(req) = r.min_threshold_ratio {
         // no threshold in the range proves the margin only if the range reaches far enough
         let top = *study.speeds_rad_s.last().unwrap() / study.operating_rad_s;
         let top = if top.is_finite() { top } else { 0.0 };
+        // a threshold only bracketed by the grid is checked at the bracket's lower end
+        let ratio = match (ratio, bracket) {
+            (Some(_), Some([a, _])) => Some(a / study.operating_rad_s),
+            (r, _) => r,
+        };
         let actual = ratio.unwrap_or(top);
         let pass = match ratio {
             Some(x) => x >= req,
@@ -780,6 +1004,9 @@ pub fn analyse(study: &Study, i: usize) -> Result<PointResult, StudyError> {
             closed_loop,
             threshold_rad_s: threshold,
             threshold_ratio: ratio,
+            threshold_bracket_rad_s: bracket,
+            min_log_decrement,
+            separation,
             checks,
             pass,
         },
@@ -800,6 +1027,15 @@ pub struct Header {
     pub speeds_rad_s: Vec<f64>,
     /// Operating speed.
     pub operating_rad_s: f64,
+    /// Operating speed range, rad/s.
+    #[serde(default)]
+    pub operating_range_rad_s: [f64; 2],
+    /// Top of the frequency range the report shows, rad/s.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub frequency_max_rad_s: Option<f64>,
+    /// Excitation orders of the critical speeds.
+    #[serde(default)]
+    pub orders: Vec<f64>,
     /// Requirements.
     pub requirements: Requirements,
     /// Sweeps.
@@ -818,6 +1054,9 @@ impl Study {
             n_points: self.n_points(),
             speeds_rad_s: self.speeds_rad_s.clone(),
             operating_rad_s: self.operating_rad_s,
+            operating_range_rad_s: self.operating_range_rad_s,
+            frequency_max_rad_s: self.frequency_max_rad_s,
+            orders: self.orders.clone(),
             requirements: self.requirements.clone(),
             sweeps: self.sweeps.clone(),
             modes: (self.modes != crate::analysis::linear::ModeSelection::All)

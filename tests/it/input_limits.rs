@@ -465,7 +465,7 @@ fn a_run_stopped_by_ctrl_c_keeps_its_samples_up_to_then() {
     assert!(e.contains("stopped by the caller (Ctrl-C)"), "{e}");
     // the samples up to the stop are written, and end before the requested 100 s
     let csv = std::fs::read_to_string(out.join("trajectory_nonlinear.csv"))
-        .or_else(|_| std::fs::read_to_string(out.join("trajectory.csv")))
+        .or_else(|_| std::fs::read_to_string(out.join("trajectory_linear.csv")))
         .unwrap_or_else(|_| panic!("no CSV in {}: {e}", out.display()));
     let last = csv.lines().last().unwrap();
     let t: f64 = last.split(',').next().unwrap().parse().unwrap();

@@ -42,6 +42,8 @@ mod paper_table2_configs;
 mod paper_tables3_4;
 #[cfg(feature = "cli")]
 mod recorded_outputs;
+mod report_browser;
+mod report_margins;
 mod rigid_body_mechanics;
 mod semi_linear_paper;
 mod sensor_realism;

@@ -228,6 +228,25 @@ fn report_json_as_recorded() {
     let new = reduce_json(json(&read(&dir.join("report.json"))));
     let mut rec = json(&read(&recorded("report.reduced.json")));
     let mut new = new;
+    // fields added after the recording (the rotordynamics margins and the operating range, checked
+    // against hand computations in `report_margins`): compared where the recording has them
+    for k in ["operating_range_rad_s", "orders", "frequency_max_rad_s"] {
+        if rec["study"].get(k).is_none() {
+            new["study"].as_object_mut().unwrap().remove(k);
+        }
+    }
+    for (p, q) in new["points"]
+        .as_array_mut()
+        .unwrap()
+        .iter_mut()
+        .zip(rec["points"].as_array().unwrap())
+    {
+        for k in ["min_log_decrement", "separation", "threshold_bracket_rad_s"] {
+            if q["margins"].get(k).is_none() {
+                p["margins"].as_object_mut().unwrap().remove(k);
+            }
+        }
+    }
     // the Campbell diagrams' whirl speeds: to 1e-10 of each diagram's largest, the normwise
     // accuracy of the eigen-solvers (the continuation along the sweep converges each eigenpair
     // to rounding level, where the digits of a decay rate near zero are rounding); the rest

@@ -67,6 +67,38 @@ fn bad_study_margin_of_the_wrong_sign() {
 }
 
 #[test]
+fn bad_study_rotordynamics_margins_and_operating_range() {
+    bad_study(
+        "logdec",
+        &format!("{HEAD}[margins]\nmin_log_decrement = -0.1\n"),
+        &["margins.min_log_decrement", ">= 0"],
+        Some("min_log_decrement"),
+    );
+    bad_study(
+        "separation",
+        &format!("{HEAD}[margins]\nseparation = \"api618\"\n"),
+        &["margins.separation", "api617"],
+        Some("separation"),
+    );
+    bad_study(
+        "separation-percent",
+        &format!("{HEAD}[margins]\nseparation = 150.0\n"),
+        &["margins.separation", "0 <= margin < 100"],
+        Some("separation"),
+    );
+    // the range must hold the operating speed (here the top speed, 100 rad/s)
+    bad_study(
+        "range",
+        &format!("{HEAD}operating_range_rad_s = [20.0, 50.0]\n"),
+        &[
+            "speed.operating_range_rad_s",
+            "min <= operating_rad_s <= max",
+        ],
+        Some("operating_range_rad_s"),
+    );
+}
+
+#[test]
 fn bad_study_swept_value_makes_the_system_invalid() {
     // a negative mass at the second point: the error names the point, the value and the key
     bad_study(

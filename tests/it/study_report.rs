@@ -1,7 +1,7 @@
-//! `freerotor report`: resume after SIGKILL, shards, and the HTML report in Chromium.
+//! `freerotor report`: resume after SIGKILL and shards.
 //!
-//! A killed study resumes to the same report, shards merge to it, and the HTML report opens in
-//! a real (headless Chromium) browser with its plots.
+//! A killed study resumes to the same report, and shards merge to it (the report page in a
+//! browser: `report_browser`).
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -134,92 +134,5 @@ fn killed_study_resumes_to_the_same_report_and_shards_merge_to_it() {
         .unwrap();
     assert_eq!(st.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&st.stderr).contains("missing"));
-    let _ = std::fs::remove_dir_all(&dir);
-}
-
-fn chromium() -> Option<PathBuf> {
-    ["chromium", "chromium-browser", "google-chrome"]
-        .iter()
-        .find_map(|n| {
-            std::env::var_os("PATH").and_then(|p| {
-                std::env::split_paths(&p)
-                    .map(|d| d.join(n))
-                    .find(|c| c.exists())
-            })
-        })
-}
-
-#[test]
-fn html_report_opens_in_headless_chromium_with_its_plots() {
-    let Some(browser) = chromium() else {
-        // CI (CI set in the environment) installs Chromium (.ci/run): there a missing browser is
-        // a failure; elsewhere the test is skipped, and says so on the terminal (written to the
-        // standard error directly: the test harness would swallow `eprintln!`)
-        assert!(
-            std::env::var_os("CI").is_none(),
-            "CI is set and no chromium, chromium-browser or google-chrome is on PATH: CI must \
-             provide a browser for the HTML report test"
-        );
-        use std::io::Write;
-        let _ = writeln!(
-            std::io::stderr(),
-            "study_report::html_report_opens_in_headless_chromium_with_its_plots SKIPPED: no \
-             chromium, chromium-browser or google-chrome on PATH (apt-get install chromium); \
-             with CI set this is a failure"
-        );
-        return;
-    };
-    let dir = tmp("html");
-    let out = dir.join("rep");
-    let study = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/twin_case2_sweep.study.toml");
-    let st = Command::new(bin())
-        .arg("report")
-        .arg(&study)
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert_eq!(
-        st.status.code(),
-        Some(3),
-        "this study fails its margins by design: {st:?}"
-    );
-    let page = format!("file://{}", out.join("index.html").display());
-    let profile = dir.join("profile");
-    let run = Command::new(&browser)
-        .args([
-            "--headless",
-            "--no-sandbox",
-            "--disable-gpu",
-            "--disable-quic",
-            "--no-first-run",
-            "--disable-background-networking",
-            "--disable-component-update",
-            "--disable-sync",
-        ])
-        .arg(format!("--user-data-dir={}", profile.display()))
-        .arg("--dump-dom")
-        .arg(&page)
-        .output()
-        .unwrap();
-    assert!(
-        run.status.success(),
-        "chromium failed: {}",
-        String::from_utf8_lossy(&run.stderr)
-    );
-    let dom = String::from_utf8_lossy(&run.stdout);
-    // the DOM the browser built: margins table, stability map, Campbell and decay plots of all
-    // 16 points, forward and backward branches, synchronous line, thresholds, shaded region
-    assert!(dom.contains("id=\"margins\""));
-    assert_eq!(dom.matches("class=\"stability-map\"").count(), 1);
-    assert_eq!(dom.matches("class=\"campbell\"").count(), 16);
-    assert_eq!(dom.matches("class=\"decay\"").count(), 16);
-    assert!(dom.contains("branch forward") && dom.contains("branch backward"));
-    assert!(
-        dom.contains("class=\"sync\"")
-            && dom.contains("class=\"threshold\"")
-            && dom.contains("class=\"unstable-region\"")
-    );
-    assert!(dom.contains("FAIL") && dom.contains("PASS"));
     let _ = std::fs::remove_dir_all(&dir);
 }
