@@ -6,7 +6,7 @@ use anyhow::{bail, Result};
 use clap::{Args, ValueEnum};
 use freerotor::config::control::load_with_control;
 use freerotor::control::closed_loop::LoopOptions;
-use freerotor::ros::{plan, plant_channels, Mode, RosOptions, StampClock, StateQos};
+use freerotor::ros::{plan, plant_channels, LimitAction, Mode, RosOptions, StampClock, StateQos};
 use std::path::PathBuf;
 
 /// Runs a free-rotor configuration as a ROS 2 node: state out, commands in.
@@ -72,6 +72,15 @@ pub struct RosArgs {
     /// Clock the command stamps are compared with.
     #[arg(long, value_enum, default_value = "sim")]
     stamp_clock: StampClockArg,
+    /// Commands outside their input's limits (the configuration's `max_torque_n_m`,
+    /// actuator `min_n` / `max_n`, else ±--command-bound): clamped to them or refused; both
+    /// counted in summary.json and /diagnostics.
+    #[arg(long, value_enum, default_value = "clamp")]
+    out_of_limits: LimitActionArg,
+    /// Bound of every command component the configuration does not limit (the carrier's
+    /// force, a torque or actuator side without a limit), N or N m.
+    #[arg(long, default_value_t = RosOptions::default().command_bound)]
+    command_bound: f64,
     /// Seconds to wait for the external controllers to be discovered, and (lockstep) for each
     /// period's commands.
     #[arg(long, default_value_t = RosOptions::default().timeout_s)]
@@ -114,6 +123,15 @@ enum StateQosArg {
     SensorData,
 }
 
+/// [`LimitAction`] on the command line.
+#[derive(Clone, Copy, ValueEnum)]
+enum LimitActionArg {
+    /// Clamped to the limits, then held.
+    Clamp,
+    /// Refused, never held.
+    Refuse,
+}
+
 /// [`StampClock`] on the command line.
 #[derive(Clone, Copy, ValueEnum)]
 enum StampClockArg {
@@ -148,6 +166,11 @@ impl RosArgs {
                 StampClockArg::Sim => StampClock::Sim,
                 StampClockArg::System => StampClock::System,
             },
+            out_of_limits: match self.out_of_limits {
+                LimitActionArg::Clamp => LimitAction::Clamp,
+                LimitActionArg::Refuse => LimitAction::Refuse,
+            },
+            command_bound: self.command_bound,
             timeout_s: self.timeout,
             rt_priority: self.rt_priority,
             busy_wait: self.busy_wait,

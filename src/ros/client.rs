@@ -9,7 +9,7 @@ use ros2_client::dds::rustdds::mio1::{Events, Interest, Poll, Token};
 
 /// Wakes a [`Waker`]'s poll from another thread.
 pub type Wake = ros2_client::dds::rustdds::mio1::Waker;
-use ros2_client::dds::rustdds::DomainParticipantBuilder;
+use ros2_client::dds::rustdds::{DomainParticipantBuilder, QosPolicies};
 use ros2_client::qos::{Durability, History, WhenFull};
 use ros2_client::{
     Context, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile,
@@ -53,7 +53,8 @@ pub fn state_qos(q: StateQos) -> QosProfile {
 pub struct RosNode {
     /// The node.
     pub node: Node,
-    _context: Context,
+    context: Context,
+    spinner: Option<std::thread::JoinHandle<()>>,
 }
 
 impl RosNode {
@@ -76,7 +77,7 @@ impl RosNode {
             .new_node(node_name, NodeOptions::new().enable_rosout(false))
             .map_err(dds("node"))?;
         let spinner = node.spinner().map_err(dds("spinner"))?;
-        std::thread::Builder::new()
+        let spinner = std::thread::Builder::new()
             .name("ros2-spinner".into())
             .spawn(move || {
                 let _ = futures::executor::block_on(spinner.spin());
@@ -84,8 +85,72 @@ impl RosNode {
             .map_err(dds("spinner thread"))?;
         Ok(Self {
             node,
-            _context: context,
+            context,
+            spinner: Some(spinner),
         })
+    }
+
+    /// Leaves the domain at once: stops the spinner and drops the node and the participant
+    /// in this thread, so that RustDDS disposes of every endpoint and of the participant (peers
+    /// see it leave now, not when its lease runs out). Publishers and subscriptions of the
+    /// node must be dropped before.
+    pub fn close(mut self) {
+        self.node.stop_spinner();
+        if let Some(h) = self.spinner.take() {
+            let _ = h.join();
+        }
+        let Self { node, context, .. } = self;
+        drop(node);
+        drop(context);
+    }
+
+    /// QoS of the endpoints discovered on the fully qualified topic `name` that cannot match
+    /// a local endpoint of QoS `local`: remote writers when `writers` (offered against the
+    /// local reader's request), else remote readers (the local writer's offer against
+    /// theirs). Each as `(remote QoS, the policy that fails)`.
+    pub fn incompatible(
+        &self,
+        name: &str,
+        local: &QosProfile,
+        writers: bool,
+    ) -> Vec<(QosProfile, String)> {
+        let dds_name = format!("rt/{}", name.trim_start_matches('/'));
+        let local = QosPolicies::from(local);
+        let dp = self.context.domain_participant();
+        let remote: Vec<QosPolicies> = if writers {
+            dp.discovered_writers()
+                .iter()
+                .filter(|w| w.publication_topic_data.topic_name == dds_name)
+                .map(|w| w.publication_topic_data.qos())
+                .collect()
+        } else {
+            dp.discovered_readers()
+                .iter()
+                .filter(|r| r.subscription_topic_data.topic_name() == &dds_name)
+                .map(|r| r.subscription_topic_data.qos())
+                .collect()
+        };
+        remote
+            .into_iter()
+            .filter_map(|q| {
+                let fail = if writers {
+                    q.compliance_failure_wrt(&local)
+                } else {
+                    local.compliance_failure_wrt(&q)
+                };
+                fail.map(|p| (QosProfile::from(&q), format!("{p:?}").to_lowercase()))
+            })
+            .collect()
+    }
+
+    /// How many endpoints are discovered on the fully qualified topic `name` (writers or
+    /// readers), matched or not.
+    pub fn discovered(&self, name: &str, writers: bool) -> usize {
+        if writers {
+            self.node.publisher_count(name)
+        } else {
+            self.node.subscription_count(name)
+        }
     }
 
     fn topic<T: RosMessage>(
@@ -144,6 +209,29 @@ impl RosNode {
         }
         Ok(())
     }
+}
+
+/// A QoS in words: reliability, durability, deadline, liveliness (the policies that decide
+/// whether two endpoints match; history is not announced in discovery).
+pub fn describe_qos(q: &QosProfile) -> String {
+    use ros2_client::qos::{Liveliness, Reliability};
+    let rel = match q.reliability {
+        Reliability::BestEffort => "best effort",
+        Reliability::Reliable { .. } => "reliable",
+    };
+    let dur = match q.durability {
+        Durability::Volatile => "volatile",
+        Durability::TransientLocal => "transient local",
+    };
+    let deadline = q
+        .deadline
+        .map(|d| format!(", deadline {:.3} s", d.as_secs_f64()))
+        .unwrap_or_default();
+    let live = match q.liveliness {
+        Liveliness::Automatic => "",
+        Liveliness::ManualByTopic => ", liveliness manual by topic",
+    };
+    format!("{rel}, {dur}{deadline}{live}")
 }
 
 /// Publishes, turning the crate's error into ours.

@@ -38,6 +38,80 @@ pub enum StampClock {
     System,
 }
 
+/// What happens to a command outside the limits of its input ([`InputLimits`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LimitAction {
+    /// Clamped to the limits (counted per input as `clamped`), then held.
+    Clamp,
+    /// Refused (counted as rejected, reason `out_of_limits`), never held.
+    Refuse,
+}
+
+/// The limits of one command input. Those the configuration sets (an attitude controller's
+/// `max_torque_n_m`, an actuator's `min_n` / `max_n`) are taken from it; the others (the
+/// carrier's force, a side without a limit) are ±`--command-bound`.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum InputLimits {
+    /// A wrench: bounds on the magnitudes of the force (N) and of the torque (N m).
+    Wrench {
+        /// Largest force magnitude, N.
+        max_force_n: f64,
+        /// Largest torque magnitude, N m.
+        max_torque_n_m: f64,
+    },
+    /// Actuator forces, one range per actuator, N.
+    Actuators {
+        /// Lower limits, N.
+        min_n: Vec<f64>,
+        /// Upper limits, N.
+        max_n: Vec<f64>,
+    },
+}
+
+impl InputLimits {
+    /// Brings a checked command (`[F; T]` for a wrench, one force per actuator) within the
+    /// limits: `Ok(true)` when it was clamped, `Err(OutOfLimits)` when it is outside and the
+    /// action is to refuse.
+    pub fn apply(&self, cmd: &mut [f64], action: LimitAction) -> Result<bool, Reject> {
+        let mut outside = false;
+        match self {
+            InputLimits::Wrench {
+                max_force_n,
+                max_torque_n_m,
+            } => {
+                for (part, max) in cmd.chunks_mut(3).zip([*max_force_n, *max_torque_n_m]) {
+                    let mag = part.iter().map(|v| v * v).sum::<f64>().sqrt();
+                    if mag > max {
+                        outside = true;
+                        if action == LimitAction::Clamp {
+                            // scaled in two steps: a magnitude near f64::MAX overflows its
+                            // square to infinity, so the first step brings it within range
+                            let big = part.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                            part.iter_mut().for_each(|v| *v /= big);
+                            let unit = part.iter().map(|v| v * v).sum::<f64>().sqrt();
+                            part.iter_mut().for_each(|v| *v *= max / unit);
+                        }
+                    }
+                }
+            }
+            InputLimits::Actuators { min_n, max_n } => {
+                for ((v, lo), hi) in cmd.iter_mut().zip(min_n).zip(max_n) {
+                    if *v < *lo || *v > *hi {
+                        outside = true;
+                        *v = v.clamp(*lo, *hi);
+                    }
+                }
+            }
+        }
+        match (outside, action) {
+            (true, LimitAction::Refuse) => Err(Reject::OutOfLimits),
+            (o, _) => Ok(o),
+        }
+    }
+}
+
 /// QoS of the published state topics.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "kebab-case")]
@@ -80,6 +154,12 @@ pub enum RosError {
     /// A lockstep peer did not answer.
     #[error("lockstep: {0}")]
     Timeout(String),
+    /// A command topic's publishers offer a QoS its reader cannot match.
+    #[error("QoS mismatch: {0}")]
+    QosMismatch(String),
+    /// The plant cannot go on (a divergence, the singularity guard, an integrator failure).
+    #[error("the plant cannot go on: {0}")]
+    Stopped(String),
     /// The closed loop failed.
     #[error(transparent)]
     Control(#[from] crate::control::ControlError),
@@ -245,6 +325,10 @@ pub struct Plan {
     pub stamp_clock: StampClock,
     /// Real time: spin between periods instead of sleeping.
     pub busy_wait: bool,
+    /// Commands outside their input's limits: clamped or refused.
+    pub out_of_limits: LimitAction,
+    /// The limits of each command input, by resolved topic name.
+    pub limits: BTreeMap<String, InputLimits>,
     /// Topics.
     pub topics: Vec<TopicPlan>,
 }
@@ -299,16 +383,19 @@ pub enum Reject {
     TooOld,
     /// A wrench in a frame other than `world` or the carrier's.
     UnknownFrame,
+    /// Outside the input's limits, refused (`--out-of-limits refuse`).
+    OutOfLimits,
 }
 
 impl Reject {
     /// All reasons, in report order.
-    pub const ALL: [Reject; 5] = [
+    pub const ALL: [Reject; 6] = [
         Reject::NonFinite,
         Reject::WrongLength,
         Reject::FromFuture,
         Reject::TooOld,
         Reject::UnknownFrame,
+        Reject::OutOfLimits,
     ];
 
     /// Snake-case name.
@@ -319,6 +406,7 @@ impl Reject {
             Reject::FromFuture => "from_future",
             Reject::TooOld => "too_old",
             Reject::UnknownFrame => "unknown_frame",
+            Reject::OutOfLimits => "out_of_limits",
         }
     }
 }
@@ -431,6 +519,11 @@ pub struct RosOptions {
     pub max_stamp_lead_s: f64,
     /// Clock the command stamps are compared with.
     pub stamp_clock: StampClock,
+    /// Commands outside their input's limits: clamped or refused.
+    pub out_of_limits: LimitAction,
+    /// The bound of every command component the configuration does not limit (the carrier's
+    /// force, a torque or an actuator side without a limit), N or N m.
+    pub command_bound: f64,
     /// Time to wait for the external controllers to be discovered and (lockstep) for each
     /// period's commands, s.
     pub timeout_s: f64,
@@ -457,6 +550,8 @@ impl Default for RosOptions {
             max_stamp_age_s: 0.5,
             max_stamp_lead_s: 0.001,
             stamp_clock: StampClock::Sim,
+            out_of_limits: LimitAction::Clamp,
+            command_bound: 1e4,
             timeout_s: 30.0,
             rt_priority: None,
             busy_wait: false,
@@ -562,6 +657,13 @@ pub fn plan(
             ));
         }
     }
+    let bound = options.command_bound;
+    if !(bound.is_finite() && bound > 0.0) {
+        return Err(opt_err(
+            "--command-bound",
+            format!("{bound}: allowed a finite value > 0 (N, N m)"),
+        ));
+    }
     if !(options.max_stamp_lead_s.is_finite() && options.max_stamp_lead_s >= 0.0) {
         return Err(opt_err(
             "--max-stamp-lead",
@@ -639,6 +741,31 @@ pub fn plan(
             );
         }
     }
+    let within = |v: f64| v.clamp(-bound, bound);
+    let mut limits = BTreeMap::new();
+    for e in &external {
+        if e == "attitude" {
+            let torque = spec
+                .and_then(|s| s.attitude.as_ref())
+                .map(|a| a.max_torque_n_m)
+                .unwrap_or(f64::INFINITY);
+            limits.insert(
+                resolve(keys::WRENCH, &namespace, &remaps),
+                InputLimits::Wrench {
+                    max_force_n: bound,
+                    max_torque_n_m: within(torque),
+                },
+            );
+        } else if let Some(d) = spec.and_then(|s| s.dampers.iter().find(|d| &d.name == e)) {
+            limits.insert(
+                resolve(&keys::damper(e), &namespace, &remaps),
+                InputLimits::Actuators {
+                    min_n: d.actuators.iter().map(|a| within(a.min_n)).collect(),
+                    max_n: d.actuators.iter().map(|a| within(a.max_n)).collect(),
+                },
+            );
+        }
+    }
     let mut seen = BTreeMap::new();
     for t in &topics {
         if let Some(k) = seen.insert(t.name.clone(), t.key.clone()) {
@@ -663,6 +790,8 @@ pub fn plan(
         max_stamp_lead_s: options.max_stamp_lead_s,
         stamp_clock: options.stamp_clock,
         busy_wait: options.busy_wait,
+        out_of_limits: options.out_of_limits,
+        limits,
         topics,
     })
 }
@@ -790,6 +919,44 @@ mod tests {
         assert_eq!(check_array(&a, 3), Ok(vec![1.0, 2.0, 3.0]));
         let b = msg::Float64MultiArray::vector("actuator", vec![1.0, f64::NAN, 3.0]);
         assert_eq!(check_array(&b, 3), Err(Reject::NonFinite));
+    }
+
+    #[test]
+    fn commands_outside_the_limits_are_clamped_or_refused() {
+        let w = InputLimits::Wrench {
+            max_force_n: 10.0,
+            max_torque_n_m: 2.0,
+        };
+        let mut c = [1e300, 0.0, -1e300, 0.0, 0.0, 1.0];
+        assert_eq!(w.apply(&mut c, LimitAction::Clamp), Ok(true));
+        let f = (c[0] * c[0] + c[2] * c[2]).sqrt();
+        assert!(
+            (f - 10.0).abs() < 1e-12 && (c[0] + c[2]).abs() < 1e-12,
+            "{c:?}"
+        );
+        assert_eq!(c[5], 1.0, "the torque within its limit is kept");
+        let mut c = [0.0, 0.0, 0.0, 0.0, 3.0, 4.0];
+        assert_eq!(
+            w.apply(&mut c, LimitAction::Refuse),
+            Err(Reject::OutOfLimits)
+        );
+        assert_eq!(w.apply(&mut c, LimitAction::Clamp), Ok(true));
+        assert!((c[4] - 1.2).abs() < 1e-15 && (c[5] - 1.6).abs() < 1e-15);
+        let a = InputLimits::Actuators {
+            min_n: vec![-50.0, -50.0],
+            max_n: vec![50.0, 20.0],
+        };
+        let mut u = [1e6, -10.0];
+        assert_eq!(a.apply(&mut u, LimitAction::Clamp), Ok(true));
+        assert_eq!(u, [50.0, -10.0]);
+        let mut u = [10.0, -10.0];
+        assert_eq!(a.apply(&mut u, LimitAction::Refuse), Ok(false));
+        assert_eq!(u, [10.0, -10.0]);
+        let mut u = [10.0, 21.0];
+        assert_eq!(
+            a.apply(&mut u, LimitAction::Refuse),
+            Err(Reject::OutOfLimits)
+        );
     }
 
     #[test]

@@ -18,7 +18,7 @@
 //! Every incoming command passes [`super::check_wrench`] / [`super::check_array`]; a rejected
 //! one is counted, reported in the diagnostics and never held.
 
-use super::client::{drain, publish, reliable_qos, state_qos, RosNode, Waker};
+use super::client::{describe_qos, drain, publish, reliable_qos, state_qos, RosNode, Waker};
 use super::msg::{self, Header, Time};
 use super::{
     check_array, check_wrench, keys, Mode, Plan, RejectCounts, RosError, StampClock, StampLimits,
@@ -29,7 +29,7 @@ use crate::model::element::{Anchor, Relative};
 use crate::model::system::{Formulation, System};
 use crate::output::files::write_atomic;
 use nalgebra::Vector3;
-use ros2_client::Publisher;
+use ros2_client::{Publisher, QosProfile};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -73,6 +73,9 @@ pub struct Summary {
     pub accepted: BTreeMap<String, u64>,
     /// Rejected commands per input and reason.
     pub rejected: RejectCounts,
+    /// Commands outside their input's limits clamped to them (`--out-of-limits clamp`), per
+    /// input.
+    pub clamped: BTreeMap<String, u64>,
     /// Lockstep: valid wrenches stamped for an earlier period, ignored.
     pub late: u64,
     /// Samples that did not decode.
@@ -85,6 +88,8 @@ pub struct Summary {
     pub qp_fallbacks: Vec<u64>,
     /// Why the run stopped early, if it did.
     pub stopped: Option<String>,
+    /// The signal that asked the plant to stop (`SIGINT`, `SIGTERM`), if one did.
+    pub signal: Option<String>,
 }
 
 /// A command as it arrived, before the checks.
@@ -104,6 +109,7 @@ struct External {
     name: String,
     channel: usize,
     n: usize,
+    limits: Option<super::InputLimits>,
     last_ok: Option<Instant>,
     stale: bool,
 }
@@ -116,7 +122,55 @@ enum ToIo {
         dy: Vec<f64>,
         diag: Option<msg::DiagnosticArray>,
     },
+    Diag(msg::DiagnosticArray),
     Stop,
+}
+
+/// How often a wait (lockstep commands, discovery) looks for a stop asked for by a signal.
+const SIGNAL_POLL: Duration = Duration::from_millis(20);
+
+/// The signal that asked the plant to stop (0: none).
+static STOP_SIGNAL: std::sync::atomic::AtomicI32 = std::sync::atomic::AtomicI32::new(0);
+
+extern "C" fn on_stop_signal(sig: libc::c_int) {
+    // async-signal-safe: one atomic store
+    STOP_SIGNAL.store(sig, std::sync::atomic::Ordering::SeqCst);
+}
+
+/// Makes SIGINT and SIGTERM ask the plant to stop gracefully (finish the period, write the
+/// outputs, leave the DDS domain) instead of ending the process at once.
+fn stop_on_signals() -> Result<(), RosError> {
+    for sig in [libc::SIGINT, libc::SIGTERM] {
+        // SAFETY: a zeroed sigaction with a handler that only stores to an atomic; the
+        // pointers passed are valid for the call.
+        let rc = unsafe {
+            let mut sa: libc::sigaction = std::mem::zeroed();
+            sa.sa_sigaction = on_stop_signal as extern "C" fn(libc::c_int) as usize;
+            libc::sigemptyset(&mut sa.sa_mask);
+            libc::sigaction(sig, &sa, std::ptr::null_mut())
+        };
+        if rc != 0 {
+            return Err(RosError::Dds(format!(
+                "installing the handler of signal {sig}: {}",
+                std::io::Error::last_os_error()
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// The name of the signal that asked the plant to stop, if one did.
+fn stop_signal() -> Option<&'static str> {
+    match STOP_SIGNAL.load(std::sync::atomic::Ordering::SeqCst) {
+        0 => None,
+        libc::SIGINT => Some("SIGINT"),
+        libc::SIGTERM => Some("SIGTERM"),
+        _ => Some("a signal"),
+    }
+}
+
+fn stop_requested() -> bool {
+    stop_signal().is_some()
 }
 
 /// Pairs of connected bodies (by the springs and dampers), in order of first appearance.
@@ -146,6 +200,11 @@ struct Outputs {
     state: Publisher<msg::JointState>,
     clock: Publisher<msg::Clock>,
     diag: Publisher<msg::DiagnosticArray>,
+    /// QoS of the state topics.
+    state_q: QosProfile,
+    /// Resolved names of the controller-facing outputs, in the order of
+    /// [`Outputs::controller_facing`].
+    names: Vec<String>,
     pairs: Vec<(usize, usize)>,
     joint_names: Vec<String>,
     coord_names: Vec<String>,
@@ -187,7 +246,19 @@ impl Outputs {
             }
         }
         let nd = sys.n_dof();
+        let mut names: Vec<String> = Vec::new();
+        for b in &sys.bodies {
+            names.push(plan.topic(&keys::imu(&b.name)).into());
+        }
+        for b in &sys.bodies {
+            names.push(plan.topic(&keys::odom(&b.name)).into());
+        }
+        for k in [keys::JOINTS, keys::STATE, keys::CLOCK] {
+            names.push(plan.topic(k).into());
+        }
         Ok(Self {
+            state_q: sq.clone(),
+            names,
             imu,
             odom,
             joints: node.publisher(plan.topic(keys::JOINTS), &sq)?,
@@ -211,6 +282,9 @@ impl Outputs {
         let kin: Vec<Kinematics<f64>> = (0..sys.n_bodies())
             .map(|i| Kinematics::new(&y[6 * i..6 * i + 6], &y[nd + 6 * i..nd + 6 * i + 6]))
             .collect();
+        // `/clock` first: a `use_sim_time` node's clock reads `t_k` when the state of `t_k`
+        // reaches it, so a command stamped with its `now()` carries the state's stamp
+        publish(&self.clock, msg::Clock { clock: stamp }, "/clock")?;
         publish(
             &self.state,
             msg::JointState {
@@ -222,7 +296,6 @@ impl Outputs {
             },
             "state",
         )?;
-        publish(&self.clock, msg::Clock { clock: stamp }, "/clock")?;
         for (i, k) in kin.iter().enumerate() {
             let q = msg::quaternion_of(&k.r);
             let w_body = k.r * k.omega;
@@ -330,6 +403,21 @@ pub fn run_plant(
     rt_priority: Option<i32>,
     out: &Path,
 ) -> Result<Summary, RosError> {
+    // a run's outputs are never mixed with an older run's: whatever this run ends with, the
+    // files in `out` are its own or absent
+    for f in ["summary.json", "trajectory.csv"] {
+        let p = out.join(f);
+        match std::fs::remove_file(&p) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                return Err(RosError::Io {
+                    path: p.display().to_string(),
+                    source: e,
+                })
+            }
+            _ => {}
+        }
+    }
+    stop_on_signals()?;
     let mut node = open_demoted(plan)?;
     let outputs = Outputs::new(&mut node, sys, plan, state_q)?;
     let rq = reliable_qos();
@@ -356,6 +444,7 @@ pub fn run_plant(
             name: plan.topic(&key).to_string(),
             channel: ci,
             n: c.controller.command().len(),
+            limits: plan.limits.get(plan.topic(&key)).cloned(),
             last_ok: None,
             stale: true,
         });
@@ -365,13 +454,8 @@ pub fn run_plant(
         .map(|c| c.controller.carrier().index())
         .unwrap_or(0);
     let carrier_frame = super::token_of(&sys.bodies[carrier].name);
-    // discovery: every command input has a publisher and the state a subscriber
     if !ext.is_empty() {
-        let state_topic = plan.topic(keys::STATE).to_string();
-        let names: Vec<String> = ext.iter().map(|e| e.name.clone()).collect();
-        node.wait_until(timeout, "the external controller", |n| {
-            n.subscription_count(&state_topic) > 0 && names.iter().all(|e| n.publisher_count(e) > 0)
-        })?;
+        wait_for_controllers(&node, &outputs, &inputs, &ext, &rq, timeout)?;
     }
     let (to_io, io_rx) = std::sync::mpsc::channel::<ToIo>();
     let (io_tx, from_io) = std::sync::mpsc::channel::<(usize, Raw)>();
@@ -404,11 +488,126 @@ pub fn run_plant(
         let undecodable = io
             .join()
             .map_err(|_| RosError::Dds("the I/O thread panicked".into()))??;
-        let (mut summary, res) = stepped?;
+        let (mut summary, res, failure) = stepped?;
         summary.undecodable = undecodable;
         write_results(out, sys, &res, &summary)?;
-        Ok(summary)
+        match failure {
+            Some(e) => Err(e),
+            None => Ok(summary),
+        }
     })
+}
+
+impl Input {
+    /// Matched (QoS-compatible) publishers of the input.
+    fn matched(&self, node: &ros2_client::Node) -> usize {
+        match self {
+            Input::Wrench(s) => s.get_publisher_count(node),
+            Input::Array(s) => s.get_publisher_count(node),
+        }
+    }
+}
+
+impl Outputs {
+    /// The plant's outputs a controller may read (all but `/diagnostics`): resolved name,
+    /// matched readers, QoS offered.
+    fn controller_facing(&self, node: &ros2_client::Node) -> Vec<(usize, QosProfile)> {
+        let mut v: Vec<(usize, QosProfile)> = Vec::new();
+        let sq = self.state_q.clone();
+        for p in &self.imu {
+            v.push((p.get_subscription_count(node), sq.clone()));
+        }
+        for p in &self.odom {
+            v.push((p.get_subscription_count(node), sq.clone()));
+        }
+        v.push((self.joints.get_subscription_count(node), sq));
+        v.push((self.state.get_subscription_count(node), reliable_qos()));
+        v.push((self.clock.get_subscription_count(node), reliable_qos()));
+        v
+    }
+}
+
+/// Waits until every command input has a matched (QoS-compatible) publisher and the plant's
+/// outputs that controllers read have at least one matched reader, every discovered reader
+/// that can match them matched (so the first period's state reaches them). A publisher whose
+/// QoS cannot match an input's reader is reported as an ERROR on `/diagnostics` while the
+/// plant waits, and is the error when the wait runs out.
+fn wait_for_controllers(
+    node: &RosNode,
+    outputs: &Outputs,
+    inputs: &[Input],
+    ext: &[External],
+    requested: &QosProfile,
+    timeout: Duration,
+) -> Result<(), RosError> {
+    let t0 = Instant::now();
+    let mut last_report: Option<Instant> = None;
+    let n = &node.node;
+    loop {
+        if let Some(sig) = stop_signal() {
+            return Err(RosError::Timeout(format!(
+                "stopped by {sig} while waiting for the external controllers"
+            )));
+        }
+        let unmatched: Vec<&External> = ext
+            .iter()
+            .zip(inputs)
+            .filter(|(_, i)| i.matched(n) == 0)
+            .map(|(e, _)| e)
+            .collect();
+        let facing = outputs.controller_facing(n);
+        let read = facing.iter().any(|(m, _)| *m > 0)
+            && outputs.names.iter().zip(&facing).all(|(name, (m, q))| {
+                let cannot = node.incompatible(name, q, false).len();
+                *m + cannot >= node.discovered(name, false)
+            });
+        if unmatched.is_empty() && read {
+            return Ok(());
+        }
+        let mut mismatches = Vec::new();
+        for e in &unmatched {
+            for (offered, policy) in node.incompatible(&e.name, requested, true) {
+                mismatches.push(format!(
+                    "{}: a publisher offers {} while the plant's reader requests {} ({policy} incompatible)",
+                    e.name,
+                    describe_qos(&offered),
+                    describe_qos(requested)
+                ));
+            }
+        }
+        if !mismatches.is_empty()
+            && last_report.is_none_or(|t| t.elapsed() > Duration::from_millis(500))
+        {
+            let d = error_diagnostic(
+                Time::from_nanos(0),
+                &format!("QoS mismatch: {}", mismatches.join("; ")),
+            );
+            publish(&outputs.diag, d, "/diagnostics")?;
+            last_report = Some(Instant::now());
+        }
+        if t0.elapsed() > timeout {
+            if !mismatches.is_empty() {
+                return Err(RosError::QosMismatch(format!(
+                    "{}; the plant does not start (no matched publisher within {:.1} s)",
+                    mismatches.join("; "),
+                    timeout.as_secs_f64()
+                )));
+            }
+            let mut what: Vec<String> = unmatched
+                .iter()
+                .map(|e| format!("no publisher on {}", e.name))
+                .collect();
+            if !read {
+                what.push("no reader matched on the plant's outputs".into());
+            }
+            return Err(RosError::Timeout(format!(
+                "the external controller not discovered within {:.1} s: {}",
+                timeout.as_secs_f64(),
+                what.join(", ")
+            )));
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
 }
 
 /// The I/O thread: publishes the states handed to it, forwards every command that arrives.
@@ -422,8 +621,8 @@ fn io_loop(
     rx: std::sync::mpsc::Receiver<ToIo>,
     tx: std::sync::mpsc::Sender<(usize, Raw)>,
 ) -> Result<u64, RosError> {
-    let _node = node;
     let mut bad = 0u64;
+    let mut bad_before = 0u64;
     let mut wr = Vec::new();
     let mut ar = Vec::new();
     loop {
@@ -431,11 +630,33 @@ fn io_loop(
             match m {
                 ToIo::State { stamp, y, dy, diag } => {
                     outputs.publish(sys, stamp, &y, &dy)?;
-                    if let Some(d) = diag {
+                    if let Some(mut d) = diag {
+                        // the samples that did not decode are counted here, in this thread
+                        let st = &mut d.status[0];
+                        st.values.push(kv("undecodable_samples", bad));
+                        if bad > bad_before {
+                            st.level = st.level.max(1);
+                            let m = format!("{} samples did not decode", bad - bad_before);
+                            st.message = if st.level == 1 && st.message == "ok" {
+                                m
+                            } else {
+                                format!("{}; {m}", st.message)
+                            };
+                            bad_before = bad;
+                        }
                         publish(&outputs.diag, d, "/diagnostics")?;
                     }
                 }
-                ToIo::Stop => return Ok(bad),
+                ToIo::Diag(d) => publish(&outputs.diag, d, "/diagnostics")?,
+                ToIo::Stop => {
+                    // let reliable readers take the last period's samples (ros2-client has no
+                    // wait for acknowledgements), then leave the domain at once
+                    std::thread::sleep(LINGER);
+                    drop(outputs);
+                    drop(inputs);
+                    node.close();
+                    return Ok(bad);
+                }
             }
         }
         for (i, input) in inputs.iter().enumerate() {
@@ -458,6 +679,9 @@ fn io_loop(
     }
 }
 
+/// How long the plant keeps publishing's last samples on offer before it leaves the domain.
+const LINGER: Duration = Duration::from_millis(200);
+
 struct StepCtx<'a, 'c> {
     sys: &'a System,
     y0: &'a [f64],
@@ -475,8 +699,12 @@ struct StepCtx<'a, 'c> {
     from_io: &'a std::sync::mpsc::Receiver<(usize, Raw)>,
 }
 
+/// What the stepping thread hands back: the summary, the log, and the failure that ended the
+/// run early (its outputs are written all the same).
+type Stepped = (Summary, crate::control::ClosedLoopResult, Option<RosError>);
+
 /// The stepping thread's loop.
-fn step_loop(c: StepCtx) -> Result<(Summary, crate::control::ClosedLoopResult), RosError> {
+fn step_loop(c: StepCtx) -> Result<Stepped, RosError> {
     let StepCtx {
         sys,
         y0,
@@ -500,6 +728,7 @@ fn step_loop(c: StepCtx) -> Result<(Summary, crate::control::ClosedLoopResult), 
     };
     for e in ext.iter() {
         summary.accepted.insert(e.name.clone(), 0);
+        summary.clamped.insert(e.name.clone(), 0);
         summary.watchdog_zeroed.insert(e.name.clone(), 0);
     }
     let limits = StampLimits {
@@ -556,7 +785,22 @@ fn step_loop(c: StepCtx) -> Result<(Summary, crate::control::ClosedLoopResult), 
             .map_err(|e| RosError::Dds(format!("waking the I/O thread: {e}")))
     };
     let mut latest: Vec<Option<Vec<f64>>> = vec![None; ext.len()];
-    loop {
+    // the first failure ends the run (its outputs are still written)
+    let mut failure: Option<RosError> = None;
+    macro_rules! go {
+        ($l:lifetime, $e:expr) => {
+            match $e {
+                Ok(v) => v,
+                Err(e) => {
+                    failure = Some(e.into());
+                    break $l;
+                }
+            }
+        };
+    }
+    let mut last_stamp = Time::from_nanos(0);
+    let mut rejected_before = 0;
+    'run: loop {
         let t = st.t();
         let tick_t = k as f64 / plan.rate_hz;
         if (t - tick_t).abs() <= 1e-9 / plan.rate_hz {
@@ -565,44 +809,78 @@ fn step_loop(c: StepCtx) -> Result<(Summary, crate::control::ClosedLoopResult), 
                 StampClock::System => system_now_ns(),
             };
             let stamp = Time::from_nanos(tick_ns(k, plan.rate_hz));
+            last_stamp = stamp;
             let r_carrier = Kinematics::new(&st.y()[6 * carrier..6 * carrier + 6], &[0.0; 6]).r;
-            let diag = (k % diag_every == 0)
-                .then(|| diagnostics(sys, opts.form, &st, ext, &summary, stamp, &h0));
-            let check = |raw: &Raw, n: usize| match raw {
-                Raw::Wrench(m) => check_wrench(m, now_ns, limits, carrier_frame, &r_carrier)
-                    .map(|w| (w.to_vec(), Some(m.header.stamp.nanos()))),
-                Raw::Array(m) => check_array(m, n).map(|u| (u, None)),
+            let diag = (k % diag_every == 0).then(|| {
+                let d = diagnostics(
+                    sys,
+                    opts.form,
+                    &st,
+                    ext,
+                    &summary,
+                    stamp,
+                    &h0,
+                    rejected_before,
+                );
+                rejected_before = summary.rejected.total();
+                d
+            });
+            // the checks, then the limits: a command that passes is within them
+            let action = plan.out_of_limits;
+            let check = |raw: &Raw, e: &External| {
+                let (mut cmd, stamp) = match raw {
+                    Raw::Wrench(m) => check_wrench(m, now_ns, limits, carrier_frame, &r_carrier)
+                        .map(|w| (w.to_vec(), Some(m.header.stamp.nanos())))?,
+                    Raw::Array(m) => check_array(m, e.n).map(|u| (u, None))?,
+                };
+                let clamped = match &e.limits {
+                    Some(l) => l.apply(&mut cmd, action)?,
+                    None => false,
+                };
+                Ok((cmd, stamp, clamped))
             };
             match plan.mode {
                 Mode::Lockstep => {
-                    send_state(&st, stamp, diag)?;
+                    go!('run, send_state(&st, stamp, diag));
                     let mut got = vec![false; ext.len()];
                     let t_wait = Instant::now();
-                    while got.iter().any(|g| !g) {
+                    while got.iter().any(|g| !g) && !stop_requested() {
                         let left = timeout.saturating_sub(t_wait.elapsed());
-                        let Ok((i, raw)) = from_io.recv_timeout(left) else {
+                        if left.is_zero() {
                             let missing: Vec<&str> = ext
                                 .iter()
                                 .zip(&got)
                                 .filter(|(_, g)| !**g)
                                 .map(|(e, _)| e.name.as_str())
                                 .collect();
-                            return Err(RosError::Timeout(format!(
+                            failure = Some(RosError::Timeout(format!(
                                 "no command for t = {t:.6} s on {} within {:.1} s",
                                 missing.join(", "),
                                 timeout.as_secs_f64()
                             )));
+                            break 'run;
+                        }
+                        // in slices, so that a stop asked for by a signal is seen
+                        let (i, raw) = match from_io.recv_timeout(left.min(SIGNAL_POLL)) {
+                            Ok(m) => m,
+                            Err(std::sync::mpsc::RecvTimeoutError::Timeout) => continue,
+                            Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => {
+                                go!('run, Err(RosError::Dds("the I/O thread stopped".into())))
+                            }
                         };
                         let e = &mut ext[i];
-                        match check(&raw, e.n) {
+                        match check(&raw, e) {
                             Err(r) => summary.rejected.add(&e.name, r),
                             // a wrench stamped for another period, or a second array within
                             // one period (the controller running ahead): not this period's
-                            Ok((_, Some(ns))) if ns != stamp.nanos() => summary.late += 1,
+                            Ok((_, Some(ns), _)) if ns != stamp.nanos() => summary.late += 1,
                             Ok(_) if got[i] => summary.late += 1,
-                            Ok((cmd, _)) => {
-                                hold(&mut st, e.channel, &cmd)?;
+                            Ok((cmd, _, clamped)) => {
+                                go!('run, hold(&mut st, e.channel, &cmd));
                                 *summary.accepted.get_mut(&e.name).expect("input") += 1;
+                                if clamped {
+                                    *summary.clamped.get_mut(&e.name).expect("input") += 1;
+                                }
                                 e.last_ok = Some(Instant::now());
                                 e.stale = false;
                                 got[i] = true;
@@ -632,32 +910,42 @@ fn step_loop(c: StepCtx) -> Result<(Summary, crate::control::ClosedLoopResult), 
                     }
                     latest.iter_mut().for_each(|l| *l = None);
                     while let Ok((i, raw)) = from_io.try_recv() {
-                        match check(&raw, ext[i].n) {
+                        match check(&raw, &ext[i]) {
                             Err(r) => summary.rejected.add(&ext[i].name, r),
-                            Ok((cmd, _)) => latest[i] = Some(cmd),
+                            Ok((cmd, _, clamped)) => {
+                                if clamped {
+                                    *summary.clamped.get_mut(&ext[i].name).expect("input") += 1;
+                                }
+                                latest[i] = Some(cmd)
+                            }
                         }
                     }
                     for (e, cmd) in ext.iter_mut().zip(latest.iter_mut()) {
                         if let Some(c) = cmd.take() {
-                            hold(&mut st, e.channel, &c)?;
+                            go!('run, hold(&mut st, e.channel, &c));
                             *summary.accepted.get_mut(&e.name).expect("input") += 1;
                             e.last_ok = Some(now);
                             e.stale = false;
                         }
                         let age = e.last_ok.map(|t0| now - t0);
                         if !e.stale && age.is_some_and(|a| a.as_secs_f64() > plan.stale_after_s) {
-                            hold(&mut st, e.channel, &vec![0.0; e.n])?;
+                            go!('run, hold(&mut st, e.channel, &vec![0.0; e.n]));
                             e.stale = true;
                             *summary.watchdog_zeroed.get_mut(&e.name).expect("input") += 1;
                         }
                     }
-                    send_state(&st, stamp, diag)?;
+                    go!('run, send_state(&st, stamp, diag));
                 }
             }
             k += 1;
         }
         st.sample();
-        if !st.advance()? {
+        if let Some(sig) = stop_signal() {
+            // the period is finished and logged: a stop that was asked for
+            summary.signal = Some(sig.to_string());
+            break;
+        }
+        if !go!('run, st.advance().map_err(|e| RosError::Stopped(e.to_string()))) {
             break;
         }
     }
@@ -671,10 +959,20 @@ fn step_loop(c: StepCtx) -> Result<(Summary, crate::control::ClosedLoopResult), 
     for e in ext.iter() {
         summary.stale_at_end.insert(e.name.clone(), e.stale);
     }
+    let t_end = st.t();
     let res = st.finish();
     summary.qp_fallbacks = res.fallback_counts.clone();
-    summary.stopped = res.stopped.as_ref().map(|(t, m)| format!("t = {t} s: {m}"));
-    Ok((summary, res))
+    let stop = res.stopped.as_ref().map(|(t, m)| format!("t = {t} s: {m}"));
+    if failure.is_none() {
+        failure = stop.clone().map(RosError::Stopped);
+    }
+    summary.stopped = stop.or_else(|| failure.as_ref().map(|e| format!("t = {t_end} s: {e}")));
+    if let Some(e) = &failure {
+        // the last word on /diagnostics: an ERROR with the reason
+        let _ = to_io.send(ToIo::Diag(error_diagnostic(last_stamp, &e.to_string())));
+        let _ = io_waker.wake();
+    }
+    Ok((summary, res, failure))
 }
 
 /// Per-period samples for the summary's percentiles, in room reserved up front so that the
@@ -811,6 +1109,7 @@ fn wait_until(deadline: Instant, busy: bool) {
     }
 }
 
+#[allow(clippy::too_many_arguments)]
 fn diagnostics(
     sys: &System,
     form: Formulation,
@@ -819,6 +1118,7 @@ fn diagnostics(
     s: &Summary,
     stamp: Time,
     h0: &Vector3<f64>,
+    rejected_before: u64,
 ) -> msg::DiagnosticArray {
     let y = st.y();
     let d = sys.diagnostics(form, y);
@@ -844,6 +1144,8 @@ fn diagnostics(
     }
     let now = Instant::now();
     let mut level = 0u8;
+    let mut why = Vec::new();
+    let started = stamp.nanos() > 0;
     for e in ext {
         let age = e
             .last_ok
@@ -851,8 +1153,17 @@ fn diagnostics(
             .unwrap_or_else(|| "never".into());
         values.push(kv(&format!("{}.command_age_s", e.name), age));
         values.push(kv(&format!("{}.stale", e.name), e.stale));
-        if e.stale && st.result().traj.t.len() > 1 && e.last_ok.is_some() {
-            level = 1;
+        values.push(kv(
+            &format!("{}.clamped", e.name),
+            s.clamped.get(&e.name).copied().unwrap_or(0),
+        ));
+        // while it lasts: an input that never delivered is an ERROR, a stale one a WARN
+        if started && e.last_ok.is_none() {
+            level = 2;
+            why.push(format!("no command ever received on {}", e.name));
+        } else if started && e.stale {
+            level = level.max(1);
+            why.push(format!("{} stale (zeroed)", e.name));
         }
     }
     for (input, m) in &s.rejected.0 {
@@ -860,22 +1171,43 @@ fn diagnostics(
             values.push(kv(&format!("{input}.rejected.{r}"), n));
         }
     }
-    if s.rejected.total() > 0 {
+    // since the previous diagnostics only: one rejected command does not colour the rest
+    if s.rejected.total() > rejected_before {
         level = level.max(1);
+        why.push(format!(
+            "{} commands rejected",
+            s.rejected.total() - rejected_before
+        ));
     }
     let message = if level == 0 {
-        "ok"
+        "ok".to_string()
     } else {
-        "commands rejected or stale"
+        why.join("; ")
     };
     msg::DiagnosticArray {
         header: header(stamp, ""),
         status: vec![msg::DiagnosticStatus {
             level,
-            name: "freerotor: plant".into(),
-            message: message.into(),
+            name: DIAG_NAME.into(),
+            message,
             hardware_id: "freerotor".into(),
             values,
+        }],
+    }
+}
+
+const DIAG_NAME: &str = "freerotor: plant";
+
+/// A diagnostic of level ERROR with `message` and nothing else.
+fn error_diagnostic(stamp: Time, message: &str) -> msg::DiagnosticArray {
+    msg::DiagnosticArray {
+        header: header(stamp, ""),
+        status: vec![msg::DiagnosticStatus {
+            level: 2,
+            name: DIAG_NAME.into(),
+            message: message.into(),
+            hardware_id: "freerotor".into(),
+            values: Vec::new(),
         }],
     }
 }

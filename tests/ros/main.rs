@@ -315,3 +315,265 @@ fn real_time_steps_every_period_and_the_watchdog_zeroes_a_dead_controllers_comma
     assert!(csv.rows[last_active + 1..].iter().all(|r| !active(r)));
     assert!(csv.rows.last().unwrap()[0] == 10.0);
 }
+
+/// The Python of the virtual environment with Eclipse Cyclone DDS's binding (`.ci/run` makes
+/// it: `python3 -m venv target/cyclone-venv`, `pip install cyclonedds`).
+fn cyclone_python() -> String {
+    let p = std::env::var("FREEROTOR_CYCLONE_PYTHON").unwrap_or_else(|_| {
+        concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/target/cyclone-venv/bin/python"
+        )
+        .to_string()
+    });
+    assert!(
+        Path::new(&p).exists(),
+        "{p} not found: the interoperability tests need Cyclone DDS's Python binding \
+         (python3 -m venv target/cyclone-venv && target/cyclone-venv/bin/pip install cyclonedds)"
+    );
+    p
+}
+
+const PEER: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/ros/cyclone_peer.py");
+
+fn json_file(p: &Path) -> serde_json::Value {
+    let s = std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+    serde_json::from_str(&s).unwrap_or_else(|e| panic!("{}: {e}\n{s}", p.display()))
+}
+
+fn exit_code(dir: &Path) -> i32 {
+    std::fs::read_to_string(dir.join("plant.exit"))
+        .unwrap()
+        .trim()
+        .parse()
+        .unwrap()
+}
+
+/// A real-time run with a `--duration inf` plant and a controller on Cyclone DDS: the peer
+/// receives and decodes every topic; its bad commands (non-finite, huge, out of limits, wrong
+/// length, from the future, too old, in an unknown frame), sent between good ones, are refused
+/// or clamped and counted as sent, and the plant keeps running; SIGTERM from the peer ends the
+/// run with exit status 0, a complete summary and the last state, and the peer sees the plant's
+/// participant leave within 1 s.
+#[test]
+fn a_cyclone_dds_peer_reads_every_topic_its_bad_commands_are_counted_and_sigterm_keeps_the_outputs()
+{
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = tmp("cyclone_realtime");
+    // an older run's summary in the same folder must not survive this run
+    std::fs::write(dir.join("summary.json"), r#"{"older_run": true}"#).unwrap();
+    let py = cyclone_python();
+    let script = format!(
+        "{PLANT} ros {CASE2} --mode realtime --rate 1000 --duration inf --external all \
+           --command-bound 100 --out {out} --timeout 30 > {out}/plant.json 2> {out}/plant.err & P=$!; \
+         {py} {PEER} realtime $P 4 > {out}/peer.json 2> {out}/peer.err; \
+         set +e; wait $P; echo $? > {out}/plant.exit",
+        out = dir.display()
+    );
+    in_netns(&script);
+    let peer = json_file(&dir.join("peer.json"));
+    assert_eq!(exit_code(&dir), 0, "a stop that was asked for: {peer}");
+    // every topic arrived and decoded with the layouts of the .msg definitions
+    for t in [
+        "/body1/imu",
+        "/body1/odom",
+        "/body2/imu",
+        "/body2/odom",
+        "/joint_states",
+        "/state",
+        "/clock",
+        "/diagnostics",
+    ] {
+        assert!(peer["counts"][t].as_u64().unwrap() > 0, "{t}: {peer}");
+    }
+    assert_eq!(peer["imu_frame"], "body1");
+    assert!((peer["imu_quaternion_norm"].as_f64().unwrap() - 1.0).abs() < 1e-12);
+    assert_eq!(peer["odom_frames"], serde_json::json!(["world", "body2"]));
+    assert_eq!(peer["state_lengths"], serde_json::json!([12, 12]));
+    assert_eq!(peer["state_names"][5], "body1.theta");
+    assert_eq!(peer["joint_names"].as_array().unwrap().len(), 6);
+    let keys: Vec<&str> = peer["diagnostic_keys"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|k| k.as_str().unwrap())
+        .collect();
+    for k in ["energy_j", "undecodable_samples", "/cmd/centre.clamped"] {
+        assert!(keys.contains(&k), "{k} not in the diagnostics: {keys:?}");
+    }
+    // every bad command counted as what it was
+    let s = summary(&dir);
+    assert!(s.get("older_run").is_none(), "the older summary survived");
+    let sent = &peer["sent"];
+    let mut counted = BTreeMap::new();
+    for (input, kind) in [("/cmd/wrench", "wrench"), ("/cmd/centre", "array")] {
+        for (reason, n) in s["rejected"][input].as_object().into_iter().flatten() {
+            counted.insert(format!("{kind}.{reason}"), n.as_u64().unwrap());
+        }
+        counted.insert(
+            format!("{kind}.clamped"),
+            s["clamped"][input].as_u64().unwrap(),
+        );
+    }
+    let mut expected: BTreeMap<String, u64> = serde_json::from_value(sent.clone()).unwrap();
+    expected.remove("good");
+    assert_eq!(counted, expected, "counted by the plant = sent by the peer");
+    assert!(sent["good"].as_u64().unwrap() > 0);
+    assert!(s["accepted"]["/cmd/wrench"].as_u64().unwrap() > 0);
+    // the plant kept running to the signal, and kept its last state
+    assert_eq!(s["signal"], "SIGTERM", "{s}");
+    assert!(s["stopped"].is_null(), "{s}");
+    assert!(s["periods"].as_u64().unwrap() > 3000, "{s}");
+    let csv = read_csv(&dir.join("trajectory.csv"));
+    assert_eq!(
+        csv.rows.len(),
+        1,
+        "a run without end keeps its last instant"
+    );
+    assert_eq!(csv.rows[0][0], s["sim_time_s"].as_f64().unwrap());
+    assert!(csv.rows[0].iter().all(|v| v.is_finite()));
+    // the peer saw the participant leave at once, not at the end of its lease
+    let left = peer["left_after_s"]
+        .as_f64()
+        .expect("the plant was seen leaving");
+    assert!(left < 1.0, "left {left} s after SIGTERM");
+}
+
+/// SIGINT (Ctrl-C) during a `--duration inf` real-time run with the example controller: exit
+/// status 0, the summary names the signal, the trajectory holds the last state, and nothing of
+/// an older run's outputs is left.
+#[test]
+fn sigint_during_an_endless_run_writes_a_complete_summary_and_the_last_state() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = tmp("sigint");
+    std::fs::write(dir.join("summary.json"), r#"{"older_run": true}"#).unwrap();
+    std::fs::write(dir.join("trajectory.csv"), "t_s\n99\n").unwrap();
+    let script = format!(
+        "{PLANT} ros {CASE2} --mode realtime --rate 1000 --duration inf --external all \
+           --out {out} --timeout 30 > {out}/plant.json 2> {out}/plant.err & P=$!; \
+         {CONTROLLER} {CASE2} --idle-timeout 2 > {out}/controller.json 2>&1 & C=$!; \
+         sleep 4; kill -INT $P; set +e; wait $P; echo $? > {out}/plant.exit; wait $C",
+        out = dir.display()
+    );
+    in_netns(&script);
+    assert_eq!(exit_code(&dir), 0);
+    let s = summary(&dir);
+    assert!(s.get("older_run").is_none());
+    assert_eq!(s["signal"], "SIGINT", "{s}");
+    assert!(s["accepted"]["/cmd/centre"].as_u64().unwrap() > 0, "{s}");
+    let csv = read_csv(&dir.join("trajectory.csv"));
+    assert_eq!(csv.rows.len(), 1);
+    assert_eq!(csv.rows[0][0], s["sim_time_s"].as_f64().unwrap());
+    assert!(csv.rows[0][0] > 1.0);
+}
+
+/// Lockstep driven from Cyclone DDS with commands stamped by the peer's ROS time (the latest
+/// `/clock`, as `now()` of a `use_sim_time` node): the peer takes the example controller's
+/// commands from `/ctl/...`, stamps each wrench from its clock and publishes it on the plant's
+/// command topics; 2 s of case 2 equal the in-process closed loop.
+#[test]
+fn lockstep_driven_from_cyclone_dds_with_clock_stamped_commands_equals_the_in_process_loop() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = tmp("cyclone_lockstep");
+    let py = cyclone_python();
+    let script = format!(
+        "{PLANT} ros {CASE2} --external all --out {out} --timeout 30 > {out}/plant.json 2> {out}/plant.err & P=$!; \
+         {py} {PEER} relay 3 > {out}/peer.json 2> {out}/peer.err & R=$!; \
+         {CONTROLLER} {CASE2} --remap cmd/wrench:=/ctl/wrench --remap cmd/centre:=/ctl/centre \
+           > {out}/controller.json; \
+         wait $P; wait $R",
+        out = dir.display()
+    );
+    in_netns(&script);
+    let peer = json_file(&dir.join("peer.json"));
+    assert_eq!(peer["relayed"], 2001, "{peer}");
+    let s = summary(&dir);
+    assert_eq!(s["accepted"]["/cmd/wrench"], 2001, "{s}");
+    assert_eq!(s["accepted"]["/cmd/centre"], 2001, "{s}");
+    assert_eq!(s["late"], 0, "{s}");
+    let csv = read_csv(&dir.join("trajectory.csv"));
+    let (t, y) = in_process();
+    let worst = compare(&csv, &t, &y);
+    assert!(
+        worst <= 1e-12,
+        "driven from Cyclone DDS vs in process: {worst:e}"
+    );
+}
+
+/// A controller on Cyclone DDS that publishes its commands best effort cannot match the plant's
+/// reliable command readers: the plant reports the mismatch on `/diagnostics` (ERROR) and
+/// refuses to start in lockstep, naming the topic and both QoS; an older summary is gone.
+#[test]
+fn a_best_effort_controller_is_a_qos_mismatch_the_lockstep_plant_refuses_to_start_with() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = tmp("best_effort");
+    std::fs::write(dir.join("summary.json"), r#"{"older_run": true}"#).unwrap();
+    let py = cyclone_python();
+    let script = format!(
+        "{PLANT} ros {CASE2} --external all --out {out} --timeout 3 > {out}/plant.json 2> {out}/plant.err & P=$!; \
+         {py} {PEER} best_effort 5 > {out}/peer.json 2> {out}/peer.err; \
+         set +e; wait $P; echo $? > {out}/plant.exit",
+        out = dir.display()
+    );
+    in_netns(&script);
+    assert_ne!(exit_code(&dir), 0);
+    let err = std::fs::read_to_string(dir.join("plant.err")).unwrap();
+    for needle in [
+        "QoS mismatch",
+        "/cmd/centre",
+        "/cmd/wrench",
+        "offers best effort",
+        "requests reliable",
+        "does not start",
+    ] {
+        assert!(err.contains(needle), "`{needle}` not in:\n{err}");
+    }
+    let peer = json_file(&dir.join("peer.json"));
+    assert!(
+        peer["levels"].as_array().unwrap().contains(&2.into()),
+        "{peer}"
+    );
+    let e = peer["errors"][0].as_str().unwrap();
+    assert!(
+        e.contains("QoS mismatch") && e.contains("best effort"),
+        "{e}"
+    );
+    assert!(
+        !dir.join("summary.json").exists(),
+        "the older summary survived"
+    );
+}
+
+/// A plant that cannot go on (a wrench of 1e300 N, let through by `--command-bound 1e300`,
+/// makes the integrator fail) publishes an ERROR diagnostic with the reason, writes its
+/// outputs and exits non-zero.
+#[test]
+fn a_plant_that_cannot_go_on_reports_an_error_writes_its_outputs_and_exits_non_zero() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = tmp("diverge");
+    let py = cyclone_python();
+    let script = format!(
+        "{PLANT} ros {CASE2} --mode realtime --rate 1000 --duration 30 --external attitude \
+           --command-bound 1e300 --out {out} --timeout 30 > {out}/plant.json 2> {out}/plant.err & P=$!; \
+         {py} {PEER} diverge 4 > {out}/peer.json 2> {out}/peer.err; \
+         set +e; wait $P; echo $? > {out}/plant.exit",
+        out = dir.display()
+    );
+    in_netns(&script);
+    let err = std::fs::read_to_string(dir.join("plant.err")).unwrap();
+    assert_ne!(exit_code(&dir), 0, "{err}");
+    assert!(
+        err.contains("cannot go on") || err.contains("integrat"),
+        "{err}"
+    );
+    let s = summary(&dir);
+    assert!(s["stopped"].is_string(), "{s}");
+    assert!(s["sim_time_s"].as_f64().unwrap() < 30.0);
+    let csv = read_csv(&dir.join("trajectory.csv"));
+    assert!(!csv.rows.is_empty());
+    let peer = json_file(&dir.join("peer.json"));
+    assert!(
+        peer["levels"].as_array().unwrap().contains(&2.into()),
+        "no ERROR diagnostic: {peer}"
+    );
+}
