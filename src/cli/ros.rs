@@ -72,6 +72,11 @@ pub struct RosArgs {
     /// Clock the command stamps are compared with.
     #[arg(long, value_enum, default_value = "sim")]
     stamp_clock: StampClockArg,
+    /// Real time: stamp the published messages' headers with the simulated time (as /clock)
+    /// or with the system clock (give controllers that stamp their commands with it
+    /// --stamp-clock system); lockstep stamps simulated time.
+    #[arg(long, value_enum, default_value = "sim")]
+    header_stamps: StampClockArg,
     /// Commands outside their input's limits (the configuration's `max_torque_n_m`,
     /// actuator `min_n` / `max_n`, else ±--command-bound): clamped to them or refused; both
     /// counted in summary.json and /diagnostics.
@@ -169,6 +174,10 @@ impl RosArgs {
             out_of_limits: match self.out_of_limits {
                 LimitActionArg::Clamp => LimitAction::Clamp,
                 LimitActionArg::Refuse => LimitAction::Refuse,
+            },
+            header_stamps: match self.header_stamps {
+                StampClockArg::Sim => StampClock::Sim,
+                StampClockArg::System => StampClock::System,
             },
             command_bound: self.command_bound,
             timeout_s: self.timeout,

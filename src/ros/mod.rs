@@ -9,6 +9,7 @@
 //! `docs/ros2.md` describes the topics, the two modes and the conventions.
 
 pub mod msg;
+pub mod typehash;
 
 #[cfg(feature = "ros2")]
 pub mod client;
@@ -135,6 +136,9 @@ pub struct TopicPlan {
     pub direction: &'static str,
     /// QoS in words.
     pub qos: String,
+    /// The type's REP-2011 hash, `RIHS01_…` (what a Jazzy endpoint announces in its user data
+    /// as `typehash=RIHS01_…;`).
+    pub type_hash: String,
 }
 
 /// Errors of the ROS 2 layer.
@@ -276,6 +280,8 @@ pub mod keys {
     pub const CLOCK: &str = "/clock";
     /// Diagnostics.
     pub const DIAGNOSTICS: &str = "/diagnostics";
+    /// World → body transforms.
+    pub const TF: &str = "/tf";
     /// External wrench on the carrier.
     pub const WRENCH: &str = "cmd/wrench";
     /// IMU of a body.
@@ -329,6 +335,13 @@ pub struct Plan {
     pub out_of_limits: LimitAction,
     /// The limits of each command input, by resolved topic name.
     pub limits: BTreeMap<String, InputLimits>,
+    /// Covariances of the published measurements, from the configuration's sensor noise.
+    pub covariance: Covariance,
+    /// Header stamps of the published messages.
+    pub header_stamps: StampClock,
+    /// The SROS 2 enclave of the participant (`/`: the default, none); a Jazzy participant
+    /// announces it in its user data as `enclave=/;`.
+    pub enclave: String,
     /// Topics.
     pub topics: Vec<TopicPlan>,
 }
@@ -342,6 +355,60 @@ impl Plan {
             .map(|t| t.name.as_str())
             .unwrap_or("")
     }
+}
+
+/// Variances of the published measurements (the diagonals of the messages' covariances), from
+/// the sensor model's noise (its standard deviations, squared). A zero noise (an exact
+/// measurement) is published as [`Covariance::EXACT`], not 0: `sensor_msgs/msg/Imu` reads an
+/// all-zero covariance as "unknown". A field the sensor model does not measure (the IMU's
+/// linear acceleration) is published with the `-1` "not provided" convention.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Covariance {
+    /// Attitude, rad².
+    pub attitude_rad2: f64,
+    /// Angular rate, rad²/s².
+    pub rate_rad2_s2: f64,
+    /// Displacement, m².
+    pub displacement_m2: f64,
+    /// Velocity, m²/s².
+    pub velocity_m2_s2: f64,
+}
+
+impl Covariance {
+    /// The variance published for an exact measurement.
+    pub const EXACT: f64 = 1e-30;
+
+    /// From the sensor noise of a control specification (none: exact).
+    pub fn of(noise: Option<&crate::control::sensor::NoiseSpec>) -> Self {
+        let v = |sd: f64| (sd * sd).max(Self::EXACT);
+        match noise {
+            Some(n) => Self {
+                attitude_rad2: v(n.attitude_rad),
+                rate_rad2_s2: v(n.rate_rad_s),
+                displacement_m2: v(n.displacement_m),
+                velocity_m2_s2: v(n.velocity_m_s),
+            },
+            None => Self {
+                attitude_rad2: Self::EXACT,
+                rate_rad2_s2: Self::EXACT,
+                displacement_m2: Self::EXACT,
+                velocity_m2_s2: Self::EXACT,
+            },
+        }
+    }
+
+    /// A row-major `n × n` matrix with `diag` on its diagonal.
+    pub fn diagonal<const N: usize>(diag: &[f64]) -> [f64; N] {
+        let n = diag.len();
+        let mut m = [0.0; N];
+        for (i, d) in diag.iter().enumerate() {
+            m[i * n + i] = *d;
+        }
+        m
+    }
+
+    /// The `-1` "not provided" 3 × 3 covariance of `sensor_msgs/msg/Imu`.
+    pub const NOT_PROVIDED: [f64; 9] = [-1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
 }
 
 /// Reads `ROS_DOMAIN_ID` (0 when unset) and whether discovery is restricted to localhost.
@@ -521,6 +588,9 @@ pub struct RosOptions {
     pub stamp_clock: StampClock,
     /// Commands outside their input's limits: clamped or refused.
     pub out_of_limits: LimitAction,
+    /// Header stamps of the published messages in real time: the simulated time (as
+    /// `/clock`) or the system clock's; lockstep stamps simulated time.
+    pub header_stamps: StampClock,
     /// The bound of every command component the configuration does not limit (the carrier's
     /// force, a torque or an actuator side without a limit), N or N m.
     pub command_bound: f64,
@@ -551,6 +621,7 @@ impl Default for RosOptions {
             max_stamp_lead_s: 0.001,
             stamp_clock: StampClock::Sim,
             out_of_limits: LimitAction::Clamp,
+            header_stamps: StampClock::Sim,
             command_bound: 1e4,
             timeout_s: 30.0,
             rt_priority: None,
@@ -664,6 +735,12 @@ pub fn plan(
             format!("{bound}: allowed a finite value > 0 (N, N m)"),
         ));
     }
+    if options.header_stamps == StampClock::System && options.mode == Mode::Lockstep {
+        return Err(opt_err(
+            "--header-stamps",
+            "system: only in real time (a lockstep period has no wall-clock instant); allowed in lockstep: sim",
+        ));
+    }
     if !(options.max_stamp_lead_s.is_finite() && options.max_stamp_lead_s >= 0.0) {
         return Err(opt_err(
             "--max-stamp-lead",
@@ -684,6 +761,7 @@ pub fn plan(
             msg_type: ty.to_string(),
             direction: dir,
             qos: qos.to_string(),
+            type_hash: typehash::type_hash(ty).unwrap_or_default(),
         });
     };
     for b in &sys.bodies {
@@ -721,6 +799,12 @@ pub fn plan(
     push(
         keys::DIAGNOSTICS.into(),
         "diagnostic_msgs/msg/DiagnosticArray",
+        "publish",
+        reliable,
+    );
+    push(
+        keys::TF.into(),
+        "tf2_msgs/msg/TFMessage",
         "publish",
         reliable,
     );
@@ -769,6 +853,29 @@ pub fn plan(
     let mut seen = BTreeMap::new();
     for t in &topics {
         if let Some(k) = seen.insert(t.name.clone(), t.key.clone()) {
+            // two bodies whose names make the same token, or a remapping onto a taken name
+            let bodies: Vec<&str> = sys
+                .bodies
+                .iter()
+                .map(|b| b.name.as_str())
+                .filter(|b| t.key.starts_with(&format!("{}/", token_of(b))))
+                .collect();
+            if bodies.len() > 1 {
+                return Err(opt_err(
+                    "[[body]] name",
+                    format!(
+                        "bodies {} all become the ROS 2 name token `{}` (characters outside \
+                         [A-Za-z0-9_] turn into `_`), so their topics collide on `{}`; rename one",
+                        bodies
+                            .iter()
+                            .map(|b| format!("`{b}`"))
+                            .collect::<Vec<_>>()
+                            .join(", "),
+                        token_of(bodies[0]),
+                        t.name
+                    ),
+                ));
+            }
             return Err(opt_err(
                 "--remap",
                 format!("`{}` and `{}` both resolve to `{}`", k, t.key, t.name),
@@ -792,6 +899,9 @@ pub fn plan(
         busy_wait: options.busy_wait,
         out_of_limits: options.out_of_limits,
         limits,
+        covariance: Covariance::of(spec.map(|s| &s.noise)),
+        header_stamps: options.header_stamps,
+        enclave: "/".into(),
         topics,
     })
 }

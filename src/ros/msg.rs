@@ -214,6 +214,34 @@ pub struct WrenchStamped {
 }
 ros_type!(WrenchStamped, "geometry_msgs", "WrenchStamped");
 
+/// `geometry_msgs/msg/Transform`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Transform {
+    /// Translation, m.
+    pub translation: Vector3,
+    /// Rotation.
+    pub rotation: Quaternion,
+}
+
+/// `geometry_msgs/msg/TransformStamped`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct TransformStamped {
+    /// Header (frame id: the parent frame).
+    pub header: Header,
+    /// The child frame.
+    pub child_frame_id: String,
+    /// The child frame's pose in the parent frame.
+    pub transform: Transform,
+}
+
+/// `tf2_msgs/msg/TFMessage` (`/tf`).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct TfMessage {
+    /// Transforms.
+    pub transforms: Vec<TransformStamped>,
+}
+ros_type!(TfMessage, "tf2_msgs", "TFMessage");
+
 /// `sensor_msgs/msg/Imu`.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Imu {
@@ -221,7 +249,7 @@ pub struct Imu {
     pub header: Header,
     /// Orientation of the body frame in the world frame.
     pub orientation: Quaternion,
-    /// Row-major 3×3 covariance (all zero: exact).
+    /// Row-major 3×3 covariance.
     pub orientation_covariance: FixedF64<9>,
     /// Angular velocity, rad/s, body axes.
     pub angular_velocity: Vector3,

@@ -117,6 +117,7 @@ struct External {
 /// What the stepping thread asks the I/O thread to publish.
 enum ToIo {
     State {
+        clock: Time,
         stamp: Time,
         y: Vec<f64>,
         dy: Vec<f64>,
@@ -200,6 +201,8 @@ struct Outputs {
     state: Publisher<msg::JointState>,
     clock: Publisher<msg::Clock>,
     diag: Publisher<msg::DiagnosticArray>,
+    tf: Publisher<msg::TfMessage>,
+    cov: super::Covariance,
     /// QoS of the state topics.
     state_q: QosProfile,
     /// Resolved names of the controller-facing outputs, in the order of
@@ -265,6 +268,8 @@ impl Outputs {
             state: node.publisher(plan.topic(keys::STATE), &rq)?,
             clock: node.publisher(plan.topic(keys::CLOCK), &rq)?,
             diag: node.publisher(plan.topic(keys::DIAGNOSTICS), &rq)?,
+            tf: node.publisher(plan.topic(keys::TF), &rq)?,
+            cov: plan.covariance,
             pairs,
             joint_names,
             coord_names: sys.state_names()[..nd].to_vec(),
@@ -276,15 +281,23 @@ impl Outputs {
         })
     }
 
-    /// Publishes the state `y` (derivative `dy`) at `stamp`.
-    fn publish(&self, sys: &System, stamp: Time, y: &[f64], dy: &[f64]) -> Result<(), RosError> {
+    /// Publishes the state `y` (derivative `dy`) of the simulated instant `clock`, the
+    /// messages' headers stamped `stamp`.
+    fn publish(
+        &self,
+        sys: &System,
+        clock: Time,
+        stamp: Time,
+        y: &[f64],
+        dy: &[f64],
+    ) -> Result<(), RosError> {
         let nd = sys.n_dof();
         let kin: Vec<Kinematics<f64>> = (0..sys.n_bodies())
             .map(|i| Kinematics::new(&y[6 * i..6 * i + 6], &y[nd + 6 * i..nd + 6 * i + 6]))
             .collect();
         // `/clock` first: a `use_sim_time` node's clock reads `t_k` when the state of `t_k`
         // reaches it, so a command stamped with its `now()` carries the state's stamp
-        publish(&self.clock, msg::Clock { clock: stamp }, "/clock")?;
+        publish(&self.clock, msg::Clock { clock }, "/clock")?;
         publish(
             &self.state,
             msg::JointState {
@@ -296,8 +309,22 @@ impl Outputs {
             },
             "state",
         )?;
+        let c = &self.cov;
+        let (att, rate) = (c.attitude_rad2, c.rate_rad2_s2);
+        let (d2, v2) = (c.displacement_m2, c.velocity_m2_s2);
+        let pose_cov = super::Covariance::diagonal::<36>(&[d2, d2, d2, att, att, att]);
+        let twist_cov = super::Covariance::diagonal::<36>(&[v2, v2, v2, rate, rate, rate]);
+        let mut tf = Vec::with_capacity(kin.len());
         for (i, k) in kin.iter().enumerate() {
             let q = msg::quaternion_of(&k.r);
+            tf.push(msg::TransformStamped {
+                header: header(stamp, "world"),
+                child_frame_id: self.frames[i].clone(),
+                transform: msg::Transform {
+                    translation: k.pos.into(),
+                    rotation: q,
+                },
+            });
             let w_body = k.r * k.omega;
             let acc = Vector3::new(dy[nd + 6 * i], dy[nd + 6 * i + 1], dy[nd + 6 * i + 2]);
             publish(
@@ -305,9 +332,16 @@ impl Outputs {
                 msg::Imu {
                     header: header(stamp, &self.frames[i]),
                     orientation: q,
+                    orientation_covariance: msg::FixedF64(super::Covariance::diagonal(&[
+                        att, att, att,
+                    ])),
                     angular_velocity: w_body.into(),
+                    angular_velocity_covariance: msg::FixedF64(super::Covariance::diagonal(&[
+                        rate, rate, rate,
+                    ])),
                     linear_acceleration: (k.r * acc).into(),
-                    ..Default::default()
+                    // the sensor model measures no acceleration
+                    linear_acceleration_covariance: msg::FixedF64(super::Covariance::NOT_PROVIDED),
                 },
                 "imu",
             )?;
@@ -321,19 +355,20 @@ impl Outputs {
                             position: k.pos.into(),
                             orientation: q,
                         },
-                        ..Default::default()
+                        covariance: msg::FixedF64(pose_cov),
                     },
                     twist: msg::TwistWithCovariance {
                         twist: msg::Twist {
                             linear: (k.r * k.vel).into(),
                             angular: w_body.into(),
                         },
-                        ..Default::default()
+                        covariance: msg::FixedF64(twist_cov),
                     },
                 },
                 "odom",
             )?;
         }
+        publish(&self.tf, msg::TfMessage { transforms: tf }, "/tf")?;
         let mut pos = Vec::with_capacity(self.joint_names.len());
         let mut vel = Vec::with_capacity(self.joint_names.len());
         for (a, b) in &self.pairs {
@@ -628,8 +663,14 @@ fn io_loop(
     loop {
         while let Ok(m) = rx.try_recv() {
             match m {
-                ToIo::State { stamp, y, dy, diag } => {
-                    outputs.publish(sys, stamp, &y, &dy)?;
+                ToIo::State {
+                    clock,
+                    stamp,
+                    y,
+                    dy,
+                    diag,
+                } => {
+                    outputs.publish(sys, clock, stamp, &y, &dy)?;
                     if let Some(mut d) = diag {
                         // the samples that did not decode are counted here, in this thread
                         let st = &mut d.status[0];
@@ -771,8 +812,14 @@ fn step_loop(c: StepCtx) -> Result<Stepped, RosError> {
     let send_state = |st: &Stepper, stamp: Time, diag: Option<msg::DiagnosticArray>| {
         let mut dy = vec![0.0; sys.state_len()];
         st.derivative(&mut dy);
+        // real time may stamp the headers with the system clock; `/clock` is simulated time
+        let header_stamp = match (plan.mode, plan.header_stamps) {
+            (Mode::Realtime, StampClock::System) => Time::from_nanos(system_now_ns()),
+            _ => stamp,
+        };
         let m = ToIo::State {
-            stamp,
+            clock: stamp,
+            stamp: header_stamp,
             y: st.y().to_vec(),
             dy,
             diag,

@@ -237,3 +237,66 @@ fn the_ros_2_environment_is_honoured() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("ROS_DOMAIN_ID"));
 }
+
+/// `--check` shows what the node will announce and enforce: each topic's REP-2011 type hash,
+/// the enclave, the limits of each command input and the covariances from the sensor noise.
+#[test]
+fn the_ros_2_check_shows_type_hashes_limits_enclave_and_covariances() {
+    let out = Command::new(env!("CARGO_BIN_EXE_freerotor"))
+        .args([
+            "ros",
+            &format!("{ROOT}/config/closed_loop_case2.toml"),
+            "--external",
+            "all",
+            "--check",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let p: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(p["enclave"], "/");
+    let topics = p["topics"].as_array().unwrap();
+    assert!(topics.iter().any(|t| t["name"] == "/tf"));
+    for t in topics {
+        let h = t["type_hash"].as_str().unwrap();
+        assert!(h.starts_with("RIHS01_") && h.len() == 71, "{t}");
+    }
+    // the configuration's limits: max_torque_n_m = 2, actuators at ±50 N
+    assert_eq!(p["limits"]["/cmd/wrench"]["wrench"]["max_torque_n_m"], 2.0);
+    assert_eq!(
+        p["limits"]["/cmd/centre"]["actuators"]["max_n"],
+        serde_json::json!([50.0, 50.0, 50.0, 50.0])
+    );
+    assert_eq!(p["out_of_limits"], "clamp");
+    // case 2 has no sensor noise: exact, not the all-zero "unknown"
+    assert_eq!(p["covariance"]["attitude_rad2"], 1e-30);
+}
+
+/// Two bodies whose names make the same ROS 2 token are named as the cause, not `--remap`.
+#[test]
+fn a_body_name_collision_names_the_bodies() {
+    let dir = std::env::temp_dir().join(format!("freerotor-collide-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let cfg = std::fs::read_to_string(format!("{ROOT}/config/twin_case2.toml"))
+        .unwrap()
+        .replace("\"body1\"", "\"body 1\"")
+        .replace("\"body2\"", "\"body_1\"")
+        .replace("[initial.body1]", "[initial.\"body 1\"]")
+        .replace("[initial.body2]", "[initial.\"body_1\"]");
+    let path = dir.join("collide.toml");
+    std::fs::write(&path, cfg).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_freerotor"))
+        .args(["ros", path.to_str().unwrap(), "--check"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("`body 1`") && err.contains("`body_1`") && !err.contains("--remap"),
+        "{err}"
+    );
+}

@@ -119,6 +119,25 @@ class WrenchStamped(IdlStruct, typename=ros("geometry_msgs", "WrenchStamped")):
     wrench: Wrench
 
 
+# geometry_msgs/Transform(Stamped), tf2_msgs/TFMessage
+@dataclass
+class Transform(IdlStruct, typename=ros("geometry_msgs", "Transform")):
+    translation: Vector3
+    rotation: Quaternion
+
+
+@dataclass
+class TransformStamped(IdlStruct, typename=ros("geometry_msgs", "TransformStamped")):
+    header: Header
+    child_frame_id: str
+    transform: Transform
+
+
+@dataclass
+class TFMessage(IdlStruct, typename=ros("tf2_msgs", "TFMessage")):
+    transforms: sequence[TransformStamped]
+
+
 # sensor_msgs, nav_msgs
 @dataclass
 class Imu(IdlStruct, typename=ros("sensor_msgs", "Imu")):
@@ -220,6 +239,8 @@ class Peer:
         self.readers = {}
         self.count = {}
         self.last = {}
+        # the latest samples of some topics by stamp, to compare topics of one period
+        self.by_stamp = {"/tf": {}, "/body2/odom": {}}
 
     def reader(self, name, ty, qos=None):
         t = Topic(self.dp, "rt" + name, ty)
@@ -238,6 +259,13 @@ class Peer:
                 self.count[name] += len(s)
                 self.last[name] = s[-1]
                 got[name] = s
+                if name in self.by_stamp:
+                    h = self.by_stamp[name]
+                    for m in s[-50:]:
+                        stamp = m.transforms[0].header.stamp if name == "/tf" else m.header.stamp
+                        h[nanos(stamp)] = m
+                    while len(h) > 200:
+                        del h[min(h)]
         return got
 
 
@@ -249,6 +277,7 @@ def all_outputs(p):
     p.reader("/state", JointState, best_effort(100))
     p.reader("/clock", Clock, best_effort(100))
     p.reader("/diagnostics", DiagnosticArray)
+    p.reader("/tf", TFMessage, reliable(100))
 
 
 def decoded(p):
@@ -261,6 +290,7 @@ def decoded(p):
         out["imu_quaternion_norm"] = math.sqrt(q.x**2 + q.y**2 + q.z**2 + q.w**2)
         out["imu_orientation_covariance"] = list(imu.orientation_covariance)
         out["imu_angular_velocity_covariance"] = list(imu.angular_velocity_covariance)
+        out["imu_linear_acceleration_covariance"] = list(imu.linear_acceleration_covariance)
         out["imu_angular_velocity"] = [
             imu.angular_velocity.x,
             imu.angular_velocity.y,
@@ -278,6 +308,18 @@ def decoded(p):
     js = p.last.get("/joint_states")
     if js is not None:
         out["joint_names"] = list(js.name)
+    tf = p.last.get("/tf")
+    if tf is not None:
+        out["tf"] = [[t.header.frame_id, t.child_frame_id] for t in tf.transforms]
+        # one period's /tf and odometry: the same pose of body2
+        common = set(p.by_stamp["/tf"]) & set(p.by_stamp["/body2/odom"])
+        out["tf_odom_common_periods"] = len(common)
+        if common:
+            k = max(common)
+            t = p.by_stamp["/tf"][k].transforms[1].transform.translation
+            o = p.by_stamp["/body2/odom"][k].pose.pose.position
+            out["tf_body2_translation"] = [t.x, t.y, t.z]
+            out["odom_body2_position"] = [o.x, o.y, o.z]
     d = p.last.get("/diagnostics")
     if d is not None:
         out["diagnostic_keys"] = [kv.key for kv in d.status[0].values]
@@ -379,9 +421,10 @@ def realtime(pid, seconds):
     report["participants_before_kill"] = len(before)
     report["left_after_s"] = left_after
     # what reached this peer after the stop was asked for: the last period's messages
-    time.sleep(0.2)
+    time.sleep(0.3)
     p.poll()
     report["counts_at_end"] = p.count
+    report["last_clock_s"] = nanos(p.last["/clock"].clock) * 1e-9
     print(json.dumps(report))
 
 

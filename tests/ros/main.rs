@@ -383,6 +383,7 @@ fn a_cyclone_dds_peer_reads_every_topic_its_bad_commands_are_counted_and_sigterm
         "/state",
         "/clock",
         "/diagnostics",
+        "/tf",
     ] {
         assert!(peer["counts"][t].as_u64().unwrap() > 0, "{t}: {peer}");
     }
@@ -392,6 +393,25 @@ fn a_cyclone_dds_peer_reads_every_topic_its_bad_commands_are_counted_and_sigterm
     assert_eq!(peer["state_lengths"], serde_json::json!([12, 12]));
     assert_eq!(peer["state_names"][5], "body1.theta");
     assert_eq!(peer["joint_names"].as_array().unwrap().len(), 6);
+    // /tf: world -> each body, the odometry's pose
+    assert_eq!(
+        peer["tf"],
+        serde_json::json!([["world", "body1"], ["world", "body2"]])
+    );
+    assert!(
+        peer["tf_odom_common_periods"].as_u64().unwrap() > 0,
+        "{peer}"
+    );
+    assert_eq!(peer["tf_body2_translation"], peer["odom_body2_position"]);
+    // covariances: case 2's sensor has no noise (exact, not the all-zero "unknown"); the
+    // acceleration it does not measure is "not provided" (-1)
+    let diag = |k: &str| -> Vec<f64> {
+        let v: Vec<f64> = serde_json::from_value(peer[k].clone()).unwrap();
+        vec![v[0], v[4], v[8]]
+    };
+    assert_eq!(diag("imu_orientation_covariance"), [1e-30; 3]);
+    assert_eq!(diag("imu_angular_velocity_covariance"), [1e-30; 3]);
+    assert_eq!(peer["imu_linear_acceleration_covariance"][0], -1.0);
     let keys: Vec<&str> = peer["diagnostic_keys"]
         .as_array()
         .unwrap()
@@ -432,6 +452,12 @@ fn a_cyclone_dds_peer_reads_every_topic_its_bad_commands_are_counted_and_sigterm
     );
     assert_eq!(csv.rows[0][0], s["sim_time_s"].as_f64().unwrap());
     assert!(csv.rows[0].iter().all(|v| v.is_finite()));
+    // the last period's messages reached the peer before the plant left
+    assert_eq!(
+        peer["last_clock_s"].as_f64().unwrap(),
+        s["sim_time_s"].as_f64().unwrap(),
+        "{peer}"
+    );
     // the peer saw the participant leave at once, not at the end of its lease
     let left = peer["left_after_s"]
         .as_f64()
@@ -439,9 +465,9 @@ fn a_cyclone_dds_peer_reads_every_topic_its_bad_commands_are_counted_and_sigterm
     assert!(left < 1.0, "left {left} s after SIGTERM");
 }
 
-/// SIGINT (Ctrl-C) during a `--duration inf` real-time run with the example controller: exit
-/// status 0, the summary names the signal, the trajectory holds the last state, and nothing of
-/// an older run's outputs is left.
+/// SIGINT (Ctrl-C) during a `--duration inf` real-time run with the example controller, headers
+/// stamped by the system clock: exit status 0, the summary names the signal, the trajectory
+/// holds the last state, and nothing of an older run's outputs is left.
 #[test]
 fn sigint_during_an_endless_run_writes_a_complete_summary_and_the_last_state() {
     let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
@@ -450,6 +476,7 @@ fn sigint_during_an_endless_run_writes_a_complete_summary_and_the_last_state() {
     std::fs::write(dir.join("trajectory.csv"), "t_s\n99\n").unwrap();
     let script = format!(
         "{PLANT} ros {CASE2} --mode realtime --rate 1000 --duration inf --external all \
+           --header-stamps system --stamp-clock system \
            --out {out} --timeout 30 > {out}/plant.json 2> {out}/plant.err & P=$!; \
          {CONTROLLER} {CASE2} --idle-timeout 2 > {out}/controller.json 2>&1 & C=$!; \
          sleep 4; kill -INT $P; set +e; wait $P; echo $? > {out}/plant.exit; wait $C",
@@ -460,7 +487,10 @@ fn sigint_during_an_endless_run_writes_a_complete_summary_and_the_last_state() {
     let s = summary(&dir);
     assert!(s.get("older_run").is_none());
     assert_eq!(s["signal"], "SIGINT", "{s}");
-    assert!(s["accepted"]["/cmd/centre"].as_u64().unwrap() > 0, "{s}");
+    // headers stamped by the system clock, and the controller's commands with them, checked
+    // against the system clock: a simulated-time stamp would be refused as too old
+    assert!(s["accepted"]["/cmd/wrench"].as_u64().unwrap() > 0, "{s}");
+    assert_eq!(s["rejected"], serde_json::json!({}), "{s}");
     let csv = read_csv(&dir.join("trajectory.csv"));
     assert_eq!(csv.rows.len(), 1);
     assert_eq!(csv.rows[0][0], s["sim_time_s"].as_f64().unwrap());
@@ -487,6 +517,9 @@ fn lockstep_driven_from_cyclone_dds_with_clock_stamped_commands_equals_the_in_pr
     in_netns(&script);
     let peer = json_file(&dir.join("peer.json"));
     assert_eq!(peer["relayed"], 2001, "{peer}");
+    // every period's /clock and IMU, the last one's included, reached the peer
+    assert_eq!(peer["counts"]["/clock"], 2001, "{peer}");
+    assert_eq!(peer["counts"]["/body1/imu"], 2001, "{peer}");
     let s = summary(&dir);
     assert_eq!(s["accepted"]["/cmd/wrench"], 2001, "{s}");
     assert_eq!(s["accepted"]["/cmd/centre"], 2001, "{s}");
