@@ -373,25 +373,29 @@ def realtime(pid, seconds):
 
     # the bad commands, each sent once at its step, between good ones
     bad = {
-        20: ("wrench.non_finite", lambda ns: ww.write(wrench(ns, t=(math.nan, 0.0, 0.0)))),
-        25: ("wrench.non_finite", lambda ns: ww.write(wrench(ns, f=(0.0, math.inf, 0.0)))),
-        30: ("wrench.from_future", lambda ns: ww.write(wrench(ns + 1_000_000_000))),
-        35: ("wrench.too_old", lambda ns: ww.write(wrench(ns - 1_000_000_000))),
-        40: ("wrench.unknown_frame", lambda ns: ww.write(wrench(ns, frame="elsewhere"))),
-        45: ("wrench.clamped", lambda ns: ww.write(wrench(ns, f=(1e300, 0.0, 0.0), t=(0.0, 0.0, 1e300)))),
-        50: ("array.non_finite", lambda ns: wa.write(array([math.nan, 0.0, 0.0, 0.0]))),
-        55: ("array.non_finite", lambda ns: wa.write(array([0.0, -math.inf, 0.0, 0.0]))),
-        60: ("array.wrong_length", lambda ns: wa.write(array([0.0, 0.0, 0.0]))),
-        65: ("array.wrong_length", lambda ns: wa.write(array([0.0] * 5))),
-        70: ("array.clamped", lambda ns: wa.write(array([1e6, 0.0, -1e300, 0.0]))),
+        4: ("wrench.non_finite", lambda ns: ww.write(wrench(ns, t=(math.nan, 0.0, 0.0)))),
+        6: ("wrench.non_finite", lambda ns: ww.write(wrench(ns, f=(0.0, math.inf, 0.0)))),
+        8: ("wrench.from_future", lambda ns: ww.write(wrench(ns + 1_000_000_000))),
+        10: ("wrench.too_old", lambda ns: ww.write(wrench(ns - 1_000_000_000))),
+        12: ("wrench.unknown_frame", lambda ns: ww.write(wrench(ns, frame="elsewhere"))),
+        14: ("wrench.clamped", lambda ns: ww.write(wrench(ns, f=(1e300, 0.0, 0.0), t=(0.0, 0.0, 1e300)))),
+        16: ("array.non_finite", lambda ns: wa.write(array([math.nan, 0.0, 0.0, 0.0]))),
+        18: ("array.non_finite", lambda ns: wa.write(array([0.0, -math.inf, 0.0, 0.0]))),
+        20: ("array.wrong_length", lambda ns: wa.write(array([0.0, 0.0, 0.0]))),
+        22: ("array.wrong_length", lambda ns: wa.write(array([0.0] * 5))),
+        24: ("array.clamped", lambda ns: wa.write(array([1e6, 0.0, -1e300, 0.0]))),
     }
     t0 = time.monotonic()
     step = 0
     clock_ns = None
-    while time.monotonic() - t0 < seconds:
+    diagnostics = []
+    # at least SECONDS, and until every bad command and 20 good ones after them went out
+    while time.monotonic() - t0 < seconds or (step < max(bad) + 20 and time.monotonic() - t0 < 60):
         for k, v in p.poll().items():
             if k == "/clock":
                 clock_ns = nanos(v[-1].clock)
+            if k == "/diagnostics":
+                diagnostics += [(d.status[0].level, d.status[0].message) for d in v]
         others_alive(watch, own, alive)
         if clock_ns is not None:
             if step in bad:
@@ -407,6 +411,7 @@ def realtime(pid, seconds):
         time.sleep(0.005)
     report = decoded(p)
     report["sent"] = sent
+    report["diagnostics"] = diagnostics
     # stop the plant as `ros2 launch` would, and time until it is seen leaving
     others_alive(watch, own, alive)
     before = set(alive)

@@ -440,6 +440,16 @@ fn a_cyclone_dds_peer_reads_every_topic_its_bad_commands_are_counted_and_sigterm
     assert_eq!(counted, expected, "counted by the plant = sent by the peer");
     assert!(sent["good"].as_u64().unwrap() > 0);
     assert!(s["accepted"]["/cmd/wrench"].as_u64().unwrap() > 0);
+    // the rejections were a WARN while they were new, not for the rest of the run
+    let diags: Vec<(u64, String)> = serde_json::from_value(peer["diagnostics"].clone()).unwrap();
+    assert!(
+        diags
+            .iter()
+            .any(|(l, m)| *l == 1 && m.contains("commands rejected")),
+        "{diags:?}"
+    );
+    let (_, last) = diags.last().unwrap();
+    assert!(!last.contains("rejected"), "the WARN stuck: {diags:?}");
     // the plant kept running to the signal, and kept its last state
     assert_eq!(s["signal"], "SIGTERM", "{s}");
     assert!(s["stopped"].is_null(), "{s}");
