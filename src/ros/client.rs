@@ -200,7 +200,7 @@ impl RosNode {
         let t0 = Instant::now();
         while !done(&self.node) {
             if t0.elapsed() > timeout {
-                return Err(RosError::Timeout(format!(
+                return Err(RosError::Discovery(format!(
                     "{what} not discovered within {:.1} s",
                     timeout.as_secs_f64()
                 )));

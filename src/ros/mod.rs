@@ -158,6 +158,9 @@ pub enum RosError {
     /// A lockstep peer did not answer.
     #[error("lockstep: {0}")]
     Timeout(String),
+    /// The external controllers were not discovered (either mode).
+    #[error("discovery: {0}")]
+    Discovery(String),
     /// A command topic's publishers offer a QoS its reader cannot match.
     #[error("QoS mismatch: {0}")]
     QosMismatch(String),

@@ -580,7 +580,7 @@ fn wait_for_controllers(
     let n = &node.node;
     loop {
         if let Some(sig) = stop_signal() {
-            return Err(RosError::Timeout(format!(
+            return Err(RosError::Discovery(format!(
                 "stopped by {sig} while waiting for the external controllers"
             )));
         }
@@ -635,7 +635,7 @@ fn wait_for_controllers(
             if !read {
                 what.push("no reader matched on the plant's outputs".into());
             }
-            return Err(RosError::Timeout(format!(
+            return Err(RosError::Discovery(format!(
                 "the external controller not discovered within {:.1} s: {}",
                 timeout.as_secs_f64(),
                 what.join(", ")

@@ -14,6 +14,8 @@ scenario a run, chosen by the first argument; the report is one JSON object on s
                                stamp each wrench with this node's ROS time (the latest /clock,
                                as a use_sim_time node's now()), publish them on /cmd/...
   best_effort SECONDS          publish the commands best effort; record /diagnostics
+  inputs SECONDS               wrenches for the first half only, no actuator array ever;
+                               record /diagnostics
   diverge SECONDS              send a wrench of 1e300 N (the plant bounded only by
                                --command-bound 1e300); record /diagnostics
 """
@@ -517,6 +519,36 @@ def diverge(seconds):
     print(json.dumps(record_diagnostics(p, seconds, send)))
 
 
+def inputs(seconds):
+    """Writers on both command topics; wrenches for the first half only, no actuator array
+    ever; /diagnostics recorded with the plant's time."""
+    p = Peer()
+    p.reader("/diagnostics", DiagnosticArray)
+    p.reader("/clock", Clock, best_effort(100))
+    ww = p.writer("/cmd/wrench", WrenchStamped)
+    # kept (a writer without a reference is deleted): matched, silent
+    silent = p.writer("/cmd/centre", Float64MultiArray)
+    t0 = time.monotonic()
+    clock_ns = None
+    seen = []
+    while time.monotonic() - t0 < seconds:
+        got = p.poll()
+        for c in got.get("/clock", []):
+            clock_ns = nanos(c.clock)
+        for d in got.get("/diagnostics", []):
+            seen.append([time.monotonic() - t0, d.status[0].level, d.status[0].message])
+        if clock_ns is not None and time.monotonic() - t0 < seconds / 2:
+            ww.write(
+                WrenchStamped(
+                    Header(time_of(clock_ns), "world"),
+                    Wrench(Vector3(0.0, 0.0, 0.0), Vector3(0.0, 0.0, 1e-3)),
+                )
+            )
+        time.sleep(0.005)
+    del silent
+    print(json.dumps({"diagnostics": seen}))
+
+
 if __name__ == "__main__":
     mode = sys.argv[1]
     if mode == "realtime":
@@ -525,6 +557,8 @@ if __name__ == "__main__":
         relay(float(sys.argv[2]))
     elif mode == "best_effort":
         best_effort_controller(float(sys.argv[2]))
+    elif mode == "inputs":
+        inputs(float(sys.argv[2]))
     elif mode == "diverge":
         diverge(float(sys.argv[2]))
     else:

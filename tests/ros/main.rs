@@ -620,3 +620,52 @@ fn a_plant_that_cannot_go_on_reports_an_error_writes_its_outputs_and_exits_non_z
         "no ERROR diagnostic: {peer}"
     );
 }
+
+/// In real time, an input that never delivered is an ERROR on `/diagnostics` for as long as it
+/// has not, and one that went stale a WARN while it is: the peer on Cyclone DDS never sends an
+/// actuator array, and sends wrenches for the first half of its run only.
+#[test]
+fn an_input_never_delivered_is_an_error_and_a_stale_one_a_warning_while_it_lasts() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = tmp("inputs");
+    let py = cyclone_python();
+    let script = format!(
+        "{PLANT} ros {CASE2} --mode realtime --rate 1000 --duration inf --external all \
+           --out {out} --timeout 30 > {out}/plant.json 2> {out}/plant.err & P=$!; \
+         {py} {PEER} inputs 4 > {out}/peer.json 2> {out}/peer.err; \
+         kill -TERM $P; wait $P",
+        out = dir.display()
+    );
+    in_netns(&script);
+    let peer = json_file(&dir.join("peer.json"));
+    let diags: Vec<(f64, u64, String)> =
+        serde_json::from_value(peer["diagnostics"].clone()).unwrap();
+    let first_half: Vec<_> = diags.iter().filter(|d| d.0 > 0.5 && d.0 < 1.8).collect();
+    let second_half: Vec<_> = diags.iter().filter(|d| d.0 > 2.5).collect();
+    assert!(
+        !first_half.is_empty() && !second_half.is_empty(),
+        "{diags:?}"
+    );
+    for (_, level, m) in first_half.iter().chain(&second_half) {
+        assert_eq!(*level, 2, "{m}");
+        assert!(m.contains("no command ever received on /cmd/centre"), "{m}");
+    }
+    assert!(
+        first_half
+            .iter()
+            .all(|d| !d.2.contains("/cmd/wrench stale")),
+        "{first_half:?}"
+    );
+    assert!(
+        second_half
+            .iter()
+            .all(|d| d.2.contains("/cmd/wrench stale")),
+        "{second_half:?}"
+    );
+    let s = summary(&dir);
+    assert_eq!(s["accepted"]["/cmd/centre"], 0);
+    assert!(
+        s["watchdog_zeroed"]["/cmd/wrench"].as_u64().unwrap() >= 1,
+        "{s}"
+    );
+}
