@@ -300,3 +300,42 @@ fn a_body_name_collision_names_the_bodies() {
         "{err}"
     );
 }
+
+/// Bad values of the plant's limit and stamp options are refused with the option and what is
+/// allowed, before any DDS participant starts.
+#[test]
+fn bad_limit_and_stamp_options_name_the_option_and_the_allowed_values() {
+    for (args, option, allowed) in [
+        (
+            &["--command-bound", "0"][..],
+            "--command-bound",
+            "allowed a finite value > 0",
+        ),
+        (
+            &["--command-bound", "inf"][..],
+            "--command-bound",
+            "allowed a finite value > 0",
+        ),
+        (
+            &["--header-stamps", "system"][..],
+            "--header-stamps",
+            "allowed in lockstep: sim",
+        ),
+    ] {
+        let out = Command::new(env!("CARGO_BIN_EXE_freerotor"))
+            .args([
+                "ros",
+                &format!("{ROOT}/config/closed_loop_case2.toml"),
+                "--check",
+            ])
+            .args(args)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(
+            err.contains(option) && err.contains(allowed),
+            "{args:?}: {err}"
+        );
+    }
+}
