@@ -9,6 +9,7 @@
 //! `docs/ros2.md` describes the topics, the two modes and the conventions.
 
 pub mod msg;
+pub mod typehash;
 
 #[cfg(feature = "ros2")]
 pub mod client;
@@ -38,6 +39,80 @@ pub enum StampClock {
     System,
 }
 
+/// What happens to a command outside the limits of its input ([`InputLimits`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LimitAction {
+    /// Clamped to the limits (counted per input as `clamped`), then held.
+    Clamp,
+    /// Refused (counted as rejected, reason `out_of_limits`), never held.
+    Refuse,
+}
+
+/// The limits of one command input. Those the configuration sets (an attitude controller's
+/// `max_torque_n_m`, an actuator's `min_n` / `max_n`) are taken from it; the others (the
+/// carrier's force, a side without a limit) are ±`--command-bound`.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum InputLimits {
+    /// A wrench: bounds on the magnitudes of the force (N) and of the torque (N m).
+    Wrench {
+        /// Largest force magnitude, N.
+        max_force_n: f64,
+        /// Largest torque magnitude, N m.
+        max_torque_n_m: f64,
+    },
+    /// Actuator forces, one range per actuator, N.
+    Actuators {
+        /// Lower limits, N.
+        min_n: Vec<f64>,
+        /// Upper limits, N.
+        max_n: Vec<f64>,
+    },
+}
+
+impl InputLimits {
+    /// Brings a checked command (`[F; T]` for a wrench, one force per actuator) within the
+    /// limits: `Ok(true)` when it was clamped, `Err(OutOfLimits)` when it is outside and the
+    /// action is to refuse.
+    pub fn apply(&self, cmd: &mut [f64], action: LimitAction) -> Result<bool, Reject> {
+        let mut outside = false;
+        match self {
+            InputLimits::Wrench {
+                max_force_n,
+                max_torque_n_m,
+            } => {
+                for (part, max) in cmd.chunks_mut(3).zip([*max_force_n, *max_torque_n_m]) {
+                    let mag = part.iter().map(|v| v * v).sum::<f64>().sqrt();
+                    if mag > max {
+                        outside = true;
+                        if action == LimitAction::Clamp {
+                            // scaled in two steps: a magnitude near f64::MAX overflows its
+                            // square to infinity, so the first step brings it within range
+                            let big = part.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                            part.iter_mut().for_each(|v| *v /= big);
+                            let unit = part.iter().map(|v| v * v).sum::<f64>().sqrt();
+                            part.iter_mut().for_each(|v| *v *= max / unit);
+                        }
+                    }
+                }
+            }
+            InputLimits::Actuators { min_n, max_n } => {
+                for ((v, lo), hi) in cmd.iter_mut().zip(min_n).zip(max_n) {
+                    if *v < *lo || *v > *hi {
+                        outside = true;
+                        *v = v.clamp(*lo, *hi);
+                    }
+                }
+            }
+        }
+        match (outside, action) {
+            (true, LimitAction::Refuse) => Err(Reject::OutOfLimits),
+            (o, _) => Ok(o),
+        }
+    }
+}
+
 /// QoS of the published state topics.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "kebab-case")]
@@ -61,6 +136,9 @@ pub struct TopicPlan {
     pub direction: &'static str,
     /// QoS in words.
     pub qos: String,
+    /// The type's REP-2011 hash, `RIHS01_…` (what a Jazzy endpoint announces in its user data
+    /// as `typehash=RIHS01_…;`).
+    pub type_hash: String,
 }
 
 /// Errors of the ROS 2 layer.
@@ -80,6 +158,15 @@ pub enum RosError {
     /// A lockstep peer did not answer.
     #[error("lockstep: {0}")]
     Timeout(String),
+    /// The external controllers were not discovered (either mode).
+    #[error("discovery: {0}")]
+    Discovery(String),
+    /// A command topic's publishers offer a QoS its reader cannot match.
+    #[error("QoS mismatch: {0}")]
+    QosMismatch(String),
+    /// The plant cannot go on (a divergence, the singularity guard, an integrator failure).
+    #[error("the plant cannot go on: {0}")]
+    Stopped(String),
     /// The closed loop failed.
     #[error(transparent)]
     Control(#[from] crate::control::ControlError),
@@ -196,6 +283,8 @@ pub mod keys {
     pub const CLOCK: &str = "/clock";
     /// Diagnostics.
     pub const DIAGNOSTICS: &str = "/diagnostics";
+    /// World → body transforms.
+    pub const TF: &str = "/tf";
     /// External wrench on the carrier.
     pub const WRENCH: &str = "cmd/wrench";
     /// IMU of a body.
@@ -245,6 +334,17 @@ pub struct Plan {
     pub stamp_clock: StampClock,
     /// Real time: spin between periods instead of sleeping.
     pub busy_wait: bool,
+    /// Commands outside their input's limits: clamped or refused.
+    pub out_of_limits: LimitAction,
+    /// The limits of each command input, by resolved topic name.
+    pub limits: BTreeMap<String, InputLimits>,
+    /// Covariances of the published measurements, from the configuration's sensor noise.
+    pub covariance: Covariance,
+    /// Header stamps of the published messages.
+    pub header_stamps: StampClock,
+    /// The SROS 2 enclave of the participant (`/`: the default, none); a Jazzy participant
+    /// announces it in its user data as `enclave=/;`.
+    pub enclave: String,
     /// Topics.
     pub topics: Vec<TopicPlan>,
 }
@@ -258,6 +358,60 @@ impl Plan {
             .map(|t| t.name.as_str())
             .unwrap_or("")
     }
+}
+
+/// Variances of the published measurements (the diagonals of the messages' covariances), from
+/// the sensor model's noise (its standard deviations, squared). A zero noise (an exact
+/// measurement) is published as [`Covariance::EXACT`], not 0: `sensor_msgs/msg/Imu` reads an
+/// all-zero covariance as "unknown". A field the sensor model does not measure (the IMU's
+/// linear acceleration) is published with the `-1` "not provided" convention.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Covariance {
+    /// Attitude, rad².
+    pub attitude_rad2: f64,
+    /// Angular rate, rad²/s².
+    pub rate_rad2_s2: f64,
+    /// Displacement, m².
+    pub displacement_m2: f64,
+    /// Velocity, m²/s².
+    pub velocity_m2_s2: f64,
+}
+
+impl Covariance {
+    /// The variance published for an exact measurement.
+    pub const EXACT: f64 = 1e-30;
+
+    /// From the sensor noise of a control specification (none: exact).
+    pub fn of(noise: Option<&crate::control::sensor::NoiseSpec>) -> Self {
+        let v = |sd: f64| (sd * sd).max(Self::EXACT);
+        match noise {
+            Some(n) => Self {
+                attitude_rad2: v(n.attitude_rad),
+                rate_rad2_s2: v(n.rate_rad_s),
+                displacement_m2: v(n.displacement_m),
+                velocity_m2_s2: v(n.velocity_m_s),
+            },
+            None => Self {
+                attitude_rad2: Self::EXACT,
+                rate_rad2_s2: Self::EXACT,
+                displacement_m2: Self::EXACT,
+                velocity_m2_s2: Self::EXACT,
+            },
+        }
+    }
+
+    /// A row-major `n × n` matrix with `diag` on its diagonal.
+    pub fn diagonal<const N: usize>(diag: &[f64]) -> [f64; N] {
+        let n = diag.len();
+        let mut m = [0.0; N];
+        for (i, d) in diag.iter().enumerate() {
+            m[i * n + i] = *d;
+        }
+        m
+    }
+
+    /// The `-1` "not provided" 3 × 3 covariance of `sensor_msgs/msg/Imu`.
+    pub const NOT_PROVIDED: [f64; 9] = [-1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
 }
 
 /// Reads `ROS_DOMAIN_ID` (0 when unset) and whether discovery is restricted to localhost.
@@ -299,16 +453,19 @@ pub enum Reject {
     TooOld,
     /// A wrench in a frame other than `world` or the carrier's.
     UnknownFrame,
+    /// Outside the input's limits, refused (`--out-of-limits refuse`).
+    OutOfLimits,
 }
 
 impl Reject {
     /// All reasons, in report order.
-    pub const ALL: [Reject; 5] = [
+    pub const ALL: [Reject; 6] = [
         Reject::NonFinite,
         Reject::WrongLength,
         Reject::FromFuture,
         Reject::TooOld,
         Reject::UnknownFrame,
+        Reject::OutOfLimits,
     ];
 
     /// Snake-case name.
@@ -319,6 +476,7 @@ impl Reject {
             Reject::FromFuture => "from_future",
             Reject::TooOld => "too_old",
             Reject::UnknownFrame => "unknown_frame",
+            Reject::OutOfLimits => "out_of_limits",
         }
     }
 }
@@ -431,6 +589,14 @@ pub struct RosOptions {
     pub max_stamp_lead_s: f64,
     /// Clock the command stamps are compared with.
     pub stamp_clock: StampClock,
+    /// Commands outside their input's limits: clamped or refused.
+    pub out_of_limits: LimitAction,
+    /// Header stamps of the published messages in real time: the simulated time (as
+    /// `/clock`) or the system clock's; lockstep stamps simulated time.
+    pub header_stamps: StampClock,
+    /// The bound of every command component the configuration does not limit (the carrier's
+    /// force, a torque or an actuator side without a limit), N or N m.
+    pub command_bound: f64,
     /// Time to wait for the external controllers to be discovered and (lockstep) for each
     /// period's commands, s.
     pub timeout_s: f64,
@@ -457,6 +623,9 @@ impl Default for RosOptions {
             max_stamp_age_s: 0.5,
             max_stamp_lead_s: 0.001,
             stamp_clock: StampClock::Sim,
+            out_of_limits: LimitAction::Clamp,
+            header_stamps: StampClock::Sim,
+            command_bound: 1e4,
             timeout_s: 30.0,
             rt_priority: None,
             busy_wait: false,
@@ -562,6 +731,19 @@ pub fn plan(
             ));
         }
     }
+    let bound = options.command_bound;
+    if !(bound.is_finite() && bound > 0.0) {
+        return Err(opt_err(
+            "--command-bound",
+            format!("{bound}: allowed a finite value > 0 (N, N m)"),
+        ));
+    }
+    if options.header_stamps == StampClock::System && options.mode == Mode::Lockstep {
+        return Err(opt_err(
+            "--header-stamps",
+            "system: only in real time (a lockstep period has no wall-clock instant); allowed in lockstep: sim",
+        ));
+    }
     if !(options.max_stamp_lead_s.is_finite() && options.max_stamp_lead_s >= 0.0) {
         return Err(opt_err(
             "--max-stamp-lead",
@@ -582,6 +764,7 @@ pub fn plan(
             msg_type: ty.to_string(),
             direction: dir,
             qos: qos.to_string(),
+            type_hash: typehash::type_hash(ty).unwrap_or_default(),
         });
     };
     for b in &sys.bodies {
@@ -622,6 +805,12 @@ pub fn plan(
         "publish",
         reliable,
     );
+    push(
+        keys::TF.into(),
+        "tf2_msgs/msg/TFMessage",
+        "publish",
+        reliable,
+    );
     for e in &external {
         if e == "attitude" {
             push(
@@ -639,9 +828,57 @@ pub fn plan(
             );
         }
     }
+    let within = |v: f64| v.clamp(-bound, bound);
+    let mut limits = BTreeMap::new();
+    for e in &external {
+        if e == "attitude" {
+            let torque = spec
+                .and_then(|s| s.attitude.as_ref())
+                .map(|a| a.max_torque_n_m)
+                .unwrap_or(f64::INFINITY);
+            limits.insert(
+                resolve(keys::WRENCH, &namespace, &remaps),
+                InputLimits::Wrench {
+                    max_force_n: bound,
+                    max_torque_n_m: within(torque),
+                },
+            );
+        } else if let Some(d) = spec.and_then(|s| s.dampers.iter().find(|d| &d.name == e)) {
+            limits.insert(
+                resolve(&keys::damper(e), &namespace, &remaps),
+                InputLimits::Actuators {
+                    min_n: d.actuators.iter().map(|a| within(a.min_n)).collect(),
+                    max_n: d.actuators.iter().map(|a| within(a.max_n)).collect(),
+                },
+            );
+        }
+    }
     let mut seen = BTreeMap::new();
     for t in &topics {
         if let Some(k) = seen.insert(t.name.clone(), t.key.clone()) {
+            // two bodies whose names make the same token, or a remapping onto a taken name
+            let bodies: Vec<&str> = sys
+                .bodies
+                .iter()
+                .map(|b| b.name.as_str())
+                .filter(|b| t.key.starts_with(&format!("{}/", token_of(b))))
+                .collect();
+            if bodies.len() > 1 {
+                return Err(opt_err(
+                    "[[body]] name",
+                    format!(
+                        "bodies {} all become the ROS 2 name token `{}` (characters outside \
+                         [A-Za-z0-9_] turn into `_`), so their topics collide on `{}`; rename one",
+                        bodies
+                            .iter()
+                            .map(|b| format!("`{b}`"))
+                            .collect::<Vec<_>>()
+                            .join(", "),
+                        token_of(bodies[0]),
+                        t.name
+                    ),
+                ));
+            }
             return Err(opt_err(
                 "--remap",
                 format!("`{}` and `{}` both resolve to `{}`", k, t.key, t.name),
@@ -663,6 +900,11 @@ pub fn plan(
         max_stamp_lead_s: options.max_stamp_lead_s,
         stamp_clock: options.stamp_clock,
         busy_wait: options.busy_wait,
+        out_of_limits: options.out_of_limits,
+        limits,
+        covariance: Covariance::of(spec.map(|s| &s.noise)),
+        header_stamps: options.header_stamps,
+        enclave: "/".into(),
         topics,
     })
 }
@@ -790,6 +1032,44 @@ mod tests {
         assert_eq!(check_array(&a, 3), Ok(vec![1.0, 2.0, 3.0]));
         let b = msg::Float64MultiArray::vector("actuator", vec![1.0, f64::NAN, 3.0]);
         assert_eq!(check_array(&b, 3), Err(Reject::NonFinite));
+    }
+
+    #[test]
+    fn commands_outside_the_limits_are_clamped_or_refused() {
+        let w = InputLimits::Wrench {
+            max_force_n: 10.0,
+            max_torque_n_m: 2.0,
+        };
+        let mut c = [1e300, 0.0, -1e300, 0.0, 0.0, 1.0];
+        assert_eq!(w.apply(&mut c, LimitAction::Clamp), Ok(true));
+        let f = (c[0] * c[0] + c[2] * c[2]).sqrt();
+        assert!(
+            (f - 10.0).abs() < 1e-12 && (c[0] + c[2]).abs() < 1e-12,
+            "{c:?}"
+        );
+        assert_eq!(c[5], 1.0, "the torque within its limit is kept");
+        let mut c = [0.0, 0.0, 0.0, 0.0, 3.0, 4.0];
+        assert_eq!(
+            w.apply(&mut c, LimitAction::Refuse),
+            Err(Reject::OutOfLimits)
+        );
+        assert_eq!(w.apply(&mut c, LimitAction::Clamp), Ok(true));
+        assert!((c[4] - 1.2).abs() < 1e-15 && (c[5] - 1.6).abs() < 1e-15);
+        let a = InputLimits::Actuators {
+            min_n: vec![-50.0, -50.0],
+            max_n: vec![50.0, 20.0],
+        };
+        let mut u = [1e6, -10.0];
+        assert_eq!(a.apply(&mut u, LimitAction::Clamp), Ok(true));
+        assert_eq!(u, [50.0, -10.0]);
+        let mut u = [10.0, -10.0];
+        assert_eq!(a.apply(&mut u, LimitAction::Refuse), Ok(false));
+        assert_eq!(u, [10.0, -10.0]);
+        let mut u = [10.0, 21.0];
+        assert_eq!(
+            a.apply(&mut u, LimitAction::Refuse),
+            Err(Reject::OutOfLimits)
+        );
     }
 
     #[test]

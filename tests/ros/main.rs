@@ -315,3 +315,357 @@ fn real_time_steps_every_period_and_the_watchdog_zeroes_a_dead_controllers_comma
     assert!(csv.rows[last_active + 1..].iter().all(|r| !active(r)));
     assert!(csv.rows.last().unwrap()[0] == 10.0);
 }
+
+/// The Python of the virtual environment with Eclipse Cyclone DDS's binding (`.ci/run` makes
+/// it: `python3 -m venv target/cyclone-venv`, `pip install cyclonedds`).
+fn cyclone_python() -> String {
+    let p = std::env::var("FREEROTOR_CYCLONE_PYTHON").unwrap_or_else(|_| {
+        concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/target/cyclone-venv/bin/python"
+        )
+        .to_string()
+    });
+    assert!(
+        Path::new(&p).exists(),
+        "{p} not found: the interoperability tests need Cyclone DDS's Python binding \
+         (python3 -m venv target/cyclone-venv && target/cyclone-venv/bin/pip install cyclonedds)"
+    );
+    p
+}
+
+const PEER: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/ros/cyclone_peer.py");
+
+fn json_file(p: &Path) -> serde_json::Value {
+    let s = std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+    serde_json::from_str(&s).unwrap_or_else(|e| panic!("{}: {e}\n{s}", p.display()))
+}
+
+fn exit_code(dir: &Path) -> i32 {
+    std::fs::read_to_string(dir.join("plant.exit"))
+        .unwrap()
+        .trim()
+        .parse()
+        .unwrap()
+}
+
+/// A real-time run with a `--duration inf` plant and a controller on Cyclone DDS: the peer
+/// receives and decodes every topic; its bad commands (non-finite, huge, out of limits, wrong
+/// length, from the future, too old, in an unknown frame), sent between good ones, are refused
+/// or clamped and counted as sent, and the plant keeps running; SIGTERM from the peer ends the
+/// run with exit status 0, a complete summary and the last state, and the peer sees the plant's
+/// participant leave within 1 s.
+#[test]
+fn a_cyclone_dds_peer_reads_every_topic_its_bad_commands_are_counted_and_sigterm_keeps_the_outputs()
+{
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = tmp("cyclone_realtime");
+    // an older run's summary in the same folder must not survive this run
+    std::fs::write(dir.join("summary.json"), r#"{"older_run": true}"#).unwrap();
+    let py = cyclone_python();
+    let script = format!(
+        "{PLANT} ros {CASE2} --mode realtime --rate 1000 --duration inf --external all \
+           --command-bound 100 --out {out} --timeout 30 > {out}/plant.json 2> {out}/plant.err & P=$!; \
+         {py} {PEER} realtime $P 4 > {out}/peer.json 2> {out}/peer.err; \
+         set +e; wait $P; echo $? > {out}/plant.exit",
+        out = dir.display()
+    );
+    in_netns(&script);
+    let peer = json_file(&dir.join("peer.json"));
+    assert_eq!(exit_code(&dir), 0, "a stop that was asked for: {peer}");
+    // every topic arrived and decoded with the layouts of the .msg definitions
+    for t in [
+        "/body1/imu",
+        "/body1/odom",
+        "/body2/imu",
+        "/body2/odom",
+        "/joint_states",
+        "/state",
+        "/clock",
+        "/diagnostics",
+        "/tf",
+    ] {
+        assert!(peer["counts"][t].as_u64().unwrap() > 0, "{t}: {peer}");
+    }
+    assert_eq!(peer["imu_frame"], "body1");
+    assert!((peer["imu_quaternion_norm"].as_f64().unwrap() - 1.0).abs() < 1e-12);
+    assert_eq!(peer["odom_frames"], serde_json::json!(["world", "body2"]));
+    assert_eq!(peer["state_lengths"], serde_json::json!([12, 12]));
+    assert_eq!(peer["state_names"][5], "body1.theta");
+    assert_eq!(peer["joint_names"].as_array().unwrap().len(), 6);
+    // /tf: world -> each body, the odometry's pose
+    assert_eq!(
+        peer["tf"],
+        serde_json::json!([["world", "body1"], ["world", "body2"]])
+    );
+    assert!(
+        peer["tf_odom_common_periods"].as_u64().unwrap() > 0,
+        "{peer}"
+    );
+    assert_eq!(peer["tf_body2_translation"], peer["odom_body2_position"]);
+    // covariances: case 2's sensor has no noise (exact, not the all-zero "unknown"); the
+    // acceleration it does not measure is "not provided" (-1)
+    let diag = |k: &str| -> Vec<f64> {
+        let v: Vec<f64> = serde_json::from_value(peer[k].clone()).unwrap();
+        vec![v[0], v[4], v[8]]
+    };
+    assert_eq!(diag("imu_orientation_covariance"), [1e-30; 3]);
+    assert_eq!(diag("imu_angular_velocity_covariance"), [1e-30; 3]);
+    assert_eq!(peer["imu_linear_acceleration_covariance"][0], -1.0);
+    let keys: Vec<&str> = peer["diagnostic_keys"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|k| k.as_str().unwrap())
+        .collect();
+    for k in ["energy_j", "undecodable_samples", "/cmd/centre.clamped"] {
+        assert!(keys.contains(&k), "{k} not in the diagnostics: {keys:?}");
+    }
+    // every bad command counted as what it was
+    let s = summary(&dir);
+    assert!(s.get("older_run").is_none(), "the older summary survived");
+    let sent = &peer["sent"];
+    let mut counted = BTreeMap::new();
+    for (input, kind) in [("/cmd/wrench", "wrench"), ("/cmd/centre", "array")] {
+        for (reason, n) in s["rejected"][input].as_object().into_iter().flatten() {
+            counted.insert(format!("{kind}.{reason}"), n.as_u64().unwrap());
+        }
+        counted.insert(
+            format!("{kind}.clamped"),
+            s["clamped"][input].as_u64().unwrap(),
+        );
+    }
+    let mut expected: BTreeMap<String, u64> = serde_json::from_value(sent.clone()).unwrap();
+    expected.remove("good");
+    assert_eq!(counted, expected, "counted by the plant = sent by the peer");
+    assert!(sent["good"].as_u64().unwrap() > 0);
+    assert!(s["accepted"]["/cmd/wrench"].as_u64().unwrap() > 0);
+    // the rejections were a WARN while they were new, not for the rest of the run
+    let diags: Vec<(u64, String)> = serde_json::from_value(peer["diagnostics"].clone()).unwrap();
+    assert!(
+        diags
+            .iter()
+            .any(|(l, m)| *l == 1 && m.contains("commands rejected")),
+        "{diags:?}"
+    );
+    let (_, last) = diags.last().unwrap();
+    assert!(!last.contains("rejected"), "the WARN stuck: {diags:?}");
+    // the plant kept running to the signal, and kept its last state
+    assert_eq!(s["signal"], "SIGTERM", "{s}");
+    assert!(s["stopped"].is_null(), "{s}");
+    assert!(s["periods"].as_u64().unwrap() > 3000, "{s}");
+    let csv = read_csv(&dir.join("trajectory.csv"));
+    assert_eq!(
+        csv.rows.len(),
+        1,
+        "a run without end keeps its last instant"
+    );
+    assert_eq!(csv.rows[0][0], s["sim_time_s"].as_f64().unwrap());
+    assert!(csv.rows[0].iter().all(|v| v.is_finite()));
+    // the last period's messages reached the peer before the plant left
+    assert_eq!(
+        peer["last_clock_s"].as_f64().unwrap(),
+        s["sim_time_s"].as_f64().unwrap(),
+        "{peer}"
+    );
+    // the peer saw the participant leave at once, not at the end of its lease
+    let left = peer["left_after_s"]
+        .as_f64()
+        .expect("the plant was seen leaving");
+    assert!(left < 1.0, "left {left} s after SIGTERM");
+}
+
+/// SIGINT (Ctrl-C) during a `--duration inf` real-time run with the example controller, headers
+/// stamped by the system clock: exit status 0, the summary names the signal, the trajectory
+/// holds the last state, and nothing of an older run's outputs is left.
+#[test]
+fn sigint_during_an_endless_run_writes_a_complete_summary_and_the_last_state() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = tmp("sigint");
+    std::fs::write(dir.join("summary.json"), r#"{"older_run": true}"#).unwrap();
+    std::fs::write(dir.join("trajectory.csv"), "t_s\n99\n").unwrap();
+    let script = format!(
+        "{PLANT} ros {CASE2} --mode realtime --rate 1000 --duration inf --external all \
+           --header-stamps system --stamp-clock system \
+           --out {out} --timeout 30 > {out}/plant.json 2> {out}/plant.err & P=$!; \
+         {CONTROLLER} {CASE2} --idle-timeout 2 > {out}/controller.json 2>&1 & C=$!; \
+         sleep 4; kill -INT $P; set +e; wait $P; echo $? > {out}/plant.exit; wait $C",
+        out = dir.display()
+    );
+    in_netns(&script);
+    assert_eq!(exit_code(&dir), 0);
+    let s = summary(&dir);
+    assert!(s.get("older_run").is_none());
+    assert_eq!(s["signal"], "SIGINT", "{s}");
+    // headers stamped by the system clock, and the controller's commands with them, checked
+    // against the system clock: a simulated-time stamp would be refused as too old
+    assert!(s["accepted"]["/cmd/wrench"].as_u64().unwrap() > 0, "{s}");
+    assert_eq!(s["rejected"], serde_json::json!({}), "{s}");
+    let csv = read_csv(&dir.join("trajectory.csv"));
+    assert_eq!(csv.rows.len(), 1);
+    assert_eq!(csv.rows[0][0], s["sim_time_s"].as_f64().unwrap());
+    assert!(csv.rows[0][0] > 1.0);
+}
+
+/// Lockstep driven from Cyclone DDS with commands stamped by the peer's ROS time (the latest
+/// `/clock`, as `now()` of a `use_sim_time` node): the peer takes the example controller's
+/// commands from `/ctl/...`, stamps each wrench from its clock and publishes it on the plant's
+/// command topics; 2 s of case 2 equal the in-process closed loop.
+#[test]
+fn lockstep_driven_from_cyclone_dds_with_clock_stamped_commands_equals_the_in_process_loop() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = tmp("cyclone_lockstep");
+    let py = cyclone_python();
+    let script = format!(
+        "{PLANT} ros {CASE2} --external all --out {out} --timeout 30 > {out}/plant.json 2> {out}/plant.err & P=$!; \
+         {py} {PEER} relay 3 > {out}/peer.json 2> {out}/peer.err & R=$!; \
+         {CONTROLLER} {CASE2} --remap cmd/wrench:=/ctl/wrench --remap cmd/centre:=/ctl/centre \
+           > {out}/controller.json; \
+         wait $P; wait $R",
+        out = dir.display()
+    );
+    in_netns(&script);
+    let peer = json_file(&dir.join("peer.json"));
+    assert_eq!(peer["relayed"], 2001, "{peer}");
+    // every period's /clock and IMU, the last one's included, reached the peer
+    assert_eq!(peer["counts"]["/clock"], 2001, "{peer}");
+    assert_eq!(peer["counts"]["/body1/imu"], 2001, "{peer}");
+    let s = summary(&dir);
+    assert_eq!(s["accepted"]["/cmd/wrench"], 2001, "{s}");
+    assert_eq!(s["accepted"]["/cmd/centre"], 2001, "{s}");
+    assert_eq!(s["late"], 0, "{s}");
+    let csv = read_csv(&dir.join("trajectory.csv"));
+    let (t, y) = in_process();
+    let worst = compare(&csv, &t, &y);
+    assert!(
+        worst <= 1e-12,
+        "driven from Cyclone DDS vs in process: {worst:e}"
+    );
+}
+
+/// A controller on Cyclone DDS that publishes its commands best effort cannot match the plant's
+/// reliable command readers: the plant reports the mismatch on `/diagnostics` (ERROR) and
+/// refuses to start in lockstep, naming the topic and both QoS; an older summary is gone.
+#[test]
+fn a_best_effort_controller_is_a_qos_mismatch_the_lockstep_plant_refuses_to_start_with() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = tmp("best_effort");
+    std::fs::write(dir.join("summary.json"), r#"{"older_run": true}"#).unwrap();
+    let py = cyclone_python();
+    let script = format!(
+        "{PLANT} ros {CASE2} --external all --out {out} --timeout 3 > {out}/plant.json 2> {out}/plant.err & P=$!; \
+         {py} {PEER} best_effort 5 > {out}/peer.json 2> {out}/peer.err; \
+         set +e; wait $P; echo $? > {out}/plant.exit",
+        out = dir.display()
+    );
+    in_netns(&script);
+    assert_ne!(exit_code(&dir), 0);
+    let err = std::fs::read_to_string(dir.join("plant.err")).unwrap();
+    for needle in [
+        "QoS mismatch",
+        "/cmd/centre",
+        "/cmd/wrench",
+        "offers best effort",
+        "requests reliable",
+        "does not start",
+    ] {
+        assert!(err.contains(needle), "`{needle}` not in:\n{err}");
+    }
+    let peer = json_file(&dir.join("peer.json"));
+    assert!(
+        peer["levels"].as_array().unwrap().contains(&2.into()),
+        "{peer}"
+    );
+    let e = peer["errors"][0].as_str().unwrap();
+    assert!(
+        e.contains("QoS mismatch") && e.contains("best effort"),
+        "{e}"
+    );
+    assert!(
+        !dir.join("summary.json").exists(),
+        "the older summary survived"
+    );
+}
+
+/// A plant that cannot go on (a wrench of 1e300 N, let through by `--command-bound 1e300`,
+/// makes the integrator fail) publishes an ERROR diagnostic with the reason, writes its
+/// outputs and exits non-zero.
+#[test]
+fn a_plant_that_cannot_go_on_reports_an_error_writes_its_outputs_and_exits_non_zero() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = tmp("diverge");
+    let py = cyclone_python();
+    let script = format!(
+        "{PLANT} ros {CASE2} --mode realtime --rate 1000 --duration 30 --external attitude \
+           --command-bound 1e300 --out {out} --timeout 30 > {out}/plant.json 2> {out}/plant.err & P=$!; \
+         {py} {PEER} diverge 4 > {out}/peer.json 2> {out}/peer.err; \
+         set +e; wait $P; echo $? > {out}/plant.exit",
+        out = dir.display()
+    );
+    in_netns(&script);
+    let err = std::fs::read_to_string(dir.join("plant.err")).unwrap();
+    assert_ne!(exit_code(&dir), 0, "{err}");
+    assert!(
+        err.contains("cannot go on") || err.contains("integrat"),
+        "{err}"
+    );
+    let s = summary(&dir);
+    assert!(s["stopped"].is_string(), "{s}");
+    assert!(s["sim_time_s"].as_f64().unwrap() < 30.0);
+    let csv = read_csv(&dir.join("trajectory.csv"));
+    assert!(!csv.rows.is_empty());
+    let peer = json_file(&dir.join("peer.json"));
+    assert!(
+        peer["levels"].as_array().unwrap().contains(&2.into()),
+        "no ERROR diagnostic: {peer}"
+    );
+}
+
+/// In real time, an input that never delivered is an ERROR on `/diagnostics` for as long as it
+/// has not, and one that went stale a WARN while it is: the peer on Cyclone DDS never sends an
+/// actuator array, and sends wrenches for the first half of its run only.
+#[test]
+fn an_input_never_delivered_is_an_error_and_a_stale_one_a_warning_while_it_lasts() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = tmp("inputs");
+    let py = cyclone_python();
+    let script = format!(
+        "{PLANT} ros {CASE2} --mode realtime --rate 1000 --duration inf --external all \
+           --out {out} --timeout 30 > {out}/plant.json 2> {out}/plant.err & P=$!; \
+         {py} {PEER} inputs 4 > {out}/peer.json 2> {out}/peer.err; \
+         kill -TERM $P; wait $P",
+        out = dir.display()
+    );
+    in_netns(&script);
+    let peer = json_file(&dir.join("peer.json"));
+    let diags: Vec<(f64, u64, String)> =
+        serde_json::from_value(peer["diagnostics"].clone()).unwrap();
+    let first_half: Vec<_> = diags.iter().filter(|d| d.0 > 0.5 && d.0 < 1.8).collect();
+    let second_half: Vec<_> = diags.iter().filter(|d| d.0 > 2.5).collect();
+    assert!(
+        !first_half.is_empty() && !second_half.is_empty(),
+        "{diags:?}"
+    );
+    for (_, level, m) in first_half.iter().chain(&second_half) {
+        assert_eq!(*level, 2, "{m}");
+        assert!(m.contains("no command ever received on /cmd/centre"), "{m}");
+    }
+    assert!(
+        first_half
+            .iter()
+            .all(|d| !d.2.contains("/cmd/wrench stale")),
+        "{first_half:?}"
+    );
+    assert!(
+        second_half
+            .iter()
+            .all(|d| d.2.contains("/cmd/wrench stale")),
+        "{second_half:?}"
+    );
+    let s = summary(&dir);
+    assert_eq!(s["accepted"]["/cmd/centre"], 0);
+    assert!(
+        s["watchdog_zeroed"]["/cmd/wrench"].as_u64().unwrap() >= 1,
+        "{s}"
+    );
+}
