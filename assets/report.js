@@ -91,7 +91,7 @@
         xaxis: { title: { text: "spin speed [rad/s]" }, range: R.speed_range, zeroline: false },
         yaxis: { title: { text: ytitle, standoff: 8 }, automargin: true },
         hovermode: "closest",
-        legend: { font: { size: 11 }, groupclick: "togglegroup", orientation: "h", y: -0.18 },
+        legend: { font: { size: 11 }, groupclick: "togglegroup", orientation: "h", y: -0.24 },
         height: 470,
       },
       extra || {}
@@ -174,13 +174,14 @@
 
   function shapes(div, plant) {
     const sh = plant.shapes;
-    const traces = sh.modes.map((m, i) => ({
-      type: "scatter", mode: "lines+markers", x: sh.position_m, y: m.z,
-      name: m.name,
-      hovertemplate: "%{meta}<br>position %{x:.4g} m<br>lateral %{y:.3f}<extra></extra>", meta: m.name,
+    const x = sh.bodies.map((_, i) => i);
+    const traces = sh.modes.map((m) => ({
+      type: "scatter", mode: "lines+markers", x: x, y: m.z, name: m.name, meta: m.name,
+      text: sh.bodies,
+      hovertemplate: "%{meta}<br>%{text}<br>lateral %{y:.3f}<extra></extra>",
     }));
-    const layout = baseLayout("Mode shapes at the operating speed " + R.operating + " rad/s: " + plant.title, "lateral displacement (normalized)", {});
-    layout.xaxis = { title: { text: "position along the axis [m]" } };
+    const layout = baseLayout("Mode shapes at the operating speed " + R.operating + " rad/s", "lateral displacement (largest = 1)", { height: 360 });
+    layout.xaxis = { title: { text: "body along the chain" } };
     return Plotly.newPlot(div, traces, layout, CONFIG);
   }
 

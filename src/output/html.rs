@@ -291,7 +291,13 @@ fn plant_data(r: &Report, g: &[usize], f_max: f64) -> Value {
             "decay_range": r7s(view.decay_range),
         },
         "closed": closed,
-        "shapes": Value::Null,
+        "shapes": (!p.shapes.is_empty()).then(|| json!({
+            "bodies": p.shapes[0].bodies,
+            "modes": p.shapes.iter().map(|m| json!({
+                "name": format!("{} at {} rad/s", m.mode, sig(m.frequency_rad_s.abs(), 4)),
+                "z": r7s(m.lateral.iter().copied()),
+            })).collect::<Vec<_>>(),
+        })),
     })
 }
 
@@ -616,6 +622,11 @@ section{{margin-top:28px}} .row{{display:flex;flex-wrap:wrap;gap:8px}} .plot{{wi
                 )
             })
             .collect();
+        let shapes = if p.shapes.is_empty() {
+            String::new()
+        } else {
+            format!(r#"<div class="plot shapes" id="shapes-{g}"></div>"#)
+        };
         let view = View::of_campbell(c, f_max);
         let hidden = view.branches.iter().filter(|b| !b.in_band).count();
         let heavy = view
@@ -625,7 +636,7 @@ section{{margin-top:28px}} .row{{display:flex;flex-wrap:wrap;gap:8px}} .plot{{wi
             .count();
         let _ = write!(
             s,
-            r#"<section><h2>{}</h2><p>Undamped critical speeds: {}. Instability thresholds: {}.</p><p class="note">{} branches: {} in the frequency range ({} of them heavily damped, drawn grey), {} above {} rad/s (in the lower decay panel only).</p><div class="row"><div class="plot campbell" id="campbell-{g}"></div><div class="plot decay" id="decay-{g}"></div></div><div class="row"><div class="plot heavy" id="heavy-{g}"></div></div><p class="print"><img src="figures/campbell_{g}.svg" alt="Campbell diagram"><img src="figures/decay_{g}.svg" alt="decay rates"></p>"#,
+            r#"<section><h2>{}</h2><p>Undamped critical speeds: {}. Instability thresholds: {}.</p><p class="note">{} branches: {} in the frequency range ({} of them heavily damped, drawn grey), {} above {} rad/s (in the lower decay panel only).</p><div class="row"><div class="plot campbell" id="campbell-{g}"></div><div class="plot decay" id="decay-{g}"></div></div><div class="row"><div class="plot heavy" id="heavy-{g}"></div>{shapes}</div><p class="print"><img src="figures/campbell_{g}.svg" alt="Campbell diagram"><img src="figures/decay_{g}.svg" alt="decay rates"></p>"#,
             esc(&group_title(r, members)),
             if crit.is_empty() {
                 "none in range".into()

@@ -694,6 +694,73 @@ pub struct PointResult {
     /// With controllers: the closed loop over the speed range.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub closed_loop: Option<ClosedLoopRange>,
+    /// For a system of three bodies or more: the lateral shapes of its lowest lightly damped
+    /// whirling modes at the operating speed, along the bodies.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub shapes: Vec<ModeShape>,
+}
+
+/// A lateral mode shape along the bodies of a system at the operating speed.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct ModeShape {
+    /// The mode: kind and direction.
+    pub mode: String,
+    /// Whirl speed, rad/s.
+    pub frequency_rad_s: f64,
+    /// Decay rate, 1/s.
+    pub decay_rate_1_s: f64,
+    /// Body names, in order.
+    pub bodies: Vec<String>,
+    /// Lateral displacement of each body, scaled so that the largest is 1 and seen at its phase
+    /// (the real part of the complex amplitude over the largest one).
+    pub lateral: Vec<f64>,
+}
+
+/// How many mode shapes a point keeps.
+const SHAPES: usize = 4;
+
+/// The lateral shapes of the lowest lightly damped (damping ratio at most 0.3) whirling modes
+/// of `op`, for a system of three bodies or more.
+fn mode_shapes(sys: &System, op: &crate::analysis::linear::ModeSet) -> Vec<ModeShape> {
+    let n = sys.n_bodies();
+    if n < 3 {
+        return Vec::new();
+    }
+    let mut lateral: Vec<&crate::analysis::linear::Mode> = op
+        .modes
+        .iter()
+        .filter(|m| {
+            matches!(m.kind, ModeKind::Translational | ModeKind::Rotational)
+                && m.damping_ratio <= 0.3
+                && m.frequency_rad_s != 0.0
+        })
+        .collect();
+    lateral.sort_by(|a, b| a.frequency_rad_s.abs().total_cmp(&b.frequency_rad_s.abs()));
+    lateral
+        .into_iter()
+        .filter_map(|m| {
+            // complex coordinates: (z, φ) per body; real ones: (X, Y, φx, φy) per body
+            let z: Vec<num_complex::Complex64> = match m.shape.len() {
+                l if l == 2 * n => (0..n).map(|b| m.shape[2 * b]).collect(),
+                l if l == 4 * n => (0..n)
+                    .map(|b| m.shape[4 * b] + num_complex::Complex64::i() * m.shape[4 * b + 1])
+                    .collect(),
+                _ => return None,
+            };
+            let big = z
+                .iter()
+                .copied()
+                .max_by(|a, b| a.norm().total_cmp(&b.norm()))?;
+            (big.norm() > 0.0).then(|| ModeShape {
+                mode: mode_label(m),
+                frequency_rad_s: m.frequency_rad_s,
+                decay_rate_1_s: m.decay_rate_1_s,
+                bodies: sys.bodies.iter().map(|b| b.name.clone()).collect(),
+                lateral: z.iter().map(|v| (v / big).re).collect(),
+            })
+        })
+        .take(SHAPES)
+        .collect()
 }
 
 /// "rotational forward", "axial", …
@@ -1011,6 +1078,7 @@ pub fn analyse(study: &Study, i: usize) -> Result<PointResult, StudyError> {
             pass,
         },
         closed_loop: range,
+        shapes: mode_shapes(&sys, &op),
     })
 }
 
