@@ -15,7 +15,8 @@
 //! ```
 //!
 //! The grid is `--speeds` points from `--from` to `--to` inclusive (default 200 speeds,
-//! 0–99.5 rad/s, the grid of `cargo bench --bench study`). Without `--threads` the diagram is
+//! 0–99.5 rad/s, the grid of `cargo bench --bench study`); `--speeds 1` solves the one speed
+//! `--from`. Without `--threads` the diagram is
 //! solved on all available cores, with it on at most `T` threads (`campbell_with`). With several sizes in `--bodies` the program runs itself once per size
 //! as a child process, so that each line's peak memory is that size's alone (`VmHWM` only grows
 //! within a process). `--modes` selects the modes the diagram follows: every mode (`all`, dense solves
@@ -81,8 +82,8 @@ fn parse_args(args: &[String]) -> Result<Args, String> {
     if let Some(&n) = a.bodies.iter().find(|&&n| n < 2) {
         return Err(format!("--bodies {n}: a chain needs at least two bodies"));
     }
-    if a.speeds < 2 {
-        return Err("--speeds: at least two speeds".to_string());
+    if a.speeds == 0 {
+        return Err("--speeds: at least one speed".to_string());
     }
     if !(a.from.is_finite() && a.to.is_finite() && a.to > a.from) {
         return Err(format!(
@@ -142,10 +143,10 @@ fn diagram(
 /// Times one chain size in this process and prints its JSON line.
 fn run_one(a: &Args, bodies: usize) -> Result<(), String> {
     let sys = free_chain(bodies);
-    let step = (a.to - a.from) / (a.speeds - 1) as f64;
+    let step = (a.to - a.from) / (a.speeds.max(2) - 1) as f64;
     let speeds: Vec<f64> = (0..a.speeds)
         .map(|i| {
-            if i + 1 == a.speeds {
+            if i + 1 == a.speeds && a.speeds > 1 {
                 a.to
             } else {
                 a.from + i as f64 * step

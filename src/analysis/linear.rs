@@ -324,14 +324,19 @@ impl RowEntries {
         }
     }
 
+    /// Each row by column.
+    fn sort_rows(&mut self) {
+        for row in self.parts.iter_mut().flatten() {
+            row.sort_unstable_by_key(|e| e.0);
+        }
+    }
+
+    /// The entries, rows sorted ([`RowEntries::sort_rows`]).
     fn into_sparse(self, omega: f64) -> SparseModel {
         let [g, c, k, kc] = self.parts.map(|rows| {
             rows.into_iter()
                 .enumerate()
-                .flat_map(|(i, mut row)| {
-                    row.sort_unstable_by_key(|e| e.0);
-                    row.into_iter().map(move |(j, v)| ((i, j), v))
-                })
+                .flat_map(|(i, row)| row.into_iter().map(move |(j, v)| ((i, j), v)))
                 .collect::<Entries>()
         });
         SparseModel {
@@ -343,6 +348,29 @@ impl RowEntries {
             kc,
         }
     }
+}
+
+/// Largest difference of two sorted rows of entries (an entry missing from one counts as
+/// zero there).
+fn row_difference(x: &[(usize, f64)], y: &[(usize, f64)]) -> f64 {
+    let (mut i, mut j, mut worst) = (0, 0, 0.0_f64);
+    while i < x.len() || j < y.len() {
+        let cx = x.get(i).map_or(usize::MAX, |e| e.0);
+        let cy = y.get(j).map_or(usize::MAX, |e| e.0);
+        let d = if cx == cy {
+            i += 1;
+            j += 1;
+            x[i - 1].1 - y[j - 1].1
+        } else if cx < cy {
+            i += 1;
+            x[i - 1].1
+        } else {
+            j += 1;
+            y[j - 1].1
+        };
+        worst = worst.max(d.abs());
+    }
+    worst
 }
 
 impl Assembly for RowEntries {
@@ -395,29 +423,29 @@ impl SparseModel {
     pub fn new(sys: &System, omega: f64) -> Result<Self, LinearError> {
         let mut a = RowEntries::new(sys.n_dof());
         assemble(sys, omega, 0.0, &mut a)?;
-        let a = a.into_sparse(omega);
+        a.sort_rows();
         let mut b = RowEntries::new(sys.n_dof());
         assemble(sys, omega, 0.731, &mut b)?;
-        let b = b.into_sparse(omega);
+        b.sort_rows();
         let mut rel: f64 = 0.0;
         for part in [Part::K, Part::C, Part::Kc] {
-            let (x, y) = (a.part(part), b.part(part));
-            let scale = x.values().fold(0.0, |m: f64, v| m.max(v.abs())).max(1e-300);
+            let (x, y) = (&a.parts[part as usize], &b.parts[part as usize]);
+            let scale = x
+                .iter()
+                .flatten()
+                .fold(0.0, |m: f64, e| m.max(e.1.abs()))
+                .max(1e-300);
             let diff = x
                 .iter()
-                .map(|(ij, v)| (v - y.get(ij).copied().unwrap_or(0.0)).abs())
-                .chain(
-                    y.iter()
-                        .filter(|(ij, _)| !x.contains_key(ij))
-                        .map(|(_, v)| v.abs()),
-                )
+                .zip(y)
+                .map(|(rx, ry)| row_difference(rx, ry))
                 .fold(0.0, f64::max);
             rel = rel.max(diff / scale);
         }
         if rel > 1e-9 {
             return Err(LinearError::NotAxisymmetricLayout { rel });
         }
-        Ok(a)
+        Ok(a.into_sparse(omega))
     }
 
     /// The non-zero entries of a dense model.
@@ -1049,6 +1077,11 @@ struct Block {
     kc: Band,
     /// Lower and upper bandwidths of the block's matrices.
     band: (usize, usize),
+    /// Rigid-body motions of the block: an orthonormal basis of the (mass-normalized)
+    /// displacements that both `K` and `K_c` annihilate, found among the rigid translations and
+    /// rotations of the whole system ([`Block::with_rigid_motion`]); empty for a block held in
+    /// place, and for the general formulation.
+    rigid: Vec<Vec<C64>>,
     /// The modes, for a block whose matrices do not depend on the speed (`G = K_c = 0`).
     cache: Option<OnceLock<Result<BlockModes, LinearError>>>,
     /// The selected modes of such a block (for the selection of its [`ModeSolver`]).
@@ -1062,8 +1095,8 @@ struct BlockModes {
     zeros: RigidCounts,
 }
 
-/// Eigenvalues, mass-normalized displacements and the size `|A|` that the rigid-body threshold
-/// of a partial set is relative to ([`Block::selected_pairs`]).
+/// Eigenvalues, mass-normalized displacements and the magnitude below which an eigenvalue of
+/// a partial set counts as a rigid-body zero ([`Block::selected_pairs`]).
 type SelectedPairs = (Vec<C64>, Vec<Vec<C64>>, f64);
 
 /// The eigenpairs of the complex lateral sub-problem carried from one speed of a sweep to the
@@ -1255,9 +1288,74 @@ impl Block {
             k: band(&parts[2]),
             kc: band(&parts[3]),
             band: (kl, ku),
+            rigid: Vec::new(),
             cache: fixed.then(OnceLock::new),
             selected_cache: fixed.then(OnceLock::new),
         }
+    }
+
+    /// The block with its rigid-body motions found: of the rigid motions of the whole system
+    /// (a translation along each coordinate direction the block holds, a rotation about each
+    /// lateral axis: translations growing with the axial positions `axial_m` of the bodies
+    /// together with equal tilts), the combinations that both `K` and `K_c` annihilate to
+    /// rounding (`1e-10` of their largest entry): those of a free system, none of one held
+    /// in place. Their eigenvalues are exactly zero at every speed, and the selected-mode
+    /// iteration removes them exactly ([`Deflation`]).
+    fn with_rigid_motion(mut self, axial_m: &[f64]) -> Self {
+        let nb = self.sqrt_m.len();
+        // (body, kind) of each block coordinate; kinds 0, 1 translate laterally, 2 axially,
+        // 3, 4 tilt, 5 twist (a complex block: the co-rotating `z` as 0, `φ` as 3)
+        let of: Vec<(usize, usize)> = (0..nb)
+            .map(|l| {
+                if self.complex {
+                    (self.idx[4 * (l / 2)] / 6, if l % 2 == 0 { 0 } else { 3 })
+                } else {
+                    (self.idx[l] / 6, self.idx[l] % 6)
+                }
+            })
+            .collect();
+        let mut kinds: Vec<usize> = of.iter().map(|&(_, k)| k).collect();
+        kinds.sort_unstable();
+        kinds.dedup();
+        let mut found: Vec<Vec<C64>> = Vec::new();
+        for &k in &kinds {
+            let along = |f: &dyn Fn(usize) -> f64| -> Vec<C64> {
+                (0..nb)
+                    .map(|l| {
+                        let (b, kl) = of[l];
+                        let v = if kl == k { f(b) } else { 0.0 };
+                        C64::new(v * self.sqrt_m[l], 0.0)
+                    })
+                    .collect()
+            };
+            found.push(along(&|_| 1.0));
+            if k < 2 {
+                found.push(along(&|b| axial_m.get(b).copied().unwrap_or(0.0)));
+            }
+        }
+        // orthonormal, without those the others span (all bodies at one axial position)
+        let mut candidates: Vec<Vec<C64>> = Vec::new();
+        for v in found {
+            candidates.push(v);
+            if !orthonormalize(&mut candidates) {
+                candidates.pop();
+            }
+        }
+        // [K w; K_c w] of each candidate, and the combinations it vanishes on
+        let q = candidates.len();
+        let mut r = DMatrix::<C64>::zeros(2 * nb, q);
+        let mut y = vec![C64::new(0.0, 0.0); nb];
+        for (j, w) in candidates.iter().enumerate() {
+            for (half, a) in [&self.k, &self.kc].into_iter().enumerate() {
+                a.mul(w, &mut y);
+                for i in 0..nb {
+                    r[(half * nb + i, j)] = y[i];
+                }
+            }
+        }
+        let scale = self.k.amax().max(self.kc.amax());
+        self.rigid = null_combinations(&r, &candidates, 1e-10 * scale);
+        self
     }
 
     /// `(C + r G, K + r K_c)` as dense matrices (for a dense eigen-solve).
@@ -1327,15 +1425,28 @@ impl Block {
         omega: f64,
         r: f64,
         sel: ModeSelection,
+        limit: f64,
     ) -> Result<BlockModes, LinearError> {
-        let solve = || {
-            let (eig, vecs, scale) = self.selected_pairs(r, sel)?;
-            Ok(self.classify(m, n, omega, eig, vecs, Some(scale)))
+        let solve = |limit| {
+            let (eig, vecs, zero_below) = self.selected_pairs(r, sel, limit)?;
+            Ok(self.classify(m, n, omega, eig, vecs, Some(zero_below)))
         };
+        // a block solved whole (densely, or without a limit) is cached; a limited solve depends
+        // on the speed's other blocks, so it is not, and a diagram does not depend on the
+        // order its speeds are solved in
+        let whole = limit == f64::INFINITY || self.dense_sized(sel);
         match &self.selected_cache {
-            Some(cell) => cell.get_or_init(solve).clone(),
-            None => solve(),
+            Some(cell) if whole => cell.get_or_init(|| solve(f64::INFINITY)).clone(),
+            _ => solve(limit),
         }
+    }
+
+    /// Whether [`Block::selected_pairs`] solves this block densely for `sel`.
+    fn dense_sized(&self, sel: ModeSelection) -> bool {
+        let dim = 2 * self.sqrt_m.len();
+        let k = sel.count().unwrap_or(dim);
+        let want = if self.complex { k } else { 2 * k };
+        dim <= 4 * (want + 24)
     }
 
     /// The eigenpairs of `sel` at speed factor `r`: those nearest the selection's centre (with
@@ -1349,9 +1460,19 @@ impl Block {
     /// farthest found, `R`; the wanted ones must lie within `R − |σ − c|` of the centre `c`;
     /// otherwise more are asked for. A block small enough is solved densely. Each speed starts
     /// from the same seeded vector: starting from the previous speed's eigenvectors was
-    /// slower (measured, BENCHMARKS.md). Returns the eigenvalues, the mass-normalized
-    /// displacements and the size `|A|` that the rigid-body threshold is relative to.
-    fn selected_pairs(&self, r: f64, sel: ModeSelection) -> Result<SelectedPairs, LinearError> {
+    /// slower (measured, BENCHMARKS.md). A block with rigid-body motion has it removed
+    /// exactly ([`Deflation`]), its zeros returned as exact zeros, and the shift then sits at
+    /// `1e-7 |A|` beside the centre. Modes farther than `limit` from the centre are not
+    /// needed (the selection over all blocks already holds as many nearer ones): the found set
+    /// is also accepted when it provably holds every eigenvalue within `limit`. Returns the
+    /// eigenvalues, the mass-normalized
+    /// displacements and the magnitude below which an eigenvalue is a rigid-body zero.
+    fn selected_pairs(
+        &self,
+        r: f64,
+        sel: ModeSelection,
+        limit: f64,
+    ) -> Result<SelectedPairs, LinearError> {
         use crate::numerics::arnoldi::{eigs, shift_invert_eigenvalue, KrylovOptions};
         let nb = self.sqrt_m.len();
         let dim = 2 * nb;
@@ -1362,7 +1483,7 @@ impl Block {
         let want = if self.complex { k } else { 2 * k };
         let c = sel.target();
         let zero_tol = 1e-7 * anorm;
-        let wanted = |eig: &[C64]| -> Vec<usize> {
+        let wanted = |eig: &[C64], zero_tol: f64| -> Vec<usize> {
             let mut idx: Vec<usize> = (0..eig.len())
                 .filter(|&i| eig[i].norm() >= zero_tol)
                 .collect();
@@ -1370,10 +1491,10 @@ impl Block {
             idx.truncate(want);
             idx
         };
-        if dim <= 4 * (want + 24) {
+        if self.dense_sized(sel) {
             let (eig, vecs) = self.dense_pairs(r)?;
             let scale = eig.iter().map(|v| v.norm()).fold(0.0, f64::max).max(1.0);
-            let keep = wanted(&eig);
+            let keep = wanted(&eig, zero_tol);
             let (mut e, mut v): (Vec<C64>, Vec<Vec<C64>>) =
                 keep.iter().map(|&i| (eig[i], vecs[i].clone())).unzip();
             for (s, x) in eig
@@ -1384,14 +1505,31 @@ impl Block {
                 e.push(*s);
                 v.push(x.clone());
             }
-            return Ok((e, v, scale));
+            return Ok((e, v, 1e-7 * scale));
         }
-        let sigma = c + C64::new(1e-4 * anorm, 0.0);
+        // with the rigid-body zeros removed exactly, the shift can sit at the low end of the
+        // spectrum (a real shift keeps the order of the eigenvalues near the imaginary axis by
+        // magnitude); its rounding, `ε |A|² / σ²` along the rigid-body motion, is then removed
+        // with it
+        let deflation = Deflation::new(self, &p);
+        let (sigma, zero_tol) = match &deflation {
+            Some(_) => (c + C64::new(1e-7 * anorm, 0.0), 0.0),
+            None => (c + C64::new(1e-4 * anorm, 0.0), zero_tol),
+        };
         let mut op = ShiftInvert::new(&p, self.w0, sigma).ok_or(LinearError::NoConvergence)?;
+        let restricted = deflation.as_ref().map(|d| d.restricted(&mut op));
+        let mut scratch = vec![C64::new(0.0, 0.0); dim];
         // 16 beyond the wanted: with the default basis (2 nev + 1) the wanted pairs of a long
         // chain converge without a restart, and the set usually passes the test below at once
         // (with 8, the crowded low speeds needed a second, larger iteration)
-        let mut nev = (want + 16).min(dim - 1);
+        // a block only asked for what lies within `limit` starts small: usually its nearest
+        // eigenvalues already lie beyond it
+        let mut nev = if limit.is_finite() {
+            want.min(4)
+        } else {
+            want + 16
+        }
+        .min(dim - 1);
         loop {
             // a few dozen restarts converge a well-separated set; more mean a cluster too
             // tight for this shift (the modes of a very long chain crowd at zero)
@@ -1399,22 +1537,45 @@ impl Block {
                 max_restarts: 60,
                 ..KrylovOptions::new(nev)
             };
-            let found = eigs(dim, |x, y| op.apply(x, y), &[], &opts)
-                .map_err(|_| LinearError::NoConvergence)?;
+            let found = match &deflation {
+                None => eigs(dim, |x, y| op.apply(x, y), &[], &opts),
+                Some(d) => eigs(
+                    dim,
+                    |x, y| {
+                        // the basis vectors lie in the complement but for the start and
+                        // fresh directions: one pass; the result has the rigid-body parts
+                        // of the solve's rounding, `ε |A|² / σ²` of it: two
+                        scratch.copy_from_slice(x);
+                        d.project(&mut scratch, 1);
+                        op.apply(&scratch, y);
+                        d.project(y, 2);
+                    },
+                    &[],
+                    &opts,
+                ),
+            }
+            .map_err(|_| LinearError::NoConvergence)?;
             let eig: Vec<C64> = found
                 .values
                 .iter()
                 .map(|&mu| shift_invert_eigenvalue(sigma, mu))
                 .collect();
             let reach = eig.iter().map(|s| (s - sigma).norm()).fold(0.0, f64::max);
-            let keep = wanted(&eig);
+            let keep = wanted(&eig, zero_tol);
             let sure = reach - (sigma - c).norm();
-            let enough = keep.len() == want && keep.iter().all(|&i| (eig[i] - c).norm() < sure);
+            let enough = keep.len() == want && keep.iter().all(|&i| (eig[i] - c).norm() < sure)
+                || sure >= limit;
             if enough || nev == dim - 1 {
                 let mut e = Vec::with_capacity(keep.len());
                 let mut v = Vec::with_capacity(keep.len());
                 for &i in &keep {
-                    let x1 = &found.vectors[i][..nb];
+                    let lifted = match (&deflation, &restricted) {
+                        (Some(d), Some(t)) => {
+                            d.lift(&mut op, t, found.values[i], &found.vectors[i])
+                        }
+                        _ => found.vectors[i].clone(),
+                    };
+                    let x1 = &lifted[..nb];
                     // polished to the accuracy of the other paths (the band solves at a shift
                     // beside the zeros lose digits to their conditioning): kept where the
                     // refinement stays nearer this eigenvalue than any other found
@@ -1439,11 +1600,25 @@ impl Block {
                     e.push(eig[i]);
                     v.push(found.vectors[i][..nb].to_vec());
                 }
-                return Ok((e, v, anorm));
+                // removed exactly: the zeros are those of the rigid-body subspace
+                if let Some(d) = &deflation {
+                    for x in &d.x {
+                        e.push(C64::new(0.0, 0.0));
+                        v.push(x[..nb].to_vec());
+                    }
+                    return Ok((e, v, 0.0));
+                }
+                return Ok((e, v, zero_tol));
             }
             // a quarter more (at least 8): what was missing is usually a few pairs at the edge,
-            // and the cost grows with the square of the basis
-            nev = (nev + 8.max(nev / 4)).min(dim - 1);
+            // and the cost grows with the square of the basis; a limited start that did not
+            // reach the limit goes to the full basis at once
+            nev = if nev < want {
+                want + 16
+            } else {
+                nev + 8.max(nev / 4)
+            }
+            .min(dim - 1);
         }
     }
 
@@ -1455,7 +1630,7 @@ impl Block {
         omega: f64,
         eig: Vec<C64>,
         vecs: Vec<Vec<C64>>,
-        scale: Option<f64>,
+        zero_below: Option<f64>,
     ) -> BlockModes {
         let nb = self.sqrt_m.len();
         // displacement part of an eigenvector in model units
@@ -1477,10 +1652,11 @@ impl Block {
         } else {
             (eig, vecs)
         };
-        // the rigid-body threshold is relative to the largest eigenvalue (of a partial set: to
-        // the norm of the state matrix, given)
-        let scale =
-            scale.unwrap_or_else(|| eig.iter().map(|v| v.norm()).fold(0.0, f64::max).max(1.0));
+        // the rigid-body threshold is relative to the largest eigenvalue (of a partial set:
+        // given, relative to the norm of the state matrix, or zero where the rigid-body motion
+        // was removed exactly and its zeros are exact)
+        let zero_below = zero_below
+            .unwrap_or_else(|| 1e-7 * eig.iter().map(|v| v.norm()).fold(0.0, f64::max).max(1.0));
         let general = self.family == Coords::All;
         // the real lateral problem sees every circular whirl twice (in `z` and its conjugate)
         let real_pairs = !self.complex && (omega != 0.0 || general);
@@ -1505,7 +1681,7 @@ impl Block {
                 let dominant = (0..3).max_by(|a, b| f[*a].total_cmp(&f[*b])).unwrap_or(0);
                 [Family::Lateral, Family::Axial, Family::Torsional][dominant]
             };
-            if s.norm() < 1e-7 * scale {
+            if s.norm() < zero_below || s == C64::new(0.0, 0.0) {
                 match family {
                     Family::Lateral => out.zeros.lateral += 1,
                     Family::Axial => out.zeros.axial += 1,
@@ -1915,6 +2091,149 @@ impl Block {
     }
 }
 
+/// The combinations `Σ c_j b_j` of the orthonormal vectors `basis` that the columns `r_j = R b_j`
+/// of a map `R` send below `tol` (right singular vectors of the `r_j` with singular values at
+/// most `tol`), orthonormal.
+fn null_combinations(r: &DMatrix<C64>, basis: &[Vec<C64>], tol: f64) -> Vec<Vec<C64>> {
+    if basis.is_empty() {
+        return Vec::new();
+    }
+    let svd = r.clone().svd(false, true);
+    let Some(vt) = svd.v_t else {
+        return Vec::new();
+    };
+    let n = basis[0].len();
+    (0..svd.singular_values.len())
+        .filter(|&i| svd.singular_values[i] <= tol)
+        .map(|i| {
+            (0..n)
+                .map(|e| {
+                    basis
+                        .iter()
+                        .enumerate()
+                        .map(|(j, b)| vt[(i, j)].conj() * b[e])
+                        .sum()
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// The invariant subspace of the rigid-body zeros of a block's state matrix
+/// `A = [[0, w0 I], [−E/w0, −D]]` at one speed, removed exactly from the selected-mode
+/// iteration (orthogonal deflation): for each rigid-body displacement `n` (`E n = 0`) the
+/// eigenvector `[n, 0]`, and where also `D n = 0` (a rigid translation, or any rigid motion
+/// without gyroscopic coupling) the second vector `[0, n]` of its Jordan chain
+/// (`A [0, n] = w0 [n, 0]`). These span an invariant subspace `X` (orthonormal), so on its
+/// orthogonal complement `Π = I − X Xᴴ` the operator `Π (A − σ)⁻¹ Π` has the other
+/// eigenvalues of `(A − σ)⁻¹` and none of the zeros; each of its eigenvectors `z` gives the
+/// eigenvector `z + X w` of `(A − σ)⁻¹`, `(μ − T) w = Xᴴ (A − σ)⁻¹ z`, `T = Xᴴ (A − σ)⁻¹ X`.
+/// A free chain's lowest bending modes lie at `~1e-8 |A|`, below the `√ε |A|` to which any
+/// backward-stable solver spreads the rigid-body Jordan block: only removed exactly can they
+/// be told from it.
+struct Deflation {
+    /// Orthonormal state vectors of the rigid-body subspace.
+    x: Vec<Vec<C64>>,
+    /// The same by their non-zero half: `(offset, entries)` (displacement or velocity part).
+    halves: Vec<(usize, Vec<C64>)>,
+}
+
+impl Deflation {
+    /// The rigid-body subspace of `block` at the pencil `p`, or `None` for a block without
+    /// rigid-body motion.
+    fn new(block: &Block, p: &Pencil) -> Option<Self> {
+        if block.rigid.is_empty() {
+            return None;
+        }
+        let nb = block.sqrt_m.len();
+        let zero = C64::new(0.0, 0.0);
+        // D n of each rigid displacement, and the combinations it vanishes on
+        let mut r = DMatrix::<C64>::zeros(nb, block.rigid.len());
+        let mut y = vec![zero; nb];
+        for (j, n) in block.rigid.iter().enumerate() {
+            p.d.mul(n, &mut y);
+            for i in 0..nb {
+                r[(i, j)] = y[i];
+            }
+        }
+        let jordan = null_combinations(&r, &block.rigid, 1e-10 * p.dmax.max(f64::MIN_POSITIVE));
+        let x = block
+            .rigid
+            .iter()
+            .map(|n| {
+                n.iter()
+                    .copied()
+                    .chain(std::iter::repeat_n(zero, nb))
+                    .collect()
+            })
+            .chain(jordan.iter().map(|n| {
+                std::iter::repeat_n(zero, nb)
+                    .chain(n.iter().copied())
+                    .collect()
+            }))
+            .collect();
+        let halves = block
+            .rigid
+            .iter()
+            .map(|n| (0, n.clone()))
+            .chain(jordan.into_iter().map(|n| (nb, n)))
+            .collect();
+        Some(Self { x, halves })
+    }
+
+    /// `v ← Π v`, in `passes` passes (two for orthogonality to rounding where `v` has large
+    /// components in the subspace).
+    fn project(&self, v: &mut [C64], passes: usize) {
+        for _ in 0..passes {
+            for (off, h) in &self.halves {
+                let part = &mut v[*off..*off + h.len()];
+                let c: C64 = h.iter().zip(part.iter()).map(|(a, b)| a.conj() * b).sum();
+                part.iter_mut().zip(h).for_each(|(b, a)| *b -= c * a);
+            }
+        }
+    }
+
+    /// The eigenvector of `(A − σ)⁻¹` (eigenvalue `mu`) from the eigenvector `z` of
+    /// `Π (A − σ)⁻¹ Π`: `z + X w` (see [`Deflation`]); `z` itself where `μ − T` is singular.
+    fn lift(&self, op: &mut ShiftInvert<'_>, t: &DMatrix<C64>, mu: C64, z: &[C64]) -> Vec<C64> {
+        let k = self.x.len();
+        let mut u = vec![C64::new(0.0, 0.0); z.len()];
+        op.apply(z, &mut u);
+        let g = DVector::from_iterator(
+            k,
+            self.x
+                .iter()
+                .map(|x| x.iter().zip(&u).map(|(a, b)| a.conj() * b).sum::<C64>()),
+        );
+        let m = DMatrix::from_fn(k, k, |i, j| {
+            let d = if i == j { mu } else { C64::new(0.0, 0.0) };
+            d - t[(i, j)]
+        });
+        let Some(w) = m.lu().solve(&g) else {
+            return z.to_vec();
+        };
+        let mut v = z.to_vec();
+        for (x, wj) in self.x.iter().zip(w.iter()) {
+            v.iter_mut().zip(x).for_each(|(b, a)| *b += wj * a);
+        }
+        v
+    }
+
+    /// `T = Xᴴ (A − σ)⁻¹ X`.
+    fn restricted(&self, op: &mut ShiftInvert<'_>) -> DMatrix<C64> {
+        let k = self.x.len();
+        let mut t = DMatrix::<C64>::zeros(k, k);
+        let mut u = vec![C64::new(0.0, 0.0); self.x[0].len()];
+        for (j, xj) in self.x.iter().enumerate() {
+            op.apply(xj, &mut u);
+            for (i, xi) in self.x.iter().enumerate() {
+                t[(i, j)] = xi.iter().zip(&u).map(|(a, b)| a.conj() * b).sum();
+            }
+        }
+        t
+    }
+}
+
 /// Whether continued eigenpairs are the whole non-zero spectrum (see
 /// [`Block::continued_pairs`]).
 fn complete(pairs: &[(C64, Vec<C64>, C64)], p: &Pencil) -> bool {
@@ -2094,6 +2413,7 @@ impl ModeSolver {
         let ax: Vec<usize> = (0..n).map(|b| coord(b, 2)).collect();
         let tor: Vec<usize> = (0..n).map(|b| coord(b, 5)).collect();
         let plane: Vec<usize> = (0..n).flat_map(|b| [0, 4].map(|k| coord(b, k))).collect();
+        let axial: Vec<f64> = (0..n).map(|b| sys.rest_position(b).z).collect();
         let complex = path == LateralPath::Auto
             && [Part::C, Part::G, Part::K, Part::Kc]
                 .iter()
@@ -2119,6 +2439,9 @@ impl ModeSolver {
                 Block::new(&sp, Coords::One(Family::Axial), ax, false, Use::Always),
                 Block::new(&sp, Coords::One(Family::Torsional), tor, false, Use::Always),
             ]
+            .into_iter()
+            .map(|b| b.with_rigid_motion(&axial))
+            .collect()
         };
         // at standstill the lateral problem is one plane (X, φy) twice, unless the matrices
         // couple the planes (a circulatory stiffness such as a pointing controller's
@@ -2230,7 +2553,7 @@ impl ModeSolver {
             modes: Vec::new(),
             rigid_body: RigidCounts::default(),
         };
-        let mut add = |bm: BlockModes| {
+        let add = |out: &mut ModeSet, bm: BlockModes| {
             out.modes.extend(bm.modes);
             out.rigid_body.lateral += bm.zeros.lateral;
             out.rigid_body.axial += bm.zeros.axial;
@@ -2249,9 +2572,12 @@ impl ModeSolver {
                 Use::Always,
             );
             if sel == ModeSelection::All {
-                add(all.modes(&self.sp.m, n, omega, r)?);
+                add(&mut out, all.modes(&self.sp.m, n, omega, r)?);
             } else {
-                add(all.selected_modes(&self.sp.m, n, omega, r, sel)?);
+                add(
+                    &mut out,
+                    all.selected_modes(&self.sp.m, n, omega, r, sel, f64::INFINITY)?,
+                );
             }
         } else {
             for b in &self.blocks {
@@ -2268,13 +2594,17 @@ impl ModeSolver {
                 }
                 match sweep.as_deref_mut() {
                     _ if sel != ModeSelection::All => {
-                        add(b.selected_modes(&self.sp.m, n, omega, r, sel)?)
+                        let limit = self.selection_limit(&out.modes);
+                        add(
+                            &mut out,
+                            b.selected_modes(&self.sp.m, n, omega, r, sel, limit)?,
+                        )
                     }
                     Some(sw) if b.complex && b.cache.is_none() => {
                         let (eig, vecs) = b.continued_pairs(r, sw)?;
-                        add(b.classify(&self.sp.m, n, omega, eig, vecs, None));
+                        add(&mut out, b.classify(&self.sp.m, n, omega, eig, vecs, None));
                     }
-                    _ => add(b.modes(&self.sp.m, n, omega, r)?),
+                    _ => add(&mut out, b.modes(&self.sp.m, n, omega, r)?),
                 }
             }
         }
@@ -2290,6 +2620,26 @@ impl ModeSolver {
                 .unwrap_or(std::cmp::Ordering::Equal)
         });
         Ok(out)
+    }
+
+    /// Distance from the selection's centre beyond which another block's modes cannot be
+    /// selected: that of the `k`-th nearest of `modes` (infinite while fewer are known).
+    fn selection_limit(&self, modes: &[Mode]) -> f64 {
+        let Some(k) = self.selection.count() else {
+            return f64::INFINITY;
+        };
+        if modes.len() < k {
+            return f64::INFINITY;
+        }
+        let mut d: Vec<f64> = modes
+            .iter()
+            .map(|m| {
+                self.selection
+                    .distance(C64::new(m.frequency_rad_s, m.decay_rate_1_s))
+            })
+            .collect();
+        d.sort_by(f64::total_cmp);
+        d[k - 1]
     }
 
     /// Largest coupling (relative) between the lateral, axial and torsional coordinates of
