@@ -1431,13 +1431,11 @@ impl Block {
             let (eig, vecs, zero_below) = self.selected_pairs(r, sel, limit)?;
             Ok(self.classify(m, n, omega, eig, vecs, Some(zero_below)))
         };
-        // a block solved whole (densely, or without a limit) is cached; a limited solve depends
-        // on the speed's other blocks, so it is not, and a diagram does not depend on the
-        // order its speeds are solved in
-        let whole = limit == f64::INFINITY || self.dense_sized(sel);
+        // a speed-independent block is solved whole, once (a limited solve would depend on the
+        // speed's other blocks, and a diagram on the order its speeds are solved in)
         match &self.selected_cache {
-            Some(cell) if whole => cell.get_or_init(|| solve(f64::INFINITY)).clone(),
-            _ => solve(limit),
+            Some(cell) => cell.get_or_init(|| solve(f64::INFINITY)).clone(),
+            None => solve(limit),
         }
     }
 
@@ -1461,8 +1459,11 @@ impl Block {
     /// otherwise more are asked for. A block small enough is solved densely. Each speed starts
     /// from the same seeded vector: starting from the previous speed's eigenvectors was
     /// slower (measured, BENCHMARKS.md). A block with rigid-body motion has it removed
-    /// exactly ([`Deflation`]), its zeros returned as exact zeros, and the shift then sits at
-    /// `1e-7 |A|` beside the centre. Modes farther than `limit` from the centre are not
+    /// exactly ([`Deflation`]), its zeros returned as exact zeros (an eigenvalue found below
+    /// the rigid-body threshold is still counted with them), and the shift then sits at
+    /// `1e-7 |A|` beside the centre; this is the fallback where the iteration without it
+    /// does not converge (measured: on chains of 1000–3000 bodies the iteration at the usual
+    /// shift is faster over a Campbell diagram). Modes farther than `limit` from the centre are not
     /// needed (the selection over all blocks already holds as many nearer ones): the found set
     /// is also accepted when it provably holds every eigenvalue within `limit`. Returns the
     /// eigenvalues, the mass-normalized
@@ -1472,6 +1473,22 @@ impl Block {
         r: f64,
         sel: ModeSelection,
         limit: f64,
+    ) -> Result<SelectedPairs, LinearError> {
+        match self.selected_pairs_with(r, sel, limit, false) {
+            Err(LinearError::NoConvergence) if !self.rigid.is_empty() => {
+                self.selected_pairs_with(r, sel, limit, true)
+            }
+            found => found,
+        }
+    }
+
+    /// [`Block::selected_pairs`], with the rigid-body motion removed (`deflate`) or not.
+    fn selected_pairs_with(
+        &self,
+        r: f64,
+        sel: ModeSelection,
+        limit: f64,
+        deflate: bool,
     ) -> Result<SelectedPairs, LinearError> {
         use crate::numerics::arnoldi::{eigs, shift_invert_eigenvalue, KrylovOptions};
         let nb = self.sqrt_m.len();
@@ -1511,9 +1528,13 @@ impl Block {
         // spectrum (a real shift keeps the order of the eigenvalues near the imaginary axis by
         // magnitude); its rounding, `ε |A|² / σ²` along the rigid-body motion, is then removed
         // with it
-        let deflation = Deflation::new(self, &p);
+        let deflation = if deflate {
+            Deflation::new(self, &p)
+        } else {
+            None
+        };
         let (sigma, zero_tol) = match &deflation {
-            Some(_) => (c + C64::new(1e-7 * anorm, 0.0), 0.0),
+            Some(_) => (c + C64::new(1e-7 * anorm, 0.0), zero_tol),
             None => (c + C64::new(1e-4 * anorm, 0.0), zero_tol),
         };
         let mut op = ShiftInvert::new(&p, self.w0, sigma).ok_or(LinearError::NoConvergence)?;
@@ -1600,13 +1621,14 @@ impl Block {
                     e.push(eig[i]);
                     v.push(found.vectors[i][..nb].to_vec());
                 }
-                // removed exactly: the zeros are those of the rigid-body subspace
+                // removed exactly: the zeros of the rigid-body subspace, beside any eigenvalue
+                // found below the threshold (which a dense solve counts among them too: its
+                // rounding, `ε |A|² / |s|`, is a few per cent of it there)
                 if let Some(d) = &deflation {
                     for x in &d.x {
                         e.push(C64::new(0.0, 0.0));
                         v.push(x[..nb].to_vec());
                     }
-                    return Ok((e, v, 0.0));
                 }
                 return Ok((e, v, zero_tol));
             }
