@@ -201,3 +201,45 @@ fn campbell_of_the_lowest_modes_is_the_same_on_any_number_of_threads() {
         assert_eq!(key(&one), key(&par), "{t} threads: crossings");
     }
 }
+
+#[test]
+fn lowest_modes_of_a_long_free_chain_carry_no_linear_momentum() {
+    // 1200 bodies, beyond a dense solve: with the rigid-body motion removed exactly from the
+    // iteration, no selected mode may hold any of it. Free of external forces, a mode of
+    // non-zero eigenvalue carries no linear momentum (equal masses: the lateral displacements
+    // sum to zero). The rigid-body zeros: the translations' and the twist's Jordan pairs
+    // axially and torsionally; laterally (co-rotating coordinates) the translation's pair, the
+    // tilt, and the whole chain's nutation (Ω J_p / J_t of the rigid chain, 6.2e-5 rad/s at
+    // 30 rad/s), which lies below the threshold of 1e-7 of the largest eigenvalue, where a
+    // dense solve counts it among the zeros
+    let n = 1200;
+    let sys = free_chain(n);
+    let lowest = ModeSolver::for_system(&sys, LateralPath::Auto)
+        .unwrap()
+        .with_selection(ModeSelection::Lowest(20));
+    let got = lowest.at_speed(30.0).unwrap();
+    assert_eq!(got.modes.len(), 20);
+    assert_eq!(
+        (
+            got.rigid_body.lateral,
+            got.rigid_body.axial,
+            got.rigid_body.torsional
+        ),
+        (4, 2, 2)
+    );
+    for mode in &got.modes {
+        let s = &mode.shape;
+        let (mut px, mut py, mut size) = (C64::new(0.0, 0.0), C64::new(0.0, 0.0), 0.0);
+        for b in 0..n {
+            px += s[4 * b];
+            py += s[4 * b + 1];
+            size += s[4 * b].norm() + s[4 * b + 1].norm();
+        }
+        assert!(
+            px.norm().max(py.norm()) <= 1e-6 * size,
+            "mode at {}: momentum {:.2e} of {size:.2e}",
+            lambda(mode),
+            px.norm().max(py.norm())
+        );
+    }
+}
