@@ -457,27 +457,7 @@ fn merge(dirs: &[PathBuf], out: &Path, format: Format) -> Result<i32> {
     if dirs.is_empty() {
         bail!("report merge: give the folders of the shards");
     }
-    let r = freerotor::output::study::collect(dirs)?;
-    std::fs::create_dir_all(out.join("points"))?;
-    // the merged folder is a complete study folder: header and every point
-    for d in dirs {
-        for ent in std::fs::read_dir(d.join("points"))? {
-            let ent = ent?;
-            let name = ent.file_name();
-            let n = name.to_string_lossy();
-            if n.starts_with('p') && n.ends_with(".json") {
-                let dst = out.join("points").join(&name);
-                if !dst.exists() {
-                    freerotor::output::files::write_atomic(&dst, &std::fs::read(ent.path())?)?;
-                }
-            }
-        }
-    }
-    freerotor::output::files::write_atomic(
-        &out.join("study.json"),
-        serde_json::to_string_pretty(&r.study)?.as_bytes(),
-    )?;
-    freerotor::output::study::write_report(&r, out)?;
+    let r = freerotor::output::study::merge_into(dirs, out)?;
     summary(&r, out, format, None)?;
     Ok(if r.pass { 0 } else { EXIT_MARGIN_FAIL })
 }

@@ -13,53 +13,239 @@ pub fn point_file(out: &Path, i: usize) -> PathBuf {
     out.join("points").join(format!("p{i:05}.json"))
 }
 
-/// An output folder of point files, the [`PointStore`] of `freerotor report`.
+/// A point file: the point's results with the signature of the study it belongs to and its
+/// index, checked whenever the file is read (resume, collect, merge).
+#[derive(serde::Serialize, serde::Deserialize)]
+struct PointFile {
+    signature: String,
+    index: usize,
+    result: PointResult,
+}
+
+/// Reads the point file `path`, checking that it belongs to the study of `signature` and is the
+/// point its name says.
+fn read_point(path: &Path, signature: &str) -> Result<PointResult, StudyError> {
+    let bytes = std::fs::read(path).map_err(|e| io(path, e))?;
+    let f: PointFile = serde_json::from_slice(&bytes).map_err(|e| {
+        StudyError::Mismatch(format!(
+            "{}: not a point file of this version ({e}); remove it to compute the point again",
+            path.display()
+        ))
+    })?;
+    if f.signature != signature {
+        return Err(StudyError::Mismatch(format!(
+            "{}: a point of another study (signature {} != {signature}); the folder mixes studies: remove the file or choose another --out",
+            path.display(),
+            f.signature
+        )));
+    }
+    let named = path
+        .file_name()
+        .and_then(|n| n.to_str())
+        .and_then(|n| n.strip_prefix('p'))
+        .and_then(|n| n.strip_suffix(".json"))
+        .and_then(|n| n.parse::<usize>().ok());
+    if named != Some(f.index) || f.result.index != f.index {
+        return Err(StudyError::Mismatch(format!(
+            "{}: holds point {} (of the result {}), not the point its name says",
+            path.display(),
+            f.index,
+            f.result.index
+        )));
+    }
+    Ok(f.result)
+}
+
+/// The point files of the folder `out` (`points/p#####.json`), by name.
+fn point_files(out: &Path) -> Result<Vec<PathBuf>, StudyError> {
+    let pd = out.join("points");
+    let mut v = Vec::new();
+    for ent in std::fs::read_dir(&pd).map_err(|e| io(&pd, e))? {
+        let ent = ent.map_err(|e| io(&pd, e))?;
+        let name = ent.file_name().to_string_lossy().to_string();
+        if name.starts_with('p') && name.ends_with(".json") {
+            v.push(ent.path());
+        }
+    }
+    v.sort();
+    Ok(v)
+}
+
+/// Removes the temporary files of writes that never finished (a killed or failed run) from `dir`.
+fn remove_stale_temporaries(dir: &Path) {
+    if let Ok(rd) = std::fs::read_dir(dir) {
+        for ent in rd.flatten() {
+            let name = ent.file_name().to_string_lossy().to_string();
+            if name.starts_with('.') && name.contains(".tmp") {
+                let _ = std::fs::remove_file(ent.path());
+            }
+        }
+    }
+}
+
+/// This machine's name (for the lock file).
+fn host_name() -> String {
+    let mut buf = [0u8; 256];
+    // SAFETY: the buffer is valid for its length; gethostname writes at most that
+    let r = unsafe { libc::gethostname(buf.as_mut_ptr().cast(), buf.len()) };
+    if r != 0 {
+        return "unknown".into();
+    }
+    let end = buf.iter().position(|&b| b == 0).unwrap_or(buf.len());
+    String::from_utf8_lossy(&buf[..end]).to_string()
+}
+
+/// Whether process `pid` of this machine is alive.
+fn alive(pid: i32) -> bool {
+    // SAFETY: signal 0 only checks that the process exists
+    let r = unsafe { libc::kill(pid, 0) };
+    r == 0 || std::io::Error::last_os_error().raw_os_error() != Some(libc::ESRCH)
+}
+
+/// The lock of an output folder (`.lock`: the writer's pid and host), held while a process
+/// writes the folder and removed when it is dropped. A second writer is refused with the
+/// holder's pid and host; a lock left by a process of this machine that is gone is taken over.
+#[derive(Debug)]
+pub struct FolderLock {
+    path: PathBuf,
+}
+
+impl FolderLock {
+    /// Takes the lock of `out` (created if needed).
+    pub fn take(out: &Path) -> Result<Self, StudyError> {
+        std::fs::create_dir_all(out).map_err(|e| io(out, e))?;
+        let path = out.join(".lock");
+        let me = format!("{} {}\n", std::process::id(), host_name());
+        for _ in 0..2 {
+            match std::fs::OpenOptions::new()
+                .write(true)
+                .create_new(true)
+                .open(&path)
+            {
+                Ok(mut f) => {
+                    use std::io::Write;
+                    f.write_all(me.as_bytes()).map_err(|e| io(&path, e))?;
+                    return Ok(Self { path });
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+                    let held = std::fs::read_to_string(&path).unwrap_or_default();
+                    let mut it = held.split_whitespace();
+                    let pid: Option<i32> = it.next().and_then(|p| p.parse().ok());
+                    let host = it.next().unwrap_or("?").to_string();
+                    let stale = host == host_name() && pid.is_some_and(|p| !alive(p));
+                    if stale {
+                        let _ = std::fs::remove_file(&path);
+                        continue;
+                    }
+                    return Err(StudyError::Mismatch(format!(
+                        "{} is being written by process {} on {host} (lock file {}); wait for it to end, or remove the lock if that process is gone",
+                        out.display(),
+                        pid.map(|p| p.to_string()).unwrap_or_else(|| "?".into()),
+                        path.display()
+                    )));
+                }
+                Err(e) => return Err(io(&path, e)),
+            }
+        }
+        Err(StudyError::Mismatch(format!(
+            "{}: cannot take the lock {}",
+            out.display(),
+            path.display()
+        )))
+    }
+}
+
+impl Drop for FolderLock {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.path);
+    }
+}
+
+/// Writes `study.json` of `header` into `out`, or checks that the one there is of the same
+/// study (an error names the folder otherwise).
+fn own_folder(out: &Path, header: &Header) -> Result<(), StudyError> {
+    let hpath = out.join("study.json");
+    if hpath.exists() {
+        let old: Header =
+            serde_json::from_slice(&std::fs::read(&hpath).map_err(|e| io(&hpath, e))?)
+                .map_err(|e| StudyError::Mismatch(format!("{}: {e}", hpath.display())))?;
+        if old.signature != header.signature {
+            return Err(StudyError::Mismatch(format!(
+                "{} holds the results of another study (signature {} != {}); choose another --out or remove it",
+                out.display(),
+                old.signature,
+                header.signature
+            )));
+        }
+        Ok(())
+    } else {
+        let text = serde_json::to_string_pretty(header)
+            .map_err(|e| StudyError::Mismatch(e.to_string()))?;
+        write_atomic(&hpath, text.as_bytes()).map_err(|e| io(&hpath, e))
+    }
+}
+
+/// An output folder of point files, the [`PointStore`] of `freerotor report`: owned by one
+/// study (its `study.json`), locked while this process writes it, its point files checked.
 #[derive(Debug)]
 pub struct PointFolder {
     out: PathBuf,
+    signature: String,
+    done: std::collections::BTreeSet<usize>,
+    _lock: FolderLock,
 }
 
 impl PointFolder {
-    /// Opens (creating it) the folder of `study`: writes `study.json`, or checks that the one
-    /// there is of the same study (an error names the folder otherwise).
+    /// Opens (creating it) the folder of `study`: takes its lock, writes `study.json` or checks
+    /// that the one there is of the same study, removes temporary files of writes that never
+    /// finished, and reads which points are done, checking every point file (each read once).
     pub fn open(out: &Path, study: &Study) -> Result<Self, StudyError> {
+        let lock = FolderLock::take(out)?;
         std::fs::create_dir_all(out.join("points")).map_err(|e| io(out, e))?;
-        let hpath = out.join("study.json");
         let header = study.header();
-        if hpath.exists() {
-            let old: Header =
-                serde_json::from_slice(&std::fs::read(&hpath).map_err(|e| io(&hpath, e))?)
-                    .map_err(|e| StudyError::Mismatch(format!("{}: {e}", hpath.display())))?;
-            if old.signature != header.signature {
-                return Err(StudyError::Mismatch(format!(
-                    "{} holds the results of another study (signature {} != {}); choose another --out or remove it",
-                    out.display(),
-                    old.signature,
-                    header.signature
-                )));
-            }
-        } else {
-            let text = serde_json::to_string_pretty(&header)
-                .map_err(|e| StudyError::Mismatch(e.to_string()))?;
-            write_atomic(&hpath, text.as_bytes()).map_err(|e| io(&hpath, e))?;
+        own_folder(out, &header)?;
+        remove_stale_temporaries(out);
+        remove_stale_temporaries(&out.join("points"));
+        let mut done = std::collections::BTreeSet::new();
+        for p in point_files(out)? {
+            done.insert(read_point(&p, &header.signature)?.index);
         }
-        Ok(Self { out: out.into() })
+        Ok(Self {
+            out: out.into(),
+            signature: header.signature,
+            done,
+            _lock: lock,
+        })
     }
 }
 
 impl PointStore for PointFolder {
     fn is_done(&self, i: usize) -> bool {
-        point_file(&self.out, i).exists()
+        self.done.contains(&i)
     }
     fn save(&self, r: &PointResult) -> Result<(), StudyError> {
         let p = point_file(&self.out, r.index);
-        let text = serde_json::to_string(r).map_err(|e| StudyError::Mismatch(e.to_string()))?;
+        let file = PointFile {
+            signature: self.signature.clone(),
+            index: r.index,
+            result: r.clone(),
+        };
+        let text = serde_json::to_string(&file).map_err(|e| StudyError::Mismatch(e.to_string()))?;
+        // a file that would not read back (a non-finite number written as null) would wedge
+        // every later resume: refused here, with the reason, and not written
+        if let Err(e) = serde_json::from_str::<PointFile>(&text) {
+            return Err(StudyError::Mismatch(format!(
+                "point {} ({}): its results do not survive JSON ({e}; a non-finite value?); not written",
+                r.index, r.label
+            )));
+        }
         write_atomic(&p, text.as_bytes()).map_err(|e| io(&p, e))
     }
 }
 
 /// Joins the point files of `dirs` (one study, e.g. its shards) into a report; errors if
-/// points are missing or a folder is of another study.
+/// points are missing, a folder is of another study, or a point file is not of the study or not
+/// the point its name says.
 pub fn collect(dirs: &[PathBuf]) -> Result<Report, StudyError> {
     let mut header: Option<Header> = None;
     let mut points: Vec<PointResult> = Vec::new();
@@ -77,23 +263,41 @@ pub fn collect(dirs: &[PathBuf]) -> Result<Report, StudyError> {
                 )));
             }
         }
-        let pd = d.join("points");
-        let rd = std::fs::read_dir(&pd).map_err(|e| io(&pd, e))?;
-        for ent in rd {
-            let ent = ent.map_err(|e| io(&pd, e))?;
-            let name = ent.file_name().to_string_lossy().to_string();
-            if !(name.starts_with('p') && name.ends_with(".json")) {
-                continue; // temporary files of an interrupted write
-            }
-            let r: PointResult =
-                serde_json::from_slice(&std::fs::read(ent.path()).map_err(|e| io(&ent.path(), e))?)
-                    .map_err(|e| StudyError::Mismatch(format!("{}: {e}", ent.path().display())))?;
-            points.push(r);
+        for p in point_files(d)? {
+            points.push(read_point(&p, &h.signature)?);
         }
         header = Some(h);
     }
     let header = header.ok_or_else(|| StudyError::Mismatch("no folders given".into()))?;
     Report::assemble(header, points)
+}
+
+/// Merges the shard folders `dirs` of one study into the folder `out` (locked while it is
+/// written): its `study.json` (refused if `out` holds another study), every point file, and the
+/// report files; returns the report.
+pub fn merge_into(dirs: &[PathBuf], out: &Path) -> Result<Report, StudyError> {
+    let r = collect(dirs)?;
+    let _lock = FolderLock::take(out)?;
+    own_folder(out, &r.study)?;
+    let pd = out.join("points");
+    std::fs::create_dir_all(&pd).map_err(|e| io(&pd, e))?;
+    remove_stale_temporaries(out);
+    remove_stale_temporaries(&pd);
+    for d in dirs {
+        for src in point_files(d)? {
+            let dst = pd.join(src.file_name().unwrap_or_default());
+            if !dst.exists() {
+                let bytes = std::fs::read(&src).map_err(|e| io(&src, e))?;
+                write_atomic(&dst, &bytes).map_err(|e| io(&dst, e))?;
+            }
+        }
+    }
+    // points already in `out` are checked as well (the report below is of `dirs`)
+    for p in point_files(out)? {
+        read_point(&p, &r.study.signature)?;
+    }
+    write_report(&r, out)?;
+    Ok(r)
 }
 
 /// Tidy CSV: one row per point, speed and branch.

@@ -50,6 +50,7 @@ mod sensor_realism;
 mod study_analysis;
 #[cfg(feature = "cli")]
 mod study_errors;
+mod study_folders;
 #[cfg(feature = "cli")]
 mod study_report;
 mod system_config;
