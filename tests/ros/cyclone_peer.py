@@ -263,11 +263,11 @@ class Peer:
                 got[name] = s
                 if name in self.by_stamp:
                     h = self.by_stamp[name]
-                    for m in s[-50:]:
+                    # every sample of the run (a few thousand): under load the two topics'
+                    # batches arrive apart, and only the whole runs surely share periods
+                    for m in s:
                         stamp = m.transforms[0].header.stamp if name == "/tf" else m.header.stamp
                         h[nanos(stamp)] = m
-                    while len(h) > 200:
-                        del h[min(h)]
         return got
 
 
@@ -446,13 +446,19 @@ def relay(seconds):
     wa = p.writer("/cmd/centre", Float64MultiArray)
     clock_ns = None
     relayed = 0
+    pending = []
     last = time.monotonic()
     t0 = time.monotonic()
     while time.monotonic() - last < seconds and time.monotonic() - t0 < 600:
         got = p.poll()
         for c in got.get("/clock", []):
             clock_ns = nanos(c.clock)
-        for m in got.get("/ctl/wrench", []):
+        pending.extend(got.get("/ctl/wrench", []))
+        # a use_sim_time node answers the state of t_k once its clock reads t_k: the /clock
+        # and the controller's command come by different paths, so a command that overtook
+        # its /clock waits for it
+        while pending and clock_ns is not None and nanos(pending[0].header.stamp) <= clock_ns:
+            m = pending.pop(0)
             # the stamp of a use_sim_time node: its now(), the latest /clock
             m.header.stamp = time_of(clock_ns)
             ww.write(m)
@@ -465,7 +471,7 @@ def relay(seconds):
     print(json.dumps({"relayed": relayed, "counts": p.count}))
 
 
-def record_diagnostics(p, seconds, send):
+def record_diagnostics(p, seconds, send, after_first_diagnostic=False):
     p.reader("/diagnostics", DiagnosticArray)
     p.reader("/clock", Clock, best_effort(100))
     levels = []
@@ -481,7 +487,10 @@ def record_diagnostics(p, seconds, send):
                 levels.append(s.level)
                 if s.level == 2:
                     messages.append(s.message)
-        send(clock_ns)
+        # a command that ends the plant waits until the diagnostics are seen to arrive (the
+        # reader matched), so the plant's last ERROR cannot go out before anyone listens
+        if not after_first_diagnostic or p.count.get("/diagnostics", 0) > 0:
+            send(clock_ns)
         time.sleep(0.01)
     return {"levels": sorted(set(levels)), "errors": messages[:5], "counts": p.count}
 
@@ -516,7 +525,7 @@ def diverge(seconds):
             )
         )
 
-    print(json.dumps(record_diagnostics(p, seconds, send)))
+    print(json.dumps(record_diagnostics(p, seconds, send, after_first_diagnostic=True)))
 
 
 def inputs(seconds):

@@ -462,11 +462,15 @@ fn a_cyclone_dds_peer_reads_every_topic_its_bad_commands_are_counted_and_sigterm
     );
     assert_eq!(csv.rows[0][0], s["sim_time_s"].as_f64().unwrap());
     assert!(csv.rows[0].iter().all(|v| v.is_finite()));
-    // the last period's messages reached the peer before the plant left
-    assert_eq!(
+    // the last period's messages reached the peer before the plant left (/clock carries whole
+    // nanoseconds: equal to the nanosecond)
+    let (last, end) = (
         peer["last_clock_s"].as_f64().unwrap(),
         s["sim_time_s"].as_f64().unwrap(),
-        "{peer}"
+    );
+    assert!(
+        (last - end).abs() < 1e-9,
+        "last /clock {last} s, end {end} s: {peer}"
     );
     // the peer saw the participant leave at once, not at the end of its lease
     let left = peer["left_after_s"]
