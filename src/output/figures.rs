@@ -2,7 +2,7 @@
 //! diagrams as the interactive page, with the same view (frequency range of interest, decay
 //! focus, one diagram per distinct plant), round axis ticks and the operating speed marked.
 
-use super::html::{frequency_max, plant_groups, View};
+use super::html::{esc, frequency_max, plant_groups, View};
 use super::style::sig;
 use crate::analysis::linear::{Direction, ModeKind};
 use crate::study::Report;
@@ -173,12 +173,6 @@ impl Axes {
             p.join(" ")
         );
     }
-}
-
-fn esc(s: &str) -> String {
-    s.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
 }
 
 /// The figures of a report: (path in the folder, SVG).

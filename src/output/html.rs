@@ -6,8 +6,7 @@
 
 use super::style::{grid_decimals, plain, ratio_text, sig, threshold_text};
 use crate::analysis::campbell::Campbell;
-use crate::analysis::linear::{Direction, ModeKind};
-use crate::study::{grid_bracket, PointResult, Report};
+use crate::study::{branch_label, grid_bracket, PointResult, Report};
 use serde_json::{json, Value};
 use std::fmt::Write;
 
@@ -25,19 +24,12 @@ pub const MAX_PLANTS: usize = 24;
 /// heavily damped: drawn faint in the Campbell diagram and apart from the decay-rate focus.
 pub const HEAVY_ZETA: f64 = 0.3;
 
-fn esc(s: &str) -> String {
+/// `s` escaped for HTML text and attributes (and SVG).
+pub(super) fn esc(s: &str) -> String {
     s.replace('&', "&amp;")
         .replace('<', "&lt;")
         .replace('>', "&gt;")
         .replace('"', "&quot;")
-}
-
-/// "translational forward", "axial", …
-fn mode_name(kind: ModeKind, d: Direction) -> String {
-    match d {
-        Direction::None => kind.name().to_string(),
-        d => format!("{} {}", kind.name(), d.name()),
-    }
 }
 
 /// `v` to 7 significant digits (the diagrams' data; report.json keeps every digit).
@@ -240,7 +232,7 @@ fn plant_data(r: &Report, g: &[usize], f_max: f64) -> Value {
                 .branches
                 .iter()
                 .find(|b| b.id == cr.branch)
-                .map(|b| mode_name(b.kind, b.direction))
+                .map(|b| branch_label(b.kind, b.direction))
                 .unwrap_or_default();
             let sep = p
                 .margins

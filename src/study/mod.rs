@@ -856,7 +856,7 @@ fn separations(c: &Campbell, [lo, hi]: [f64; 2], rule: Option<&SeparationRule>) 
 }
 
 /// "rotational forward", "axial", … of a branch.
-fn branch_label(kind: ModeKind, direction: Direction) -> String {
+pub fn branch_label(kind: ModeKind, direction: Direction) -> String {
     match direction {
         Direction::None => kind.name().to_string(),
         d => format!("{} {}", kind.name(), d.name()),
