@@ -99,7 +99,15 @@ impl Browser {
         }
         self.ws.send(Message::text(msg.to_string())).unwrap();
         loop {
-            let m = self.ws.read().expect("DevTools answers");
+            let m = match self.ws.read() {
+                Ok(m) => m,
+                // A socket read with a timeout fails with EINTR when the process is stopped and
+                // resumed (a host stall, a debugger), even with no signal handler: read again.
+                Err(tungstenite::Error::Io(e)) if e.kind() == std::io::ErrorKind::Interrupted => {
+                    continue;
+                }
+                Err(e) => panic!("DevTools gave no answer to {method}: {e}"),
+            };
             let Message::Text(t) = m else { continue };
             let v: Value = serde_json::from_str(t.as_str()).unwrap();
             if v["id"] == json!(id) {
