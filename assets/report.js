@@ -200,10 +200,26 @@
     }], layout, CONFIG);
   }
 
+  // an uncertainty study's histograms: bars over the bins, the required value in red
+  function histogram(h) {
+    const x = h.counts.map((_, j) => 0.5 * (h.edges[j] + h.edges[j + 1]));
+    const w = h.counts.map((_, j) => h.edges[j + 1] - h.edges[j]);
+    const range = h.counts.map((_, j) => [h.edges[j], h.edges[j + 1]]);
+    const layout = baseLayout(h.title, "samples", { xaxis: { title: { text: h.x_title } }, height: 400, bargap: 0.02 });
+    if (h.required !== null) {
+      layout.shapes = [{ type: "line", xref: "x", yref: "paper", x0: h.required, x1: h.required, y0: 0, y1: 1, line: { color: "#b00", width: 2 } }];
+    }
+    return Plotly.newPlot(document.getElementById(h.id), [{
+      type: "bar", x: x, y: h.counts, width: w, customdata: range, marker: { color: "#1f77b4" },
+      hovertemplate: "%{y} samples in [%{customdata[0]:.5g}, %{customdata[1]:.5g})<extra></extra>",
+    }], layout, CONFIG);
+  }
+
   const jobs = [];
   function drawAll(colourBy) {
     jobs.length = 0;
     if (R.map) jobs.push(stabilityMap(document.getElementById("stability-map")));
+    (R.histograms || []).forEach((h) => jobs.push(histogram(h)));
     R.plants.forEach((p, g) => {
       jobs.push(campbell(document.getElementById("campbell-" + g), p, colourBy));
       jobs.push(decay(document.getElementById("decay-" + g), "Decay rates: " + p.title, p.campbell, colourBy));

@@ -159,7 +159,17 @@ fn summary(
                 "ratio".into(),
                 "verdict".into(),
             ]];
-            for p in &r.points {
+            // an uncertainty study: the base design and the worst samples (all in samples.csv)
+            let shown: Vec<&study::PointResult> = match &r.uncertainty {
+                None => r.points.iter().collect(),
+                Some(u) => {
+                    uncertainty_summary(r, u);
+                    std::iter::once(&r.points[0])
+                        .chain(u.worst.iter().filter_map(|w| r.points.get(w.index)))
+                        .collect()
+                }
+            };
+            for p in &shown {
                 let m = &p.margins;
                 let verdict = if none {
                     "-".to_string()
@@ -227,7 +237,7 @@ fn summary(
                 if k == 0 {
                     continue;
                 }
-                let p = &r.points[k - 1];
+                let p = shown[k - 1];
                 let m = &p.margins;
                 for sp in &m.separation {
                     println!(
@@ -315,6 +325,86 @@ fn summary(
         }
     }
     Ok(())
+}
+
+/// The text summary of an uncertainty study: probabilities with their intervals, the spread of
+/// the margins and the sensitivities.
+fn uncertainty_summary(r: &Report, u: &study::uncertainty::Summary) {
+    let pct = |p: f64| format!("{} %", sig(100.0 * p, 3));
+    println!(
+        "{} samples: probability of meeting (confidence interval at {}):",
+        u.samples,
+        pct(u.confidence)
+    );
+    let width = u
+        .probabilities
+        .iter()
+        .map(|p| p.requirement.len())
+        .max()
+        .unwrap_or(0)
+        .max("every requirement".len());
+    for p in &u.probabilities {
+        let name = if p.requirement == "all" {
+            "every requirement"
+        } else {
+            p.requirement.as_str()
+        };
+        println!(
+            "  {name:width$}  {:>8}  [{} – {}]  ({} of {})",
+            pct(p.probability),
+            pct(p.interval[0]),
+            pct(p.interval[1]),
+            p.met,
+            p.samples
+        );
+    }
+    if let Some(q) = r
+        .study
+        .uncertainty
+        .as_ref()
+        .and_then(|s| s.required_probability)
+    {
+        println!(
+            "  required: every requirement with a probability of at least {} (the interval's lower end): {}",
+            pct(q),
+            if r.pass { "PASS" } else { "FAIL" }
+        );
+    }
+    if let Some(d) = &u.least_decay_rate_1_s {
+        let [a, b, c] = d.percentiles_5_50_95;
+        println!(
+            "least decay rate [1/s]: 5 / 50 / 95 % {} / {} / {}, range {} to {}",
+            sig(a, 4),
+            sig(b, 4),
+            sig(c, 4),
+            sig(d.min, 4),
+            sig(d.max, 4)
+        );
+    }
+    if let Some(d) = &u.threshold_rad_s {
+        let [a, b, c] = d.percentiles_5_50_95;
+        println!(
+            "threshold [rad/s]: 5 / 50 / 95 % {} / {} / {}, range {} to {} ({} samples without one in range)",
+            sig(a, 5),
+            sig(b, 5),
+            sig(c, 5),
+            sig(d.min, 5),
+            sig(d.max, 5),
+            u.without_threshold
+        );
+    }
+    for t in &u.sensitivities {
+        let f = |x: Option<f64>| x.map(|v| sig(v, 3)).unwrap_or_else(|| "-".into());
+        println!(
+            "rank correlation of {}: least decay rate {}, threshold {}",
+            t.path,
+            f(t.least_decay_rate),
+            f(t.threshold)
+        );
+    }
+    if !u.worst.is_empty() {
+        println!("the base design and the worst samples (each re-runs on its own: worst/sample_NNNNN.study.toml):");
+    }
 }
 
 /// The names the text table gives the swept fields: the last part of each path

@@ -2,7 +2,7 @@
 //! configuration's active dampers `freerotor design` chooses, over which speed range, under which
 //! constraints ([`crate::study::design`]). Errors name the key, the line and the allowed range.
 
-use super::study::{config_builder, read_base, speed_grid, Base, Ctx, SweepPlaces};
+use super::study::{config_builder, read_base, speed_grid, Ctx};
 use crate::model::system::Formulation;
 use crate::study::design::{
     Allowed, BudgetCheck, DesignPoint, DesignProblem, Evaluation, Parameter,
@@ -158,7 +158,7 @@ pub fn parse(path: &Path, src: &str) -> Result<DesignFile, StudyError> {
         let key = format!("parameter[{i}]");
         let (allowed, checked, at) = parameter_values(&ctx, &key, rp)?;
         let pl = base.place(&ctx, &key, &rp.path, &checked, at)?;
-        let base_value = number_at(&base, &pl);
+        let base_value = base.number_at(&pl);
         if parameters
             .iter()
             .any(|q: &Parameter| q.path == *rp.path.get_ref())
@@ -443,56 +443,17 @@ fn parameter_values(ctx: &Ctx<'_>, key: &str, rp: &RawParameter) -> Result<Entry
     }
 }
 
-/// The number written at the first place of `pl` in the base.
-fn number_at(base: &Base, pl: &SweepPlaces) -> f64 {
-    base.text[pl.spans[0].clone()]
-        .trim()
-        .replace('_', "")
-        .parse()
-        .unwrap_or(f64::NAN)
-}
-
 impl DesignFile {
     /// The base configuration's text with the design's values (and sized budget) written in
     /// place, under a header saying where it comes from; it parses as the base does.
     pub fn designed_text(&self, e: &Evaluation, header: &str) -> String {
-        let mut edits: Vec<(std::ops::Range<usize>, String)> = Vec::new();
+        let mut edits: Vec<(std::ops::Range<usize>, f64)> = Vec::new();
         for (spans, v) in self.param_spans.iter().zip(&e.values) {
-            for r in spans {
-                edits.push((r.clone(), number_text(&self.base_text[r.clone()], *v)));
-            }
+            edits.extend(spans.iter().map(|r| (r.clone(), *v)));
         }
         if let (Some(spans), Some(b)) = (&self.budget_spans, e.budget_n) {
-            for r in spans {
-                edits.push((r.clone(), number_text(&self.base_text[r.clone()], b)));
-            }
+            edits.extend(spans.iter().map(|r| (r.clone(), b)));
         }
-        edits.sort_by_key(|(r, _)| std::cmp::Reverse(r.start));
-        let mut t = self.base_text.clone();
-        for (r, s) in edits {
-            t.replace_range(r, &s);
-        }
-        let mut out = String::new();
-        for l in header.lines() {
-            out.push_str("# ");
-            out.push_str(l);
-            out.push('\n');
-        }
-        out + &t
-    }
-}
-
-/// A number as TOML, an integer where the field holds one.
-fn number_text(old: &str, v: f64) -> String {
-    let integer = !old.contains(['.', 'e', 'E']) && !old.contains("inf") && !old.contains("nan");
-    if integer && v.fract() == 0.0 {
-        format!("{}", v as i64)
-    } else {
-        let s = format!("{v:?}");
-        if s.contains(['.', 'e', 'i', 'n']) {
-            s
-        } else {
-            format!("{s}.0")
-        }
+        crate::study::uncertainty::with_numbers(&self.base_text, edits, header)
     }
 }

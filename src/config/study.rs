@@ -21,6 +21,32 @@ struct RawStudy {
     #[serde(default)]
     sweep: Vec<RawSweep>,
     margins: Option<RawMargins>,
+    uncertainty: Option<RawUncertainty>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawUncertainty {
+    samples: Spanned<i64>,
+    seed: Option<Spanned<i64>>,
+    confidence: Option<Spanned<f64>>,
+    required_probability: Option<Spanned<f64>>,
+    worst: Option<Spanned<i64>>,
+    #[serde(default)]
+    parameter: Vec<RawParameter>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawParameter {
+    path: Spanned<String>,
+    distribution: Spanned<String>,
+    mean: Option<Spanned<f64>>,
+    sd: Option<Spanned<f64>>,
+    relative_sd: Option<Spanned<f64>>,
+    min: Option<Spanned<f64>>,
+    max: Option<Spanned<f64>>,
+    scale: Option<Spanned<bool>>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -92,6 +118,19 @@ impl Ctx<'_> {
             Ok(x)
         } else {
             Err(self.bad(key, v, "not a finite number", "finite numbers"))
+        }
+    }
+    /// A number that is not NaN (bounds may be infinite).
+    pub(crate) fn finite_or_infinite(
+        &self,
+        key: &str,
+        v: &Spanned<f64>,
+    ) -> Result<f64, StudyError> {
+        let x = *v.get_ref();
+        if x.is_nan() {
+            Err(self.bad(key, v, "not a number", "numbers (bounds may be inf)"))
+        } else {
+            Ok(x)
         }
     }
     pub(crate) fn spacing(
@@ -370,7 +409,42 @@ pub fn parse(path: &Path, src: &str) -> Result<Study, StudyError> {
         )
         .as_bytes())
     );
-    let build = grid_builder(p.clone(), base_name, base_text, base_raw, places);
+    let uncertainty = match &raw.uncertainty {
+        None => None,
+        Some(u) => {
+            if let Some(sw) = raw.sweep.first() {
+                return Err(ctx.bad(
+                    "sweep[0].path",
+                    &sw.path,
+                    "a study either sweeps a grid or samples an uncertainty, not both",
+                    "[[sweep]] tables or an [uncertainty] table",
+                ));
+            }
+            let (sampling, p) = sampling(&ctx, &base, u, src)?;
+            places = p;
+            Some(sampling)
+        }
+    };
+    let mut build = grid_builder(p.clone(), base_name, base_text, base_raw, places);
+    if let Some(pl) = uncertainty
+        .as_ref()
+        .and_then(|u| u.rerun.as_ref())
+        .map(|r| r.places.clone())
+    {
+        // a sample's values (one per parameter) become the numbers of its places
+        let inner = build;
+        build = Arc::new(move |params: &[(String, f64)]| {
+            let values: Vec<f64> = params.iter().map(|x| x.1).collect();
+            let numbers: Vec<(String, f64)> = if params.is_empty() {
+                Vec::new()
+            } else {
+                pl.iter()
+                    .map(|q| (params[q.parameter].0.clone(), q.value(&values)))
+                    .collect()
+            };
+            inner(&numbers)
+        });
+    }
     let modes = match &raw.speed.modes {
         None => crate::analysis::linear::ModeSelection::All,
         Some(m) => m.get_ref().parse().map_err(|e: String| {
@@ -394,6 +468,7 @@ pub fn parse(path: &Path, src: &str) -> Result<Study, StudyError> {
         sweeps,
         requirements: req,
         signature,
+        uncertainty,
     };
     // every point must give a valid system: check them all now, before any output
     study.check_points()?;
@@ -675,4 +750,311 @@ pub(crate) fn config_builder(
         };
         config::validate_raw(&base_name, &base_text, raw).map_err(wrap)
     })
+}
+
+impl Base {
+    /// The number written at the first place of `pl` in the base (NaN where it does not read
+    /// as one).
+    pub(crate) fn number_at(&self, pl: &SweepPlaces) -> f64 {
+        self.number_at_span(pl, 0)
+    }
+
+    /// The number written at place `j` of `pl`.
+    pub(crate) fn number_at_span(&self, pl: &SweepPlaces, j: usize) -> f64 {
+        self.text[pl.spans[j].clone()]
+            .trim()
+            .replace('_', "")
+            .parse()
+            .unwrap_or(f64::NAN)
+    }
+}
+
+/// The `[uncertainty]` table: the sampling it describes and the places of its parameters in the
+/// base.
+fn sampling(
+    ctx: &Ctx<'_>,
+    base: &Base,
+    u: &RawUncertainty,
+    src: &str,
+) -> Result<(crate::study::uncertainty::Sampling, Vec<SweepPlaces>), StudyError> {
+    use crate::study::uncertainty::{Distribution, Parameter, Place, Rerun, Sampling};
+    let n = *u.samples.get_ref();
+    if !(1..=1_000_000).contains(&n) {
+        return Err(ctx.bad(
+            "uncertainty.samples",
+            &u.samples,
+            "no samples or too many",
+            "1 ..= 1000000",
+        ));
+    }
+    let seed = match &u.seed {
+        None => 1,
+        Some(v) if *v.get_ref() >= 0 => *v.get_ref() as u64,
+        Some(v) => {
+            return Err(ctx.bad(
+                "uncertainty.seed",
+                v,
+                "a negative seed",
+                "a whole number >= 0",
+            ))
+        }
+    };
+    let confidence = match &u.confidence {
+        None => 0.95,
+        Some(v) => {
+            let c = ctx.finite("uncertainty.confidence", v)?;
+            if !(c > 0.0 && c < 1.0) {
+                return Err(ctx.bad(
+                    "uncertainty.confidence",
+                    v,
+                    "a confidence level is a probability",
+                    "0 < confidence < 1 (e.g. 0.95)",
+                ));
+            }
+            c
+        }
+    };
+    let required_probability = match &u.required_probability {
+        None => None,
+        Some(v) => {
+            let q = ctx.finite("uncertainty.required_probability", v)?;
+            if !(0.0..=1.0).contains(&q) {
+                return Err(ctx.bad(
+                    "uncertainty.required_probability",
+                    v,
+                    "not a probability",
+                    "0 <= required_probability <= 1",
+                ));
+            }
+            Some(q)
+        }
+    };
+    let worst = match &u.worst {
+        None => 5,
+        Some(v) if (0..=1000).contains(v.get_ref()) => *v.get_ref() as usize,
+        Some(v) => {
+            return Err(ctx.bad(
+                "uncertainty.worst",
+                v,
+                "how many worst samples the report lists",
+                "0 ..= 1000",
+            ))
+        }
+    };
+    if u.parameter.is_empty() {
+        return Err(ctx.bad(
+            "uncertainty.samples",
+            &u.samples,
+            "no uncertain parameter",
+            "one [[uncertainty.parameter]] table or more",
+        ));
+    }
+    let mut parameters = Vec::new();
+    let mut places = Vec::new();
+    let mut rerun_places = Vec::new();
+    for (k, rp) in u.parameter.iter().enumerate() {
+        let key = format!("uncertainty.parameter[{k}]");
+        // where the field is, and its value in the base (the default mean)
+        let pl = base.place(ctx, &key, &rp.path, &[], None)?;
+        let base_value = base.number_at(&pl);
+        let same = (0..pl.spans.len()).all(|j| base.number_at_span(&pl, j) == base_value);
+        let opt = |name: &str, v: &Option<Spanned<f64>>| -> Result<Option<f64>, StudyError> {
+            v.as_ref()
+                .map(|x| ctx.finite_or_infinite(&format!("{key}.{name}"), x))
+                .transpose()
+        };
+        let (mean_v, sd_v, rel_v, min_v, max_v) = (
+            opt("mean", &rp.mean)?,
+            opt("sd", &rp.sd)?,
+            opt("relative_sd", &rp.relative_sd)?,
+            opt("min", &rp.min)?,
+            opt("max", &rp.max)?,
+        );
+        let kind = rp.distribution.get_ref().as_str();
+        let allowed_kinds = "\"normal\", \"truncated_normal\", \"uniform\" or \"lognormal\"";
+        let scale = rp.scale.as_ref().is_some_and(|b| *b.get_ref());
+        let mean = || -> Result<f64, StudyError> {
+            match mean_v {
+                None if scale => Ok(1.0),
+                Some(m) if m.is_finite() => Ok(m),
+                Some(_) => Err(ctx.bad(
+                    &format!("{key}.mean"),
+                    rp.mean.as_ref().unwrap(),
+                    "not a finite number",
+                    "a finite mean",
+                )),
+                None if same && base_value.is_finite() => Ok(base_value),
+                None => Err(ctx.bad(
+                    &format!("{key}.path"),
+                    &rp.path,
+                    "the fields it names differ in the base, so it has no default mean",
+                    "give `mean`, or `scale = true` to scatter each field about its own value",
+                )),
+            }
+        };
+        let sd = |m: f64| -> Result<f64, StudyError> {
+            match (sd_v, rel_v) {
+                (Some(_), Some(_)) => Err(ctx.bad(
+                    &format!("{key}.relative_sd"),
+                    rp.relative_sd.as_ref().unwrap(),
+                    "give the spread once",
+                    "sd or relative_sd",
+                )),
+                (Some(s), None) => Ok(s),
+                (None, Some(r)) => Ok(r * m.abs()),
+                (None, None) => Err(ctx.bad(
+                    &format!("{key}.distribution"),
+                    &rp.distribution,
+                    "a normal or log-normal parameter needs its spread",
+                    "sd = … or relative_sd = … (0.1 = 10 % of the mean)",
+                )),
+            }
+        };
+        let unused = |names: &[(&str, bool)]| -> Result<(), StudyError> {
+            for (name, given) in names {
+                if *given {
+                    return Err(ctx.bad(
+                        &format!("{key}.{name}"),
+                        &rp.distribution,
+                        &format!("`{name}` has no meaning for a {kind} distribution"),
+                        match kind {
+                            "uniform" => "min and max",
+                            "truncated_normal" => "mean, sd or relative_sd, min and/or max",
+                            _ => "mean, sd or relative_sd",
+                        },
+                    ));
+                }
+            }
+            Ok(())
+        };
+        let d = match kind {
+            "normal" | "lognormal" => {
+                unused(&[("min", min_v.is_some()), ("max", max_v.is_some())])?;
+                let m = mean()?;
+                let s = sd(m)?;
+                if kind == "normal" {
+                    Distribution::Normal { mean: m, sd: s }
+                } else {
+                    Distribution::LogNormal { mean: m, sd: s }
+                }
+            }
+            "truncated_normal" => {
+                let m = mean()?;
+                let s = sd(m)?;
+                if min_v.is_none() && max_v.is_none() {
+                    return Err(ctx.bad(
+                        &format!("{key}.distribution"),
+                        &rp.distribution,
+                        "a truncated normal needs a bound",
+                        "min = … and/or max = …",
+                    ));
+                }
+                Distribution::TruncatedNormal {
+                    mean: m,
+                    sd: s,
+                    min: min_v.unwrap_or(f64::NEG_INFINITY),
+                    max: max_v.unwrap_or(f64::INFINITY),
+                }
+            }
+            "uniform" => {
+                unused(&[
+                    ("mean", mean_v.is_some()),
+                    ("sd", sd_v.is_some()),
+                    ("relative_sd", rel_v.is_some()),
+                ])?;
+                match (min_v, max_v) {
+                    (Some(a), Some(b)) => Distribution::Uniform { min: a, max: b },
+                    _ => {
+                        return Err(ctx.bad(
+                            &format!("{key}.distribution"),
+                            &rp.distribution,
+                            "a uniform parameter needs both ends",
+                            "min = … and max = …",
+                        ))
+                    }
+                }
+            }
+            _ => {
+                return Err(ctx.bad(
+                    &format!("{key}.distribution"),
+                    &rp.distribution,
+                    "unknown distribution",
+                    allowed_kinds,
+                ))
+            }
+        };
+        d.check().map_err(|reason| {
+            ctx.bad(
+                &format!("{key}.distribution"),
+                &rp.distribution,
+                &reason,
+                "a proper distribution",
+            )
+        })?;
+        // the values the field can take (whole numbers for counts, say)
+        let probe: Vec<f64> = [d.quantile(0.001), d.quantile(0.5), d.quantile(0.999)]
+            .iter()
+            .map(|q| if scale { q * base_value } else { *q })
+            .collect();
+        base.place(ctx, &key, &rp.path, &probe, Some(rp.distribution.span()))?;
+        parameters.push(Parameter {
+            path: rp.path.get_ref().clone(),
+            distribution: d,
+            scale,
+        });
+        // one place per number: a scaled parameter writes factor × each number's own value
+        for (j, (r, &line)) in pl.spans.iter().zip(&pl.base_lines).enumerate() {
+            let b = base.number_at_span(&pl, j);
+            rerun_places.push(Place {
+                parameter: k,
+                span: [r.start, r.end],
+                base: scale.then_some(b),
+            });
+            places.push(SweepPlaces {
+                key: pl.key.clone(),
+                study_line: pl.study_line,
+                spans: vec![r.clone()],
+                base_lines: vec![line],
+            });
+        }
+    }
+    let rerun = Rerun {
+        base_text: base.text.clone(),
+        places: rerun_places,
+        study_text: one_design_study(src),
+    };
+    Ok((
+        Sampling {
+            samples: n as usize,
+            seed,
+            confidence,
+            required_probability,
+            worst,
+            parameters,
+            rerun: Some(rerun),
+        },
+        places,
+    ))
+}
+
+/// The study file `src` without its uncertainty tables, its `base` key `@BASE@` and its title
+/// followed by `@SAMPLE@`: the template of a study of one sample.
+fn one_design_study(src: &str) -> String {
+    let Ok(mut doc) = src.parse::<toml_edit::DocumentMut>() else {
+        return String::new();
+    };
+    doc.remove("uncertainty");
+    let title = doc
+        .get("title")
+        .and_then(|t| t.as_str())
+        .unwrap_or("study")
+        .to_string();
+    doc["title"] = toml_edit::value(format!("{title}: @SAMPLE@"));
+    doc["base"] = toml_edit::value("@BASE@");
+    // the study's own opening comments describe the uncertainty study, not one design
+    let text = doc.to_string();
+    text.lines()
+        .skip_while(|l| l.trim().is_empty() || l.trim_start().starts_with('#'))
+        .map(|l| format!("{l}\n"))
+        .collect()
 }

@@ -175,6 +175,86 @@ impl Axes {
     }
 }
 
+/// A histogram as bars, with the required value (if any) as a red line.
+pub fn histogram_svg(
+    title: &str,
+    x_title: &str,
+    h: &crate::study::uncertainty::Histogram,
+    required: Option<f64>,
+) -> String {
+    let (lo, hi) = (h.edges[0], *h.edges.last().unwrap_or(&h.edges[0]));
+    let lo = required.map_or(lo, |q| lo.min(q));
+    let hi = required.map_or(hi, |q| hi.max(q));
+    let top = h.counts.iter().copied().max().unwrap_or(1).max(1) as f64 * 1.08;
+    let ax = Axes {
+        x: [lo, if hi > lo { hi } else { lo + 1.0 }],
+        y: [0.0, top],
+        log_y: false,
+    };
+    let mut s = ax.open(title, x_title, "samples");
+    for (j, &c) in h.counts.iter().enumerate() {
+        let (x0, x1) = (ax.px(h.edges[j]), ax.px(h.edges[j + 1]));
+        let y = ax.py(c as f64);
+        let _ = write!(
+            s,
+            r##"<rect x="{x0:.1}" y="{y:.1}" width="{:.1}" height="{:.1}" fill="#1f77b4" stroke="white" stroke-width="0.5"/>"##,
+            (x1 - x0).max(0.5),
+            H - MB - y
+        );
+    }
+    if let Some(q) = required {
+        let x = ax.px(q);
+        let _ = write!(
+            s,
+            r##"<line x1="{x:.1}" y1="{MT}" x2="{x:.1}" y2="{:.1}" stroke="#b00" stroke-width="2"/>"##,
+            H - MB
+        );
+    }
+    s.push_str("</g></svg>\n");
+    s
+}
+
+/// The histograms of an uncertainty study's report: (path in the folder, SVG).
+fn uncertainty_figures(r: &Report) -> Vec<(String, Vec<u8>)> {
+    let Some(u) = &r.uncertainty else {
+        return Vec::new();
+    };
+    let req = &r.study.requirements;
+    let mut out = Vec::new();
+    if let Some(d) = &u.least_decay_rate_1_s {
+        out.push((
+            "figures/histogram_least_decay.svg".to_string(),
+            histogram_svg(
+                &format!(
+                    "Least decay rate at {} rad/s over {} samples",
+                    super::style::plain(r.study.operating_rad_s),
+                    u.samples
+                ),
+                "least decay rate [1/s] (below 0: unstable)",
+                &d.histogram,
+                req.min_decay_rate_1_s,
+            )
+            .into_bytes(),
+        ));
+    }
+    if let Some(t) = &u.threshold_rad_s {
+        out.push((
+            "figures/histogram_threshold.svg".to_string(),
+            histogram_svg(
+                &format!(
+                    "Instability threshold over {} of {} samples",
+                    t.count, u.samples
+                ),
+                "lowest instability threshold [rad/s]",
+                &t.histogram,
+                req.min_threshold_ratio.map(|q| q * r.study.operating_rad_s),
+            )
+            .into_bytes(),
+        ));
+    }
+    out
+}
+
 /// The figures of a report: (path in the folder, SVG).
 pub fn figures(r: &Report) -> Vec<(String, Vec<u8>)> {
     let f_max = frequency_max(r);
@@ -292,5 +372,6 @@ pub fn figures(r: &Report) -> Vec<(String, Vec<u8>)> {
         s.push_str("</g></svg>\n");
         out.push((format!("figures/decay_{g}.svg"), s.into_bytes()));
     }
+    out.extend(uncertainty_figures(r));
     out
 }

@@ -132,6 +132,10 @@ impl View {
 /// the controller only) share one open-loop diagram. At most [`MAX_PLANTS`] groups (the points
 /// of further plants are not drawn).
 pub fn plant_groups(r: &Report) -> Vec<Vec<usize>> {
+    if r.uncertainty.is_some() {
+        // an uncertainty study draws the base design; its samples keep no diagrams
+        return vec![vec![0]];
+    }
     let mut groups: Vec<Vec<usize>> = Vec::new();
     for (i, p) in r.points.iter().enumerate() {
         let same = groups.iter().position(|g| {
@@ -149,6 +153,9 @@ pub fn plant_groups(r: &Report) -> Vec<Vec<usize>> {
 
 /// The title of a plant group: the point's label, or the swept values its points share.
 fn group_title(r: &Report, g: &[usize]) -> String {
+    if r.uncertainty.is_some() {
+        return "The base design".into();
+    }
     if g.len() == 1 {
         return r.points[g[0]].label.clone();
     }
@@ -433,6 +440,7 @@ fn report_data(r: &Report, groups: &[Vec<usize>]) -> Value {
         "logdec_colour_max": r7((10.0 * ld).max(0.5)),
         "plants": groups.iter().map(|g| plant_data(r, g, f_max)).collect::<Vec<_>>(),
         "map": map_data(r),
+        "histograms": uncertainty_data(r),
     })
 }
 
@@ -442,10 +450,22 @@ fn num(v: f64) -> String {
 }
 
 fn margins_table(r: &Report) -> String {
-    let mut s = String::from(
-        r#"<h2>Margins</h2><table id="margins"><tr><th>point</th><th>least decay rate at the operating speed [1/s]</th><th>weakest mode</th><th>least damping ratio</th><th>least log decrement over the operating range</th><th>lowest instability threshold</th><th>threshold / operating</th><th>synchronous critical speeds: separation margin</th><th>closed loop: least decay [1/s] (sampled)</th><th>requirements</th></tr>"#,
+    // an uncertainty study: the base design and the worst samples (all are in samples.csv)
+    let shown: Vec<&PointResult> = match &r.uncertainty {
+        None => r.points.iter().collect(),
+        Some(u) => std::iter::once(&r.points[0])
+            .chain(u.worst.iter().filter_map(|w| r.points.get(w.index)))
+            .collect(),
+    };
+    let heading = if r.uncertainty.is_some() {
+        "Margins of the base design and of the worst samples"
+    } else {
+        "Margins"
+    };
+    let mut s = format!(
+        r#"<h2>{heading}</h2><table id="margins"><tr><th>point</th><th>least decay rate at the operating speed [1/s]</th><th>weakest mode</th><th>least damping ratio</th><th>least log decrement over the operating range</th><th>lowest instability threshold</th><th>threshold / operating</th><th>synchronous critical speeds: separation margin</th><th>closed loop: least decay [1/s] (sampled)</th><th>requirements</th></tr>"#,
     );
-    for p in &r.points {
+    for p in shown {
         let m = &p.margins;
         let checks = if m.checks.is_empty() {
             r#"<span class="na">-</span>"#.to_string()
@@ -534,6 +554,191 @@ fn margins_table(r: &Report) -> String {
     s
 }
 
+/// A probability as a percentage to 3 significant digits.
+fn percent(p: f64) -> String {
+    format!("{} %", sig(100.0 * p, 3))
+}
+
+/// The uncertainty section of the page: the parameters, the probabilities of meeting the
+/// margins, the histograms, the worst samples and the sensitivities.
+fn uncertainty_section(r: &Report) -> String {
+    let (Some(u), Some(sum)) = (&r.study.uncertainty, &r.uncertainty) else {
+        return String::new();
+    };
+    let mut s = String::new();
+    let _ = write!(
+        s,
+        r#"<section><h2>Uncertainty: {} samples (seed {})</h2><table id="parameters"><tr><th>parameter</th><th>distribution</th></tr>"#,
+        sum.samples, u.seed
+    );
+    for p in &u.parameters {
+        let _ = write!(
+            s,
+            r#"<tr><td class="l"><code>{}</code></td><td class="l">{}{}</td></tr>"#,
+            esc(&p.path),
+            esc(&p.distribution.describe()),
+            if p.scale {
+                ", a factor on each field's base value"
+            } else {
+                ""
+            }
+        );
+    }
+    let _ = write!(
+        s,
+        r#"</table><p>Probability of meeting each requirement over the samples, with its {} confidence interval (Wilson's score interval){}:</p><table id="probabilities"><tr><th>requirement</th><th>samples meeting it</th><th>probability</th><th>confidence interval</th></tr>"#,
+        percent(sum.confidence),
+        u.required_probability
+            .map(|q| format!("; required: every requirement met with a probability of at least {} (the interval's lower end)", percent(q)))
+            .unwrap_or_default()
+    );
+    for p in &sum.probabilities {
+        let _ = write!(
+            s,
+            r#"<tr><td class="l">{}</td><td>{} of {}</td><td>{}</td><td>{} – {}</td></tr>"#,
+            if p.requirement == "all" {
+                "every requirement".to_string()
+            } else {
+                esc(&p.requirement)
+            },
+            p.met,
+            p.samples,
+            percent(p.probability),
+            percent(p.interval[0]),
+            percent(p.interval[1])
+        );
+    }
+    s.push_str("</table>");
+    let spread = |name: &str, unit: &str, x: &Option<crate::study::uncertainty::Spread>| {
+        x.as_ref()
+            .map(|d| {
+                let [p5, p50, p95] = d.percentiles_5_50_95;
+                format!(
+                    "{name}: mean {} {unit}, standard deviation {}, 5 % / 50 % / 95 % percentiles {} / {} / {}, range {} to {} ({} samples).",
+                    num(d.mean),
+                    sig(d.sd, 3),
+                    num(p5),
+                    num(p50),
+                    num(p95),
+                    num(d.min),
+                    num(d.max),
+                    d.count
+                )
+            })
+            .unwrap_or_default()
+    };
+    let _ = write!(
+        s,
+        r#"<p class="note">{} {}{}</p><div class="row"><div class="plot histogram" id="hist-decay"></div><div class="plot histogram" id="hist-threshold"></div></div><p class="print"><img src="figures/histogram_least_decay.svg" alt="histogram of the least decay rate"><img src="figures/histogram_threshold.svg" alt="histogram of the threshold"></p>"#,
+        spread(
+            "Least decay rate at the operating speed",
+            "1/s",
+            &sum.least_decay_rate_1_s
+        ),
+        spread(
+            "Lowest instability threshold",
+            "rad/s",
+            &sum.threshold_rad_s
+        ),
+        if sum.without_threshold > 0 {
+            format!(
+                " {} samples have no instability threshold in the speed range.",
+                sum.without_threshold
+            )
+        } else {
+            String::new()
+        }
+    );
+    if !sum.worst.is_empty() {
+        s.push_str(r#"<h3>Worst samples</h3><p class="note">Each re-runs on its own: <code>freerotor report worst/sample_NNNNN.study.toml</code> (the study of that one design), or <code>freerotor modes worst/sample_NNNNN.toml</code>.</p><table id="worst"><tr><th>sample</th><th>parameters</th><th>least decay rate [1/s]</th><th>threshold [rad/s]</th><th>fails</th><th>configuration</th></tr>"#);
+        for w in &sum.worst {
+            let params = w
+                .params
+                .iter()
+                .map(|(k, v)| format!("{}&nbsp;=&nbsp;{}", esc(k), sig(*v, 6)))
+                .collect::<Vec<_>>()
+                .join("<br>");
+            let _ = write!(
+                s,
+                r#"<tr><td>{}</td><td class="l">{params}</td><td>{}</td><td>{}</td><td class="l">{}</td><td class="l">{}</td></tr>"#,
+                w.index,
+                num(w.min_decay_rate_1_s),
+                w.threshold_rad_s
+                    .map(|t| sig(t, 6))
+                    .unwrap_or_else(|| "none in range".into()),
+                if w.fails.is_empty() {
+                    "-".to_string()
+                } else {
+                    esc(&w.fails.join(", "))
+                },
+                w.config
+                    .as_ref()
+                    .map(|c| format!(r#"<a href="{0}">{0}</a>"#, esc(c)))
+                    .unwrap_or_default()
+            );
+        }
+        s.push_str("</table>");
+    }
+    s.push_str(r#"<h3>Sensitivities</h3><p class="note">Spearman's rank correlation of each parameter with the margins over the samples (±1: the margin follows the parameter monotonically; near 0, within about ±2/√n, no influence seen).</p><table id="sensitivities"><tr><th>parameter</th><th>least decay rate</th><th>instability threshold</th></tr>"#);
+    let rho = |x: Option<f64>| x.map(num).unwrap_or_else(|| "-".into());
+    for t in &sum.sensitivities {
+        let _ = write!(
+            s,
+            r#"<tr><td class="l"><code>{}</code></td><td>{}</td><td>{}</td></tr>"#,
+            esc(&t.path),
+            rho(t.least_decay_rate),
+            rho(t.threshold)
+        );
+    }
+    s.push_str("</table></section>");
+    s
+}
+
+/// The histograms the page draws.
+fn uncertainty_data(r: &Report) -> Value {
+    let Some(u) = &r.uncertainty else {
+        return Value::Null;
+    };
+    let req = &r.study.requirements;
+    let hist = |id: &str,
+                title: String,
+                x_title: &str,
+                h: &crate::study::uncertainty::Histogram,
+                required: Option<f64>| {
+        json!({
+            "id": id, "title": title, "x_title": x_title,
+            "edges": r7s(h.edges.iter().copied()), "counts": h.counts,
+            "required": required.map(r7),
+        })
+    };
+    let mut v = Vec::new();
+    if let Some(d) = &u.least_decay_rate_1_s {
+        v.push(hist(
+            "hist-decay",
+            format!(
+                "Least decay rate at {} rad/s",
+                sig(r.study.operating_rad_s, 6)
+            ),
+            "least decay rate [1/s] (below 0: unstable)",
+            &d.histogram,
+            req.min_decay_rate_1_s,
+        ));
+    }
+    if let Some(t) = &u.threshold_rad_s {
+        v.push(hist(
+            "hist-threshold",
+            format!(
+                "Instability threshold ({} of {} samples)",
+                t.count, u.samples
+            ),
+            "lowest instability threshold [rad/s]",
+            &t.histogram,
+            req.min_threshold_ratio.map(|q| q * r.study.operating_rad_s),
+        ));
+    }
+    json!(v)
+}
+
 /// The page (`index.html`); it loads [`PLOTLY_FILE`] from its folder.
 pub fn report_html(r: &Report) -> String {
     let groups = plant_groups(r);
@@ -551,6 +756,27 @@ section{{margin-top:28px}} .row{{display:flex;flex-wrap:wrap;gap:8px}} .plot{{wi
     );
     let verdict = if r.study.requirements == Default::default() {
         r#"<span class="na">no requirements given: margins reported only</span>"#.to_string()
+    } else if let (Some(u), Some(all)) = (
+        &r.study.uncertainty,
+        r.uncertainty.as_ref().and_then(|x| x.probabilities.first()),
+    ) {
+        let what = match u.required_probability {
+            Some(q) => format!(
+                "every requirement met with probability {} (interval {} – {}; required at least {})",
+                percent(all.probability),
+                percent(all.interval[0]),
+                percent(all.interval[1]),
+                percent(q)
+            ),
+            None => format!(
+                "{} of {} samples meet every requirement",
+                all.met, all.samples
+            ),
+        };
+        format!(
+            r#"<span class="{}">{what}</span>"#,
+            if r.pass { "pass" } else { "fail" }
+        )
     } else if r.pass {
         r#"<span class="pass">all required margins pass</span>"#.to_string()
     } else {
@@ -567,18 +793,26 @@ section{{margin-top:28px}} .row{{display:flex;flex-wrap:wrap;gap:8px}} .plot{{wi
     } else {
         String::new()
     };
-    let _ = write!(
+    let _ =
+        write!(
         s,
-        "<h1>{}</h1><p>{} points ({} distinct plants), {} speeds from {} to {} rad/s, operating speed {} rad/s{range}: {}</p>",
+        "<h1>{}</h1><p>{}, {} speeds from {} to {} rad/s, operating speed {} rad/s{range}: {}</p>",
         esc(&r.study.title),
-        r.points.len(),
-        groups.len(),
+        if r.uncertainty.is_some() {
+            format!(
+                "The base design and {} random samples of it",
+                r.points.len() - 1
+            )
+        } else {
+            format!("{} points ({} distinct plants)", r.points.len(), groups.len())
+        },
         ws.len(),
         plain(ws[0]),
         plain(*ws.last().unwrap()),
         plain(r.study.operating_rad_s),
         verdict
     );
+    s.push_str(&uncertainty_section(r));
     s.push_str(&margins_table(r));
     let _ = write!(
         s,
@@ -682,7 +916,9 @@ section{{margin-top:28px}} .row{{display:flex;flex-wrap:wrap;gap:8px}} .plot{{wi
         s.push_str("</section>");
     }
     let drawn: usize = groups.iter().map(|g| g.len()).sum();
-    if drawn < r.points.len() {
+    if r.uncertainty.is_some() {
+        s.push_str("<p>The diagrams are of the base design; each sample keeps its margins, thresholds and critical speeds (report.json, samples.csv), and the worst re-run on their own with their diagrams.</p>");
+    } else if drawn < r.points.len() {
         let _ = write!(
             s,
             "<p>Diagrams are drawn for the first {MAX_PLANTS} distinct plants ({drawn} of {} points); every point is in report.json and modes.csv.</p>",

@@ -372,5 +372,103 @@ pub fn write_report(r: &Report, out: &Path) -> Result<(), StudyError> {
     for (name, bytes) in super::html::report_files(r) {
         w(&name, &bytes)?;
     }
+    if let (Some(u), Some(sum)) = (&r.study.uncertainty, &r.uncertainty) {
+        w("samples.csv", samples_csv(r).as_bytes())?;
+        if let Some(rerun) = &u.rerun {
+            let worst = out.join("worst");
+            std::fs::create_dir_all(&worst).map_err(|e| io(&worst, e))?;
+            for ws in &sum.worst {
+                let name = crate::study::uncertainty::sample_name(ws.index);
+                let values: Vec<f64> = ws.params.iter().map(|x| x.1).collect();
+                let header = format!(
+                    "Sample {} of the uncertainty study \"{}\" (seed {}): {}",
+                    ws.index,
+                    r.study.title,
+                    u.seed,
+                    ws.params
+                        .iter()
+                        .map(|(k, v)| format!("{k} = {v}"))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                );
+                w(
+                    &format!("worst/{name}.toml"),
+                    rerun.config_text(&values, &header).as_bytes(),
+                )?;
+                w(
+                    &format!("worst/{name}.study.toml"),
+                    rerun
+                        .study_text(
+                            &format!("{name}.toml"),
+                            &format!("sample {}", ws.index),
+                            &header,
+                        )
+                        .as_bytes(),
+                )?;
+            }
+        }
+    }
     Ok(())
+}
+
+/// Tidy CSV of an uncertainty study: one row per point (the base design, then the samples),
+/// its parameter values and margins, and each requirement's value and verdict.
+pub fn samples_csv(r: &Report) -> String {
+    let Some(u) = &r.study.uncertainty else {
+        return String::new();
+    };
+    let mut checks: Vec<String> = Vec::new();
+    for p in &r.points {
+        for c in &p.margins.checks {
+            if !checks.contains(&c.0) {
+                checks.push(c.0.clone());
+            }
+        }
+    }
+    let q = |t: &str| format!("\"{}\"", t.replace('"', "'"));
+    let mut s = String::from("point,label");
+    for par in &u.parameters {
+        s.push(',');
+        s.push_str(&q(&par.path));
+    }
+    s.push_str(
+        ",min_decay_rate_1_s,min_damping_ratio,weakest_mode,threshold_rad_s,threshold_ratio",
+    );
+    for c in &checks {
+        s.push_str(&format!(",{c}_value,{c}_pass"));
+    }
+    s.push_str(",pass\n");
+    let opt = |v: Option<f64>| v.map(|x| format!("{x:.9e}")).unwrap_or_default();
+    for p in &r.points {
+        let m = &p.margins;
+        s.push_str(&format!("{},{}", p.index, q(&p.label)));
+        let base = u.base_values();
+        for (k, par) in u.parameters.iter().enumerate() {
+            // the base design: the values of its file (1 for a factor)
+            let v = p
+                .params
+                .get(k)
+                .filter(|x| x.0 == par.path)
+                .map(|x| x.1)
+                .or(base.get(k).copied().flatten());
+            s.push(',');
+            s.push_str(&v.map(|x| format!("{x:.9e}")).unwrap_or_default());
+        }
+        s.push_str(&format!(
+            ",{:.9e},{:.9e},{},{},{}",
+            m.min_decay_rate_1_s,
+            m.min_damping_ratio,
+            q(&m.weakest_mode),
+            opt(m.threshold_rad_s),
+            opt(m.threshold_ratio)
+        ));
+        for c in &checks {
+            match m.checks.iter().find(|x| &x.0 == c) {
+                Some(x) => s.push_str(&format!(",{:.9e},{}", x.2, x.3)),
+                None => s.push_str(",,"),
+            }
+        }
+        s.push_str(&format!(",{}\n", m.pass));
+    }
+    s
 }

@@ -9,6 +9,7 @@
 //! keeps them in memory); [`Report::assemble`] joins them.
 
 pub mod design;
+pub mod uncertainty;
 
 use crate::analysis::campbell::{campbell_with, Branch, Campbell, CampbellOptions};
 use crate::analysis::linear::{modes, Direction, LinearError, ModeKind};
@@ -61,8 +62,8 @@ pub enum StudyError {
         /// Points of the run.
         total: usize,
     },
-    /// A sweep point gives an invalid system.
-    #[error("sweep point {index} ({params}): {source}")]
+    /// A point of a sweep or a sample gives an invalid system.
+    #[error("study point {index} ({params}): {source}")]
     Point {
         /// Point index.
         index: usize,
@@ -254,6 +255,9 @@ pub struct Study {
     pub requirements: Requirements,
     /// A hash of everything the results depend on.
     pub signature: String,
+    /// Where given: an uncertainty study, whose points are the base design (point 0) and
+    /// random samples of its parameters (points 1 ..= samples) instead of a grid.
+    pub uncertainty: Option<uncertainty::Sampling>,
 }
 
 /// Rounds to 12 significant digits (grids computed through logarithms then print as 1000, not
@@ -291,6 +295,9 @@ pub fn grid(from: f64, to: f64, n: usize, log: bool) -> Vec<f64> {
 impl Study {
     /// Number of points (systems) of the study.
     pub fn n_points(&self) -> usize {
+        if let Some(u) = &self.uncertainty {
+            return u.samples + 1;
+        }
         match &self.points {
             Points::Systems(v) => v.len(),
             Points::Grid(_) => self.sweeps.iter().map(|s| s.values.len()).product(),
@@ -299,6 +306,18 @@ impl Study {
 
     /// Parameter values of point `i` (sweep order, first sweep slowest).
     pub fn params(&self, mut i: usize) -> Vec<(String, f64)> {
+        if let Some(u) = &self.uncertainty {
+            // the base design as written, then the samples
+            if i == 0 {
+                return Vec::new();
+            }
+            return u
+                .parameters
+                .iter()
+                .map(|p| p.path.clone())
+                .zip(u.values(i))
+                .collect();
+        }
         let mut out = vec![(String::new(), 0.0); self.sweeps.len()];
         for (k, s) in self.sweeps.iter().enumerate().rev() {
             let n = s.values.len();
@@ -310,6 +329,13 @@ impl Study {
 
     /// Label of point `i`.
     pub fn label(&self, i: usize) -> String {
+        if self.uncertainty.is_some() {
+            return if i == 0 {
+                "base".into()
+            } else {
+                format!("sample {i}")
+            };
+        }
         match &self.points {
             Points::Systems(v) => v[i].label.clone(),
             Points::Grid(_) => {
@@ -378,6 +404,7 @@ pub fn default_study() -> Study {
         sweeps: Vec::new(),
         requirements: Requirements::default(),
         signature: format!("builtin-default-{}", env!("CARGO_PKG_VERSION")),
+        uncertainty: None,
     }
 }
 
@@ -474,6 +501,7 @@ impl Study {
             sweeps: Vec::new(),
             requirements: Requirements::default(),
             signature: String::new(),
+            uncertainty: None,
         }
     }
 
@@ -1080,6 +1108,16 @@ pub fn analyse(study: &Study, i: usize) -> Result<PointResult, StudyError> {
         closed_loop: range,
         shapes: mode_shapes(&sys, &op),
     })
+    .map(|mut r| {
+        // a sample of an uncertainty study keeps its margins, thresholds and critical speeds,
+        // not its diagrams (thousands of them would not be read; the base design keeps its own)
+        if study.uncertainty.is_some() && i >= 1 {
+            r.campbell.branches.clear();
+            r.closed_loop = None;
+            r.shapes.clear();
+        }
+        r
+    })
 }
 
 /// Header of an output folder.
@@ -1111,6 +1149,9 @@ pub struct Header {
     /// The modes the Campbell diagrams follow, where not all (`lowest:K`, `nearest:F:K`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub modes: Option<String>,
+    /// An uncertainty study's sampling.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub uncertainty: Option<uncertainty::Sampling>,
 }
 
 impl Study {
@@ -1129,6 +1170,7 @@ impl Study {
             sweeps: self.sweeps.clone(),
             modes: (self.modes != crate::analysis::linear::ModeSelection::All)
                 .then(|| self.modes.to_string()),
+            uncertainty: self.uncertainty.clone(),
         }
     }
 }
@@ -1283,8 +1325,12 @@ pub struct Report {
     pub study: Header,
     /// Every point, by index.
     pub points: Vec<PointResult>,
-    /// Every requirement of every point passes.
+    /// Every requirement of every point passes (an uncertainty study: see
+    /// [`uncertainty::Summary::pass`]).
     pub pass: bool,
+    /// An uncertainty study's statistics over its samples.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub uncertainty: Option<uncertainty::Summary>,
 }
 
 impl Report {
@@ -1304,11 +1350,19 @@ impl Report {
             )));
         }
         let points: Vec<PointResult> = points.into_values().collect();
-        let pass = points.iter().all(|p| p.margins.pass);
+        let summary = header
+            .uncertainty
+            .as_ref()
+            .map(|u| uncertainty::Summary::of(u, &points));
+        let pass = match (&header.uncertainty, &summary) {
+            (Some(u), Some(s)) => s.pass(u),
+            _ => points.iter().all(|p| p.margins.pass),
+        };
         Ok(Report {
             study: header,
             points,
             pass,
+            uncertainty: summary,
         })
     }
 }

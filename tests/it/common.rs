@@ -282,3 +282,26 @@ pub fn fresh_temp_dir(name: &str) -> std::path::PathBuf {
     std::fs::create_dir_all(&d).unwrap();
     d
 }
+
+/// Runs `freerotor report STUDY --out OUT` and returns what it printed and its status.
+#[cfg(feature = "cli")]
+pub fn run_report(study: &std::path::Path, out: &std::path::Path) -> std::process::Output {
+    std::process::Command::new(freerotor_bin())
+        .arg("report")
+        .arg(study)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap()
+}
+
+/// Asserts the exit status of a run, showing its standard error otherwise.
+#[cfg(feature = "cli")]
+pub fn assert_exit(st: &std::process::Output, code: i32) {
+    assert_eq!(
+        st.status.code(),
+        Some(code),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
+}

@@ -114,14 +114,16 @@ fn mutate(text: &str, r: &mut impl Rng) -> (String, String) {
     (l.join("\n") + "\n", what)
 }
 
-/// The shipped file, made quick to run as a fuzz case (studies: three speeds; designs: three
-/// speeds, three scan points, a 20 ms budget run; a chain base: eight segments).
+/// The shipped file, made quick to run as a fuzz case (studies: three speeds, four samples;
+/// designs: three speeds, three scan points, a 20 ms budget run; a chain base: eight segments).
 fn quick(name: &str, text: &str) -> String {
     let mut t = String::new();
     for line in text.lines() {
         let key = line.split('=').next().unwrap_or("").trim();
         if (name.ends_with(".study.toml") || name.ends_with(".design.toml")) && key == "points" {
             t += "points = 3\n";
+        } else if name.ends_with(".study.toml") && key == "samples" {
+            t += "samples = 4\n";
         } else if name.ends_with(".design.toml") && key == "scan_points" {
             t += "scan_points = 3\n";
         } else if name.ends_with(".design.toml") && key == "duration_s" {

@@ -55,3 +55,4 @@ mod study_folders;
 mod study_report;
 mod system_config;
 mod twin_linearization;
+mod uncertainty_study;

@@ -53,20 +53,9 @@ fn case2_log_decrement_and_api617_separation_equal_hand_computations() {
     )
     .unwrap();
     let out = dir.join("out");
-    let st = Command::new(bin())
-        .arg("report")
-        .arg(&study)
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
+    let st = crate::common::run_report(&study, &out);
     // the free rotor's nutation (rotational forward) is far below API 684's 0.1: exit 3
-    assert_eq!(
-        st.status.code(),
-        Some(3),
-        "{}",
-        String::from_utf8_lossy(&st.stderr)
-    );
+    crate::common::assert_exit(&st, 3);
     let report: Value =
         serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
     let modes = std::fs::read_to_string(out.join("modes.csv")).unwrap();

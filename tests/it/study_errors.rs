@@ -104,7 +104,7 @@ fn bad_study_swept_value_makes_the_system_invalid() {
     bad_study(
         "invalid",
         &format!("{HEAD}[[sweep]]\npath = \"body[*].mass_kg\"\nvalues = [20.0, -5.0]\n"),
-        &["sweep point 1", "mass_kg", "-5"],
+        &["study point 1", "mass_kg", "-5"],
         None,
     );
 }
