@@ -358,14 +358,26 @@ fn exit_code(dir: &Path) -> i32 {
 #[test]
 fn a_cyclone_dds_peer_reads_every_topic_its_bad_commands_are_counted_and_sigterm_keeps_the_outputs()
 {
+    cyclone_realtime_run("clamp");
+}
+
+/// The same run with `--out-of-limits refuse`: the commands outside the limits are refused and
+/// counted as `out_of_limits`, none is clamped, the plant keeps running.
+#[test]
+fn a_cyclone_dds_peer_s_out_of_limit_commands_are_refused_and_counted_when_the_plant_refuses() {
+    cyclone_realtime_run("refuse");
+}
+
+/// A real-time run against the Cyclone DDS peer, out-of-limit commands handled by `action`.
+fn cyclone_realtime_run(action: &str) {
     let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let dir = tmp("cyclone_realtime");
+    let dir = tmp(&format!("cyclone_realtime_{action}"));
     // an older run's summary in the same folder must not survive this run
     std::fs::write(dir.join("summary.json"), r#"{"older_run": true}"#).unwrap();
     let py = cyclone_python();
     let script = format!(
         "{PLANT} ros {CASE2} --mode realtime --rate 1000 --duration inf --external all \
-           --command-bound 100 --out {out} --timeout 30 > {out}/plant.json 2> {out}/plant.err & P=$!; \
+           --command-bound 100 --out-of-limits {action} --out {out} --timeout 30 > {out}/plant.json 2> {out}/plant.err & P=$!; \
          {py} {PEER} realtime $P 4 > {out}/peer.json 2> {out}/peer.err; \
          set +e; wait $P; echo $? > {out}/plant.exit",
         out = dir.display()
@@ -421,6 +433,10 @@ fn a_cyclone_dds_peer_reads_every_topic_its_bad_commands_are_counted_and_sigterm
     for k in ["energy_j", "undecodable_samples", "/cmd/centre.clamped"] {
         assert!(keys.contains(&k), "{k} not in the diagnostics: {keys:?}");
     }
+    if action == "refuse" {
+        let k = "/cmd/centre.rejected.out_of_limits";
+        assert!(keys.contains(&k), "{k} not in the diagnostics: {keys:?}");
+    }
     // every bad command counted as what it was
     let s = summary(&dir);
     assert!(s.get("older_run").is_none(), "the older summary survived");
@@ -430,13 +446,21 @@ fn a_cyclone_dds_peer_reads_every_topic_its_bad_commands_are_counted_and_sigterm
         for (reason, n) in s["rejected"][input].as_object().into_iter().flatten() {
             counted.insert(format!("{kind}.{reason}"), n.as_u64().unwrap());
         }
-        counted.insert(
-            format!("{kind}.clamped"),
-            s["clamped"][input].as_u64().unwrap(),
-        );
+        let clamped = s["clamped"][input].as_u64().unwrap_or(0);
+        if clamped > 0 {
+            counted.insert(format!("{kind}.clamped"), clamped);
+        }
     }
     let mut expected: BTreeMap<String, u64> = serde_json::from_value(sent.clone()).unwrap();
     expected.remove("good");
+    if action == "refuse" {
+        // what a clamping plant clamps, a refusing one refuses
+        for kind in ["wrench", "array"] {
+            if let Some(n) = expected.remove(&format!("{kind}.clamped")) {
+                *expected.entry(format!("{kind}.out_of_limits")).or_insert(0) += n;
+            }
+        }
+    }
     assert_eq!(counted, expected, "counted by the plant = sent by the peer");
     assert!(sent["good"].as_u64().unwrap() > 0);
     assert!(s["accepted"]["/cmd/wrench"].as_u64().unwrap() > 0);
