@@ -16,7 +16,11 @@ use std::path::{Path, PathBuf};
 /// Writes report.json, modes.csv (one row per point, speed and mode branch) and a
 /// self-contained index.html (Campbell diagrams, decay rates with the unstable region
 /// shaded and the thresholds marked, a stability map for two swept parameters, and the
-/// margins against the requirements) into the output folder. Each analysed point is saved
+/// margins against the requirements) into the output folder. A study with an [uncertainty]
+/// table samples its parameters instead of sweeping them: the report gives the probability of
+/// meeting each margin with its confidence interval, histograms, the worst samples (each
+/// re-runnable from worst/) and the parameters the margins follow (docs/study.md); samples.csv
+/// has one row per sample. Each analysed point is saved
 /// at once under points/: a study started again skips finished points. Exit status 3 when a
 /// required margin fails, so pipelines can gate on it.
 #[derive(Args)]
@@ -102,6 +106,7 @@ fn summary(
                 "pass": r.pass,
                 "points": r.points.len(),
                 "run": computed,
+                "uncertainty": r.uncertainty,
                 "margins": r.points.iter().map(|p| serde_json::json!({
                     "label": p.label,
                     "margins": p.margins,
