@@ -227,6 +227,31 @@ pub fn stop_on_ctrl_c() -> &'static std::sync::atomic::AtomicBool {
     &CTRL_C
 }
 
+/// [`stop_on_ctrl_c`], and SIGTERM likewise: a batch scheduler ending a job (`scancel`, a time
+/// limit, preemption) sends SIGTERM and, some seconds later, SIGKILL; the work stops between
+/// its pieces in between, keeping what it finished and removing its locks. A second SIGTERM ends
+/// the process at once.
+pub fn stop_on_ctrl_c_or_term() -> &'static std::sync::atomic::AtomicBool {
+    // SAFETY: as in stop_on_ctrl_c.
+    unsafe {
+        libc::signal(
+            libc::SIGTERM,
+            on_term as extern "C" fn(libc::c_int) as libc::sighandler_t,
+        );
+    }
+    stop_on_ctrl_c()
+}
+
+extern "C" fn on_term(_: libc::c_int) {
+    if CTRL_C.swap(true, std::sync::atomic::Ordering::SeqCst) {
+        // SAFETY: signal and raise are async-signal-safe.
+        unsafe {
+            libc::signal(libc::SIGTERM, libc::SIG_DFL);
+            libc::raise(libc::SIGTERM);
+        }
+    }
+}
+
 /// A time run's progress: a bar over the simulated time on a terminal (updated at most 20
 /// times a second), and Ctrl-C stopping the run at its next step (the samples up to then are
 /// kept). Returns the callback for [`freerotor::numerics::integrate::SimOptions::progress`] and

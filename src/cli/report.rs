@@ -29,8 +29,10 @@ pub struct ReportArgs {
     /// Output folder; default out/<study name>
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
-    /// Compute only every N-th point starting at K (1-based), e.g. --shard 1/2
-    #[arg(long, value_name = "K/N")]
+    /// Compute only every N-th point starting at K (1-based), e.g. --shard 1/2; `auto` or
+    /// `auto/N`: K and N from the array task's environment (Slurm job array, Kubernetes
+    /// Indexed Job, AWS Batch array job)
+    #[arg(long, value_name = "K/N|auto[/N]")]
     shard: Option<String>,
     /// Summary format on standard output
     #[arg(long, value_enum, default_value_t = Format::Text)]
@@ -52,12 +54,15 @@ enum ReportSub {
         #[arg(long, value_enum, default_value_t = Format::Text)]
         format: Format,
     },
+    /// Submits a study to a batch scheduler (Slurm): a job array of shards and a merge job.
+    Submit(crate::submit::SubmitArgs),
 }
 
 /// Runs `freerotor report` or `freerotor report merge`; returns the exit status.
 pub fn run(a: ReportArgs) -> Result<i32> {
     match a.merge {
         Some(ReportSub::Merge { dirs, out, format }) => merge(&dirs, &out, format),
+        Some(ReportSub::Submit(s)) => crate::submit::run(s),
         None => report(
             a.study.as_deref(),
             a.out,
@@ -70,24 +75,6 @@ pub fn run(a: ReportArgs) -> Result<i32> {
 
 /// Exit status when a required margin fails.
 pub const EXIT_MARGIN_FAIL: i32 = 3;
-
-fn parse_shard(s: &str) -> Result<(usize, usize)> {
-    let (k, n) = s
-        .split_once('/')
-        .with_context(|| format!("--shard {s}: expected K/N, e.g. 1/2"))?;
-    let (k, n): (usize, usize) = (
-        k.trim()
-            .parse()
-            .with_context(|| format!("--shard {s}: K is not a number"))?,
-        n.trim()
-            .parse()
-            .with_context(|| format!("--shard {s}: N is not a number"))?,
-    );
-    if n == 0 || k == 0 || k > n {
-        bail!("--shard {s}: allowed 1 <= K <= N");
-    }
-    Ok((k, n))
-}
 
 fn summary(
     r: &Report,
@@ -385,7 +372,13 @@ fn report(
         Path::new("out").join(stem)
     });
     let shard = match shard {
-        Some(s) => parse_shard(s)?,
+        Some(s) => {
+            let sh = crate::shard::parse(s, &|v| std::env::var(v).ok())?;
+            if let Some(from) = &sh.source {
+                eprintln!("shard {}/{} ({from})", sh.k, sh.n);
+            }
+            (sh.k, sh.n)
+        }
         None => (1, 1),
     };
     let total = study.n_points();
@@ -417,7 +410,7 @@ fn report(
         None => eprintln!("point {done}/{n} done"),
     };
     let store = freerotor::output::study::PointFolder::open(&out, &study)?;
-    let stop = crate::common::stop_on_ctrl_c();
+    let stop = crate::common::stop_on_ctrl_c_or_term();
     let run = study::run_until(&study, &store, shard, &progress, stop);
     if let Some(b) = &bar {
         b.finish_and_clear();

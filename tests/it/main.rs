@@ -47,6 +47,8 @@ mod report_margins;
 mod rigid_body_mechanics;
 mod semi_linear_paper;
 mod sensor_realism;
+#[cfg(feature = "cli")]
+mod slurm_array;
 mod study_analysis;
 #[cfg(feature = "cli")]
 mod study_errors;

@@ -1,0 +1,371 @@
+//! `freerotor report submit --slurm` on a real one-node Slurm (started by `.ci/slurm-up` when
+//! `sinfo` does not answer; the test fails if it cannot be started): the array of shards and the
+//! merge job give the report of a one-process run, byte for byte, and a task cancelled while it
+//! runs is resubmitted by running the same command again, resumes its points, and the report is
+//! again the one-process one.
+//!
+//! Compared: every file of the one-process report folder (report.json, modes.csv, index.html,
+//! the plotly bundle, figures/*.svg, study.json and points/p#####.json) against the same file
+//! of the merged folder.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::time::{Duration, Instant};
+
+use crate::common::{freerotor_bin as bin, fresh_temp_dir as tmp};
+
+/// The study the array computes, relative to the repository.
+const STUDY: &str = "config/twin_case2_sweep.study.toml";
+/// Array tasks (shards).
+const TASKS: usize = 4;
+/// How long a submission may take to be merged.
+const DEADLINE: Duration = Duration::from_secs(300);
+
+/// One Slurm test at a time: they share the node's two CPUs, and the cancelled task must be
+/// caught while it runs.
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn repo() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn text(o: &Output) -> String {
+    format!(
+        "{}\n{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+fn sh(cmd: &str, args: &[&str]) -> Output {
+    Command::new(cmd)
+        .args(args)
+        .output()
+        .unwrap_or_else(|e| panic!("cannot run {cmd}: {e}"))
+}
+
+/// Slurm answering, started with `.ci/slurm-up` if `sinfo` does not answer.
+fn slurm_up() {
+    static UP: std::sync::OnceLock<()> = std::sync::OnceLock::new();
+    UP.get_or_init(|| {
+        let answers = Command::new("sinfo")
+            .args(["--noheader", "--format=%t"])
+            .output()
+            .is_ok_and(|o| o.status.success() && !o.stdout.is_empty());
+        if !answers {
+            let o = sh("bash", &[repo().join(".ci/slurm-up").to_str().unwrap()]);
+            assert!(
+                o.status.success(),
+                "Slurm is not running and .ci/slurm-up could not start it (this test needs a real \
+                 Slurm: packages slurm-wlm and munge, root):\n{}",
+                text(&o)
+            );
+        }
+    });
+}
+
+/// Runs `freerotor report submit STUDY --out OUT --slurm --tasks TASKS`; the array and merge
+/// job ids it printed (the array's is `None` when it had nothing to submit).
+fn submit(study: &Path, out: &Path) -> (Option<String>, String) {
+    let o = Command::new(bin())
+        .args(["report", "submit"])
+        .arg(study)
+        .arg("--out")
+        .arg(out)
+        .args(["--slurm", "--tasks", &TASKS.to_string()])
+        .output()
+        .unwrap();
+    let t = text(&o);
+    assert_eq!(o.status.code(), Some(0), "report submit: {t}");
+    let id = |what: &str| {
+        t.lines()
+            .find_map(|l| l.strip_prefix(what))
+            .and_then(|r| r.split(':').next())
+            .map(|s| s.trim().to_string())
+    };
+    let merge = id("merge job ").unwrap_or_else(|| panic!("no merge job printed: {t}"));
+    (id("array job "), merge)
+}
+
+/// `JobState` of each job `scontrol show job` lists for `id` (an array job: its tasks), by
+/// job id; empty once Slurm forgot the job.
+fn states(id: &str) -> Vec<(String, String)> {
+    let o = sh("scontrol", &["show", "job", "--oneliner", id]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    let field = |l: &str, k: &str| {
+        l.split_whitespace()
+            .find_map(|w| w.strip_prefix(k))
+            .unwrap_or("?")
+            .to_string()
+    };
+    out.lines()
+        .filter(|l| l.contains("JobState="))
+        .map(|l| {
+            let task = field(l, "ArrayTaskId=");
+            let name = if task == "?" {
+                field(l, "JobId=")
+            } else {
+                format!("{}_{task}", field(l, "ArrayJobId="))
+            };
+            (name, field(l, "JobState="))
+        })
+        .collect()
+}
+
+fn finished(state: &str) -> bool {
+    !matches!(
+        state,
+        "PENDING"
+            | "RUNNING"
+            | "CONFIGURING"
+            | "COMPLETING"
+            | "REQUEUED"
+            | "RESIZING"
+            | "SUSPENDED"
+    )
+}
+
+/// Everything the jobs left to read: their logs and what Slurm says of them.
+fn diagnostics(out: &Path, ids: &[&str]) -> String {
+    let mut s = String::new();
+    for id in ids {
+        s += &text(&sh("scontrol", &["show", "job", id]));
+    }
+    s += &text(&sh("squeue", &[]));
+    if let Ok(rd) = std::fs::read_dir(out.join("slurm/logs")) {
+        let mut logs: Vec<PathBuf> = rd.flatten().map(|e| e.path()).collect();
+        logs.sort();
+        for l in logs {
+            s += &format!(
+                "--- {}\n{}\n",
+                l.display(),
+                std::fs::read_to_string(&l).unwrap_or_default()
+            );
+        }
+    }
+    s
+}
+
+/// Waits for job `id` to end within the deadline; its final state.
+fn wait(id: &str, out: &Path, t0: Instant) -> String {
+    loop {
+        let st = states(id);
+        if let Some((_, s)) = st.first() {
+            if finished(s) {
+                return s.clone();
+            }
+        }
+        assert!(
+            t0.elapsed() < DEADLINE,
+            "job {id} not done after {DEADLINE:?}: {st:?}\n{}",
+            diagnostics(out, &[id])
+        );
+        std::thread::sleep(Duration::from_millis(250));
+    }
+}
+
+/// The study run in one process into `out` (exit 0, or 3 when a required margin fails).
+fn one_process(study: &Path, out: &Path) {
+    let o = Command::new(bin())
+        .arg("report")
+        .arg(study)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap();
+    assert!(
+        matches!(o.status.code(), Some(0 | 3)),
+        "one-process run: {}",
+        text(&o)
+    );
+}
+
+/// The files of `dir`, relative, sorted (`.lock` aside).
+fn files(dir: &Path) -> Vec<PathBuf> {
+    let mut v = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap().flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                stack.push(p);
+            } else if e.file_name() != ".lock" {
+                v.push(p.strip_prefix(dir).unwrap().to_path_buf());
+            }
+        }
+    }
+    v.sort();
+    v
+}
+
+/// Every file of the one-process folder `reference` is byte-equal in `merged`.
+fn assert_same_report(reference: &Path, merged: &Path, ids: &[&str]) {
+    let fs = files(reference);
+    for must in ["report.json", "modes.csv", "index.html", "study.json"] {
+        assert!(fs.contains(&PathBuf::from(must)), "{must} in {fs:?}");
+    }
+    for f in &fs {
+        let a = std::fs::read(reference.join(f)).unwrap();
+        let b = std::fs::read(merged.join(f)).unwrap_or_else(|e| {
+            panic!(
+                "{}: {e}\n{}",
+                merged.join(f).display(),
+                diagnostics(merged, ids)
+            )
+        });
+        assert!(
+            a == b,
+            "{} differs from the one-process run's",
+            merged.join(f).display()
+        );
+    }
+}
+
+/// The study as an absolute-path copy in `dir` with `[speed] points` times `factor` (a point
+/// then takes long enough for a task to be caught while it runs).
+fn finer_copy(dir: &Path, factor: i64) -> PathBuf {
+    let src = repo().join(STUDY);
+    let mut t: toml::Table = std::fs::read_to_string(&src).unwrap().parse().unwrap();
+    let base = t["base"].as_str().unwrap().to_string();
+    t.insert(
+        "base".into(),
+        toml::Value::String(src.parent().unwrap().join(base).display().to_string()),
+    );
+    let speed = t.get_mut("speed").and_then(|s| s.as_table_mut()).unwrap();
+    let n = speed["points"].as_integer().unwrap();
+    speed.insert("points".into(), toml::Value::Integer(n * factor));
+    let p = dir.join("finer.study.toml");
+    std::fs::write(&p, toml::to_string(&t).unwrap()).unwrap();
+    p
+}
+
+fn points_in(shard: &Path) -> usize {
+    std::fs::read_dir(shard.join("points"))
+        .map(|d| {
+            d.flatten()
+                .filter(|e| {
+                    let n = e.file_name().to_string_lossy().to_string();
+                    n.starts_with('p') && n.ends_with(".json")
+                })
+                .count()
+        })
+        .unwrap_or(0)
+}
+
+#[test]
+fn slurm_array_and_merge_job_give_the_one_process_report() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    slurm_up();
+    let dir = tmp("slurm-array");
+    let study = repo().join(STUDY);
+    let t0 = Instant::now();
+    let out = dir.join("cluster");
+    let (array, merge) = submit(&study, &out);
+    let array = array.expect("an array job");
+    for s in ["slurm/array.sh", "slurm/merge.sh", "slurm/jobs.txt"] {
+        assert!(out.join(s).exists(), "{s}");
+    }
+    let state = wait(&merge, &out, t0);
+    assert_eq!(
+        state,
+        "COMPLETED",
+        "merge job {merge}\n{}",
+        diagnostics(&out, &[&array, &merge])
+    );
+    let tasks = states(&array);
+    assert_eq!(tasks.len(), TASKS, "{tasks:?}");
+    assert!(tasks.iter().all(|(_, s)| s == "COMPLETED"), "{tasks:?}");
+    eprintln!("array {array} and merge {merge}: {:?}", t0.elapsed());
+    let reference = dir.join("one");
+    one_process(&study, &reference);
+    assert_same_report(&reference, &out, &[&array, &merge]);
+    // run again, everything is there: nothing is submitted
+    let o = Command::new(bin())
+        .args(["report", "submit"])
+        .arg(&study)
+        .arg("--out")
+        .arg(&out)
+        .args(["--slurm", "--tasks", &TASKS.to_string()])
+        .output()
+        .unwrap();
+    assert!(
+        String::from_utf8_lossy(&o.stdout).contains("nothing to submit"),
+        "{}",
+        text(&o)
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn slurm_task_cancelled_while_it_runs_resumes_when_submitted_again() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    slurm_up();
+    let dir = tmp("slurm-cancel");
+    // ten times the speeds: a point takes a tenth of a second or more, so the task is cancelled
+    // between its first point file and its last (both asserted below)
+    let study = finer_copy(&dir, 10);
+    let reference = dir.join("one");
+    one_process(&study, &reference);
+    // shard 1 of TASKS: points 0, TASKS, 2 TASKS, ...
+    let shard_points = points_in(&reference).div_ceil(TASKS);
+    assert!(
+        shard_points >= 2,
+        "shard 1 has {shard_points} points: too few to cancel between them"
+    );
+    let t0 = Instant::now();
+    let out = dir.join("cluster");
+    let (array, merge) = submit(&study, &out);
+    let array = array.expect("an array job");
+    let victim = format!("{array}_1");
+    let shard = out.join("shards/task_1");
+    // cancelled as soon as its first point is written: it is running, and its other points
+    // (a tenth of a second each) are not all done
+    while points_in(&shard) == 0 {
+        assert!(
+            t0.elapsed() < DEADLINE,
+            "task {victim} wrote no point\n{}",
+            diagnostics(&out, &[&array, &merge])
+        );
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    let o = sh("scancel", &[&victim]);
+    assert!(o.status.success(), "scancel {victim}: {}", text(&o));
+    assert_eq!(wait(&victim, &out, t0), "CANCELLED");
+    let done = points_in(&shard);
+    assert!(
+        (1..shard_points).contains(&done),
+        "cancelled with {done} of its {shard_points} points done: not while it ran"
+    );
+    // the merge job's dependency failed: Slurm ends it (--kill-on-invalid-dep)
+    assert_eq!(wait(&merge, &out, t0), "CANCELLED");
+    // the others finish; then the same command resubmits task 1 alone and a new merge
+    for k in 2..=TASKS {
+        let s = wait(&format!("{array}_{k}"), &out, t0);
+        assert_eq!(s, "COMPLETED", "task {k}");
+    }
+    let (again, merge2) = submit(&study, &out);
+    let again = again.expect("task 1 resubmitted");
+    assert_eq!(states(&again).len(), 1, "only the incomplete shard");
+    let state = wait(&merge2, &out, t0);
+    assert_eq!(
+        state,
+        "COMPLETED",
+        "{}",
+        diagnostics(&out, &[&again, &merge2])
+    );
+    // the task's log (appended) says how many points it resumed
+    let log = std::fs::read_to_string(out.join("slurm/logs/task_1.log")).unwrap();
+    assert!(
+        log.contains(&format!(
+            "({} computed, {done} resumed)",
+            shard_points - done
+        )),
+        "{log}"
+    );
+    eprintln!(
+        "cancelled with {done} points, resumed and merged: {:?}",
+        t0.elapsed()
+    );
+    assert_same_report(&reference, &out, &[&again, &merge2]);
+    let _ = std::fs::remove_dir_all(&dir);
+}
