@@ -18,6 +18,10 @@ use crate::common::{freerotor_bin as bin, fresh_temp_dir as tmp};
 const STUDY: &str = "config/twin_case2_sweep.study.toml";
 /// Array tasks (shards).
 const TASKS: usize = 4;
+/// Array tasks of the submission one task of which is cancelled: two, so that each has several
+/// points more than the two its two threads compute at once (a task stopped by SIGTERM
+/// finishes the points it has started).
+const TASKS_CANCELLED: usize = 2;
 /// How long a submission may take to be merged.
 const DEADLINE: Duration = Duration::from_secs(300);
 
@@ -64,15 +68,15 @@ fn slurm_up() {
     });
 }
 
-/// Runs `freerotor report submit STUDY --out OUT --slurm --tasks TASKS`; the array and merge
-/// job ids it printed (the array's is `None` when it had nothing to submit).
-fn submit(study: &Path, out: &Path) -> (Option<String>, String) {
+/// Runs `freerotor report submit STUDY --out OUT --slurm --tasks N`; the array and merge job
+/// ids it printed (the array's is `None` when it had nothing to submit).
+fn submit(study: &Path, out: &Path, tasks: usize) -> (Option<String>, String) {
     let o = Command::new(bin())
         .args(["report", "submit"])
         .arg(study)
         .arg("--out")
         .arg(out)
-        .args(["--slurm", "--tasks", &TASKS.to_string()])
+        .args(["--slurm", "--tasks", &tasks.to_string()])
         .output()
         .unwrap();
     let t = text(&o);
@@ -151,7 +155,10 @@ fn wait(id: &str, out: &Path, t0: Instant) -> String {
     loop {
         let st = states(id);
         if let Some((_, s)) = st.first() {
-            if finished(s) {
+            // a cancelled job is CANCELLED at once, while its processes may still run
+            // (squeue: CG, completing)
+            let listed = sh("squeue", &["--noheader", "--jobs", id]);
+            if finished(s) && listed.stdout.is_empty() {
                 return s.clone();
             }
         }
@@ -260,7 +267,7 @@ fn slurm_array_and_merge_job_give_the_one_process_report() {
     let study = repo().join(STUDY);
     let t0 = Instant::now();
     let out = dir.join("cluster");
-    let (array, merge) = submit(&study, &out);
+    let (array, merge) = submit(&study, &out, TASKS);
     let array = array.expect("an array job");
     for s in ["slurm/array.sh", "slurm/merge.sh", "slurm/jobs.txt"] {
         assert!(out.join(s).exists(), "{s}");
@@ -301,25 +308,26 @@ fn slurm_task_cancelled_while_it_runs_resumes_when_submitted_again() {
     let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     slurm_up();
     let dir = tmp("slurm-cancel");
-    // ten times the speeds: a point takes a tenth of a second or more, so the task is cancelled
+    // ten times the speeds: a point takes about a tenth of a second, so the task is cancelled
     // between its first point file and its last (both asserted below)
     let study = finer_copy(&dir, 10);
     let reference = dir.join("one");
     one_process(&study, &reference);
-    // shard 1 of TASKS: points 0, TASKS, 2 TASKS, ...
-    let shard_points = points_in(&reference).div_ceil(TASKS);
+    // shard 1: points 0, N, 2 N, ...
+    let shard_points = points_in(&reference).div_ceil(TASKS_CANCELLED);
     assert!(
-        shard_points >= 2,
+        shard_points >= 6,
         "shard 1 has {shard_points} points: too few to cancel between them"
     );
     let t0 = Instant::now();
     let out = dir.join("cluster");
-    let (array, merge) = submit(&study, &out);
+    let (array, merge) = submit(&study, &out, TASKS_CANCELLED);
     let array = array.expect("an array job");
     let victim = format!("{array}_1");
     let shard = out.join("shards/task_1");
-    // cancelled as soon as its first point is written: it is running, and its other points
-    // (a tenth of a second each) are not all done
+    // cancelled as soon as its first point is written: it is running, and of its other points
+    // (a tenth of a second each) only the two or three it has started when SIGTERM comes are
+    // finished
     while points_in(&shard) == 0 {
         assert!(
             t0.elapsed() < DEADLINE,
@@ -339,11 +347,11 @@ fn slurm_task_cancelled_while_it_runs_resumes_when_submitted_again() {
     // the merge job's dependency failed: Slurm ends it (--kill-on-invalid-dep)
     assert_eq!(wait(&merge, &out, t0), "CANCELLED");
     // the others finish; then the same command resubmits task 1 alone and a new merge
-    for k in 2..=TASKS {
+    for k in 2..=TASKS_CANCELLED {
         let s = wait(&format!("{array}_{k}"), &out, t0);
         assert_eq!(s, "COMPLETED", "task {k}");
     }
-    let (again, merge2) = submit(&study, &out);
+    let (again, merge2) = submit(&study, &out, TASKS_CANCELLED);
     let again = again.expect("task 1 resubmitted");
     assert_eq!(states(&again).len(), 1, "only the incomplete shard");
     let state = wait(&merge2, &out, t0);
