@@ -54,7 +54,6 @@ enum ReportSub {
         #[arg(long, value_enum, default_value_t = Format::Text)]
         format: Format,
     },
-    /// Submits a study to a batch scheduler (Slurm): a job array of shards and a merge job.
     Submit(crate::submit::SubmitArgs),
 }
 
