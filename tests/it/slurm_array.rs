@@ -52,8 +52,9 @@ fn sh(cmd: &str, args: &[&str]) -> Output {
 fn slurm_up() {
     static UP: std::sync::OnceLock<()> = std::sync::OnceLock::new();
     UP.get_or_init(|| {
-        let answers = Command::new("sinfo")
-            .args(["--noheader", "--format=%t"])
+        // bounded: sinfo retries for long when no controller answers
+        let answers = Command::new("timeout")
+            .args(["10", "sinfo", "--noheader", "--format=%t"])
             .output()
             .is_ok_and(|o| o.status.success() && !o.stdout.is_empty());
         if !answers {
