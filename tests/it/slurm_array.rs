@@ -2,7 +2,7 @@
 //! `sinfo` does not answer; the test fails if it cannot be started): the array of shards and the
 //! merge job give the report of a one-process run, byte for byte, and a task cancelled while it
 //! runs is resubmitted by running the same command again, resumes its points, and the report is
-//! again the one-process one.
+//! again the one-process one; `--shard auto` in a stepped Slurm array takes each task's position.
 //!
 //! Compared: every file of the one-process report folder (report.json, modes.csv, index.html,
 //! the plotly bundle, figures/*.svg, study.json and points/p#####.json) against the same file
@@ -376,5 +376,60 @@ fn slurm_task_cancelled_while_it_runs_resumes_when_submitted_again() {
         t0.elapsed()
     );
     assert_same_report(&reference, &out, &[&again, &merge2]);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn slurm_shard_auto_takes_the_tasks_position_in_a_stepped_array() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    slurm_up();
+    let dir = tmp("slurm-auto");
+    let study = repo().join(STUDY);
+    // tasks 2, 4, 6: shards 1/3, 2/3, 3/3, each into shard_<task id>
+    let script = format!(
+        "'{}' report '{}' --shard auto/3 --out '{}'/shard_$SLURM_ARRAY_TASK_ID",
+        bin(),
+        study.display(),
+        dir.display()
+    );
+    let log = format!("{}/auto_%a.log", dir.display());
+    let o = sh(
+        "sbatch",
+        &[
+            "--parsable",
+            "--array=2-6:2",
+            "--output",
+            &log,
+            "--wrap",
+            &script,
+        ],
+    );
+    assert!(o.status.success(), "sbatch: {}", text(&o));
+    let id = String::from_utf8_lossy(&o.stdout).trim().to_string();
+    let t0 = Instant::now();
+    for k in [2, 4, 6] {
+        let s = wait(&format!("{id}_{k}"), &dir, t0);
+        let log = std::fs::read_to_string(dir.join(format!("auto_{k}.log"))).unwrap_or_default();
+        assert_eq!(s, "COMPLETED", "task {k}: {log}");
+        assert!(
+            log.contains(&format!(
+                "shard {}/3 (Slurm array task {k} of 2-6:2)",
+                k / 2
+            )),
+            "{log}"
+        );
+    }
+    let merged = dir.join("merged");
+    let mut c = Command::new(bin());
+    c.args(["report", "merge"]);
+    for k in [2, 4, 6] {
+        c.arg(dir.join(format!("shard_{k}")));
+    }
+    let o = c.arg("--out").arg(&merged).output().unwrap();
+    assert!(matches!(o.status.code(), Some(0 | 3)), "{}", text(&o));
+    let reference = dir.join("one");
+    one_process(&study, &reference);
+    let a = std::fs::read(reference.join("report.json")).unwrap();
+    assert!(a == std::fs::read(merged.join("report.json")).unwrap());
     let _ = std::fs::remove_dir_all(&dir);
 }
