@@ -2,7 +2,9 @@
 //! `sinfo` does not answer; the test fails if it cannot be started): the array of shards and the
 //! merge job give the report of a one-process run, byte for byte, and a task cancelled while it
 //! runs is resubmitted by running the same command again, resumes its points, and the report is
-//! again the one-process one; `--shard auto` in a stepped Slurm array takes each task's position.
+//! again the one-process one (requeued by hand with `scontrol requeue`, it is merged by a merge
+//! job the same command submits after it); `--shard auto` in a stepped Slurm array takes each
+//! task's position.
 //!
 //! Compared: every file of the one-process report folder (report.json, modes.csv, index.html,
 //! the plotly bundle, figures/*.svg, study.json and points/p#####.json) against the same file
@@ -304,13 +306,26 @@ fn slurm_array_and_merge_job_give_the_one_process_report() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-#[test]
-fn slurm_task_cancelled_while_it_runs_resumes_when_submitted_again() {
-    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    slurm_up();
-    let dir = tmp("slurm-cancel");
-    // ten times the speeds: a point takes about a tenth of a second, so the task is cancelled
-    // between its first point file and its last (both asserted below)
+/// A submission of the finer study one task of which was cancelled while it ran.
+struct Cancelled {
+    dir: PathBuf,
+    study: PathBuf,
+    reference: PathBuf,
+    out: PathBuf,
+    array: String,
+    /// Points of the cancelled shard (task 1), and how many it had finished.
+    shard_points: usize,
+    done: usize,
+    t0: Instant,
+}
+
+/// Submits the study with ten times its speeds (a point then takes about a tenth of a second)
+/// in TASKS_CANCELLED tasks and cancels task 1 as soon as its first point file is written: it
+/// is running, and of its other points only the two or three it has started when SIGTERM comes
+/// are finished (asserted: at least one and not all). The merge job is then cancelled by Slurm,
+/// and the other tasks complete.
+fn cancel_task_1(name: &str) -> Cancelled {
+    let dir = tmp(name);
     let study = finer_copy(&dir, 10);
     let reference = dir.join("one");
     one_process(&study, &reference);
@@ -326,9 +341,6 @@ fn slurm_task_cancelled_while_it_runs_resumes_when_submitted_again() {
     let array = array.expect("an array job");
     let victim = format!("{array}_1");
     let shard = out.join("shards/task_1");
-    // cancelled as soon as its first point is written: it is running, and of its other points
-    // (a tenth of a second each) only the two or three it has started when SIGTERM comes are
-    // finished
     while points_in(&shard) == 0 {
         assert!(
             t0.elapsed() < DEADLINE,
@@ -347,36 +359,82 @@ fn slurm_task_cancelled_while_it_runs_resumes_when_submitted_again() {
     );
     // the merge job's dependency failed: Slurm ends it (--kill-on-invalid-dep)
     assert_eq!(wait(&merge, &out, t0), "CANCELLED");
-    // the others finish; then the same command resubmits task 1 alone and a new merge
     for k in 2..=TASKS_CANCELLED {
         let s = wait(&format!("{array}_{k}"), &out, t0);
         assert_eq!(s, "COMPLETED", "task {k}");
     }
-    let (again, merge2) = submit(&study, &out, TASKS_CANCELLED);
+    Cancelled {
+        dir,
+        study,
+        reference,
+        out,
+        array,
+        shard_points,
+        done,
+        t0,
+    }
+}
+
+impl Cancelled {
+    /// Waits for the merge job, checks that task 1 resumed its points (its appended log, which
+    /// also holds `log_has`) and that the report is the one-process one.
+    fn merged_by(&self, merge: &str, jobs: &[&str], log_has: &str) {
+        let state = wait(merge, &self.out, self.t0);
+        assert_eq!(
+            state,
+            "COMPLETED",
+            "{}",
+            diagnostics(&self.out, &[jobs, &[merge]].concat())
+        );
+        let log = std::fs::read_to_string(self.out.join("slurm/logs/task_1.log")).unwrap();
+        let (c, d) = (self.shard_points - self.done, self.done);
+        assert!(
+            log.contains(&format!("({c} computed, {d} resumed)")),
+            "{log}"
+        );
+        assert!(log.contains(log_has), "{log_has}: {log}");
+        eprintln!(
+            "cancelled with {d} points, resumed and merged: {:?}",
+            self.t0.elapsed()
+        );
+        assert_same_report(&self.reference, &self.out, &[jobs, &[merge]].concat());
+        let _ = std::fs::remove_dir_all(&self.dir);
+    }
+}
+
+#[test]
+fn slurm_task_cancelled_while_it_runs_resumes_when_submitted_again() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    slurm_up();
+    let c = cancel_task_1("slurm-cancel");
+    // the same command resubmits task 1 alone, and a new merge
+    let (again, merge) = submit(&c.study, &c.out, TASKS_CANCELLED);
     let again = again.expect("task 1 resubmitted");
     assert_eq!(states(&again).len(), 1, "only the incomplete shard");
-    let state = wait(&merge2, &out, t0);
-    assert_eq!(
-        state,
-        "COMPLETED",
-        "{}",
-        diagnostics(&out, &[&again, &merge2])
-    );
-    // the task's log (appended) says how many points it resumed
-    let log = std::fs::read_to_string(out.join("slurm/logs/task_1.log")).unwrap();
-    assert!(
-        log.contains(&format!(
-            "({} computed, {done} resumed)",
-            shard_points - done
-        )),
-        "{log}"
-    );
-    eprintln!(
-        "cancelled with {done} points, resumed and merged: {:?}",
-        t0.elapsed()
-    );
-    assert_same_report(&reference, &out, &[&again, &merge2]);
-    let _ = std::fs::remove_dir_all(&dir);
+    c.merged_by(&merge, &[&again], &format!("(array {again})"));
+}
+
+#[test]
+fn slurm_task_cancelled_and_requeued_is_merged_after_submit_again() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    slurm_up();
+    let c = cancel_task_1("slurm-requeue");
+    let task = format!("{}_1", c.array);
+    for args in [
+        vec!["requeue", task.as_str()],
+        // Slurm holds a requeued job for about two minutes (BeginTime)
+        vec!["update", &format!("JobId={task}"), "StartTime=now"],
+    ] {
+        let o = sh(
+            "scontrol",
+            &args.iter().map(|a| a.as_ref()).collect::<Vec<&str>>(),
+        );
+        assert!(o.status.success(), "scontrol {args:?}: {}", text(&o));
+    }
+    // the requeued task is queued: only a merge job after it is submitted
+    let (none, merge) = submit(&c.study, &c.out, TASKS_CANCELLED);
+    assert_eq!(none, None, "nothing but the merge submitted");
+    c.merged_by(&merge, &[&task], "restart 1");
 }
 
 #[test]
