@@ -417,11 +417,11 @@ pub fn run(a: SubmitArgs) -> Result<i32> {
         );
         return Ok(0);
     }
-    let first = record.arrays.is_empty();
     let array_sh = array_script(&a, &l, &bin, &study_path);
     let merge_sh = merge_script(&a, &l, &bin, &study_path);
     let mut array_cmd = vec!["sbatch".to_string(), "--parsable".into()];
-    if !first {
+    // the script's own --array=1-N unless some shards are complete or queued already
+    if todo.len() != n {
         array_cmd.push(format!("--array={}", id_list(&todo)));
     }
     array_cmd.push(l.array_script().display().to_string());
