@@ -402,19 +402,19 @@ pub fn run(a: SubmitArgs) -> Result<i32> {
         return Ok(0);
     }
     if todo.is_empty() && !old_merge.is_empty() {
-        println!(
-            "nothing to submit: the tasks {} and the merge job {} of the earlier submission are queued",
-            if still.is_empty() {
-                "are done".to_string()
-            } else {
-                still
-                    .iter()
-                    .map(|(j, k)| format!("{j}_{k}"))
-                    .collect::<Vec<_>>()
-                    .join(",")
-            },
-            old_merge[0]
-        );
+        let tasks: Vec<String> = still.iter().map(|(j, k)| format!("{j}_{k}")).collect();
+        if tasks.is_empty() {
+            println!(
+                "nothing to submit: every shard is complete and the merge job {} is queued",
+                old_merge[0]
+            );
+        } else {
+            println!(
+                "nothing to submit: the tasks {} and the merge job {} after them are queued",
+                tasks.join(","),
+                old_merge[0]
+            );
+        }
         return Ok(0);
     }
     let array_sh = array_script(&a, &l, &bin, &study_path);
