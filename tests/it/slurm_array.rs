@@ -16,8 +16,11 @@ use std::time::{Duration, Instant};
 
 use crate::common::{freerotor_bin as bin, fresh_temp_dir as tmp};
 
-/// The study the array computes, relative to the repository.
-const STUDY: &str = "config/twin_case2_sweep.study.toml";
+/// The study the array computes, relative to the repository: the uncertainty study of twin
+/// case 2 (the base design and 1000 samples).
+const STUDY: &str = "config/twin_case2_uncertainty.study.toml";
+/// Samples of the finer copy whose task is cancelled (16 points, 8 per task).
+const SAMPLES_CANCELLED: i64 = 15;
 /// Array tasks (shards).
 const TASKS: usize = 4;
 /// Array tasks of the submission one task of which is cancelled: two, so that each has several
@@ -232,7 +235,8 @@ fn assert_same_report(reference: &Path, merged: &Path, ids: &[&str]) {
 }
 
 /// The study as an absolute-path copy in `dir` with `[speed] points` times `factor` (a point
-/// then takes long enough for a task to be caught while it runs).
+/// then takes long enough for a task to be caught while it runs) and, for an uncertainty
+/// study, [`SAMPLES_CANCELLED`] samples.
 fn finer_copy(dir: &Path, factor: i64) -> PathBuf {
     let src = repo().join(STUDY);
     let mut t: toml::Table = std::fs::read_to_string(&src).unwrap().parse().unwrap();
@@ -244,6 +248,10 @@ fn finer_copy(dir: &Path, factor: i64) -> PathBuf {
     let speed = t.get_mut("speed").and_then(|s| s.as_table_mut()).unwrap();
     let n = speed["points"].as_integer().unwrap();
     speed.insert("points".into(), toml::Value::Integer(n * factor));
+    // fewer samples: each point is slower, the study not
+    if let Some(u) = t.get_mut("uncertainty").and_then(|s| s.as_table_mut()) {
+        u.insert("samples".into(), toml::Value::Integer(SAMPLES_CANCELLED));
+    }
     let p = dir.join("finer.study.toml");
     std::fs::write(&p, toml::to_string(&t).unwrap()).unwrap();
     p
