@@ -104,7 +104,8 @@ fn alive(pid: i32) -> bool {
 
 /// The lock of an output folder (`.lock`: the writer's pid and host), held while a process
 /// writes the folder and removed when it is dropped. A second writer is refused with the
-/// holder's pid and host; a lock left by a process of this machine that is gone is taken over.
+/// holder's pid and host; a lock left by a process of this machine that is gone (or that had
+/// this process's pid: a container restarted in place) is taken over.
 #[derive(Debug)]
 pub struct FolderLock {
     path: PathBuf,
@@ -125,6 +126,9 @@ impl FolderLock {
                 Ok(mut f) => {
                     use std::io::Write;
                     f.write_all(me.as_bytes()).map_err(|e| io(&path, e))?;
+                    if let Ok(mut h) = held_here().lock() {
+                        h.insert(path.clone());
+                    }
                     return Ok(Self { path });
                 }
                 Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
@@ -132,7 +136,11 @@ impl FolderLock {
                     let mut it = held.split_whitespace();
                     let pid: Option<i32> = it.next().and_then(|p| p.parse().ok());
                     let host = it.next().unwrap_or("?").to_string();
-                    let stale = host == host_name() && pid.is_some_and(|p| !alive(p));
+                    // gone, or this very pid without this process holding it: a container
+                    // restarted in place (pid 1 again) left it
+                    let mine = pid == Some(std::process::id() as i32)
+                        && !held_here().lock().is_ok_and(|h| h.contains(&path));
+                    let stale = host == host_name() && pid.is_some_and(|p| mine || !alive(p));
                     if stale {
                         let _ = std::fs::remove_file(&path);
                         continue;
@@ -158,7 +166,17 @@ impl FolderLock {
 impl Drop for FolderLock {
     fn drop(&mut self) {
         let _ = std::fs::remove_file(&self.path);
+        if let Ok(mut h) = held_here().lock() {
+            h.remove(&self.path);
+        }
     }
+}
+
+/// The lock files this process holds.
+fn held_here() -> &'static std::sync::Mutex<std::collections::HashSet<PathBuf>> {
+    static HELD: std::sync::OnceLock<std::sync::Mutex<std::collections::HashSet<PathBuf>>> =
+        std::sync::OnceLock::new();
+    HELD.get_or_init(Default::default)
 }
 
 /// Writes `study.json` of `header` into `out`, or checks that the one there is of the same
@@ -471,4 +489,29 @@ pub fn samples_csv(r: &Report) -> String {
         s.push_str(&format!(",{}\n", m.pass));
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_lock_of_this_pid_not_held_here_is_stale_and_one_held_here_is_refused() {
+        let dir = std::env::temp_dir().join(format!("freerotor-lock-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        // left by an earlier process that had this pid (a container restarted in place)
+        std::fs::write(
+            dir.join(".lock"),
+            format!("{} {}\n", std::process::id(), host_name()),
+        )
+        .unwrap();
+        let held = FolderLock::take(&dir).expect("a stale lock is taken over");
+        let e = FolderLock::take(&dir).expect_err("held by this process");
+        assert!(e.to_string().contains("is being written by process"), "{e}");
+        drop(held);
+        assert!(!dir.join(".lock").exists());
+        FolderLock::take(&dir).expect("free again");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }
