@@ -19,14 +19,14 @@ use crate::common::{freerotor_bin as bin, fresh_temp_dir as tmp};
 /// The study the array computes, relative to the repository: the uncertainty study of twin
 /// case 2 (the base design and 1000 samples).
 const STUDY: &str = "config/twin_case2_uncertainty.study.toml";
-/// Samples of the finer copy whose task is cancelled (16 points, 8 per task).
-const SAMPLES_CANCELLED: i64 = 15;
+/// Samples of the finer copy whose task is cancelled (32 points, 8 per task).
+const SAMPLES_CANCELLED: i64 = 31;
 /// Array tasks (shards).
 const TASKS: usize = 4;
-/// Array tasks of the submission one task of which is cancelled: two, so that each has several
-/// points more than the two its two threads compute at once (a task stopped by SIGTERM
-/// finishes the points it has started).
-const TASKS_CANCELLED: usize = 2;
+/// Array tasks of the submission one task of which is cancelled (each has several points more
+/// than the two its two threads compute at once: a task stopped by SIGTERM finishes the points
+/// it has started).
+const TASKS_CANCELLED: usize = TASKS;
 /// How long a submission may take to be merged.
 const DEADLINE: Duration = Duration::from_secs(300);
 
