@@ -952,8 +952,8 @@ fn sampling(
                 Distribution::TruncatedNormal {
                     mean: m,
                     sd: s,
-                    min: min_v.unwrap_or(f64::NEG_INFINITY),
-                    max: max_v.unwrap_or(f64::INFINITY),
+                    min: min_v.filter(|x| x.is_finite()),
+                    max: max_v.filter(|x| x.is_finite()),
                 }
             }
             "uniform" => {
@@ -1005,6 +1005,14 @@ fn sampling(
         // one place per number: a scaled parameter writes factor × each number's own value
         for (j, (r, &line)) in pl.spans.iter().zip(&pl.base_lines).enumerate() {
             let b = base.number_at_span(&pl, j);
+            if scale && !b.is_finite() {
+                return Err(ctx.bad(
+                    &format!("{key}.path"),
+                    &rp.path,
+                    "a factor needs the fields' base values written as plain decimal numbers",
+                    "fields such as 2000.0 or 1.5e3 in the base",
+                ));
+            }
             rerun_places.push(Place {
                 parameter: k,
                 span: [r.start, r.end],

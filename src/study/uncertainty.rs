@@ -28,16 +28,18 @@ pub enum Distribution {
         sd: f64,
     },
     /// The normal of mean `mean` and standard deviation `sd` kept between `min` and `max`
-    /// (either may be infinite).
+    /// (`None`: unbounded on that side).
     TruncatedNormal {
         /// Mean of the untruncated normal.
         mean: f64,
         /// Its standard deviation (> 0).
         sd: f64,
         /// Lower bound.
-        min: f64,
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        min: Option<f64>,
         /// Upper bound.
-        max: f64,
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        max: Option<f64>,
     },
     /// Uniform between `min` and `max`.
     Uniform {
@@ -70,6 +72,7 @@ impl Distribution {
                 Err("a log-normal value is positive: its mean must be > 0".into())
             }
             Distribution::TruncatedNormal { mean, sd, min, max } => {
+                let (min, max) = bounds(min, max);
                 if !(finite(mean) && finite(sd) && sd > 0.0) {
                     Err("the mean must be finite and the standard deviation positive".into())
                 } else if min.is_nan() || max.is_nan() || min >= max {
@@ -98,6 +101,7 @@ impl Distribution {
         match *self {
             Distribution::Normal { mean, sd } => normal(mean, sd).inverse_cdf(u),
             Distribution::TruncatedNormal { mean, sd, min, max } => {
+                let (min, max) = bounds(min, max);
                 let n = normal(mean, sd);
                 let (a, b) = (n.cdf(min), n.cdf(max));
                 n.inverse_cdf(a + u * (b - a)).clamp(min, max)
@@ -127,19 +131,30 @@ impl Distribution {
         let g = |x: f64| format!("{x}");
         match *self {
             Distribution::Normal { mean, sd } => format!("normal(mean {}, sd {})", g(mean), g(sd)),
-            Distribution::TruncatedNormal { mean, sd, min, max } => format!(
-                "normal(mean {}, sd {}) kept in [{}, {}]",
-                g(mean),
-                g(sd),
-                g(min),
-                g(max)
-            ),
+            Distribution::TruncatedNormal { mean, sd, min, max } => {
+                let (min, max) = bounds(min, max);
+                format!(
+                    "normal(mean {}, sd {}) kept in [{}, {}]",
+                    g(mean),
+                    g(sd),
+                    g(min),
+                    g(max)
+                )
+            }
             Distribution::Uniform { min, max } => format!("uniform [{}, {}]", g(min), g(max)),
             Distribution::LogNormal { mean, sd } => {
                 format!("lognormal(mean {}, sd {})", g(mean), g(sd))
             }
         }
     }
+}
+
+/// The bounds of a truncated normal, infinite where not given.
+fn bounds(min: Option<f64>, max: Option<f64>) -> (f64, f64) {
+    (
+        min.unwrap_or(f64::NEG_INFINITY),
+        max.unwrap_or(f64::INFINITY),
+    )
 }
 
 /// The standard normal scaled (checked parameters give a valid distribution).
@@ -707,9 +722,12 @@ mod tests {
         let d = Distribution::TruncatedNormal {
             mean: 1.0,
             sd: 2.0,
-            min: 0.0,
-            max: f64::INFINITY,
+            min: Some(0.0),
+            max: None,
         };
+        // as a study folder keeps it: it reads back
+        let json = serde_json::to_string(&d).unwrap();
+        assert_eq!(serde_json::from_str::<Distribution>(&json).unwrap(), d);
         for u in [1e-9, 0.1, 0.5, 0.9, 1.0 - 1e-9] {
             assert!(d.quantile(u) >= 0.0);
         }

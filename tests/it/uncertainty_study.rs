@@ -233,3 +233,77 @@ fn bad_uncertainty_tables_name_the_key_and_line() {
         "{e}"
     );
 }
+
+#[test]
+fn every_distribution_samples_within_its_support_and_its_folder_resumes() {
+    let dir = tmp("uncertainty_kinds");
+    std::fs::copy(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("config/twin_case2.toml"),
+        dir.join("twin_case2.toml"),
+    )
+    .unwrap();
+    let study = dir.join("kinds.study.toml");
+    std::fs::write(
+        &study,
+        "title = \"every kind\"\nbase = \"twin_case2.toml\"\n[speed]\nfrom_rad_s = 0.0\nto_rad_s = 200.0\npoints = 41\noperating_rad_s = 30.0\n\
+         [margins]\nmin_threshold_ratio = 1.1\n[uncertainty]\nsamples = 300\n\
+         [[uncertainty.parameter]]\npath = \"spring[*].stiffness_n_m\"\ndistribution = \"lognormal\"\nrelative_sd = 0.5\n\
+         [[uncertainty.parameter]]\npath = \"body[0].mass_kg\"\ndistribution = \"truncated_normal\"\nsd = 2.0\nmin = 18.0\n\
+         [[uncertainty.parameter]]\npath = \"body[1].mass_kg\"\ndistribution = \"normal\"\nsd = 0.5\n\
+         [[uncertainty.parameter]]\npath = \"damper[*].damping_n_s_m\"\ndistribution = \"uniform\"\nmin = 0.5\nmax = 2.0\n",
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let first = run_report(&study, &out);
+    assert!(
+        matches!(first.status.code(), Some(0 | 3)),
+        "{}",
+        String::from_utf8_lossy(&first.stderr)
+    );
+    // the folder (its study.json keeps the one-sided truncation) reads back: a second run resumes
+    let again = run_report(&study, &out);
+    assert_eq!(again.status.code(), first.status.code());
+    assert!(
+        String::from_utf8_lossy(&again.stdout).contains("(301 already done, resumed)"),
+        "{}",
+        String::from_utf8_lossy(&again.stdout)
+    );
+    let csv = std::fs::read_to_string(out.join("samples.csv")).unwrap();
+    let mut rd = csv::Reader::from_reader(csv.as_bytes());
+    let col = |name: &str, h: &csv::StringRecord| h.iter().position(|x| x == name).unwrap();
+    let h = rd.headers().unwrap().clone();
+    let (k, m0, m1, c) = (
+        col("spring[*].stiffness_n_m", &h),
+        col("body[0].mass_kg", &h),
+        col("body[1].mass_kg", &h),
+        col("damper[*].damping_n_s_m", &h),
+    );
+    let rows: Vec<Vec<f64>> = rd
+        .records()
+        .skip(1)
+        .map(|r| {
+            let r = r.unwrap();
+            [k, m0, m1, c]
+                .iter()
+                .map(|&j| r[j].parse().unwrap())
+                .collect()
+        })
+        .collect();
+    assert_eq!(rows.len(), 300);
+    assert!(
+        rows.iter().all(|r| r[0] > 0.0),
+        "log-normal values are positive"
+    );
+    assert!(
+        rows.iter().all(|r| r[1] >= 18.0),
+        "truncated below at 18 kg"
+    );
+    assert!(
+        rows.iter().all(|r| (0.5..=2.0).contains(&r[3])),
+        "uniform in [0.5, 2]"
+    );
+    // the log-normal's mean and spread are those asked for (2000 N/m, 50 %), within sampling error
+    let mean = rows.iter().map(|r| r[0]).sum::<f64>() / 300.0;
+    assert!((mean / 2000.0 - 1.0).abs() < 0.1, "{mean}");
+    assert!(rows.iter().any(|r| r[2] < 20.0) && rows.iter().any(|r| r[2] > 20.0));
+}
