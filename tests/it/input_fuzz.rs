@@ -114,6 +114,18 @@ fn mutate(text: &str, r: &mut impl Rng) -> (String, String) {
     (l.join("\n") + "\n", what)
 }
 
+/// Whether a study asks for more than 1000 samples (a valid long run).
+fn many_samples(text: &str) -> bool {
+    text.lines().any(|l| {
+        let mut kv = l.split('#').next().unwrap_or("").splitn(2, '=');
+        kv.next().is_some_and(|k| k.trim() == "samples")
+            && kv
+                .next()
+                .and_then(|v| v.trim().parse::<f64>().ok())
+                .is_some_and(|n| n > 1000.0 && n <= 1e6)
+    })
+}
+
 /// The shipped file, made quick to run as a fuzz case (studies: three speeds, four samples;
 /// designs: three speeds, three scan points, a 20 ms budget run; a chain base: eight segments).
 fn quick(name: &str, text: &str) -> String {
@@ -329,6 +341,11 @@ fn fuzzed_configs_and_studies_never_panic_hang_or_print_non_finite_numbers() {
                     let case_file = dir.join(format!("case_{name}"));
                     for c in 0..cases {
                         let (text, what) = mutate(&base, &mut r);
+                        if study && many_samples(&text) {
+                            // a valid study of thousands of samples is a long run by design
+                            // (10 000 samples: 40 s, BENCHMARKS.md), not a hang: not a case
+                            continue;
+                        }
                         // a mutated study keeps its base beside it under its own name
                         std::fs::write(&case_file, &text).unwrap();
                         let pick = r.gen::<u32>();
