@@ -151,15 +151,10 @@ fn summary(
                 "verdict".into(),
             ]];
             // an uncertainty study: the base design and the worst samples (all in samples.csv)
-            let shown: Vec<&study::PointResult> = match &r.uncertainty {
-                None => r.points.iter().collect(),
-                Some(u) => {
-                    uncertainty_summary(r, u);
-                    std::iter::once(&r.points[0])
-                        .chain(u.worst.iter().filter_map(|w| r.points.get(w.index)))
-                        .collect()
-                }
-            };
+            if let Some(u) = &r.uncertainty {
+                uncertainty_summary(r, u);
+            }
+            let shown = r.listed_points();
             for p in &shown {
                 let m = &p.margins;
                 let verdict = if none {
@@ -321,7 +316,7 @@ fn summary(
 /// The text summary of an uncertainty study: probabilities with their intervals, the spread of
 /// the margins and the sensitivities.
 fn uncertainty_summary(r: &Report, u: &study::uncertainty::Summary) {
-    let pct = |p: f64| format!("{} %", sig(100.0 * p, 3));
+    let pct = freerotor::output::style::percent;
     println!(
         "{} samples: probability of meeting (confidence interval at {}):",
         u.samples,

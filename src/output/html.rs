@@ -4,7 +4,7 @@
 //! axis, which branches are heavily damped, one diagram per distinct plant) is decided here,
 //! once for both.
 
-use super::style::{grid_decimals, plain, ratio_text, sig, threshold_text};
+use super::style::{grid_decimals, percent, plain, ratio_text, sig, threshold_text};
 use crate::analysis::campbell::Campbell;
 use crate::study::{branch_label, grid_bracket, PointResult, Report};
 use serde_json::{json, Value};
@@ -451,12 +451,7 @@ fn num(v: f64) -> String {
 
 fn margins_table(r: &Report) -> String {
     // an uncertainty study: the base design and the worst samples (all are in samples.csv)
-    let shown: Vec<&PointResult> = match &r.uncertainty {
-        None => r.points.iter().collect(),
-        Some(u) => std::iter::once(&r.points[0])
-            .chain(u.worst.iter().filter_map(|w| r.points.get(w.index)))
-            .collect(),
-    };
+    let shown = r.listed_points();
     let heading = if r.uncertainty.is_some() {
         "Margins of the base design and of the worst samples"
     } else {
@@ -552,11 +547,6 @@ fn margins_table(r: &Report) -> String {
     }
     s.push_str("</table>");
     s
-}
-
-/// A probability as a percentage to 3 significant digits.
-fn percent(p: f64) -> String {
-    format!("{} %", sig(100.0 * p, 3))
 }
 
 /// The uncertainty section of the page: the parameters, the probabilities of meeting the

@@ -150,6 +150,11 @@ pub fn threshold_text(speed_rad_s: f64, bracket: Option<[f64; 2]>) -> String {
     }
 }
 
+/// A probability as a percentage to 3 significant digits: `18.4 %`.
+pub fn percent(p: f64) -> String {
+    format!("{} %", sig(100.0 * p, 3))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -1025,13 +1025,16 @@ pub fn analyse(study: &Study, i: usize) -> Result<PointResult, StudyError> {
             })
         }
     };
+    // a sample of an uncertainty study keeps its margins, thresholds and critical speeds, not
+    // its diagrams (thousands of them would not be read; the base design keeps its own)
+    let diagrams = study.uncertainty.is_none() || i == 0;
     let range = match &control {
-        None => None,
-        Some(spec) => Some(
+        Some(spec) if diagrams => Some(
             ClosedLoopRange::of(&sys, spec, &study.speeds_rad_s).map_err(|e| {
                 StudyError::Mismatch(format!("point {i}: closed loop over the speed range: {e}"))
             })?,
         ),
+        _ => None,
     };
     let r = &study.requirements;
     let mut checks = Vec::new();
@@ -1090,7 +1093,14 @@ pub fn analyse(study: &Study, i: usize) -> Result<PointResult, StudyError> {
         index: i,
         label: study.label(i),
         params: study.params(i),
-        campbell: c,
+        campbell: if diagrams {
+            c
+        } else {
+            Campbell {
+                branches: Vec::new(),
+                ..c
+            }
+        },
         undamped_critical: undamped,
         margins: Margins {
             min_decay_rate_1_s: min_decay,
@@ -1106,17 +1116,11 @@ pub fn analyse(study: &Study, i: usize) -> Result<PointResult, StudyError> {
             pass,
         },
         closed_loop: range,
-        shapes: mode_shapes(&sys, &op),
-    })
-    .map(|mut r| {
-        // a sample of an uncertainty study keeps its margins, thresholds and critical speeds,
-        // not its diagrams (thousands of them would not be read; the base design keeps its own)
-        if study.uncertainty.is_some() && i >= 1 {
-            r.campbell.branches.clear();
-            r.closed_loop = None;
-            r.shapes.clear();
-        }
-        r
+        shapes: if diagrams {
+            mode_shapes(&sys, &op)
+        } else {
+            Vec::new()
+        },
     })
 }
 
@@ -1334,6 +1338,20 @@ pub struct Report {
 }
 
 impl Report {
+    /// The points a report lists in its tables: every point, or for an uncertainty study the
+    /// base design and the worst samples (all samples are in `samples.csv`).
+    pub fn listed_points(&self) -> Vec<&PointResult> {
+        match &self.uncertainty {
+            None => self.points.iter().collect(),
+            Some(u) => self
+                .points
+                .first()
+                .into_iter()
+                .chain(u.worst.iter().filter_map(|w| self.points.get(w.index)))
+                .collect(),
+        }
+    }
+
     /// Joins the points of one study (in any order) into a report; errors if points are missing.
     pub fn assemble(header: Header, points: Vec<PointResult>) -> Result<Report, StudyError> {
         let points: std::collections::BTreeMap<usize, PointResult> =
