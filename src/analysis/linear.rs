@@ -32,6 +32,7 @@ use crate::model::body::RigidBody;
 use crate::model::element::Anchor;
 use crate::model::scalar::COMPLEX_STEP;
 use crate::model::system::{Formulation, System, Workspace};
+use crate::numerics::chain::{ChainLu, ChainQuadratic};
 use crate::numerics::linalg::Band;
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 use num_complex::Complex64 as C64;
@@ -1082,6 +1083,9 @@ struct Block {
     /// rotations of the whole system ([`Block::with_rigid_motion`]); empty for a block held in
     /// place, and for the general formulation.
     rigid: Vec<Vec<C64>>,
+    /// The block's matrices split into parts per body and per joint, for a free chain
+    /// ([`Block::split_chain`]): what the selected-mode iteration solves with.
+    chain: Option<ChainSplit>,
     /// The modes, for a block whose matrices do not depend on the speed (`G = K_c = 0`).
     cache: Option<OnceLock<Result<BlockModes, LinearError>>>,
     /// The selected modes of such a block (for the selection of its [`ModeSolver`]).
@@ -1289,6 +1293,7 @@ impl Block {
             kc: band(&parts[3]),
             band: (kl, ku),
             rigid: Vec::new(),
+            chain: None,
             cache: fixed.then(OnceLock::new),
             selected_cache: fixed.then(OnceLock::new),
         }
@@ -1355,7 +1360,101 @@ impl Block {
         }
         let scale = self.k.amax().max(self.kc.amax());
         self.rigid = null_combinations(&r, &candidates, 1e-10 * scale);
+        let bodies: Vec<usize> = of.iter().map(|&(b, _)| b).collect();
+        self.chain = self.split_chain(&bodies);
         self
+    }
+
+    /// The block's `C`, `G`, `K` and `K_c` split into a part per body and a part per joint,
+    /// where the block is a free chain: its coordinates grouped by body in the bodies' order,
+    /// `b` per body, as many rigid-body motions as that (so that they fix the rigid transport
+    /// `R_j = W_{j+1} W_j⁻¹` between neighbours, `W_j` the rigid motions' coordinates at body
+    /// `j`), and matrices that couple neighbours only, through joints that do not resist a
+    /// rigid motion of the two: the block `(j + 1, j)` of a matrix is `−Z_j R_j`, the block
+    /// `(j, j + 1)` then `−R_jᴴ Z_j`, and what the diagonal block holds beyond `Z_{j−1}` and
+    /// `R_jᴴ Z_j R_j` is the body's own part (set to zero below `1e-10` of the matrix's
+    /// largest entry, the bound below which [`Block::with_rigid_motion`] counts a stiffness
+    /// as none). `None` for any other block. See [`crate::numerics::chain`].
+    fn split_chain(&self, bodies: &[usize]) -> Option<ChainSplit> {
+        let nb = self.sqrt_m.len();
+        let b = self.rigid.len();
+        if b == 0 || b > 6 || nb % b != 0 || nb / b < 2 {
+            return None;
+        }
+        let n = nb / b;
+        if bodies.iter().enumerate().any(|(l, &body)| body != l / b) {
+            return None;
+        }
+        let zero = C64::new(0.0, 0.0);
+        let block_of = |f: &dyn Fn(usize, usize) -> C64| -> [C64; 36] {
+            let mut out = [zero; 36];
+            for i in 0..b {
+                for k in 0..b {
+                    out[i * b + k] = f(i, k);
+                }
+            }
+            out
+        };
+        let flat = |m: &DMatrix<C64>| -> [C64; 36] { block_of(&|i, k| m[(i, k)]) };
+        // rigid transports between neighbours
+        let w = |j: usize| DMatrix::from_fn(b, b, |i, k| self.rigid[k][j * b + i]);
+        let mut transport = Vec::with_capacity(n - 1);
+        let mut w_inv = w(0).try_inverse()?;
+        for j in 0..n - 1 {
+            let next = w(j + 1);
+            transport.push(&next * &w_inv);
+            w_inv = next.try_inverse()?;
+        }
+        let mut body = Vec::with_capacity(4);
+        let mut joint = Vec::with_capacity(4);
+        for a in [&self.c, &self.g, &self.k, &self.kc] {
+            let scale = a.amax();
+            let tol = 1e-10 * scale;
+            // nothing beyond the neighbours
+            for i in 0..nb {
+                let (j0, row) = a.row(i);
+                let far = row
+                    .iter()
+                    .enumerate()
+                    .any(|(c, v)| (i / b).abs_diff((j0 + c) / b) > 1 && v.norm() > tol);
+                if far {
+                    return None;
+                }
+            }
+            let at = |bi: usize, bj: usize| {
+                DMatrix::from_fn(b, b, |i, k| a.get(bi * b + i, bj * b + k))
+            };
+            let mut zs: Vec<DMatrix<C64>> = Vec::with_capacity(n - 1);
+            for (j, r) in transport.iter().enumerate() {
+                let z = -at(j + 1, j) * r.clone().try_inverse()?;
+                let upper = -r.adjoint() * &z;
+                if (upper - at(j, j + 1)).iter().any(|v| v.norm() > tol) {
+                    return None;
+                }
+                zs.push(z);
+            }
+            let own: Vec<[C64; 36]> = (0..n)
+                .map(|j| {
+                    let mut p = at(j, j);
+                    if j > 0 {
+                        p -= &zs[j - 1];
+                    }
+                    if j + 1 < n {
+                        p -= transport[j].adjoint() * &zs[j] * &transport[j];
+                    }
+                    p.iter_mut().filter(|v| v.norm() <= tol).for_each(|v| *v = zero);
+                    flat(&p)
+                })
+                .collect();
+            body.push(own);
+            joint.push(zs.iter().map(flat).collect::<Vec<_>>());
+        }
+        Some(ChainSplit {
+            b,
+            transport: transport.iter().map(flat).collect(),
+            body,
+            joint,
+        })
     }
 
     /// `(C + r G, K + r K_c)` as dense matrices (for a dense eigen-solve).
@@ -1426,16 +1525,21 @@ impl Block {
         r: f64,
         sel: ModeSelection,
         limit: f64,
+        sweep: bool,
     ) -> Result<BlockModes, LinearError> {
         let solve = |limit| {
             let (eig, vecs, zero_below) = self.selected_pairs(r, sel, limit)?;
             Ok(self.classify(m, n, omega, eig, vecs, Some(zero_below)))
         };
-        // a speed-independent block is solved whole, once (a limited solve would depend on the
-        // speed's other blocks, and a diagram on the order its speeds are solved in)
+        // a speed-independent block is solved whole, once, for a diagram (a limited solve
+        // would depend on the speed's other blocks, and a cached one on the order the speeds
+        // are solved in); at a single speed it is solved as far as the limit, uncached, so
+        // that the result depends on the speed alone
         match &self.selected_cache {
-            Some(cell) => cell.get_or_init(|| solve(f64::INFINITY)).clone(),
-            None => solve(limit),
+            Some(cell) if sweep || limit == f64::INFINITY => {
+                cell.get_or_init(|| solve(f64::INFINITY)).clone()
+            }
+            _ => solve(limit),
         }
     }
 
@@ -1474,6 +1578,9 @@ impl Block {
         sel: ModeSelection,
         limit: f64,
     ) -> Result<SelectedPairs, LinearError> {
+        if self.chain.is_some() {
+            return self.selected_pairs_with(r, sel, limit, true);
+        }
         match self.selected_pairs_with(r, sel, limit, false) {
             Err(LinearError::NoConvergence) if !self.rigid.is_empty() => {
                 self.selected_pairs_with(r, sel, limit, true)
@@ -1493,13 +1600,19 @@ impl Block {
         use crate::numerics::arnoldi::{eigs, shift_invert_eigenvalue, KrylovOptions};
         let nb = self.sqrt_m.len();
         let dim = 2 * nb;
-        let p = self.pencil(r);
+        // a free chain, its rigid-body motion removed, is solved in split form: then no
+        // eigenvalue but the removed zeros is a rigid-body one
+        let p = if deflate {
+            self.split_pencil(r)
+        } else {
+            self.pencil(r)
+        };
         let anorm = self.w0.max(p.dmax).max(p.emax / self.w0);
         let k = sel.count().unwrap_or(dim);
         // a real block gives each mode twice (its conjugate), a complex one once
         let want = if self.complex { k } else { 2 * k };
         let c = sel.target();
-        let zero_tol = 1e-7 * anorm;
+        let zero_tol = if p.chain.is_some() { 0.0 } else { 1e-7 * anorm };
         let wanted = |eig: &[C64], zero_tol: f64| -> Vec<usize> {
             let mut idx: Vec<usize> = (0..eig.len())
                 .filter(|&i| eig[i].norm() >= zero_tol)
@@ -1511,7 +1624,7 @@ impl Block {
         if self.dense_sized(sel) {
             let (eig, vecs) = self.dense_pairs(r)?;
             let scale = eig.iter().map(|v| v.norm()).fold(0.0, f64::max).max(1.0);
-            let keep = wanted(&eig, zero_tol);
+            let keep = wanted(&eig, 1e-7 * anorm);
             let (mut e, mut v): (Vec<C64>, Vec<Vec<C64>>) =
                 keep.iter().map(|&i| (eig[i], vecs[i].clone())).unzip();
             for (s, x) in eig
@@ -1548,7 +1661,7 @@ impl Block {
         let mut nev = if limit.is_finite() {
             want.min(4)
         } else {
-            want + 16
+            want + 8
         }
         .min(dim - 1);
         loop {
@@ -1776,6 +1889,42 @@ struct Pencil {
     e: crate::numerics::linalg::Band,
     dmax: f64,
     emax: f64,
+    /// The same quadratic in the split form of a free chain, where the block is one and the
+    /// solves are to use it.
+    chain: Option<ChainQuadratic>,
+}
+
+/// A free chain block's `C`, `G`, `K` and `K_c` in parts per body and per joint
+/// ([`Block::split_chain`]), `b × b` row-major each.
+#[derive(Clone, Debug)]
+struct ChainSplit {
+    b: usize,
+    /// Rigid transport from each body to the next.
+    transport: Vec<[C64; 36]>,
+    /// Per matrix (`C`, `G`, `K`, `K_c`): the bodies' own parts and the joints' parts.
+    body: Vec<Vec<[C64; 36]>>,
+    joint: Vec<Vec<[C64; 36]>>,
+}
+
+impl ChainSplit {
+    /// The quadratic `s² + s (C + r G) + K + r K_c` in split form.
+    fn quadratic(&self, r: f64) -> ChainQuadratic {
+        let comb = |parts: &[Vec<[C64; 36]>], x: usize, y: usize, j: usize| -> [C64; 36] {
+            std::array::from_fn(|k| parts[x][j][k] + parts[y][j][k] * r)
+        };
+        ChainQuadratic::new(
+            self.b,
+            self.body[0].len(),
+            |j| (comb(&self.body, 0, 1, j), comb(&self.body, 2, 3, j)),
+            |j| {
+                (
+                    self.transport[j],
+                    comb(&self.joint, 0, 1, j),
+                    comb(&self.joint, 2, 3, j),
+                )
+            },
+        )
+    }
 }
 
 impl Block {
@@ -1785,7 +1934,21 @@ impl Block {
         let d = Band::from_fn(n, kl, ku, |i, j| self.c.get(i, j) + self.g.get(i, j) * r);
         let e = Band::from_fn(n, kl, ku, |i, j| self.k.get(i, j) + self.kc.get(i, j) * r);
         let (dmax, emax) = (d.amax(), e.amax());
-        Pencil { d, e, dmax, emax }
+        Pencil {
+            d,
+            e,
+            dmax,
+            emax,
+            chain: None,
+        }
+    }
+
+    /// [`Block::pencil`] with its quadratic also in the split form of a free chain, where the
+    /// block is one ([`Block::split_chain`]): then [`ShiftInvert`] solves in that form.
+    fn split_pencil(&self, r: f64) -> Pencil {
+        let mut p = self.pencil(r);
+        p.chain = self.chain.as_ref().map(|c| c.quadratic(r));
+        p
     }
 
     /// Rate of change `ds/dr` of the eigenvalue `s` (displacement `x`) of `p` with the speed
@@ -2099,7 +2262,13 @@ impl Block {
             let t = theta.norm();
             let step = (theta - prev).norm();
             prev = theta;
-            if berr <= 1e-13 && (t >= 1e-2 * w0 || step <= 1e-12 * w0) {
+            // solves in split form resolve small eigenvalues to their own size, and the
+            // quotient must settle to that
+            let settled = match &p.chain {
+                Some(_) => step <= 1e-13 * t,
+                None => t >= 1e-2 * w0 || step <= 1e-12 * w0,
+            };
+            if berr <= 1e-13 && settled {
                 return Some((theta, x[..nb].to_vec()));
             }
             if it >= 2 {
@@ -2336,19 +2505,31 @@ fn apply_state(p: &Pencil, w0: f64, x: &[C64], y: &mut [C64]) {
 }
 
 /// `(A − σ)⁻¹` of the balanced state matrix `A = [[0, w0 I], [−E/w0, −D]]` of a pencil, applied
-/// through one band LU of the quadratic `Q(σ) = σ² + σ D + E`:
-/// `Q(σ) y₁ = −w0 x₂ − (D + σ) x₁`, `y₂ = (x₁ + σ y₁) / w0`.
+/// through one factorization of the quadratic `Q(σ) = σ² + σ D + E` (a band LU, or the
+/// recursion of [`crate::numerics::chain`] where the pencil has the split form of a free
+/// chain): `Q(σ) y₁ = −w0 x₂ − (D + σ) x₁`, `y₂ = (x₁ + σ y₁) / w0`.
 struct ShiftInvert<'a> {
     p: &'a Pencil,
-    lu: crate::numerics::linalg::BandLu,
+    lu: Factor,
     sigma: C64,
     w0: f64,
     dx: Vec<C64>,
 }
 
+/// A factorization of `Q(σ)`.
+enum Factor {
+    Band(crate::numerics::linalg::BandLu),
+    Chain(ChainLu),
+}
+
 impl<'a> ShiftInvert<'a> {
     fn new(p: &'a Pencil, w0: f64, sigma: C64) -> Option<Self> {
-        let lu = crate::numerics::linalg::BandLu::quadratic(&p.d, &p.e, sigma)?;
+        let lu = match &p.chain {
+            Some(q) => Factor::Chain(ChainLu::new(q, sigma)?),
+            None => Factor::Band(crate::numerics::linalg::BandLu::quadratic(
+                &p.d, &p.e, sigma,
+            )?),
+        };
         Some(Self {
             p,
             lu,
@@ -2361,7 +2542,17 @@ impl<'a> ShiftInvert<'a> {
     /// Moves the shift to `sigma` (one new factorization). False where `Q(σ)` is singular.
     fn reshift(&mut self, sigma: C64) -> bool {
         self.sigma = sigma;
-        self.lu.refactor_quadratic(&self.p.d, &self.p.e, sigma)
+        match (&mut self.lu, &self.p.chain) {
+            (Factor::Band(lu), _) => lu.refactor_quadratic(&self.p.d, &self.p.e, sigma),
+            (Factor::Chain(lu), Some(q)) => match ChainLu::new(q, sigma) {
+                Some(f) => {
+                    *lu = f;
+                    true
+                }
+                None => false,
+            },
+            (Factor::Chain(_), None) => false,
+        }
     }
 
     /// `y = (A − σ)⁻¹ x`.
@@ -2372,7 +2563,10 @@ impl<'a> ShiftInvert<'a> {
         for i in 0..nb {
             y[i] = -(x2[i] * self.w0 + self.dx[i] + x1[i] * self.sigma);
         }
-        self.lu.solve_in_place(&mut y[..nb]);
+        match &self.lu {
+            Factor::Band(lu) => lu.solve_in_place(&mut y[..nb]),
+            Factor::Chain(lu) => lu.solve_in_place(&mut y[..nb]),
+        }
         for i in 0..nb {
             y[nb + i] = (x1[i] + self.sigma * y[i]) / self.w0;
         }
@@ -2598,7 +2792,7 @@ impl ModeSolver {
             } else {
                 add(
                     &mut out,
-                    all.selected_modes(&self.sp.m, n, omega, r, sel, f64::INFINITY)?,
+                    all.selected_modes(&self.sp.m, n, omega, r, sel, f64::INFINITY, true)?,
                 );
             }
         } else {
@@ -2614,12 +2808,13 @@ impl ModeSolver {
                 if !used {
                     continue;
                 }
+                let in_sweep = sweep.is_some();
                 match sweep.as_deref_mut() {
                     _ if sel != ModeSelection::All => {
                         let limit = self.selection_limit(&out.modes);
                         add(
                             &mut out,
-                            b.selected_modes(&self.sp.m, n, omega, r, sel, limit)?,
+                            b.selected_modes(&self.sp.m, n, omega, r, sel, limit, in_sweep)?,
                         )
                     }
                     Some(sw) if b.complex && b.cache.is_none() => {

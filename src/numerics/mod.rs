@@ -5,6 +5,7 @@
 
 pub mod arnoldi;
 pub mod budget;
+pub mod chain;
 pub(crate) mod dop853;
 pub mod integrate;
 pub mod linalg;
