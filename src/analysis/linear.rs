@@ -87,12 +87,44 @@ pub struct LinearModel {
 }
 
 /// A `3 × n` point Jacobian by its non-zero columns, ascending: `(column, entries)`. An element
-/// touches at most two bodies, six columns each.
-type Columns = Vec<(usize, [f64; 3])>;
+/// touches at most two bodies, six columns each, so the columns are held in place (the assembly
+/// builds several of them per element).
+#[derive(Default)]
+struct Columns {
+    len: usize,
+    cols: [(usize, [f64; 3]); 12],
+}
+
+impl Columns {
+    /// Appends column `c` (after the columns held).
+    fn push(&mut self, c: (usize, [f64; 3])) {
+        self.cols[self.len] = c;
+        self.len += 1;
+    }
+}
+
+impl std::ops::Deref for Columns {
+    type Target = [(usize, [f64; 3])];
+    /// The columns held.
+    fn deref(&self) -> &Self::Target {
+        &self.cols[..self.len]
+    }
+}
+
+impl FromIterator<(usize, [f64; 3])> for Columns {
+    /// The columns in the order given.
+    fn from_iter<I: IntoIterator<Item = (usize, [f64; 3])>>(iter: I) -> Self {
+        let mut out = Self::default();
+        for c in iter {
+            out.push(c);
+        }
+        out
+    }
+}
 
 /// `x − y` of two point Jacobians by columns.
 fn sub_columns(x: &Columns, y: &Columns) -> Columns {
-    let mut out: Columns = Vec::with_capacity(x.len() + y.len());
+    let mut out = Columns::default();
     let (mut i, mut j) = (0, 0);
     while i < x.len() || j < y.len() {
         let cx = x.get(i).map_or(usize::MAX, |c| c.0);
@@ -125,7 +157,7 @@ fn point_jacobians(
     omega: f64,
 ) -> (Columns, Columns, Vector3<f64>, Vector3<f64>) {
     match a {
-        Anchor::Ground(p) => (Vec::new(), Vec::new(), *p, Vector3::zeros()),
+        Anchor::Ground(p) => (Columns::default(), Columns::default(), *p, Vector3::zeros()),
         Anchor::Body(b, p) => {
             let (s, c) = theta0.sin_cos();
             let rho = Vector3::new(c * p.x - s * p.y, s * p.x + c * p.y, p.z);
@@ -135,19 +167,19 @@ fn point_jacobians(
             let sk = -crate::model::scalar::skew(&rho);
             let vq: Matrix3<f64> = (ez * rho.transpose() - rho * ez.transpose()) * omega;
             let nonzero = |v: [f64; 3]| v.iter().any(|x| *x != 0.0);
-            let mut j: Columns = (0..3)
+            let j: Columns = (0..3)
                 .map(|r| {
                     let mut e = [0.0; 3];
                     e[r] = 1.0;
                     (6 * b + r, e)
                 })
+                .chain((0..3).map(|c| (6 * b + 3 + c, [0, 1, 2].map(|r| sk[(r, c)]))))
+                .filter(|c| nonzero(c.1))
                 .collect();
-            j.extend((0..3).map(|c| (6 * b + 3 + c, [0, 1, 2].map(|r| sk[(r, c)]))));
-            j.retain(|c| nonzero(c.1));
-            let mut v: Columns = (0..3)
+            let v: Columns = (0..3)
                 .map(|c| (6 * b + 3 + c, [0, 1, 2].map(|r| vq[(r, c)])))
+                .filter(|c| nonzero(c.1))
                 .collect();
-            v.retain(|c| nonzero(c.1));
             (j, v, base + rho, omega * ez.cross(&(base + rho)))
         }
     }
@@ -177,8 +209,8 @@ trait Assembly {
 
 /// `part += s xᵀ y` for point Jacobians `x`, `y` by their non-zero columns.
 fn add_outer(out: &mut impl Assembly, part: Part, x: &Columns, y: &Columns, s: f64) {
-    for (p, xp) in x {
-        for (q, yq) in y {
+    for (p, xp) in x.iter() {
+        for (q, yq) in y.iter() {
             let dot: f64 = (0..3).map(|r| xp[r] * yq[r]).sum();
             out.add(part, *p, *q, dot * s);
         }
@@ -258,7 +290,7 @@ fn assemble<A: Assembly>(
         if !A::DISSIPATION {
             continue;
         }
-        let w: Columns = dq
+        let w: Vec<(usize, [f64; 3])> = dq
             .iter()
             .copied()
             .chain(d.iter().map(|(c, v)| (c + nd, *v)))
@@ -305,15 +337,93 @@ pub struct SparseModel {
     kc: Entries,
 }
 
-/// Entries of a sparse matrix by `(row, column)`.
-type Entries = std::collections::BTreeMap<(usize, usize), f64>;
+/// Entries of a sparse matrix row by row: row `i` holds its `(column, value)` pairs by
+/// ascending column in `entries[rows[i]..rows[i + 1]]`.
+#[derive(Clone, Debug)]
+struct Entries {
+    rows: Vec<usize>,
+    entries: Vec<(usize, f64)>,
+}
 
-/// Entries gathered row by row while [`assemble`] runs: a row of a chain's matrices holds a
-/// few dozen entries, so a linear search in it beats a search in one map of all entries (which
-/// took most of the assembly of long chains); sorted into [`Entries`] once at the end.
+impl Entries {
+    /// The entries of `n` rows, given sorted by `(row, column)`.
+    fn from_sorted(n: usize, sorted: impl IntoIterator<Item = ((usize, usize), f64)>) -> Self {
+        let mut rows = Vec::with_capacity(n + 1);
+        rows.push(0);
+        let mut entries = Vec::new();
+        for ((i, j), v) in sorted {
+            debug_assert!(i < n && i + 1 >= rows.len());
+            while rows.len() <= i {
+                rows.push(entries.len());
+            }
+            entries.push((j, v));
+        }
+        while rows.len() <= n {
+            rows.push(entries.len());
+        }
+        Self { rows, entries }
+    }
+
+    /// Number of rows.
+    fn n_rows(&self) -> usize {
+        self.rows.len() - 1
+    }
+
+    /// Row `i`: `(column, value)` by ascending column.
+    fn row(&self, i: usize) -> &[(usize, f64)] {
+        &self.entries[self.rows[i]..self.rows[i + 1]]
+    }
+
+    /// All entries `((row, column), value)`, sorted by position.
+    fn iter(&self) -> impl Iterator<Item = ((usize, usize), f64)> + '_ {
+        (0..self.n_rows()).flat_map(move |i| self.row(i).iter().map(move |&(j, v)| ((i, j), v)))
+    }
+
+    /// Entry `(i, j)` (zero where there is none).
+    fn get(&self, i: usize, j: usize) -> f64 {
+        let row = self.row(i);
+        row.binary_search_by_key(&j, |e| e.0)
+            .map_or(0.0, |k| row[k].1)
+    }
+}
+
+/// `f(column, x, y)` for each column of either of two sorted rows, ascending (an entry missing
+/// from one row counts as zero there).
+fn for_union(x: &[(usize, f64)], y: &[(usize, f64)], mut f: impl FnMut(usize, f64, f64)) {
+    let (mut i, mut j) = (0, 0);
+    while i < x.len() || j < y.len() {
+        let cx = x.get(i).map_or(usize::MAX, |e| e.0);
+        let cy = y.get(j).map_or(usize::MAX, |e| e.0);
+        if cx == cy {
+            f(cx, x[i].1, y[j].1);
+            i += 1;
+            j += 1;
+        } else if cx < cy {
+            f(cx, x[i].1, 0.0);
+            i += 1;
+        } else {
+            f(cy, 0.0, y[j].1);
+            j += 1;
+        }
+    }
+}
+
+/// The entries of one row of a matrix in the coordinates `6 b .. 6 b + 6` of body `b`: which
+/// columns have an entry, and their values.
+#[derive(Clone, Copy, Debug)]
+struct Segment {
+    body: usize,
+    /// Bit `k`: column `6 b + k` has an entry.
+    held: u8,
+    values: [f64; 6],
+}
+
+/// Entries gathered row by row while [`assemble`] runs, each row by the bodies its columns
+/// belong to (sorted): a row of a chain's matrices touches a body and its neighbours, so an
+/// entry is found in a few steps; the rows come out sorted into [`Entries`] at the end.
 struct RowEntries {
     m: Vec<f64>,
-    parts: [Vec<Vec<(usize, f64)>>; 4],
+    parts: [Vec<Vec<Segment>>; 4],
 }
 
 impl RowEntries {
@@ -324,52 +434,30 @@ impl RowEntries {
         }
     }
 
-    /// Each row by column.
-    fn sort_rows(&mut self) {
-        for row in self.parts.iter_mut().flatten() {
-            row.sort_unstable_by_key(|e| e.0);
-        }
-    }
-
-    /// The entries, rows sorted ([`RowEntries::sort_rows`]).
-    fn into_sparse(self, omega: f64) -> SparseModel {
-        let [g, c, k, kc] = self.parts.map(|rows| {
-            rows.into_iter()
-                .enumerate()
-                .flat_map(|(i, row)| row.into_iter().map(move |(j, v)| ((i, j), v)))
-                .collect::<Entries>()
+    /// The entries of each part (in the order of [`Part`]).
+    fn into_entries(self) -> (Vec<f64>, [Entries; 4]) {
+        let n = self.m.len();
+        let parts = self.parts.map(|rows| {
+            Entries::from_sorted(
+                n,
+                rows.into_iter().enumerate().flat_map(|(i, row)| {
+                    row.into_iter().flat_map(move |s| {
+                        (0..6)
+                            .filter(move |k| s.held & (1 << k) != 0)
+                            .map(move |k| ((i, 6 * s.body + k), s.values[k]))
+                    })
+                }),
+            )
         });
-        SparseModel {
-            omega_rad_s: omega,
-            m: self.m,
-            g,
-            c,
-            k,
-            kc,
-        }
+        (self.m, parts)
     }
 }
 
 /// Largest difference of two sorted rows of entries (an entry missing from one counts as
 /// zero there).
 fn row_difference(x: &[(usize, f64)], y: &[(usize, f64)]) -> f64 {
-    let (mut i, mut j, mut worst) = (0, 0, 0.0_f64);
-    while i < x.len() || j < y.len() {
-        let cx = x.get(i).map_or(usize::MAX, |e| e.0);
-        let cy = y.get(j).map_or(usize::MAX, |e| e.0);
-        let d = if cx == cy {
-            i += 1;
-            j += 1;
-            x[i - 1].1 - y[j - 1].1
-        } else if cx < cy {
-            i += 1;
-            x[i - 1].1
-        } else {
-            j += 1;
-            y[j - 1].1
-        };
-        worst = worst.max(d.abs());
-    }
+    let mut worst = 0.0_f64;
+    for_union(x, y, |_, a, b| worst = worst.max((a - b).abs()));
     worst
 }
 
@@ -379,9 +467,23 @@ impl Assembly for RowEntries {
     }
     fn add(&mut self, part: Part, i: usize, j: usize, v: f64) {
         let row = &mut self.parts[part as usize][i];
-        match row.iter_mut().find(|e| e.0 == j) {
-            Some(e) => e.1 += v,
-            None => row.push((j, v)),
+        let (body, k) = (j / 6, j % 6);
+        let at = row.iter().position(|s| s.body >= body).unwrap_or(row.len());
+        if row.get(at).is_none_or(|s| s.body != body) {
+            let new = Segment {
+                body,
+                held: 0,
+                values: [0.0; 6],
+            };
+            row.insert(at, new);
+        }
+        let s = &mut row[at];
+        // the first value as it is (a sum started from zero would turn −0 into +0)
+        if s.held & (1 << k) == 0 {
+            s.held |= 1 << k;
+            s.values[k] = v;
+        } else {
+            s.values[k] += v;
         }
     }
     fn diss(&mut self, _: usize, _: usize, _: f64) {}
@@ -389,26 +491,6 @@ impl Assembly for RowEntries {
 }
 
 impl SparseModel {
-    fn empty(n_dof: usize, omega: f64) -> Self {
-        Self {
-            omega_rad_s: omega,
-            m: vec![0.0; n_dof],
-            g: Entries::new(),
-            c: Entries::new(),
-            k: Entries::new(),
-            kc: Entries::new(),
-        }
-    }
-
-    fn part_mut(&mut self, part: Part) -> &mut Entries {
-        match part {
-            Part::G => &mut self.g,
-            Part::C => &mut self.c,
-            Part::K => &mut self.k,
-            Part::Kc => &mut self.kc,
-        }
-    }
-
     fn part(&self, part: Part) -> &Entries {
         match part {
             Part::G => &self.g,
@@ -423,54 +505,57 @@ impl SparseModel {
     pub fn new(sys: &System, omega: f64) -> Result<Self, LinearError> {
         let mut a = RowEntries::new(sys.n_dof());
         assemble(sys, omega, 0.0, &mut a)?;
-        a.sort_rows();
+        let (m, x) = a.into_entries();
         let mut b = RowEntries::new(sys.n_dof());
         assemble(sys, omega, 0.731, &mut b)?;
-        b.sort_rows();
+        let (_, y) = b.into_entries();
         let mut rel: f64 = 0.0;
         for part in [Part::K, Part::C, Part::Kc] {
-            let (x, y) = (&a.parts[part as usize], &b.parts[part as usize]);
+            let (x, y) = (&x[part as usize], &y[part as usize]);
             let scale = x
+                .entries
                 .iter()
-                .flatten()
                 .fold(0.0, |m: f64, e| m.max(e.1.abs()))
                 .max(1e-300);
-            let diff = x
-                .iter()
-                .zip(y)
-                .map(|(rx, ry)| row_difference(rx, ry))
+            let diff = (0..x.n_rows())
+                .map(|i| row_difference(x.row(i), y.row(i)))
                 .fold(0.0, f64::max);
             rel = rel.max(diff / scale);
         }
         if rel > 1e-9 {
             return Err(LinearError::NotAxisymmetricLayout { rel });
         }
-        Ok(a.into_sparse(omega))
+        let [g, c, k, kc] = x;
+        Ok(Self {
+            omega_rad_s: omega,
+            m,
+            g,
+            c,
+            k,
+            kc,
+        })
     }
 
     /// The non-zero entries of a dense model.
     pub fn from_dense(lm: &LinearModel) -> Self {
         let n = lm.m.nrows();
-        let mut out = Self::empty(n, lm.omega_rad_s);
-        for i in 0..n {
-            out.m[i] = lm.m[(i, i)];
+        let of = |a: &DMatrix<f64>| {
+            Entries::from_sorted(
+                n,
+                (0..n)
+                    .flat_map(|i| (0..n).map(move |j| (i, j)))
+                    .filter(|&(i, j)| a[(i, j)] != 0.0)
+                    .map(|(i, j)| ((i, j), a[(i, j)])),
+            )
+        };
+        Self {
+            omega_rad_s: lm.omega_rad_s,
+            m: (0..n).map(|i| lm.m[(i, i)]).collect(),
+            g: of(&lm.g),
+            c: of(&lm.c),
+            k: of(&lm.k),
+            kc: of(&lm.kc),
         }
-        for (part, a) in [
-            (Part::G, &lm.g),
-            (Part::C, &lm.c),
-            (Part::K, &lm.k),
-            (Part::Kc, &lm.kc),
-        ] {
-            let e = out.part_mut(part);
-            for j in 0..n {
-                for i in 0..n {
-                    if a[(i, j)] != 0.0 {
-                        e.insert((i, j), a[(i, j)]);
-                    }
-                }
-            }
-        }
-        out
     }
 
     /// Degrees of freedom.
@@ -483,17 +568,26 @@ impl SparseModel {
     pub fn state_amax(&self, w: f64) -> f64 {
         let mut top: f64 = 0.0;
         for (a, b) in [(Part::K, Part::Kc), (Part::C, Part::G)] {
-            for &(i, j) in self.part(a).keys().chain(self.part(b).keys()) {
-                let v = (1.0 / self.m[i]) * (self.get(a, i, j) + self.get(b, i, j) * w);
-                top = top.max(v.abs());
+            let (a, b) = (self.part(a), self.part(b));
+            for i in 0..self.n_dof() {
+                for_union(a.row(i), b.row(i), |_, x, y| {
+                    let v = (1.0 / self.m[i]) * (x + y * w);
+                    top = top.max(v.abs());
+                });
             }
         }
         top
     }
 
-    /// Entry `(i, j)` of `part`.
-    fn get(&self, part: Part, i: usize, j: usize) -> f64 {
-        self.part(part).get(&(i, j)).copied().unwrap_or(0.0)
+    /// The entries `(a_ij, b_ij)` of `a` and `b` at the positions where either has one, sorted
+    /// by position.
+    fn pairs(&self, a: Part, b: Part) -> EntryPairs {
+        let (a, b) = (self.part(a), self.part(b));
+        let mut out = Vec::with_capacity(a.entries.len().max(b.entries.len()));
+        for i in 0..self.n_dof() {
+            for_union(a.row(i), b.row(i), |_, x, y| out.push((x, y)));
+        }
+        out
     }
 }
 
@@ -1167,23 +1261,28 @@ fn isotropic_entries(e: &Entries) -> bool {
         4 => Some(4 * (c / 6) + 3),
         _ => None,
     };
-    let lat: Entries = e
-        .iter()
-        .filter_map(|(&(i, j), &v)| Some(((lateral(i)?, lateral(j)?), v)))
-        .collect();
-    let scale = lat.values().fold(0.0, |m: f64, v| m.max(v.abs()));
+    // the lateral coordinates keep the order of the model's, so the entries stay sorted
+    let lat = Entries::from_sorted(
+        4 * e.n_rows().div_ceil(6),
+        e.iter()
+            .filter_map(|((i, j), v)| Some(((lateral(i)?, lateral(j)?), v))),
+    );
+    let scale = lat.entries.iter().fold(0.0, |m: f64, e| m.max(e.1.abs()));
     if scale == 0.0 {
         return true;
     }
-    let at = |i: usize, j: usize| lat.get(&(i, j)).copied().unwrap_or(0.0);
+    let at = |i: usize, j: usize| lat.get(i, j);
     let partner = |i: usize| quarter_turn(i).0;
-    lat.keys()
-        .flat_map(|&(r, c)| [(partner(r), c), (r, partner(c))])
-        .all(|(i, j)| {
-            let (pi, si) = quarter_turn(i);
-            let (pj, sj) = quarter_turn(j);
-            (si * at(pi, j) + sj * at(i, pj)).abs() <= 1e-12 * scale
-        })
+    let commutes = |(i, j): (usize, usize)| {
+        let (pi, si) = quarter_turn(i);
+        let (pj, sj) = quarter_turn(j);
+        (si * at(pi, j) + sj * at(i, pj)).abs() <= 1e-12 * scale
+    };
+    (0..lat.n_rows()).all(|r| {
+        lat.row(r)
+            .iter()
+            .all(|&(c, _)| commutes((partner(r), c)) && commutes((r, partner(c))))
+    })
 }
 
 /// Entries of the co-rotating basis vector `p` (complex coordinate `z` or `φ` of body `p / 2`)
@@ -1233,31 +1332,44 @@ impl Block {
         // `to_complex`), mass-normalized
         let conv = |part: Part| -> Vec<((usize, usize), C64)> {
             // block coordinates keep the order of the model's, so the entries stay sorted
-            let real: Entries = sp
-                .part(part)
-                .iter()
-                .filter(|((i, j), _)| local[*i] != usize::MAX && local[*j] != usize::MAX)
-                .map(|((i, j), v)| ((local[*i], local[*j]), *v))
-                .collect();
+            let local = &local;
+            let real = Entries::from_sorted(
+                idx.len(),
+                idx.iter().enumerate().flat_map(|(l, &i)| {
+                    sp.part(part)
+                        .row(i)
+                        .iter()
+                        .filter(move |(j, _)| local[*j] != usize::MAX)
+                        .map(move |&(j, v)| ((l, local[j]), v))
+                }),
+            );
             let mut out = Vec::new();
             if complex {
-                // real lateral row `l` belongs to complex coordinate 2 (l / 4) + (l % 4) / 2
+                // real lateral row `l` belongs to complex coordinate 2 (l / 4) + (l % 4) / 2:
+                // complex row `p` gathers real rows `corotating(p)`
                 let of = |l: usize| 2 * (l / 4) + (l % 4) / 2;
-                let pairs: std::collections::BTreeSet<(usize, usize)> =
-                    real.keys().map(|&(i, j)| (of(i), of(j))).collect();
-                for (pp, qq) in pairs {
-                    let mut z = C64::new(0.0, 0.0);
-                    for (i, ei) in corotating(pp) {
-                        for (j, ej) in corotating(qq) {
-                            z += ei.conj() * real.get(&(i, j)).copied().unwrap_or(0.0) * ej;
-                        }
+                let mut cols = Vec::new();
+                for pp in 0..nb {
+                    cols.clear();
+                    for (i, _) in corotating(pp) {
+                        cols.extend(real.row(i).iter().map(|&(j, _)| of(j)));
                     }
-                    if z != C64::new(0.0, 0.0) {
-                        out.push(((pp, qq), z / (sqrt_m[pp] * sqrt_m[qq])));
+                    cols.sort_unstable();
+                    cols.dedup();
+                    for &qq in &cols {
+                        let mut z = C64::new(0.0, 0.0);
+                        for (i, ei) in corotating(pp) {
+                            for (j, ej) in corotating(qq) {
+                                z += ei.conj() * real.get(i, j) * ej;
+                            }
+                        }
+                        if z != C64::new(0.0, 0.0) {
+                            out.push(((pp, qq), z / (sqrt_m[pp] * sqrt_m[qq])));
+                        }
                     }
                 }
             } else {
-                for ((i, j), v) in real {
+                for ((i, j), v) in real.iter() {
                     out.push(((i, j), C64::new(v, 0.0) / (sqrt_m[i] * sqrt_m[j])));
                 }
             }
@@ -2474,7 +2586,7 @@ impl ModeSolver {
             _ => None,
         };
         let couple = |part: Part| {
-            sp.part(part).iter().any(|(&(i, j), &v)| {
+            sp.part(part).iter().any(|((i, j), v)| {
                 v != 0.0 && matches!((plane_of(i), plane_of(j)), (Some(a), Some(b)) if a != b)
             })
         };
@@ -2488,25 +2600,16 @@ impl ModeSolver {
             2 => 1,
             _ => 2,
         };
-        let cross: std::collections::BTreeSet<(usize, usize)> =
-            [Part::K, Part::Kc, Part::C, Part::G]
-                .iter()
-                .flat_map(|&part| sp.part(part).keys().copied())
-                .filter(|&(i, j)| group(i) != group(j))
-                .collect();
-        let cross: Vec<(usize, usize)> = cross.into_iter().collect();
+        let mut cross: Vec<(usize, usize)> = [Part::K, Part::Kc, Part::C, Part::G]
+            .iter()
+            .flat_map(|&part| sp.part(part).iter().map(|(ij, _)| ij))
+            .filter(|&(i, j)| group(i) != group(j))
+            .collect();
+        cross.sort_unstable();
+        cross.dedup();
         let pairs = [(Part::K, Part::Kc), (Part::C, Part::G)].map(|(a, b)| {
-            let keys: std::collections::BTreeSet<(usize, usize)> = sp
-                .part(a)
-                .keys()
-                .chain(sp.part(b).keys())
-                .copied()
-                .collect();
-            let at = |&(i, j): &(usize, usize)| (sp.get(a, i, j), sp.get(b, i, j));
-            (
-                keys.iter().map(at).collect(),
-                cross.iter().map(at).collect(),
-            )
+            let at = |&(i, j): &(usize, usize)| (sp.part(a).get(i, j), sp.part(b).get(i, j));
+            (sp.pairs(a, b), cross.iter().map(at).collect())
         });
         Self {
             n,
