@@ -200,6 +200,12 @@ trait Assembly {
     fn mass(&mut self, i: usize, v: f64);
     /// `part[(i, j)] += v`.
     fn add(&mut self, part: Part, i: usize, j: usize, v: f64);
+    /// `part[(i, j)] += v` for each `(j, v)` of `row` (columns ascending).
+    fn add_row(&mut self, part: Part, i: usize, row: &[(usize, f64)]) {
+        for &(j, v) in row {
+            self.add(part, i, j, v);
+        }
+    }
     /// Dissipation form entry `D[(i, j)] += v` (of `x = [q, q̇]`).
     fn diss(&mut self, i: usize, j: usize, v: f64);
     /// Whether [`Assembly::diss`] keeps its entries (the dissipation form is `O(n²)` work
@@ -209,11 +215,13 @@ trait Assembly {
 
 /// `part += s xᵀ y` for point Jacobians `x`, `y` by their non-zero columns.
 fn add_outer(out: &mut impl Assembly, part: Part, x: &Columns, y: &Columns, s: f64) {
+    let mut row = [(0, 0.0); 12];
     for (p, xp) in x.iter() {
-        for (q, yq) in y.iter() {
+        for ((q, yq), e) in y.iter().zip(&mut row) {
             let dot: f64 = (0..3).map(|r| xp[r] * yq[r]).sum();
-            out.add(part, *p, *q, dot * s);
+            *e = (*q, dot * s);
         }
+        out.add_row(part, *p, &row[..y.len()]);
     }
 }
 
@@ -346,11 +354,16 @@ struct Entries {
 }
 
 impl Entries {
-    /// The entries of `n` rows, given sorted by `(row, column)`.
-    fn from_sorted(n: usize, sorted: impl IntoIterator<Item = ((usize, usize), f64)>) -> Self {
+    /// The entries of `n` rows, given sorted by `(row, column)`, with room for `capacity` of
+    /// them reserved.
+    fn from_sorted(
+        n: usize,
+        capacity: usize,
+        sorted: impl IntoIterator<Item = ((usize, usize), f64)>,
+    ) -> Self {
         let mut rows = Vec::with_capacity(n + 1);
         rows.push(0);
-        let mut entries = Vec::new();
+        let mut entries = Vec::with_capacity(capacity);
         for ((i, j), v) in sorted {
             debug_assert!(i < n && i + 1 >= rows.len());
             while rows.len() <= i {
@@ -408,43 +421,54 @@ fn for_union(x: &[(usize, f64)], y: &[(usize, f64)], mut f: impl FnMut(usize, f6
     }
 }
 
-/// The entries of one row of a matrix in the coordinates `6 b .. 6 b + 6` of body `b`: which
-/// columns have an entry, and their values.
+/// The entries of a matrix in the rows of one body and the columns of body `body` (`6 × 6`
+/// coordinates, row by row): which have an entry, and their values.
 #[derive(Clone, Copy, Debug)]
-struct Segment {
+struct Tile {
     body: usize,
-    /// Bit `k`: column `6 b + k` has an entry.
-    held: u8,
-    values: [f64; 6],
+    /// Bit `6 r + c`: entry `(r, c)` is held.
+    held: u64,
+    /// Values, from `−0` (to which adding `v` gives `v` itself, where `+0` would turn `−0` into
+    /// `+0`).
+    values: [f64; 36],
 }
 
-/// Entries gathered row by row while [`assemble`] runs, each row by the bodies its columns
-/// belong to (sorted): a row of a chain's matrices touches a body and its neighbours, so an
-/// entry is found in a few steps; the rows come out sorted into [`Entries`] at the end.
+/// Entries gathered while [`assemble`] runs, by the tiles of each body's rows (sorted by the
+/// body of their columns): an element touches two bodies, so its entries fall in a few tiles,
+/// and a body's rows touch the body and its neighbours in a chain, so a tile is found in a few
+/// steps; the rows come out sorted into [`Entries`] at the end.
 struct RowEntries {
     m: Vec<f64>,
-    parts: [Vec<Vec<Segment>>; 4],
+    parts: [Vec<Vec<Tile>>; 4],
 }
 
 impl RowEntries {
     fn new(n_dof: usize) -> Self {
         Self {
             m: vec![0.0; n_dof],
-            parts: std::array::from_fn(|_| vec![Vec::new(); n_dof]),
+            parts: std::array::from_fn(|_| vec![Vec::new(); n_dof.div_ceil(6)]),
         }
     }
 
     /// The entries of each part (in the order of [`Part`]).
     fn into_entries(self) -> (Vec<f64>, [Entries; 4]) {
         let n = self.m.len();
-        let parts = self.parts.map(|rows| {
+        let parts = self.parts.map(|tiles| {
+            let count = tiles
+                .iter()
+                .flatten()
+                .map(|t| t.held.count_ones())
+                .sum::<u32>();
+            let tiles = &tiles;
             Entries::from_sorted(
                 n,
-                rows.into_iter().enumerate().flat_map(|(i, row)| {
-                    row.into_iter().flat_map(move |s| {
+                count as usize,
+                (0..n).flat_map(move |i| {
+                    let r = i % 6;
+                    tiles[i / 6].iter().flat_map(move |t| {
                         (0..6)
-                            .filter(move |k| s.held & (1 << k) != 0)
-                            .map(move |k| ((i, 6 * s.body + k), s.values[k]))
+                            .filter(move |c| t.held & (1 << (6 * r + c)) != 0)
+                            .map(move |c| ((i, 6 * t.body + c), t.values[6 * r + c]))
                     })
                 }),
             )
@@ -466,24 +490,32 @@ impl Assembly for RowEntries {
         self.m[i] = v;
     }
     fn add(&mut self, part: Part, i: usize, j: usize, v: f64) {
-        let row = &mut self.parts[part as usize][i];
-        let (body, k) = (j / 6, j % 6);
-        let at = row.iter().position(|s| s.body >= body).unwrap_or(row.len());
-        if row.get(at).is_none_or(|s| s.body != body) {
-            let new = Segment {
-                body,
-                held: 0,
-                values: [0.0; 6],
-            };
-            row.insert(at, new);
-        }
-        let s = &mut row[at];
-        // the first value as it is (a sum started from zero would turn −0 into +0)
-        if s.held & (1 << k) == 0 {
-            s.held |= 1 << k;
-            s.values[k] = v;
-        } else {
-            s.values[k] += v;
+        self.add_row(part, i, &[(j, v)]);
+    }
+    fn add_row(&mut self, part: Part, i: usize, entries: &[(usize, f64)]) {
+        let tiles = &mut self.parts[part as usize][i / 6];
+        let r = i % 6;
+        // the columns ascend, so each body's tile is at or after the previous one's
+        let mut at = 0;
+        for run in entries.chunk_by(|x, y| x.0 / 6 == y.0 / 6) {
+            let body = run[0].0 / 6;
+            while at < tiles.len() && tiles[at].body < body {
+                at += 1;
+            }
+            if tiles.get(at).is_none_or(|t| t.body != body) {
+                let new = Tile {
+                    body,
+                    held: 0,
+                    values: [-0.0; 36],
+                };
+                tiles.insert(at, new);
+            }
+            let t = &mut tiles[at];
+            for &(j, v) in run {
+                let k = 6 * r + j - 6 * body;
+                t.held |= 1 << k;
+                t.values[k] += v;
+            }
         }
     }
     fn diss(&mut self, _: usize, _: usize, _: f64) {}
@@ -542,6 +574,7 @@ impl SparseModel {
         let of = |a: &DMatrix<f64>| {
             Entries::from_sorted(
                 n,
+                0,
                 (0..n)
                     .flat_map(|i| (0..n).map(move |j| (i, j)))
                     .filter(|&(i, j)| a[(i, j)] != 0.0)
@@ -1264,6 +1297,7 @@ fn isotropic_entries(e: &Entries) -> bool {
     // the lateral coordinates keep the order of the model's, so the entries stay sorted
     let lat = Entries::from_sorted(
         4 * e.n_rows().div_ceil(6),
+        e.entries.len(),
         e.iter()
             .filter_map(|((i, j), v)| Some(((lateral(i)?, lateral(j)?), v))),
     );
@@ -1335,6 +1369,7 @@ impl Block {
             let local = &local;
             let real = Entries::from_sorted(
                 idx.len(),
+                idx.iter().map(|&i| sp.part(part).row(i).len()).sum(),
                 idx.iter().enumerate().flat_map(|(l, &i)| {
                     sp.part(part)
                         .row(i)
@@ -2600,13 +2635,18 @@ impl ModeSolver {
             2 => 1,
             _ => 2,
         };
-        let mut cross: Vec<(usize, usize)> = [Part::K, Part::Kc, Part::C, Part::G]
-            .iter()
-            .flat_map(|&part| sp.part(part).iter().map(|(ij, _)| ij))
-            .filter(|&(i, j)| group(i) != group(j))
-            .collect();
-        cross.sort_unstable();
-        cross.dedup();
+        let mut cross: Vec<(usize, usize)> = Vec::new();
+        let mut cols = Vec::new();
+        for i in 0..sp.n_dof() {
+            cols.clear();
+            for part in [Part::K, Part::Kc, Part::C, Part::G] {
+                let row = sp.part(part).row(i).iter().map(|e| e.0);
+                cols.extend(row.filter(|&j| group(i) != group(j)));
+            }
+            cols.sort_unstable();
+            cols.dedup();
+            cross.extend(cols.iter().map(|&j| (i, j)));
+        }
         let pairs = [(Part::K, Part::Kc), (Part::C, Part::G)].map(|(a, b)| {
             let at = |&(i, j): &(usize, usize)| (sp.part(a).get(i, j), sp.part(b).get(i, j));
             (sp.pairs(a, b), cross.iter().map(at).collect())
