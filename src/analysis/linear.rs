@@ -459,19 +459,23 @@ impl RowEntries {
                 .flatten()
                 .map(|t| t.held.count_ones())
                 .sum::<u32>();
-            let tiles = &tiles;
-            Entries::from_sorted(
-                n,
-                count as usize,
-                (0..n).flat_map(move |i| {
-                    let r = i % 6;
-                    tiles[i / 6].iter().flat_map(move |t| {
-                        (0..6)
-                            .filter(move |c| t.held & (1 << (6 * r + c)) != 0)
-                            .map(move |c| ((i, 6 * t.body + c), t.values[6 * r + c]))
-                    })
-                }),
-            )
+            let mut rows = Vec::with_capacity(n + 1);
+            rows.push(0);
+            let mut entries = Vec::with_capacity(count as usize);
+            for i in 0..n {
+                let r = i % 6;
+                for t in &tiles[i / 6] {
+                    // the columns held in row `r` of the tile, ascending
+                    let mut held = (t.held >> (6 * r)) & 0x3f;
+                    while held != 0 {
+                        let c = held.trailing_zeros() as usize;
+                        held &= held - 1;
+                        entries.push((6 * t.body + c, t.values[6 * r + c]));
+                    }
+                }
+                rows.push(entries.len());
+            }
+            Entries { rows, entries }
         });
         (self.m, parts)
     }
@@ -496,9 +500,9 @@ impl Assembly for RowEntries {
         let tiles = &mut self.parts[part as usize][i / 6];
         let r = i % 6;
         // the columns ascend, so each body's tile is at or after the previous one's
-        let mut at = 0;
-        for run in entries.chunk_by(|x, y| x.0 / 6 == y.0 / 6) {
-            let body = run[0].0 / 6;
+        let (mut at, mut e) = (0, 0);
+        while e < entries.len() {
+            let body = entries[e].0 / 6;
             while at < tiles.len() && tiles[at].body < body {
                 at += 1;
             }
@@ -511,11 +515,16 @@ impl Assembly for RowEntries {
                 tiles.insert(at, new);
             }
             let t = &mut tiles[at];
-            for &(j, v) in run {
+            // the entries in the body's columns (their bits gathered apart from the values, so
+            // that the additions do not wait on one another)
+            let mut held = 0;
+            while let Some(&(j, v)) = entries.get(e).filter(|x| x.0 < 6 * body + 6) {
                 let k = 6 * r + j - 6 * body;
-                t.held |= 1 << k;
+                held |= 1 << k;
                 t.values[k] += v;
+                e += 1;
             }
+            t.held |= held;
         }
     }
     fn diss(&mut self, _: usize, _: usize, _: f64) {}
@@ -1305,17 +1314,16 @@ fn isotropic_entries(e: &Entries) -> bool {
     if scale == 0.0 {
         return true;
     }
-    let at = |i: usize, j: usize| lat.get(i, j);
     let partner = |i: usize| quarter_turn(i).0;
-    let commutes = |(i, j): (usize, usize)| {
-        let (pi, si) = quarter_turn(i);
-        let (pj, sj) = quarter_turn(j);
-        (si * at(pi, j) + sj * at(i, pj)).abs() <= 1e-12 * scale
-    };
+    let sign = |i: usize| quarter_turn(i).1;
+    // `R A − A R` at `(partner(r), c)` and at `(r, partner(c))` beside an entry `v` at `(r, c)`:
+    // both combine `v` with the entry `w` at `(partner(r), partner(c))`
     (0..lat.n_rows()).all(|r| {
-        lat.row(r)
-            .iter()
-            .all(|&(c, _)| commutes((partner(r), c)) && commutes((r, partner(c))))
+        lat.row(r).iter().all(|&(c, v)| {
+            let w = lat.get(partner(r), partner(c));
+            (sign(partner(r)) * v + sign(c) * w).abs() <= 1e-12 * scale
+                && (sign(r) * w + sign(partner(c)) * v).abs() <= 1e-12 * scale
+        })
     })
 }
 
