@@ -451,9 +451,10 @@ impl RowEntries {
     }
 
     /// The entries of each part (in the order of [`Part`]).
-    fn into_entries(self) -> (Vec<f64>, [Entries; 4]) {
+    fn entries(&self) -> [Entries; 4] {
         let n = self.m.len();
-        let parts = self.parts.map(|tiles| {
+        std::array::from_fn(|part| {
+            let tiles = &self.parts[part];
             let count = tiles
                 .iter()
                 .flatten()
@@ -476,8 +477,16 @@ impl RowEntries {
                 rows.push(entries.len());
             }
             Entries { rows, entries }
-        });
-        (self.m, parts)
+        })
+    }
+
+    /// No entries, the tiles kept in place (to assemble the same layout again without
+    /// allocating it).
+    fn clear(&mut self) {
+        for t in self.parts.iter_mut().flatten().flatten() {
+            t.held = 0;
+            t.values = [-0.0; 36];
+        }
     }
 }
 
@@ -544,12 +553,12 @@ impl SparseModel {
     /// The model of `sys` at spin speed `omega`, checking (as [`LinearModel::new`]) that the
     /// matrices do not depend on the spin angle.
     pub fn new(sys: &System, omega: f64) -> Result<Self, LinearError> {
-        let mut a = RowEntries::new(sys.n_dof());
-        assemble(sys, omega, 0.0, &mut a)?;
-        let (m, x) = a.into_entries();
-        let mut b = RowEntries::new(sys.n_dof());
-        assemble(sys, omega, 0.731, &mut b)?;
-        let (_, y) = b.into_entries();
+        let mut rows = RowEntries::new(sys.n_dof());
+        assemble(sys, omega, 0.0, &mut rows)?;
+        let x = rows.entries();
+        rows.clear();
+        assemble(sys, omega, 0.731, &mut rows)?;
+        let y = rows.entries();
         let mut rel: f64 = 0.0;
         for part in [Part::K, Part::C, Part::Kc] {
             let (x, y) = (&x[part as usize], &y[part as usize]);
@@ -569,7 +578,7 @@ impl SparseModel {
         let [g, c, k, kc] = x;
         Ok(Self {
             omega_rad_s: omega,
-            m,
+            m: rows.m,
             g,
             c,
             k,
