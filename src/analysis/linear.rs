@@ -1549,28 +1549,33 @@ impl Block {
         if bodies.iter().enumerate().any(|(l, &body)| body != l / b) {
             return None;
         }
+        use crate::numerics::chain::{inverse, mul, mul_h, Small};
         let zero = C64::new(0.0, 0.0);
-        let block_of = |f: &dyn Fn(usize, usize) -> C64| -> [C64; 36] {
-            let mut out = [zero; 36];
-            for i in 0..b {
-                for k in 0..b {
-                    out[i * b + k] = f(i, k);
-                }
-            }
-            out
-        };
-        let flat = |m: &DMatrix<C64>| -> [C64; 36] { block_of(&|i, k| m[(i, k)]) };
+        let bb = b * b;
         // rigid transports between neighbours
-        let w = |j: usize| DMatrix::from_fn(b, b, |i, k| self.rigid[k][j * b + i]);
-        let mut transport = Vec::with_capacity(n - 1);
-        let mut w_inv = w(0).try_inverse()?;
+        let w = |j: usize| -> Small {
+            std::array::from_fn(|e| {
+                if e < bb {
+                    self.rigid[e % b][j * b + e / b]
+                } else {
+                    zero
+                }
+            })
+        };
+        let mut transport: Vec<Small> = Vec::with_capacity(n - 1);
+        let mut transport_inv: Vec<Small> = Vec::with_capacity(n - 1);
+        let mut w_inv = inverse(b, &w(0))?;
         for j in 0..n - 1 {
             let next = w(j + 1);
-            transport.push(&next * &w_inv);
-            w_inv = next.try_inverse()?;
+            let mut r = [zero; 36];
+            mul(b, &next, &w_inv, &mut r);
+            transport_inv.push(inverse(b, &r)?);
+            transport.push(r);
+            w_inv = inverse(b, &next)?;
         }
         let mut body = Vec::with_capacity(4);
         let mut joint = Vec::with_capacity(4);
+        let (mut t, mut u) = ([zero; 36], [zero; 36]);
         for a in [&self.c, &self.g, &self.k, &self.kc] {
             let scale = a.amax();
             let tol = 1e-10 * scale;
@@ -1585,37 +1590,51 @@ impl Block {
                     return None;
                 }
             }
-            let at = |bi: usize, bj: usize| {
-                DMatrix::from_fn(b, b, |i, k| a.get(bi * b + i, bj * b + k))
+            let at = |bi: usize, bj: usize| -> Small {
+                std::array::from_fn(|e| {
+                    if e < bb {
+                        a.get(bi * b + e / b, bj * b + e % b)
+                    } else {
+                        zero
+                    }
+                })
             };
-            let mut zs: Vec<DMatrix<C64>> = Vec::with_capacity(n - 1);
-            for (j, r) in transport.iter().enumerate() {
-                let z = -at(j + 1, j) * r.clone().try_inverse()?;
-                let upper = -r.adjoint() * &z;
-                if (upper - at(j, j + 1)).iter().any(|v| v.norm() > tol) {
+            let mut zs: Vec<Small> = Vec::with_capacity(n - 1);
+            for j in 0..n - 1 {
+                // Z = −L R⁻¹, and the upper block must be −Rᴴ Z
+                let mut z = [zero; 36];
+                mul(b, &at(j + 1, j), &transport_inv[j], &mut z);
+                z.iter_mut().for_each(|v| *v = -*v);
+                mul_h(b, &transport[j], &z, &mut t);
+                let upper = at(j, j + 1);
+                if (0..bb).any(|e| (upper[e] + t[e]).norm() > tol) {
                     return None;
                 }
                 zs.push(z);
             }
-            let own: Vec<[C64; 36]> = (0..n)
+            let own: Vec<Small> = (0..n)
                 .map(|j| {
                     let mut p = at(j, j);
                     if j > 0 {
-                        p -= &zs[j - 1];
+                        (0..bb).for_each(|e| p[e] -= zs[j - 1][e]);
                     }
                     if j + 1 < n {
-                        p -= transport[j].adjoint() * &zs[j] * &transport[j];
+                        mul(b, &zs[j], &transport[j], &mut t);
+                        mul_h(b, &transport[j], &t, &mut u);
+                        (0..bb).for_each(|e| p[e] -= u[e]);
                     }
-                    p.iter_mut().filter(|v| v.norm() <= tol).for_each(|v| *v = zero);
-                    flat(&p)
+                    p.iter_mut()
+                        .filter(|v| v.norm() <= tol)
+                        .for_each(|v| *v = zero);
+                    p
                 })
                 .collect();
             body.push(own);
-            joint.push(zs.iter().map(flat).collect::<Vec<_>>());
+            joint.push(zs);
         }
         Some(ChainSplit {
             b,
-            transport: transport.iter().map(flat).collect(),
+            transport,
             body,
             joint,
         })
@@ -1680,16 +1699,15 @@ impl Block {
         ))
     }
 
-    /// The modes of `sel` at speed factor `r` (once, for a speed-independent block).
+    /// The modes of `sel` at speed factor `r`, as far as `limit` from its centre (see
+    /// [`Block::selected_pairs`]); a speed-independent block solved once in a sweep.
     fn selected_modes(
         &self,
         m: &[f64],
         n: usize,
         omega: f64,
         r: f64,
-        sel: ModeSelection,
-        limit: f64,
-        sweep: bool,
+        (sel, limit, sweep): (ModeSelection, f64, bool),
     ) -> Result<BlockModes, LinearError> {
         let solve = |limit| {
             let (eig, vecs, zero_below) = self.selected_pairs(r, sel, limit)?;
@@ -1825,7 +1843,7 @@ impl Block {
         let mut nev = if limit.is_finite() {
             want.min(4)
         } else {
-            want + 8
+            want + 16
         }
         .min(dim - 1);
         loop {
@@ -2683,13 +2701,13 @@ struct ShiftInvert<'a> {
 /// A factorization of `Q(σ)`.
 enum Factor {
     Band(crate::numerics::linalg::BandLu),
-    Chain(ChainLu),
+    Chain(Box<ChainLu>),
 }
 
 impl<'a> ShiftInvert<'a> {
     fn new(p: &'a Pencil, w0: f64, sigma: C64) -> Option<Self> {
         let lu = match &p.chain {
-            Some(q) => Factor::Chain(ChainLu::new(q, sigma)?),
+            Some(q) => Factor::Chain(Box::new(ChainLu::new(q, sigma)?)),
             None => Factor::Band(crate::numerics::linalg::BandLu::quadratic(
                 &p.d, &p.e, sigma,
             )?),
@@ -2710,7 +2728,7 @@ impl<'a> ShiftInvert<'a> {
             (Factor::Band(lu), _) => lu.refactor_quadratic(&self.p.d, &self.p.e, sigma),
             (Factor::Chain(lu), Some(q)) => match ChainLu::new(q, sigma) {
                 Some(f) => {
-                    *lu = f;
+                    **lu = f;
                     true
                 }
                 None => false,
@@ -2952,7 +2970,7 @@ impl ModeSolver {
             } else {
                 add(
                     &mut out,
-                    all.selected_modes(&self.sp.m, n, omega, r, sel, f64::INFINITY, true)?,
+                    all.selected_modes(&self.sp.m, n, omega, r, (sel, f64::INFINITY, true))?,
                 );
             }
         } else {
@@ -2974,7 +2992,7 @@ impl ModeSolver {
                         let limit = self.selection_limit(&out.modes);
                         add(
                             &mut out,
-                            b.selected_modes(&self.sp.m, n, omega, r, sel, limit, in_sweep)?,
+                            b.selected_modes(&self.sp.m, n, omega, r, (sel, limit, in_sweep))?,
                         )
                     }
                     Some(sw) if b.complex && b.cache.is_none() => {

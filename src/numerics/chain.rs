@@ -30,7 +30,7 @@ const ZERO: C64 = C64 { re: 0.0, im: 0.0 };
 const ONE: C64 = C64 { re: 1.0, im: 0.0 };
 
 /// Row-major `b × b` product `a · c`.
-fn mul(b: usize, a: &[C64], c: &[C64], out: &mut [C64]) {
+pub(crate) fn mul(b: usize, a: &[C64], c: &[C64], out: &mut [C64]) {
     for i in 0..b {
         for j in 0..b {
             out[i * b + j] = (0..b).map(|k| a[i * b + k] * c[k * b + j]).sum();
@@ -39,7 +39,7 @@ fn mul(b: usize, a: &[C64], c: &[C64], out: &mut [C64]) {
 }
 
 /// Row-major `b × b` product `aᴴ · c`.
-fn mul_h(b: usize, a: &[C64], c: &[C64], out: &mut [C64]) {
+pub(crate) fn mul_h(b: usize, a: &[C64], c: &[C64], out: &mut [C64]) {
     for i in 0..b {
         for j in 0..b {
             out[i * b + j] = (0..b).map(|k| a[k * b + i].conj() * c[k * b + j]).sum();
@@ -55,7 +55,7 @@ fn mul_add_vec(b: usize, a: &[C64], x: &[C64], y: &mut [C64]) {
 }
 
 /// A `b × b` block, row-major, `b ≤ 6`.
-type Small = [C64; 36];
+pub(crate) type Small = [C64; 36];
 
 /// LU with partial pivoting of a row-major `b × b` matrix in place (the multipliers below the
 /// diagonal, `U` on and above it) and its row interchanges. `None` where a pivot is exactly
@@ -90,8 +90,11 @@ fn lu(b: usize, a: &mut [C64]) -> Option<[usize; 6]> {
 
 /// Solves with the factors of [`lu`] in place.
 fn lu_solve(b: usize, f: &[C64], piv: &[usize], x: &mut [C64]) {
+    // whole rows were interchanged, multipliers included: `P A = L U`
+    for (j, &p) in piv.iter().enumerate().take(b) {
+        x.swap(j, p);
+    }
     for j in 0..b {
-        x.swap(j, piv[j]);
         let xj = x[j];
         for r in j + 1..b {
             x[r] -= f[r * b + j] * xj;
@@ -104,7 +107,7 @@ fn lu_solve(b: usize, f: &[C64], piv: &[usize], x: &mut [C64]) {
 }
 
 /// The inverse of a row-major `b × b` matrix, `None` if exactly singular.
-fn inverse(b: usize, a: &[C64]) -> Option<Small> {
+pub(crate) fn inverse(b: usize, a: &[C64]) -> Option<Small> {
     let mut f: Small = [ZERO; 36];
     f[..b * b].copy_from_slice(&a[..b * b]);
     let piv = lu(b, &mut f)?;
@@ -313,7 +316,12 @@ impl ChainLu {
         let mut next = [ZERO; 6];
         for j in 0..n - 1 {
             next.fill(ZERO);
-            mul_add_vec(b, &self.f_inv[j * bb..][..bb], &y[(j + 1) * b..][..b], &mut next);
+            mul_add_vec(
+                b,
+                &self.f_inv[j * bb..][..bb],
+                &y[(j + 1) * b..][..b],
+                &mut next,
+            );
             mul_add_vec(b, &self.down[j * bb..][..bb], &y[j * b..][..b], &mut next);
             y[(j + 1) * b..][..b].copy_from_slice(&next[..b]);
         }

@@ -202,22 +202,49 @@ fn campbell_of_the_lowest_modes_is_the_same_on_any_number_of_threads() {
     }
 }
 
+/// The whole chain's nutation as a rigid body: `Ω J_p / J_t` about its centre of mass
+/// (segments of 2 kg, `J_t` 0.004, `J_p` 0.005 kg m², 0.1 m apart).
+fn rigid_chain_nutation(n: usize, omega: f64) -> f64 {
+    let nf = n as f64;
+    let jt = nf * 0.004 + 2.0 * 0.1 * 0.1 * nf * (nf * nf - 1.0) / 12.0;
+    omega * nf * 0.005 / jt
+}
+
 #[test]
 fn lowest_modes_of_a_long_free_chain_carry_no_linear_momentum() {
     // 1200 bodies, beyond a dense solve: with the rigid-body motion removed exactly from the
     // iteration, no selected mode may hold any of it. Free of external forces, a mode of
     // non-zero eigenvalue carries no linear momentum (equal masses: the lateral displacements
     // sum to zero). The rigid-body zeros: the translations' and the twist's Jordan pairs
-    // axially and torsionally; laterally (co-rotating coordinates) the translation's pair, the
-    // tilt, and the whole chain's nutation (Ω J_p / J_t of the rigid chain, 6.2e-5 rad/s at
-    // 30 rad/s), which lies below the threshold of 1e-7 of the largest eigenvalue, where a
-    // dense solve counts it among the zeros
+    // axially and torsionally; laterally (co-rotating coordinates) the translation's pair and
+    // the tilt. The whole chain's nutation (Ω J_p / J_t of the rigid chain, 6.2e-5 rad/s at
+    // 30 rad/s) lies below 1e-7 of the largest eigenvalue, where a dense solve counts it among
+    // the zeros; the chain's solves in split form resolve it: it is the rigid chain's to
+    // within its flexibility, of order (its frequency / the first bending frequency)²
     let n = 1200;
     let sys = free_chain(n);
     let lowest = ModeSolver::for_system(&sys, LateralPath::Auto)
         .unwrap()
         .with_selection(ModeSelection::Lowest(20));
     let got = lowest.at_speed(30.0).unwrap();
+    let nutation = rigid_chain_nutation(n, 30.0);
+    let found = got
+        .modes
+        .iter()
+        .map(|m| m.frequency_rad_s)
+        .filter(|f| *f > 0.0)
+        .fold(f64::INFINITY, f64::min);
+    let bending = got
+        .modes
+        .iter()
+        .map(|m| m.frequency_rad_s.abs())
+        .filter(|f| *f > 2.0 * nutation)
+        .fold(f64::INFINITY, f64::min);
+    let rel = (found - nutation).abs() / nutation;
+    assert!(
+        rel <= (nutation / bending).powi(2),
+        "nutation {found:.9e} against the rigid chain's {nutation:.9e}: {rel:.2e}"
+    );
     assert_eq!(got.modes.len(), 20);
     assert_eq!(
         (
@@ -225,7 +252,7 @@ fn lowest_modes_of_a_long_free_chain_carry_no_linear_momentum() {
             got.rigid_body.axial,
             got.rigid_body.torsional
         ),
-        (4, 2, 2)
+        (3, 2, 2)
     );
     for mode in &got.modes {
         let s = &mode.shape;
@@ -241,5 +268,69 @@ fn lowest_modes_of_a_long_free_chain_carry_no_linear_momentum() {
             lambda(mode),
             px.norm().max(py.norm())
         );
+    }
+}
+
+#[test]
+fn lowest_bending_modes_of_ten_thousand_bodies_converge_like_the_shorter_chains() {
+    // The free chain's bending whirl speeds fall as 1/n² with a correction in 1/n²: n² λ_k(n)
+    // = L_k + c_k / n² + …, so the limit extrapolated from 2500 and 5000 bodies and the one
+    // from 5000 and 10 000 bodies agree to the next order (observed 1e-8 relative). In
+    // absolute coordinates a band solve determines these modes only to ε |K| (the stiffness's
+    // condition grows like n⁴): at 10 000 bodies that is the eigenvalue itself, and they came
+    // out wrong by factors; the solves in split form keep them to rounding of their own size.
+    // Also the whole chain's nutation, against the rigid chain's.
+    let omega = 30.0;
+    let sizes = [2500, 5000, 10_000];
+    let sets: Vec<Vec<Mode>> = sizes
+        .iter()
+        .map(|&n| {
+            let got = ModeSolver::for_system(&free_chain(n), LateralPath::Auto)
+                .unwrap()
+                .with_selection(ModeSelection::Lowest(20))
+                .at_speed(omega)
+                .unwrap();
+            assert_eq!(got.modes.len(), 20, "{n} bodies");
+            assert_eq!(got.rigid_body.lateral, 3, "{n} bodies");
+            let mut modes = got.modes;
+            modes.sort_by(|a, b| a.frequency_rad_s.abs().total_cmp(&b.frequency_rad_s.abs()));
+            modes
+        })
+        .collect();
+    for (&n, modes) in sizes.iter().zip(&sets) {
+        let nutation = rigid_chain_nutation(n, omega);
+        let found = modes[0].frequency_rad_s;
+        let bending = modes[1].frequency_rad_s.abs();
+        let rel = (found - nutation).abs() / nutation;
+        assert!(
+            rel <= (nutation / bending).powi(2),
+            "{n} bodies: nutation {found:.9e} against {nutation:.9e}"
+        );
+    }
+    // the first three backward and forward bending whirls (after the nutation)
+    for direction in [-1.0, 1.0] {
+        for k in 0..3 {
+            let scaled: Vec<f64> = sizes
+                .iter()
+                .zip(&sets)
+                .map(|(&n, modes)| {
+                    let f = modes
+                        .iter()
+                        .skip(1)
+                        .filter(|m| m.frequency_rad_s * direction > 0.0)
+                        .nth(k)
+                        .expect("bending whirl")
+                        .frequency_rad_s;
+                    f * (n as f64).powi(2)
+                })
+                .collect();
+            let limit = |a: f64, b: f64| (4.0 * b - a) / 3.0;
+            let (coarse, fine) = (limit(scaled[0], scaled[1]), limit(scaled[1], scaled[2]));
+            let rel = (coarse - fine).abs() / fine.abs();
+            assert!(
+                rel <= 1e-6,
+                "direction {direction}, whirl {k}: n² λ = {scaled:?}, limits {coarse} and {fine}"
+            );
+        }
     }
 }
