@@ -16,7 +16,8 @@
 //!
 //! The grid is `--speeds` points from `--from` to `--to` inclusive (default 200 speeds,
 //! 0–99.5 rad/s, the grid of `cargo bench --bench study`); `--speeds 1` solves the one speed
-//! `--from`. Without `--threads` the diagram is
+//! `--from` as `freerotor modes` does (`ModeSolver::at_speed`, the solver built from the
+//! system and timed with it; no diagram, so `thresholds` and `critical` are 0). Without `--threads` the diagram is
 //! solved on all available cores, with it on at most `T` threads (`campbell_with`). With several sizes in `--bodies` the program runs itself once per size
 //! as a child process, so that each line's peak memory is that size's alone (`VmHWM` only grows
 //! within a process). `--modes` selects the modes the diagram follows: every mode (`all`, dense solves
@@ -30,6 +31,8 @@ use std::process::{Command, ExitCode};
 use std::time::Instant;
 
 /// Which modes the diagram follows (`--modes all`, `lowest:K`, `nearest:F:K`).
+use freerotor::analysis::linear::{LateralPath, ModeSolver};
+
 type Selection = freerotor::analysis::linear::ModeSelection;
 
 /// The command line.
@@ -159,14 +162,26 @@ fn run_one(a: &Args, bodies: usize) -> Result<(), String> {
             .unwrap_or(1)
     });
     let (cpu0, wall0) = (cpu_time_s(), Instant::now());
-    let cb = diagram(&sys, &speeds, a.threads, a.modes)?;
-    let (cpu_s, wall_s) = (cpu_time_s() - cpu0, wall0.elapsed().as_secs_f64());
-    let mut per_speed = vec![0usize; speeds.len()];
-    for b in &cb.branches {
-        for &i in &b.speed_index {
-            per_speed[i] += 1;
+    // branches, thresholds, critical speeds, and the modes at each speed
+    let (counts, per_speed) = if speeds.len() == 1 {
+        let ms = ModeSolver::for_system(&sys, LateralPath::Auto)
+            .and_then(|s| s.with_selection(a.modes).at_speed(speeds[0]))
+            .map_err(|e| e.to_string())?;
+        ((ms.modes.len(), 0, 0), vec![ms.modes.len()])
+    } else {
+        let cb = diagram(&sys, &speeds, a.threads, a.modes)?;
+        let mut per_speed = vec![0usize; speeds.len()];
+        for b in &cb.branches {
+            for &i in &b.speed_index {
+                per_speed[i] += 1;
+            }
         }
-    }
+        (
+            (cb.branches.len(), cb.thresholds.len(), cb.critical.len()),
+            per_speed,
+        )
+    };
+    let (cpu_s, wall_s) = (cpu_time_s() - cpu0, wall0.elapsed().as_secs_f64());
     // written by hand to keep the fields in this order (serde_json sorts its map's keys)
     let num = |x: f64| serde_json::Value::from(x).to_string();
     let line = format!(
@@ -182,10 +197,10 @@ fn run_one(a: &Args, bodies: usize) -> Result<(), String> {
         num(cpu_s),
         num(wall_s),
         num(peak_rss_mib()),
-        cb.branches.len(),
+        counts.0,
         per_speed.iter().copied().max().unwrap_or(0),
-        cb.thresholds.len(),
-        cb.critical.len(),
+        counts.1,
+        counts.2,
     );
     println!("{line}");
     Ok(())

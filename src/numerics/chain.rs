@@ -175,6 +175,32 @@ impl ChainQuadratic {
         out
     }
 
+    /// A chain of `n` bodies of `b` coordinates each from its parts, row-major `b × b` blocks
+    /// one after another: the transports `R_j` (`n − 1`), the bodies' own parts of `D` and
+    /// `E` (`n` each) and the joints' parts of `D` and `E` (`n − 1` each).
+    pub fn from_parts(
+        b: usize,
+        n: usize,
+        transport: Vec<C64>,
+        [body_d, body_e]: [Vec<C64>; 2],
+        [joint_d, joint_e]: [Vec<C64>; 2],
+    ) -> Self {
+        let bb = b * b;
+        assert!((1..=6).contains(&b) && n >= 1);
+        assert!(body_d.len() == n * bb && body_e.len() == n * bb);
+        assert!(transport.len() == (n - 1) * bb);
+        assert!(joint_d.len() == (n - 1) * bb && joint_e.len() == (n - 1) * bb);
+        Self {
+            b,
+            n,
+            body_d,
+            body_e,
+            transport,
+            joint_d,
+            joint_e,
+        }
+    }
+
     /// Coordinates per body.
     pub fn block(&self) -> usize {
         self.b
