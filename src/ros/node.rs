@@ -130,6 +130,9 @@ enum ToIo {
 /// How often a wait (lockstep commands, discovery) looks for a stop asked for by a signal.
 const SIGNAL_POLL: Duration = Duration::from_millis(20);
 
+/// How long a lockstep period waits without any command before its state is published again.
+const LOCKSTEP_RESEND: Duration = Duration::from_secs(1);
+
 /// The signal that asked the plant to stop (0: none).
 static STOP_SIGNAL: std::sync::atomic::AtomicI32 = std::sync::atomic::AtomicI32::new(0);
 
@@ -891,7 +894,15 @@ fn step_loop(c: StepCtx) -> Result<Stepped, RosError> {
                     go!('run, send_state(&st, stamp, diag));
                     let mut got = vec![false; ext.len()];
                     let t_wait = Instant::now();
+                    let mut sent = Instant::now();
                     while got.iter().any(|g| !g) && !stop_requested() {
+                        // a reader matched from the plant's side may not yet know the plant's
+                        // writer when the state goes out, and then never gets it: after a
+                        // quiet second the same state (same stamp) goes out again
+                        if !got.iter().any(|g| *g) && sent.elapsed() >= LOCKSTEP_RESEND {
+                            go!('run, send_state(&st, stamp, None));
+                            sent = Instant::now();
+                        }
                         let left = timeout.saturating_sub(t_wait.elapsed());
                         if left.is_zero() {
                             let missing: Vec<&str> = ext
