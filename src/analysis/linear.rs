@@ -2743,13 +2743,7 @@ impl<'a> ShiftInvert<'a> {
         self.sigma = sigma;
         match (&mut self.lu, &self.p.chain) {
             (Factor::Band(lu), _) => lu.refactor_quadratic(&self.p.d, &self.p.e, sigma),
-            (Factor::Chain(lu), Some(q)) => match ChainLu::new(q, sigma) {
-                Some(f) => {
-                    **lu = f;
-                    true
-                }
-                None => false,
-            },
+            (Factor::Chain(lu), Some(q)) => lu.refactor(q, sigma),
             (Factor::Chain(_), None) => false,
         }
     }

@@ -141,40 +141,6 @@ pub struct ChainQuadratic {
 }
 
 impl ChainQuadratic {
-    /// A chain of `n` bodies of `b` coordinates each, from its parts: `body(j)` the own parts
-    /// `(D_j, E_j)` of body `j`, `joint(j)` the transport `R_j` and the parts `(D, E)` of the
-    /// joint between bodies `j` and `j + 1` (row-major `b × b` each).
-    pub fn new(
-        b: usize,
-        n: usize,
-        body: impl Fn(usize) -> (Small, Small),
-        joint: impl Fn(usize) -> (Small, Small, Small),
-    ) -> Self {
-        assert!((1..=6).contains(&b) && n >= 1);
-        let bb = b * b;
-        let mut out = Self {
-            b,
-            n,
-            body_d: Vec::with_capacity(n * bb),
-            body_e: Vec::with_capacity(n * bb),
-            transport: Vec::with_capacity((n - 1) * bb),
-            joint_d: Vec::with_capacity((n - 1) * bb),
-            joint_e: Vec::with_capacity((n - 1) * bb),
-        };
-        for j in 0..n {
-            let (d, e) = body(j);
-            out.body_d.extend_from_slice(&d[..bb]);
-            out.body_e.extend_from_slice(&e[..bb]);
-        }
-        for j in 0..n - 1 {
-            let (r, d, e) = joint(j);
-            out.transport.extend_from_slice(&r[..bb]);
-            out.joint_d.extend_from_slice(&d[..bb]);
-            out.joint_e.extend_from_slice(&e[..bb]);
-        }
-        out
-    }
-
     /// A chain of `n` bodies of `b` coordinates each from its parts, row-major `b × b` blocks
     /// one after another: the transports `R_j` (`n − 1`), the bodies' own parts of `D` and
     /// `E` (`n` each) and the joints' parts of `D` and `E` (`n − 1` each).
@@ -201,39 +167,9 @@ impl ChainQuadratic {
         }
     }
 
-    /// Coordinates per body.
-    pub fn block(&self) -> usize {
-        self.b
-    }
-
-    /// Dimension, `n b`.
-    pub fn dim(&self) -> usize {
-        self.n * self.b
-    }
-
-    /// Body `j`'s part of `Q(s)`: `s² I + s D_j + E_j`.
-    fn body_at(&self, j: usize, s: C64, out: &mut [C64]) {
-        let bb = self.b * self.b;
-        let (d, e) = (&self.body_d[j * bb..][..bb], &self.body_e[j * bb..][..bb]);
-        for k in 0..bb {
-            out[k] = e[k] + s * d[k];
-        }
-        for i in 0..self.b {
-            out[i * self.b + i] += s * s;
-        }
-    }
-
-    /// Joint `j`'s part of `Q(s)`: `s D + E`.
-    fn joint_at(&self, j: usize, s: C64, out: &mut [C64]) {
-        let bb = self.b * self.b;
-        let (d, e) = (&self.joint_d[j * bb..][..bb], &self.joint_e[j * bb..][..bb]);
-        for k in 0..bb {
-            out[k] = e[k] + s * d[k];
-        }
-    }
-
-    /// `y = Q(s) x`, from the split form.
-    pub fn mul(&self, s: C64, x: &[C64], y: &mut [C64]) {
+    /// `y = Q(s) x`, from the split form (the tests' reference).
+    #[cfg(test)]
+    fn mul(&self, s: C64, x: &[C64], y: &mut [C64]) {
         let b = self.b;
         let bb = b * b;
         let mut a: Small = [ZERO; 36];
@@ -258,6 +194,27 @@ impl ChainQuadratic {
                 y[(j + 1) * b + i] += f[i];
                 y[j * b + i] -= (0..b).map(|k| r[k * b + i].conj() * f[k]).sum::<C64>();
             }
+        }
+    }
+
+    /// Body `j`'s part of `Q(s)`: `s² I + s D_j + E_j`.
+    fn body_at(&self, j: usize, s: C64, out: &mut [C64]) {
+        let bb = self.b * self.b;
+        let (d, e) = (&self.body_d[j * bb..][..bb], &self.body_e[j * bb..][..bb]);
+        for k in 0..bb {
+            out[k] = e[k] + s * d[k];
+        }
+        for i in 0..self.b {
+            out[i * self.b + i] += s * s;
+        }
+    }
+
+    /// Joint `j`'s part of `Q(s)`: `s D + E`.
+    fn joint_at(&self, j: usize, s: C64, out: &mut [C64]) {
+        let bb = self.b * self.b;
+        let (d, e) = (&self.joint_d[j * bb..][..bb], &self.joint_e[j * bb..][..bb]);
+        for k in 0..bb {
+            out[k] = e[k] + s * d[k];
         }
     }
 }
@@ -292,6 +249,16 @@ impl ChainLu {
             base: [ZERO; 36],
             base_piv: [0; 6],
         };
+        out.refactor(q, s).then_some(out)
+    }
+
+    /// Factorizes `Q(s)` of `q` (the chain this factorization was made for) in place,
+    /// reusing the storage. False where a pivot block is exactly singular (or not finite).
+    pub fn refactor(&mut self, q: &ChainQuadratic, s: C64) -> bool {
+        assert!(q.b == self.b && q.n == self.n);
+        let (b, n) = (q.b, q.n);
+        let bb = b * b;
+        let out = self;
         let mut a: Small = [ZERO; 36];
         let mut z: Small = [ZERO; 36];
         let mut f: Small = [ZERO; 36];
@@ -305,7 +272,9 @@ impl ChainLu {
             for k in 0..bb {
                 f[k] = a[k] + z[k];
             }
-            let fi = inverse(b, &f)?;
+            let Some(fi) = inverse(b, &f) else {
+                return false;
+            };
             // the sub-chain and the joint in series: S = Z F⁻¹ A, without Z − Z F⁻¹ Z
             mul(b, &fi, &a, &mut w);
             mul(b, &z, &w, &mut t);
@@ -324,8 +293,13 @@ impl ChainLu {
             out.f_inv[j * bb..][..bb].copy_from_slice(&fi[..bb]);
         }
         out.base = a;
-        out.base_piv = lu(b, &mut out.base[..bb])?;
-        Some(out)
+        match lu(b, &mut out.base[..bb]) {
+            Some(piv) => {
+                out.base_piv = piv;
+                true
+            }
+            None => false,
+        }
     }
 
     /// Solves `Q(s) x = y` in place: the right-hand side gathered from the tip to the base,
@@ -383,22 +357,40 @@ mod tests {
                     (t, random(&mut r, b, 0.5), random(&mut r, b, 50.0))
                 })
                 .collect();
-            let q = ChainQuadratic::new(b, n, |j| body[j], |j| joint[j]);
-            let s = C64::new(0.3, 1.7);
-            let lu = ChainLu::new(&q, s).expect("regular");
+            let flat = |v: Vec<[C64; 36]>| -> Vec<C64> {
+                v.iter().flat_map(|m| m[..b * b].iter().copied()).collect()
+            };
+            let q = ChainQuadratic::from_parts(
+                b,
+                n,
+                flat(joint[..n - 1].iter().map(|j| j.0).collect()),
+                [
+                    flat(body.iter().map(|p| p.0).collect()),
+                    flat(body.iter().map(|p| p.1).collect()),
+                ],
+                [
+                    flat(joint[..n - 1].iter().map(|j| j.1).collect()),
+                    flat(joint[..n - 1].iter().map(|j| j.2).collect()),
+                ],
+            );
             let x: Vec<C64> = (0..n * b)
                 .map(|i| C64::new(1.0 + i as f64, -0.5 * i as f64))
                 .collect();
-            let mut y = vec![ZERO; n * b];
-            q.mul(s, &x, &mut y);
-            lu.solve_in_place(&mut y);
-            let err = x
-                .iter()
-                .zip(&y)
-                .map(|(a, c)| (a - c).norm())
-                .fold(0.0, f64::max);
             let xmax = x.iter().map(|v| v.norm()).fold(0.0, f64::max);
-            assert!(err <= 1e-9 * xmax, "b {b} n {n}: {err}");
+            let mut lu = ChainLu::new(&q, C64::new(0.3, 1.7)).expect("regular");
+            // a new factorization, and one in the same storage at another shift
+            for s in [C64::new(0.3, 1.7), C64::new(-0.8, 0.4)] {
+                assert!(lu.refactor(&q, s), "b {b} n {n}: singular at {s}");
+                let mut y = vec![ZERO; n * b];
+                q.mul(s, &x, &mut y);
+                lu.solve_in_place(&mut y);
+                let err = x
+                    .iter()
+                    .zip(&y)
+                    .map(|(a, c)| (a - c).norm())
+                    .fold(0.0, f64::max);
+                assert!(err <= 1e-9 * xmax, "b {b} n {n} s {s}: {err}");
+            }
         }
     }
 }
