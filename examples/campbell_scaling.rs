@@ -25,6 +25,10 @@
 //! each speed: the `K` of lowest natural frequency (`lowest:K`) or those nearest a whirl
 //! frequency (`nearest:F:K`).
 
+/// The allocator of the `freerotor` binary, so that the figures are those of `freerotor modes`.
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 use freerotor::analysis::campbell::{campbell_with, Campbell, CampbellOptions};
 use freerotor::reference::chain::free_chain;
 use std::process::{Command, ExitCode};
@@ -164,7 +168,7 @@ fn run_one(a: &Args, bodies: usize) -> Result<(), String> {
     let (cpu0, wall0) = (cpu_time_s(), Instant::now());
     // branches, thresholds, critical speeds, and the modes at each speed
     let (counts, per_speed) = if speeds.len() == 1 {
-        let ms = ModeSolver::for_system(&sys, LateralPath::Auto)
+        let ms = ModeSolver::for_system_on(&sys, LateralPath::Auto, threads)
             .and_then(|s| s.with_selection(a.modes).at_speed(speeds[0]))
             .map_err(|e| e.to_string())?;
         ((ms.modes.len(), 0, 0), vec![ms.modes.len()])

@@ -424,7 +424,10 @@ pub fn campbell_with(
     opts: &CampbellOptions,
 ) -> Result<Campbell, LinearError> {
     let threads = opts.threads;
-    let solver = ModeSolver::for_system(sys, LateralPath::Auto)?.with_selection(opts.modes);
+    // prepared on the diagram's threads; each speed then on one (the speeds run side by side)
+    let solver = ModeSolver::for_system_on(sys, LateralPath::Auto, opts.threads)?
+        .with_selection(opts.modes)
+        .with_threads(1);
     let mut branches: Vec<Branch> = Vec::new();
     let mut live: Vec<Live> = Vec::new();
     let mut ends: Ends = HashMap::new();

@@ -52,7 +52,8 @@ pub enum LinearError {
     /// The element layout is not invariant under rotation about the spin axis.
     #[error("the element layout is not symmetric about the spin axis (the linear matrices change with the spin angle by {rel:.2e} relative)")]
     NotAxisymmetricLayout {
-        /// Largest relative change between two reference spin angles.
+        /// Largest relative change between two reference spin angles: of an entry (dense
+        /// model), of the matrices' products with fixed vectors (sparse model).
         rel: f64,
     },
     /// The eigenvalue iteration did not converge.
@@ -480,23 +481,6 @@ impl RowEntries {
             Entries { rows, entries }
         })
     }
-
-    /// No entries, the tiles kept in place (to assemble the same layout again without
-    /// allocating it).
-    fn clear(&mut self) {
-        for t in self.parts.iter_mut().flatten().flatten() {
-            t.held = 0;
-            t.values = [-0.0; 36];
-        }
-    }
-}
-
-/// Largest difference of two sorted rows of entries (an entry missing from one counts as
-/// zero there).
-fn row_difference(x: &[(usize, f64)], y: &[(usize, f64)]) -> f64 {
-    let mut worst = 0.0_f64;
-    for_union(x, y, |_, a, b| worst = worst.max((a - b).abs()));
-    worst
 }
 
 impl Assembly for RowEntries {
@@ -541,6 +525,72 @@ impl Assembly for RowEntries {
     const DISSIPATION: bool = false;
 }
 
+/// The products `A x` of the model's parts with the vectors `x`, accumulated as [`assemble`]
+/// runs, no entry stored.
+struct Products<'a> {
+    x: &'a [[f64; 2]],
+    /// By [`Part`].
+    y: [Vec<[f64; 2]>; 4],
+}
+
+impl Assembly for Products<'_> {
+    fn mass(&mut self, _: usize, _: f64) {}
+    fn add(&mut self, part: Part, i: usize, j: usize, v: f64) {
+        self.add_row(part, i, &[(j, v)]);
+    }
+    fn add_row(&mut self, part: Part, i: usize, row: &[(usize, f64)]) {
+        let mut s = [0.0; 2];
+        for &(j, v) in row {
+            s[0] += v * self.x[j][0];
+            s[1] += v * self.x[j][1];
+        }
+        let y = &mut self.y[part as usize][i];
+        y[0] += s[0];
+        y[1] += s[1];
+    }
+    fn diss(&mut self, _: usize, _: usize, _: f64) {}
+    const DISSIPATION: bool = false;
+}
+
+/// Two fixed pseudo-random vectors of `n` entries (moduli 0.5 to 1, random signs), by entry.
+fn probe_vectors(n: usize) -> Vec<[f64; 2]> {
+    let u = |h: u64| {
+        let v = 0.5 + 0.5 * (h >> 11) as f64 / (1u64 << 53) as f64;
+        if h & 1 == 1 {
+            -v
+        } else {
+            v
+        }
+    };
+    (0..n as u64)
+        .map(|i| [u(split_mix(2 * i)), u(split_mix(2 * i + 1))])
+        .collect()
+}
+
+/// The products with `x` of the parts of the model of `sys` at spin speed `omega` and spin
+/// angle `theta`, element by element as [`assemble`] runs, the model itself never stored.
+fn products_at(
+    sys: &System,
+    omega: f64,
+    theta: f64,
+    x: &[[f64; 2]],
+) -> Result<[Vec<[f64; 2]>; 4], LinearError> {
+    let mut out = Products {
+        x,
+        y: std::array::from_fn(|_| vec![[0.0; 2]; x.len()]),
+    };
+    assemble(sys, omega, theta, &mut out)?;
+    Ok(out.y)
+}
+
+/// SplitMix64's output function: a well-mixed pseudo-random word of `i`.
+fn split_mix(i: u64) -> u64 {
+    let mut z = i.wrapping_add(1).wrapping_mul(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
 impl SparseModel {
     fn part(&self, part: Part) -> &Entries {
         match part {
@@ -554,37 +604,73 @@ impl SparseModel {
     /// The model of `sys` at spin speed `omega`, checking (as [`LinearModel::new`]) that the
     /// matrices do not depend on the spin angle.
     pub fn new(sys: &System, omega: f64) -> Result<Self, LinearError> {
-        let mut rows = RowEntries::new(sys.n_dof());
-        assemble(sys, omega, 0.0, &mut rows)?;
-        let x = rows.entries();
-        rows.clear();
-        assemble(sys, omega, 0.731, &mut rows)?;
-        let y = rows.entries();
-        let mut rel: f64 = 0.0;
-        for part in [Part::K, Part::C, Part::Kc] {
-            let (x, y) = (&x[part as usize], &y[part as usize]);
-            let scale = x
-                .entries
-                .iter()
-                .fold(0.0, |m: f64, e| m.max(e.1.abs()))
-                .max(1e-300);
-            let diff = (0..x.n_rows())
-                .map(|i| row_difference(x.row(i), y.row(i)))
-                .fold(0.0, f64::max);
-            rel = rel.max(diff / scale);
-        }
+        Self::new_on(sys, omega, 1)
+    }
+
+    /// As [`SparseModel::new`], on up to `threads` threads (the check at a second spin angle
+    /// beside the assembly); the same model.
+    pub fn new_on(sys: &System, omega: f64, threads: usize) -> Result<Self, LinearError> {
+        let x = probe_vectors(sys.n_dof());
+        let build = || -> Result<Self, LinearError> {
+            let mut rows = RowEntries::new(sys.n_dof());
+            assemble(sys, omega, 0.0, &mut rows)?;
+            let [g, c, k, kc] = rows.entries();
+            Ok(Self {
+                omega_rad_s: omega,
+                m: rows.m,
+                g,
+                c,
+                k,
+                kc,
+            })
+        };
+        let turned = || products_at(sys, omega, 0.731, &x);
+        let (model, turned) = if threads > 1 {
+            std::thread::scope(|s| {
+                let other = s.spawn(turned);
+                let model = build();
+                (
+                    model,
+                    other
+                        .join()
+                        .expect("the assembly at a second angle panicked"),
+                )
+            })
+        } else {
+            (build(), turned())
+        };
+        let model = model?;
+        let rel = model.angle_change(&x, &turned?);
         if rel > 1e-9 {
             return Err(LinearError::NotAxisymmetricLayout { rel });
         }
-        let [g, c, k, kc] = x;
-        Ok(Self {
-            omega_rad_s: omega,
-            m: rows.m,
-            g,
-            c,
-            k,
-            kc,
-        })
+        Ok(model)
+    }
+
+    /// How much the matrices `K`, `C`, `K_c` change when the layout is built at another spin
+    /// angle, from their products `turned` with the vectors `x` of [`probe_vectors`] there
+    /// ([`products_at`]): the largest difference from the stored model's products, relative to
+    /// the largest `Σ_j |a_ij x_j|`. A change `Δ` of the matrices that both products miss
+    /// would need each of its rows to cancel against both vectors: the randomized test of a
+    /// matrix identity (Freivalds'), at a fraction of the cost of a second assembly compared
+    /// entry by entry, as the dense model does.
+    fn angle_change(&self, x: &[[f64; 2]], turned: &[Vec<[f64; 2]>; 4]) -> f64 {
+        let mut rel: f64 = 0.0;
+        for part in [Part::K, Part::C, Part::Kc] {
+            let a = self.part(part);
+            let (mut diff, mut scale): (f64, f64) = (0.0, 0.0);
+            for (i, y) in turned[part as usize].iter().enumerate() {
+                for v in 0..2 {
+                    let (ax, size) = a.row(i).iter().fold((0.0, 0.0), |(s, t), &(j, aij)| {
+                        (s + aij * x[j][v], t + (aij * x[j][v]).abs())
+                    });
+                    diff = diff.max((y[v] - ax).abs());
+                    scale = scale.max(size);
+                }
+            }
+            rel = rel.max(diff / scale.max(1e-300));
+        }
+        rel
     }
 
     /// The non-zero entries of a dense model.
@@ -1292,6 +1378,8 @@ pub struct ModeSolver {
     /// Whether `(C, K)` and `(G, K_c)` couple the lateral planes: then the standstill plane
     /// block does not hold the lateral problem, and the whole lateral block is solved.
     planes_coupled: [bool; 2],
+    /// Threads one speed's selected modes may use ([`ModeSolver::with_threads`]).
+    threads: usize,
 }
 
 /// Entries `(a_ij, b_ij)` of two matrices at the same positions.
@@ -1719,10 +1807,10 @@ impl Block {
         n: usize,
         omega: f64,
         r: f64,
-        (sel, limit, sweep): (ModeSelection, f64, bool),
+        (sel, limit, sweep, threads): (ModeSelection, f64, bool, usize),
     ) -> Result<BlockModes, LinearError> {
         let solve = |limit| {
-            let (eig, vecs, zero_below) = self.selected_pairs(r, sel, limit)?;
+            let (eig, vecs, zero_below) = self.selected_pairs(r, sel, limit, threads)?;
             Ok(self.classify(m, n, omega, eig, vecs, Some(zero_below)))
         };
         // a speed-independent block is solved whole, once, for a diagram (a limited solve
@@ -1771,25 +1859,28 @@ impl Block {
         r: f64,
         sel: ModeSelection,
         limit: f64,
+        threads: usize,
     ) -> Result<SelectedPairs, LinearError> {
         if self.chain().is_some() {
-            return self.selected_pairs_with(r, sel, limit, true);
+            return self.selected_pairs_with(r, sel, limit, true, threads);
         }
-        match self.selected_pairs_with(r, sel, limit, false) {
+        match self.selected_pairs_with(r, sel, limit, false, threads) {
             Err(LinearError::NoConvergence) if !self.rigid.is_empty() => {
-                self.selected_pairs_with(r, sel, limit, true)
+                self.selected_pairs_with(r, sel, limit, true, threads)
             }
             found => found,
         }
     }
 
-    /// [`Block::selected_pairs`], with the rigid-body motion removed (`deflate`) or not.
+    /// [`Block::selected_pairs`], with the rigid-body motion removed (`deflate`) or not, on up
+    /// to `threads` threads (the basis's orthogonalization, the refinements).
     fn selected_pairs_with(
         &self,
         r: f64,
         sel: ModeSelection,
         limit: f64,
         deflate: bool,
+        threads: usize,
     ) -> Result<SelectedPairs, LinearError> {
         use crate::numerics::arnoldi::{eigs, shift_invert_eigenvalue, KrylovOptions};
         let nb = self.sqrt_m.len();
@@ -1868,6 +1959,7 @@ impl Block {
             // tight for this shift (the modes of a very long chain crowd at zero)
             let opts = KrylovOptions {
                 max_restarts: 60,
+                threads,
                 ..KrylovOptions::new(nev)
             };
             let found = match &deflation {
@@ -1888,6 +1980,12 @@ impl Block {
                 ),
             }
             .map_err(|_| LinearError::NoConvergence)?;
+            if std::env::var("FR_TRACE").is_ok() {
+                eprintln!(
+                    "TRACE eigs dim {dim} nev {nev} restarts {} apps {}",
+                    found.restarts, found.op_applications
+                );
+            }
             let eig: Vec<C64> = found
                 .values
                 .iter()
@@ -1899,34 +1997,35 @@ impl Block {
             let enough = keep.len() == want && keep.iter().all(|&i| (eig[i] - c).norm() < sure)
                 || sure >= limit;
             if enough || nev == dim - 1 {
-                let mut e = Vec::with_capacity(keep.len());
-                let mut v = Vec::with_capacity(keep.len());
-                for &i in &keep {
-                    let lifted = match (&deflation, &restricted) {
+                let lifted: Vec<Vec<C64>> = keep
+                    .iter()
+                    .map(|&i| match (&deflation, &restricted) {
                         (Some(d), Some(t)) => {
                             d.lift(&mut op, t, found.values[i], &found.vectors[i])
                         }
                         _ => found.vectors[i].clone(),
-                    };
+                    })
+                    .collect();
+                // polished to the accuracy of the other paths (the band solves at a shift
+                // beside the zeros lose digits to their conditioning): kept where the
+                // refinement stays nearer this eigenvalue than any other found; each pair on
+                // its own, so on the threads at hand
+                let polish = |(&i, lifted): &(&usize, &Vec<C64>)| -> (C64, Vec<C64>) {
                     let x1 = &lifted[..nb];
-                    // polished to the accuracy of the other paths (the band solves at a shift
-                    // beside the zeros lose digits to their conditioning): kept where the
-                    // refinement stays nearer this eigenvalue than any other found
                     let gap = (0..eig.len())
                         .filter(|&j| j != i)
                         .map(|j| (eig[j] - eig[i]).norm())
                         .fold(f64::INFINITY, f64::min);
                     match self.refine_pair(&p, eig[i], x1) {
-                        Some((t, y)) if (t - eig[i]).norm() < 0.5 * gap => {
-                            e.push(t);
-                            v.push(y);
-                        }
-                        _ => {
-                            e.push(eig[i]);
-                            v.push(x1.to_vec());
-                        }
+                        Some((t, y)) if (t - eig[i]).norm() < 0.5 * gap => (t, y),
+                        _ => (eig[i], x1.to_vec()),
                     }
-                }
+                };
+                let pairs: Vec<(&usize, &Vec<C64>)> = keep.iter().zip(&lifted).collect();
+                let (mut e, mut v): (Vec<C64>, Vec<Vec<C64>>) =
+                    crate::numerics::par_map(threads, &pairs, polish)
+                        .into_iter()
+                        .unzip();
                 // the rigid-body zeros as found: only counted, and a refinement, whose
                 // quotient does not settle beside a zero, ran out its iterations there
                 for i in (0..eig.len()).filter(|&i| eig[i].norm() < zero_tol) {
@@ -2468,6 +2567,12 @@ impl Block {
                 None => t >= 1e-2 * w0 || step <= 1e-12 * w0,
             };
             if berr <= 1e-13 && settled {
+                if std::env::var("FR_TRACE").is_ok() {
+                    eprintln!(
+                        "TRACE refine it {it} moved {:e}",
+                        (theta - sigma0).norm() / theta.norm()
+                    );
+                }
                 return Some((theta, x[..nb].to_vec()));
             }
             if it >= 2 {
@@ -2810,11 +2915,29 @@ impl ModeSolver {
     /// ([`SparseModel::new`]): memory and work linear in the number of bodies, where
     /// [`ModeSolver::new`] starts from dense matrices.
     pub fn for_system(sys: &System, path: LateralPath) -> Result<Self, LinearError> {
-        Ok(Self::of_sparse(sys, SparseModel::new(sys, 1.0)?, path))
+        Self::for_system_on(sys, path, 1)
+    }
+
+    /// As [`ModeSolver::for_system`], prepared on up to `threads` threads, and solving a speed's
+    /// selected modes on as many ([`ModeSolver::with_threads`]).
+    pub fn for_system_on(
+        sys: &System,
+        path: LateralPath,
+        threads: usize,
+    ) -> Result<Self, LinearError> {
+        let sp = SparseModel::new_on(sys, 1.0, threads)?;
+        Ok(Self::of_sparse_on(sys, sp, path, threads))
     }
 
     /// Prepares the sub-problems of the model `sp` of `sys`.
     pub fn of_sparse(sys: &System, sp: SparseModel, path: LateralPath) -> Self {
+        Self::of_sparse_on(sys, sp, path, 1)
+    }
+
+    /// As [`ModeSolver::of_sparse`], the sub-problems prepared side by side on up to `threads`
+    /// threads, which the solver then uses for a speed's selected modes.
+    fn of_sparse_on(sys: &System, sp: SparseModel, path: LateralPath, threads: usize) -> Self {
+        let threads = threads.max(1);
         let n = sys.n_bodies();
         let lat: Vec<usize> = (0..n)
             .flat_map(|b| [0, 1, 3, 4].map(|k| coord(b, k)))
@@ -2836,21 +2959,34 @@ impl ModeSolver {
                 Use::Always,
             )]
         } else {
-            vec![
-                Block::new(&sp, Coords::One(Family::Lateral), plane, false, Use::Rest),
-                Block::new(
-                    &sp,
-                    Coords::One(Family::Lateral),
-                    lat,
-                    complex,
-                    Use::Spinning,
-                ),
-                Block::new(&sp, Coords::One(Family::Axial), ax, false, Use::Always),
-                Block::new(&sp, Coords::One(Family::Torsional), tor, false, Use::Always),
-            ]
-            .into_iter()
-            .map(|b| b.with_rigid_motion(&axial))
-            .collect()
+            let sp = &sp;
+            let axial = &axial;
+            // the lateral block is the largest: on a thread of its own
+            let specs = [
+                (Family::Lateral, lat, complex, Use::Spinning),
+                (Family::Lateral, plane, false, Use::Rest),
+                (Family::Axial, ax, false, Use::Always),
+                (Family::Torsional, tor, false, Use::Always),
+            ];
+            let build = |(family, idx, complex, when): &(Family, Vec<usize>, bool, Use)| {
+                Block::new(sp, Coords::One(*family), idx.clone(), *complex, *when)
+                    .with_rigid_motion(axial)
+            };
+            let mut blocks = if threads > 1 {
+                let (first, rest) = specs.split_at(1);
+                std::thread::scope(|s| {
+                    let others = s.spawn(|| rest.iter().map(build).collect::<Vec<_>>());
+                    let mut blocks = vec![build(&first[0])];
+                    blocks.extend(others.join().expect("a block's preparation panicked"));
+                    blocks
+                })
+            } else {
+                specs.iter().map(build).collect()
+            };
+            // in the order the solver takes them: the standstill plane, the lateral block, the
+            // axial and the torsional one
+            blocks.swap(0, 1);
+            blocks
         };
         // at standstill the lateral problem is one plane (X, φy) twice, unless the matrices
         // couple the planes (a circulatory stiffness such as a pointing controller's
@@ -2887,7 +3023,11 @@ impl ModeSolver {
             cols.dedup();
             cross.extend(cols.iter().map(|&j| (i, j)));
         }
+        // (without coupling entries not needed: the coupling is then zero)
         let pairs = [(Part::K, Part::Kc), (Part::C, Part::G)].map(|(a, b)| {
+            if cross.is_empty() {
+                return (Vec::new(), Vec::new());
+            }
             let at = |&(i, j): &(usize, usize)| (sp.part(a).get(i, j), sp.part(b).get(i, j));
             (sp.pairs(a, b), cross.iter().map(at).collect())
         });
@@ -2900,6 +3040,7 @@ impl ModeSolver {
             pairs,
             selection: ModeSelection::All,
             planes_coupled,
+            threads,
         }
     }
 
@@ -2919,6 +3060,15 @@ impl ModeSolver {
     /// Which modes the solver computes.
     pub fn selection(&self) -> ModeSelection {
         self.selection
+    }
+
+    /// The same solver computing one speed's selected modes on up to `threads` threads (the
+    /// Krylov basis's orthogonalization, the refinements of the pairs, the axial and torsional
+    /// sub-problems side by side); the modes do not depend on it. A diagram, which solves its
+    /// speeds on several threads already, keeps one per speed.
+    pub fn with_threads(mut self, threads: usize) -> Self {
+        self.threads = threads.max(1);
+        self
     }
 
     /// Speed factor on `G` and `K_c` at spin speed `omega` (the prepared model's matrices are
@@ -2981,36 +3131,53 @@ impl ModeSolver {
             } else {
                 add(
                     &mut out,
-                    all.selected_modes(&self.sp.m, n, omega, r, (sel, f64::INFINITY, true))?,
+                    all.selected_modes(
+                        &self.sp.m,
+                        n,
+                        omega,
+                        r,
+                        (sel, f64::INFINITY, true, self.threads),
+                    )?,
                 );
             }
         } else {
-            for b in &self.blocks {
-                let rest = omega == 0.0
-                    && !self.planes_coupled[0]
-                    && (r == 0.0 || !self.planes_coupled[1]);
-                let used = match b.when {
-                    Use::Always => true,
-                    Use::Rest => rest,
-                    Use::Spinning => !rest,
-                };
-                if !used {
-                    continue;
+            let rest =
+                omega == 0.0 && !self.planes_coupled[0] && (r == 0.0 || !self.planes_coupled[1]);
+            let used = self.blocks.iter().filter(|b| match b.when {
+                Use::Always => true,
+                Use::Rest => rest,
+                Use::Spinning => !rest,
+            });
+            let in_sweep = sweep.is_some();
+            if sel != ModeSelection::All {
+                // the lateral block first; the axial and torsional ones then, both as far as
+                // the selection needs beyond the lateral modes (one limit for both, so that
+                // they can run side by side and the result does not depend on the threads)
+                let (lateral, others): (Vec<&Block>, Vec<&Block>) =
+                    used.partition(|b| b.when != Use::Always);
+                for b in lateral {
+                    let limit = self.selection_limit(&out.modes);
+                    let opts = (sel, limit, in_sweep, self.threads);
+                    add(&mut out, b.selected_modes(&self.sp.m, n, omega, r, opts)?);
                 }
-                let in_sweep = sweep.is_some();
-                match sweep.as_deref_mut() {
-                    _ if sel != ModeSelection::All => {
-                        let limit = self.selection_limit(&out.modes);
-                        add(
-                            &mut out,
-                            b.selected_modes(&self.sp.m, n, omega, r, (sel, limit, in_sweep))?,
-                        )
+                let limit = self.selection_limit(&out.modes);
+                let each = (self.threads / others.len().max(1)).max(1);
+                let opts = (sel, limit, in_sweep, each);
+                let found = crate::numerics::par_map(self.threads, &others, |b| {
+                    b.selected_modes(&self.sp.m, n, omega, r, opts)
+                });
+                for bm in found {
+                    add(&mut out, bm?);
+                }
+            } else {
+                for b in used {
+                    match sweep.as_deref_mut() {
+                        Some(sw) if b.complex && b.cache.is_none() => {
+                            let (eig, vecs) = b.continued_pairs(r, sw)?;
+                            add(&mut out, b.classify(&self.sp.m, n, omega, eig, vecs, None));
+                        }
+                        _ => add(&mut out, b.modes(&self.sp.m, n, omega, r)?),
                     }
-                    Some(sw) if b.complex && b.cache.is_none() => {
-                        let (eig, vecs) = b.continued_pairs(r, sw)?;
-                        add(&mut out, b.classify(&self.sp.m, n, omega, eig, vecs, None));
-                    }
-                    _ => add(&mut out, b.modes(&self.sp.m, n, omega, r)?),
                 }
             }
         }

@@ -4,6 +4,12 @@
 
 use clap::{Parser, Subcommand};
 
+/// mimalloc instead of the system's allocator: the large short-lived arrays of a long chain's
+/// solve (the Krylov basis, the assembly's tiles) are reused instead of being returned to the
+/// operating system and faulted in again (ARCHITECTURE.md, BENCHMARKS.md).
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 mod closed_loop;
 mod common;
 mod design;

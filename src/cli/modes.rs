@@ -380,8 +380,10 @@ fn bodies(
             .map(|&w| linear::modes(sys, w))
             .collect::<Result<_, _>>()?
     } else {
-        let solver =
-            linear::ModeSolver::for_system(sys, linear::LateralPath::Auto)?.with_selection(sel);
+        // one speed after the other, each on all the cores
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let solver = linear::ModeSolver::for_system_on(sys, linear::LateralPath::Auto, cores)?
+            .with_selection(sel);
         speeds
             .iter()
             .map(|&w| solver.at_speed(w))

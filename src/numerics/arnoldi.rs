@@ -102,6 +102,9 @@ pub struct KrylovOptions {
     pub max_restarts: usize,
     /// Which eigenvalues.
     pub which: Which,
+    /// Threads for the basis's orthogonalization (the operator is applied on the caller's);
+    /// the results do not depend on it.
+    pub threads: usize,
 }
 
 impl KrylovOptions {
@@ -114,6 +117,7 @@ impl KrylovOptions {
             tol: 1e-12,
             max_restarts: 300,
             which: Which::LargestMagnitude,
+            threads: 1,
         }
     }
 }
@@ -253,6 +257,7 @@ pub fn eigs(
     let m = opts.ncv.min(n);
     let full = m == n;
     let mut ks = Krylov::new(n, m);
+    ks.threads = opts.threads;
     if start.is_empty() {
         ks.random_start()?;
     } else {
@@ -317,7 +322,10 @@ struct Krylov {
     t: Dense,
     /// Gram–Schmidt coefficients.
     h: Vec<C64>,
-    h2: Vec<C64>,
+    /// Scratch of [`orthogonalize`].
+    slots: Vec<C64>,
+    /// Threads of [`orthogonalize`].
+    threads: usize,
     rng: SplitMix,
     applications: usize,
 }
@@ -330,7 +338,8 @@ impl Krylov {
             v: vec![ZERO; n * (m + 1)],
             t: Dense::zeros(m + 1, m),
             h: vec![ZERO; m + 1],
-            h2: vec![ZERO; m + 1],
+            slots: Vec::new(),
+            threads: 1,
             rng: SplitMix(SEED),
             applications: 0,
         }
@@ -357,7 +366,7 @@ impl Krylov {
             op(&basis[j * n..], w);
             self.applications += 1;
             let h = &mut self.h[..=j];
-            let norm = orthogonalize(basis, w, h, &mut self.h2[..=j]).map_err(|()| {
+            let norm = orthogonalize(basis, w, h, &mut self.slots, self.threads).map_err(|()| {
                 KrylovError::NonFiniteOperator {
                     application: self.applications,
                 }
@@ -389,7 +398,9 @@ impl Krylov {
         let w = &mut rest[..n];
         for _ in 0..5 {
             w.iter_mut().for_each(|x| *x = self.rng.complex());
-            if let Ok(Some(norm)) = orthogonalize(basis, w, &mut self.h[..j], &mut self.h2[..j]) {
+            if let Ok(Some(norm)) =
+                orthogonalize(basis, w, &mut self.h[..j], &mut self.slots, self.threads)
+            {
                 let inv = 1.0 / norm;
                 w.iter_mut().for_each(|x| *x *= inv);
                 return Ok(());
@@ -483,23 +494,32 @@ impl Krylov {
     }
 }
 
-/// `V[.., ..k] ← V[.., ..m] Q[.., ..k]` in place (`V` is `n × ≥m`, by columns), one matrix
-/// product of faer's kernels into scratch.
+/// `V[.., ..k] ← V[.., ..m] Q[.., ..k]` in place (`V` is `n × ≥m`, by columns), by blocks of
+/// rows (a row of the result depends on that row of `V` only), each one matrix product of
+/// faer's kernels into a block-sized scratch: no second basis-sized array.
 fn combine_columns(v: &mut [C64], n: usize, m: usize, q: &Dense, k: usize) {
     use faer::linalg::matmul::matmul;
     use faer::{Accum, MatMut, MatRef, Par};
-    let mut tmp = vec![ZERO; n * k];
-    matmul(
-        MatMut::from_column_major_slice_mut(&mut tmp, n, k),
-        Accum::Replace,
-        MatRef::from_column_major_slice(&v[..n * m], n, m),
-        MatRef::from_column_major_slice(&q.a, q.rows, q.a.len() / q.rows)
-            .subcols(0, k)
-            .subrows(0, m),
-        C64::new(1.0, 0.0),
-        Par::Seq,
-    );
-    v[..n * k].copy_from_slice(&tmp);
+    let rows = BLOCK_ROWS.min(n);
+    let mut tmp = vec![ZERO; rows * k];
+    let q = MatRef::from_column_major_slice(&q.a, q.rows, q.a.len() / q.rows)
+        .subcols(0, k)
+        .subrows(0, m);
+    for r0 in (0..n).step_by(BLOCK_ROWS) {
+        let rows = BLOCK_ROWS.min(n - r0);
+        let tmp = &mut tmp[..rows * k];
+        matmul(
+            MatMut::from_column_major_slice_mut(tmp, rows, k),
+            Accum::Replace,
+            MatRef::from_column_major_slice(&v[..n * m], n, m).subrows(r0, rows),
+            q,
+            C64::new(1.0, 0.0),
+            Par::Seq,
+        );
+        for (j, col) in tmp.chunks_exact(rows).enumerate() {
+            v[j * n + r0..j * n + r0 + rows].copy_from_slice(col);
+        }
+    }
 }
 
 /// Euclidean norm.
@@ -507,39 +527,58 @@ fn nrm2(x: &[C64]) -> f64 {
     x.iter().map(|z| z.norm_sqr()).sum::<f64>().sqrt()
 }
 
-/// One classical Gram–Schmidt pass: `c = V* w`, `w ← w − V c`, as two matrix–vector
-/// products of faer's SIMD kernels (the loop over columns it replaces was most of the cost of
-/// a long chain's Krylov iteration).
-fn gram_schmidt(basis: &[C64], w: &mut [C64], c: &mut [C64]) {
-    use faer::linalg::matmul::matmul;
-    use faer::{Accum, MatMut, MatRef, Par};
-    let n = w.len();
-    let k = basis.len() / n;
-    if k == 0 {
+/// Rows of the basis per block of [`orthogonalize`] and [`combine_columns`]: a block of a few
+/// dozen columns stays in the core's own cache between its two products.
+const BLOCK_ROWS: usize = 4096;
+
+/// `f(rows, w_rows, slot)` for each block of [`BLOCK_ROWS`] rows of `w`, ascending, with the
+/// block's own slot of `width` values in `slots`; on up to `threads` threads, each a contiguous
+/// run of blocks. Which thread runs a block changes nothing: a reduction over the blocks sums
+/// the slots in their order afterwards, so the results do not depend on the number of threads.
+fn by_blocks<F>(threads: usize, w: &mut [C64], slots: &mut [C64], width: usize, f: F)
+where
+    F: Fn(std::ops::Range<usize>, &mut [C64], &mut [C64]) + Sync,
+{
+    let blocks = w.len().div_ceil(BLOCK_ROWS);
+    let run = |first: usize, w: &mut [C64], slots: &mut [C64]| {
+        for (i, (wb, sb)) in w
+            .chunks_mut(BLOCK_ROWS)
+            .zip(slots.chunks_mut(width))
+            .enumerate()
+        {
+            let r0 = (first + i) * BLOCK_ROWS;
+            f(r0..r0 + wb.len(), wb, sb);
+        }
+    };
+    // a thread is worth its start-up only for some thousands of rows
+    let threads = threads.clamp(1, blocks.div_ceil(8).max(1));
+    if threads == 1 {
+        run(0, w, &mut slots[..blocks * width]);
         return;
     }
-    let v = MatRef::from_column_major_slice(basis, n, k);
-    let c = &mut c[..k];
-    matmul(
-        MatMut::from_column_major_slice_mut(c, k, 1),
-        Accum::Replace,
-        v.adjoint(),
-        MatRef::from_column_major_slice(w, n, 1),
-        C64::new(1.0, 0.0),
-        Par::Seq,
-    );
-    matmul(
-        MatMut::from_column_major_slice_mut(w, n, 1),
-        Accum::Add,
-        v,
-        MatRef::from_column_major_slice(c, k, 1),
-        C64::new(-1.0, 0.0),
-        Par::Seq,
-    );
+    let per = blocks.div_ceil(threads);
+    std::thread::scope(|s| {
+        let (mut w, mut slots, mut first) = (w, &mut slots[..blocks * width], 0);
+        let run = &run;
+        while first < blocks {
+            let take = per.min(blocks - first);
+            let rows = (take * BLOCK_ROWS).min(w.len());
+            let (wa, wb) = std::mem::take(&mut w).split_at_mut(rows);
+            let (sa, sb) = std::mem::take(&mut slots).split_at_mut(take * width);
+            (w, slots) = (wb, sb);
+            if first + take == blocks {
+                run(first, wa, sa);
+            } else {
+                s.spawn(move || run(first, wa, sa));
+            }
+            first += take;
+        }
+    });
 }
 
 /// Orthogonalizes `w` against the orthonormal columns of `basis` by classical Gram–Schmidt
-/// and one re-orthogonalization, with the coefficients in `h` (`h2` is scratch). Returns the
+/// and one re-orthogonalization, with the coefficients in `h` (`slots` is scratch: `k + 1`
+/// values per block of rows, `k` the basis's columns), on up to `threads` threads. Returns the
 /// remaining norm, `None` if `w` is numerically in the span (the second pass removed more
 /// than `1 − 1/√2` of what the first left, the DGKS test, or left round-off only), and `Err`
 /// if `w` is not finite.
@@ -548,25 +587,94 @@ fn gram_schmidt(basis: &[C64], w: &mut [C64], c: &mut [C64]) {
 /// (the DGKS criterion) passes the basis's own round-off on, amplified, to the new column;
 /// over restarts on a strongly non-normal operator (a Grcar matrix) that grew by some `×5` a
 /// restart until the basis collapsed.
+///
+/// The passes are `h = Vᴴ w`, `w ← w − V h`, `h₂ = Vᴴ w`, `w ← w − V h₂`, by blocks of rows,
+/// each product one of faer's SIMD kernels: the middle two run together (`h₂` sums over the
+/// rows of the `w` just updated, block by block), so that a long basis, which only the shared
+/// cache or memory holds, is read three times a column instead of four. The sums over the
+/// blocks are taken in the blocks' order, whatever the number of threads.
 fn orthogonalize(
     basis: &[C64],
     w: &mut [C64],
     h: &mut [C64],
-    h2: &mut [C64],
+    slots: &mut Vec<C64>,
+    threads: usize,
 ) -> Result<Option<f64>, ()> {
+    use faer::linalg::matmul::matmul;
+    use faer::{Accum, MatMut, MatRef, Par};
     let norm0 = nrm2(w);
     if !norm0.is_finite() {
         return Err(());
     }
-    gram_schmidt(basis, w, h);
-    let norm1 = nrm2(w);
-    gram_schmidt(basis, w, h2);
-    for (a, b) in h.iter_mut().zip(h2.iter()) {
+    let n = w.len();
+    let k = basis.len() / n;
+    if k == 0 {
+        return Ok((norm0 > 0.0).then_some(norm0));
+    }
+    let h = &mut h[..k];
+    let width = k + 1;
+    slots.resize(n.div_ceil(BLOCK_ROWS) * width, ZERO);
+    let v = MatRef::from_column_major_slice(basis, n, k);
+    // the slots' sum, and the squared norms kept in each slot's last entry
+    let total = |slots: &[C64], out: &mut [C64]| -> f64 {
+        out.fill(ZERO);
+        let mut sq = 0.0;
+        for sb in slots.chunks_exact(width) {
+            for (o, x) in out.iter_mut().zip(sb) {
+                *o += x;
+            }
+            sq += sb[k].re;
+        }
+        sq
+    };
+    let project = |rows: std::ops::Range<usize>, w: &[C64], slot: &mut [C64]| {
+        let len = rows.len();
+        matmul(
+            MatMut::from_column_major_slice_mut(&mut slot[..k], k, 1),
+            Accum::Replace,
+            v.subrows(rows.start, len).adjoint(),
+            MatRef::from_column_major_slice(w, len, 1),
+            ONE,
+            Par::Seq,
+        );
+    };
+    let remove = |rows: std::ops::Range<usize>, w: &mut [C64], c: &[C64]| {
+        let len = rows.len();
+        matmul(
+            MatMut::from_column_major_slice_mut(w, len, 1),
+            Accum::Add,
+            v.subrows(rows.start, len),
+            MatRef::from_column_major_slice(c, k, 1),
+            -ONE,
+            Par::Seq,
+        );
+    };
+    by_blocks(threads, w, slots, width, |rows, wb, sb| {
+        project(rows, wb, sb);
+        sb[k] = ZERO;
+    });
+    total(slots, h);
+    let mut h2 = vec![ZERO; k];
+    by_blocks(threads, w, slots, width, |rows, wb, sb| {
+        remove(rows.clone(), wb, h);
+        project(rows, wb, sb);
+        sb[k] = C64::new(nrm2(wb).powi(2), 0.0);
+    });
+    let norm1 = total(slots, &mut h2).sqrt();
+    by_blocks(threads, w, slots, width, |rows, wb, sb| {
+        remove(rows, wb, &h2);
+        sb[k] = C64::new(nrm2(wb).powi(2), 0.0);
+    });
+    let norm2 = slots
+        .chunks_exact(width)
+        .map(|sb| sb[k].re)
+        .sum::<f64>()
+        .sqrt();
+    for (a, b) in h.iter_mut().zip(&h2) {
         *a += b;
     }
-    let norm2 = nrm2(w);
     // what is left of a vector in the span is round-off, of order √n ε |w|
-    if norm2 > DGKS_ETA * norm1 && norm2 > (w.len() as f64).sqrt() * EPS * norm0 {
+    if norm2 > DGKS_ETA * norm1 && norm2 > (n as f64).sqrt() * EPS * norm0 {
         Ok(Some(norm2))
     } else {
         Ok(None)

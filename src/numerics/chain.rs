@@ -30,6 +30,7 @@ const ZERO: C64 = C64 { re: 0.0, im: 0.0 };
 const ONE: C64 = C64 { re: 1.0, im: 0.0 };
 
 /// Row-major `b × b` product `a · c`.
+#[inline(always)]
 pub(crate) fn mul(b: usize, a: &[C64], c: &[C64], out: &mut [C64]) {
     for i in 0..b {
         for j in 0..b {
@@ -39,6 +40,7 @@ pub(crate) fn mul(b: usize, a: &[C64], c: &[C64], out: &mut [C64]) {
 }
 
 /// Row-major `b × b` product `aᴴ · c`.
+#[inline(always)]
 pub(crate) fn mul_h(b: usize, a: &[C64], c: &[C64], out: &mut [C64]) {
     for i in 0..b {
         for j in 0..b {
@@ -48,6 +50,7 @@ pub(crate) fn mul_h(b: usize, a: &[C64], c: &[C64], out: &mut [C64]) {
 }
 
 /// `y += a x` for a row-major `b × b` matrix.
+#[inline(always)]
 fn mul_add_vec(b: usize, a: &[C64], x: &[C64], y: &mut [C64]) {
     for i in 0..b {
         y[i] += (0..b).map(|k| a[i * b + k] * x[k]).sum::<C64>();
@@ -60,6 +63,7 @@ pub(crate) type Small = [C64; 36];
 /// LU with partial pivoting of a row-major `b × b` matrix in place (the multipliers below the
 /// diagonal, `U` on and above it) and its row interchanges. `None` where a pivot is exactly
 /// zero or not finite.
+#[inline(always)]
 fn lu(b: usize, a: &mut [C64]) -> Option<[usize; 6]> {
     let mut piv = [0; 6];
     for j in 0..b {
@@ -89,6 +93,7 @@ fn lu(b: usize, a: &mut [C64]) -> Option<[usize; 6]> {
 }
 
 /// Solves with the factors of [`lu`] in place.
+#[inline(always)]
 fn lu_solve(b: usize, f: &[C64], piv: &[usize], x: &mut [C64]) {
     // whole rows were interchanged, multipliers included: `P A = L U`
     for (j, &p) in piv.iter().enumerate().take(b) {
@@ -107,6 +112,7 @@ fn lu_solve(b: usize, f: &[C64], piv: &[usize], x: &mut [C64]) {
 }
 
 /// The inverse of a row-major `b × b` matrix, `None` if exactly singular.
+#[inline(always)]
 pub(crate) fn inverse(b: usize, a: &[C64]) -> Option<Small> {
     let mut f: Small = [ZERO; 36];
     f[..b * b].copy_from_slice(&a[..b * b]);
@@ -256,7 +262,20 @@ impl ChainLu {
     /// reusing the storage. False where a pivot block is exactly singular (or not finite).
     pub fn refactor(&mut self, q: &ChainQuadratic, s: C64) -> bool {
         assert!(q.b == self.b && q.n == self.n);
-        let (b, n) = (q.b, q.n);
+        // the block size a constant of each instance, so that the small products unroll
+        match q.b {
+            1 => self.refactor_with::<1>(q, s),
+            2 => self.refactor_with::<2>(q, s),
+            3 => self.refactor_with::<3>(q, s),
+            4 => self.refactor_with::<4>(q, s),
+            5 => self.refactor_with::<5>(q, s),
+            _ => self.refactor_with::<6>(q, s),
+        }
+    }
+
+    /// [`ChainLu::refactor`] for blocks of `B` coordinates.
+    fn refactor_with<const B: usize>(&mut self, q: &ChainQuadratic, s: C64) -> bool {
+        let (b, n) = (B, q.n);
         let bb = b * b;
         let out = self;
         let mut a: Small = [ZERO; 36];
@@ -305,7 +324,19 @@ impl ChainLu {
     /// Solves `Q(s) x = y` in place: the right-hand side gathered from the tip to the base,
     /// the base solved, the bodies found from the base to the tip.
     pub fn solve_in_place(&self, y: &mut [C64]) {
-        let (b, n) = (self.b, self.n);
+        match self.b {
+            1 => self.solve_with::<1>(y),
+            2 => self.solve_with::<2>(y),
+            3 => self.solve_with::<3>(y),
+            4 => self.solve_with::<4>(y),
+            5 => self.solve_with::<5>(y),
+            _ => self.solve_with::<6>(y),
+        }
+    }
+
+    /// [`ChainLu::solve_in_place`] for blocks of `B` coordinates.
+    fn solve_with<const B: usize>(&self, y: &mut [C64]) {
+        let (b, n) = (B, self.n);
         let bb = b * b;
         assert_eq!(y.len(), n * b);
         for j in (0..n - 1).rev() {

@@ -202,6 +202,86 @@ fn campbell_of_the_lowest_modes_is_the_same_on_any_number_of_threads() {
     }
 }
 
+#[test]
+fn modes_of_one_speed_are_the_same_on_any_number_of_threads() {
+    // one speed on several threads: the Krylov basis orthogonalized by blocks of rows on
+    // each, the pairs refined side by side, the axial and torsional blocks beside each other;
+    // the sums are taken in one order whatever the threads, so the modes are the same bits
+    let sys = free_chain(3000);
+    let run = |threads| {
+        ModeSolver::for_system_on(&sys, LateralPath::Auto, threads)
+            .unwrap()
+            .with_selection(ModeSelection::Lowest(20))
+            .at_speed(30.0)
+            .unwrap()
+    };
+    let one = run(1);
+    assert_eq!(one.modes.len(), 20);
+    for t in [2, 3] {
+        let par = run(t);
+        assert_eq!(one.rigid_body, par.rigid_body, "{t} threads");
+        assert_eq!(one.modes.len(), par.modes.len(), "{t} threads");
+        for (i, (a, b)) in one.modes.iter().zip(&par.modes).enumerate() {
+            assert_eq!(
+                (a.kind, a.direction),
+                (b.kind, b.direction),
+                "{t} threads, mode {i}"
+            );
+            assert_eq!(
+                (a.frequency_rad_s.to_bits(), a.decay_rate_1_s.to_bits()),
+                (b.frequency_rad_s.to_bits(), b.decay_rate_1_s.to_bits()),
+                "{t} threads, mode {i}: {} vs {}",
+                lambda(a),
+                lambda(b)
+            );
+        }
+    }
+}
+
+#[test]
+fn a_layout_that_turns_with_the_spin_is_refused_by_the_sparse_model_as_by_the_dense_one() {
+    use freerotor::analysis::linear::LinearError;
+    use freerotor::model::body::BodyId;
+    use freerotor::model::element::{Anchor, Spring};
+    use nalgebra::Vector3;
+    // the 40-body chain, and the same with one spring beside a joint, off the spin axis (the
+    // matrices then change with the spin angle): the sparse model's check by two random
+    // products at a second angle must refuse it as the dense model's entry-by-entry check does
+    let sys = free_chain(40);
+    assert!(LinearModel::new(&sys, 1.0).is_ok());
+    for threads in [1, 2] {
+        assert!(ModeSolver::for_system_on(&sys, LateralPath::Auto, threads).is_ok());
+    }
+    for k in [1e3, 1.0] {
+        let mut off = sys.clone();
+        let (lower, upper) = (BodyId::from_index(10), BodyId::from_index(11));
+        off.springs.push(Spring {
+            name: "off-axis".into(),
+            a: Anchor::Body(lower, Vector3::new(0.05, 0.0, 0.05)),
+            b: Anchor::Body(upper, Vector3::new(0.05, 0.0, -0.05)),
+            stiffness_n_m: k,
+        });
+        let dense = match LinearModel::new(&off, 1.0) {
+            Err(LinearError::NotAxisymmetricLayout { rel }) => rel,
+            other => panic!("k = {k}: dense: {other:?}"),
+        };
+        for threads in [1, 2] {
+            match ModeSolver::for_system_on(&off, LateralPath::Auto, threads) {
+                Err(LinearError::NotAxisymmetricLayout { rel }) => {
+                    // the products' measure is relative to rows of entries, the dense one to
+                    // the largest entry: within a few rows' width of each other
+                    assert!(
+                        rel > 1e-9 && rel > dense / 100.0 && rel < dense * 100.0,
+                        "k = {k}: sparse {rel:.3e} against dense {dense:.3e}"
+                    );
+                }
+                Err(e) => panic!("k = {k}: sparse: {e}"),
+                Ok(_) => panic!("k = {k}: sparse model accepted (dense: {dense:.3e})"),
+            }
+        }
+    }
+}
+
 /// The whole chain's nutation as a rigid body: `Ω J_p / J_t` about its centre of mass
 /// (segments of 2 kg, `J_t` 0.004, `J_p` 0.005 kg m², 0.1 m apart).
 fn rigid_chain_nutation(n: usize, omega: f64) -> f64 {
