@@ -1980,12 +1980,6 @@ impl Block {
                 ),
             }
             .map_err(|_| LinearError::NoConvergence)?;
-            if std::env::var("FR_TRACE").is_ok() {
-                eprintln!(
-                    "TRACE eigs dim {dim} nev {nev} restarts {} apps {}",
-                    found.restarts, found.op_applications
-                );
-            }
             let eig: Vec<C64> = found
                 .values
                 .iter()
@@ -2045,9 +2039,11 @@ impl Block {
             }
             // a quarter more (at least 8): what was missing is usually a few pairs at the edge,
             // and the cost grows with the square of the basis; a limited start that did not
-            // reach the limit goes to the full basis at once
+            // reach the limit grows faster, twice and 8 more, up to the full basis (the limit
+            // usually holds a few of the block's modes: going to the full basis at once cost
+            // a 10 000-body chain's torsional block seven times its four modes' iteration)
             nev = if nev < want {
-                want + 16
+                (2 * nev + 8).min(want + 16)
             } else {
                 nev + 8.max(nev / 4)
             }
@@ -2567,12 +2563,6 @@ impl Block {
                 None => t >= 1e-2 * w0 || step <= 1e-12 * w0,
             };
             if berr <= 1e-13 && settled {
-                if std::env::var("FR_TRACE").is_ok() {
-                    eprintln!(
-                        "TRACE refine it {it} moved {:e}",
-                        (theta - sigma0).norm() / theta.norm()
-                    );
-                }
                 return Some((theta, x[..nb].to_vec()));
             }
             if it >= 2 {
