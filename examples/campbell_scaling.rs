@@ -17,7 +17,8 @@
 //! The grid is `--speeds` points from `--from` to `--to` inclusive (default 200 speeds,
 //! 0–99.5 rad/s, the grid of `cargo bench --bench study`); `--speeds 1` solves the one speed
 //! `--from` as `freerotor modes` does (`ModeSolver::at_speed`, the solver built from the
-//! system and timed with it; no diagram, so `thresholds` and `critical` are 0). Without `--threads` the diagram is
+//! system and timed with it, on `T` threads as `ModeSolver::for_system_on`; no diagram, so
+//! `thresholds` and `critical` are 0). Without `--threads` the diagram (or the one speed) is
 //! solved on all available cores, with it on at most `T` threads (`campbell_with`). With several sizes in `--bodies` the program runs itself once per size
 //! as a child process, so that each line's peak memory is that size's alone (`VmHWM` only grows
 //! within a process). `--modes` selects the modes the diagram follows: every mode (`all`, dense solves
@@ -196,7 +197,11 @@ fn run_one(a: &Args, bodies: usize) -> Result<(), String> {
         a.speeds,
         num(a.from),
         num(a.to),
-        threads.min(a.speeds),
+        if a.speeds == 1 {
+            threads
+        } else {
+            threads.min(a.speeds)
+        },
         a.modes,
         num(cpu_s),
         num(wall_s),
