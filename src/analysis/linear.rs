@@ -2978,49 +2978,66 @@ impl ModeSolver {
             blocks.swap(0, 1);
             blocks
         };
-        // at standstill the lateral problem is one plane (X, φy) twice, unless the matrices
-        // couple the planes (a circulatory stiffness such as a pointing controller's
-        // τ = k (e_z × φ) does)
-        let plane_of = |c: usize| match c % 6 {
-            0 | 4 => Some(0),
-            1 | 3 => Some(1),
-            _ => None,
-        };
-        let couple = |part: Part| {
-            sp.part(part).iter().any(|((i, j), v)| {
-                v != 0.0 && matches!((plane_of(i), plane_of(j)), (Some(a), Some(b)) if a != b)
-            })
-        };
-        let planes_coupled = [
-            couple(Part::C) || couple(Part::K),
-            couple(Part::G) || couple(Part::Kc),
-        ];
-        // entries that couple lateral, axial and torsional coordinates
-        let group = |c: usize| match c % 6 {
-            0 | 1 | 3 | 4 => 0,
-            2 => 1,
-            _ => 2,
-        };
-        let mut cross: Vec<(usize, usize)> = Vec::new();
-        let mut cols = Vec::new();
-        for i in 0..sp.n_dof() {
-            cols.clear();
-            for part in [Part::K, Part::Kc, Part::C, Part::G] {
-                let row = sp.part(part).row(i).iter().map(|e| e.0);
-                cols.extend(row.filter(|&j| group(i) != group(j)));
+        let scan = || {
+            // at standstill the lateral problem is one plane (X, φy) twice, unless the matrices
+            // couple the planes (a circulatory stiffness such as a pointing controller's
+            // τ = k (e_z × φ) does)
+            let plane_of = |c: usize| match c % 6 {
+                0 | 4 => Some(0),
+                1 | 3 => Some(1),
+                _ => None,
+            };
+            let couple = |part: Part| {
+                sp.part(part).iter().any(|((i, j), v)| {
+                    v != 0.0 && matches!((plane_of(i), plane_of(j)), (Some(a), Some(b)) if a != b)
+                })
+            };
+            let planes_coupled = [
+                couple(Part::C) || couple(Part::K),
+                couple(Part::G) || couple(Part::Kc),
+            ];
+            // entries that couple lateral, axial and torsional coordinates
+            let group = |c: usize| match c % 6 {
+                0 | 1 | 3 | 4 => 0,
+                2 => 1,
+                _ => 2,
+            };
+            let mut cross: Vec<(usize, usize)> = Vec::new();
+            let mut cols = Vec::new();
+            for i in 0..sp.n_dof() {
+                cols.clear();
+                for part in [Part::K, Part::Kc, Part::C, Part::G] {
+                    let row = sp.part(part).row(i).iter().map(|e| e.0);
+                    cols.extend(row.filter(|&j| group(i) != group(j)));
+                }
+                cols.sort_unstable();
+                cols.dedup();
+                cross.extend(cols.iter().map(|&j| (i, j)));
             }
-            cols.sort_unstable();
-            cols.dedup();
-            cross.extend(cols.iter().map(|&j| (i, j)));
-        }
-        // (without coupling entries not needed: the coupling is then zero)
-        let pairs = [(Part::K, Part::Kc), (Part::C, Part::G)].map(|(a, b)| {
-            if cross.is_empty() {
-                return (Vec::new(), Vec::new());
-            }
-            let at = |&(i, j): &(usize, usize)| (sp.part(a).get(i, j), sp.part(b).get(i, j));
-            (sp.pairs(a, b), cross.iter().map(at).collect())
-        });
+            // (without coupling entries not needed: the coupling is then zero)
+            let pairs = [(Part::K, Part::Kc), (Part::C, Part::G)].map(|(a, b)| {
+                if cross.is_empty() {
+                    return (Vec::new(), Vec::new());
+                }
+                let at = |&(i, j): &(usize, usize)| (sp.part(a).get(i, j), sp.part(b).get(i, j));
+                (sp.pairs(a, b), cross.iter().map(at).collect())
+            });
+            (planes_coupled, cross, pairs)
+        };
+        // with threads to spare, the lateral block's split form (a free chain's, else found on
+        // first use) beside the scans
+        let lateral = blocks.iter().find(|b| b.when == Use::Spinning);
+        let (planes_coupled, cross, pairs) = match lateral {
+            Some(lateral) if threads > 1 => std::thread::scope(|s| {
+                let split = s.spawn(|| {
+                    lateral.chain();
+                });
+                let found = scan();
+                split.join().expect("the split form's search panicked");
+                found
+            }),
+            _ => scan(),
+        };
         Self {
             n,
             path,
