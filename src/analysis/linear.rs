@@ -2004,20 +2004,20 @@ impl Block {
                 // beside the zeros lose digits to their conditioning): kept where the
                 // refinement stays nearer this eigenvalue than any other found; each pair on
                 // its own, so on the threads at hand
-                let polish = |(&i, lifted): &(&usize, &Vec<C64>)| -> (C64, Vec<C64>) {
+                let polish = |op: &mut _, (&i, lifted): &(&usize, &Vec<C64>)| {
                     let x1 = &lifted[..nb];
                     let gap = (0..eig.len())
                         .filter(|&j| j != i)
                         .map(|j| (eig[j] - eig[i]).norm())
                         .fold(f64::INFINITY, f64::min);
-                    match self.refine_pair(&p, eig[i], x1) {
+                    match self.refine_pair_reusing(&p, op, eig[i], x1) {
                         Some((t, y)) if (t - eig[i]).norm() < 0.5 * gap => (t, y),
                         _ => (eig[i], x1.to_vec()),
                     }
                 };
                 let pairs: Vec<(&usize, &Vec<C64>)> = keep.iter().zip(&lifted).collect();
                 let (mut e, mut v): (Vec<C64>, Vec<Vec<C64>>) =
-                    crate::numerics::par_map(threads, &pairs, polish)
+                    crate::numerics::par_map_with(threads, &pairs, || None, polish)
                         .into_iter()
                         .unzip();
                 // the rigid-body zeros as found: only counted, and a refinement, whose
@@ -2506,6 +2506,18 @@ impl Block {
     /// [`ShiftInvert`] (one band LU of `Q(σ)`, refactored when the shift moves). Returns the
     /// eigenvalue `s` and the normalized displacement part, or `None` without convergence.
     fn refine_pair(&self, p: &Pencil, sigma0: C64, start: &[C64]) -> Option<(C64, Vec<C64>)> {
+        self.refine_pair_reusing(p, &mut None, sigma0, start)
+    }
+
+    /// [`Block::refine_pair`] with the factorization in `op` refactored in place (made there on
+    /// first use), so that refining many pairs allocates it once.
+    fn refine_pair_reusing<'p>(
+        &self,
+        p: &'p Pencil,
+        op: &mut Option<ShiftInvert<'p>>,
+        sigma0: C64,
+        start: &[C64],
+    ) -> Option<(C64, Vec<C64>)> {
         let nb = self.sqrt_m.len();
         let w0 = self.w0;
         let nrm = |x: &[C64]| x.iter().map(|v| v.norm_sqr()).sum::<f64>().sqrt();
@@ -2520,7 +2532,15 @@ impl Block {
             return None;
         }
         x.iter_mut().for_each(|v| *v /= n0);
-        let mut op = ShiftInvert::new(p, w0, sigma)?;
+        let op = match op {
+            Some(op) => {
+                if !op.reshift(sigma) {
+                    return None;
+                }
+                op
+            }
+            None => op.insert(ShiftInvert::new(p, w0, sigma)?),
+        };
         let mut prev = sigma;
         let mut y = vec![C64::new(0.0, 0.0); 2 * nb];
         // size of the balanced state matrix [[0, w0 I], [−E/w0, −D]]

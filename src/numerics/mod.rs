@@ -17,21 +17,35 @@ pub(crate) fn par_map<T: Sync, R: Send>(
     items: &[T],
     f: impl Fn(&T) -> R + Sync,
 ) -> Vec<R> {
+    par_map_with(threads, items, || (), |_, x| f(x))
+}
+
+/// As [`par_map`], each thread with its own state from `init`, handed to `f` with each item.
+pub(crate) fn par_map_with<T: Sync, S, R: Send>(
+    threads: usize,
+    items: &[T],
+    init: impl Fn() -> S + Sync,
+    f: impl Fn(&mut S, &T) -> R + Sync,
+) -> Vec<R> {
     let threads = threads.clamp(1, items.len().max(1));
+    let run = |run: &[T]| {
+        let mut state = init();
+        run.iter().map(|x| f(&mut state, x)).collect::<Vec<R>>()
+    };
     if threads == 1 {
-        return items.iter().map(f).collect();
+        return run(items);
     }
     let per = items.len().div_ceil(threads);
-    let f = &f;
+    let run = &run;
     std::thread::scope(|s| {
-        let mut runs: Vec<_> = items
+        let others: Vec<_> = items
             .chunks(per)
             .skip(1)
-            .map(|run| s.spawn(move || run.iter().map(f).collect::<Vec<R>>()))
+            .map(|part| s.spawn(move || run(part)))
             .collect();
-        let mut out: Vec<R> = items[..per].iter().map(f).collect();
-        for run in runs.drain(..) {
-            out.extend(run.join().expect("a worker panicked"));
+        let mut out = run(&items[..per]);
+        for part in others {
+            out.extend(part.join().expect("a worker panicked"));
         }
         out
     })
