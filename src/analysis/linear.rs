@@ -379,6 +379,19 @@ impl Entries {
         Self { rows, entries }
     }
 
+    /// The rows of `self` before row `split` and those of `other` from it on (each empty in
+    /// the other's rows).
+    fn followed_by(mut self, other: Entries, split: usize) -> Self {
+        debug_assert!(self.rows[split..].iter().all(|&r| r == self.entries.len()));
+        debug_assert!(other.rows[..=split].iter().all(|&r| r == 0));
+        let base = self.entries.len();
+        self.rows.truncate(split + 1);
+        self.rows
+            .extend(other.rows[split + 1..].iter().map(|r| r + base));
+        self.entries.extend(other.entries);
+        self
+    }
+
     /// Number of rows.
     fn n_rows(&self) -> usize {
         self.rows.len() - 1
@@ -442,13 +455,19 @@ struct Tile {
 struct RowEntries {
     m: Vec<f64>,
     parts: [Vec<Vec<Tile>>; 4],
+    /// The bodies whose rows are kept (the others' entries are dropped).
+    keep: std::ops::Range<usize>,
 }
 
 impl RowEntries {
-    fn new(n_dof: usize) -> Self {
+    /// Keeping the rows of the bodies `keep` only: the assembly of one part of the rows, in
+    /// the order the elements come, so that the entries of each row are the same sums as a
+    /// whole assembly's.
+    fn of_rows(n_dof: usize, keep: std::ops::Range<usize>) -> Self {
         Self {
             m: vec![0.0; n_dof],
             parts: std::array::from_fn(|_| vec![Vec::new(); n_dof.div_ceil(6)]),
+            keep,
         }
     }
 
@@ -485,12 +504,17 @@ impl RowEntries {
 
 impl Assembly for RowEntries {
     fn mass(&mut self, i: usize, v: f64) {
-        self.m[i] = v;
+        if self.keep.contains(&(i / 6)) {
+            self.m[i] = v;
+        }
     }
     fn add(&mut self, part: Part, i: usize, j: usize, v: f64) {
         self.add_row(part, i, &[(j, v)]);
     }
     fn add_row(&mut self, part: Part, i: usize, entries: &[(usize, f64)]) {
+        if !self.keep.contains(&(i / 6)) {
+            return;
+        }
         let tiles = &mut self.parts[part as usize][i / 6];
         let r = i % 6;
         // the columns ascend, so each body's tile is at or after the previous one's
@@ -611,33 +635,49 @@ impl SparseModel {
     /// beside the assembly); the same model.
     pub fn new_on(sys: &System, omega: f64, threads: usize) -> Result<Self, LinearError> {
         let x = probe_vectors(sys.n_dof());
-        let build = || -> Result<Self, LinearError> {
-            let mut rows = RowEntries::new(sys.n_dof());
+        let nd = sys.n_dof();
+        let rows_of = |keep: std::ops::Range<usize>| -> Result<_, LinearError> {
+            let mut rows = RowEntries::of_rows(nd, keep);
             assemble(sys, omega, 0.0, &mut rows)?;
-            let [g, c, k, kc] = rows.entries();
-            Ok(Self {
-                omega_rad_s: omega,
-                m: rows.m,
-                g,
-                c,
-                k,
-                kc,
-            })
+            Ok((rows.entries(), rows.m))
+        };
+        let model = |[g, c, k, kc]: [Entries; 4], m: Vec<f64>| Self {
+            omega_rad_s: omega,
+            m,
+            g,
+            c,
+            k,
+            kc,
         };
         let turned = || products_at(sys, omega, 0.731, &x);
-        let (model, turned) = if threads > 1 {
+        let bodies = nd.div_ceil(6);
+        let (model, turned) = if threads > 1 && bodies >= 64 {
+            // the rows of the two halves of the bodies on two threads (every element's
+            // Jacobians on both), the check at the second angle on a third
+            let half = bodies / 2;
             std::thread::scope(|s| {
                 let other = s.spawn(turned);
-                let model = build();
-                (
-                    model,
-                    other
-                        .join()
-                        .expect("the assembly at a second angle panicked"),
-                )
+                let upper = s.spawn(|| rows_of(half..bodies));
+                let lower = rows_of(0..half);
+                let upper = upper.join().expect("an assembly thread panicked");
+                let turned = other
+                    .join()
+                    .expect("the assembly at a second angle panicked");
+                let joined = lower.and_then(|(a, mut m)| {
+                    let (b, mb) = upper?;
+                    m[6 * half..].copy_from_slice(&mb[6 * half..]);
+                    let mut b = b.into_iter();
+                    let parts = a.map(|a| {
+                        let b = b.next().expect("four parts");
+                        a.followed_by(b, 6 * half)
+                    });
+                    Ok(model(parts, m))
+                });
+                (joined, turned)
             })
         } else {
-            (build(), turned())
+            let whole = rows_of(0..bodies).map(|(parts, m)| model(parts, m));
+            (whole, turned())
         };
         let model = model?;
         let rel = model.angle_change(&x, &turned?);
