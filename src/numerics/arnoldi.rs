@@ -322,7 +322,8 @@ struct Krylov {
     t: Dense,
     /// Gram–Schmidt coefficients.
     h: Vec<C64>,
-    /// Scratch of [`orthogonalize`].
+    /// Scratch of [`orthogonalize`]: the second pass's coefficients, the blocks' sums.
+    h2: Vec<C64>,
     slots: Vec<C64>,
     /// Threads of [`orthogonalize`].
     threads: usize,
@@ -338,6 +339,7 @@ impl Krylov {
             v: vec![ZERO; n * (m + 1)],
             t: Dense::zeros(m + 1, m),
             h: vec![ZERO; m + 1],
+            h2: vec![ZERO; m + 1],
             slots: Vec::new(),
             threads: 1,
             rng: SplitMix(SEED),
@@ -366,7 +368,8 @@ impl Krylov {
             op(&basis[j * n..], w);
             self.applications += 1;
             let h = &mut self.h[..=j];
-            let norm = orthogonalize(basis, w, h, &mut self.slots, self.threads).map_err(|()| {
+            let scratch = (&mut self.h2[..=j], &mut self.slots);
+            let norm = orthogonalize(basis, w, h, scratch, self.threads).map_err(|()| {
                 KrylovError::NonFiniteOperator {
                     application: self.applications,
                 }
@@ -398,9 +401,13 @@ impl Krylov {
         let w = &mut rest[..n];
         for _ in 0..5 {
             w.iter_mut().for_each(|x| *x = self.rng.complex());
-            if let Ok(Some(norm)) =
-                orthogonalize(basis, w, &mut self.h[..j], &mut self.slots, self.threads)
-            {
+            if let Ok(Some(norm)) = orthogonalize(
+                basis,
+                w,
+                &mut self.h[..j],
+                (&mut self.h2[..j], &mut self.slots),
+                self.threads,
+            ) {
                 let inv = 1.0 / norm;
                 w.iter_mut().for_each(|x| *x *= inv);
                 return Ok(());
@@ -527,8 +534,9 @@ fn nrm2(x: &[C64]) -> f64 {
     x.iter().map(|z| z.norm_sqr()).sum::<f64>().sqrt()
 }
 
-/// Rows of the basis per block of [`orthogonalize`] and [`combine_columns`]: a block of a few
-/// dozen columns stays in the core's own cache between its two products.
+/// Rows of the basis per block of [`orthogonalize`] and [`combine_columns`]: few enough that a
+/// block's rows of `w` stay in cache between its two products, many enough that a step makes
+/// few calls to the kernels (256, 1024 and 4096 measured alike at 10 000 bodies).
 const BLOCK_ROWS: usize = 4096;
 
 /// `f(rows, w_rows, slot)` for each block of [`BLOCK_ROWS`] rows of `w`, ascending, with the
@@ -577,8 +585,9 @@ where
 }
 
 /// Orthogonalizes `w` against the orthonormal columns of `basis` by classical Gram–Schmidt
-/// and one re-orthogonalization, with the coefficients in `h` (`slots` is scratch: `k + 1`
-/// values per block of rows, `k` the basis's columns), on up to `threads` threads. Returns the
+/// and one re-orthogonalization, with the coefficients in `h` (scratch: `h2`, as long as `h`,
+/// and `slots`, `k + 1` values per block of rows, `k` the basis's columns), on up to
+/// `threads` threads. Returns the
 /// remaining norm, `None` if `w` is numerically in the span (the second pass removed more
 /// than `1 − 1/√2` of what the first left, the DGKS test, or left round-off only), and `Err`
 /// if `w` is not finite.
@@ -597,7 +606,7 @@ fn orthogonalize(
     basis: &[C64],
     w: &mut [C64],
     h: &mut [C64],
-    slots: &mut Vec<C64>,
+    (h2, slots): (&mut [C64], &mut Vec<C64>),
     threads: usize,
 ) -> Result<Option<f64>, ()> {
     use faer::linalg::matmul::matmul;
@@ -611,7 +620,7 @@ fn orthogonalize(
     if k == 0 {
         return Ok((norm0 > 0.0).then_some(norm0));
     }
-    let h = &mut h[..k];
+    let (h, h2) = (&mut h[..k], &mut h2[..k]);
     let width = k + 1;
     slots.resize(n.div_ceil(BLOCK_ROWS) * width, ZERO);
     let v = MatRef::from_column_major_slice(basis, n, k);
@@ -654,15 +663,14 @@ fn orthogonalize(
         sb[k] = ZERO;
     });
     total(slots, h);
-    let mut h2 = vec![ZERO; k];
     by_blocks(threads, w, slots, width, |rows, wb, sb| {
         remove(rows.clone(), wb, h);
         project(rows, wb, sb);
         sb[k] = C64::new(nrm2(wb).powi(2), 0.0);
     });
-    let norm1 = total(slots, &mut h2).sqrt();
+    let norm1 = total(slots, h2).sqrt();
     by_blocks(threads, w, slots, width, |rows, wb, sb| {
-        remove(rows, wb, &h2);
+        remove(rows, wb, h2);
         sb[k] = C64::new(nrm2(wb).powi(2), 0.0);
     });
     let norm2 = slots
@@ -670,7 +678,7 @@ fn orthogonalize(
         .map(|sb| sb[k].re)
         .sum::<f64>()
         .sqrt();
-    for (a, b) in h.iter_mut().zip(&h2) {
+    for (a, b) in h.iter_mut().zip(h2.iter()) {
         *a += b;
     }
     // what is left of a vector in the span is round-off, of order √n ε |w|
