@@ -736,6 +736,46 @@ impl SparseModel {
         }
     }
 
+    /// This model with entries `((row, column), value)` added to its damping `C`, stiffness
+    /// `K` and circulatory `K_c` (at the model's own speed): what linear feedback of
+    /// displacements and velocities adds to the plant (a closed loop's controllers). Entries
+    /// at one place are summed, each after the model's own.
+    pub fn with_added(
+        &self,
+        c: &[((usize, usize), f64)],
+        k: &[((usize, usize), f64)],
+        kc: &[((usize, usize), f64)],
+    ) -> Self {
+        let n = self.n_dof();
+        let merge = |a: &Entries, extra: &[((usize, usize), f64)]| -> Entries {
+            if extra.is_empty() {
+                return a.clone();
+            }
+            let mut all: Vec<((usize, usize), f64)> = a.iter().collect();
+            let mut more = extra.to_vec();
+            // stable: the model's entry first, then the added ones in their order
+            more.sort_by_key(|e| e.0);
+            all.extend(more);
+            all.sort_by_key(|e| e.0);
+            let mut summed: Vec<((usize, usize), f64)> = Vec::with_capacity(all.len());
+            for (at, v) in all {
+                match summed.last_mut() {
+                    Some(last) if last.0 == at => last.1 += v,
+                    _ => summed.push((at, v)),
+                }
+            }
+            Entries::from_sorted(n, summed.len(), summed.into_iter().filter(|e| e.1 != 0.0))
+        };
+        Self {
+            omega_rad_s: self.omega_rad_s,
+            m: self.m.clone(),
+            g: self.g.clone(),
+            c: merge(&self.c, c),
+            k: merge(&self.k, k),
+            kc: merge(&self.kc, kc),
+        }
+    }
+
     /// Degrees of freedom.
     pub fn n_dof(&self) -> usize {
         self.m.len()
