@@ -36,8 +36,8 @@
       const group = t.heavy ? "heavily damped (\u03b6 > 0.3)" : m;
       const first = !seen.has(group);
       seen.add(group);
-      const f = opts.sampled ? t.fs : t.f;
-      const d = opts.sampled ? t.ds : t.d;
+      const f = t.f;
+      const d = t.d;
       const cd = hoverData(t, f, d);
       const colour = t.heavy ? HEAVY : KIND_COLOURS[m] || "#444";
       const tr = {
@@ -145,7 +145,8 @@
 
   function decay(div, title, set, colourBy, opts) {
     const light = (t) => !t.heavy;
-    let traces = branchTraces(set.traces, (f, d) => d, colourBy, { filter: light, sampled: opts && opts.sampled });
+    const sampled = opts && opts.sampled && set.sampled_traces && set.sampled_traces.length;
+    let traces = branchTraces(sampled ? set.sampled_traces : set.traces, (f, d) => d, colourBy, { filter: light, sampled: sampled });
     if (opts && opts.withContinuous) {
       traces = traces.concat(
         branchTraces(set.traces, (f, d) => d, "kind", { filter: light, dash: "dot" }).map((t) => Object.assign(t, { name: t.name + " (continuous)", legendgroup: t.legendgroup + " continuous", opacity: 0.7 }))

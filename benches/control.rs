@@ -163,17 +163,29 @@ fn closed_loop(c: &mut Criterion) {
 }
 
 fn closed_loop_campbell(c: &mut Criterion) {
-    use freerotor::control::campbell::closed_loop_campbell;
+    use freerotor::analysis::campbell::{campbell_of, CampbellOptions};
+    use freerotor::control::ClosedLoop;
     let mut g = c.benchmark_group("closed_loop_campbell");
     g.sample_size(10);
     let (cfg, spec) = load_with_control(Path::new("config/closed_loop_case2.toml")).unwrap();
     let (sys, spec) = (cfg.system.unwrap(), spec.unwrap());
     let speeds: Vec<f64> = (0..1000).map(|i| i as f64 * 2000.0 / 999.0).collect();
-    for (label, sampled) in [("continuous", false), ("continuous_and_sampled", true)] {
-        g.bench_function(format!("twin_case2_1000_speeds_{label}"), |b| {
-            b.iter(|| black_box(closed_loop_campbell(&sys, &spec, &speeds, sampled).unwrap()))
-        });
-    }
+    let opts = CampbellOptions {
+        threads: 1,
+        ..Default::default()
+    };
+    g.bench_function("twin_case2_1000_speeds_continuous", |b| {
+        b.iter(|| {
+            let cl = ClosedLoop::new(&sys, &spec).unwrap();
+            black_box(campbell_of(&cl.continuous(), &speeds, &[], &opts).unwrap())
+        })
+    });
+    g.bench_function("twin_case2_1000_speeds_continuous_and_sampled", |b| {
+        b.iter(|| {
+            let cl = ClosedLoop::new(&sys, &spec).unwrap();
+            black_box(cl.campbell(&speeds, &[], &opts).unwrap())
+        })
+    });
     g.finish();
 }
 

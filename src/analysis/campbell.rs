@@ -20,8 +20,9 @@
 
 use crate::analysis::linear::{
     modes_of, Direction, Family, LateralPath, LinearError, LinearModel, Mode, ModeKind,
-    ModeSelection, ModeSolver, SparseModel, Sweep,
+    ModeSelection, ModeSolver, Sweep,
 };
+use crate::analysis::plant::{aliased_distance, LinearPlant, PlantModes};
 use crate::model::system::System;
 use num_complex::Complex64 as C64;
 use std::collections::HashMap;
@@ -160,9 +161,53 @@ pub struct Campbell {
     /// Decay rates smaller than this in magnitude are within the rounding error of the
     /// eigen-solution (`10 ε max|A|` at the top speed), 1/s: their sign is not significant.
     pub decay_noise_1_s: f64,
+    /// For a sampled loop: the frequencies are known modulo this aliasing frequency `2π/T_h`,
+    /// rad/s (absent for a continuous-time plant).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub alias_rad_s: Option<f64>,
+    /// At each grid speed, the least decay rate of the plant's eigenvalues that lie on no
+    /// branch (a sampled loop's hold, delay and actuator-lag states), 1/s (`None` at a speed
+    /// without any); empty for a plant whose eigenvalues are all modes.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub unpaired_least_decay_1_s: Vec<Option<f64>>,
     /// How the grid speeds were solved (not part of the diagram's data).
     #[serde(skip)]
     pub solves: Solves,
+}
+
+impl Campbell {
+    /// The least decay rate at each grid speed, of the branches' modes and the unpaired
+    /// eigenvalues together, 1/s (infinite at a speed without any).
+    pub fn least_decay_1_s(&self) -> Vec<f64> {
+        let mut least: Vec<f64> = (0..self.speeds_rad_s.len())
+            .map(|i| {
+                self.unpaired_least_decay_1_s
+                    .get(i)
+                    .copied()
+                    .flatten()
+                    .unwrap_or(f64::INFINITY)
+            })
+            .collect();
+        for b in &self.branches {
+            for (&i, &d) in b.speed_index.iter().zip(&b.decay_rate_1_s) {
+                least[i] = least[i].min(d);
+            }
+        }
+        least
+    }
+
+    /// The least decay rate over the grid and the speed where it is (`None` for an empty
+    /// diagram).
+    pub fn least_decay(&self) -> Option<(f64, f64)> {
+        self.least_decay_1_s()
+            .into_iter()
+            .zip(&self.speeds_rad_s)
+            .fold(None, |acc, (d, &w)| match acc {
+                Some((x, _)) if x <= d => acc,
+                _ if d.is_finite() => Some((d, w)),
+                _ => acc,
+            })
+    }
 }
 
 /// How the speeds of a Campbell diagram were solved.
@@ -214,8 +259,7 @@ impl Default for CampbellOptions {
 
 /// Shapes of lateral modes at standstill are in the one-plane coordinates `(X, φy)`; this maps
 /// them to the co-rotating circular shape in `(X, Y, φx, φy)`: `Y = −iX`, `φx = iφy`.
-fn lateral_shape(sys: &System, m: &Mode) -> Vec<C64> {
-    let n = sys.n_bodies();
+fn lateral_shape(n: usize, m: &Mode) -> Vec<C64> {
     if m.kind.family() != Family::Lateral || m.shape.len() == 4 * n {
         return m.shape.clone();
     }
@@ -253,7 +297,12 @@ const WINDOW: usize = 12;
 /// groups (chains of many bodies) score each branch against the [`WINDOW`] modes nearest its
 /// whirl speed, and against every mode of the group only where none of those matches its shape
 /// (MAC < 0.9): `O(window · n)` per branch instead of `O(n²)`.
-fn scores(live: &[Live], ms: &[Mode], shapes: &[Vec<C64>]) -> Vec<(f64, f64, usize, usize)> {
+fn scores(
+    live: &[Live],
+    ms: &[Mode],
+    shapes: &[Vec<C64>],
+    alias: f64,
+) -> Vec<(f64, f64, usize, usize)> {
     let mut pairs = Vec::new();
     let key = |k: ModeKind, d: Direction| (k.family(), d as u8);
     let mut groups: Vec<(Family, u8)> = live.iter().map(|l| key(l.kind, l.dir)).collect();
@@ -294,7 +343,12 @@ fn scores(live: &[Live], ms: &[Mode], shapes: &[Vec<C64>]) -> Vec<(f64, f64, usi
         };
         let mut push = |p: usize, q: usize, mac: f64| {
             let a = live[ls[p]].lambda;
-            let jump = abs(lm[q] - a) / (abs(a) + am[q] + 1e-300);
+            let dl = if alias.is_finite() {
+                aliased_distance(lm[q], a, alias)
+            } else {
+                abs(lm[q] - a)
+            };
+            let jump = dl / (abs(a) + am[q] + 1e-300);
             let score = mac - 0.5 * jump;
             // pairs below 0.2 are never assigned
             if score >= 0.2 {
@@ -423,35 +477,53 @@ pub fn campbell_with(
     orders: &[f64],
     opts: &CampbellOptions,
 ) -> Result<Campbell, LinearError> {
-    let threads = opts.threads;
     // prepared on the diagram's threads; each speed then on one (the speeds run side by side)
     let solver = ModeSolver::for_system_on(sys, LateralPath::Auto, opts.threads)?
         .with_selection(opts.modes)
         .with_threads(1);
+    campbell_of(&solver, speeds, orders, opts)
+}
+
+/// The Campbell diagram of any linear plant (an open loop's [`ModeSolver`], a closed loop,
+/// continuous or sampled) on the speed grid `speeds` (ascending), with critical speeds for the
+/// excitation `orders`; `opts.threads` and `opts.continuation` say how the speeds are solved
+/// (`opts.modes` is the plant's own: a [`ModeSolver`] is built with its selection).
+pub fn campbell_of<P: LinearPlant>(
+    plant: &P,
+    speeds: &[f64],
+    orders: &[f64],
+    opts: &CampbellOptions,
+) -> Result<Campbell, P::Error> {
+    let threads = opts.threads;
+    let n = plant.n_bodies();
+    let alias = plant.alias_rad_s().unwrap_or(f64::INFINITY);
     let mut branches: Vec<Branch> = Vec::new();
     let mut live: Vec<Live> = Vec::new();
     let mut ends: Ends = HashMap::new();
-    let mut track_at = |si: usize, ms: Vec<Mode>| {
+    let mut unpaired: Vec<Option<f64>> = Vec::with_capacity(speeds.len());
+    let mut track_at = |si: usize, pm: PlantModes| {
+        unpaired.push(pm.unpaired.iter().map(|l| l.im).reduce(f64::min));
         track(
-            sys,
+            n,
+            alias,
             &mut branches,
             &mut live,
             &mut ends,
             speeds,
             si,
-            ms,
+            pm.modes.modes,
             orders,
         )
     };
     let t = threads.clamp(1, speeds.len().max(1));
     let continuation = opts.continuation;
-    // one speed of a sweep: continued from the speed before, or solved densely
-    let step = |w: f64, sw: &mut Sweep| -> Result<Vec<Mode>, LinearError> {
+    // one speed of a sweep: continued from the speed before, or solved afresh
+    let step = |w: f64, sw: &mut Sweep| {
         if continuation {
-            Ok(solver.sweep_at(w, sw)?.modes)
+            plant.sweep_at(w, sw)
         } else {
             sw.dense += 1;
-            Ok(solver.at_speed(w)?.modes)
+            plant.modes_at(w)
         }
     };
     let mut solves = Solves::default();
@@ -463,13 +535,13 @@ pub fn campbell_with(
         }
         solves.continued += sw.continued;
         solves.dense += sw.dense;
-    } else if !continuation || opts.modes != ModeSelection::All {
+    } else if !continuation || !plant.continues() {
         // every speed solved on its own (dense, or modes of interest): speeds handed out one
         // at a time to whichever thread is free (their cost varies along the grid: at low
         // speed a long chain's lowest modes crowd and take a larger Krylov basis), tracked in
         // order as they arrive
         let next = std::sync::atomic::AtomicUsize::new(0);
-        std::thread::scope(|s| -> Result<(), LinearError> {
+        std::thread::scope(|s| -> Result<(), P::Error> {
             let (tx, rx) = std::sync::mpsc::channel();
             let handles: Vec<_> = (0..t)
                 .map(|_| {
@@ -507,7 +579,7 @@ pub fn campbell_with(
         // one sweep per thread over contiguous parts of the grid, each speed sent on as it is
         // solved and tracked in order while the sweeps go on
         let seg = speeds.len().div_ceil(t);
-        std::thread::scope(|s| -> Result<(), LinearError> {
+        std::thread::scope(|s| -> Result<(), P::Error> {
             let (rxs, handles): (Vec<_>, Vec<_>) = speeds
                 .chunks(seg)
                 .map(|ws| {
@@ -539,27 +611,22 @@ pub fn campbell_with(
             Ok(())
         })?;
     }
-    let top = state_amax(
-        solver.model(),
-        speeds.iter().fold(0.0, |a: f64, b| a.max(b.abs())),
-    );
+    let top = speeds.iter().fold(0.0, |a: f64, b| a.max(b.abs()));
+    if unpaired.iter().all(Option::is_none) {
+        unpaired.clear();
+    }
     let mut c = Campbell {
         speeds_rad_s: speeds.to_vec(),
         branches,
         thresholds: Vec::new(),
         critical: Vec::new(),
-        decay_noise_1_s: 10.0 * f64::EPSILON * top,
+        decay_noise_1_s: plant.decay_noise_1_s(top),
+        alias_rad_s: plant.alias_rad_s(),
+        unpaired_least_decay_1_s: unpaired,
         solves,
     };
-    locate(sys, &solver, &mut c, orders, &ends)?;
+    locate(plant, &mut c, orders, &ends)?;
     Ok(c)
-}
-
-/// Largest entry of the state matrix of `sp` (built at 1 rad/s) at speed `w`: the entries of
-/// `[[0, I], [−M⁻¹(K + w K_c), −M⁻¹(C + w G)]]`, without forming it.
-fn state_amax(sp: &SparseModel, w: f64) -> f64 {
-    let top: f64 = if sp.n_dof() > 0 { 1.0 } else { 0.0 };
-    top.max(sp.state_amax(w))
 }
 
 /// Joins the modes `ms` at grid speed `si` to the live branches (greedy assignment by
@@ -567,7 +634,8 @@ fn state_amax(sp: &SparseModel, w: f64) -> f64 {
 /// ends of every grid interval where a decay rate or a whirl speed less `k ω` changes sign.
 #[allow(clippy::too_many_arguments)]
 fn track(
-    sys: &System,
+    n: usize,
+    alias: f64,
     branches: &mut Vec<Branch>,
     live: &mut Vec<Live>,
     ends: &mut Ends,
@@ -577,8 +645,8 @@ fn track(
     orders: &[f64],
 ) {
     let w = speeds[si];
-    let shapes: Vec<Vec<C64>> = ms.iter().map(|m| lateral_shape(sys, m)).collect();
-    let pairs = scores(live, &ms, &shapes);
+    let shapes: Vec<Vec<C64>> = ms.iter().map(|m| lateral_shape(n, m)).collect();
+    let pairs = scores(live, &ms, &shapes, alias);
     let mut used_l = vec![false; live.len()];
     let mut used_m = vec![false; ms.len()];
     let mut next_live = Vec::new();
@@ -647,21 +715,21 @@ fn track(
 
 /// Follows a branch to speed `w` by a full solve: the mode of the same family and direction
 /// with the largest MAC to the reference shape.
-fn follow(
-    sys: &System,
-    solver: &ModeSolver,
+fn follow<P: LinearPlant>(
+    plant: &P,
     reference: &[C64],
     kind: ModeKind,
     dir: Direction,
     w: f64,
-) -> Result<Option<(C64, Vec<C64>)>, LinearError> {
-    let ms = solver.at_speed(w)?.modes;
+) -> Result<Option<(C64, Vec<C64>)>, P::Error> {
+    let ms = plant.modes_at(w)?.modes.modes;
+    let n = plant.n_bodies();
     let mut best: Option<(f64, C64, Vec<C64>)> = None;
     for m in ms {
         if m.kind.family() != kind.family() || m.direction != dir {
             continue;
         }
-        let sh = lateral_shape(sys, &m);
+        let sh = lateral_shape(n, &m);
         let s = mac(reference, &sh);
         if best.as_ref().map(|b| s > b.0).unwrap_or(true) {
             best = Some((s, C64::new(m.frequency_rad_s, m.decay_rate_1_s), sh));
@@ -676,18 +744,17 @@ fn follow(
 /// and its direction is the branch's; otherwise the full eigenproblem is solved
 /// ([`follow`]).
 #[allow(clippy::too_many_arguments)]
-fn follow_fast(
-    sys: &System,
-    solver: &ModeSolver,
+fn follow_fast<P: LinearPlant>(
+    plant: &P,
     kind: ModeKind,
     dir: Direction,
     a: (f64, C64, &[C64]),
     b: (f64, C64, &[C64]),
     w: f64,
-) -> Result<Option<(C64, Vec<C64>)>, LinearError> {
+) -> Result<Option<(C64, Vec<C64>)>, P::Error> {
     let t = (w - a.0) / (b.0 - a.0);
     let guess = a.1 + (b.1 - a.1) * t;
-    if let Some((l, sh)) = solver.refine(w, kind, guess, a.2) {
+    if let Some((l, sh)) = plant.refine(w, kind, guess, a.2) {
         let same_dir = match dir {
             Direction::Forward => l.re >= 0.0,
             Direction::Backward => l.re < 0.0,
@@ -697,7 +764,7 @@ fn follow_fast(
             return Ok(Some((l, sh)));
         }
     }
-    follow(sys, solver, a.2, kind, dir, w)
+    follow(plant, a.2, kind, dir, w)
 }
 
 /// One end of a bracket: speed (rad/s), value of the function, whirl speed and shape.
@@ -707,15 +774,14 @@ type End = (f64, f64, C64, Vec<C64>);
 /// regula falsi (superlinear, keeps the bracket), to a relative bracket width of 1e-9 or a
 /// vanishing `g`; at every trial speed the branch's eigenpair is refined from the bracket ends
 /// ([`follow_fast`]).
-fn bisect(
-    sys: &System,
-    solver: &ModeSolver,
+fn bisect<P: LinearPlant>(
+    plant: &P,
     kind: ModeKind,
     dir: Direction,
     mut a: End,
     mut b: End,
     g: &dyn Fn(C64, f64) -> f64,
-) -> Result<(f64, f64), LinearError> {
+) -> Result<(f64, f64), P::Error> {
     let mut freq = f64::NAN;
     let mut side = 0i32;
     for _ in 0..100 {
@@ -726,15 +792,7 @@ fn bisect(
         if !x.is_finite() || x <= a.0.min(b.0) || x >= a.0.max(b.0) {
             x = 0.5 * (a.0 + b.0);
         }
-        let Some((l, sh)) = follow_fast(
-            sys,
-            solver,
-            kind,
-            dir,
-            (a.0, a.2, &a.3),
-            (b.0, b.2, &b.3),
-            x,
-        )?
+        let Some((l, sh)) = follow_fast(plant, kind, dir, (a.0, a.2, &a.3), (b.0, b.2, &b.3), x)?
         else {
             break;
         };
@@ -760,13 +818,13 @@ fn bisect(
     Ok((0.5 * (a.0 + b.0), freq))
 }
 
-fn locate(
-    sys: &System,
-    solver: &ModeSolver,
+fn locate<P: LinearPlant>(
+    plant: &P,
     c: &mut Campbell,
     orders: &[f64],
     ends: &Ends,
-) -> Result<(), LinearError> {
+) -> Result<(), P::Error> {
+    let n = plant.n_bodies();
     let mut thresholds = Vec::new();
     let mut critical = Vec::new();
     let noise = c.decay_noise_1_s;
@@ -801,11 +859,11 @@ fn locate(
             let (w0, w1) = (c.speeds_rad_s[i0], c.speeds_rad_s[i1]);
             // the shapes at both ends, kept by the tracking (or, failing that, the shape at the
             // lower end by a re-solve there)
-            let start = |w: f64, f0: f64| -> Result<Option<Shapes>, LinearError> {
+            let start = |w: f64, f0: f64| -> Result<Option<Shapes>, P::Error> {
                 if let Some(e) = ends.get(&(br.id, p)) {
                     return Ok(Some(e.clone()));
                 }
-                let ms = solver.at_speed(w)?.modes;
+                let ms = plant.modes_at(w)?.modes.modes;
                 Ok(ms
                     .iter()
                     .filter(|m| m.kind.family() == br.kind.family() && m.direction == br.direction)
@@ -814,15 +872,14 @@ fn locate(
                             .abs()
                             .total_cmp(&(b.frequency_rad_s - f0).abs())
                     })
-                    .map(|m| (lateral_shape(sys, m), lateral_shape(sys, m))))
+                    .map(|m| (lateral_shape(n, m), lateral_shape(n, m))))
             };
             let lam = |j: usize| C64::new(br.frequency_rad_s[j], br.decay_rate_1_s[j]);
             let (d0, d1) = (br.decay_rate_1_s[p - 1], br.decay_rate_1_s[p]);
             if d0.abs() > noise && d1.abs() > noise && d0.signum() != d1.signum() {
                 if let Some((sh0, sh1)) = start(w0, br.frequency_rad_s[p - 1])? {
                     let (ws, f) = bisect(
-                        sys,
-                        solver,
+                        plant,
                         br.kind,
                         br.direction,
                         (w0, d0, lam(p - 1), sh0),
@@ -857,8 +914,7 @@ fn locate(
                     if g0 != 0.0 && g0.signum() != g1.signum() {
                         if let Some((sh0, sh1)) = start(w0, br.frequency_rad_s[p - 1])? {
                             let (ws, f) = bisect(
-                                sys,
-                                solver,
+                                plant,
                                 br.kind,
                                 br.direction,
                                 (w0, g0, lam(p - 1), sh0),

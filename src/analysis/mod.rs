@@ -2,3 +2,4 @@
 
 pub mod campbell;
 pub mod linear;
+pub mod plant;

@@ -3,367 +3,11 @@
 //! damper synthesizes, the stable range of `c_nr` and the delay margins.
 
 use anyhow::Result;
-use freerotor::analysis::linear::{Mode, ModeSet};
-use freerotor::control::analysis::{
-    c_nr_range, closed_loop_modes, delay_margins, discrete_modes, effective_damping, hyperperiod,
-    StableRange,
-};
-use freerotor::control::campbell::{aliased_distance, pair_nearest};
+
+use freerotor::control::report::{ClosedLoopReport as ClosedLoop, Whirl};
 use freerotor::control::ControlSpec;
 use freerotor::model::system::System;
 use freerotor::output::files::CsvText;
-use num_complex::Complex64 as C64;
-use serde::Serialize;
-
-/// Extra samples of delay searched for the delay margins.
-const MAX_EXTRA_DELAY: usize = 20;
-
-/// A whirl speed `λ = frequency + i decay rate`.
-#[derive(Clone, Copy, Serialize)]
-pub struct Whirl {
-    frequency_rad_s: f64,
-    decay_rate_1_s: f64,
-    damping_ratio: f64,
-}
-
-impl Whirl {
-    fn of(l: C64) -> Self {
-        Self {
-            frequency_rad_s: l.re,
-            decay_rate_1_s: l.im,
-            damping_ratio: if l.norm() > 0.0 { l.im / l.norm() } else { 0.0 },
-        }
-    }
-
-    fn of_mode(m: &Mode) -> Self {
-        Self {
-            frequency_rad_s: m.frequency_rad_s,
-            decay_rate_1_s: m.decay_rate_1_s,
-            damping_ratio: m.damping_ratio,
-        }
-    }
-}
-
-/// One closed-loop mode with the open-loop mode it comes from and its sampled counterpart.
-#[derive(Serialize)]
-pub struct ModeRow {
-    kind: &'static str,
-    direction: &'static str,
-    /// The open-loop mode of the same kind and direction nearest it.
-    open: Option<Whirl>,
-    /// Continuous (ideal) controllers.
-    continuous: Whirl,
-    /// Sampled controllers (zero-order hold, configured delays); frequencies aliased modulo
-    /// `2π / sampled_period_s`.
-    sampled: Option<Whirl>,
-}
-
-/// A controller of the loop.
-#[derive(Serialize)]
-pub struct Controller {
-    name: String,
-    kind: &'static str,
-    rate_hz: f64,
-    delay_samples: usize,
-    /// Actuator bandwidth, Hz (null: ideal actuators).
-    bandwidth_hz: Option<f64>,
-}
-
-/// The damping a damper synthesizes (no constraint binding).
-#[derive(Serialize)]
-pub struct Effective {
-    damper: String,
-    c_nr_n_s_m: f64,
-    /// `κ` of `L₁ = B (BᵀWB + ρI)⁺ BᵀW` in the lateral plane.
-    qp_gain_lateral: f64,
-    /// `κ` along the spin axis.
-    qp_gain_axial: f64,
-    /// `β` with `κ = β / (β + ρ)` (null for `ρ = 0`).
-    beta_lateral: Option<f64>,
-    /// `κ c_nr`, N s/m.
-    lateral_n_s_m: f64,
-    /// `κ_z c_nr`, N s/m.
-    axial_n_s_m: f64,
-    /// Whether the loop is exactly a passive damper of these coefficients.
-    isotropic: bool,
-}
-
-/// A stable interval of the multiplier of every `c_nr`.
-#[derive(Serialize)]
-pub struct Range {
-    /// Null when the configured loop is unstable.
-    lower: Option<f64>,
-    upper: Option<f64>,
-    /// The search runs over `[1e-4, 1e4]`: a bound there means "at least as far".
-    lower_at_search_limit: bool,
-    upper_at_search_limit: bool,
-}
-
-impl Range {
-    fn of(r: &StableRange) -> Self {
-        let ok = r.nominal_stable;
-        Self {
-            lower: ok.then_some(r.lower),
-            upper: ok.then_some(r.upper),
-            lower_at_search_limit: ok && r.lower == 0.0,
-            upper_at_search_limit: ok && r.upper >= 1e4 / 10f64.powf(0.25),
-        }
-    }
-
-    fn text(&self) -> String {
-        match (self.lower, self.upper) {
-            (Some(l), Some(u)) => {
-                let lo = if self.lower_at_search_limit {
-                    "0".to_string()
-                } else {
-                    format!("{l:.3}")
-                };
-                let hi = if self.upper_at_search_limit {
-                    format!("≥ {u:.0}")
-                } else {
-                    format!("{u:.3}")
-                };
-                format!("[{lo}, {hi}]")
-            }
-            _ => "none: the configured loop is unstable".into(),
-        }
-    }
-}
-
-/// The stable ranges, continuous and sampled.
-#[derive(Serialize)]
-pub struct Ranges {
-    continuous: Range,
-    sampled: Range,
-}
-
-/// A delay margin.
-#[derive(Serialize)]
-pub struct DelayMargin {
-    controller: String,
-    /// Largest extra delay (samples, uncompensated, others unchanged) that keeps the sampled
-    /// loop stable; null when the configured loop is unstable.
-    extra_samples: Option<usize>,
-    /// Whether the search stopped at its limit (`searched_to`) still stable.
-    at_search_limit: bool,
-    searched_to: usize,
-    period_s: f64,
-}
-
-/// The closed loop at one speed.
-#[derive(Serialize)]
-pub struct ClosedLoop {
-    speed_rad_s: f64,
-    controllers: Vec<Controller>,
-    effective_damping: Vec<Effective>,
-    modes: Vec<ModeRow>,
-    /// Least decay rate of the continuous and of the sampled loop, 1/s.
-    least_decay_continuous_1_s: f64,
-    least_decay_sampled_1_s: Option<f64>,
-    /// Hyperperiod of the control rates, s.
-    sampled_period_s: f64,
-    /// Stable multipliers of every damper's `c_nr` (null without dampers).
-    c_nr_multiplier: Option<Ranges>,
-    delay_margins: Vec<DelayMargin>,
-    /// With sensor biases, where the sampled loop is stable: its steady response (null
-    /// otherwise).
-    bias_response: Option<BiasSteady>,
-    /// Per damper with a command resolution: the limit cycle it leaves.
-    quantization: Vec<Quantization>,
-}
-
-/// The steady response to the sensor biases, per damper.
-#[derive(Serialize)]
-struct BiasSteady {
-    dampers: Vec<BiasDamper>,
-    carrier_tilt_rad: f64,
-}
-
-#[derive(Serialize)]
-struct BiasDamper {
-    damper: String,
-    /// Steady relative displacement at each point, carrier axes, m.
-    offset_m: Vec<[f64; 3]>,
-    /// Steady actuator forces, N, and their 2-norm (the share of the force budget the bias
-    /// takes).
-    actuator_forces_n: Vec<f64>,
-    force_norm_n: f64,
-    f_total_n: Option<f64>,
-}
-
-#[derive(Serialize)]
-struct Quantization {
-    damper: String,
-    quantum_n: f64,
-    /// Least stable multiplier of c_nr (sampled loop).
-    gain_floor: Option<f64>,
-    /// Actuator command amplitude of the limit cycle, N (null: none predicted).
-    limit_cycle_command_n: Option<f64>,
-}
-
-fn lambda(m: &Mode) -> C64 {
-    C64::new(m.frequency_rad_s, m.decay_rate_1_s)
-}
-
-/// The closed loop of `spec` on `sys` at `omega`, beside the open-loop modes `open`.
-pub fn analyse(sys: &System, spec: &ControlSpec, open: &ModeSet) -> Result<ClosedLoop> {
-    let omega = open.speed_rad_s;
-    let cont = closed_loop_modes(sys, spec, omega)?;
-    let mut controllers = Vec::new();
-    if let Some(a) = &spec.attitude {
-        controllers.push(Controller {
-            name: "attitude".into(),
-            kind: "attitude",
-            rate_hz: a.rate_hz,
-            delay_samples: a.delay_samples,
-            bandwidth_hz: None,
-        });
-    }
-    for d in &spec.dampers {
-        controllers.push(Controller {
-            name: d.name.clone(),
-            kind: "damper",
-            rate_hz: d.rate_hz,
-            delay_samples: d.delay_samples,
-            bandwidth_hz: d.bandwidth_hz.is_finite().then_some(d.bandwidth_hz),
-        });
-    }
-    let nc = controllers.len();
-    let sampled = if nc > 0 {
-        discrete_modes(sys, spec, omega, 1.0, &vec![0; nc])?
-    } else {
-        Vec::new()
-    };
-    let hyper = hyperperiod(spec).unwrap_or(f64::INFINITY);
-    let cl: Vec<C64> = cont.modes.iter().map(lambda).collect();
-    let ol: Vec<C64> = open.modes.iter().map(lambda).collect();
-    let to_open = pair_nearest(
-        &cl,
-        &ol,
-        |x, y| (x - y).norm(),
-        |i, j| {
-            cont.modes[i].kind == open.modes[j].kind
-                && cont.modes[i].direction == open.modes[j].direction
-        },
-    );
-    // sampled frequencies are aliased modulo 2π / T_h: compare them so
-    let alias = std::f64::consts::TAU / hyper;
-    let sl: Vec<C64> = sampled.iter().map(|m| m.lambda).collect();
-    let to_sampled = pair_nearest(&cl, &sl, |x, y| aliased_distance(x, y, alias), |_, _| true);
-    let modes = cont
-        .modes
-        .iter()
-        .enumerate()
-        .map(|(i, m)| ModeRow {
-            kind: m.kind.name(),
-            direction: m.direction.name(),
-            open: to_open[i].map(|j| Whirl::of_mode(&open.modes[j])),
-            continuous: Whirl::of_mode(m),
-            sampled: to_sampled[i].map(|j| Whirl::of(sl[j])),
-        })
-        .collect();
-    let c_nr_multiplier = if spec.dampers.is_empty() {
-        None
-    } else {
-        Some(Ranges {
-            continuous: Range::of(&c_nr_range(sys, spec, omega, false)?),
-            sampled: Range::of(&c_nr_range(sys, spec, omega, true)?),
-        })
-    };
-    let delay_margins = if nc > 0 {
-        delay_margins(sys, spec, omega, MAX_EXTRA_DELAY)?
-            .into_iter()
-            .map(|(controller, m, period_s)| DelayMargin {
-                controller,
-                extra_samples: m,
-                at_search_limit: m == Some(MAX_EXTRA_DELAY),
-                searched_to: MAX_EXTRA_DELAY,
-                period_s,
-            })
-            .collect()
-    } else {
-        Vec::new()
-    };
-    let effective_damping = spec
-        .dampers
-        .iter()
-        .map(|d| {
-            let e = effective_damping(d);
-            Effective {
-                damper: e.damper.clone(),
-                c_nr_n_s_m: e.c_nr_n_s_m,
-                qp_gain_lateral: e.lateral_gain,
-                qp_gain_axial: e.axial_gain,
-                beta_lateral: e.lateral_beta,
-                lateral_n_s_m: e.lateral_n_s_m(),
-                axial_n_s_m: e.axial_n_s_m(),
-                isotropic: e.isotropic,
-            }
-        })
-        .collect();
-    // a steady state exists only where the sampled loop is stable
-    let stable = sampled.first().is_none_or(|m| m.lambda.im > 0.0);
-    let bias_response = if spec.noise.bias.is_zero() || spec.dampers.is_empty() || !stable {
-        None
-    } else {
-        let b = freerotor::control::analysis::bias_response(sys, spec, omega, true)?;
-        Some(BiasSteady {
-            dampers: b
-                .dampers
-                .iter()
-                .zip(&b.actuator_forces_n)
-                .map(|((name, pts), (_, u, norm))| BiasDamper {
-                    damper: name.clone(),
-                    offset_m: pts.iter().map(|(r, _)| [r.x, r.y, r.z]).collect(),
-                    actuator_forces_n: u.clone(),
-                    force_norm_n: *norm,
-                    f_total_n: spec
-                        .dampers
-                        .iter()
-                        .find(|d| &d.name == name)
-                        .map(|d| d.f_total_n)
-                        .filter(|f| f.is_finite()),
-                })
-                .collect(),
-            carrier_tilt_rad: b.carrier_tilt_rad,
-        })
-    };
-    let mut quantization = Vec::new();
-    for d in spec.dampers.iter().filter(|d| d.quantum_n > 0.0) {
-        let lim =
-            freerotor::control::analysis::quantization_limit(sys, spec, omega, d.quantum_n, true)?;
-        quantization.push(Quantization {
-            damper: d.name.clone(),
-            quantum_n: d.quantum_n,
-            gain_floor: lim.map(|l| l.gain_floor),
-            limit_cycle_command_n: lim.and_then(|l| l.command_amplitude_n),
-        });
-    }
-    Ok(ClosedLoop {
-        bias_response,
-        quantization,
-        speed_rad_s: omega,
-        controllers,
-        effective_damping,
-        modes,
-        least_decay_continuous_1_s: cont
-            .modes
-            .iter()
-            .map(|m| m.decay_rate_1_s)
-            .fold(f64::INFINITY, f64::min),
-        least_decay_sampled_1_s: sampled.first().map(|m| m.lambda.im),
-        sampled_period_s: hyper,
-        c_nr_multiplier,
-        delay_margins,
-    })
-}
-
-impl ClosedLoop {
-    /// Spin speed, rad/s.
-    pub fn speed_rad_s(&self) -> f64 {
-        self.speed_rad_s
-    }
-}
 
 /// Every number of `cl` is finite (a bound at the search limit is finite too).
 pub fn finite_values(cl: &ClosedLoop) -> impl Iterator<Item = (&'static str, f64)> + '_ {
@@ -597,25 +241,6 @@ impl Grid {
     }
 }
 
-#[derive(Serialize)]
-struct BranchJson {
-    id: usize,
-    kind: &'static str,
-    direction: &'static str,
-    speed_index: Vec<usize>,
-    continuous: Vec<Whirl>,
-    sampled: Vec<Option<Whirl>>,
-}
-
-#[derive(Serialize)]
-struct CampbellJson<'a> {
-    speeds_rad_s: &'a [f64],
-    branches: Vec<BranchJson>,
-    least_decay_continuous_1_s: &'a [f64],
-    least_decay_sampled_1_s: &'a [Option<f64>],
-    thresholds: &'a [freerotor::control::campbell::Threshold],
-}
-
 /// `freerotor modes CONFIG --campbell FROM:TO:N` of a `[control]` file: the closed-loop
 /// Campbell diagram, continuous and sampled.
 pub fn campbell(
@@ -625,35 +250,39 @@ pub fn campbell(
     format: crate::common::Format,
 ) -> Result<()> {
     use crate::common::Format;
-    use freerotor::control::campbell::{closed_loop_campbell, Loop};
+    use freerotor::analysis::campbell::CampbellOptions;
+    use freerotor::control::{ClosedLoop, Loop};
     let speeds = grid.speeds();
-    let c = closed_loop_campbell(sys, spec, &speeds, true)?;
+    let c = ClosedLoop::new(sys, spec)?.campbell(&speeds, &[1.0], &CampbellOptions::default())?;
+    let loops = [
+        (Loop::Continuous, Some(&c.continuous)),
+        (Loop::Sampled, c.sampled.as_ref()),
+    ];
     crate::common::ensure_finite(
         "the closed-loop Campbell diagram",
-        c.branches
+        loops
             .iter()
-            .flat_map(|b| b.continuous.iter().chain(b.sampled.iter().flatten()))
-            .flat_map(|l| [("frequency_rad_s", l.re), ("decay_rate_1_s", l.im)]),
+            .flat_map(|(_, d)| d.iter().flat_map(|d| &d.branches))
+            .flat_map(|b| b.frequency_rad_s.iter().zip(&b.decay_rate_1_s))
+            .flat_map(|(&f, &d)| [("frequency_rad_s", f), ("decay_rate_1_s", d)]),
     )?;
     match format {
         Format::Text => {
             println!(
-                "closed-loop Campbell diagram, {} speeds over {}–{} rad/s, {} branches",
+                "closed-loop Campbell diagram, {} speeds over {}–{} rad/s, {} branches continuous, {} sampled",
                 speeds.len(),
                 grid.from,
                 grid.to,
-                c.branches.len()
+                c.continuous.branches.len(),
+                c.sampled.as_ref().map_or(0, |s| s.branches.len()),
             );
-            for (name, v) in [
-                ("continuous", c.least_decay_continuous_1_s.clone()),
-                (
-                    "sampled",
-                    c.least_decay_sampled_1_s
-                        .iter()
-                        .map(|d| d.unwrap_or(f64::INFINITY))
-                        .collect(),
-                ),
+            for (of, v) in [
+                (Loop::Continuous, &c.least_decay_continuous_1_s),
+                (Loop::Sampled, &c.least_decay_sampled_1_s),
             ] {
+                if v.is_empty() {
+                    continue;
+                }
                 let (i, d) =
                     v.iter().enumerate().fold(
                         (0, f64::INFINITY),
@@ -661,19 +290,27 @@ pub fn campbell(
                     );
                 let unstable = v.iter().filter(|d| **d < 0.0).count();
                 println!(
-                    "  {name:<10} least decay rate {d:+.6} 1/s at {} rad/s; unstable at {unstable} of {} speeds",
+                    "  {:<10} least decay rate {d:+.6} 1/s at {} rad/s; unstable at {unstable} of {} speeds",
+                    of.name(),
                     speeds[i],
                     speeds.len()
                 );
             }
-            if c.thresholds.is_empty() {
+            let thresholds: Vec<_> = loops
+                .iter()
+                .flat_map(|(of, d)| {
+                    d.iter()
+                        .flat_map(move |d| d.thresholds.iter().map(move |t| (*of, *d, t)))
+                })
+                .collect();
+            if thresholds.is_empty() {
                 println!("  no thresholds: no decay rate changes sign on the grid");
             } else {
                 println!("  thresholds (a branch's decay rate changes sign):");
             }
-            for t in &c.thresholds {
-                let b = &c.branches[t.branch];
-                let what = if t.becomes_unstable {
+            for (of, d, t) in thresholds {
+                let b = &d.branches[t.branch];
+                let what = if t.becomes_unstable() {
                     "turns unstable"
                 } else {
                     "turns stable"
@@ -685,10 +322,7 @@ pub fn campbell(
                 };
                 println!(
                     "    {:<10} {} {} (branch {}, {:.2} rad/s) {what} {at}",
-                    match t.of {
-                        Loop::Continuous => "continuous",
-                        Loop::Sampled => "sampled",
-                    },
+                    of.name(),
                     b.kind.name(),
                     b.direction.name(),
                     b.id,
@@ -696,29 +330,14 @@ pub fn campbell(
                 );
             }
         }
-        Format::Json => {
-            let j = CampbellJson {
-                speeds_rad_s: &c.speeds_rad_s,
-                branches: c
-                    .branches
-                    .iter()
-                    .map(|b| BranchJson {
-                        id: b.id,
-                        kind: b.kind.name(),
-                        direction: b.direction.name(),
-                        speed_index: b.speed_index.clone(),
-                        continuous: b.continuous.iter().map(|l| Whirl::of(*l)).collect(),
-                        sampled: b.sampled.iter().map(|l| l.map(Whirl::of)).collect(),
-                    })
-                    .collect(),
-                least_decay_continuous_1_s: &c.least_decay_continuous_1_s,
-                least_decay_sampled_1_s: &c.least_decay_sampled_1_s,
-                thresholds: &c.thresholds,
-            };
-            println!("{}", serde_json::to_string_pretty(&j)?);
-        }
+        Format::Json => println!("{}", serde_json::to_string_pretty(&c)?),
         Format::Csv => {
-            let mut out = CsvText::with_capacity(96 * speeds.len() * (1 + c.branches.len()));
+            let nb = loops
+                .iter()
+                .flat_map(|(_, d)| d.iter())
+                .map(|d| d.branches.len())
+                .sum::<usize>();
+            let mut out = CsvText::with_capacity(96 * speeds.len() * (1 + nb));
             out.record([
                 "speed_rad_s",
                 "branch",
@@ -728,20 +347,16 @@ pub fn campbell(
                 "frequency_rad_s",
                 "decay_rate_1_s",
             ])?;
-            for b in &c.branches {
-                for (k, &si) in b.speed_index.iter().enumerate() {
-                    for (lp, l) in [
-                        ("continuous", Some(b.continuous[k])),
-                        ("sampled", b.sampled[k]),
-                    ] {
-                        let Some(l) = l else { continue };
+            for (of, d) in loops {
+                for b in d.iter().flat_map(|d| &d.branches) {
+                    for (k, &si) in b.speed_index.iter().enumerate() {
                         out.fmt(format_args!("{}", speeds[si]))?;
                         out.fmt(format_args!("{}", b.id))?;
                         out.field(b.kind.name())?;
                         out.field(b.direction.name())?;
-                        out.field(lp)?;
-                        out.fmt(format_args!("{:.12e}", l.re))?;
-                        out.fmt(format_args!("{:.12e}", l.im))?;
+                        out.field(of.name())?;
+                        out.fmt(format_args!("{:.12e}", b.frequency_rad_s[k]))?;
+                        out.fmt(format_args!("{:.12e}", b.decay_rate_1_s[k]))?;
                         out.end()?;
                     }
                 }

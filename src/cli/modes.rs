@@ -108,7 +108,7 @@ struct AtSpeed {
     rigid_body: Option<linear::RigidCounts>,
     /// The closed loop of a `[control]` file.
     #[serde(skip_serializing_if = "Option::is_none")]
-    closed_loop: Option<crate::closed_loop::ClosedLoop>,
+    closed_loop: Option<freerotor::control::report::ClosedLoopReport>,
 }
 
 /// The JSON of `freerotor modes`.
@@ -406,19 +406,22 @@ fn bodies(
         )?;
     }
     // the closed loop (dense: with all modes only)
-    let closed: Vec<crate::closed_loop::ClosedLoop> = match control {
-        Some(spec) if all => sets
-            .iter()
-            .map(|s| {
-                crate::closed_loop::analyse(sys, spec, s)
-                    .with_context(|| format!("the closed loop at {} rad/s", s.speed_rad_s))
-            })
-            .collect::<Result<_>>()?,
+    let closed: Vec<freerotor::control::report::ClosedLoopReport> = match control {
+        Some(spec) if all => {
+            let cl = freerotor::control::ClosedLoop::new(sys, spec)
+                .context("the closed loop's linearization")?;
+            sets.iter()
+                .map(|s| {
+                    cl.report(s)
+                        .with_context(|| format!("the closed loop at {} rad/s", s.speed_rad_s))
+                })
+                .collect::<Result<_>>()?
+        }
         _ => Vec::new(),
     };
     for cl in &closed {
         ensure_finite(
-            &format!("the closed loop at {} rad/s", cl.speed_rad_s()),
+            &format!("the closed loop at {} rad/s", cl.speed_rad_s),
             crate::closed_loop::finite_values(cl),
         )?;
     }

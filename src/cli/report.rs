@@ -99,7 +99,8 @@ fn summary(
                     "closed_loop_over_range": p.closed_loop.as_ref().map(|c| serde_json::json!({
                         "least_decay_continuous": c.least_continuous,
                         "least_decay_sampled": c.least_sampled,
-                        "thresholds": c.thresholds,
+                        "thresholds_continuous": c.campbell.continuous.thresholds,
+                        "thresholds_sampled": c.campbell.sampled.as_ref().map(|s| &s.thresholds),
                         "effective_damping": c.effective_damping,
                     })),
                 })).collect::<Vec<_>>(),
@@ -270,9 +271,11 @@ fn summary(
                             .unwrap_or_else(|| "none".into())
                     };
                     let turns: Vec<String> = c
-                        .thresholds
+                        .campbell
+                        .sampled
                         .iter()
-                        .filter(|t| t.sampled && t.becomes_unstable)
+                        .flat_map(|s| &s.thresholds)
+                        .filter(|t| t.becomes_unstable())
                         .map(|t| {
                             let br = study::grid_bracket(
                                 &r.study.speeds_rad_s,

@@ -35,7 +35,8 @@
 use super::damper::DamperSpec;
 use super::ControlError;
 use super::ControlSpec;
-use crate::analysis::linear::{modes_of, whirl_speed, LinearModel, ModeSet};
+use super::ControllerId;
+use crate::analysis::linear::{modes_of, whirl_speed, LinearModel};
 use crate::model::system::System;
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 use num_complex::Complex64 as C64;
@@ -43,6 +44,8 @@ use num_complex::Complex64 as C64;
 /// One controller as a linear map.
 #[derive(Clone, Debug)]
 pub struct LinearController {
+    /// Which controller of the loop.
+    pub id: ControllerId,
     /// Name.
     pub name: String,
     /// Target map `y = F x` (`n_out × 2 n_dof`).
@@ -163,6 +166,7 @@ pub fn linear_controllers(
             bq[(6 * c + 3 + r, r)] = 1.0;
         }
         out.push(LinearController {
+            id: ControllerId::Attitude,
             name: "attitude".into(),
             f,
             l1_cont: DMatrix::identity(3, 3),
@@ -175,7 +179,7 @@ pub fn linear_controllers(
             lag_alpha: 0.0,
         });
     }
-    for d in &spec.dampers {
+    for (di, d) in spec.dampers.iter().enumerate() {
         let (pts, _) = d.points();
         if pts.iter().any(|p| p.x.abs() > 1e-12 || p.y.abs() > 1e-12) {
             return Err(ControlError::NotLinearizable(format!(
@@ -228,6 +232,7 @@ pub fn linear_controllers(
             s[(3 * k + 1, 3 * k)] = omega;
         }
         out.push(LinearController {
+            id: ControllerId::Damper(di),
             name: d.name.clone(),
             f,
             l1_cont: l1c,
@@ -258,16 +263,6 @@ pub fn closed_loop_model(
         lm.c -= k.view((0, nd), (nd, nd));
     }
     Ok(lm)
-}
-
-/// Continuous-time closed-loop modes at `omega`.
-pub fn closed_loop_modes(
-    sys: &System,
-    spec: &ControlSpec,
-    omega: f64,
-) -> Result<ModeSet, ControlError> {
-    let lm = closed_loop_model(sys, spec, omega, 1.0)?;
-    Ok(modes_of(sys, &lm, omega)?)
 }
 
 /// Hyperperiod of the control rates of `spec` (the least common multiple of the periods, as
@@ -765,7 +760,7 @@ pub fn bias_response(
     let nd = sys.n_dof();
     let mut ctrls = linear_controllers(sys, spec, omega, 1.0)?;
     if sampled {
-        for c in ctrls.iter_mut().filter(|c| c.name != "attitude") {
+        for c in ctrls.iter_mut().filter(|c| c.id != ControllerId::Attitude) {
             let n = c.l2_disc.nrows();
             let inv = (DMatrix::identity(n, n) - &c.l2_disc)
                 .try_inverse()
@@ -789,18 +784,13 @@ pub fn bias_response(
     // each controller's steady output offset, carrier axes = inertial at spin angle 0
     let mut offsets: Vec<DVector<f64>> = Vec::new();
     for c in &ctrls {
-        let dg = if c.name == "attitude" {
-            let a = spec.attitude.as_ref().expect("an attitude controller");
+        let dg = if let (ControllerId::Attitude, Some(a)) = (c.id, &spec.attitude) {
             let s = if omega < 0.0 { -1.0 } else { 1.0 };
             let tau = -ez.cross(&b.attitude_rad) * (a.kp_n_m * s)
                 - (b.rate_rad_s - ez * b.rate_rad_s.z) * a.kd_n_m_s;
             DVector::from_column_slice(tau.as_slice())
-        } else {
-            let d = spec
-                .dampers
-                .iter()
-                .find(|d| d.name == c.name)
-                .expect("a damper of the spec");
+        } else if let ControllerId::Damper(di) = c.id {
+            let d = &spec.dampers[di];
             let w = ez * omega + b.rate_rad_s;
             let df = -(b.velocity_m_s + w.cross(&b.displacement_m)) * d.c_nr_n_s_m
                 + b.velocity_m_s * d.cancel_rotating_n_s_m;
@@ -810,6 +800,8 @@ pub fn bias_response(
                 f.rows_mut(3 * k, 3).copy_from(&df);
             }
             &c.l1_cont * f
+        } else {
+            DVector::zeros(c.f.nrows())
         };
         let w = turning(&dg);
         q += c.bq.map(|x| C64::new(x, 0.0)) * &w;
@@ -833,14 +825,10 @@ pub fn bias_response(
     let mut dampers = Vec::new();
     let mut actuator_forces_n = Vec::new();
     for (c, dg) in ctrls.iter().zip(&offsets) {
-        if c.name == "attitude" {
+        let ControllerId::Damper(di) = c.id else {
             continue;
-        }
-        let d = spec
-            .dampers
-            .iter()
-            .find(|d| d.name == c.name)
-            .expect("a damper of the spec");
+        };
+        let d = &spec.dampers[di];
         let g_hat = c.l1_cont.map(|x| C64::new(x, 0.0)) * (c.f.map(|x| C64::new(x, 0.0)) * &x_hat)
             + turning(dg);
         let np = c.l1_cont.nrows() / 3;

@@ -17,8 +17,9 @@
 //!   allocation-free DOP853 of `dop853.rs`.
 //! * [`analysis`]: the closed loop linearized about steady spin, continuous and discrete time
 //!   (zero-order hold), with whirl speeds and margins.
-//! * [`campbell`]: closed-loop Campbell diagrams over a speed range, continuous and sampled,
-//!   with their thresholds located.
+//! * [`plant`]: the closed loop as a linear plant ([`ClosedLoop`]): continuous and sampled,
+//!   analysed by the one Campbell engine of the open loop, controllers named by
+//!   [`ControllerId`].
 //! * [`ControlSpec`]: the controllers of a loop (read from the `[control]` section of a
 //!   configuration file by `crate::config::control`).
 //! * [`scenario`]: a system, its initial state, controllers and settings set up in Rust and run
@@ -28,10 +29,11 @@
 
 pub mod analysis;
 pub mod attitude;
-pub mod campbell;
 pub mod closed_loop;
 pub mod damper;
 pub mod external;
+pub mod plant;
+pub mod report;
 pub mod rng;
 pub mod scenario;
 pub mod sensor;
@@ -40,6 +42,7 @@ use crate::model::body::BodyId;
 use crate::model::body::Kinematics;
 use crate::model::system::ExternalWrench;
 pub use closed_loop::{run_closed_loop, ClosedLoopResult};
+pub use plant::{ClosedLoop, ClosedLoopCampbell, Loop};
 pub use scenario::Scenario;
 use sensor::{Measurement, SensorPoint};
 use thiserror::Error;
@@ -125,6 +128,19 @@ pub trait Controller {
     }
 }
 
+/// A controller of a closed loop: the attitude controller, or a damper by its index in
+/// [`ControlSpec::dampers`] (never by a name, which a user chooses freely).
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize,
+)]
+#[serde(rename_all = "snake_case")]
+pub enum ControllerId {
+    /// The attitude controller on the carrier.
+    Attitude,
+    /// Damper `i` of the loop.
+    Damper(usize),
+}
+
 /// The controllers of a closed loop (a validated `[control]` section of a configuration).
 #[derive(Clone, Debug, PartialEq)]
 pub struct ControlSpec {
@@ -138,4 +154,54 @@ pub struct ControlSpec {
     pub attitude: Option<attitude::AttitudeSpec>,
     /// Active dampers.
     pub dampers: Vec<damper::DamperSpec>,
+}
+
+impl ControlSpec {
+    /// A closed loop on `carrier` without controllers yet (add them with
+    /// [`ControlSpec::with_attitude`] and [`ControlSpec::with_damper`]), noiseless.
+    pub fn new(carrier: BodyId) -> Self {
+        Self {
+            carrier,
+            enabled: true,
+            noise: sensor::NoiseSpec::default(),
+            attitude: None,
+            dampers: Vec::new(),
+        }
+    }
+
+    /// The same loop with the attitude controller `a` (on its own carrier).
+    pub fn with_attitude(mut self, a: attitude::AttitudeSpec) -> Self {
+        self.attitude = Some(a);
+        self
+    }
+
+    /// The same loop with the damper `d` added.
+    pub fn with_damper(mut self, d: damper::DamperSpec) -> Self {
+        self.dampers.push(d);
+        self
+    }
+
+    /// The same loop with sensor noise and biases `noise`.
+    pub fn with_noise(mut self, noise: sensor::NoiseSpec) -> Self {
+        self.noise = noise;
+        self
+    }
+
+    /// The controllers of the loop, attitude first, then the dampers in order: the order of
+    /// the linearized controllers and of per-controller settings (extra delays).
+    pub fn controller_ids(&self) -> Vec<ControllerId> {
+        self.attitude
+            .iter()
+            .map(|_| ControllerId::Attitude)
+            .chain((0..self.dampers.len()).map(ControllerId::Damper))
+            .collect()
+    }
+
+    /// The name of controller `id` in outputs (`attitude`, or the damper's name).
+    pub fn controller_name(&self, id: ControllerId) -> &str {
+        match id {
+            ControllerId::Attitude => "attitude",
+            ControllerId::Damper(i) => self.dampers.get(i).map_or("", |d| d.name.as_str()),
+        }
+    }
 }

@@ -301,70 +301,51 @@ fn plant_data(r: &Report, g: &[usize], f_max: f64) -> Value {
 }
 
 fn closed_data(label: &str, cl: &crate::study::ClosedLoopRange, ws: &[f64], f_max: f64) -> Value {
-    // the focus of the sampled loop where it exists, else of the continuous loop
-    let sampled: Vec<(Vec<f64>, Vec<f64>)> = cl
-        .branches
-        .iter()
-        .map(|b| {
-            let f = b
-                .sampled_frequency_rad_s
-                .iter()
-                .zip(&b.frequency_rad_s)
-                .map(|(s, c)| s.unwrap_or(*c))
-                .collect();
-            let d = b
-                .sampled_decay_rate_1_s
-                .iter()
-                .zip(&b.decay_rate_1_s)
-                .map(|(s, c)| s.unwrap_or(*c))
-                .collect();
-            (f, d)
-        })
-        .collect();
+    let cont = &cl.campbell.continuous;
+    let sampled = cl.campbell.sampled.as_ref();
+    let none: &[crate::analysis::campbell::Branch] = &[];
+    let sb = sampled.map_or(none, |c| c.branches.as_slice());
+    // the focus of both loops together
     let view = View::of(
-        sampled
-            .iter()
-            .map(|(f, d)| (f.as_slice(), d.as_slice()))
-            .chain(
-                cl.branches
-                    .iter()
-                    .map(|b| (b.frequency_rad_s.as_slice(), b.decay_rate_1_s.as_slice())),
-            ),
+        sb.iter()
+            .chain(&cont.branches)
+            .map(|b| (b.frequency_rad_s.as_slice(), b.decay_rate_1_s.as_slice())),
         f_max,
     );
-    let n = cl.branches.len();
-    let traces: Vec<Value> = cl
+    let ns = sb.len();
+    let trace = |k: usize, b: &crate::analysis::campbell::Branch| {
+        json!({
+            "id": b.id, "kind": b.kind.name(), "dir": b.direction.name(),
+            "w": r7s(b.speed_index.iter().map(|&i| ws[i])),
+            "f": r7s(b.frequency_rad_s.iter().copied()),
+            "d": r7s(b.decay_rate_1_s.iter().copied()),
+            "heavy": !view.branches[k].focus, "inband": view.branches[k].in_band,
+        })
+    };
+    let sampled_traces: Vec<Value> = sb.iter().enumerate().map(|(k, b)| trace(k, b)).collect();
+    let traces: Vec<Value> = cont
         .branches
         .iter()
         .enumerate()
-        .map(|(k, b)| {
-            let focus = view.branches[k].focus || view.branches[n + k].focus;
-            json!({
-                "id": b.id, "kind": b.kind.name(), "dir": b.direction.name(),
-                "w": r7s(b.speed_index.iter().map(|&i| ws[i])),
-                "f": r7s(b.frequency_rad_s.iter().copied()),
-                "d": r7s(b.decay_rate_1_s.iter().copied()),
-                "fs": r7s(b.sampled_frequency_rad_s.iter().map(|x| x.unwrap_or(f64::NAN))),
-                "ds": r7s(b.sampled_decay_rate_1_s.iter().map(|x| x.unwrap_or(f64::NAN))),
-                "heavy": !focus, "inband": view.branches[k].in_band,
-            })
-        })
+        .map(|(k, b)| trace(ns + k, b))
         .collect();
-    let thresholds: Vec<Value> = cl
-        .thresholds
-        .iter()
-        .map(|t| {
-            let how = format!(
-                "{}, {}",
-                if t.sampled { "sampled" } else { "continuous" },
-                turn(t.becomes_unstable)
-            );
-            threshold_json(ws, t.speed_rad_s, t.resolved, &how)
-        })
-        .collect();
+    let thresholds: Vec<Value> = [
+        (crate::control::Loop::Continuous, Some(cont)),
+        (crate::control::Loop::Sampled, sampled),
+    ]
+    .into_iter()
+    .flat_map(|(of, c)| {
+        c.into_iter()
+            .flat_map(move |c| c.thresholds.iter().map(move |t| (of, t)))
+    })
+    .map(|(of, t)| {
+        let how = format!("{}, {}", of.name(), turn(t.becomes_unstable()));
+        threshold_json(ws, t.speed_rad_s, t.resolved, &how)
+    })
+    .collect();
     json!({
-        "title": label, "traces": traces, "thresholds": thresholds,
-        "decay_range": r7s(view.decay_range),
+        "title": label, "traces": traces, "sampled_traces": sampled_traces,
+        "thresholds": thresholds, "decay_range": r7s(view.decay_range),
     })
 }
 

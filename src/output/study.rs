@@ -352,22 +352,26 @@ pub fn modes_csv(r: &Report) -> String {
                 );
             }
         }
-        // the closed loop: its own branch numbers, continuous (`closed`) and `sampled`
-        for b in p.closed_loop.iter().flat_map(|c| &c.branches) {
-            for (j, &si) in b.speed_index.iter().enumerate() {
-                row(
-                    "closed",
-                    si,
-                    b.id,
-                    b.kind.name(),
-                    dir(b.direction),
-                    b.frequency_rad_s[j],
-                    b.decay_rate_1_s[j],
-                );
-                if let (Some(f), Some(d)) =
-                    (b.sampled_frequency_rad_s[j], b.sampled_decay_rate_1_s[j])
-                {
-                    row("sampled", si, b.id, b.kind.name(), dir(b.direction), f, d);
+        // the closed loop: each loop's diagram with its own branch numbers, continuous
+        // (`closed`) and `sampled`
+        for c in p.closed_loop.iter().map(|c| &c.campbell) {
+            let loops = [
+                ("closed", Some(&c.continuous)),
+                ("sampled", c.sampled.as_ref()),
+            ];
+            for (lp, d) in loops {
+                for b in d.iter().flat_map(|d| &d.branches) {
+                    for (j, &si) in b.speed_index.iter().enumerate() {
+                        row(
+                            lp,
+                            si,
+                            b.id,
+                            b.kind.name(),
+                            dir(b.direction),
+                            b.frequency_rad_s[j],
+                            b.decay_rate_1_s[j],
+                        );
+                    }
                 }
             }
         }

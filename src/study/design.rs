@@ -28,11 +28,11 @@
 //! a penalty on their constraint violation, so the search moves toward the feasible set.
 
 use crate::analysis::linear::modes_of;
+use crate::analysis::plant::aliased_distance;
 use crate::control::analysis::{
     closed_loop_model, discrete_modes, effective_damping, hyperperiod, linear_controllers,
     passive_equivalent, passive_rotating,
 };
-use crate::control::campbell::aliased_distance;
 use crate::control::closed_loop::{run_closed_loop, LoopOptions};
 use crate::control::{ControlError, ControlSpec};
 use crate::model::system::System;

@@ -13,7 +13,7 @@ pub mod uncertainty;
 
 use crate::analysis::campbell::{campbell_with, Branch, Campbell, CampbellOptions};
 use crate::analysis::linear::{modes, Direction, LinearError, ModeKind};
-use crate::control::ControlSpec;
+use crate::control::{ClosedLoopCampbell, ControlSpec, Loop};
 use crate::model::system::System;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -578,89 +578,36 @@ pub struct ClosedLoopMargins {
 }
 
 /// The closed loop of a point over the study's speed range (linearized, constraints inactive):
-/// its Campbell diagram, continuous and sampled at the control rates
-/// ([`crate::control::campbell::closed_loop_campbell`]), its thresholds, its least decay rates
-/// and the non-rotating damping each damper's QP synthesizes.
+/// its Campbell diagram, continuous and sampled at the control rates, by the one engine
+/// ([`crate::control::ClosedLoop::campbell`]), and the non-rotating damping each damper's QP
+/// synthesizes.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct ClosedLoopRange {
     /// Per damper: name, synthesized non-rotating damping laterally and axially, N s/m.
     pub effective_damping: Vec<(String, f64, f64)>,
-    /// Tracked closed-loop modes.
-    pub branches: Vec<ClosedBranch>,
-    /// Least decay rate at each speed, continuous loop, 1/s.
-    pub least_decay_continuous_1_s: Vec<f64>,
-    /// Least decay rate at each speed, sampled loop, 1/s.
-    pub least_decay_sampled_1_s: Vec<Option<f64>>,
-    /// Speeds where a branch's decay rate changes sign, both loops.
-    pub thresholds: Vec<ClosedThreshold>,
+    /// The closed-loop Campbell diagram (the schema of `freerotor modes --campbell`).
+    pub campbell: ClosedLoopCampbell,
     /// Least decay rate over the range and its speed, continuous loop.
     pub least_continuous: (f64, f64),
     /// Least decay rate over the range and its speed, sampled loop.
     pub least_sampled: Option<(f64, f64)>,
 }
 
-/// One tracked closed-loop mode over the speed range.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
-pub struct ClosedBranch {
-    /// Branch number.
-    pub id: usize,
-    /// Kind.
-    pub kind: ModeKind,
-    /// Direction.
-    pub direction: Direction,
-    /// Indices of the study speeds where the branch exists.
-    pub speed_index: Vec<usize>,
-    /// Continuous loop: frequency, rad/s.
-    pub frequency_rad_s: Vec<f64>,
-    /// Continuous loop: decay rate, 1/s.
-    pub decay_rate_1_s: Vec<f64>,
-    /// Sampled loop: frequency (aliased), rad/s (`None`: not paired at that speed).
-    pub sampled_frequency_rad_s: Vec<Option<f64>>,
-    /// Sampled loop: decay rate, 1/s.
-    pub sampled_decay_rate_1_s: Vec<Option<f64>>,
-}
-
-/// A closed-loop threshold.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
-pub struct ClosedThreshold {
-    /// Branch.
-    pub branch: usize,
-    /// Of the sampled loop (else the continuous one).
-    pub sampled: bool,
-    /// Spin speed, rad/s.
-    pub speed_rad_s: f64,
-    /// Frequency there, rad/s.
-    pub frequency_rad_s: f64,
-    /// Turns unstable with rising speed (else stable).
-    pub becomes_unstable: bool,
-    /// Located by root-finding (else the grid bracket's midpoint).
-    pub resolved: bool,
-}
-
 impl ClosedLoopRange {
-    /// The closed loop of `sys` under `spec` over `speeds`.
+    /// The closed loop of `sys` under `spec` over `speeds`, with critical speeds for the
+    /// excitation `orders`, the speeds solved on one thread (a study runs its points side by
+    /// side).
     pub fn of(
         sys: &System,
         spec: &ControlSpec,
         speeds: &[f64],
+        orders: &[f64],
     ) -> Result<Self, crate::control::ControlError> {
-        use crate::control::campbell::{closed_loop_campbell, Loop};
-        let c = closed_loop_campbell(sys, spec, speeds, true)?;
-        let least = |v: &mut dyn Iterator<Item = (usize, f64)>| {
-            v.fold(None, |acc: Option<(f64, f64)>, (i, d)| match acc {
-                Some((x, _)) if x <= d => acc,
-                _ => Some((d, speeds[i])),
-            })
+        let opts = crate::analysis::campbell::CampbellOptions {
+            threads: 1,
+            ..Default::default()
         };
-        let least_continuous = least(&mut c.least_decay_continuous_1_s.iter().copied().enumerate())
-            .unwrap_or((f64::INFINITY, f64::NAN));
-        let least_sampled = least(
-            &mut c
-                .least_decay_sampled_1_s
-                .iter()
-                .enumerate()
-                .filter_map(|(i, d)| d.map(|d| (i, d))),
-        );
+        let c = crate::control::ClosedLoop::new(sys, spec)?.campbell(speeds, orders, &opts)?;
         Ok(Self {
             effective_damping: spec
                 .dampers
@@ -670,36 +617,11 @@ impl ClosedLoopRange {
                     (d.name.clone(), e.lateral_n_s_m(), e.axial_n_s_m())
                 })
                 .collect(),
-            branches: c
-                .branches
-                .iter()
-                .map(|b| ClosedBranch {
-                    id: b.id,
-                    kind: b.kind,
-                    direction: b.direction,
-                    speed_index: b.speed_index.clone(),
-                    frequency_rad_s: b.continuous.iter().map(|l| l.re).collect(),
-                    decay_rate_1_s: b.continuous.iter().map(|l| l.im).collect(),
-                    sampled_frequency_rad_s: b.sampled.iter().map(|l| l.map(|l| l.re)).collect(),
-                    sampled_decay_rate_1_s: b.sampled.iter().map(|l| l.map(|l| l.im)).collect(),
-                })
-                .collect(),
-            least_decay_continuous_1_s: c.least_decay_continuous_1_s,
-            least_decay_sampled_1_s: c.least_decay_sampled_1_s,
-            thresholds: c
-                .thresholds
-                .iter()
-                .map(|t| ClosedThreshold {
-                    branch: t.branch,
-                    sampled: t.of == Loop::Sampled,
-                    speed_rad_s: t.speed_rad_s,
-                    frequency_rad_s: t.frequency_rad_s,
-                    becomes_unstable: t.becomes_unstable,
-                    resolved: t.resolved,
-                })
-                .collect(),
-            least_continuous,
-            least_sampled,
+            least_continuous: c
+                .least(Loop::Continuous)
+                .unwrap_or((f64::INFINITY, f64::NAN)),
+            least_sampled: c.least(Loop::Sampled),
+            campbell: c,
         })
     }
 }
@@ -958,11 +880,14 @@ pub fn analyse(study: &Study, i: usize) -> Result<PointResult, StudyError> {
     let closed_loop = match &control {
         None => None,
         Some(spec) => {
-            use crate::control::analysis::{closed_loop_modes, least_decay};
+            use crate::control::analysis::least_decay;
             let ctl = |e: crate::control::ControlError| {
                 StudyError::Mismatch(format!("point {i}: closed loop: {e}"))
             };
-            let cl = closed_loop_modes(&sys, spec, study.operating_rad_s).map_err(ctl)?;
+            let cl = crate::control::ClosedLoop::new(&sys, spec)
+                .and_then(|c| c.modes(Loop::Continuous, study.operating_rad_s))
+                .map_err(ctl)?
+                .modes;
             let sampled =
                 least_decay(&sys, spec, study.operating_rad_s, 1.0, true, &[]).map_err(ctl)?;
             let w = cl
@@ -1030,7 +955,7 @@ pub fn analyse(study: &Study, i: usize) -> Result<PointResult, StudyError> {
     let diagrams = study.uncertainty.is_none() || i == 0;
     let range = match &control {
         Some(spec) if diagrams => Some(
-            ClosedLoopRange::of(&sys, spec, &study.speeds_rad_s).map_err(|e| {
+            ClosedLoopRange::of(&sys, spec, &study.speeds_rad_s, &study.orders).map_err(|e| {
                 StudyError::Mismatch(format!("point {i}: closed loop over the speed range: {e}"))
             })?,
         ),

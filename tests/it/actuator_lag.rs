@@ -2,9 +2,10 @@
 //! sampled loop's margins fall as the bandwidth falls, and the linear analysis of the lagged
 //! loop predicts the decay of the nonlinear plant's whirl under the lagged damper.
 
+use crate::common::closed_loop_modes;
 use freerotor::analysis::linear::{Direction, ModeKind};
 use freerotor::config::control::load_with_control;
-use freerotor::control::analysis::{closed_loop_modes, delay_margins, discrete_modes};
+use freerotor::control::analysis::{delay_margins, discrete_modes};
 use freerotor::control::ControlSpec;
 use freerotor::model::system::System;
 use num_complex::Complex64 as C64;

@@ -336,13 +336,16 @@ fn modes_campbell_of_a_control_file_gives_the_closed_loop_diagram() {
         "json",
     ]);
     let v: serde_json::Value = serde_json::from_str(&json).unwrap();
-    assert_eq!(v["speeds_rad_s"].as_array().unwrap().len(), 101);
-    assert_eq!(v["branches"].as_array().unwrap().len(), 8);
-    let th = v["thresholds"].as_array().unwrap();
-    assert_eq!(th.len(), 3, "{th:?}");
-    assert!(th
-        .iter()
-        .any(|t| t["of"] == "sampled" && t["becomes_unstable"] == true));
+    for lp in ["continuous", "sampled"] {
+        assert_eq!(v[lp]["speeds_rad_s"].as_array().unwrap().len(), 101);
+        assert_eq!(v[lp]["branches"].as_array().unwrap().len(), 8);
+    }
+    assert_eq!(v["least_decay_sampled_1_s"].as_array().unwrap().len(), 101);
+    assert!(v["sampled"]["alias_rad_s"].as_f64().unwrap() > 0.0);
+    assert!(v["continuous"].get("alias_rad_s").is_none());
+    let th = |lp: &str| v[lp]["thresholds"].as_array().unwrap().clone();
+    assert_eq!(th("continuous").len() + th("sampled").len(), 3);
+    assert!(th("sampled").iter().any(|t| t["becomes_unstable"] == true));
     let csv = freerotor(&[
         "modes",
         "config/closed_loop_case2.toml",

@@ -4,12 +4,11 @@
 //! stable closed loop, and the linear controller maps are the derivatives of the nonlinear
 //! control laws.
 
-use crate::common::{ideal_damper, kin_of, match_eigs, spec_of};
+use crate::common::{closed_loop_modes, ideal_damper, kin_of, match_eigs, spec_of};
 use freerotor::analysis::linear::{eigenvalues, modes, Direction, LinearModel, ModeKind};
 use freerotor::config::control::{load_with_control, ControlSpec};
 use freerotor::control::analysis::{
-    c_nr_range, closed_loop_model, closed_loop_modes, delay_margins, discrete_modes,
-    linear_controllers,
+    c_nr_range, closed_loop_model, delay_margins, discrete_modes, linear_controllers,
 };
 use freerotor::control::sensor::{measure_exact, Measurement};
 use freerotor::model::body::BodyId;

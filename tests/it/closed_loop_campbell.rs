@@ -7,10 +7,12 @@
 //! stable) and every mode decays at 2000 rad/s (+0.086 1/s); sampled at 1 kHz the forward
 //! translational mode turns unstable towards 2000 rad/s (−1.06 1/s).
 
+use crate::common::closed_loop_modes;
+use freerotor::analysis::campbell::{campbell_with, Campbell, CampbellOptions, Crossing};
 use freerotor::analysis::linear::{Direction, ModeKind};
 use freerotor::config::control::load_with_control;
-use freerotor::control::analysis::{closed_loop_modes, discrete_modes};
-use freerotor::control::campbell::{closed_loop_campbell, Loop};
+use freerotor::control::analysis::discrete_modes;
+use freerotor::control::{ClosedLoop, ControlSpec, Loop};
 use num_complex::Complex64 as C64;
 use std::path::Path;
 
@@ -23,26 +25,44 @@ fn case2_closed_loop_campbell_thresholds_agree_with_single_speed_solves() {
     let (cfg, spec) = load_with_control(Path::new("config/closed_loop_case2.toml")).unwrap();
     let (sys, spec) = (cfg.system.unwrap(), spec.unwrap());
     let speeds: Vec<f64> = (0..=200).map(|i| i as f64 * 10.0).collect();
-    let c = closed_loop_campbell(&sys, &spec, &speeds, true).unwrap();
-    // every continuous mode tracked over the whole range (8: no mode lost or split)
-    assert_eq!(c.branches.len(), 8);
-    assert!(c
-        .branches
-        .iter()
-        .all(|b| b.speed_index.len() == speeds.len()));
+    let c = ClosedLoop::new(&sys, &spec)
+        .unwrap()
+        .campbell(&speeds, &[], &CampbellOptions::default())
+        .unwrap();
+    // every mode of either loop tracked over the whole range (8: no mode lost or split)
+    for d in [&c.continuous, c.sampled.as_ref().unwrap()] {
+        assert_eq!(d.branches.len(), 8);
+        assert!(d
+            .branches
+            .iter()
+            .all(|b| b.speed_index.len() == speeds.len()));
+    }
     // the grid values are the single-speed analysis
+    let cl = ClosedLoop::new(&sys, &spec).unwrap();
     let least = |w: f64| {
-        closed_loop_modes(&sys, &spec, w)
+        cl.modes(Loop::Continuous, w)
             .unwrap()
+            .modes
             .modes
             .iter()
             .map(|m| m.decay_rate_1_s)
             .fold(f64::INFINITY, f64::min)
     };
-    assert_eq!(c.least_decay_continuous_1_s[10], least(100.0));
+    // (the diagram continues the eigenpairs along the grid: equal to rounding, 1e-12 of the
+    // largest whirl speed)
+    let tol = 1e-12 * 2000.0;
+    assert!((c.least_decay_continuous_1_s[10] - least(100.0)).abs() < tol);
     assert_eq!(round2(c.least_decay_continuous_1_s[10]), -0.71);
     assert_eq!(round2(c.least_decay_continuous_1_s[200]), 0.09);
-    assert_eq!(round2(c.least_decay_sampled_1_s[200].unwrap()), -1.06);
+    assert_eq!(round2(c.least_decay_sampled_1_s[200]), -1.06);
+    // the sampled loop's least decay rate counts every eigenvalue of the monodromy
+    let sampled_least = |w: f64| {
+        discrete_modes(&sys, &spec, w, 1.0, &[0, 0]).unwrap()[0]
+            .lambda
+            .im
+    };
+    assert_eq!(c.least_decay_sampled_1_s[200], sampled_least(2000.0));
+    assert_eq!(c.least_decay_sampled_1_s[10], sampled_least(100.0));
     let unstable_at_100 = closed_loop_modes(&sys, &spec, 100.0)
         .unwrap()
         .modes
@@ -56,22 +76,18 @@ fn case2_closed_loop_campbell_thresholds_agree_with_single_speed_solves() {
 
     // one threshold per loop of the pointing mode (stable from ~171 rad/s on), one of the
     // sampled loop's forward translational mode (unstable from ~1903 rad/s on)
-    let of = |l: Loop| {
-        c.thresholds
-            .iter()
-            .filter(|t| t.of == l)
-            .collect::<Vec<_>>()
-    };
+    let of = |l: Loop| c.of(l).unwrap().thresholds.iter().collect::<Vec<_>>();
     let (cont, samp) = (of(Loop::Continuous), of(Loop::Sampled));
-    assert_eq!(cont.len(), 1, "{:?}", c.thresholds);
-    assert_eq!(samp.len(), 2, "{:?}", c.thresholds);
-    assert!(c.thresholds.iter().all(|t| t.resolved));
-    let br = |t: &freerotor::control::campbell::Threshold| &c.branches[t.branch];
-    assert_eq!(br(cont[0]).kind, ModeKind::Rotational);
-    assert!(!cont[0].becomes_unstable);
-    let late = samp.iter().find(|t| t.becomes_unstable).unwrap();
+    assert_eq!(cont.len(), 1, "{cont:?}");
+    assert_eq!(samp.len(), 2, "{samp:?}");
+    assert!(cont.iter().chain(&samp).all(|t| t.resolved));
+    let br = |l: Loop, t: &Crossing| &c.of(l).unwrap().branches[t.branch];
+    assert_eq!(br(Loop::Continuous, cont[0]).kind, ModeKind::Rotational);
+    assert!(!cont[0].becomes_unstable());
+    let late = *samp.iter().find(|t| t.becomes_unstable()).unwrap();
+    let br_late = br(Loop::Sampled, late);
     assert_eq!(
-        (br(late).kind, br(late).direction),
+        (br_late.kind, br_late.direction),
         (ModeKind::Translational, Direction::Forward)
     );
     assert!(late.speed_rad_s > 1800.0 && late.speed_rad_s < 2000.0);
@@ -79,11 +95,15 @@ fn case2_closed_loop_campbell_thresholds_agree_with_single_speed_solves() {
     // each threshold located to 1e-6: dense solves at 1e-6 either side give decay rates of the
     // mode (nearest the threshold's frequency, same kind and direction) of opposite signs, the
     // sign change in the stated sense
-    for t in &c.thresholds {
-        let b = br(t);
+    let all = cont
+        .iter()
+        .map(|t| (Loop::Continuous, *t))
+        .chain(samp.iter().map(|t| (Loop::Sampled, *t)));
+    for (lp, t) in all {
+        let b = br(lp, t);
         let decay = |w: f64| -> f64 {
             let target = C64::new(t.frequency_rad_s, 0.0);
-            match t.of {
+            match lp {
                 Loop::Continuous => {
                     closed_loop_modes(&sys, &spec, w)
                         .unwrap()
@@ -118,10 +138,70 @@ fn case2_closed_loop_campbell_thresholds_agree_with_single_speed_solves() {
             decay(t.speed_rad_s * (1.0 - 1e-6)),
             decay(t.speed_rad_s * (1.0 + 1e-6)),
         );
-        if t.becomes_unstable {
+        if t.becomes_unstable() {
             assert!(below > 0.0 && above < 0.0, "{t:?}: {below:e} {above:e}");
         } else {
             assert!(below < 0.0 && above > 0.0, "{t:?}: {below:e} {above:e}");
         }
+    }
+}
+
+/// The branches of two diagrams agree to `tol` of each diagram's largest whirl speed.
+fn same_branches(a: &Campbell, b: &Campbell, tol: f64) {
+    assert_eq!(a.speeds_rad_s, b.speeds_rad_s);
+    assert_eq!(a.branches.len(), b.branches.len());
+    let scale = a
+        .branches
+        .iter()
+        .flat_map(|x| x.frequency_rad_s.iter().zip(&x.decay_rate_1_s))
+        .map(|(f, d)| f.hypot(*d))
+        .fold(0.0, f64::max);
+    for (x, y) in a.branches.iter().zip(&b.branches) {
+        assert_eq!((x.kind, x.direction), (y.kind, y.direction));
+        assert_eq!(x.speed_index, y.speed_index);
+        for (p, q) in x.frequency_rad_s.iter().zip(&y.frequency_rad_s) {
+            assert!((p - q).abs() <= tol * scale, "{p} vs {q}");
+        }
+        for (p, q) in x.decay_rate_1_s.iter().zip(&y.decay_rate_1_s) {
+            assert!((p - q).abs() <= tol * scale, "{p} vs {q}");
+        }
+    }
+    assert_eq!(a.thresholds.len(), b.thresholds.len());
+    assert_eq!(a.critical.len(), b.critical.len());
+    for (x, y) in a.critical.iter().zip(&b.critical) {
+        assert!((x.speed_rad_s - y.speed_rad_s).abs() <= 1e-8 * x.speed_rad_s);
+    }
+}
+
+#[test]
+fn closed_loop_without_controllers_or_damper_gain_is_the_open_loop_diagram() {
+    // the shipped case-2 loop's plant: the open-loop engine's diagram equals the closed-loop
+    // engine's with the controllers removed, and with the damper's gains set to zero (no
+    // attitude controller): the same branches, thresholds and critical speeds
+    let (cfg, spec) = load_with_control(Path::new("config/closed_loop_case2.toml")).unwrap();
+    let (sys, spec) = (cfg.system.unwrap(), spec.unwrap());
+    let speeds: Vec<f64> = (0..=100).map(|i| i as f64 * 20.0).collect();
+    let opts = CampbellOptions::default();
+    let open = campbell_with(&sys, &speeds, &[1.0], &opts).unwrap();
+    assert!(
+        !open.thresholds.is_empty(),
+        "case 2 has a threshold in 0-2000 rad/s"
+    );
+    let none = ControlSpec::new(spec.carrier);
+    let cl = ClosedLoop::new(&sys, &none).unwrap();
+    let c = cl.campbell(&speeds, &[1.0], &opts).unwrap();
+    assert!(c.sampled.is_none(), "no controller, no sampled loop");
+    same_branches(&open, &c.continuous, 1e-12);
+    let mut d = spec.dampers[0].clone();
+    d.c_nr_n_s_m = 0.0;
+    d.cancel_rotating_n_s_m = 0.0;
+    let zero_gain = ControlSpec::new(spec.carrier).with_damper(d);
+    let c0 = ClosedLoop::new(&sys, &zero_gain)
+        .unwrap()
+        .campbell(&speeds, &[1.0], &opts)
+        .unwrap();
+    same_branches(&open, &c0.continuous, 1e-12);
+    for (x, y) in open.thresholds.iter().zip(&c0.continuous.thresholds) {
+        assert!((x.speed_rad_s - y.speed_rad_s).abs() <= 1e-8 * x.speed_rad_s);
     }
 }

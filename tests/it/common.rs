@@ -305,3 +305,15 @@ pub fn assert_exit(st: &std::process::Output, code: i32) {
         String::from_utf8_lossy(&st.stderr)
     );
 }
+
+/// The continuous closed loop's modes at `w` (ideal controllers), by the one engine.
+pub fn closed_loop_modes(
+    sys: &System,
+    spec: &ControlSpec,
+    w: f64,
+) -> Result<freerotor::analysis::linear::ModeSet, freerotor::control::ControlError> {
+    use freerotor::control::{ClosedLoop, Loop};
+    Ok(ClosedLoop::new(sys, spec)?
+        .modes(Loop::Continuous, w)?
+        .modes)
+}

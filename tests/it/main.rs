@@ -23,6 +23,7 @@ mod config_errors;
 #[cfg(feature = "cli")]
 mod config_one_pass;
 mod control_config;
+mod controller_ids;
 mod damper_design;
 mod fixed_rotor;
 mod free_rotor_invariants;

@@ -107,25 +107,33 @@ fn study_with_controllers_reports_open_and_closed_loop_side_by_side() {
         .unwrap();
     for (p, (c, m)) in r.iter().zip(range.iter().zip(&cl)) {
         assert!(
-            (c.least_decay_continuous_1_s[op] - m.min_decay_rate_1_s).abs() < 1e-9,
+            (c.campbell.least_decay_continuous_1_s[op] - m.min_decay_rate_1_s).abs() < 1e-9,
             "{}: {} vs {}",
             p.label,
-            c.least_decay_continuous_1_s[op],
+            c.campbell.least_decay_continuous_1_s[op],
             m.min_decay_rate_1_s
         );
         assert!(
-            (c.least_decay_sampled_1_s[op].unwrap() - m.sampled_min_decay_rate_1_s).abs() < 1e-9
+            (c.campbell.least_decay_sampled_1_s[op] - m.sampled_min_decay_rate_1_s).abs() < 1e-9
         );
-        assert_eq!(c.least_decay_continuous_1_s.len(), st.speeds_rad_s.len());
+        assert_eq!(
+            c.campbell.least_decay_continuous_1_s.len(),
+            st.speeds_rad_s.len()
+        );
     }
-    assert!(range[1].least_decay_continuous_1_s[op] < range[2].least_decay_continuous_1_s[op]);
+    assert!(
+        range[1].campbell.least_decay_continuous_1_s[op]
+            < range[2].campbell.least_decay_continuous_1_s[op]
+    );
     // the shipped damper: 499.75 N s/m synthesized, and the pointing mode turning stable at
     // 170.976 rad/s (continuous loop), as the closed-loop Campbell diagram of the config finds
     assert!((range[2].effective_damping[0].1 - 499.750124937).abs() < 1e-6);
     assert!(range[2]
+        .campbell
+        .continuous
         .thresholds
         .iter()
-        .any(|t| !t.sampled && !t.becomes_unstable && (t.speed_rad_s - 170.976).abs() < 1e-3));
+        .any(|t| !t.becomes_unstable() && (t.speed_rad_s - 170.976).abs() < 1e-3));
     // the requirement (decay >= 0) is checked on the closed loop
     assert_eq!(
         r.iter().map(|p| p.margins.pass).collect::<Vec<_>>(),

@@ -1,0 +1,425 @@
+//! The closed loop as a linear plant like any other: one Campbell engine
+//! ([`crate::analysis::campbell::campbell_of`]) for the open and the closed loop.
+//!
+//! * **Continuous loop** (ideal controllers): linear feedback of displacements and velocities
+//!   only adds to the plant's matrices, `C_cl = C − ∂Q/∂q̇`, `K_cl = K − ∂Q/∂q` for the attitude
+//!   law's pointing stiffness (independent of the speed) and `K_c,cl = K_c − ∂Q/∂q` for the
+//!   dampers' (proportional to the speed: their targets are inertial velocities of points of
+//!   spinning bodies). The loop is therefore a [`ModeSolver`] built on the plant's sparse model
+//!   with the controllers' entries added, and it has everything the open loop has: continuation
+//!   along the speed grid, modes of interest by shift-invert Krylov iteration on long chains,
+//!   one eigenpair refined for the thresholds.
+//! * **Sampled loop** (zero-order hold at the control rates, configured delays): its eigenvalues
+//!   are those of the monodromy matrix over the hyperperiod `T_h`
+//!   ([`super::analysis::discrete_modes`]), frequencies known modulo `2π/T_h`. Each is paired
+//!   with the continuous-loop mode nearest it (frequencies compared modulo the aliasing) and
+//!   takes that mode's kind, direction and shape, so the engine tracks it by the same shape
+//!   continuity; eigenvalues no mode pairs with (hold, delay and actuator-lag states) count for
+//!   the least decay rate ([`PlantModes::unpaired`]).
+
+use super::analysis::{discrete_modes, hyperperiod, linear_controllers};
+use super::{ControlError, ControlSpec, ControllerId};
+use crate::analysis::campbell::{campbell_of, Campbell, CampbellOptions};
+use crate::analysis::linear::{
+    LateralPath, Mode, ModeKind, ModeSelection, ModeSet, ModeSolver, SparseModel, Sweep,
+};
+use crate::analysis::plant::{aliased_distance, pair_nearest, LinearPlant, PlantModes};
+use crate::model::system::System;
+use num_complex::Complex64 as C64;
+use serde::{Deserialize, Serialize};
+use std::sync::OnceLock;
+
+/// Which loop: ideal controllers, or sampled ones.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Loop {
+    /// Ideal (continuous-time) controllers.
+    Continuous,
+    /// Sampled controllers, zero-order hold, configured delays.
+    Sampled,
+}
+
+impl Loop {
+    /// Lower-case name, as written in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Loop::Continuous => "continuous",
+            Loop::Sampled => "sampled",
+        }
+    }
+}
+
+/// A closed loop about steady spin: the plant with its controllers linearized (constraints
+/// inactive), prepared once for any speed.
+pub struct ClosedLoop {
+    sys: System,
+    spec: ControlSpec,
+    selection: ModeSelection,
+    threads: usize,
+    /// The continuous loop built at +1 rad/s (the speeds ≥ 0).
+    forward: ModeSolver,
+    /// The same built at −1 rad/s, for negative speeds (the attitude law takes the sense of the
+    /// spin), on first use.
+    reverse: OnceLock<ModeSolver>,
+}
+
+/// The continuous loop's sparse model at speed `omega0` (±1 rad/s).
+fn closed_sparse(
+    sys: &System,
+    spec: &ControlSpec,
+    omega0: f64,
+    threads: usize,
+) -> Result<SparseModel, ControlError> {
+    let sp = SparseModel::new_on(sys, omega0, threads)?;
+    let nd = sys.n_dof();
+    let (mut c, mut k, mut kc) = (Vec::new(), Vec::new(), Vec::new());
+    for ctl in linear_controllers(sys, spec, omega0, 1.0)? {
+        // Q = B_q L₁ F x, by the rows B_q touches and the columns F touches
+        let p = &ctl.bq * &ctl.l1_cont;
+        let rows: Vec<usize> = (0..nd)
+            .filter(|&i| p.row(i).iter().any(|v| *v != 0.0))
+            .collect();
+        let cols: Vec<usize> = (0..2 * nd)
+            .filter(|&j| ctl.f.column(j).iter().any(|v| *v != 0.0))
+            .collect();
+        for &i in &rows {
+            for &j in &cols {
+                let g: f64 = (0..p.ncols()).map(|o| p[(i, o)] * ctl.f[(o, j)]).sum();
+                if g == 0.0 {
+                    continue;
+                }
+                if j >= nd {
+                    c.push(((i, j - nd), -g));
+                } else if ctl.id == ControllerId::Attitude {
+                    k.push(((i, j), -g));
+                } else {
+                    kc.push(((i, j), -g));
+                }
+            }
+        }
+    }
+    Ok(sp.with_added(&c, &k, &kc))
+}
+
+impl ClosedLoop {
+    /// The loop of `spec` around `sys`, all modes.
+    pub fn new(sys: &System, spec: &ControlSpec) -> Result<Self, ControlError> {
+        Self::with_options(sys, spec, ModeSelection::All, 1)
+    }
+
+    /// The loop of `spec` around `sys`, computing the modes of `selection` (the modes of
+    /// interest of a long chain, by shift-invert Krylov iteration as for the open loop),
+    /// prepared and solved on up to `threads` threads.
+    pub fn with_options(
+        sys: &System,
+        spec: &ControlSpec,
+        selection: ModeSelection,
+        threads: usize,
+    ) -> Result<Self, ControlError> {
+        let threads = threads.max(1);
+        let forward = Self::solver(sys, spec, 1.0, selection, threads)?;
+        Ok(Self {
+            sys: sys.clone(),
+            spec: spec.clone(),
+            selection,
+            threads,
+            forward,
+            reverse: OnceLock::new(),
+        })
+    }
+
+    fn solver(
+        sys: &System,
+        spec: &ControlSpec,
+        omega0: f64,
+        selection: ModeSelection,
+        threads: usize,
+    ) -> Result<ModeSolver, ControlError> {
+        let sp = closed_sparse(sys, spec, omega0, threads)?;
+        Ok(ModeSolver::of_sparse(sys, sp, LateralPath::Auto)
+            .with_selection(selection)
+            .with_threads(threads))
+    }
+
+    /// The plant.
+    pub fn system(&self) -> &System {
+        &self.sys
+    }
+
+    /// The controllers.
+    pub fn spec(&self) -> &ControlSpec {
+        &self.spec
+    }
+
+    /// The controllers of the loop, attitude first, then the dampers in order.
+    pub fn controllers(&self) -> Vec<ControllerId> {
+        self.spec.controller_ids()
+    }
+
+    /// The continuous loop's solver for speed `omega`.
+    fn solver_at(&self, omega: f64) -> Result<&ModeSolver, ControlError> {
+        if omega >= 0.0 {
+            return Ok(&self.forward);
+        }
+        if let Some(s) = self.reverse.get() {
+            return Ok(s);
+        }
+        let s = Self::solver(&self.sys, &self.spec, -1.0, self.selection, self.threads)?;
+        Ok(self.reverse.get_or_init(|| s))
+    }
+
+    /// The continuous loop (ideal controllers) as a plant.
+    pub fn continuous(&self) -> ContinuousLoop<'_> {
+        ContinuousLoop { cl: self }
+    }
+
+    /// The sampled loop as configured, as a plant (`None` without any controller: an open loop
+    /// has no sample instants).
+    pub fn sampled(&self) -> Option<SampledLoop<'_>> {
+        self.sampled_with(1.0, &[])
+    }
+
+    /// The sampled loop with every damper's `c_nr` multiplied by `c_scale` and `extra_delay[i]`
+    /// samples of delay added to controller `i` (in the order of
+    /// [`ClosedLoop::controllers`]; missing entries add none).
+    pub fn sampled_with(&self, c_scale: f64, extra_delay: &[usize]) -> Option<SampledLoop<'_>> {
+        let period = hyperperiod(&self.spec)?;
+        let n = self.controllers().len();
+        let mut extra = extra_delay.to_vec();
+        extra.resize(n, 0);
+        Some(SampledLoop {
+            cl: self,
+            c_scale,
+            extra_delay: extra,
+            period_s: period,
+        })
+    }
+
+    /// The modes of loop `of` at `omega` (the sampled loop of a loop without controllers is
+    /// its continuous one, the open loop).
+    pub fn modes(&self, of: Loop, omega: f64) -> Result<PlantModes, ControlError> {
+        match (of, self.sampled()) {
+            (Loop::Sampled, Some(s)) => s.modes_at(omega),
+            _ => self.continuous().modes_at(omega),
+        }
+    }
+
+    /// The closed-loop Campbell diagram over `speeds` (ascending): both loops by the one
+    /// engine, with critical speeds of the continuous loop for the excitation `orders` (a
+    /// sampled loop's frequencies are aliased: no critical speeds there).
+    pub fn campbell(
+        &self,
+        speeds: &[f64],
+        orders: &[f64],
+        opts: &CampbellOptions,
+    ) -> Result<ClosedLoopCampbell, ControlError> {
+        let continuous = campbell_of(&self.continuous(), speeds, orders, opts)?;
+        let sampled = match self.sampled() {
+            Some(s) => Some(campbell_of(&s, speeds, &[], opts)?),
+            None => None,
+        };
+        Ok(ClosedLoopCampbell::new(continuous, sampled))
+    }
+}
+
+/// The continuous loop of a [`ClosedLoop`] as a [`LinearPlant`].
+#[derive(Clone, Copy)]
+pub struct ContinuousLoop<'a> {
+    cl: &'a ClosedLoop,
+}
+
+impl LinearPlant for ContinuousLoop<'_> {
+    type Error = ControlError;
+
+    fn n_bodies(&self) -> usize {
+        self.cl.sys.n_bodies()
+    }
+
+    fn modes_at(&self, omega: f64) -> Result<PlantModes, ControlError> {
+        Ok(self.cl.solver_at(omega)?.modes_at(omega)?)
+    }
+
+    fn sweep_at(&self, omega: f64, sweep: &mut Sweep) -> Result<PlantModes, ControlError> {
+        Ok(LinearPlant::sweep_at(
+            self.cl.solver_at(omega)?,
+            omega,
+            sweep,
+        )?)
+    }
+
+    fn continues(&self) -> bool {
+        self.cl.forward.continues()
+    }
+
+    fn refine(
+        &self,
+        omega: f64,
+        kind: ModeKind,
+        lambda: C64,
+        shape: &[C64],
+    ) -> Option<(C64, Vec<C64>)> {
+        LinearPlant::refine(self.cl.solver_at(omega).ok()?, omega, kind, lambda, shape)
+    }
+
+    fn decay_noise_1_s(&self, top_speed: f64) -> f64 {
+        self.cl.forward.decay_noise_1_s(top_speed)
+    }
+}
+
+/// The sampled loop of a [`ClosedLoop`] as a [`LinearPlant`]: zero-order hold at the control
+/// rates, the configured delays (plus any extra), every `c_nr` scaled.
+#[derive(Clone)]
+pub struct SampledLoop<'a> {
+    cl: &'a ClosedLoop,
+    c_scale: f64,
+    extra_delay: Vec<usize>,
+    period_s: f64,
+}
+
+impl SampledLoop<'_> {
+    /// The hyperperiod of the control rates, s.
+    pub fn period_s(&self) -> f64 {
+        self.period_s
+    }
+
+    /// Least decay rate of every eigenvalue of the sampled loop at `omega` (the monodromy's,
+    /// rigid-body motions apart), 1/s; infinite without any.
+    pub fn least_decay_1_s(&self, omega: f64) -> Result<f64, ControlError> {
+        Ok(self
+            .eigenvalues(omega)?
+            .first()
+            .map_or(f64::INFINITY, |l| l.im))
+    }
+
+    /// Whirl speeds of the sampled loop at `omega`, least decay first (frequencies aliased).
+    pub fn eigenvalues(&self, omega: f64) -> Result<Vec<C64>, ControlError> {
+        Ok(discrete_modes(
+            &self.cl.sys,
+            &self.cl.spec,
+            omega,
+            self.c_scale,
+            &self.extra_delay,
+        )?
+        .into_iter()
+        .map(|m| m.lambda)
+        .collect())
+    }
+}
+
+impl LinearPlant for SampledLoop<'_> {
+    type Error = ControlError;
+
+    fn n_bodies(&self) -> usize {
+        self.cl.sys.n_bodies()
+    }
+
+    fn modes_at(&self, omega: f64) -> Result<PlantModes, ControlError> {
+        let cont = self.cl.continuous().modes_at(omega)?.modes;
+        let sampled = self.eigenvalues(omega)?;
+        let alias = std::f64::consts::TAU / self.period_s;
+        let cl: Vec<C64> = cont
+            .modes
+            .iter()
+            .map(|m| C64::new(m.frequency_rad_s, m.decay_rate_1_s))
+            .collect();
+        let to_sampled = pair_nearest(
+            &cl,
+            &sampled,
+            |x, y| aliased_distance(x, y, alias),
+            |_, _| true,
+        );
+        let mut used = vec![false; sampled.len()];
+        let mut modes = Vec::with_capacity(cont.modes.len());
+        for (m, j) in cont.modes.iter().zip(&to_sampled) {
+            let Some(j) = *j else { continue };
+            used[j] = true;
+            let l = sampled[j];
+            modes.push(Mode {
+                frequency_rad_s: l.re,
+                decay_rate_1_s: l.im,
+                damping_ratio: if l.norm() > 0.0 { l.im / l.norm() } else { 0.0 },
+                kind: m.kind,
+                direction: m.direction,
+                relative_share: m.relative_share,
+                shape: m.shape.clone(),
+            });
+        }
+        let unpaired = sampled
+            .iter()
+            .zip(&used)
+            .filter(|(_, u)| !**u)
+            .map(|(l, _)| *l)
+            .collect();
+        Ok(PlantModes {
+            modes: ModeSet {
+                speed_rad_s: omega,
+                modes,
+                rigid_body: cont.rigid_body,
+            },
+            unpaired,
+        })
+    }
+
+    fn alias_rad_s(&self) -> Option<f64> {
+        Some(std::f64::consts::TAU / self.period_s)
+    }
+
+    fn decay_noise_1_s(&self, top_speed: f64) -> f64 {
+        // the monodromy's eigenvalues to about ε of its norm: ε / T_h in the decay rates
+        self.cl
+            .forward
+            .decay_noise_1_s(top_speed)
+            .max(10.0 * f64::EPSILON / self.period_s)
+    }
+}
+
+/// A closed loop's Campbell diagram: the continuous and the sampled loop, each a [`Campbell`]
+/// of the one engine (branches tracked by shape, thresholds and critical speeds on the refined
+/// eigenpair), with the least decay rate at each speed. `freerotor modes --campbell --format
+/// json` writes it, and a study's `report.json` holds it for every point with controllers.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct ClosedLoopCampbell {
+    /// Ideal controllers.
+    pub continuous: Campbell,
+    /// Sampled controllers (absent without any controller).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sampled: Option<Campbell>,
+    /// Least decay rate at each speed, continuous loop, 1/s.
+    pub least_decay_continuous_1_s: Vec<f64>,
+    /// Least decay rate at each speed, sampled loop (every eigenvalue of the monodromy), 1/s.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub least_decay_sampled_1_s: Vec<f64>,
+}
+
+impl ClosedLoopCampbell {
+    /// The diagram of the two loops' Campbell diagrams (on one grid).
+    pub fn new(continuous: Campbell, sampled: Option<Campbell>) -> Self {
+        Self {
+            least_decay_continuous_1_s: continuous.least_decay_1_s(),
+            least_decay_sampled_1_s: sampled
+                .as_ref()
+                .map(Campbell::least_decay_1_s)
+                .unwrap_or_default(),
+            continuous,
+            sampled,
+        }
+    }
+
+    /// Grid speeds, rad/s.
+    pub fn speeds_rad_s(&self) -> &[f64] {
+        &self.continuous.speeds_rad_s
+    }
+
+    /// The diagram of loop `of` (`None`: the sampled loop of a loop without controllers).
+    pub fn of(&self, of: Loop) -> Option<&Campbell> {
+        match of {
+            Loop::Continuous => Some(&self.continuous),
+            Loop::Sampled => self.sampled.as_ref(),
+        }
+    }
+
+    /// The least decay rate of loop `of` over the grid and its speed.
+    pub fn least(&self, of: Loop) -> Option<(f64, f64)> {
+        self.of(of)?.least_decay()
+    }
+}
