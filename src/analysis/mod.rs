@@ -1,4 +1,19 @@
 //! The analysis layer: linearized models about steady spin, modes, Campbell diagrams.
+//!
+//! [`linear`] is the public face of the linear analysis; its parts live in the private modules
+//! below it, each using only those before it in this list: `assembly` (the dense model and the
+//! assembly behind every form of it), `sparse` (the model by entries), `modes` (the mode
+//! types), `selection` (which modes), `shift_invert` (the operators of the iterative solves),
+//! `solver` (the mode solver), `critical` (natural frequencies, critical speeds) and `sim` (the
+//! model as a time-domain system).
 
+mod assembly;
 pub mod campbell;
+mod critical;
 pub mod linear;
+mod modes;
+mod selection;
+mod shift_invert;
+mod sim;
+mod solver;
+mod sparse;

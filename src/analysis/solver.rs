@@ -1,0 +1,1934 @@
+//! The mode solver: a linear model split once into lateral, axial and torsional sub-problems
+//! (or one general problem where they couple), each solved at any speed ([`ModeSolver`]) by a
+//! dense eigen-solve, by continuation from the previous speed of a sweep ([`Sweep`]) or, for
+//! the modes of a [`ModeSelection`], by shift-invert Krylov–Schur iteration; eigenpairs
+//! classified into [`Mode`]s, single eigenpairs refined; [`modes`] and its variants.
+
+use super::assembly::{coord, LinearError, LinearModel, Part};
+use super::modes::{mac, whirl_speed, Direction, Family, Mode, ModeKind, ModeSet, RigidCounts};
+use super::selection::ModeSelection;
+use super::shift_invert::{
+    apply_state, null_combinations, orthonormalize, Deflation, Pencil, ShiftInvert,
+};
+use super::sparse::{Entries, EntryPairs, SparseModel};
+use crate::model::system::System;
+use crate::numerics::chain::ChainQuadratic;
+use crate::numerics::linalg::Band;
+use nalgebra::DMatrix;
+use num_complex::Complex64 as C64;
+use std::sync::OnceLock;
+
+/// Whirl speeds and modes of an axisymmetric system at spin speed `omega`.
+///
+/// The linearized system splits into lateral (`X, Y, φx, φy`), axial (`Z`) and torsional (`ψ`)
+/// sub-problems (checked). Where the lateral matrices are isotropic (each commutes with the
+/// quarter turn `(X, Y) → (−Y, X)`, `(φx, φy) → (−φy, φx)` applied to every body: axisymmetric
+/// bodies and an axisymmetric element layout, checked), the lateral problem is solved in the
+/// complex coordinates `z = (X + iY)/√2`, `φ = (φy − iφx)/√2` of each body: half the dimension
+/// of the real lateral problem, every circular whirl once, `λ = Im s − i Re s` and `Re λ > 0` for
+/// forward whirl. Otherwise the real lateral problem is solved: its eigenvalues come in
+/// conjugate pairs, the two members being one circular whirl seen in `z` and in its conjugate,
+/// and keeping the member whose eigenvector lives in the co-rotating components gives the same
+/// spectrum (tested). At standstill the lateral problem is that of one plane (`X, φy`), whose
+/// spectrum is the complex one. Axial and torsional modes keep `Re λ ≥ 0`.
+pub fn modes(sys: &System, omega: f64) -> Result<ModeSet, LinearError> {
+    let lm = LinearModel::new(sys, omega)?;
+    modes_of(sys, &lm, omega)
+}
+
+/// As [`modes`], for given matrices.
+pub fn modes_of(sys: &System, lm: &LinearModel, omega: f64) -> Result<ModeSet, LinearError> {
+    ModeSolver::new(sys, lm, LateralPath::Auto).solve(omega, 1.0, None)
+}
+
+/// As [`modes_of`], with the lateral problem always in the real formulation (conjugate images
+/// dropped), even where the complex coordinates apply; it must give the same modes (tested).
+pub fn modes_real_lateral(
+    sys: &System,
+    lm: &LinearModel,
+    omega: f64,
+) -> Result<ModeSet, LinearError> {
+    ModeSolver::new(sys, lm, LateralPath::Real).solve(omega, 1.0, None)
+}
+
+/// As [`modes_of`], always in the general real formulation on all coordinates (the one used
+/// when lateral, axial and torsional motions are coupled); for decoupled systems at non-zero
+/// speed it must give the same modes as the block formulation (tested).
+pub fn modes_general(sys: &System, lm: &LinearModel, omega: f64) -> Result<ModeSet, LinearError> {
+    ModeSolver::new(sys, lm, LateralPath::General).solve(omega, 1.0, None)
+}
+
+/// How [`ModeSolver`] formulates the lateral motion.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LateralPath {
+    /// Complex coordinates where the lateral matrices are isotropic, the real lateral problem
+    /// otherwise; the general formulation when the motions are coupled.
+    Auto,
+    /// The real lateral problem even where the complex coordinates apply.
+    Real,
+    /// The general real formulation on all coordinates.
+    General,
+}
+
+/// The coordinates of one eigen-problem block: one family, or all coordinates together (the
+/// general formulation of coupled systems).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Coords {
+    One(Family),
+    All,
+}
+
+/// At which speeds a block is solved.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Use {
+    Rest,
+    Spinning,
+    Always,
+}
+
+/// One sub-problem `(s² M + s (C + r G) + K + r K_c) u = 0` in its own coordinates: real
+/// model coordinates `idx`, or (`complex`) the co-rotating complex coordinates of the lateral
+/// coordinates `idx`, two per body. The matrices are kept mass-normalized,
+/// `M^{-1/2} (·) M^{-1/2}` (`M` is diagonal), so that translations and tilts, whose stiffnesses
+/// differ by the squares of the lever arms, come out alike in size: this balancing keeps the
+/// rounding error of the eigenvalues at `ε` times the largest frequency squared instead of the
+/// largest entry of `M⁻¹K`.
+#[derive(Debug)]
+struct Block {
+    /// Which coordinates.
+    family: Coords,
+    idx: Vec<usize>,
+    complex: bool,
+    when: Use,
+    /// Square roots of the diagonal of the mass matrix.
+    sqrt_m: Vec<f64>,
+    /// Velocity scale of the state `[M^{1/2} u, M^{1/2} u̇ / w0]`: the square root of the
+    /// largest entry of the normalized stiffness, rad/s.
+    w0: f64,
+    c: Band,
+    g: Band,
+    k: Band,
+    kc: Band,
+    /// Lower and upper bandwidths of the block's matrices.
+    band: (usize, usize),
+    /// Rigid-body motions of the block: an orthonormal basis of the (mass-normalized)
+    /// displacements that both `K` and `K_c` annihilate, found among the rigid translations and
+    /// rotations of the whole system ([`Block::with_rigid_motion`]); empty for a block held in
+    /// place, and for the general formulation.
+    rigid: Vec<Vec<C64>>,
+    /// The block's matrices split into parts per body and per joint, for a free chain
+    /// ([`Block::split_chain`]): what the selected-mode iteration solves with.
+    chain: OnceLock<Option<ChainSplit>>,
+    /// The body of each block coordinate (for [`Block::split_chain`]).
+    bodies: Vec<usize>,
+    /// The modes, for a block whose matrices do not depend on the speed (`G = K_c = 0`).
+    cache: Option<OnceLock<Result<BlockModes, LinearError>>>,
+    /// The selected modes of such a block (for the selection of its [`ModeSolver`]).
+    selected_cache: Option<OnceLock<Result<BlockModes, LinearError>>>,
+}
+
+#[derive(Clone, Debug)]
+struct BlockModes {
+    modes: Vec<Mode>,
+    /// Zero (rigid-body) eigenvalues by family (lateral ones as in the complex formulation).
+    zeros: RigidCounts,
+}
+
+/// Eigenvalues, mass-normalized displacements and the magnitude below which an eigenvalue of
+/// a partial set counts as a rigid-body zero ([`Block::selected_pairs`]).
+type SelectedPairs = (Vec<C64>, Vec<Vec<C64>>, f64);
+
+/// The eigenpairs of the complex lateral sub-problem carried from one speed of a sweep to the
+/// next by [`ModeSolver::sweep_at`].
+#[derive(Clone, Debug, Default)]
+pub struct Sweep {
+    /// Speed factor of the last solve.
+    r: f64,
+    /// Non-zero eigenvalues, mass-normalized displacements and the rates of change of the
+    /// eigenvalues with the speed factor.
+    pairs: Vec<(C64, Vec<C64>, C64)>,
+    /// Zero (rigid-body) eigenvalues.
+    zeros: usize,
+    /// Displacements of the zero eigenvalues' eigenvectors at the last dense solve: where an
+    /// eigenvalue counted among them grows away from zero along the sweep, the start of its
+    /// refinement.
+    zero_vecs: Vec<Vec<C64>>,
+    /// Speeds solved by continuation.
+    pub continued: usize,
+    /// Speeds solved by a dense eigen-solve.
+    pub dense: usize,
+}
+
+/// The sub-problems of one linear model, split once and solved at any speed: the speed enters
+/// through a factor `r` on `G` and `K_c` (as in [`LinearModel::at_speed`]), so a Campbell
+/// diagram prepares its blocks once. Sub-problems that do not depend on the speed (axial and
+/// torsional motion with rotating damping) are solved once and reused.
+#[derive(Debug)]
+pub struct ModeSolver {
+    n: usize,
+    path: LateralPath,
+    sp: SparseModel,
+    blocks: Vec<Block>,
+    /// Positions of the non-zero entries of `K`, `K_c`, `C` or `G` that couple lateral, axial
+    /// and torsional coordinates.
+    cross: Vec<(usize, usize)>,
+    /// `(K, K_c)` and `(C, G)` entry pairs, all and the coupling ones (for
+    /// [`ModeSolver::coupling`]).
+    pairs: [(EntryPairs, EntryPairs); 2],
+    /// Which modes.
+    selection: ModeSelection,
+    /// Whether `(C, K)` and `(G, K_c)` couple the lateral planes: then the standstill plane
+    /// block does not hold the lateral problem, and the whole lateral block is solved.
+    planes_coupled: [bool; 2],
+    /// Threads one speed's selected modes may use ([`ModeSolver::with_threads`]).
+    threads: usize,
+}
+
+/// Quarter turn about the spin axis on the lateral coordinates `(X, Y, φx, φy)` of a body, row
+/// `i`: `(Rv)_i = sign · v_partner`.
+fn quarter_turn(i: usize) -> (usize, f64) {
+    match i % 4 {
+        0 | 2 => (i + 1, -1.0),
+        _ => (i - 1, 1.0),
+    }
+}
+
+/// Whether the lateral part of a matrix of the model (entries by model coordinates; lateral
+/// coordinates `(X, Y, φx, φy)` of each body) commutes with the quarter turn, to
+/// rounding: `(R A)_ij = (A R)_ij` wherever either side has an entry.
+fn isotropic_entries(e: &Entries) -> bool {
+    // lateral index (4 per body) of a model coordinate
+    let lateral = |c: usize| match c % 6 {
+        0 => Some(4 * (c / 6)),
+        1 => Some(4 * (c / 6) + 1),
+        3 => Some(4 * (c / 6) + 2),
+        4 => Some(4 * (c / 6) + 3),
+        _ => None,
+    };
+    // the lateral coordinates keep the order of the model's, so the entries stay sorted
+    let lat = Entries::from_sorted(
+        4 * e.n_rows().div_ceil(6),
+        e.entries.len(),
+        e.iter()
+            .filter_map(|((i, j), v)| Some(((lateral(i)?, lateral(j)?), v))),
+    );
+    let scale = lat.entries.iter().fold(0.0, |m: f64, e| m.max(e.1.abs()));
+    if scale == 0.0 {
+        return true;
+    }
+    let partner = |i: usize| quarter_turn(i).0;
+    let sign = |i: usize| quarter_turn(i).1;
+    // `R A − A R` at `(partner(r), c)` and at `(r, partner(c))` beside an entry `v` at `(r, c)`:
+    // both combine `v` with the entry `w` at `(partner(r), partner(c))`
+    (0..lat.n_rows()).all(|r| {
+        lat.row(r).iter().all(|&(c, v)| {
+            let w = lat.get(partner(r), partner(c));
+            (sign(partner(r)) * v + sign(c) * w).abs() <= 1e-12 * scale
+                && (sign(r) * w + sign(partner(c)) * v).abs() <= 1e-12 * scale
+        })
+    })
+}
+
+/// Entries of the co-rotating basis vector `p` (complex coordinate `z` or `φ` of body `p / 2`)
+/// in the real lateral coordinates: `(row, value)` twice.
+fn corotating(p: usize) -> [(usize, C64); 2] {
+    let h = std::f64::consts::FRAC_1_SQRT_2;
+    let b = p / 2;
+    if p % 2 == 0 {
+        [(4 * b, C64::new(h, 0.0)), (4 * b + 1, C64::new(0.0, -h))]
+    } else {
+        [(4 * b + 2, C64::new(0.0, h)), (4 * b + 3, C64::new(h, 0.0))]
+    }
+}
+
+/// Real lateral shape `E u` of a complex-coordinate shape `u`.
+fn complex_to_real(u: &[C64]) -> Vec<C64> {
+    let mut v = vec![C64::new(0.0, 0.0); 2 * u.len()];
+    for (p, &up) in u.iter().enumerate() {
+        for (i, e) in corotating(p) {
+            v[i] += e * up;
+        }
+    }
+    v
+}
+
+/// Complex-coordinate shape `Eᴴ v` of a real lateral shape `v`.
+fn real_to_complex(v: &[C64]) -> Vec<C64> {
+    (0..v.len() / 2)
+        .map(|p| corotating(p).iter().map(|&(i, e)| e.conj() * v[i]).sum())
+        .collect()
+}
+
+impl Block {
+    fn new(sp: &SparseModel, family: Coords, idx: Vec<usize>, complex: bool, when: Use) -> Self {
+        // local index of each model coordinate in the block
+        let mut local = vec![usize::MAX; sp.n_dof()];
+        for (l, &i) in idx.iter().enumerate() {
+            local[i] = l;
+        }
+        let sqrt_m: Vec<f64> = if complex {
+            idx.iter().step_by(2).map(|&i| sp.m[i].sqrt()).collect()
+        } else {
+            idx.iter().map(|&i| sp.m[i].sqrt()).collect()
+        };
+        let nb = sqrt_m.len();
+        // the block's entries of one matrix (co-rotating complex ones: `Eᴴ A E`, as
+        // `to_complex`), mass-normalized
+        let conv = |part: Part| -> Vec<((usize, usize), C64)> {
+            // block coordinates keep the order of the model's, so the entries stay sorted
+            let local = &local;
+            let real = Entries::from_sorted(
+                idx.len(),
+                idx.iter().map(|&i| sp.part(part).row(i).len()).sum(),
+                idx.iter().enumerate().flat_map(|(l, &i)| {
+                    sp.part(part)
+                        .row(i)
+                        .iter()
+                        .filter(move |(j, _)| local[*j] != usize::MAX)
+                        .map(move |&(j, v)| ((l, local[j]), v))
+                }),
+            );
+            let mut out = Vec::new();
+            if complex {
+                // real lateral row `l` belongs to complex coordinate 2 (l / 4) + (l % 4) / 2:
+                // complex row `p` gathers real rows `corotating(p)`
+                let of = |l: usize| 2 * (l / 4) + (l % 4) / 2;
+                let mut cols = Vec::new();
+                for pp in 0..nb {
+                    cols.clear();
+                    for (i, _) in corotating(pp) {
+                        cols.extend(real.row(i).iter().map(|&(j, _)| of(j)));
+                    }
+                    cols.sort_unstable();
+                    cols.dedup();
+                    for &qq in &cols {
+                        let mut z = C64::new(0.0, 0.0);
+                        for (i, ei) in corotating(pp) {
+                            for (j, ej) in corotating(qq) {
+                                z += ei.conj() * real.get(i, j) * ej;
+                            }
+                        }
+                        if z != C64::new(0.0, 0.0) {
+                            out.push(((pp, qq), z / (sqrt_m[pp] * sqrt_m[qq])));
+                        }
+                    }
+                }
+            } else {
+                for ((i, j), v) in real.iter() {
+                    out.push(((i, j), C64::new(v, 0.0) / (sqrt_m[i] * sqrt_m[j])));
+                }
+            }
+            out
+        };
+        let parts = [conv(Part::C), conv(Part::G), conv(Part::K), conv(Part::Kc)];
+        let (mut kl, mut ku) = (0, 0);
+        for ((i, j), _) in parts.iter().flatten() {
+            kl = kl.max(i.saturating_sub(*j));
+            ku = ku.max(j.saturating_sub(*i));
+        }
+        let band = |p: &[((usize, usize), C64)]| Band::from_entries(nb, kl, ku, p.iter().copied());
+        let kmax = parts[2]
+            .iter()
+            .chain(&parts[3])
+            .fold(0.0, |a: f64, (_, z)| a.max(z.norm()));
+        let w0 = if kmax > 0.0 { kmax.sqrt() } else { 1.0 };
+        let fixed = parts[1].is_empty() && parts[3].is_empty();
+        Self {
+            family,
+            idx,
+            complex,
+            when,
+            sqrt_m,
+            w0,
+            c: band(&parts[0]),
+            g: band(&parts[1]),
+            k: band(&parts[2]),
+            kc: band(&parts[3]),
+            band: (kl, ku),
+            rigid: Vec::new(),
+            chain: OnceLock::new(),
+            bodies: Vec::new(),
+            cache: fixed.then(OnceLock::new),
+            selected_cache: fixed.then(OnceLock::new),
+        }
+    }
+
+    /// The block with its rigid-body motions found: of the rigid motions of the whole system
+    /// (a translation along each coordinate direction the block holds, a rotation about each
+    /// lateral axis: translations growing with the axial positions `axial_m` of the bodies
+    /// together with equal tilts), the combinations that both `K` and `K_c` annihilate to
+    /// rounding (`1e-10` of their largest entry): those of a free system, none of one held
+    /// in place. Their eigenvalues are exactly zero at every speed, and the selected-mode
+    /// iteration removes them exactly ([`Deflation`]).
+    fn with_rigid_motion(mut self, axial_m: &[f64]) -> Self {
+        let nb = self.sqrt_m.len();
+        // (body, kind) of each block coordinate; kinds 0, 1 translate laterally, 2 axially,
+        // 3, 4 tilt, 5 twist (a complex block: the co-rotating `z` as 0, `φ` as 3)
+        let of: Vec<(usize, usize)> = (0..nb)
+            .map(|l| {
+                if self.complex {
+                    (self.idx[4 * (l / 2)] / 6, if l % 2 == 0 { 0 } else { 3 })
+                } else {
+                    (self.idx[l] / 6, self.idx[l] % 6)
+                }
+            })
+            .collect();
+        let mut kinds: Vec<usize> = of.iter().map(|&(_, k)| k).collect();
+        kinds.sort_unstable();
+        kinds.dedup();
+        let mut found: Vec<Vec<C64>> = Vec::new();
+        for &k in &kinds {
+            let along = |f: &dyn Fn(usize) -> f64| -> Vec<C64> {
+                (0..nb)
+                    .map(|l| {
+                        let (b, kl) = of[l];
+                        let v = if kl == k { f(b) } else { 0.0 };
+                        C64::new(v * self.sqrt_m[l], 0.0)
+                    })
+                    .collect()
+            };
+            found.push(along(&|_| 1.0));
+            if k < 2 {
+                found.push(along(&|b| axial_m.get(b).copied().unwrap_or(0.0)));
+            }
+        }
+        // orthonormal, without those the others span (all bodies at one axial position)
+        let mut candidates: Vec<Vec<C64>> = Vec::new();
+        for v in found {
+            candidates.push(v);
+            if !orthonormalize(&mut candidates) {
+                candidates.pop();
+            }
+        }
+        // [K w; K_c w] of each candidate, and the combinations it vanishes on
+        let q = candidates.len();
+        let mut r = DMatrix::<C64>::zeros(2 * nb, q);
+        let mut y = vec![C64::new(0.0, 0.0); nb];
+        for (j, w) in candidates.iter().enumerate() {
+            for (half, a) in [&self.k, &self.kc].into_iter().enumerate() {
+                a.mul(w, &mut y);
+                for i in 0..nb {
+                    r[(half * nb + i, j)] = y[i];
+                }
+            }
+        }
+        let scale = self.k.amax().max(self.kc.amax());
+        self.rigid = null_combinations(&r, &candidates, 1e-10 * scale);
+        let bodies: Vec<usize> = of.iter().map(|&(b, _)| b).collect();
+        self.bodies = bodies;
+        self
+    }
+
+    /// The block's split form ([`Block::split_chain`]), found on first use.
+    fn chain(&self) -> Option<&ChainSplit> {
+        self.chain.get_or_init(|| self.split_chain()).as_ref()
+    }
+
+    /// The block's `C`, `G`, `K` and `K_c` split into a part per body and a part per joint,
+    /// where the block is a free chain: its coordinates grouped by body in the bodies' order,
+    /// `b` per body, as many rigid-body motions as that (so that they fix the rigid transport
+    /// `R_j = W_{j+1} W_j⁻¹` between neighbours, `W_j` the rigid motions' coordinates at body
+    /// `j`), and matrices that couple neighbours only, through joints that do not resist a
+    /// rigid motion of the two: the block `(j + 1, j)` of a matrix is `−Z_j R_j`, the block
+    /// `(j, j + 1)` then `−R_jᴴ Z_j`, and what the diagonal block holds beyond `Z_{j−1}` and
+    /// `R_jᴴ Z_j R_j` is the body's own part (set to zero below `1e-10` of the matrix's
+    /// largest entry, the bound below which [`Block::with_rigid_motion`] counts a stiffness
+    /// as none). `None` for any other block. See [`crate::numerics::chain`].
+    fn split_chain(&self) -> Option<ChainSplit> {
+        let bodies = &self.bodies;
+        let nb = self.sqrt_m.len();
+        let b = self.rigid.len();
+        if b == 0 || b > 6 || nb % b != 0 || nb / b < 2 {
+            return None;
+        }
+        let n = nb / b;
+        if bodies.iter().enumerate().any(|(l, &body)| body != l / b) {
+            return None;
+        }
+        use crate::numerics::chain::{inverse, mul, mul_h, Small};
+        let zero = C64::new(0.0, 0.0);
+        let bb = b * b;
+        // rigid transports between neighbours
+        let w = |j: usize| -> Small {
+            std::array::from_fn(|e| {
+                if e < bb {
+                    self.rigid[e % b][j * b + e / b]
+                } else {
+                    zero
+                }
+            })
+        };
+        let mut transport: Vec<Small> = Vec::with_capacity(n - 1);
+        let mut transport_inv: Vec<Small> = Vec::with_capacity(n - 1);
+        let mut w_inv = inverse(b, &w(0))?;
+        for j in 0..n - 1 {
+            let next = w(j + 1);
+            let mut r = [zero; 36];
+            mul(b, &next, &w_inv, &mut r);
+            transport_inv.push(inverse(b, &r)?);
+            transport.push(r);
+            w_inv = inverse(b, &next)?;
+        }
+        let mut body = Vec::with_capacity(4);
+        let mut joint = Vec::with_capacity(4);
+        let (mut t, mut u) = ([zero; 36], [zero; 36]);
+        for a in [&self.c, &self.g, &self.k, &self.kc] {
+            let scale = a.amax();
+            let tol2 = (1e-10 * scale).powi(2);
+            // nothing beyond the neighbours
+            for i in 0..nb {
+                let (j0, row) = a.row(i);
+                let far = row
+                    .iter()
+                    .enumerate()
+                    .any(|(c, v)| (i / b).abs_diff((j0 + c) / b) > 1 && v.norm_sqr() > tol2);
+                if far {
+                    return None;
+                }
+            }
+            let at = |bi: usize, bj: usize| -> Small {
+                std::array::from_fn(|e| {
+                    if e < bb {
+                        a.get(bi * b + e / b, bj * b + e % b)
+                    } else {
+                        zero
+                    }
+                })
+            };
+            let mut zs: Vec<Small> = Vec::with_capacity(n - 1);
+            for j in 0..n - 1 {
+                // Z = −L R⁻¹, and the upper block must be −Rᴴ Z
+                let mut z = [zero; 36];
+                mul(b, &at(j + 1, j), &transport_inv[j], &mut z);
+                z.iter_mut().for_each(|v| *v = -*v);
+                mul_h(b, &transport[j], &z, &mut t);
+                let upper = at(j, j + 1);
+                if (0..bb).any(|e| (upper[e] + t[e]).norm_sqr() > tol2) {
+                    return None;
+                }
+                zs.push(z);
+            }
+            let mut own: Vec<C64> = Vec::with_capacity(n * bb);
+            for j in 0..n {
+                let mut p = at(j, j);
+                if j > 0 {
+                    (0..bb).for_each(|e| p[e] -= zs[j - 1][e]);
+                }
+                if j + 1 < n {
+                    mul(b, &zs[j], &transport[j], &mut t);
+                    mul_h(b, &transport[j], &t, &mut u);
+                    (0..bb).for_each(|e| p[e] -= u[e]);
+                }
+                p.iter_mut()
+                    .filter(|v| v.norm_sqr() <= tol2)
+                    .for_each(|v| *v = zero);
+                own.extend_from_slice(&p[..bb]);
+            }
+            body.push(own);
+            joint.push(zs.iter().flat_map(|z| z[..bb].iter().copied()).collect());
+        }
+        Some(ChainSplit {
+            b,
+            n,
+            transport: transport
+                .iter()
+                .flat_map(|r| r[..bb].iter().copied())
+                .collect(),
+            body,
+            joint,
+        })
+    }
+
+    /// `(C + r G, K + r K_c)` as dense matrices (for a dense eigen-solve).
+    fn damping_stiffness(&self, r: f64) -> (DMatrix<C64>, DMatrix<C64>) {
+        let n = self.sqrt_m.len();
+        (
+            DMatrix::from_fn(n, n, |i, j| self.c.get(i, j) + self.g.get(i, j) * r),
+            DMatrix::from_fn(n, n, |i, j| self.k.get(i, j) + self.kc.get(i, j) * r),
+        )
+    }
+
+    /// Masses of the block's real coordinates (the lateral ones for a complex block).
+    fn real_masses(&self, m: &[f64]) -> Vec<f64> {
+        self.idx.iter().map(|&i| m[i]).collect()
+    }
+
+    /// The modes at speed factor `r` by a dense eigen-solve (once, for a speed-independent
+    /// block).
+    fn modes(&self, m: &[f64], n: usize, omega: f64, r: f64) -> Result<BlockModes, LinearError> {
+        let solve = || {
+            let (eig, vecs) = self.dense_pairs(r)?;
+            Ok(self.classify(m, n, omega, eig, vecs, None))
+        };
+        match &self.cache {
+            Some(cell) => cell.get_or_init(solve).clone(),
+            None => solve(),
+        }
+    }
+
+    /// All eigenpairs of the balanced state matrix `[[0, w0 I], [−E/w0, −D]]` of
+    /// `x = [M^{1/2} u, M^{1/2} u̇ / w0]` by a dense eigen-solve: the eigenvalues and the
+    /// (mass-normalized) displacement parts of the eigenvectors.
+    fn dense_pairs(&self, r: f64) -> Result<(Vec<C64>, Vec<Vec<C64>>), LinearError> {
+        let (d, e) = self.damping_stiffness(r);
+        let nb = self.sqrt_m.len();
+        let w0 = self.w0;
+        let mut a = DMatrix::<C64>::zeros(2 * nb, 2 * nb);
+        for i in 0..nb {
+            a[(i, nb + i)] = C64::new(w0, 0.0);
+            for j in 0..nb {
+                a[(nb + i, j)] = -e[(i, j)] / w0;
+                a[(nb + i, nb + j)] = -d[(i, j)];
+            }
+        }
+        let (eig, vecs) = if self.complex {
+            crate::numerics::linalg::complex_eigen(&a).ok_or(LinearError::NoConvergence)?
+        } else {
+            crate::numerics::linalg::real_eigen(&a.map(|z| z.re))
+                .ok_or(LinearError::NoConvergence)?
+        };
+        Ok((
+            eig,
+            vecs.into_iter()
+                .map(|mut v| {
+                    v.truncate(nb);
+                    v
+                })
+                .collect(),
+        ))
+    }
+
+    /// The modes of `sel` at speed factor `r`, as far as `limit` from its centre (see
+    /// [`Block::selected_pairs`]); a speed-independent block solved once in a sweep.
+    fn selected_modes(
+        &self,
+        m: &[f64],
+        n: usize,
+        omega: f64,
+        r: f64,
+        (sel, limit, sweep, threads): (ModeSelection, f64, bool, usize),
+    ) -> Result<BlockModes, LinearError> {
+        let solve = |limit| {
+            let (eig, vecs, zero_below) = self.selected_pairs(r, sel, limit, threads)?;
+            Ok(self.classify(m, n, omega, eig, vecs, Some(zero_below)))
+        };
+        // a speed-independent block is solved whole, once, for a diagram (a limited solve
+        // would depend on the speed's other blocks, and a cached one on the order the speeds
+        // are solved in); at a single speed it is solved as far as the limit, uncached, so
+        // that the result depends on the speed alone
+        match &self.selected_cache {
+            Some(cell) if sweep || limit == f64::INFINITY => {
+                cell.get_or_init(|| solve(f64::INFINITY)).clone()
+            }
+            _ => solve(limit),
+        }
+    }
+
+    /// Whether [`Block::selected_pairs`] solves this block densely for `sel`.
+    fn dense_sized(&self, sel: ModeSelection) -> bool {
+        let dim = 2 * self.sqrt_m.len();
+        let k = sel.count().unwrap_or(dim);
+        let want = if self.complex { k } else { 2 * k };
+        dim <= 4 * (want + 24)
+    }
+
+    /// The eigenpairs of `sel` at speed factor `r`: those nearest the selection's centre (with
+    /// the rigid-body zeros found beside them), by shift-invert Krylov–Schur iteration
+    /// ([`crate::numerics::arnoldi`]) on `(A − σ)⁻¹` of the balanced state matrix, applied by
+    /// band solves ([`ShiftInvert`]), each pair then refined ([`Block::refine_pair`]). The
+    /// shift `σ` sits beside the centre (by `1e-4 |A|`, off the imaginary axis, so that it is
+    /// no eigenvalue and the band solves stay well conditioned beside the rigid-body zeros).
+    /// The found set is accepted when it provably holds the wanted pairs: the iteration finds
+    /// the eigenvalues nearest `σ`, so every eigenvalue left out lies farther from `σ` than the
+    /// farthest found, `R`; the wanted ones must lie within `R − |σ − c|` of the centre `c`;
+    /// otherwise more are asked for. A block small enough is solved densely. Each speed starts
+    /// from the same seeded vector: starting from the previous speed's eigenvectors was
+    /// slower (measured, BENCHMARKS.md). A block with rigid-body motion has it removed
+    /// exactly ([`Deflation`]), its zeros returned as exact zeros (an eigenvalue found below
+    /// the rigid-body threshold is still counted with them), and the shift then sits at
+    /// `1e-7 |A|` beside the centre; this is the fallback where the iteration without it
+    /// does not converge (measured: on chains of 1000–3000 bodies the iteration at the usual
+    /// shift is faster over a Campbell diagram). Modes farther than `limit` from the centre are not
+    /// needed (the selection over all blocks already holds as many nearer ones): the found set
+    /// is also accepted when it provably holds every eigenvalue within `limit`. Returns the
+    /// eigenvalues, the mass-normalized
+    /// displacements and the magnitude below which an eigenvalue is a rigid-body zero.
+    fn selected_pairs(
+        &self,
+        r: f64,
+        sel: ModeSelection,
+        limit: f64,
+        threads: usize,
+    ) -> Result<SelectedPairs, LinearError> {
+        if self.chain().is_some() {
+            return self.selected_pairs_with(r, sel, limit, true, threads);
+        }
+        match self.selected_pairs_with(r, sel, limit, false, threads) {
+            Err(LinearError::NoConvergence) if !self.rigid.is_empty() => {
+                self.selected_pairs_with(r, sel, limit, true, threads)
+            }
+            found => found,
+        }
+    }
+
+    /// [`Block::selected_pairs`], with the rigid-body motion removed (`deflate`) or not, on up
+    /// to `threads` threads (the basis's orthogonalization, the refinements).
+    fn selected_pairs_with(
+        &self,
+        r: f64,
+        sel: ModeSelection,
+        limit: f64,
+        deflate: bool,
+        threads: usize,
+    ) -> Result<SelectedPairs, LinearError> {
+        use crate::numerics::arnoldi::{eigs, shift_invert_eigenvalue, KrylovOptions};
+        let nb = self.sqrt_m.len();
+        let dim = 2 * nb;
+        // a free chain, its rigid-body motion removed, is solved in split form: then no
+        // eigenvalue but the removed zeros is a rigid-body one
+        let p = if deflate {
+            self.split_pencil(r)
+        } else {
+            self.pencil(r)
+        };
+        let anorm = self.w0.max(p.dmax).max(p.emax / self.w0);
+        let k = sel.count().unwrap_or(dim);
+        // a real block gives each mode twice (its conjugate), a complex one once
+        let want = if self.complex { k } else { 2 * k };
+        let c = sel.target();
+        let zero_tol = if p.chain.is_some() { 0.0 } else { 1e-7 * anorm };
+        let wanted = |eig: &[C64], zero_tol: f64| -> Vec<usize> {
+            let mut idx: Vec<usize> = (0..eig.len())
+                .filter(|&i| eig[i].norm() >= zero_tol)
+                .collect();
+            idx.sort_by(|&a, &b| (eig[a] - c).norm().total_cmp(&(eig[b] - c).norm()));
+            idx.truncate(want);
+            idx
+        };
+        if self.dense_sized(sel) {
+            let (eig, vecs) = self.dense_pairs(r)?;
+            let scale = eig.iter().map(|v| v.norm()).fold(0.0, f64::max).max(1.0);
+            let keep = wanted(&eig, 1e-7 * anorm);
+            let (mut e, mut v): (Vec<C64>, Vec<Vec<C64>>) =
+                keep.iter().map(|&i| (eig[i], vecs[i].clone())).unzip();
+            for (s, x) in eig
+                .iter()
+                .zip(&vecs)
+                .filter(|(s, _)| s.norm() < 1e-7 * scale)
+            {
+                e.push(*s);
+                v.push(x.clone());
+            }
+            return Ok((e, v, 1e-7 * scale));
+        }
+        // with the rigid-body zeros removed exactly, the shift can sit at the low end of the
+        // spectrum (a real shift keeps the order of the eigenvalues near the imaginary axis by
+        // magnitude); its rounding, `ε |A|² / σ²` along the rigid-body motion, is then removed
+        // with it
+        let deflation = if deflate {
+            Deflation::new(&self.rigid, &p)
+        } else {
+            None
+        };
+        let (sigma, zero_tol) = match &deflation {
+            Some(_) => (c + C64::new(1e-7 * anorm, 0.0), zero_tol),
+            None => (c + C64::new(1e-4 * anorm, 0.0), zero_tol),
+        };
+        let mut op = ShiftInvert::new(&p, self.w0, sigma).ok_or(LinearError::NoConvergence)?;
+        let restricted = deflation.as_ref().map(|d| d.restricted(&mut op));
+        let mut scratch = vec![C64::new(0.0, 0.0); dim];
+        // 16 beyond the wanted: with the default basis (2 nev + 1) the wanted pairs of a long
+        // chain converge without a restart, and the set usually passes the test below at once
+        // (with 8, the crowded low speeds needed a second, larger iteration)
+        // a block only asked for what lies within `limit` starts small: usually its nearest
+        // eigenvalues already lie beyond it
+        let mut nev = if limit.is_finite() {
+            want.min(4)
+        } else if p.chain.is_some() {
+            // in split form, with the rigid-body motion removed, the low spectrum is resolved
+            // and 4 beyond converge at the cost of one restart: measured cheaper than 16 at
+            // 10 000 bodies, the same modes to 2e-12 rad/s
+            want + 4
+        } else {
+            want + 16
+        }
+        .min(dim - 1);
+        loop {
+            // a few dozen restarts converge a well-separated set; more mean a cluster too
+            // tight for this shift (the modes of a very long chain crowd at zero)
+            let opts = KrylovOptions {
+                max_restarts: 60,
+                threads,
+                ..KrylovOptions::new(nev)
+            };
+            let found = match &deflation {
+                None => eigs(dim, |x, y| op.apply(x, y), &[], &opts),
+                Some(d) => eigs(
+                    dim,
+                    |x, y| {
+                        // the basis vectors lie in the complement but for the start and
+                        // fresh directions: one pass; the result has the rigid-body parts
+                        // of the solve's rounding, `ε |A|² / σ²` of it: two
+                        scratch.copy_from_slice(x);
+                        d.project(&mut scratch, 1);
+                        op.apply(&scratch, y);
+                        d.project(y, 2);
+                    },
+                    &[],
+                    &opts,
+                ),
+            }
+            .map_err(|_| LinearError::NoConvergence)?;
+            let eig: Vec<C64> = found
+                .values
+                .iter()
+                .map(|&mu| shift_invert_eigenvalue(sigma, mu))
+                .collect();
+            let reach = eig.iter().map(|s| (s - sigma).norm()).fold(0.0, f64::max);
+            let keep = wanted(&eig, zero_tol);
+            let sure = reach - (sigma - c).norm();
+            let enough = keep.len() == want && keep.iter().all(|&i| (eig[i] - c).norm() < sure)
+                || sure >= limit;
+            if enough || nev == dim - 1 {
+                let lifted: Vec<Vec<C64>> = keep
+                    .iter()
+                    .map(|&i| match (&deflation, &restricted) {
+                        (Some(d), Some(t)) => {
+                            d.lift(&mut op, t, found.values[i], &found.vectors[i])
+                        }
+                        _ => found.vectors[i].clone(),
+                    })
+                    .collect();
+                // polished to the accuracy of the other paths (the band solves at a shift
+                // beside the zeros lose digits to their conditioning): kept where the
+                // refinement stays nearer this eigenvalue than any other found; each pair on
+                // its own, so on the threads at hand
+                let polish = |op: &mut _, (&i, lifted): &(&usize, &Vec<C64>)| {
+                    let x1 = &lifted[..nb];
+                    let gap = (0..eig.len())
+                        .filter(|&j| j != i)
+                        .map(|j| (eig[j] - eig[i]).norm())
+                        .fold(f64::INFINITY, f64::min);
+                    match self.refine_pair_reusing(&p, op, eig[i], x1) {
+                        Some((t, y)) if (t - eig[i]).norm() < 0.5 * gap => (t, y),
+                        _ => (eig[i], x1.to_vec()),
+                    }
+                };
+                let pairs: Vec<(&usize, &Vec<C64>)> = keep.iter().zip(&lifted).collect();
+                let (mut e, mut v): (Vec<C64>, Vec<Vec<C64>>) =
+                    crate::numerics::par_map_with(threads, &pairs, || None, polish)
+                        .into_iter()
+                        .unzip();
+                // the rigid-body zeros as found: only counted, and a refinement, whose
+                // quotient does not settle beside a zero, ran out its iterations there
+                for i in (0..eig.len()).filter(|&i| eig[i].norm() < zero_tol) {
+                    e.push(eig[i]);
+                    v.push(found.vectors[i][..nb].to_vec());
+                }
+                // removed exactly: the zeros of the rigid-body subspace, beside any eigenvalue
+                // found below the threshold (which a dense solve counts among them too: its
+                // rounding, `ε |A|² / |s|`, is a few per cent of it there)
+                if let Some(d) = &deflation {
+                    for x in &d.x {
+                        e.push(C64::new(0.0, 0.0));
+                        v.push(x[..nb].to_vec());
+                    }
+                }
+                return Ok((e, v, zero_tol));
+            }
+            // a quarter more (at least 8): what was missing is usually a few pairs at the edge,
+            // and the cost grows with the square of the basis; a limited start that did not
+            // reach the limit grows faster, twice and 8 more, up to the full basis (the limit
+            // usually holds a few of the block's modes: going to the full basis at once cost
+            // a 10 000-body chain's torsional block seven times its four modes' iteration)
+            nev = if nev < want {
+                (2 * nev + 8).min(want + 16)
+            } else {
+                nev + 8.max(nev / 4)
+            }
+            .min(dim - 1);
+        }
+    }
+
+    /// The modes of eigenpairs (eigenvalues `s` of `ẋ = A x`, mass-normalized displacements).
+    fn classify(
+        &self,
+        m: &[f64],
+        n: usize,
+        omega: f64,
+        eig: Vec<C64>,
+        vecs: Vec<Vec<C64>>,
+        zero_below: Option<f64>,
+    ) -> BlockModes {
+        let nb = self.sqrt_m.len();
+        // displacement part of an eigenvector in model units
+        let unscale =
+            |x: Vec<C64>| -> Vec<C64> { (0..nb).map(|i| x[i] / self.sqrt_m[i]).collect() };
+        let idx = &self.idx;
+        let masses = self.real_masses(m);
+        let kinds: Vec<usize> = idx.iter().map(|&i| i % 6).collect();
+        let mut out = BlockModes {
+            modes: Vec::new(),
+            zeros: RigidCounts::default(),
+        };
+        let vecs: Vec<Vec<C64>> = vecs.into_iter().map(unscale).collect();
+        let (eig, vecs) = if !self.complex
+            && (self.family == Coords::One(Family::Lateral) && omega != 0.0
+                || self.family == Coords::All)
+        {
+            split_degenerate(idx, &masses, eig, vecs, idx.len())
+        } else {
+            (eig, vecs)
+        };
+        // the rigid-body threshold is relative to the largest eigenvalue (of a partial set:
+        // given, relative to the norm of the state matrix, or zero where the rigid-body motion
+        // was removed exactly and its zeros are exact)
+        let zero_below = zero_below
+            .unwrap_or_else(|| 1e-7 * eig.iter().map(|v| v.norm()).fold(0.0, f64::max).max(1.0));
+        let general = self.family == Coords::All;
+        // the real lateral problem sees every circular whirl twice (in `z` and its conjugate)
+        let real_pairs = !self.complex && (omega != 0.0 || general);
+        for (s, u) in eig.into_iter().zip(vecs) {
+            let v: Vec<C64> = if self.complex {
+                complex_to_real(&u[..nb])
+            } else {
+                u[..nb].to_vec()
+            };
+            // family of this mode: the block's, or (general formulation) the dominant one
+            let family = if let Coords::One(f) = self.family {
+                f
+            } else {
+                let e = |k: &[usize]| -> f64 {
+                    idx.iter()
+                        .enumerate()
+                        .filter(|(_, &c)| k.contains(&(c % 6)))
+                        .map(|(j, _)| masses[j] * v[j].norm_sqr())
+                        .sum()
+                };
+                let f = [e(&[0, 1, 3, 4]), e(&[2]), e(&[5])];
+                let dominant = (0..3).max_by(|a, b| f[*a].total_cmp(&f[*b])).unwrap_or(0);
+                [Family::Lateral, Family::Axial, Family::Torsional][dominant]
+            };
+            if s.norm() < zero_below || s == C64::new(0.0, 0.0) {
+                match family {
+                    Family::Lateral => out.zeros.lateral += 1,
+                    Family::Axial => out.zeros.axial += 1,
+                    Family::Torsional => out.zeros.torsional += 1,
+                }
+                continue;
+            }
+            let l = whirl_speed(s);
+            let (kind, direction) = if family == Family::Lateral {
+                let (mut tr, mut rot) = (0.0, 0.0);
+                for (j, &c) in idx.iter().enumerate() {
+                    let e = masses[j] * v[j].norm_sqr();
+                    match c % 6 {
+                        0 | 1 => tr += e,
+                        3 | 4 => rot += e,
+                        _ => {}
+                    }
+                }
+                if real_pairs && counter_rotating(idx, n, &masses, &v) {
+                    continue; // the conjugate image of a circular whirl
+                }
+                (
+                    if tr >= rot {
+                        ModeKind::Translational
+                    } else {
+                        ModeKind::Rotational
+                    },
+                    if l.re >= 0.0 {
+                        Direction::Forward
+                    } else {
+                        Direction::Backward
+                    },
+                )
+            } else {
+                if l.re < 0.0 {
+                    continue;
+                }
+                (
+                    if family == Family::Axial {
+                        ModeKind::Axial
+                    } else {
+                        ModeKind::Torsional
+                    },
+                    Direction::None,
+                )
+            };
+            out.modes.push(Mode {
+                frequency_rad_s: l.re,
+                decay_rate_1_s: l.im,
+                // a zero whirl speed (a neutral mode) neither grows nor decays
+                damping_ratio: if l.norm() > 0.0 { l.im / l.norm() } else { 0.0 },
+                kind,
+                direction,
+                relative_share: relative_share(&v, &masses, &kinds),
+                shape: v,
+            });
+        }
+        if real_pairs {
+            out.zeros.lateral /= 2;
+        }
+        out
+    }
+}
+
+/// A free chain block's `C`, `G`, `K` and `K_c` in parts per body and per joint
+/// ([`Block::split_chain`]), `b × b` row-major each, one after another.
+#[derive(Clone, Debug)]
+struct ChainSplit {
+    b: usize,
+    n: usize,
+    /// Rigid transport from each body to the next.
+    transport: Vec<C64>,
+    /// Per matrix (`C`, `G`, `K`, `K_c`): the bodies' own parts and the joints' parts.
+    body: Vec<Vec<C64>>,
+    joint: Vec<Vec<C64>>,
+}
+
+impl ChainSplit {
+    /// The quadratic `s² + s (C + r G) + K + r K_c` in split form.
+    fn quadratic(&self, r: f64) -> ChainQuadratic {
+        let comb = |parts: &[Vec<C64>], x: usize, y: usize| -> Vec<C64> {
+            parts[x]
+                .iter()
+                .zip(&parts[y])
+                .map(|(a, g)| a + g * r)
+                .collect()
+        };
+        ChainQuadratic::from_parts(
+            self.b,
+            self.n,
+            self.transport.clone(),
+            [comb(&self.body, 0, 1), comb(&self.body, 2, 3)],
+            [comb(&self.joint, 0, 1), comb(&self.joint, 2, 3)],
+        )
+    }
+}
+
+impl Block {
+    fn pencil(&self, r: f64) -> Pencil {
+        let n = self.sqrt_m.len();
+        let (kl, ku) = self.band;
+        let d = Band::from_fn(n, kl, ku, |i, j| self.c.get(i, j) + self.g.get(i, j) * r);
+        let e = Band::from_fn(n, kl, ku, |i, j| self.k.get(i, j) + self.kc.get(i, j) * r);
+        let (dmax, emax) = (d.amax(), e.amax());
+        Pencil {
+            d,
+            e,
+            dmax,
+            emax,
+            chain: None,
+        }
+    }
+
+    /// [`Block::pencil`] with its quadratic also in the split form of a free chain, where the
+    /// block is one ([`Block::split_chain`]): then [`ShiftInvert`] solves in that form.
+    fn split_pencil(&self, r: f64) -> Pencil {
+        let mut p = self.pencil(r);
+        p.chain = self.chain().map(|c| c.quadratic(r));
+        p
+    }
+
+    /// Rate of change `ds/dr` of the eigenvalue `s` (displacement `x`) of `p` with the speed
+    /// factor, to first order: `−xᴴ (s G + K_c) x / xᴴ (2 s + D) x`, the derivative of
+    /// `det Q(s, r) = 0` with the right eigenvector standing in for the left one (exact where
+    /// the damping vanishes: the undamped gyroscopic quadratic is Hermitian on the imaginary
+    /// axis). `O(n · bandwidth)`.
+    fn rate(&self, p: &Pencil, s: C64, x: &[C64]) -> C64 {
+        // row by row, without temporaries: the products G x, K_c x, D x of the same band rows
+        let (mut num, mut den) = (C64::new(0.0, 0.0), C64::new(0.0, 0.0));
+        for i in 0..x.len() {
+            let xc = x[i].conj();
+            let (j0, g) = self.g.row(i);
+            let (_, kc) = self.kc.row(i);
+            let (_, d) = p.d.row(i);
+            let xs = &x[j0..];
+            let gx: C64 = g.iter().zip(xs).map(|(a, b)| a * b).sum();
+            let kx: C64 = kc.iter().zip(xs).map(|(a, b)| a * b).sum();
+            let dx: C64 = d.iter().zip(xs).map(|(a, b)| a * b).sum();
+            num += xc * (s * gx + kx);
+            den += xc * (s * 2.0 * x[i] + dx);
+        }
+        if den.norm() > 0.0 {
+            -num / den
+        } else {
+            C64::new(0.0, 0.0)
+        }
+    }
+
+    /// All eigenpairs at speed factor `r`, continued from those of `sw` (a nearby speed): each
+    /// non-zero eigenvalue predicted from its rate of change ([`Block::rate`]) and refined with
+    /// its eigenvector ([`Block::refine_pair`]); where two refinements meet one eigenvalue, the
+    /// cluster around it is solved together ([`Block::resolve_cluster`]); an eigenvalue that
+    /// the last dense solve counted among the zeros and that has grown since is found at the
+    /// trace defect. The continued set is accepted only if every pair converged, no two are
+    /// one eigenpair found twice (eigenvalues within 1e-8 of the largest and parallel
+    /// eigenvectors) and their sum, with the zeros, is the trace of the state matrix (`−tr D`,
+    /// to 1e-9 of the sum of magnitudes and to half the zero threshold, `0.5e-7 max|s|`): then
+    /// they are distinct eigenpairs of the right number, the whole spectrum, and no eigenvalue
+    /// that a dense solve would count as non-zero is missing. A refused step is tried again in
+    /// halves ([`Block::continue_to`]); then (and at the first speed) a dense eigen-solve.
+    /// Each step costs `O(n · bandwidth²)` per eigenpair. Returns the eigenvalues and
+    /// displacements as [`Block::dense_pairs`], zeros included.
+    fn continued_pairs(
+        &self,
+        r: f64,
+        sw: &mut Sweep,
+    ) -> Result<(Vec<C64>, Vec<Vec<C64>>), LinearError> {
+        let nb = self.sqrt_m.len();
+        let zero = C64::new(0.0, 0.0);
+        let with_zeros = |sw: &Sweep| {
+            let eig: Vec<C64> = sw
+                .pairs
+                .iter()
+                .map(|p| p.0)
+                .chain(std::iter::repeat_n(zero, sw.zeros))
+                .collect();
+            let vecs: Vec<Vec<C64>> = sw
+                .pairs
+                .iter()
+                .map(|p| p.1.clone())
+                .chain(std::iter::repeat_n(vec![zero; nb], sw.zeros))
+                .collect();
+            (eig, vecs)
+        };
+        if !sw.pairs.is_empty() && r != sw.r && self.continue_to(r, sw, 0) {
+            sw.continued += 1;
+            return Ok(with_zeros(sw));
+        }
+        let (eig, vecs) = self.dense_pairs(r)?;
+        let scale = eig.iter().map(|v| v.norm()).fold(0.0, f64::max).max(1.0);
+        sw.r = r;
+        sw.zeros = eig.iter().filter(|s| s.norm() < 1e-7 * scale).count();
+        sw.zero_vecs = eig
+            .iter()
+            .zip(&vecs)
+            .filter(|(s, _)| s.norm() < 1e-7 * scale)
+            .map(|(_, v)| v.clone())
+            .collect();
+        sw.pairs = eig
+            .iter()
+            .zip(&vecs)
+            .filter(|(s, _)| s.norm() >= 1e-7 * scale)
+            .map(|(s, v)| (*s, v.clone(), zero))
+            .collect();
+        let p = self.pencil(r);
+        for q in &mut sw.pairs {
+            q.2 = self.rate(&p, q.0, &q.1);
+        }
+        sw.dense += 1;
+        Ok((eig, vecs))
+    }
+
+    /// Continues the pairs of `sw` to speed factor `r`: in one step, or where that step is
+    /// refused, in two halves (recursively, down to 1/16 of the step). Leaves `sw` at the last
+    /// speed factor reached and returns whether it is `r`.
+    fn continue_to(&self, r: f64, sw: &mut Sweep, depth: u32) -> bool {
+        if self.continue_step(r, sw) {
+            return true;
+        }
+        if depth >= 4 {
+            return false;
+        }
+        let mid = 0.5 * (sw.r + r);
+        self.continue_to(mid, sw, depth + 1) && self.continue_to(r, sw, depth + 1)
+    }
+
+    /// One continuation step of the pairs of `sw` to speed factor `r`: each eigenvalue
+    /// predicted from its rate ([`Block::rate`]) and refined with its eigenvector
+    /// ([`Block::refine_pair`]); the set accepted if complete.
+    fn continue_step(&self, r: f64, sw: &mut Sweep) -> bool {
+        let p = self.pencil(r);
+        let dr = r - sw.r;
+        let mut next = Vec::with_capacity(sw.pairs.len());
+        for (s, x, ds) in &sw.pairs {
+            let Some((t, y)) = self.refine_pair(&p, s + ds * dr, x) else {
+                return false;
+            };
+            let rate = self.rate(&p, t, &y);
+            next.push((t, y, rate));
+        }
+        // where two refinements met one eigenvalue (a tight cluster), the cluster is solved
+        // together
+        for _ in 0..64 {
+            let dups = duplicates(&next);
+            let Some(&(i, _)) = dups.first() else {
+                break;
+            };
+            if !self.resolve_cluster(&p, sw, dr, next[i].0, &mut next) {
+                return false;
+            }
+        }
+        let mut zeros = sw.zeros;
+        if duplicates(&next).is_empty() && zeros > 0 {
+            // an eigenvalue that the last dense solve counted among the zeros and that has
+            // grown since: it is what the sum of the others misses of the trace
+            let missing = trace_defect(&next, &p);
+            let scale = next.iter().map(|q| q.0.norm()).fold(1.0, f64::max);
+            if missing.norm() > 0.5e-7 * scale && missing.norm() < 1e-5 * scale {
+                let found = sw.zero_vecs.iter().find_map(|v| {
+                    let (t, y) = self.refine_pair(&p, missing, v)?;
+                    ((t - missing).norm() <= 0.1 * missing.norm()).then_some((t, y))
+                });
+                if let Some((t, y)) = found {
+                    let rate = self.rate(&p, t, &y);
+                    next.push((t, y, rate));
+                    zeros -= 1;
+                }
+            }
+        }
+        if complete(&next, &p) {
+            sw.r = r;
+            sw.pairs = next;
+            sw.zeros = zeros;
+            true
+        } else {
+            false
+        }
+    }
+
+    /// Re-solves the eigenpairs of a cluster around `c`, where two continued pairs of `next`
+    /// converged to one eigenvalue: the previous eigenvectors of the pairs whose predictions
+    /// lie near `c` span the cluster's invariant subspace to first order; two steps of block
+    /// inverse iteration at `c` sharpen it, the Rayleigh–Ritz projection of the state matrix on
+    /// it separates the eigenvalues, and each Ritz pair is refined ([`Block::refine_pair`]).
+    /// The results replace the cluster's entries of `next`. Returns false when the cluster is
+    /// too large or a refinement fails.
+    fn resolve_cluster(
+        &self,
+        p: &Pencil,
+        sw: &Sweep,
+        dr: f64,
+        c: C64,
+        next: &mut [(C64, Vec<C64>, C64)],
+    ) -> bool {
+        let nb = self.sqrt_m.len();
+        let w0 = self.w0;
+        let pred: Vec<C64> = sw.pairs.iter().map(|q| q.0 + q.2 * dr).collect();
+        // radius: how far the members that met at `c` travelled from their predictions
+        let travel = next
+            .iter()
+            .zip(&pred)
+            .filter(|(q, _)| (q.0 - c).norm() <= 1e-8 * c.norm().max(1.0))
+            .map(|(_, &s)| (s - c).norm())
+            .fold(0.0, f64::max);
+        let radius = 3.0 * travel + 1e-8 * c.norm().max(1.0);
+        let members: Vec<usize> = (0..pred.len())
+            .filter(|&m| (pred[m] - c).norm() <= radius || (next[m].0 - c).norm() <= radius)
+            .collect();
+        let k = members.len();
+        if !(2..=64).contains(&k) {
+            return false;
+        }
+        // state vectors [x, s x / w0] of the previous pairs
+        let mut basis: Vec<Vec<C64>> = members
+            .iter()
+            .map(|&m| {
+                let (s, x, _) = &sw.pairs[m];
+                x.iter()
+                    .copied()
+                    .chain(x.iter().map(|v| v * s / w0))
+                    .collect()
+            })
+            .collect();
+        // the shift at the centre of the predictions, not on the eigenvalue found twice (whose
+        // direction would swamp the others)
+        let sigma = members.iter().map(|&m| pred[m]).sum::<C64>() / k as f64;
+        let Some(mut op) = ShiftInvert::new(p, w0, sigma) else {
+            return false;
+        };
+        let mut y = vec![C64::new(0.0, 0.0); 2 * nb];
+        for _ in 0..2 {
+            if !orthonormalize(&mut basis) {
+                return false;
+            }
+            for v in basis.iter_mut() {
+                op.apply(v, &mut y);
+                v.copy_from_slice(&y);
+            }
+        }
+        if !orthonormalize(&mut basis) {
+            return false;
+        }
+        // H = Qᴴ A Q
+        let av: Vec<Vec<C64>> = basis
+            .iter()
+            .map(|v| {
+                let mut out = vec![C64::new(0.0, 0.0); 2 * nb];
+                apply_state(p, w0, v, &mut out);
+                out
+            })
+            .collect();
+        let h = DMatrix::from_fn(k, k, |i, j| {
+            basis[i]
+                .iter()
+                .zip(&av[j])
+                .map(|(a, b)| a.conj() * b)
+                .sum::<C64>()
+        });
+        let Some((theta, z)) = crate::numerics::linalg::complex_eigen(&h) else {
+            return false;
+        };
+        for ((&m, t), zj) in members.iter().zip(theta).zip(z) {
+            let x1: Vec<C64> = (0..nb)
+                .map(|i| (0..k).map(|q| basis[q][i] * zj[q]).sum())
+                .collect();
+            let Some((s, x)) = self.refine_pair(p, t, &x1) else {
+                return false;
+            };
+            let rate = self.rate(p, s, &x);
+            next[m] = (s, x, rate);
+        }
+        true
+    }
+
+    /// One eigenpair of the balanced state matrix `[[0, w0 I], [−E/w0, −D]]` near `sigma0`,
+    /// from the (mass-normalized) displacement `start`: three steps of inverse iteration at the
+    /// shift `sigma0`, then Rayleigh quotient steps (the shift updated to the quotient
+    /// `θ = σ + 1/(xᴴ y)`, `y = (A − σ)⁻¹ x`), until the backward error of the eigenpair,
+    /// `|x − (θ − σ) y| / (|y| |A|)`, is at rounding level (1e-13). `(A − σ)⁻¹` is applied by
+    /// [`ShiftInvert`] (one band LU of `Q(σ)`, refactored when the shift moves). Returns the
+    /// eigenvalue `s` and the normalized displacement part, or `None` without convergence.
+    fn refine_pair(&self, p: &Pencil, sigma0: C64, start: &[C64]) -> Option<(C64, Vec<C64>)> {
+        self.refine_pair_reusing(p, &mut None, sigma0, start)
+    }
+
+    /// [`Block::refine_pair`] with the factorization in `op` refactored in place (made there on
+    /// first use), so that refining many pairs allocates it once.
+    fn refine_pair_reusing<'p>(
+        &self,
+        p: &'p Pencil,
+        op: &mut Option<ShiftInvert<'p>>,
+        sigma0: C64,
+        start: &[C64],
+    ) -> Option<(C64, Vec<C64>)> {
+        let nb = self.sqrt_m.len();
+        let w0 = self.w0;
+        let nrm = |x: &[C64]| x.iter().map(|v| v.norm_sqr()).sum::<f64>().sqrt();
+        let mut sigma = sigma0;
+        let mut x: Vec<C64> = start
+            .iter()
+            .copied()
+            .chain(start.iter().map(|v| v * sigma / w0))
+            .collect();
+        let n0 = nrm(&x);
+        if n0 == 0.0 || !n0.is_finite() {
+            return None;
+        }
+        x.iter_mut().for_each(|v| *v /= n0);
+        let op = match op {
+            Some(op) => {
+                if !op.reshift(sigma) {
+                    return None;
+                }
+                op
+            }
+            None => op.insert(ShiftInvert::new(p, w0, sigma)?),
+        };
+        let mut prev = sigma;
+        let mut y = vec![C64::new(0.0, 0.0); 2 * nb];
+        // size of the balanced state matrix [[0, w0 I], [−E/w0, −D]]
+        let anorm = w0.max(p.dmax).max(p.emax / w0);
+        for it in 0..30 {
+            op.apply(&x, &mut y);
+            let xy: C64 = x.iter().zip(&y).map(|(a, b)| a.conj() * b).sum();
+            let ny = nrm(&y);
+            if xy.norm() == 0.0 || ny == 0.0 || !ny.is_finite() {
+                return None;
+            }
+            let theta = sigma + C64::new(1.0, 0.0) / xy;
+            if !(theta.re.is_finite() && theta.im.is_finite()) {
+                return None;
+            }
+            // backward error of (θ, y/|y|) for the state matrix, without a product by it:
+            // (A − θ) y = x − (θ − σ) y
+            let inv = C64::new(1.0, 0.0) / xy;
+            let res = x
+                .iter()
+                .zip(&y)
+                .map(|(a, b)| (a - b * inv).norm_sqr())
+                .sum::<f64>()
+                .sqrt()
+                / ny;
+            let berr = res / anorm;
+            for (a, b) in x.iter_mut().zip(&y) {
+                *a = b / ny;
+            }
+            // near the rigid-body zeros (`|θ| ≪ w0`) the residual does not see the
+            // rigid-body part of the iterate, which biases the quotient: there the quotient
+            // itself must settle too
+            let t = theta.norm();
+            let step = (theta - prev).norm();
+            prev = theta;
+            // solves in split form resolve small eigenvalues to their own size, and the
+            // quotient must settle to that
+            let settled = match &p.chain {
+                Some(_) => step <= 1e-13 * t,
+                None => t >= 1e-2 * w0 || step <= 1e-12 * w0,
+            };
+            if berr <= 1e-13 && settled {
+                return Some((theta, x[..nb].to_vec()));
+            }
+            if it >= 2 {
+                sigma = theta;
+                if !op.reshift(sigma) {
+                    return None;
+                }
+            }
+        }
+        None
+    }
+}
+
+/// Whether continued eigenpairs are the whole non-zero spectrum (see
+/// [`Block::continued_pairs`]).
+fn complete(pairs: &[(C64, Vec<C64>, C64)], p: &Pencil) -> bool {
+    if !duplicates(pairs).is_empty() {
+        return false;
+    }
+    let scale = pairs.iter().map(|q| q.0.norm()).fold(1.0, f64::max);
+    let abs: f64 = pairs.iter().map(|q| q.0.norm()).sum();
+    // rounding leaves the sum at the trace to well below this; a missing eigenvalue (one that
+    // collapsed onto a zero, or one that the last dense solve counted among the zeros,
+    // `|s| < 1e-7 max|s|`, and that has grown beyond half that bound) does not
+    trace_defect(pairs, p).norm() <= (1e-9 * abs.max(1.0)).min(0.5e-7 * scale)
+}
+
+/// What the sum of the eigenvalues of `pairs` misses of the trace of the state matrix, `−tr D`.
+fn trace_defect(pairs: &[(C64, Vec<C64>, C64)], p: &Pencil) -> C64 {
+    let sum: C64 = pairs.iter().map(|q| q.0).sum();
+    let trace: C64 = (0..p.d.n()).map(|i| -p.d.get(i, i)).sum();
+    trace - sum
+}
+
+/// Pairs of entries of `pairs` that are one eigenpair found twice: eigenvalues within 1e-8 of
+/// the largest and parallel eigenvectors (a cluster of distinct eigenvalues, or a semisimple
+/// multiple one, has independent eigenvectors).
+fn duplicates(pairs: &[(C64, Vec<C64>, C64)]) -> Vec<(usize, usize)> {
+    let scale = pairs.iter().map(|q| q.0.norm()).fold(1.0, f64::max);
+    let mut order: Vec<usize> = (0..pairs.len()).collect();
+    order.sort_by(|&a, &b| pairs[a].0.re.total_cmp(&pairs[b].0.re));
+    let tol = 1e-8 * scale;
+    let mut out = Vec::new();
+    for (k, &i) in order.iter().enumerate() {
+        for &j in &order[k + 1..] {
+            if pairs[j].0.re - pairs[i].0.re >= tol {
+                break;
+            }
+            if (pairs[j].0 - pairs[i].0).norm() < tol && mac(&pairs[i].1, &pairs[j].1) > 0.5 {
+                out.push((i, j));
+            }
+        }
+    }
+    out
+}
+
+/// In the real lateral formulation a circular whirl whose forward and backward images coincide
+/// (non-gyroscopic isotropic modes) gives a double eigenvalue whose eigenvectors mix the
+/// co-rotating (`z`) and counter-rotating (`w`) components arbitrarily. For every cluster of
+/// equal eigenvalues this keeps the independent co-rotating projections
+/// (`X' = (X + iY)/2, Y' = −iX'`, `φy' = (φy − iφx)/2, φx' = iφy'`), one per whirl.
+fn split_degenerate(
+    idx: &[usize],
+    masses: &[f64],
+    eig: Vec<C64>,
+    vecs: Vec<Vec<C64>>,
+    nb: usize,
+) -> (Vec<C64>, Vec<Vec<C64>>) {
+    let scale = eig.iter().map(|v| v.norm()).fold(0.0, f64::max).max(1.0);
+    let pos = |c: usize| idx.iter().position(|&x| x == c);
+    let i = C64::new(0.0, 1.0);
+    let project = |v: &[C64]| -> Vec<C64> {
+        let mut u = v.to_vec();
+        for b in 0..idx.iter().map(|c| c / 6).max().map_or(0, |m| m + 1) {
+            if let (Some(ix), Some(iy), Some(ipx), Some(ipy)) =
+                (pos(6 * b), pos(6 * b + 1), pos(6 * b + 3), pos(6 * b + 4))
+            {
+                let x = (v[ix] + i * v[iy]) * 0.5;
+                let py = (v[ipy] - i * v[ipx]) * 0.5;
+                u[ix] = x;
+                u[iy] = -i * x;
+                u[ipy] = py;
+                u[ipx] = i * py;
+            }
+        }
+        u
+    };
+    let dot =
+        |a: &[C64], b: &[C64]| -> C64 { (0..nb).map(|j| a[j].conj() * b[j] * masses[j]).sum() };
+    let (mut e_out, mut v_out) = (Vec::new(), Vec::new());
+    let mut taken = vec![false; eig.len()];
+    for k in 0..eig.len() {
+        if taken[k] {
+            continue;
+        }
+        // zero (rigid-body) eigenvalues are counted, not classified: leave them as they are
+        let g: Vec<usize> = if eig[k].norm() < 1e-7 * scale {
+            vec![k]
+        } else {
+            (k..eig.len())
+                .filter(|&j| !taken[j] && (eig[j] - eig[k]).norm() <= 1e-7 * scale)
+                .collect()
+        };
+        for &j in &g {
+            taken[j] = true;
+        }
+        if g.len() == 1 {
+            e_out.push(eig[g[0]]);
+            v_out.push(vecs[g[0]].clone());
+            continue;
+        }
+        let mut basis: Vec<Vec<C64>> = Vec::new();
+        for &j in &g {
+            let v = &vecs[j];
+            let n0 = dot(v, v).re.sqrt();
+            let mut u = project(v);
+            for q in &basis {
+                let c = dot(q, &u) / dot(q, q);
+                for (x, y) in u.iter_mut().zip(q) {
+                    *x -= c * y;
+                }
+            }
+            if dot(&u, &u).re.sqrt() > 0.1 * n0 {
+                basis.push(u);
+            }
+        }
+        for u in basis {
+            e_out.push(eig[g[0]]);
+            let mut full = u;
+            full.resize(vecs[g[0]].len(), C64::new(0.0, 0.0));
+            v_out.push(full);
+        }
+    }
+    (e_out, v_out)
+}
+
+/// Share of a block eigenvector's kinetic energy in motion relative to the bodies' weighted
+/// mean, for coordinates `idx` with masses `m`, grouped by coordinate kind `kinds`.
+fn relative_share(v: &[C64], m: &[f64], kinds: &[usize]) -> f64 {
+    // per coordinate kind: total mass and mass-weighted mean
+    let mut msum = [0.0; 6];
+    let mut mean = [C64::new(0.0, 0.0); 6];
+    for ((&k, &mi), &vi) in kinds.iter().zip(m).zip(v) {
+        msum[k] += mi;
+        mean[k] += vi * mi;
+    }
+    for k in 0..6 {
+        if msum[k] > 0.0 {
+            mean[k] /= msum[k];
+        }
+    }
+    let (mut tot, mut rel) = (0.0, 0.0);
+    for ((&k, &mi), &vi) in kinds.iter().zip(m).zip(v) {
+        tot += mi * vi.norm_sqr();
+        rel += mi * (vi - mean[k]).norm_sqr();
+    }
+    if tot > 0.0 {
+        rel / tot
+    } else {
+        0.0
+    }
+}
+
+/// Whether an eigenvector of the real lateral problem lives mostly in the counter-rotating
+/// components (`X − iY`, `φy + iφx`): the conjugate image of a circular whirl.
+fn counter_rotating(idx: &[usize], n: usize, masses: &[f64], v: &[C64]) -> bool {
+    let i = C64::new(0.0, 1.0);
+    let pos = |c: usize| idx.iter().position(|&x| x == c).unwrap();
+    let (mut zp, mut wp) = (0.0, 0.0);
+    for b in 0..n {
+        let (ix, iy, ipx, ipy) = (pos(6 * b), pos(6 * b + 1), pos(6 * b + 3), pos(6 * b + 4));
+        let z = v[ix] + i * v[iy];
+        let w = v[ix] - i * v[iy];
+        let pz = v[ipy] - i * v[ipx];
+        let pw = v[ipy] + i * v[ipx];
+        zp += masses[ix] * z.norm_sqr() + masses[ipx] * pz.norm_sqr();
+        wp += masses[ix] * w.norm_sqr() + masses[ipx] * pw.norm_sqr();
+    }
+    wp > zp
+}
+
+impl ModeSolver {
+    /// Prepares the sub-problems of `lm` (matrices of `sys`).
+    pub fn new(sys: &System, lm: &LinearModel, path: LateralPath) -> Self {
+        Self::of_sparse(sys, SparseModel::from_dense(lm), path)
+    }
+
+    /// Prepares the sub-problems of `sys` from its sparse model at 1 rad/s
+    /// ([`SparseModel::new`]): memory and work linear in the number of bodies, where
+    /// [`ModeSolver::new`] starts from dense matrices.
+    pub fn for_system(sys: &System, path: LateralPath) -> Result<Self, LinearError> {
+        Self::for_system_on(sys, path, 1)
+    }
+
+    /// As [`ModeSolver::for_system`], prepared on up to `threads` threads, and solving a speed's
+    /// selected modes on as many ([`ModeSolver::with_threads`]).
+    pub fn for_system_on(
+        sys: &System,
+        path: LateralPath,
+        threads: usize,
+    ) -> Result<Self, LinearError> {
+        let sp = SparseModel::new_on(sys, 1.0, threads)?;
+        Ok(Self::of_sparse_on(sys, sp, path, threads))
+    }
+
+    /// Prepares the sub-problems of the model `sp` of `sys`.
+    pub fn of_sparse(sys: &System, sp: SparseModel, path: LateralPath) -> Self {
+        Self::of_sparse_on(sys, sp, path, 1)
+    }
+
+    /// As [`ModeSolver::of_sparse`], the sub-problems prepared side by side on up to `threads`
+    /// threads, which the solver then uses for a speed's selected modes.
+    fn of_sparse_on(sys: &System, sp: SparseModel, path: LateralPath, threads: usize) -> Self {
+        let threads = threads.max(1);
+        let n = sys.n_bodies();
+        let lat: Vec<usize> = (0..n)
+            .flat_map(|b| [0, 1, 3, 4].map(|k| coord(b, k)))
+            .collect();
+        let ax: Vec<usize> = (0..n).map(|b| coord(b, 2)).collect();
+        let tor: Vec<usize> = (0..n).map(|b| coord(b, 5)).collect();
+        let plane: Vec<usize> = (0..n).flat_map(|b| [0, 4].map(|k| coord(b, k))).collect();
+        let axial: Vec<f64> = (0..n).map(|b| sys.rest_position(b).z).collect();
+        let complex = path == LateralPath::Auto
+            && [Part::C, Part::G, Part::K, Part::Kc]
+                .iter()
+                .all(|&part| isotropic_entries(sp.part(part)));
+        let blocks = if path == LateralPath::General {
+            vec![Block::new(
+                &sp,
+                Coords::All,
+                (0..6 * n).collect(),
+                false,
+                Use::Always,
+            )]
+        } else {
+            let sp = &sp;
+            let axial = &axial;
+            // the lateral block is the largest: on a thread of its own
+            let specs = [
+                (Family::Lateral, lat, complex, Use::Spinning),
+                (Family::Lateral, plane, false, Use::Rest),
+                (Family::Axial, ax, false, Use::Always),
+                (Family::Torsional, tor, false, Use::Always),
+            ];
+            let build = |(family, idx, complex, when): &(Family, Vec<usize>, bool, Use)| {
+                Block::new(sp, Coords::One(*family), idx.clone(), *complex, *when)
+                    .with_rigid_motion(axial)
+            };
+            let mut blocks = if threads > 1 {
+                let (first, rest) = specs.split_at(1);
+                std::thread::scope(|s| {
+                    let others = s.spawn(|| rest.iter().map(build).collect::<Vec<_>>());
+                    let mut blocks = vec![build(&first[0])];
+                    blocks.extend(others.join().expect("a block's preparation panicked"));
+                    blocks
+                })
+            } else {
+                specs.iter().map(build).collect()
+            };
+            // in the order the solver takes them: the standstill plane, the lateral block, the
+            // axial and the torsional one
+            blocks.swap(0, 1);
+            blocks
+        };
+        let scan = || {
+            // at standstill the lateral problem is one plane (X, φy) twice, unless the matrices
+            // couple the planes (a circulatory stiffness such as a pointing controller's
+            // τ = k (e_z × φ) does)
+            let plane_of = |c: usize| match c % 6 {
+                0 | 4 => Some(0),
+                1 | 3 => Some(1),
+                _ => None,
+            };
+            let couple = |part: Part| {
+                sp.part(part).iter().any(|((i, j), v)| {
+                    v != 0.0 && matches!((plane_of(i), plane_of(j)), (Some(a), Some(b)) if a != b)
+                })
+            };
+            let planes_coupled = [
+                couple(Part::C) || couple(Part::K),
+                couple(Part::G) || couple(Part::Kc),
+            ];
+            // entries that couple lateral, axial and torsional coordinates
+            let group = |c: usize| match c % 6 {
+                0 | 1 | 3 | 4 => 0,
+                2 => 1,
+                _ => 2,
+            };
+            let mut cross: Vec<(usize, usize)> = Vec::new();
+            let mut cols = Vec::new();
+            for i in 0..sp.n_dof() {
+                cols.clear();
+                for part in [Part::K, Part::Kc, Part::C, Part::G] {
+                    let row = sp.part(part).row(i).iter().map(|e| e.0);
+                    cols.extend(row.filter(|&j| group(i) != group(j)));
+                }
+                cols.sort_unstable();
+                cols.dedup();
+                cross.extend(cols.iter().map(|&j| (i, j)));
+            }
+            // (without coupling entries not needed: the coupling is then zero)
+            let pairs = [(Part::K, Part::Kc), (Part::C, Part::G)].map(|(a, b)| {
+                if cross.is_empty() {
+                    return (Vec::new(), Vec::new());
+                }
+                let at = |&(i, j): &(usize, usize)| (sp.part(a).get(i, j), sp.part(b).get(i, j));
+                (sp.pairs(a, b), cross.iter().map(at).collect())
+            });
+            (planes_coupled, cross, pairs)
+        };
+        // with threads to spare, the lateral block's split form (a free chain's, else found on
+        // first use) beside the scans
+        let lateral = blocks.iter().find(|b| b.when == Use::Spinning);
+        let (planes_coupled, cross, pairs) = match lateral {
+            Some(lateral) if threads > 1 => std::thread::scope(|s| {
+                let split = s.spawn(|| {
+                    lateral.chain();
+                });
+                let found = scan();
+                split.join().expect("the split form's search panicked");
+                found
+            }),
+            _ => scan(),
+        };
+        Self {
+            n,
+            path,
+            sp,
+            blocks,
+            cross,
+            pairs,
+            selection: ModeSelection::All,
+            planes_coupled,
+            threads,
+        }
+    }
+
+    /// The sparse model the solver was prepared from (at 1 rad/s for
+    /// [`ModeSolver::for_system`]).
+    pub fn model(&self) -> &SparseModel {
+        &self.sp
+    }
+
+    /// The same solver computing only the modes of `selection` (for every speed; a sweep then
+    /// solves each speed afresh, without continuation).
+    pub fn with_selection(mut self, selection: ModeSelection) -> Self {
+        self.selection = selection;
+        self
+    }
+
+    /// Which modes the solver computes.
+    pub fn selection(&self) -> ModeSelection {
+        self.selection
+    }
+
+    /// The same solver computing one speed's selected modes on up to `threads` threads (the
+    /// Krylov basis's orthogonalization, the refinements of the pairs, the axial and torsional
+    /// sub-problems side by side); the modes do not depend on it. A diagram, which solves its
+    /// speeds on several threads already, keeps one per speed.
+    pub fn with_threads(mut self, threads: usize) -> Self {
+        self.threads = threads.max(1);
+        self
+    }
+
+    /// Speed factor on `G` and `K_c` at spin speed `omega` (the prepared model's matrices are
+    /// those of its own speed).
+    fn factor(&self, omega: f64) -> f64 {
+        if self.sp.omega_rad_s != 0.0 {
+            omega / self.sp.omega_rad_s
+        } else {
+            0.0
+        }
+    }
+
+    /// The modes at spin speed `omega` (as [`modes_of`] of [`LinearModel::at_speed`]).
+    pub fn at_speed(&self, omega: f64) -> Result<ModeSet, LinearError> {
+        self.solve(omega, self.factor(omega), None)
+    }
+
+    /// The modes at spin speed `omega`, the next speed of a sweep: the eigenpairs of the
+    /// complex lateral sub-problem are continued from the previous speed of `sweep`
+    /// (each refined by inverse iteration from its predicted value,
+    /// the set accepted only if complete), the other sub-problems solved as in
+    /// [`ModeSolver::at_speed`]. Gives the modes of [`ModeSolver::at_speed`] (tested).
+    pub fn sweep_at(&self, omega: f64, sweep: &mut Sweep) -> Result<ModeSet, LinearError> {
+        self.solve(omega, self.factor(omega), Some(sweep))
+    }
+
+    /// The modes with `G` and `K_c` scaled by `r`, labelled with speed `omega`.
+    fn solve(
+        &self,
+        omega: f64,
+        r: f64,
+        mut sweep: Option<&mut Sweep>,
+    ) -> Result<ModeSet, LinearError> {
+        let n = self.n;
+        let mut out = ModeSet {
+            speed_rad_s: omega,
+            modes: Vec::new(),
+            rigid_body: RigidCounts::default(),
+        };
+        let add = |out: &mut ModeSet, bm: BlockModes| {
+            out.modes.extend(bm.modes);
+            out.rigid_body.lateral += bm.zeros.lateral;
+            out.rigid_body.axial += bm.zeros.axial;
+            out.rigid_body.torsional += bm.zeros.torsional;
+        };
+        // Decoupled (the usual axisymmetric case): three sub-problems. Coupled (an element
+        // layout that couples lateral, axial and torsional motion): the general real
+        // formulation on all coordinates, each mode classified by where its kinetic energy is.
+        let sel = self.selection;
+        if self.path != LateralPath::General && self.coupling(r) > 1e-10 {
+            let all = Block::new(
+                &self.sp,
+                Coords::All,
+                (0..6 * n).collect(),
+                false,
+                Use::Always,
+            );
+            if sel == ModeSelection::All {
+                add(&mut out, all.modes(&self.sp.m, n, omega, r)?);
+            } else {
+                add(
+                    &mut out,
+                    all.selected_modes(
+                        &self.sp.m,
+                        n,
+                        omega,
+                        r,
+                        (sel, f64::INFINITY, true, self.threads),
+                    )?,
+                );
+            }
+        } else {
+            let rest =
+                omega == 0.0 && !self.planes_coupled[0] && (r == 0.0 || !self.planes_coupled[1]);
+            let used = self.blocks.iter().filter(|b| match b.when {
+                Use::Always => true,
+                Use::Rest => rest,
+                Use::Spinning => !rest,
+            });
+            let in_sweep = sweep.is_some();
+            if sel != ModeSelection::All {
+                // the lateral block first; the axial and torsional ones then, both as far as
+                // the selection needs beyond the lateral modes (one limit for both, so that
+                // they can run side by side and the result does not depend on the threads)
+                let (lateral, others): (Vec<&Block>, Vec<&Block>) =
+                    used.partition(|b| b.when != Use::Always);
+                for b in lateral {
+                    let limit = self.selection_limit(&out.modes);
+                    let opts = (sel, limit, in_sweep, self.threads);
+                    add(&mut out, b.selected_modes(&self.sp.m, n, omega, r, opts)?);
+                }
+                let limit = self.selection_limit(&out.modes);
+                let each = (self.threads / others.len().max(1)).max(1);
+                let opts = (sel, limit, in_sweep, each);
+                let found = crate::numerics::par_map(self.threads, &others, |b| {
+                    b.selected_modes(&self.sp.m, n, omega, r, opts)
+                });
+                for bm in found {
+                    add(&mut out, bm?);
+                }
+            } else {
+                for b in used {
+                    match sweep.as_deref_mut() {
+                        Some(sw) if b.complex && b.cache.is_none() => {
+                            let (eig, vecs) = b.continued_pairs(r, sw)?;
+                            add(&mut out, b.classify(&self.sp.m, n, omega, eig, vecs, None));
+                        }
+                        _ => add(&mut out, b.modes(&self.sp.m, n, omega, r)?),
+                    }
+                }
+            }
+        }
+        if let Some(k) = sel.count() {
+            // the selection over all sub-problems
+            let d = |m: &Mode| sel.distance(C64::new(m.frequency_rad_s, m.decay_rate_1_s));
+            out.modes.sort_by(|a, b| d(a).total_cmp(&d(b)));
+            out.modes.truncate(k);
+        }
+        out.modes.sort_by(|a, b| {
+            (a.kind as u8, a.frequency_rad_s)
+                .partial_cmp(&(b.kind as u8, b.frequency_rad_s))
+                .unwrap_or(std::cmp::Ordering::Equal)
+        });
+        Ok(out)
+    }
+
+    /// Distance from the selection's centre beyond which another block's modes cannot be
+    /// selected: that of the `k`-th nearest of `modes` (infinite while fewer are known).
+    fn selection_limit(&self, modes: &[Mode]) -> f64 {
+        let Some(k) = self.selection.count() else {
+            return f64::INFINITY;
+        };
+        if modes.len() < k {
+            return f64::INFINITY;
+        }
+        let mut d: Vec<f64> = modes
+            .iter()
+            .map(|m| {
+                self.selection
+                    .distance(C64::new(m.frequency_rad_s, m.decay_rate_1_s))
+            })
+            .collect();
+        d.sort_by(f64::total_cmp);
+        d[k - 1]
+    }
+
+    /// Largest coupling (relative) between the lateral, axial and torsional coordinates of
+    /// `K + r K_c` and `C + r G`.
+    fn coupling(&self, r: f64) -> f64 {
+        if self.cross.is_empty() {
+            return 0.0;
+        }
+        let mut worst: f64 = 0.0;
+        for (all, cross) in &self.pairs {
+            let top = |v: &[(f64, f64)]| {
+                v.iter()
+                    .fold(0.0, |m: f64, (x, y)| m.max((x + r * y).abs()))
+            };
+            worst = worst.max(top(cross) / top(all).max(1e-300));
+        }
+        worst
+    }
+
+    /// Refines one mode at spin speed `omega` from an approximate whirl speed `lambda` and
+    /// shape (in the coordinates of [`Mode::shape`]; lateral shapes in `(X, Y, φx, φy)` per
+    /// body), without solving the whole eigenproblem (shifted inverse
+    /// and Rayleigh quotient iteration on the sub-problem that holds the mode, through band LU
+    /// factorizations of its quadratic). It converges to the eigenvalue nearest the shift, so
+    /// the caller checks the result (by MAC). Returns the whirl speed and the shape; `None` at
+    /// standstill, in the general formulation or without convergence.
+    pub fn refine(
+        &self,
+        omega: f64,
+        kind: ModeKind,
+        lambda: C64,
+        shape: &[C64],
+    ) -> Option<(C64, Vec<C64>)> {
+        let r = self.factor(omega);
+        if omega == 0.0 || self.path == LateralPath::General || self.coupling(r) > 1e-10 {
+            return None;
+        }
+        let b = self
+            .blocks
+            .iter()
+            .find(|b| b.family == Coords::One(kind.family()) && b.when != Use::Rest)?;
+        let start: Vec<C64> = if b.complex {
+            real_to_complex(shape)
+        } else {
+            shape.to_vec()
+        };
+        if start.len() != b.sqrt_m.len() {
+            return None;
+        }
+        let start: Vec<C64> = start.iter().zip(&b.sqrt_m).map(|(u, s)| u * s).collect();
+        let p = b.pencil(r);
+        let (s, x1) = b.refine_pair(&p, C64::new(-lambda.im, lambda.re), &start)?;
+        let u: Vec<C64> = x1.iter().zip(&b.sqrt_m).map(|(x, s)| x / s).collect();
+        let v = if b.complex { complex_to_real(&u) } else { u };
+        Some((whirl_speed(s), v))
+    }
+}
