@@ -28,7 +28,7 @@
 //! [`IntegrateError::NonFinite`] when an accepted state is not finite, and early (not an error)
 //! when the caller's check returns a reason after an accepted step.
 
-use crate::numerics::integrate::IntegrateError;
+use thiserror::Error;
 
 #[rustfmt::skip]
 #[allow(clippy::excessive_precision)]
@@ -91,6 +91,39 @@ const fn dense_slot(j: usize) -> usize {
 const SAFETY: f64 = 0.9;
 const FAC_MIN: f64 = 0.333;
 const FAC_MAX: f64 = 6.0;
+
+/// Integration failures.
+#[derive(Debug, Error)]
+pub enum IntegrateError {
+    /// The integrator could not continue.
+    #[error("integration failed: {0}")]
+    Solver(String),
+    /// Non-finite value in the state after an accepted step.
+    #[error("the state became non-finite at t = {t_s} s")]
+    NonFinite {
+        /// Time, s.
+        t_s: f64,
+    },
+    /// The step budget (accepted and rejected steps) ran out.
+    #[error(
+        "the step budget of {max_steps} steps ran out at t = {t_s} s (the motion became faster \
+         than its start promised; on the command line --max-steps raises the budget)"
+    )]
+    StepBudget {
+        /// The budget.
+        max_steps: u64,
+        /// Time reached, s.
+        t_s: f64,
+    },
+    /// The step size became negligible against the time (`0.1 |h| ≤ ε |t|`).
+    #[error("the step size fell to {h_s} s at t = {t_s} s (step-size underflow)")]
+    StepSizeUnderflow {
+        /// Time reached, s.
+        t_s: f64,
+        /// The step size, s.
+        h_s: f64,
+    },
+}
 
 /// Outcome of one run.
 #[derive(Clone, Debug, PartialEq)]

@@ -10,7 +10,8 @@
 //! state, the step budget of [`SimOptions::max_steps`], a step-size underflow.
 
 use crate::numerics::dop853::{solve, Dense, Observer, Workspace};
-use thiserror::Error;
+
+pub use crate::numerics::dop853::IntegrateError;
 
 /// A first-order system `ẏ = f(t, y)`.
 pub trait Dynamics {
@@ -76,39 +77,6 @@ impl Default for SimOptions {
             progress: Progress::default(),
         }
     }
-}
-
-/// Integration failures.
-#[derive(Debug, Error)]
-pub enum IntegrateError {
-    /// The integrator could not continue.
-    #[error("integration failed: {0}")]
-    Solver(String),
-    /// Non-finite value in the state after an accepted step.
-    #[error("the state became non-finite at t = {t_s} s")]
-    NonFinite {
-        /// Time, s.
-        t_s: f64,
-    },
-    /// The step budget (accepted and rejected steps) ran out.
-    #[error(
-        "the step budget of {max_steps} steps ran out at t = {t_s} s (the motion became faster \
-         than its start promised; on the command line --max-steps raises the budget)"
-    )]
-    StepBudget {
-        /// The budget.
-        max_steps: u64,
-        /// Time reached, s.
-        t_s: f64,
-    },
-    /// The step size became negligible against the time (`0.1 |h| ≤ ε |t|`).
-    #[error("the step size fell to {h_s} s at t = {t_s} s (step-size underflow)")]
-    StepSizeUnderflow {
-        /// Time reached, s.
-        t_s: f64,
-        /// The step size, s.
-        h_s: f64,
-    },
 }
 
 /// Sampled trajectory.
