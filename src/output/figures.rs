@@ -2,8 +2,8 @@
 //! diagrams as the interactive page, with the same view (frequency range of interest, decay
 //! focus, one diagram per distinct plant), round axis ticks and the operating speed marked.
 
-use super::html::{esc, frequency_max, plant_groups, View};
 use super::style::sig;
+use super::view::{esc, frequency_max, plant_groups, View};
 use crate::analysis::linear::{Direction, ModeKind};
 use crate::study::Report;
 use std::fmt::Write;

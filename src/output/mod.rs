@@ -8,6 +8,7 @@ pub mod html;
 pub mod plot;
 pub mod study;
 pub mod style;
+mod view;
 
 use thiserror::Error;
 
