@@ -3,7 +3,9 @@
 //! Every `crate::…` and `super::…` path in the code of `src/` (comments aside) is resolved to
 //! the module it names, and the layer of that module is compared with the layer of the file. A
 //! module of `src/` that belongs to no layer fails the check too, so a new folder gets its place
-//! in the table below (and in ARCHITECTURE.md) when it is created.
+//! in the table below (and in ARCHITECTURE.md) when it is created. Within a layer the imports
+//! go one way too: no module imports, directly or through others, from a module that imports
+//! from it.
 
 use std::path::Path;
 
@@ -114,6 +116,68 @@ fn upward_imports(files: &[(String, String)]) -> Vec<String> {
     bad
 }
 
+/// The modules of `files` that each file's code names (a path resolved to the longest module
+/// of `files` it starts with), the file's own module aside.
+fn import_graph(files: &[(String, String)]) -> Vec<Vec<usize>> {
+    let resolve = |path: &str| {
+        files
+            .iter()
+            .enumerate()
+            .filter(|(_, (m, _))| path == m || path.starts_with(&format!("{m}::")))
+            .max_by_key(|(_, (m, _))| m.len())
+            .map(|(i, _)| i)
+    };
+    files
+        .iter()
+        .enumerate()
+        .map(|(i, (module, text))| {
+            let mut to: Vec<usize> = text
+                .lines()
+                .flat_map(|line| named_paths(module, line))
+                .filter_map(|p| resolve(&p))
+                .filter(|&j| j != i)
+                .collect();
+            to.sort_unstable();
+            to.dedup();
+            to
+        })
+        .collect()
+}
+
+/// The groups of modules of `files` that import from each other, directly or through others
+/// (each group's modules sorted, the groups in order of their first module).
+fn import_cycles(files: &[(String, String)]) -> Vec<Vec<String>> {
+    let graph = import_graph(files);
+    // the modules each module reaches through its imports
+    let reach: Vec<Vec<bool>> = (0..files.len())
+        .map(|start| {
+            let mut seen = vec![false; files.len()];
+            let mut stack = graph[start].clone();
+            while let Some(i) = stack.pop() {
+                if !seen[i] {
+                    seen[i] = true;
+                    stack.extend(&graph[i]);
+                }
+            }
+            seen
+        })
+        .collect();
+    let mut groups: Vec<Vec<String>> = (0..files.len())
+        .filter(|&i| reach[i][i])
+        .map(|i| {
+            let mut g: Vec<String> = (0..files.len())
+                .filter(|&j| reach[i][j] && reach[j][i])
+                .map(|j| files[j].0.clone())
+                .collect();
+            g.sort();
+            g
+        })
+        .collect();
+    groups.sort();
+    groups.dedup();
+    groups
+}
+
 fn library_files() -> Vec<(String, String)> {
     fn walk(dir: &Path, root: &Path, out: &mut Vec<(String, String)>) {
         for e in std::fs::read_dir(dir).unwrap() {
@@ -195,4 +259,59 @@ fn layer_check_finds_an_upward_import() {
             .to_string(),
     )];
     assert!(upward_imports(&ok).is_empty());
+}
+
+#[test]
+fn no_module_imports_from_a_module_that_imports_from_it() {
+    let cycles = import_cycles(&library_files());
+    assert!(
+        cycles.is_empty(),
+        "modules that import from each other:\n{}",
+        cycles
+            .iter()
+            .map(|g| g.join(" <-> "))
+            .collect::<Vec<_>>()
+            .join("\n")
+    );
+}
+
+#[test]
+fn cycle_check_finds_cycles() {
+    let file = |m: &str, text: &str| (m.to_string(), text.to_string());
+    let files = vec![
+        file("numerics::a", "use crate::numerics::b::Step;\n"),
+        file("numerics::b", "use super::a::Error;\n"),
+        file(
+            "numerics::c",
+            "use crate::numerics::a::Error; // and not back\n",
+        ),
+        file("output::p", "use super::q::x;\n"),
+        file("output::q", "fn f() { crate::output::r::g(); }\n"),
+        file("output::r", "use crate::{numerics::c, output::p::View};\n"),
+        file(
+            "output::s",
+            "// see crate::output::t\nuse super::p::View;\n",
+        ),
+        file("output::t", "use super::s::x;\n"),
+    ];
+    assert_eq!(
+        import_cycles(&files),
+        vec![
+            vec!["numerics::a".to_string(), "numerics::b".to_string()],
+            vec![
+                "output::p".to_string(),
+                "output::q".to_string(),
+                "output::r".to_string()
+            ],
+        ]
+    );
+    // one-way imports, comments and a module's own items are no cycle
+    let ok = vec![
+        file(
+            "analysis::solver",
+            "use super::modes::Mode;\nuse crate::analysis::solver::x;\n",
+        ),
+        file("analysis::modes", "// built by crate::analysis::solver\n"),
+    ];
+    assert!(import_cycles(&ok).is_empty());
 }
