@@ -4,17 +4,14 @@
 //!
 //! `cargo run --release --example semi_linear_paper_convergence -- [--as-printed]`
 
-use freerotor::reproduce::figures::{figure_options, run_figure, spec, FigureModel};
+use freerotor::model::system::{Equations, Formulation};
+use freerotor::reproduce::figures::{figure_options, run_figure, spec};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let as_printed = std::env::args().any(|a| a == "--as-printed");
-    let mut models = vec![
-        FigureModel::Nonlinear,
-        FigureModel::SemiLinear,
-        FigureModel::SemiLinearPaper,
-    ];
+    let mut models = Formulation::ALL.map(Equations::Formulation).to_vec();
     if as_printed {
-        models.push(FigureModel::SemiLinearPaperAsPrinted);
+        models.push(Equations::SemiLinearPaperAsPrinted);
     }
     println!("figure,rtol,model,whirl_rad_s,ptp_phi_x1_rad,energy_plus_work_drift,momentum_drift,rhs_evaluations");
     for fig in ["fig4", "fig5", "fig6", "fig7", "fig8", "fig9"] {

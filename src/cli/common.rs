@@ -1,13 +1,12 @@
-//! What the commands share: the output format, the model choice, option checks and CSV on
-//! standard output.
+//! What the commands share: the output format, the checks of the model choice, option checks
+//! and CSV on standard output.
 
 use anyhow::{bail, Result};
 use clap::ValueEnum;
 use freerotor::config::ranges::Quantity;
-use freerotor::model::system::{Formulation, System};
-use freerotor::numerics::budget::Budget;
+use freerotor::model::system::{Equations, Formulation, System};
+use freerotor::numerics::budget::{Budget, BudgetError, Limit};
 use freerotor::output::files::CsvText;
-use freerotor::reproduce::figures::FigureModel;
 
 /// Output format of a command's summary on standard output.
 #[derive(Clone, Copy, ValueEnum, PartialEq, Eq)]
@@ -17,99 +16,42 @@ pub enum Format {
     Csv,
 }
 
-/// Which equations to integrate (`--model`).
-#[derive(Clone, Copy, ValueEnum, PartialEq, Eq)]
-pub enum ModelArg {
-    /// Appendix A in full (eq. 1 with the exact element forces)
-    Nonlinear,
-    /// freerotor's semi-linearization: nonlinear body motion, elements linear in frame-invariant
-    /// relative coordinates (conserves angular momentum exactly; bodies only)
-    SemiLinear,
-    /// The paper's semi-linearization (eqs. 16-24 as corrected, derived for any element between
-    /// two bodies): element forces first order in the coordinate differences q_b - q_a about
-    /// body a's state (angular momentum conserved to first order only; two or more bodies)
-    SemiLinearPaper,
-    /// Eqs. (16)-(24) exactly as printed, misprints kept (the twin rotor of Figure 3 only)
-    SemiLinearPaperAsPrinted,
-    /// Small motion about steady spin, constant spin (eq. 2 for the fixed rotor)
-    Linear,
-    /// Eq. (2) with the rotordynamic drag of eq. (3): the spin decays (fixed rotor only)
-    LinearDrag,
+/// The formulation of a plant (closed loop, ROS 2), or why this model cannot be one.
+pub fn plant_formulation(model: Equations, what: &str) -> Result<Formulation> {
+    match model.formulation() {
+        Some(f) => Ok(f),
+        None => bail!(
+            "--model {}: {what} runs the nonlinear, semi-linear or semi-linear-paper model \
+             (eqs. (16)-(24) as printed are a check of the paper, for `simulate` and \
+             `reproduce` of the Figure 3 twin)",
+            model.name()
+        ),
+    }
 }
 
-impl ModelArg {
-    /// The formulation of the nonlinear models of a system of bodies; `None` for the linear
-    /// ones.
-    pub fn formulation(self) -> Option<Formulation> {
-        match self {
-            ModelArg::Nonlinear => Some(Formulation::Nonlinear),
-            ModelArg::SemiLinear => Some(Formulation::SemiLinear),
-            ModelArg::SemiLinearPaper => Some(Formulation::SemiLinearPaper),
-            ModelArg::SemiLinearPaperAsPrinted | ModelArg::Linear | ModelArg::LinearDrag => None,
-        }
-    }
-
-    /// The model of a system of bodies' open-loop run; `None` for `linear-drag`.
-    pub fn figure_model(self) -> Option<FigureModel> {
-        match self {
-            ModelArg::Nonlinear => Some(FigureModel::Nonlinear),
-            ModelArg::SemiLinear => Some(FigureModel::SemiLinear),
-            ModelArg::SemiLinearPaper => Some(FigureModel::SemiLinearPaper),
-            ModelArg::SemiLinearPaperAsPrinted => Some(FigureModel::SemiLinearPaperAsPrinted),
-            ModelArg::Linear => Some(FigureModel::Linear),
-            ModelArg::LinearDrag => None,
-        }
-    }
-
-    /// The formulation of a plant (closed loop, ROS 2), or why this model cannot be one.
-    pub fn plant_formulation(self, what: &str) -> Result<Formulation> {
-        match self.formulation() {
-            Some(f) => Ok(f),
-            None => bail!(
-                "--model {}: {what} runs the nonlinear, semi-linear or semi-linear-paper model \
-                 (eqs. (16)-(24) as printed are a check of the paper, for `simulate` and \
-                 `reproduce` of the Figure 3 twin)",
-                self.name()
-            ),
-        }
-    }
-
-    /// Refuses the paper's semi-linearization for a system without an element between two
-    /// bodies: it expands exactly those elements (ground elements stay exact), so there it
-    /// would silently be the nonlinear model.
-    pub fn check_system(self, sys: &System) -> Result<()> {
-        let paper = matches!(
-            self,
-            ModelArg::SemiLinearPaper | ModelArg::SemiLinearPaperAsPrinted
+/// Refuses the paper's semi-linearization for a system without an element between two
+/// bodies: it expands exactly those elements (ground elements stay exact), so there it
+/// would silently be the nonlinear model.
+pub fn check_system(model: Equations, sys: &System) -> Result<()> {
+    let paper = matches!(
+        model,
+        Equations::Formulation(Formulation::SemiLinearPaper) | Equations::SemiLinearPaperAsPrinted
+    );
+    let between_bodies = sys
+        .springs
+        .iter()
+        .map(|s| (&s.a, &s.b))
+        .chain(sys.dampers.iter().map(|d| (&d.a, &d.b)))
+        .any(|(a, b)| a.body().is_some() && b.body().is_some());
+    if paper && !between_bodies {
+        bail!(
+            "--model {}: the paper's semi-linearization expands the elements between two \
+             bodies in the differences of their coordinates; this system has none (use \
+             nonlinear)",
+            model.name()
         );
-        let between_bodies = sys
-            .springs
-            .iter()
-            .map(|s| (&s.a, &s.b))
-            .chain(sys.dampers.iter().map(|d| (&d.a, &d.b)))
-            .any(|(a, b)| a.body().is_some() && b.body().is_some());
-        if paper && !between_bodies {
-            bail!(
-                "--model {}: the paper's semi-linearization expands the elements between two \
-                 bodies in the differences of their coordinates; this system has none (use \
-                 nonlinear)",
-                self.name()
-            );
-        }
-        Ok(())
     }
-
-    /// The name printed in summaries (as on the command line).
-    pub fn name(self) -> &'static str {
-        match self {
-            ModelArg::Nonlinear => "nonlinear",
-            ModelArg::SemiLinear => "semi-linear",
-            ModelArg::SemiLinearPaper => "semi-linear-paper",
-            ModelArg::SemiLinearPaperAsPrinted => "semi-linear-paper-as-printed",
-            ModelArg::Linear => "linear",
-            ModelArg::LinearDrag => "linear-drag",
-        }
-    }
+    Ok(())
 }
 
 /// Checks that an option's value is finite and positive.
@@ -161,6 +103,29 @@ impl RunLimits {
             ..Budget::default()
         }
         .with_max_memory_gib(self.max_memory))
+    }
+}
+
+/// What the command line says of a limit that refused a run: the option that raises it and how
+/// else to make the work smaller.
+pub fn raise_limit(limit: Limit) -> &'static str {
+    match limit {
+        Limit::Samples => {
+            "raise it with --max-samples, or sample less often (--sample-dt) or for less time \
+             (--duration)"
+        }
+        Limit::Steps => "raise it with --max-steps, or simulate less time (--duration)",
+        Limit::RunMemory => "raise it with --max-memory (GiB), or sample less often (--sample-dt)",
+        Limit::AnalysisMemory => "raise it with --max-memory (GiB)",
+    }
+}
+
+/// The message of one error of a chain as the command line prints it: its own, and for a
+/// budget's refusal the option that raises the limit ([`raise_limit`]).
+pub fn message(e: &(dyn std::error::Error + 'static)) -> String {
+    match e.downcast_ref::<BudgetError>() {
+        Some(b) => format!("{b}: {}", raise_limit(b.limit())),
+        None => e.to_string(),
     }
 }
 

@@ -1,6 +1,6 @@
 //! The `freerotor` command line: parses, dispatches to one module per command, prints the
-//! error chain. Exit status 0 on success, 2 on an error, 3 when `report` finds a required
-//! margin failing.
+//! error chain (a budget's refusal with the option that raises its limit). Exit status 0 on
+//! success, 2 on an error, 3 when `report` finds a required margin failing.
 
 use clap::{Parser, Subcommand};
 
@@ -75,10 +75,10 @@ fn main() {
     match r {
         Ok(code) => std::process::exit(code),
         Err(e) => {
-            let head = e.to_string();
+            let mut chain = e.chain().map(common::message);
+            let head = chain.next().unwrap_or_default();
             eprintln!("error: {head}");
-            for cause in e.chain().skip(1) {
-                let c = cause.to_string();
+            for c in chain {
                 if !head.contains(&c) {
                     eprintln!("  caused by: {c}");
                 }

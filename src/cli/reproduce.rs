@@ -1,11 +1,12 @@
 //! `freerotor reproduce`: a table or figure of the paper beside the printed values.
 
-use crate::common::{Format, ModelArg};
+use crate::common::Format;
 use crate::simulate::{fixed_panels, print_runs, run_fixed, write_runs};
 
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 use freerotor::config::{Config, Start};
+use freerotor::model::system::{Equations, Formulation};
 use freerotor::output::files::{rows_csv, rows_text, trajectory_csv, write_atomic, Row};
 use freerotor::output::plot::write_svg;
 use freerotor::reference::fixed_rotor::FixedRotor;
@@ -132,8 +133,8 @@ fn fig2(out: &Path, format: Format, stride: usize) -> Result<()> {
         initial_state: None,
         control: None,
     };
-    let nl = run_fixed(&cfg, &r, ModelArg::Nonlinear)?;
-    let lin = run_fixed(&cfg, &r, ModelArg::LinearDrag)?;
+    let nl = run_fixed(&cfg, &r, Equations::Formulation(Formulation::Nonlinear))?;
+    let lin = run_fixed(&cfg, &r, Equations::LinearDrag)?;
     // the amplitude ratio from every sample; the files at the written interval
     let zr = nl.y.iter().map(|y| y[2].abs()).fold(0.0, f64::max)
         / nl.y.iter().map(|y| y[0].hypot(y[1])).fold(0.0, f64::max);
@@ -180,9 +181,9 @@ fn fig2(out: &Path, format: Format, stride: usize) -> Result<()> {
 /// `freerotor reproduce fig4` … `fig9`.
 fn figure(name: &str, out: &Path, format: Format, as_printed: bool, stride: usize) -> Result<()> {
     let spec = figures::spec(name)?;
-    let mut models = figures::FigureModel::DEFAULT.to_vec();
+    let mut models = figures::DEFAULT_MODELS.to_vec();
     if as_printed {
-        models.insert(3, figures::FigureModel::SemiLinearPaperAsPrinted);
+        models.insert(3, Equations::SemiLinearPaperAsPrinted);
     }
     let mut runs = figures::run_figure(&spec, &figures::figure_options(), &models)?;
     // the metrics were taken on every sample; the files at the written interval

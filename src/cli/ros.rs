@@ -1,11 +1,12 @@
 //! `freerotor ros`: the plant as a ROS 2 node; the command line of its settings
 //! ([`freerotor::ros::RosOptions`]).
 
-use crate::common::ModelArg;
+use crate::common::{check_system, plant_formulation};
 use anyhow::{bail, Result};
 use clap::{Args, ValueEnum};
 use freerotor::config::control::load_with_control;
 use freerotor::control::closed_loop::LoopOptions;
+use freerotor::model::system::{Equations, Formulation};
 use freerotor::ros::{plan, plant_channels, LimitAction, Mode, RosOptions, StampClock, StateQos};
 use std::path::PathBuf;
 
@@ -31,8 +32,8 @@ pub struct RosArgs {
     config: PathBuf,
     /// Plant equations: nonlinear, semi-linear (frame-invariant) or semi-linear-paper (the
     /// paper's eqs. 16-24, derived in general)
-    #[arg(long, value_enum, default_value_t = ModelArg::Nonlinear)]
-    model: ModelArg,
+    #[arg(long, value_enum, default_value_t = Equations::Formulation(Formulation::Nonlinear))]
+    model: Equations,
     /// Lockstep (deterministic, waits for each period's commands) or real time (wall clock).
     #[arg(long, value_enum, default_value = "lockstep")]
     mode: ModeArg,
@@ -190,7 +191,7 @@ impl RosArgs {
 
 /// Runs (or, with `--check`, plans) the plant node.
 pub fn run(a: RosArgs) -> Result<i32> {
-    let form = a.model.plant_formulation("the ROS 2 plant")?;
+    let form = plant_formulation(a.model, "the ROS 2 plant")?;
     let options = a.options();
     let config = &a.config;
     let (cfg, spec) = load_with_control(config)?;
@@ -201,7 +202,7 @@ pub fn run(a: RosArgs) -> Result<i32> {
             config.display()
         );
     };
-    a.model.check_system(&sys)?;
+    check_system(a.model, &sys)?;
     let spec = spec.filter(|s| s.enabled);
     let p = plan(&sys, spec.as_ref(), cfg.sim.duration_s, &options)?;
     let (mut channels, external) = plant_channels(spec.as_ref(), &p)?;

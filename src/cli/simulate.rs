@@ -2,7 +2,8 @@
 //! its CSV time history, its SVG and a summary; and the run files `reproduce` shares.
 
 use crate::common::{
-    ensure_finite, in_range, print_csv, print_key_value_csv, Format, ModelArg, RunLimits,
+    check_system, ensure_finite, in_range, plant_formulation, print_csv, print_key_value_csv,
+    Format, RunLimits,
 };
 use anyhow::{bail, Context, Result};
 use clap::Args;
@@ -11,7 +12,7 @@ use freerotor::config::ranges::Quantity;
 use freerotor::config::{self, Config, Start};
 use freerotor::control::closed_loop::{relative_lateral_amplitude, run_channels, ClosedLoopResult};
 use freerotor::control::damper::QpStatus;
-use freerotor::model::system::{Diagnostics, Formulation, Model, System};
+use freerotor::model::system::{Diagnostics, Equations, Formulation, Model, System};
 use freerotor::model::units::rpm_to_rad_s;
 use freerotor::numerics::budget::Budget;
 use freerotor::numerics::integrate::{integrate, Trajectory};
@@ -38,8 +39,8 @@ pub struct SimulateArgs {
     /// semi-linearization), semi-linear-paper (the paper's, eqs. 16-24 in general),
     /// semi-linear-paper-as-printed (eqs. 16-24 with their misprints, Figure 3 twin only),
     /// linear, linear-drag (fixed rotor only)
-    #[arg(long, value_enum, default_value_t = ModelArg::Nonlinear)]
-    model: ModelArg,
+    #[arg(long, value_enum, default_value_t = Equations::Formulation(Formulation::Nonlinear))]
+    model: Equations,
     /// Simulated time, s (overrides [simulation].duration_s)
     #[arg(long, value_name = "S")]
     duration: Option<f64>,
@@ -136,10 +137,10 @@ fn run_inner(
         if a.eccentricity.is_some() || a.speed.is_some() || a.speed_rpm.is_some() {
             bail!("--eccentricity/--speed apply to [fixed_rotor] files; use --set BODY.theta_dot=... for systems of bodies");
         }
-        if a.model == ModelArg::LinearDrag {
+        if a.model == Equations::LinearDrag {
             bail!("--model linear-drag applies to the fixed rotor only");
         }
-        a.model.check_system(&sys)?;
+        check_system(a.model, &sys)?;
         if let Some(spec) = cfg.control.clone().filter(|s| s.enabled) {
             closed(
                 &cfg,
@@ -161,7 +162,7 @@ fn run_inner(
     if !a.sets.is_empty() {
         bail!("--set applies to systems of bodies; for [fixed_rotor] files use --eccentricity and --speed");
     }
-    if a.model == ModelArg::SemiLinear {
+    if a.model == Equations::Formulation(Formulation::SemiLinear) {
         bail!(
             "--model semi-linear applies to systems of bodies: it linearizes the elements between \
              bodies, and the fixed rotor is one body on bearings (its nonlinear model is exact; \
@@ -184,7 +185,7 @@ fn run_inner(
 
 /// One run of the fixed rotor: the nonlinear equations (also for `semi-linear`: one body has
 /// no relative coordinates) or eq. (2), with the drag of eq. (3) for `linear-drag`.
-pub fn run_fixed(cfg: &Config, r: &FixedRotor, model: ModelArg) -> Result<Trajectory> {
+pub fn run_fixed(cfg: &Config, r: &FixedRotor, model: Equations) -> Result<Trajectory> {
     let w0 = cfg.speed_rad_s;
     let y0 = match cfg.start {
         Start::Steady => r.steady_state(w0, 0.0),
@@ -195,19 +196,20 @@ pub fn run_fixed(cfg: &Config, r: &FixedRotor, model: ModelArg) -> Result<Trajec
         }
     };
     let traj = match model {
-        ModelArg::Nonlinear | ModelArg::SemiLinear => {
+        Equations::Formulation(Formulation::Nonlinear | Formulation::SemiLinear) => {
             let sys = r.system();
             let mut m = Model::new(&sys, Formulation::Nonlinear);
             m.phi_y_limit_rad = cfg.phi_y_limit_rad;
             integrate(&m, 0.0, &y0, &cfg.sim)?
         }
-        ModelArg::Linear | ModelArg::LinearDrag => integrate(
-            &LinearFixedRotor::new(r.clone(), model == ModelArg::LinearDrag),
+        Equations::Linear | Equations::LinearDrag => integrate(
+            &LinearFixedRotor::new(r.clone(), model == Equations::LinearDrag),
             0.0,
             &y0,
             &cfg.sim,
         )?,
-        ModelArg::SemiLinearPaper | ModelArg::SemiLinearPaperAsPrinted => bail!(
+        Equations::Formulation(Formulation::SemiLinearPaper)
+        | Equations::SemiLinearPaperAsPrinted => bail!(
             "--model {}: the fixed rotor is one body, held by bearings to the ground; the \
              paper's semi-linearization expands elements between two bodies in the differences \
              of their coordinates, so it has nothing to expand here (use nonlinear)",
@@ -233,7 +235,7 @@ fn energy_columns(r: &FixedRotor, traj: &Trajectory) -> Vec<(String, Vec<f64>)> 
     ]
 }
 
-fn fixed(cfg: &Config, model: ModelArg, out: &Path, format: Format) -> Result<()> {
+fn fixed(cfg: &Config, model: Equations, out: &Path, format: Format) -> Result<()> {
     let Some(r) = &cfg.fixed_rotor else {
         bail!("no system to simulate")
     };
@@ -512,7 +514,7 @@ pub fn print_runs(v: &serde_json::Value, format: Format) -> Result<()> {
 fn bodies(
     cfg: &Config,
     sys: &System,
-    model: ModelArg,
+    model: Equations,
     sets: &[String],
     out: &Path,
     format: Format,
@@ -539,10 +541,7 @@ fn bodies(
             );
         }
     }
-    let Some(kind) = model.figure_model() else {
-        bail!("--model {}: applies to the fixed rotor only", model.name())
-    };
-    let run = figures::run_models(sys, &y0, &cfg.sim, cfg.phi_y_limit_rad, &[kind])?
+    let run = figures::run_models(sys, &y0, &cfg.sim, cfg.phi_y_limit_rad, &[model])?
         .pop()
         .context("no run")?;
     let stopped = run.traj.stopped.clone();
@@ -567,13 +566,13 @@ fn closed(
     cfg: &Config,
     sys: &System,
     spec: &ControlSpec,
-    model: ModelArg,
+    model: Equations,
     sets: &[String],
     out: &Path,
     (format, compare): (Format, bool),
     budget: &Budget,
 ) -> Result<()> {
-    let form = model.plant_formulation("a closed loop")?;
+    let form = plant_formulation(model, "a closed loop")?;
     let model = model.name();
     let mut y0 = cfg
         .initial_state

@@ -3,6 +3,7 @@
 //! constraints ([`crate::study::design`]). Errors name the key, the line and the allowed range.
 
 use super::study::{config_builder, read_base, speed_grid, Ctx};
+use crate::config::{self, ConfigError};
 use crate::model::system::Formulation;
 use crate::study::design::{
     Allowed, BudgetCheck, DesignPoint, DesignProblem, Evaluation, Parameter,
@@ -98,7 +99,7 @@ pub fn load(path: &Path) -> Result<DesignFile, StudyError> {
 /// Parses a design file (`path` locates the base and names the file in messages).
 pub fn parse(path: &Path, src: &str) -> Result<DesignFile, StudyError> {
     let p = path.display().to_string();
-    let raw: RawDesign = toml::from_str(src).map_err(|e| StudyError::Parse {
+    let raw: RawDesign = toml::from_str(src).map_err(|e| ConfigError::Parse {
         path: p.clone(),
         message: e.to_string().trim_end().to_string(),
     })?;
@@ -143,13 +144,15 @@ pub fn parse(path: &Path, src: &str) -> Result<DesignFile, StudyError> {
         ));
     }
     if raw.parameter.is_empty() {
-        return Err(StudyError::Invalid {
+        return Err(ConfigError::Invalid(Box::new(config::Invalid {
             path: p.clone(),
             line: 1,
             key: "parameter".into(),
+            value: None,
             reason: "no design parameter".into(),
             allowed: "one [[parameter]] table or more (path and values, or from and to)".into(),
-        });
+        }))
+        .into());
     }
     let mut parameters = Vec::new();
     let mut places = Vec::new();
@@ -244,7 +247,7 @@ pub fn parse(path: &Path, src: &str) -> Result<DesignFile, StudyError> {
                 let key = format!("control.damper[{damper}].f_total_n");
                 let spans = super::sweep::resolve(
                     &toml_edit::ImDocument::parse(base.text.as_str()).map_err(|e| {
-                        StudyError::Parse {
+                        ConfigError::Parse {
                             path: base.name.clone(),
                             message: e.to_string(),
                         }

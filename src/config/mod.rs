@@ -6,11 +6,13 @@
 
 pub mod control;
 pub mod design;
+pub mod error;
 pub mod ranges;
 pub mod study;
 pub mod sweep;
 
 pub use crate::control::ControlSpec;
+pub use error::{ConfigError, Invalid};
 
 use crate::model::body::{BodyId, RigidBody, COORD_NAMES};
 use crate::model::element::{Anchor, Damper, DampingFrame, Spring};
@@ -24,59 +26,7 @@ use serde::de::{Deserializer, MapAccess, Visitor};
 use serde::Deserialize;
 use std::path::Path;
 use sweep::{leaves, Leaves};
-use thiserror::Error;
 use toml::Spanned;
-
-/// Configuration errors.
-#[derive(Debug, Error)]
-pub enum ConfigError {
-    /// The file could not be read.
-    #[error("cannot read `{path}`: {source}")]
-    Io {
-        /// File path.
-        path: String,
-        /// Cause.
-        source: std::io::Error,
-    },
-    /// TOML syntax, unknown or missing key, wrong type.
-    #[error("{path}: {message}")]
-    Parse {
-        /// File path.
-        path: String,
-        /// The parser's message (names the key and the line).
-        message: String,
-    },
-    /// A value out of its allowed range.
-    #[error("{}:{}: key `{}` = {}: {} (allowed: {})", .0.path, .0.line, .0.key, .0.value, .0.reason, .0.allowed)]
-    Invalid(Box<Invalid>),
-    /// A required key is absent (reported by validation, for keys optional in the raw form).
-    #[error("{path}: missing key `{key}` ({hint})")]
-    Missing {
-        /// File path.
-        path: String,
-        /// Dotted key path.
-        key: String,
-        /// What to write.
-        hint: String,
-    },
-}
-
-/// Details of a value out of range.
-#[derive(Debug)]
-pub struct Invalid {
-    /// File path.
-    pub path: String,
-    /// Line number, 1-based.
-    pub line: usize,
-    /// Dotted key path.
-    pub key: String,
-    /// The value as written.
-    pub value: String,
-    /// What is wrong.
-    pub reason: String,
-    /// The allowed range.
-    pub allowed: String,
-}
 
 /// Three numbers `[x, y, z]` as written, each with its place in the file; an array of any
 /// other length is refused when the file is read, with its line.
@@ -517,7 +467,7 @@ impl Ctx<'_> {
             path: self.path.into(),
             line: self.line(v.span().start),
             key: key.into(),
-            value: shown(&v.get_ref().to_string()),
+            value: Some(shown(&v.get_ref().to_string())),
             reason: reason.into(),
             allowed: allowed.into(),
         }))
@@ -536,7 +486,7 @@ impl Ctx<'_> {
             path: self.path.into(),
             line: self.line(span.start),
             key: key.into(),
-            value: value.into(),
+            value: Some(value.into()),
             reason: reason.into(),
             allowed: allowed.into(),
         }))
@@ -862,7 +812,7 @@ fn validate(ctx: &Ctx, raw: RawConfig) -> Result<Config, ConfigError> {
                 .map(|v| ctx.line(v.span().start))
                 .unwrap_or(1),
             key: "simulation.sample_dt_s".into(),
-            value: sim.sample_dt_s.to_string(),
+            value: Some(sim.sample_dt_s.to_string()),
             reason: "longer than the simulated time".into(),
             allowed: "0 < sample_dt_s <= duration_s".into(),
         })));

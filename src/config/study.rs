@@ -104,13 +104,15 @@ impl Ctx<'_> {
         reason: &str,
         allowed: &str,
     ) -> StudyError {
-        StudyError::Invalid {
+        ConfigError::Invalid(Box::new(config::Invalid {
             path: self.path.into(),
             line: self.line(v.span().start),
             key: key.into(),
+            value: None,
             reason: reason.into(),
             allowed: allowed.into(),
-        }
+        }))
+        .into()
     }
     pub(crate) fn finite(&self, key: &str, v: &Spanned<f64>) -> Result<f64, StudyError> {
         let x = *v.get_ref();
@@ -158,7 +160,7 @@ pub fn load(path: &Path) -> Result<Study, StudyError> {
 /// Parses a study (`path` locates the base file and names the study in messages).
 pub fn parse(path: &Path, src: &str) -> Result<Study, StudyError> {
     let p = path.display().to_string();
-    let raw: RawStudy = toml::from_str(src).map_err(|e| StudyError::Parse {
+    let raw: RawStudy = toml::from_str(src).map_err(|e| ConfigError::Parse {
         path: p.clone(),
         message: e.to_string().trim_end().to_string(),
     })?;
@@ -593,7 +595,7 @@ impl Base {
         values_at: Option<std::ops::Range<usize>>,
     ) -> Result<SweepPlaces, StudyError> {
         let doc =
-            toml_edit::ImDocument::parse(self.text.as_str()).map_err(|e| StudyError::Parse {
+            toml_edit::ImDocument::parse(self.text.as_str()).map_err(|e| ConfigError::Parse {
                 path: self.name.clone(),
                 message: e.to_string().trim_end().to_string(),
             })?;
@@ -609,13 +611,14 @@ impl Base {
         for &v in values {
             sweep::set_at(&mut self.raw.clone(), &spans, v).map_err(|reason| {
                 let at = values_at.clone().unwrap_or(path.span());
-                StudyError::Invalid {
+                ConfigError::Invalid(Box::new(config::Invalid {
                     path: ctx.path.into(),
                     line: ctx.line(at.start),
                     key: format!("{key}.values"),
+                    value: None,
                     reason,
                     allowed: format!("values that `{}` can take", path.get_ref()),
-                }
+                }))
             })?;
         }
         let base_ctx = config::Ctx {

@@ -109,6 +109,16 @@ pub struct DamperSpec {
 impl ActuatorSpec {
     /// An actuator at `point_m` (body coordinates on both bodies, m) pushing along `direction`
     /// (carrier axes, normalized here), without force or slew limits.
+    ///
+    /// ```
+    /// use freerotor::prelude::*;
+    ///
+    /// let a = ActuatorSpec::new("px", [0.0, 0.0, 0.0], [2.0, 0.0, 0.0])
+    ///     .with_limits_n(-50.0, 50.0)
+    ///     .with_slew_n_s(1e5);
+    /// assert_eq!(a.direction.x, 1.0);
+    /// assert_eq!((a.min_n, a.max_n, a.slew_n_s), (-50.0, 50.0, 1e5));
+    /// ```
     pub fn new(name: &str, point_m: [f64; 3], direction: [f64; 3]) -> Self {
         Self {
             name: name.into(),
@@ -140,7 +150,42 @@ impl DamperSpec {
     /// `c_nr_n_s_m` (N s/m), sampled at `rate_hz` (Hz), with no actuators yet
     /// ([`DamperSpec::actuator`]) and the defaults of a config file's `[[control.damper]]`: no
     /// rotating damping to cancel, `ρ = σ = 0`, unit weights, no budget, no delay, 100 QP
-    /// iterations, the hold compensated, no shortcut.
+    /// iterations, the hold compensated, no shortcut, ideal actuators.
+    ///
+    /// The damper of `config/closed_loop_case2.toml` (four actuators at the centres of mass of
+    /// the Table 2 case 2 twin, along ±x and ±y of the carrier), with a lag and a command
+    /// resolution added, in closed loop for 10 ms:
+    ///
+    /// ```
+    /// use freerotor::prelude::*;
+    /// use freerotor::reference::twin::TABLE2;
+    ///
+    /// let sys = TABLE2[1].system();
+    /// let (carrier, other) = (sys.body_id("body1").unwrap(), sys.body_id("body2").unwrap());
+    /// let mut damper = DamperSpec::new("centre", carrier, other, 500.0, 1000.0)
+    ///     .with_weights(1e-3, 0.0)
+    ///     .with_budget_n(80.0)
+    ///     .with_delay_samples(1)
+    ///     .with_bandwidth_hz(200.0)
+    ///     .with_quantum_n(0.01);
+    /// for (name, d) in [("px", [1.0, 0.0, 0.0]), ("mx", [-1.0, 0.0, 0.0]),
+    ///                   ("py", [0.0, 1.0, 0.0]), ("my", [0.0, -1.0, 0.0])] {
+    ///     let a = ActuatorSpec::new(name, [0.0; 3], d).with_limits_n(-50.0, 50.0);
+    ///     damper = damper.actuator(a);
+    /// }
+    /// assert!(damper.lag_alpha() > 0.0 && damper.lag_alpha() < 1.0);
+    ///
+    /// let mut s = Scenario::new(sys);
+    /// s.initial_mut()
+    ///     .set(carrier, Coord::ThetaDot, 1000.0)
+    ///     .set(other, Coord::ThetaDot, 1000.0)
+    ///     .set(other, Coord::PhiX, 0.01);
+    /// s.options.duration_s = 0.01;
+    /// s.damper(damper)?;
+    /// let run = s.run()?;
+    /// assert!(run.traj.t.len() > 5);
+    /// # Ok::<(), freerotor::Error>(())
+    /// ```
     pub fn new(name: &str, carrier: BodyId, other: BodyId, c_nr_n_s_m: f64, rate_hz: f64) -> Self {
         Self {
             name: name.into(),

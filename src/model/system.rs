@@ -45,6 +45,121 @@ impl Formulation {
     }
 }
 
+/// Which equations a run integrates (`--model` on the command line): the nonlinear body motion
+/// in one [`Formulation`], or a model that is not a formulation of it: eqs. (16)–(24) exactly as
+/// printed, the linearized model, the fixed rotor's eq. (2) with the drag of eq. (3).
+///
+/// ```
+/// use freerotor::model::system::{Equations, Formulation};
+///
+/// let e = Equations::from_name("semi-linear").unwrap();
+/// assert_eq!(e, Equations::Formulation(Formulation::SemiLinear));
+/// assert_eq!(e.formulation(), Some(Formulation::SemiLinear));
+/// assert_eq!(Equations::Linear.formulation(), None);
+/// assert!(Equations::ALL.iter().all(|e| Equations::from_name(e.name()) == Some(*e)));
+/// ```
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Equations {
+    /// The nonlinear body motion with the elements in a formulation ([`Model`]).
+    Formulation(Formulation),
+    /// Eqs. (16)–(24) exactly as printed, misprints kept (the twin rotor of Figure 3 only;
+    /// `crate::reference::eqs16_24::PaperEquations`).
+    SemiLinearPaperAsPrinted,
+    /// Small motion about steady spin at constant spin (`crate::analysis::linear::LinearSim`;
+    /// eq. (2) for the fixed rotor).
+    Linear,
+    /// Eq. (2) with the rotordynamic drag of eq. (3): the spin decays (the fixed rotor only).
+    LinearDrag,
+}
+
+impl Equations {
+    /// All models, in the order of the command line's list.
+    pub const ALL: [Equations; 6] = [
+        Equations::Formulation(Formulation::Nonlinear),
+        Equations::Formulation(Formulation::SemiLinear),
+        Equations::Formulation(Formulation::SemiLinearPaper),
+        Equations::SemiLinearPaperAsPrinted,
+        Equations::Linear,
+        Equations::LinearDrag,
+    ];
+
+    /// The name on the command line, in file names and in summaries ([`Formulation::name`],
+    /// `semi-linear-paper-as-printed`, `linear`, `linear-drag`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Equations::Formulation(f) => f.name(),
+            Equations::SemiLinearPaperAsPrinted => "semi-linear-paper-as-printed",
+            Equations::Linear => "linear",
+            Equations::LinearDrag => "linear-drag",
+        }
+    }
+
+    /// The model of a name ([`Equations::name`]).
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|e| e.name() == name)
+    }
+
+    /// What the model is, in one line (the command line's help of its name).
+    pub fn description(self) -> &'static str {
+        match self {
+            Equations::Formulation(Formulation::Nonlinear) => {
+                "Appendix A in full (eq. 1 with the exact element forces)"
+            }
+            Equations::Formulation(Formulation::SemiLinear) => {
+                "freerotor's semi-linearization: nonlinear body motion, elements linear in \
+                 frame-invariant relative coordinates (conserves angular momentum exactly; bodies \
+                 only)"
+            }
+            Equations::Formulation(Formulation::SemiLinearPaper) => {
+                "The paper's semi-linearization (eqs. 16-24 as corrected, derived for any element \
+                 between two bodies): element forces first order in the coordinate differences \
+                 q_b - q_a about body a's state (angular momentum conserved to first order only; \
+                 two or more bodies)"
+            }
+            Equations::SemiLinearPaperAsPrinted => {
+                "Eqs. (16)-(24) exactly as printed, misprints kept (the twin rotor of Figure 3 only)"
+            }
+            Equations::Linear => {
+                "Small motion about steady spin, constant spin (eq. 2 for the fixed rotor)"
+            }
+            Equations::LinearDrag => {
+                "Eq. (2) with the rotordynamic drag of eq. (3): the spin decays (fixed rotor only)"
+            }
+        }
+    }
+
+    /// The formulation of the nonlinear body motion; `None` for the other models.
+    pub fn formulation(self) -> Option<Formulation> {
+        match self {
+            Equations::Formulation(f) => Some(f),
+            _ => None,
+        }
+    }
+
+    /// The formulation whose energies and angular momentum describe a run of this model
+    /// ([`System::diagnostics`]; eqs. (16)–(24) as printed: the paper's potential); `None` for
+    /// the linear models.
+    pub fn diagnostics_formulation(self) -> Option<Formulation> {
+        match self {
+            Equations::Formulation(f) => Some(f),
+            Equations::SemiLinearPaperAsPrinted => Some(Formulation::SemiLinearPaper),
+            Equations::Linear | Equations::LinearDrag => None,
+        }
+    }
+}
+
+/// The models as the values of the command line's `--model`.
+#[cfg(feature = "cli")]
+impl clap::ValueEnum for Equations {
+    fn value_variants<'a>() -> &'a [Self] {
+        &Self::ALL
+    }
+
+    fn to_possible_value(&self) -> Option<clap::builder::PossibleValue> {
+        Some(clap::builder::PossibleValue::new(self.name()).help(self.description()))
+    }
+}
+
 /// Bodies and connection elements: the one description every model is a view of.
 #[derive(Clone, Debug, Default)]
 pub struct System {

@@ -1,7 +1,8 @@
 //! Work budgets: what a run or an analysis will cost (output samples, integration steps,
-//! memory), estimated before it starts and refused, with the estimate and the option that
-//! raises the limit, when it exceeds a limit: never an allocation abort, never minutes of
-//! silence.
+//! memory), estimated before it starts and refused, with the estimate and the limit it exceeds
+//! ([`BudgetError::limit`]), when it exceeds a limit: never an allocation abort, never minutes
+//! of silence. The command line names the option that raises each limit when it prints the
+//! error.
 
 use thiserror::Error;
 
@@ -26,14 +27,37 @@ impl Default for Budget {
     }
 }
 
-/// A piece of work refused by its budget.
+/// The limit of a [`Budget`] that refused a piece of work.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Limit {
+    /// [`Budget::max_samples`]: the rows of a time history.
+    Samples,
+    /// [`Budget::max_steps`]: the integration or controller steps of a run.
+    Steps,
+    /// [`Budget::max_memory_bytes`], of a run's time history.
+    RunMemory,
+    /// [`Budget::max_memory_bytes`], of a dense eigen-analysis.
+    AnalysisMemory,
+}
+
+impl std::fmt::Display for Limit {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Limit::Samples => "the sample limit",
+            Limit::Steps => "the step limit",
+            Limit::RunMemory | Limit::AnalysisMemory => "the memory limit",
+        })
+    }
+}
+
+/// A piece of work refused by its budget: the estimate and the limit it exceeds.
 #[derive(Debug, Error, PartialEq)]
 pub enum BudgetError {
-    /// Too many output samples.
+    /// Too many output samples ([`Limit::Samples`]).
     #[error(
         "the run would write {samples:.3e} samples ({duration_s} s sampled every {dt_s} s), more \
-         than the limit of {max}: raise it with --max-samples, or sample less often \
-         (--sample-dt) or for less time (--duration)"
+         than {} of {max}",
+        Limit::Samples
     )]
     Samples {
         /// Estimated samples.
@@ -45,10 +69,10 @@ pub enum BudgetError {
         /// The limit.
         max: u64,
     },
-    /// Too many integration or controller steps.
+    /// Too many integration or controller steps ([`Limit::Steps`]).
     #[error(
-        "the run needs about {steps:.3e} steps ({why}), more than the limit of {max}: raise it \
-         with --max-steps, or simulate less time (--duration)"
+        "the run needs about {steps:.3e} steps ({why}), more than {} of {max}",
+        Limit::Steps
     )]
     Steps {
         /// Estimated steps.
@@ -58,21 +82,31 @@ pub enum BudgetError {
         /// The limit.
         max: u64,
     },
-    /// Too much memory.
-    #[error(
-        "{what} needs about {gib:.3} GiB of memory, more than the limit of {max_gib:.3} GiB: \
-         raise it with --max-memory (GiB){hint}"
-    )]
+    /// Too much memory ([`Limit::RunMemory`] or [`Limit::AnalysisMemory`]).
+    #[error("{what} needs about {gib:.3} GiB of memory, more than {limit} of {max_gib:.3} GiB{note}")]
     Memory {
+        /// Which memory limit: of a time history or of an eigen-analysis.
+        limit: Limit,
         /// What needs it.
         what: String,
         /// Estimate, GiB.
         gib: f64,
         /// The limit, GiB.
         max_gib: f64,
-        /// How else to make the work smaller.
-        hint: String,
+        /// What else the estimate says (empty, or a clause in parentheses after a space).
+        note: String,
     },
+}
+
+impl BudgetError {
+    /// The limit the work exceeds.
+    pub fn limit(&self) -> Limit {
+        match self {
+            BudgetError::Samples { .. } => Limit::Samples,
+            BudgetError::Steps { .. } => Limit::Steps,
+            BudgetError::Memory { limit, .. } => *limit,
+        }
+    }
 }
 
 /// At least this many steps per period of the fastest motion (an eighth-order method at any
@@ -119,10 +153,11 @@ impl Budget {
         let bytes = samples * n_states as f64 * BYTES_PER_SAMPLE_VALUE;
         if !within(bytes, self.max_memory_bytes as f64) {
             return Err(BudgetError::Memory {
+                limit: Limit::RunMemory,
                 what: format!("a time history of {samples:.3e} samples of {n_states} values"),
                 gib: bytes / GIB,
                 max_gib: self.max_memory_bytes as f64 / GIB,
-                hint: ", or sample less often (--sample-dt)".into(),
+                note: String::new(),
             });
         }
         let motion = duration_s * fastest_rad_s / std::f64::consts::TAU * STEPS_PER_PERIOD;
@@ -159,10 +194,11 @@ impl Budget {
             Ok(())
         } else {
             Err(BudgetError::Memory {
+                limit: Limit::AnalysisMemory,
                 what: format!("the dense eigen-analysis of {what} ({n_states} states)"),
                 gib: bytes / GIB,
                 max_gib: self.max_memory_bytes as f64 / GIB,
-                hint: format!(
+                note: format!(
                     " (its time grows as the cube of the states: about {:.0} s per speed at \
                      1e10 flop/s)",
                     25.0 * (n_states as f64).powi(3) / 1e10
@@ -171,7 +207,7 @@ impl Budget {
         }
     }
 
-    /// The memory limit from a number of GiB, as the `--max-memory` options take it.
+    /// The memory limit from a number of GiB.
     pub fn with_max_memory_gib(mut self, gib: f64) -> Self {
         self.max_memory_bytes = (gib * GIB).min(u64::MAX as f64) as u64;
         self
@@ -189,19 +225,36 @@ mod tests {
         // 1e-17 s cannot even be added to 0.1 s
         let e = b.check_run(0.1, 1e-17, 24, 1500.0, &[]).unwrap_err();
         assert!(matches!(e, BudgetError::Samples { .. }), "{e}");
-        assert!(e.to_string().contains("--max-samples"));
+        assert_eq!(e.limit(), Limit::Samples);
+        assert!(e.to_string().contains("more than the sample limit of 10000000"), "{e}");
         let e = b.check_run(0.1, 1e-14, 24, 1500.0, &[]).unwrap_err();
         assert!(matches!(e, BudgetError::Samples { .. }), "{e}");
         // a stiffness of 9.2e18 N/m on 20 kg: 6.8e8 rad/s
         let e = b
             .check_run(0.1, 1e-4, 24, (9.2e18f64 / 20.0).sqrt(), &[])
             .unwrap_err();
-        assert!(e.to_string().contains("--max-steps"), "{e}");
+        assert_eq!(e.limit(), Limit::Steps);
+        assert!(e.to_string().contains("the step limit of 2000000"), "{e}");
         let e = b.check_run(0.1, 1e-4, 24, 1500.0, &[1e9]).unwrap_err();
         assert!(e.to_string().contains("controllers"), "{e}");
         assert!(b.check_dense(1200, "a chain").is_ok());
         let e = b.check_dense(120_000, "a chain").unwrap_err();
-        assert!(e.to_string().contains("--max-memory"), "{e}");
+        assert_eq!(e.limit(), Limit::AnalysisMemory);
+        assert!(e.to_string().contains("the memory limit of 4.000 GiB"), "{e}");
+        // a time history too large for the memory limit, within the sample limit
+        let e = b
+            .with_max_memory_gib(1e-3)
+            .check_run(1.0, 1e-5, 24, 1500.0, &[])
+            .unwrap_err();
+        assert_eq!(e.limit(), Limit::RunMemory, "{e}");
+        // the library's messages name the limit, not the options of the command line
+        for e in [
+            b.check_run(0.1, 1e-14, 24, 1500.0, &[]).unwrap_err(),
+            b.check_run(0.1, 1e-4, 24, 1500.0, &[1e9]).unwrap_err(),
+            b.check_dense(120_000, "a chain").unwrap_err(),
+        ] {
+            assert!(!e.to_string().contains("--"), "{e}");
+        }
         assert!(b.with_max_memory_gib(1e4).check_dense(120_000, "x").is_ok());
     }
 }

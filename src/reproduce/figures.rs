@@ -9,7 +9,7 @@
 //! and the angular momentum about the centre of mass.
 
 use crate::analysis::linear::{LinearError, LinearSim};
-use crate::model::system::{Formulation, Model, System};
+use crate::model::system::{Equations, Formulation, Model, System};
 use crate::numerics::integrate::{integrate, IntegrateError, SimOptions, Trajectory};
 use crate::reference::eqs16_24::{Eqs16To24Error, PaperEquations, AS_PRINTED};
 use crate::reference::twin::{initial_state, paper_case, paper_initial_state};
@@ -30,6 +30,9 @@ pub enum FigureError {
     /// Unknown figure.
     #[error("unknown figure `{0}` (allowed: fig4 … fig9)")]
     Unknown(String),
+    /// A model of the fixed rotor only asked of a system of bodies.
+    #[error("the {0} model applies to the fixed rotor only")]
+    FixedRotorOnly(&'static str),
 }
 
 /// One figure of section 3.2.
@@ -102,64 +105,23 @@ pub fn spec(name: &str) -> Result<FigureSpec, FigureError> {
     })
 }
 
-/// A model a figure overlays.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum FigureModel {
-    /// [`Formulation::Nonlinear`].
-    Nonlinear,
-    /// [`Formulation::SemiLinear`]: freerotor's frame-invariant semi-linearization.
-    SemiLinear,
-    /// [`Formulation::SemiLinearPaper`]: the paper's semi-linearization, eqs. (16)–(24) as
-    /// corrected.
-    SemiLinearPaper,
-    /// Eqs. (16)–(24) as printed (misprints kept; the Figure 3 twin only).
-    SemiLinearPaperAsPrinted,
-    /// The linearized model about steady spin at the initial speed.
-    Linear,
-}
+/// The models of a figure by default: all but eqs. (16)–(24) as printed.
+pub const DEFAULT_MODELS: [Equations; 4] = [
+    Equations::Formulation(Formulation::Nonlinear),
+    Equations::Formulation(Formulation::SemiLinear),
+    Equations::Formulation(Formulation::SemiLinearPaper),
+    Equations::Linear,
+];
 
-impl FigureModel {
-    /// The models of a figure by default: all but eqs. (16)–(24) as printed.
-    pub const DEFAULT: [FigureModel; 4] = [
-        FigureModel::Nonlinear,
-        FigureModel::SemiLinear,
-        FigureModel::SemiLinearPaper,
-        FigureModel::Linear,
-    ];
-
-    /// The name in file names and summaries (as `--model` spells it).
-    pub fn name(self) -> &'static str {
-        match self {
-            FigureModel::Nonlinear => "nonlinear",
-            FigureModel::SemiLinear => "semi-linear",
-            FigureModel::SemiLinearPaper => "semi-linear-paper",
-            FigureModel::SemiLinearPaperAsPrinted => "semi-linear-paper-as-printed",
-            FigureModel::Linear => "linear",
+/// The label of a model in plot legends, which says which curve is the paper's.
+fn legend(kind: Equations) -> &'static str {
+    match kind {
+        Equations::Formulation(Formulation::SemiLinear) => "semi-linear (frame-invariant, freerotor)",
+        Equations::Formulation(Formulation::SemiLinearPaper) => {
+            "semi-linear-paper (the paper's eqs. 16-24, corrected)"
         }
-    }
-
-    /// The label in plot legends, which says which curve is the paper's.
-    pub fn legend(self) -> &'static str {
-        match self {
-            FigureModel::Nonlinear => "nonlinear",
-            FigureModel::SemiLinear => "semi-linear (frame-invariant, freerotor)",
-            FigureModel::SemiLinearPaper => "semi-linear-paper (the paper's eqs. 16-24, corrected)",
-            FigureModel::SemiLinearPaperAsPrinted => "semi-linear-paper-as-printed (eqs. 16-24)",
-            FigureModel::Linear => "linear",
-        }
-    }
-
-    /// The formulation whose energies and momentum describe a run of this model (eqs. (16)–(24)
-    /// as printed: the paper's potential); `None` for the linear model.
-    pub fn diagnostics_formulation(self) -> Option<Formulation> {
-        match self {
-            FigureModel::Nonlinear => Some(Formulation::Nonlinear),
-            FigureModel::SemiLinear => Some(Formulation::SemiLinear),
-            FigureModel::SemiLinearPaper | FigureModel::SemiLinearPaperAsPrinted => {
-                Some(Formulation::SemiLinearPaper)
-            }
-            FigureModel::Linear => None,
-        }
+        Equations::SemiLinearPaperAsPrinted => "semi-linear-paper-as-printed (eqs. 16-24)",
+        other => other.name(),
     }
 }
 
@@ -167,8 +129,8 @@ impl FigureModel {
 #[derive(Clone, Debug)]
 pub struct ModelRun {
     /// Which model.
-    pub kind: FigureModel,
-    /// Its name ([`FigureModel::name`]).
+    pub kind: Equations,
+    /// Its name ([`Equations::name`]).
     pub model: &'static str,
     /// The trajectory.
     pub traj: Trajectory,
@@ -244,7 +206,7 @@ pub fn run_models(
     y0: &[f64],
     opts: &SimOptions,
     phi_y_limit_rad: f64,
-    models: &[FigureModel],
+    models: &[Equations],
 ) -> Result<Vec<ModelRun>, FigureError> {
     let nd = sys.n_dof();
     let omega =
@@ -252,20 +214,18 @@ pub fn run_models(
     let mut out = Vec::new();
     for &kind in models {
         let traj = match kind {
-            FigureModel::Nonlinear | FigureModel::SemiLinear | FigureModel::SemiLinearPaper => {
-                let f = kind
-                    .diagnostics_formulation()
-                    .unwrap_or(Formulation::Nonlinear);
+            Equations::Formulation(f) => {
                 let mut m = Model::new(sys, f);
                 m.phi_y_limit_rad = phi_y_limit_rad;
                 integrate(&m, 0.0, y0, opts)?
             }
-            FigureModel::SemiLinearPaperAsPrinted => {
+            Equations::SemiLinearPaperAsPrinted => {
                 let mut m = PaperEquations::new(sys, AS_PRINTED)?;
                 m.model.phi_y_limit_rad = phi_y_limit_rad;
                 integrate(&m, 0.0, y0, opts)?
             }
-            FigureModel::Linear => integrate(&LinearSim::new(sys, omega)?, 0.0, y0, opts)?,
+            Equations::Linear => integrate(&LinearSim::new(sys, omega)?, 0.0, y0, opts)?,
+            Equations::LinearDrag => return Err(FigureError::FixedRotorOnly(kind.name())),
         };
         let (e, h) = match kind.diagnostics_formulation() {
             Some(f) => {
@@ -301,11 +261,11 @@ pub fn figure_options() -> SimOptions {
     }
 }
 
-/// Runs one figure in `models` ([`FigureModel::DEFAULT`] for the figure as freerotor draws it).
+/// Runs one figure in `models` ([`DEFAULT_MODELS`] for the figure as freerotor draws it).
 pub fn run_figure(
     spec: &FigureSpec,
     opts: &SimOptions,
-    models: &[FigureModel],
+    models: &[Equations],
 ) -> Result<Vec<ModelRun>, FigureError> {
     run_models(
         &paper_case(spec.case),
@@ -326,17 +286,17 @@ pub fn panels(sys: &System, runs: &[ModelRun]) -> Vec<crate::output::plot::Panel
         y_label: ylab.into(),
         series: runs
             .iter()
-            .filter(|r| with_linear || r.kind != FigureModel::Linear)
+            .filter(|r| with_linear || r.kind != Equations::Linear)
             .flat_map(|r| {
                 (0..sys.n_bodies()).map(move |b| Series {
-                    label: format!("{} {}", r.kind.legend(), sys.bodies[b].name),
+                    label: format!("{} {}", legend(r.kind), sys.bodies[b].name),
                     x: r.traj.t.clone(),
                     y: r.traj
                         .y
                         .iter()
                         .map(|y| y[if rate { nd } else { 0 } + 6 * b + k])
                         .collect(),
-                    dashed: r.kind != FigureModel::Nonlinear,
+                    dashed: r.kind != Equations::Formulation(Formulation::Nonlinear),
                 })
             })
             .collect(),
@@ -352,15 +312,15 @@ pub fn panels(sys: &System, runs: &[ModelRun]) -> Vec<crate::output::plot::Panel
             continue;
         };
         let d: Vec<_> = r.traj.y.iter().map(|y| sys.diagnostics(form, y)).collect();
-        let dashed = r.kind != FigureModel::Nonlinear;
+        let dashed = r.kind != Equations::Formulation(Formulation::Nonlinear);
         energy.series.push(Series {
-            label: format!("{} total", r.kind.legend()),
+            label: format!("{} total", legend(r.kind)),
             x: r.traj.t.clone(),
             y: d.iter().map(|d| d.total_j()).collect(),
             dashed,
         });
         energy.series.push(Series {
-            label: format!("{} kinetic", r.kind.legend()),
+            label: format!("{} kinetic", legend(r.kind)),
             x: r.traj.t.clone(),
             y: d.iter().map(|d| d.kinetic_j).collect(),
             dashed,

@@ -13,6 +13,7 @@ pub mod uncertainty;
 
 use crate::analysis::campbell::{campbell_with, Branch, Campbell, CampbellOptions};
 use crate::analysis::linear::{modes, Direction, LinearError, ModeKind};
+use crate::config::error::ConfigError;
 use crate::control::ControlSpec;
 use crate::model::system::System;
 use serde::{Deserialize, Serialize};
@@ -32,28 +33,9 @@ pub enum StudyError {
         /// Cause.
         source: std::io::Error,
     },
-    /// TOML syntax or shape.
-    #[error("{path}: {message}")]
-    Parse {
-        /// Path.
-        path: String,
-        /// Message with line.
-        message: String,
-    },
-    /// A value out of range.
-    #[error("{path}:{line}: key `{key}`: {reason} (allowed: {allowed})")]
-    Invalid {
-        /// Study file.
-        path: String,
-        /// Line.
-        line: usize,
-        /// Key.
-        key: String,
-        /// Reason.
-        reason: String,
-        /// Allowed values.
-        allowed: String,
-    },
+    /// A study or design file's TOML syntax or shape, or a value out of range.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
     /// The run was stopped before every point was done (the done ones are kept).
     #[error("interrupted with {done} of {total} points done")]
     Interrupted {

@@ -11,6 +11,8 @@ use std::path::Path;
 const LAYERS: &[(&str, u32)] = &[
     ("model", 0),
     ("reference::equations", 0),
+    // the errors of reading input files: nothing of the crate, wrapped by the study layer's
+    ("config::error", 0),
     ("numerics", 1),
     ("analysis", 2),
     ("reference", 3),
@@ -20,6 +22,9 @@ const LAYERS: &[(&str, u32)] = &[
     ("output", 7),
     ("reproduce", 8),
     ("ros", 9),
+    // the crate's one error type and the prelude: re-exports from every layer
+    ("error", 10),
+    ("prelude", 10),
 ];
 
 /// The layer of a module path (longest matching prefix), if it has one.

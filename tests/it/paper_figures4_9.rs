@@ -5,7 +5,7 @@
 
 use freerotor::numerics::integrate::SimOptions;
 use freerotor::reference::twin::{paper_case, paper_initial_state};
-use freerotor::reproduce::figures::{run_models, whirl_frequency, FigureModel};
+use freerotor::reproduce::figures::{run_models, whirl_frequency, DEFAULT_MODELS};
 
 #[test]
 fn all_models_agree_in_the_small() {
@@ -25,7 +25,7 @@ fn all_models_agree_in_the_small() {
             atol: 1e-15,
             ..Default::default()
         };
-        let runs = run_models(&sys, &y0, &opts, 85f64.to_radians(), &FigureModel::DEFAULT).unwrap();
+        let runs = run_models(&sys, &y0, &opts, 85f64.to_radians(), &DEFAULT_MODELS).unwrap();
         let (nl, rest) = runs.split_first().unwrap();
         let amp = nl
             .traj

@@ -3,13 +3,13 @@
 //! and its angular-momentum drift against the frame-invariant semi-linearization.
 
 use freerotor::analysis::linear::numerical_state_matrix;
-use freerotor::model::system::{Formulation, Model};
+use freerotor::model::system::{Equations, Formulation, Model};
 use freerotor::numerics::integrate::{Dynamics, SimOptions};
 use freerotor::reference::chain::free_chain;
 use freerotor::reference::eqs16_24::{Eqs16To24, PaperEquations, ALL_CORRECTIONS, AS_PRINTED};
 use freerotor::reference::fixed_rotor::FixedRotor;
 use freerotor::reference::twin::paper_case;
-use freerotor::reproduce::figures::{run_figure, spec, FigureModel};
+use freerotor::reproduce::figures::{run_figure, spec};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -136,11 +136,7 @@ fn paper_semilinear_linearizes_like_the_nonlinear_model_for_general_joints() {
 /// of second order in the amplitude (the model agrees with the exact one to first order).
 #[test]
 fn paper_semilinear_drifts_in_angular_momentum_frame_invariant_does_not() {
-    let models = [
-        FigureModel::Nonlinear,
-        FigureModel::SemiLinear,
-        FigureModel::SemiLinearPaper,
-    ];
+    let models = Formulation::ALL.map(Equations::Formulation);
     for fig in ["fig4", "fig5", "fig7", "fig8"] {
         let mut s = spec(fig).unwrap();
         let mut drifts = Vec::new();
