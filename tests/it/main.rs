@@ -33,6 +33,7 @@ mod input_limits;
 #[cfg(feature = "cli")]
 mod launch_files;
 mod layers;
+mod library_use;
 mod mode_tracking;
 mod modes_of_interest;
 mod paper_eqs16_24;
