@@ -34,11 +34,10 @@ use crate::reproduce::figures::FigureError;
 use crate::ros::{Reject, RosError};
 use crate::study::design::DesignError;
 use crate::study::StudyError;
-use thiserror::Error;
 
 /// Any error of the library: one variant per layer's error type, with `From` conversions so
 /// that `?` turns each into this one.
-#[derive(Debug, Error)]
+#[derive(Debug, thiserror::Error)]
 pub enum Error {
     /// A system that cannot be built ([`crate::model::builder::SystemBuilder::build`]).
     #[error(transparent)]

@@ -83,7 +83,9 @@ pub enum BudgetError {
         max: u64,
     },
     /// Too much memory ([`Limit::RunMemory`] or [`Limit::AnalysisMemory`]).
-    #[error("{what} needs about {gib:.3} GiB of memory, more than {limit} of {max_gib:.3} GiB{note}")]
+    #[error(
+        "{what} needs about {gib:.3} GiB of memory, more than {limit} of {max_gib:.3} GiB{note}"
+    )]
     Memory {
         /// Which memory limit: of a time history or of an eigen-analysis.
         limit: Limit,
@@ -226,7 +228,11 @@ mod tests {
         let e = b.check_run(0.1, 1e-17, 24, 1500.0, &[]).unwrap_err();
         assert!(matches!(e, BudgetError::Samples { .. }), "{e}");
         assert_eq!(e.limit(), Limit::Samples);
-        assert!(e.to_string().contains("more than the sample limit of 10000000"), "{e}");
+        assert!(
+            e.to_string()
+                .contains("more than the sample limit of 10000000"),
+            "{e}"
+        );
         let e = b.check_run(0.1, 1e-14, 24, 1500.0, &[]).unwrap_err();
         assert!(matches!(e, BudgetError::Samples { .. }), "{e}");
         // a stiffness of 9.2e18 N/m on 20 kg: 6.8e8 rad/s
@@ -240,7 +246,10 @@ mod tests {
         assert!(b.check_dense(1200, "a chain").is_ok());
         let e = b.check_dense(120_000, "a chain").unwrap_err();
         assert_eq!(e.limit(), Limit::AnalysisMemory);
-        assert!(e.to_string().contains("the memory limit of 4.000 GiB"), "{e}");
+        assert!(
+            e.to_string().contains("the memory limit of 4.000 GiB"),
+            "{e}"
+        );
         // a time history too large for the memory limit, within the sample limit
         let e = b
             .with_max_memory_gib(1e-3)

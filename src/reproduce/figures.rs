@@ -116,7 +116,9 @@ pub const DEFAULT_MODELS: [Equations; 4] = [
 /// The label of a model in plot legends, which says which curve is the paper's.
 fn legend(kind: Equations) -> &'static str {
     match kind {
-        Equations::Formulation(Formulation::SemiLinear) => "semi-linear (frame-invariant, freerotor)",
+        Equations::Formulation(Formulation::SemiLinear) => {
+            "semi-linear (frame-invariant, freerotor)"
+        }
         Equations::Formulation(Formulation::SemiLinearPaper) => {
             "semi-linear-paper (the paper's eqs. 16-24, corrected)"
         }

@@ -43,7 +43,10 @@ fn a_study_of_systems_built_in_code_keeps_its_operating_range_orders_and_require
         assert_eq!(*actual, p.margins.min_decay_rate_1_s);
         assert_eq!(*pass, *actual >= 0.0);
     }
-    assert!(report.points[0].margins.pass, "case 1 is stable at 1000 rad/s");
+    assert!(
+        report.points[0].margins.pass,
+        "case 1 is stable at 1000 rad/s"
+    );
     Ok(())
 }
 
@@ -53,7 +56,10 @@ fn a_scenario_takes_a_configurations_state_vector_and_controllers() -> freerotor
     let (sys, y0) = (cfg.system.unwrap(), cfg.initial_state.unwrap());
     let spec: ControlSpec = cfg.control.unwrap();
     let mut s = Scenario::new(sys);
-    assert!(s.set_initial(vec![0.0; 3]).is_none(), "a state of the wrong length");
+    assert!(
+        s.set_initial(vec![0.0; 3]).is_none(),
+        "a state of the wrong length"
+    );
     s.set_initial(y0.clone()).unwrap();
     assert_eq!(s.initial().as_slice(), y0.as_slice());
     s.control_spec(&spec)?;
@@ -69,8 +75,8 @@ fn a_scenario_takes_a_configurations_state_vector_and_controllers() -> freerotor
 }
 
 #[test]
-fn an_attitude_controller_points_where_it_is_told_within_its_torque_limit(
-) -> freerotor::Result<()> {
+fn an_attitude_controller_points_where_it_is_told_within_its_torque_limit() -> freerotor::Result<()>
+{
     let sys = TABLE2[0].system();
     let rotor = sys.body_id("body1").unwrap();
     let spec = AttitudeSpec::new(rotor, 5.0, 0.5, 1000.0)
@@ -98,7 +104,11 @@ fn states_by_name_and_by_index_are_the_same_numbers() -> freerotor::Result<()> {
     let mut b = SystemBuilder::new();
     let rotor = b.axisymmetric_body("rotor", 20.0, 0.010, 0.015);
     let stator = b.axisymmetric_body("stator", 20.0, 0.010, 0.014);
-    b.joint(rotor, stator, &Figure3Joint::isotropic(4e6, 0.25, 45.1, 68.0));
+    b.joint(
+        rotor,
+        stator,
+        &Figure3Joint::isotropic(4e6, 0.25, 45.1, 68.0),
+    );
     let sys = b.build()?;
     assert_eq!(sys.body_ids().collect::<Vec<_>>(), vec![rotor, stator]);
     let mut y = sys.initial_state();
@@ -119,7 +129,10 @@ fn states_by_name_and_by_index_are_the_same_numbers() -> freerotor::Result<()> {
         &opts,
     )?;
     let last = freerotor::model::state::StateView::new(&sys, traj.last()).unwrap();
-    assert!(last.dissipated_work_j() > 0.0, "the joint's dampers dissipate");
+    assert!(
+        last.dissipated_work_j() > 0.0,
+        "the joint's dampers dissipate"
+    );
     Ok(())
 }
 
@@ -155,7 +168,10 @@ fn every_layers_error_reaches_the_crate_result_with_its_own_message() {
     std::fs::create_dir_all(&dir).unwrap();
     let e = config().unwrap_err();
     assert!(matches!(e, Error::Config(_)), "{e:?}");
-    assert!(e.to_string().starts_with("cannot read `no/such/file.toml`"), "{e}");
+    assert!(
+        e.to_string().starts_with("cannot read `no/such/file.toml`"),
+        "{e}"
+    );
     let e = study(&dir).unwrap_err();
     assert!(
         matches!(
