@@ -21,15 +21,20 @@
 //! Modules with more (the configuration files, the outputs, the paper's reference systems) are
 //! used by their paths: `freerotor::config::load`, `freerotor::reference::twin::TABLE2`, ….
 
-pub use crate::analysis::campbell::{campbell, campbell_with, Campbell, CampbellOptions};
+pub use crate::analysis::campbell::{
+    campbell, campbell_of, campbell_with, Campbell, CampbellOptions,
+};
 pub use crate::analysis::linear::{
     critical_speeds, modes, natural_frequencies, Direction, LateralPath, LinearModel, Mode,
     ModeKind, ModeSelection, ModeSet, ModeSolver,
 };
+pub use crate::analysis::plant::{LinearPlant, PlantModes};
 pub use crate::control::attitude::AttitudeSpec;
 pub use crate::control::damper::{ActuatorSpec, DamperSpec};
 pub use crate::control::sensor::NoiseSpec;
-pub use crate::control::{ControlSpec, Controller, Scenario};
+pub use crate::control::{
+    ClosedLoop, ClosedLoopCampbell, ControlSpec, Controller, ControllerId, Loop, Scenario,
+};
 pub use crate::error::{Error, Result};
 pub use crate::model::body::{BodyId, RigidBody};
 pub use crate::model::builder::{Point, SystemBuilder};

@@ -19,8 +19,7 @@
 //! the fallback.
 
 use crate::analysis::linear::{
-    modes_of, Direction, Family, LateralPath, LinearError, LinearModel, Mode, ModeKind,
-    ModeSelection, ModeSolver, Sweep,
+    Direction, Family, LateralPath, LinearError, Mode, ModeKind, ModeSelection, ModeSolver, Sweep,
 };
 use crate::analysis::plant::{aliased_distance, LinearPlant, PlantModes};
 use crate::model::system::System;
@@ -433,12 +432,6 @@ fn nearest(order: &[usize], lm: &[C64], a: C64, k: usize) -> Vec<usize> {
         best.truncate(k);
     }
     best.into_iter().map(|e| e.1).collect()
-}
-
-/// The modes of `lm1` (built at any non-zero speed) at speed `omega`.
-pub fn modes_at(sys: &System, lm1: &LinearModel, omega: f64) -> Result<Vec<Mode>, LinearError> {
-    let lm = lm1.at_speed(omega);
-    Ok(modes_of(sys, &lm, omega)?.modes)
 }
 
 /// Builds the Campbell diagram of `sys` on the speed grid `speeds` (ascending), with critical

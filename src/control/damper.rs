@@ -723,11 +723,6 @@ impl ActiveDamper {
         (&self.lb, &self.ub)
     }
 
-    /// The last target `f_nr` (stacked, carrier axes), N.
-    pub fn last_target(&self) -> &DVector<f64> {
-        &self.f
-    }
-
     /// The force `B u` of the held command (stacked, carrier axes), N.
     pub fn force(&self) -> DVector<f64> {
         &self.b * DVector::from_column_slice(&self.u)

@@ -181,11 +181,6 @@ impl ControlSpec {
         self
     }
 
-    /// The same loop with sensor noise and biases `noise`.
-    pub fn with_noise(mut self, noise: sensor::NoiseSpec) -> Self {
-        self.noise = noise;
-        self
-    }
 
     /// The controllers of the loop, attitude first, then the dampers in order: the order of
     /// the linearized controllers and of per-controller settings (extra delays).

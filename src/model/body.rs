@@ -196,12 +196,6 @@ impl<T: Scalar> Kinematics<T> {
     }
 }
 
-/// Solves `E a = b` for `a` (`E` as in the module docs); singular at `cos φy = 0`.
-#[inline(always)]
-pub fn solve_e<T: Scalar>(phi_x: T, phi_y: T, b: &Vector3<T>) -> Vector3<T> {
-    solve_e_sc([phi_x.sin(), phi_x.cos(), phi_y.sin(), phi_y.cos()], b)
-}
-
 /// [`solve_e`] from `(sin φx, cos φx, sin φy, cos φy)`.
 #[inline(always)]
 fn solve_e_sc<T: Scalar>([sx, cx, sy, cy]: [T; 4], b: &Vector3<T>) -> Vector3<T> {

@@ -102,11 +102,6 @@ fn aberth(p: &[C64]) -> Vec<C64> {
     z
 }
 
-/// Eigenvalues of a real square matrix.
-pub fn real_eigenvalues(a: &DMatrix<f64>) -> Vec<C64> {
-    a.complex_eigenvalues().iter().copied().collect()
-}
-
 /// Eigenvalues and eigenvectors (columns) of a real square matrix, by `faer`'s dense
 /// nonsymmetric eigendecomposition (Hessenberg reduction and shifted QR with aggressive early
 /// deflation). Returns `None` if the iteration does not converge.

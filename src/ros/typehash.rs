@@ -273,11 +273,6 @@ pub fn type_hash(type_name: &str) -> Option<String> {
     ))
 }
 
-/// The user data a Jazzy endpoint announces its type with: `typehash=RIHS01_…;`.
-pub fn user_data(type_name: &str) -> Option<String> {
-    type_hash(type_name).map(|h| format!("typehash={h};"))
-}
-
 #[cfg(test)]
 mod tests {
     use super::type_hash;

@@ -163,3 +163,28 @@ fn twin_case_initial_states() {
         assert_eq!(cfg.speed_rad_s, 1000.0);
     }
 }
+
+#[test]
+fn paper_table2_damping_is_the_design_damping_ratio_of_section_3_2() {
+    // section 3.2: c and c_t give ζ = 0.1 to the rotational flexural and torsional vibrations
+    // at standstill; Table 2 prints them to three digits (case 4 as printed: the swap of
+    // docs/validation.md is in the paper's Table 3 computation, not in its Table 2)
+    use freerotor::reference::twin::TABLE2;
+    // one unit of the last printed digit (the table rounds some values and truncates others)
+    let unit = |x: f64| {
+        let text = format!("{x}");
+        let decimals = text.split('.').nth(1).map_or(0, str::len);
+        10f64.powi(-(decimals as i32))
+    };
+    for (i, t) in TABLE2.iter().enumerate() {
+        let d = t.with_design_damping(0.1);
+        let printed = (t.c_n_s_m, t.ct_n_s_m);
+        for (got, p) in [(d.c_n_s_m, printed.0), (d.ct_n_s_m, printed.1)] {
+            assert!(
+                (got - p).abs() <= unit(p),
+                "case {}: {got} against printed {p}",
+                i + 1
+            );
+        }
+    }
+}
