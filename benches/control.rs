@@ -189,5 +189,44 @@ fn closed_loop_campbell(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, qp, closed_loop, closed_loop_campbell);
+fn closed_loop_chain_lowest_modes(c: &mut Criterion) {
+    use freerotor::analysis::linear::{LateralPath, ModeSelection, ModeSolver};
+    use freerotor::control::damper::{ActuatorSpec, DamperSpec};
+    use freerotor::control::{ClosedLoop, ControlSpec, Loop};
+    let mut g = c.benchmark_group("closed_loop_chain");
+    g.sample_size(10);
+    let sys = freerotor::reference::chain::free_chain(1000);
+    let ids: Vec<_> = sys.body_ids().collect();
+    let d = DamperSpec::new("joint1", ids[0], ids[1], 50.0, 1000.0)
+        .with_weights(1e-3, 0.0)
+        .actuator(ActuatorSpec::new("x", [0.0; 3], [1.0, 0.0, 0.0]))
+        .actuator(ActuatorSpec::new("y", [0.0; 3], [0.0, 1.0, 0.0]));
+    let spec = ControlSpec::new(ids[0]).with_damper(d);
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    // the closed loop's lowest 20 at one speed, prepared and solved, beside the open loop's
+    g.bench_function("1000_bodies_lowest_20_closed_loop", |b| {
+        b.iter(|| {
+            let cl =
+                ClosedLoop::with_options(&sys, &spec, ModeSelection::Lowest(20), threads).unwrap();
+            black_box(cl.modes(Loop::Continuous, 500.0).unwrap())
+        })
+    });
+    g.bench_function("1000_bodies_lowest_20_open_loop", |b| {
+        b.iter(|| {
+            let s = ModeSolver::for_system_on(&sys, LateralPath::Auto, threads)
+                .unwrap()
+                .with_selection(ModeSelection::Lowest(20));
+            black_box(s.at_speed(500.0).unwrap())
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(
+    benches,
+    qp,
+    closed_loop,
+    closed_loop_campbell,
+    closed_loop_chain_lowest_modes
+);
 criterion_main!(benches);

@@ -181,7 +181,6 @@ impl ControlSpec {
         self
     }
 
-
     /// The controllers of the loop, attitude first, then the dampers in order: the order of
     /// the linearized controllers and of per-controller settings (extra delays).
     pub fn controller_ids(&self) -> Vec<ControllerId> {

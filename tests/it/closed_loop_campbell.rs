@@ -205,3 +205,108 @@ fn closed_loop_without_controllers_or_damper_gain_is_the_open_loop_diagram() {
         assert!((x.speed_rad_s - y.speed_rad_s).abs() <= 1e-8 * x.speed_rad_s);
     }
 }
+
+#[test]
+fn modes_campbell_and_report_json_carry_the_same_closed_loop_diagram() {
+    // the study's third point is the shipped loop (c_nr = 500 N s/m) on 0-1200 rad/s, 241 speeds
+    let dir = crate::common::fresh_temp_dir("closed_loop_schema");
+    let st = crate::common::run_report(Path::new("config/closed_loop_case2.study.toml"), &dir);
+    // (its first point, c_nr = 0, fails the decay requirement on purpose: exit 3)
+    crate::common::assert_exit(&st, 3);
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("report.json")).unwrap()).unwrap();
+    let from_report = &report["points"][2]["closed_loop"]["campbell"];
+    let out = std::process::Command::new(crate::common::freerotor_bin())
+        .args([
+            "modes",
+            "config/closed_loop_case2.toml",
+            "--campbell",
+            "0:1200:241",
+        ])
+        .args(["--format", "json"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let from_modes: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    // one schema: the same keys everywhere, the same numbers (the two runs sweep the grid on
+    // different numbers of threads: equal to the eigen-solvers' rounding)
+    fn same(a: &serde_json::Value, b: &serde_json::Value, at: &str) {
+        use serde_json::Value::*;
+        match (a, b) {
+            (Number(x), Number(y)) => {
+                let (x, y) = (x.as_f64().unwrap(), y.as_f64().unwrap());
+                assert!(
+                    (x - y).abs() <= 1e-9 * x.abs().max(y.abs()).max(1.0),
+                    "{at}: {x} {y}"
+                );
+            }
+            (Array(x), Array(y)) => {
+                assert_eq!(x.len(), y.len(), "{at}");
+                for (i, (p, q)) in x.iter().zip(y).enumerate() {
+                    same(p, q, &format!("{at}[{i}]"));
+                }
+            }
+            (Object(x), Object(y)) => {
+                assert_eq!(
+                    x.keys().collect::<Vec<_>>(),
+                    y.keys().collect::<Vec<_>>(),
+                    "{at}"
+                );
+                for (k, p) in x {
+                    same(p, &y[k], &format!("{at}.{k}"));
+                }
+            }
+            _ => assert_eq!(a, b, "{at}"),
+        }
+    }
+    assert!(from_report["sampled"]["branches"].as_array().unwrap().len() >= 8);
+    same(&from_modes, from_report, "closed-loop diagram");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn closed_loop_lowest_modes_of_a_chain_equal_the_dense_solve() {
+    // a 100-body free chain with a continuous damper between its first two bodies: the lowest
+    // 20 closed-loop modes by shift-invert Krylov iteration, as the open loop's, against the
+    // 20 of least |λ| among all modes of the dense solve
+    use freerotor::analysis::linear::ModeSelection;
+    use freerotor::control::damper::{ActuatorSpec, DamperSpec};
+    let sys = freerotor::reference::chain::free_chain(100);
+    let ids: Vec<_> = sys.body_ids().collect();
+    let d = DamperSpec::new("joint1", ids[0], ids[1], 50.0, 1000.0)
+        .with_weights(1e-3, 0.0)
+        .actuator(ActuatorSpec::new("x", [0.0; 3], [1.0, 0.0, 0.0]))
+        .actuator(ActuatorSpec::new("y", [0.0; 3], [0.0, 1.0, 0.0]));
+    let spec = ControlSpec::new(ids[0]).with_damper(d);
+    let w = 500.0;
+    let lowest = ClosedLoop::with_options(&sys, &spec, ModeSelection::Lowest(20), 1)
+        .unwrap()
+        .modes(Loop::Continuous, w)
+        .unwrap()
+        .modes
+        .modes;
+    let mut all = ClosedLoop::new(&sys, &spec)
+        .unwrap()
+        .modes(Loop::Continuous, w)
+        .unwrap()
+        .modes
+        .modes;
+    let lam = |m: &freerotor::analysis::linear::Mode| C64::new(m.frequency_rad_s, m.decay_rate_1_s);
+    all.sort_by(|a, b| lam(a).norm().total_cmp(&lam(b).norm()));
+    assert_eq!(lowest.len(), 20);
+    let mut got: Vec<C64> = lowest.iter().map(lam).collect();
+    got.sort_by(|a, b| a.norm().total_cmp(&b.norm()));
+    let top = got.last().unwrap().norm();
+    for (g, m) in got.iter().zip(&all[..20]) {
+        assert!((g - lam(m)).norm() <= 1e-9 * top, "{g} vs {}", lam(m));
+    }
+    // the damper acts: some lowest mode differs from the open loop's
+    let open = freerotor::analysis::linear::modes(&sys, w).unwrap().modes;
+    assert!(all[..20]
+        .iter()
+        .any(|m| open.iter().all(|o| (lam(o) - lam(m)).norm() > 1e-6)));
+}
