@@ -36,7 +36,7 @@ use super::damper::DamperSpec;
 use super::ControlError;
 use super::ControlSpec;
 use super::ControllerId;
-use crate::analysis::linear::{modes_of, whirl_speed, LinearModel};
+use crate::analysis::linear::{whirl_speed, LinearModel};
 use crate::model::system::System;
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 use num_complex::Complex64 as C64;
@@ -430,31 +430,6 @@ pub fn discrete_modes(
     Ok(out)
 }
 
-/// Least decay rate of the non-rigid modes (negative: unstable), 1/s; continuous time when
-/// `discrete` is false.
-pub fn least_decay(
-    sys: &System,
-    spec: &ControlSpec,
-    omega: f64,
-    c_scale: f64,
-    discrete: bool,
-    extra_delay: &[usize],
-) -> Result<f64, ControlError> {
-    if discrete {
-        Ok(discrete_modes(sys, spec, omega, c_scale, extra_delay)?
-            .first()
-            .map(|m| m.lambda.im)
-            .unwrap_or(f64::INFINITY))
-    } else {
-        let lm = closed_loop_model(sys, spec, omega, c_scale)?;
-        Ok(modes_of(sys, &lm, omega)?
-            .modes
-            .iter()
-            .map(|m| m.decay_rate_1_s)
-            .fold(f64::INFINITY, f64::min))
-    }
-}
-
 /// The range of the multiplier `κ` of every damper's `c_nr` that keeps the loop stable,
 /// searched on `[1e-4, 1e4]` (bounds at the ends of that interval mean "at least as far").
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -465,99 +440,6 @@ pub struct StableRange {
     pub upper: f64,
     /// Whether the configured value (`κ = 1`) is stable.
     pub nominal_stable: bool,
-}
-
-/// Stability range of the `c_nr` multiplier, continuous or discrete time.
-pub fn c_nr_range(
-    sys: &System,
-    spec: &ControlSpec,
-    omega: f64,
-    discrete: bool,
-) -> Result<StableRange, ControlError> {
-    let nc = spec.dampers.len() + spec.attitude.is_some() as usize;
-    let none = vec![0usize; nc];
-    let stable = |k: f64| -> Result<bool, ControlError> {
-        Ok(least_decay(sys, spec, omega, k, discrete, &none)? > 0.0)
-    };
-    let nominal = stable(1.0)?;
-    if !nominal {
-        return Ok(StableRange {
-            lower: f64::NAN,
-            upper: f64::NAN,
-            nominal_stable: false,
-        });
-    }
-    let edge = |mut good: f64, mut bad: f64| -> Result<f64, ControlError> {
-        for _ in 0..40 {
-            let mid = (good * bad).sqrt();
-            if stable(mid)? {
-                good = mid;
-            } else {
-                bad = mid;
-            }
-            if (bad / good - 1.0).abs() < 1e-6 {
-                break;
-            }
-        }
-        Ok(good)
-    };
-    // walk down and up in steps of a quarter decade
-    let step = 10f64.powf(0.25);
-    let mut lo = 1.0;
-    let lower = loop {
-        let next = lo / step;
-        if next < 1e-4 {
-            break if stable(0.0)? { 0.0 } else { lo };
-        }
-        if !stable(next)? {
-            break edge(lo, next)?;
-        }
-        lo = next;
-    };
-    let mut hi = 1.0;
-    let upper = loop {
-        let next = hi * step;
-        if next > 1e4 {
-            break hi;
-        }
-        if !stable(next)? {
-            break edge(hi, next)?;
-        }
-        hi = next;
-    };
-    Ok(StableRange {
-        lower,
-        upper,
-        nominal_stable: true,
-    })
-}
-
-/// Delay margin of each controller in whole samples: the largest extra delay (others
-/// unchanged) that keeps the sampled loop stable, searched up to `max_extra`. `None` when the
-/// nominal loop is unstable.
-pub fn delay_margins(
-    sys: &System,
-    spec: &ControlSpec,
-    omega: f64,
-    max_extra: usize,
-) -> Result<Vec<(String, Option<usize>, f64)>, ControlError> {
-    let ctrls = linear_controllers(sys, spec, omega, 1.0)?;
-    let nc = ctrls.len();
-    let mut out = Vec::new();
-    for (ci, c) in ctrls.iter().enumerate() {
-        let mut extra = vec![0usize; nc];
-        let mut margin = None;
-        for e in 0..=max_extra {
-            extra[ci] = e;
-            if least_decay(sys, spec, omega, 1.0, true, &extra)? > 0.0 {
-                margin = Some(e);
-            } else {
-                break;
-            }
-        }
-        out.push((c.name.clone(), margin, c.period_s));
-    }
-    Ok(out)
 }
 
 /// The damping a damper synthesizes where no constraint binds: the QP returns `g = L₁ f` of the
@@ -750,7 +632,7 @@ fn turning(v: &DVector<f64>) -> DVector<C64> {
 /// damper acts on it exactly as `L = (I − L₂)⁻¹ L₁` of discrete time (the hold compensation's
 /// turn included): the sampled steady state is exact for the dampers. The attitude torque is
 /// held in inertial axes, where the steady signal turns: it is taken in continuous time.
-pub fn bias_response(
+pub(crate) fn bias_response(
     sys: &System,
     spec: &ControlSpec,
     omega: f64,
@@ -891,50 +773,4 @@ pub struct QuantizationLimit {
     /// [`quantizer_gain`] where it equals the gain floor; `None` when the loop is stable without
     /// the damper, so that the motion decays into the dead zone).
     pub command_amplitude_n: Option<f64>,
-}
-
-/// The limit cycle a resolution of `quantum_n` on every damper's commands leaves at `omega`:
-/// below a command amplitude of about half a step the quantizer outputs nothing, the damper is
-/// off and an unstable whirl grows; at large amplitudes its gain is 1. The motion settles
-/// where the describing function equals the least stable multiplier of `c_nr` ([`c_nr_range`]).
-/// The amplitude scales with `quantum_n`. `None` where the configured loop is unstable.
-pub fn quantization_limit(
-    sys: &System,
-    spec: &ControlSpec,
-    omega: f64,
-    quantum_n: f64,
-    discrete: bool,
-) -> Result<Option<QuantizationLimit>, ControlError> {
-    let r = c_nr_range(sys, spec, omega, discrete)?;
-    if !r.nominal_stable {
-        return Ok(None);
-    }
-    if r.lower == 0.0 {
-        return Ok(Some(QuantizationLimit {
-            gain_floor: 0.0,
-            command_amplitude_n: None,
-        }));
-    }
-    // the rising branch: from q/2 up to the peak of N near 0.707 q (bisection on N = floor)
-    let q = quantum_n;
-    let peak = q / 2f64.sqrt();
-    if quantizer_gain(peak, q) < r.lower {
-        return Ok(Some(QuantizationLimit {
-            gain_floor: r.lower,
-            command_amplitude_n: None,
-        }));
-    }
-    let (mut lo, mut hi) = (0.5 * q, peak);
-    for _ in 0..100 {
-        let mid = 0.5 * (lo + hi);
-        if quantizer_gain(mid, q) < r.lower {
-            lo = mid;
-        } else {
-            hi = mid;
-        }
-    }
-    Ok(Some(QuantizationLimit {
-        gain_floor: r.lower,
-        command_amplitude_n: Some(0.5 * (lo + hi)),
-    }))
 }

@@ -17,7 +17,10 @@
 //!   continuity; eigenvalues no mode pairs with (hold, delay and actuator-lag states) count for
 //!   the least decay rate ([`PlantModes::unpaired`]).
 
-use super::analysis::{discrete_modes, hyperperiod, linear_controllers};
+use super::analysis::{
+    bias_response, discrete_modes, hyperperiod, linear_controllers, quantizer_gain, BiasResponse,
+    QuantizationLimit, StableRange,
+};
 use super::{ControlError, ControlSpec, ControllerId};
 use crate::analysis::campbell::{campbell_of, Campbell, CampbellOptions};
 use crate::analysis::linear::{
@@ -421,5 +424,200 @@ impl ClosedLoopCampbell {
     /// The least decay rate of loop `of` over the grid and its speed.
     pub fn least(&self, of: Loop) -> Option<(f64, f64)> {
         self.of(of)?.least_decay()
+    }
+}
+
+/// A delay margin of one controller.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DelayMargin {
+    /// The controller.
+    pub controller: ControllerId,
+    /// Largest extra delay (whole samples of this controller, the others unchanged, not
+    /// compensated) that keeps the sampled loop stable, up to the searched limit; `None` when
+    /// the configured loop is unstable.
+    pub extra_samples: Option<usize>,
+    /// The controller's sample period, s.
+    pub period_s: f64,
+}
+
+impl ClosedLoop {
+    /// The same loop with every damper's `c_nr` multiplied by `k`.
+    fn with_damper_gain(&self, k: f64) -> Result<ClosedLoop, ControlError> {
+        let mut spec = self.spec.clone();
+        for d in &mut spec.dampers {
+            d.c_nr_n_s_m *= k;
+        }
+        Self::with_options(&self.sys, &spec, self.selection, self.threads)
+    }
+
+    /// Least decay rate of loop `of` at `omega` (negative: unstable), 1/s, over every
+    /// eigenvalue (the sampled loop's controller states included).
+    pub fn least_decay(&self, of: Loop, omega: f64) -> Result<f64, ControlError> {
+        self.least_decay_scaled(of, omega, 1.0)
+    }
+
+    /// As [`ClosedLoop::least_decay`], every damper's `c_nr` multiplied by `k`.
+    fn least_decay_scaled(&self, of: Loop, omega: f64, k: f64) -> Result<f64, ControlError> {
+        match of {
+            Loop::Sampled if self.sampled().is_some() => self
+                .sampled_with(k, &[])
+                .map_or(Ok(f64::INFINITY), |s| s.least_decay_1_s(omega)),
+            _ if k == 1.0 => Ok(self.continuous().modes_at(omega)?.least_decay_1_s()),
+            _ => Ok(self
+                .with_damper_gain(k)?
+                .continuous()
+                .modes_at(omega)?
+                .least_decay_1_s()),
+        }
+    }
+
+    /// The range of the multiplier `κ` of every damper's `c_nr` that keeps loop `of` stable
+    /// at `omega`, searched on `[1e-4, 1e4]` in quarter decades and refined by bisection to
+    /// 1e-6 (bounds at the ends of that interval mean "at least as far").
+    pub fn c_nr_range(&self, of: Loop, omega: f64) -> Result<StableRange, ControlError> {
+        let stable = |k: f64| -> Result<bool, ControlError> {
+            Ok(self.least_decay_scaled(of, omega, k)? > 0.0)
+        };
+        if !stable(1.0)? {
+            return Ok(StableRange {
+                lower: f64::NAN,
+                upper: f64::NAN,
+                nominal_stable: false,
+            });
+        }
+        let edge = |mut good: f64, mut bad: f64| -> Result<f64, ControlError> {
+            for _ in 0..40 {
+                let mid = (good * bad).sqrt();
+                if stable(mid)? {
+                    good = mid;
+                } else {
+                    bad = mid;
+                }
+                if (bad / good - 1.0).abs() < 1e-6 {
+                    break;
+                }
+            }
+            Ok(good)
+        };
+        let step = 10f64.powf(0.25);
+        let mut lo = 1.0;
+        let lower = loop {
+            let next = lo / step;
+            if next < 1e-4 {
+                break if stable(0.0)? { 0.0 } else { lo };
+            }
+            if !stable(next)? {
+                break edge(lo, next)?;
+            }
+            lo = next;
+        };
+        let mut hi = 1.0;
+        let upper = loop {
+            let next = hi * step;
+            if next > 1e4 {
+                break hi;
+            }
+            if !stable(next)? {
+                break edge(hi, next)?;
+            }
+            hi = next;
+        };
+        Ok(StableRange {
+            lower,
+            upper,
+            nominal_stable: true,
+        })
+    }
+
+    /// Delay margin of each controller at `omega`, in whole samples, searched up to
+    /// `max_extra` (the sampled loop; empty without controllers).
+    pub fn delay_margins(
+        &self,
+        omega: f64,
+        max_extra: usize,
+    ) -> Result<Vec<DelayMargin>, ControlError> {
+        let ids = self.controllers();
+        let mut out = Vec::with_capacity(ids.len());
+        for (ci, &id) in ids.iter().enumerate() {
+            let mut extra = vec![0usize; ids.len()];
+            let mut margin = None;
+            for e in 0..=max_extra {
+                extra[ci] = e;
+                let Some(s) = self.sampled_with(1.0, &extra) else {
+                    break;
+                };
+                if s.least_decay_1_s(omega)? > 0.0 {
+                    margin = Some(e);
+                } else {
+                    break;
+                }
+            }
+            let period_s = match id {
+                ControllerId::Attitude => self
+                    .spec
+                    .attitude
+                    .as_ref()
+                    .map_or(f64::NAN, |a| 1.0 / a.rate_hz),
+                ControllerId::Damper(i) => 1.0 / self.spec.dampers[i].rate_hz,
+            };
+            out.push(DelayMargin {
+                controller: id,
+                extra_samples: margin,
+                period_s,
+            });
+        }
+        Ok(out)
+    }
+
+    /// The steady response of loop `of` at `omega` to the sensor biases of the loop's spec
+    /// ([`BiasResponse`]; for the sampled loop exact for the dampers, see
+    /// `control::analysis`).
+    pub fn bias_response(&self, of: Loop, omega: f64) -> Result<BiasResponse, ControlError> {
+        bias_response(&self.sys, &self.spec, omega, of == Loop::Sampled)
+    }
+
+    /// The limit cycle a resolution of `quantum_n` on every damper's commands leaves at `omega`:
+    /// below a command amplitude of about half a step the quantizer outputs nothing, the damper is
+    /// off and an unstable whirl grows; at large amplitudes its gain is 1. The motion settles
+    /// where the describing function equals the least stable multiplier of `c_nr` ([`ClosedLoop::c_nr_range`]).
+    /// The amplitude scales with `quantum_n`. `None` where the configured loop is unstable.
+    pub fn quantization_limit(
+        &self,
+        of: Loop,
+        omega: f64,
+        quantum_n: f64,
+    ) -> Result<Option<QuantizationLimit>, ControlError> {
+        let r = self.c_nr_range(of, omega)?;
+        if !r.nominal_stable {
+            return Ok(None);
+        }
+        if r.lower == 0.0 {
+            return Ok(Some(QuantizationLimit {
+                gain_floor: 0.0,
+                command_amplitude_n: None,
+            }));
+        }
+        // the rising branch: from q/2 up to the peak of N near 0.707 q (bisection on N = floor)
+        let q = quantum_n;
+        let peak = q / 2f64.sqrt();
+        if quantizer_gain(peak, q) < r.lower {
+            return Ok(Some(QuantizationLimit {
+                gain_floor: r.lower,
+                command_amplitude_n: None,
+            }));
+        }
+        let (mut lo, mut hi) = (0.5 * q, peak);
+        for _ in 0..100 {
+            let mid = 0.5 * (lo + hi);
+            if quantizer_gain(mid, q) < r.lower {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        Ok(Some(QuantizationLimit {
+            gain_floor: r.lower,
+            command_amplitude_n: Some(0.5 * (lo + hi)),
+        }))
     }
 }

@@ -1,9 +1,7 @@
 //! The closed loop at one speed as a report: what `freerotor modes` of a `[control]` file
 //! prints and writes as JSON, computed by [`ClosedLoop::report`].
 
-use super::analysis::{
-    c_nr_range, delay_margins, discrete_modes, effective_damping, hyperperiod, StableRange,
-};
+use super::analysis::{discrete_modes, effective_damping, hyperperiod, StableRange};
 use super::plant::{ClosedLoop, Loop};
 use super::ControlError;
 use crate::analysis::linear::{Mode, ModeSet};
@@ -302,19 +300,19 @@ impl ClosedLoop {
             None
         } else {
             Some(Ranges {
-                continuous: Range::of(&c_nr_range(sys, spec, omega, false)?),
-                sampled: Range::of(&c_nr_range(sys, spec, omega, true)?),
+                continuous: Range::of(&self.c_nr_range(Loop::Continuous, omega)?),
+                sampled: Range::of(&self.c_nr_range(Loop::Sampled, omega)?),
             })
         };
         let delay_margins = if nc > 0 {
-            delay_margins(sys, spec, omega, MAX_EXTRA_DELAY)?
+            self.delay_margins(omega, MAX_EXTRA_DELAY)?
                 .into_iter()
-                .map(|(controller, m, period_s)| DelayMargin {
-                    controller,
-                    extra_samples: m,
-                    at_search_limit: m == Some(MAX_EXTRA_DELAY),
+                .map(|m| DelayMargin {
+                    controller: spec.controller_name(m.controller).to_string(),
+                    extra_samples: m.extra_samples,
+                    at_search_limit: m.extra_samples == Some(MAX_EXTRA_DELAY),
                     searched_to: MAX_EXTRA_DELAY,
-                    period_s,
+                    period_s: m.period_s,
                 })
                 .collect()
         } else {
@@ -342,7 +340,7 @@ impl ClosedLoop {
         let bias_response = if spec.noise.bias.is_zero() || spec.dampers.is_empty() || !stable {
             None
         } else {
-            let b = super::analysis::bias_response(sys, spec, omega, true)?;
+            let b = self.bias_response(Loop::Sampled, omega)?;
             Some(BiasSteady {
                 dampers: b
                     .dampers
@@ -366,7 +364,7 @@ impl ClosedLoop {
         };
         let mut quantization = Vec::new();
         for d in spec.dampers.iter().filter(|d| d.quantum_n > 0.0) {
-            let lim = super::analysis::quantization_limit(sys, spec, omega, d.quantum_n, true)?;
+            let lim = self.quantization_limit(Loop::Sampled, omega, d.quantum_n)?;
             quantization.push(Quantization {
                 damper: d.name.clone(),
                 quantum_n: d.quantum_n,

@@ -862,16 +862,13 @@ pub fn analyse(study: &Study, i: usize) -> Result<PointResult, StudyError> {
     let closed_loop = match &control {
         None => None,
         Some(spec) => {
-            use crate::control::analysis::least_decay;
             let ctl = |e: crate::control::ControlError| {
                 StudyError::Mismatch(format!("point {i}: closed loop: {e}"))
             };
-            let cl = crate::control::ClosedLoop::new(&sys, spec)
-                .and_then(|c| c.modes(Loop::Continuous, study.operating_rad_s))
-                .map_err(ctl)?
-                .modes;
-            let sampled =
-                least_decay(&sys, spec, study.operating_rad_s, 1.0, true, &[]).map_err(ctl)?;
+            let op = study.operating_rad_s;
+            let loop_ = crate::control::ClosedLoop::new(&sys, spec).map_err(ctl)?;
+            let cl = loop_.modes(Loop::Continuous, op).map_err(ctl)?.modes;
+            let sampled = loop_.least_decay(Loop::Sampled, op).map_err(ctl)?;
             let w = cl
                 .modes
                 .iter()
@@ -892,13 +889,7 @@ pub fn analyse(study: &Study, i: usize) -> Result<PointResult, StudyError> {
                 {
                     None
                 } else {
-                    let b = crate::control::analysis::bias_response(
-                        &sys,
-                        spec,
-                        study.operating_rad_s,
-                        true,
-                    )
-                    .map_err(ctl)?;
+                    let b = loop_.bias_response(Loop::Sampled, op).map_err(ctl)?;
                     b.actuator_forces_n
                         .iter()
                         .map(|(name, _, norm)| {
@@ -915,14 +906,9 @@ pub fn analyse(study: &Study, i: usize) -> Result<PointResult, StudyError> {
                 quantization_command_n: {
                     let mut worst: Option<f64> = None;
                     for d in spec.dampers.iter().filter(|d| d.quantum_n > 0.0) {
-                        let lim = crate::control::analysis::quantization_limit(
-                            &sys,
-                            spec,
-                            study.operating_rad_s,
-                            d.quantum_n,
-                            true,
-                        )
-                        .map_err(ctl)?;
+                        let lim = loop_
+                            .quantization_limit(Loop::Sampled, op, d.quantum_n)
+                            .map_err(ctl)?;
                         if let Some(a) = lim.and_then(|l| l.command_amplitude_n) {
                             worst = Some(worst.map_or(a, |w: f64| w.max(a)));
                         }

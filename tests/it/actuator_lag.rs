@@ -5,7 +5,7 @@
 use crate::common::closed_loop_modes;
 use freerotor::analysis::linear::{Direction, ModeKind};
 use freerotor::config::control::load_with_control;
-use freerotor::control::analysis::{delay_margins, discrete_modes};
+use freerotor::control::analysis::discrete_modes;
 use freerotor::control::ControlSpec;
 use freerotor::model::system::System;
 use num_complex::Complex64 as C64;
@@ -49,7 +49,12 @@ fn margins_fall_as_the_actuator_bandwidth_falls() {
         let mut s = spec.clone();
         s.dampers[0].bandwidth_hz = bw;
         let decay = forward_translational(&sys, &s, w).im;
-        let margin = delay_margins(&sys, &s, w, 20).unwrap()[0].1.unwrap();
+        let margin = freerotor::control::ClosedLoop::new(&sys, &s)
+            .unwrap()
+            .delay_margins(w, 20)
+            .unwrap()[0]
+            .extra_samples
+            .unwrap();
         if let Some((d0, m0)) = last {
             assert!(decay < d0, "{bw} Hz: decay {decay} not below {d0}");
             assert!(margin <= m0, "{bw} Hz: margin {margin} above {m0}");

@@ -7,10 +7,9 @@
 use crate::common::{closed_loop_modes, ideal_damper, kin_of, match_eigs, spec_of};
 use freerotor::analysis::linear::{eigenvalues, modes, Direction, LinearModel, ModeKind};
 use freerotor::config::control::{load_with_control, ControlSpec};
-use freerotor::control::analysis::{
-    c_nr_range, closed_loop_model, delay_margins, discrete_modes, linear_controllers,
-};
+use freerotor::control::analysis::{closed_loop_model, discrete_modes, linear_controllers};
 use freerotor::control::sensor::{measure_exact, Measurement};
+use freerotor::control::{ClosedLoop, Loop};
 use freerotor::model::body::BodyId;
 use freerotor::model::element::{Anchor, Damper, DampingFrame};
 use freerotor::reference::twin::paper_case;
@@ -120,13 +119,14 @@ fn paper_table3_closed_loop_linear_stability() {
         );
         assert!(dm.iter().all(|m| m.mu.norm() < 1.0));
         // margins: the configured c_nr lies inside a finite stable range
-        let r = c_nr_range(&sys, &spec, OMEGA, true).unwrap();
+        let cl = ClosedLoop::new(&sys, &spec).unwrap();
+        let r = cl.c_nr_range(Loop::Sampled, OMEGA).unwrap();
         assert!(r.nominal_stable && r.lower < 1.0 && r.upper > 1.0, "{r:?}");
         // the threshold of non-rotating damping: below the lower end the whirl is unstable
-        let rc = c_nr_range(&sys, &spec, OMEGA, false).unwrap();
+        let rc = cl.c_nr_range(Loop::Continuous, OMEGA).unwrap();
         assert!(rc.lower > 0.2 && rc.lower < 1.0, "{rc:?}");
-        let dmg = delay_margins(&sys, &spec, OMEGA, 5).unwrap();
-        assert!(dmg.iter().all(|(_, m, _)| m.is_some()));
+        let dmg = cl.delay_margins(OMEGA, 5).unwrap();
+        assert!(dmg.iter().all(|m| m.extra_samples.is_some()));
     }
 }
 

@@ -3,8 +3,7 @@
 
 use crate::common::{freerotor_bin, fresh_temp_dir};
 use freerotor::config::control::load_with_control;
-use freerotor::control::analysis::bias_response;
-use freerotor::control::ControllerId;
+use freerotor::control::{ClosedLoop, ControllerId, Loop};
 use serde_json::Value;
 use std::path::Path;
 
@@ -88,7 +87,10 @@ fn a_damper_named_attitude_and_a_loop_without_attitude_control_analyse_correctly
     assert_eq!(spec.controller_ids(), [ControllerId::Damper(0)]);
     assert_eq!(spec.controller_name(ControllerId::Damper(0)), "attitude");
     let (cfg, _) = load_with_control(&variant(&dir, "attitude", false)).unwrap();
-    let b = bias_response(&cfg.system.unwrap(), &spec, 1000.0, true).unwrap();
+    let b = ClosedLoop::new(&cfg.system.unwrap(), &spec)
+        .unwrap()
+        .bias_response(Loop::Sampled, 1000.0)
+        .unwrap();
     assert_eq!(b.actuator_forces_n.len(), 1);
     assert_eq!(b.actuator_forces_n[0].0, "attitude");
     let _ = std::fs::remove_dir_all(&dir);

@@ -2,7 +2,7 @@
 //! nonlinear plant under the sampled loop (case 2, the damper alone, no attitude controller).
 
 use freerotor::config::control::load_with_control;
-use freerotor::control::analysis::{bias_response, quantization_limit, quantizer_gain};
+use freerotor::control::analysis::quantizer_gain;
 use freerotor::control::closed_loop::{channels, run_channels, LoopOptions};
 use freerotor::control::ControlSpec;
 use freerotor::model::system::System;
@@ -49,8 +49,13 @@ fn a_sensor_bias_leaves_the_steady_offset_and_force_the_linear_analysis_predicts
     let w = 1000.0;
     spec.noise.bias.velocity_m_s = Vector3::new(1e-4, -5e-5, 0.0);
     spec.noise.bias.displacement_m = Vector3::new(0.0, 2e-7, 0.0);
-    let pred = bias_response(&sys, &spec, w, true).unwrap();
-    let cont = bias_response(&sys, &spec, w, false).unwrap();
+    let cl = freerotor::control::ClosedLoop::new(&sys, &spec).unwrap();
+    let pred = cl
+        .bias_response(freerotor::control::Loop::Sampled, w)
+        .unwrap();
+    let cont = cl
+        .bias_response(freerotor::control::Loop::Continuous, w)
+        .unwrap();
     println!("continuous {:?}", cont.dampers[0].1[0]);
     let (r_pred, g_pred) = pred.dampers[0].1[0];
     let y0 = steady(&sys, &cfg, w);
@@ -137,7 +142,9 @@ fn quantized_commands_leave_the_limit_cycle_the_describing_function_predicts() {
         (umax, whirl)
     };
     let q = 0.02;
-    let lim = quantization_limit(&sys, &spec, w, q, true)
+    let lim = freerotor::control::ClosedLoop::new(&sys, &spec)
+        .unwrap()
+        .quantization_limit(freerotor::control::Loop::Sampled, w, q)
         .unwrap()
         .unwrap();
     assert!((lim.gain_floor - 0.4668).abs() < 1e-3, "{lim:?}");
