@@ -66,6 +66,16 @@ pub struct ClosedLoop {
     reverse: OnceLock<ModeSolver>,
 }
 
+impl std::fmt::Debug for ClosedLoop {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ClosedLoop")
+            .field("bodies", &self.sys.n_bodies())
+            .field("controllers", &self.controllers())
+            .field("selection", &self.selection)
+            .finish()
+    }
+}
+
 /// The continuous loop's sparse model at speed `omega0` (±1 rad/s).
 fn closed_sparse(
     sys: &System,

@@ -25,7 +25,7 @@ use super::attitude::{AttitudeController, AttitudeSpec};
 use super::closed_loop::{channels, run_channels, Channel, ClosedLoopResult, LoopOptions};
 use super::damper::{ActiveDamper, DamperSpec};
 use super::sensor::{NoiseSpec, Sensor};
-use super::{ControlError, ControlSpec, Controller};
+use super::{ClosedLoop, ControlError, ControlSpec, Controller};
 use crate::model::state::State;
 use crate::model::system::System;
 
@@ -34,6 +34,9 @@ pub struct Scenario {
     system: System,
     initial: State,
     channels: Vec<Channel>,
+    /// The controllers added from specifications (attitude, dampers), which the linear
+    /// analysis knows; `None` once a controller of another kind is added.
+    spec: Option<ControlSpec>,
     /// Sensor noise of the controllers added after it is set (each gets its own stream).
     pub noise: NoiseSpec,
     /// Duration, tolerances, formulation and singularity guard.
@@ -59,6 +62,7 @@ impl Scenario {
             system,
             initial,
             channels: Vec::new(),
+            spec: None,
             noise: NoiseSpec::default(),
             options: LoopOptions::default(),
         }
@@ -87,12 +91,20 @@ impl Scenario {
     }
 
     /// Adds a controller (any implementation of [`Controller`]) with its own sensor channel.
+    /// A controller of a kind the linear analysis does not know makes the scenario one that
+    /// [`Scenario::closed_loop`] refuses.
     pub fn controller(&mut self, c: impl Controller + 'static) -> &mut Self {
         self.boxed_controller(Box::new(c))
     }
 
     /// [`Scenario::controller`] for a boxed controller.
     pub fn boxed_controller(&mut self, c: Box<dyn Controller>) -> &mut Self {
+        self.spec = None;
+        self.push(c)
+    }
+
+    /// Adds `c` with its own sensor channel.
+    fn push(&mut self, c: Box<dyn Controller>) -> &mut Self {
         let mut noise = self.noise;
         let k = self.channels.len() as u64;
         noise.seed = noise.seed.wrapping_add(k.wrapping_mul(0x9E37_79B9));
@@ -104,24 +116,66 @@ impl Scenario {
         self
     }
 
+    /// The specification of the controllers added so far, started on `carrier` with the first
+    /// (`None` once a controller of another kind was added).
+    fn spec_mut(&mut self, carrier: crate::model::body::BodyId) -> Option<&mut ControlSpec> {
+        if self.channels.is_empty() {
+            self.spec = Some(ControlSpec::new(carrier));
+        }
+        let spec = self.spec.as_mut()?;
+        spec.noise = self.noise;
+        Some(spec)
+    }
+
     /// Adds the attitude controller of `spec`.
     pub fn attitude(&mut self, spec: AttitudeSpec) -> &mut Self {
-        self.controller(AttitudeController::new(spec))
+        if let Some(s) = self.spec_mut(spec.carrier) {
+            s.attitude = Some(spec.clone());
+        }
+        self.push(Box::new(AttitudeController::new(spec)))
     }
 
     /// Adds the active damper of `spec`; fails when its QP cannot be set up.
     pub fn damper(&mut self, spec: DamperSpec) -> Result<&mut Self, ControlError> {
-        let d = ActiveDamper::new(spec)?;
-        Ok(self.controller(d))
+        let d = ActiveDamper::new(spec.clone())?;
+        if let Some(s) = self.spec_mut(spec.carrier) {
+            s.dampers.push(spec);
+        }
+        Ok(self.push(Box::new(d)))
     }
 
     /// Adds the controllers of a control specification (a `[control]` section), with its noise,
     /// as a configuration file's `simulate` does; nothing when it is disabled.
     pub fn control_spec(&mut self, spec: &ControlSpec) -> Result<&mut Self, ControlError> {
         if spec.enabled {
+            if let Some(s) = self.spec_mut(spec.carrier) {
+                s.noise = spec.noise;
+                s.attitude = spec.attitude.clone().or(s.attitude.take());
+                s.dampers.extend(spec.dampers.iter().cloned());
+            }
             self.channels.extend(channels(spec)?);
         }
         Ok(self)
+    }
+
+    /// The scenario's closed loop linearized about steady spin, for its analysis (modes of
+    /// both loops, Campbell diagrams, margins: [`ClosedLoop`]); refused when a controller of a
+    /// kind the analysis does not know was added ([`Scenario::controller`]). Without
+    /// controllers: the open loop.
+    pub fn closed_loop(&self) -> Result<ClosedLoop, ControlError> {
+        let carrier = crate::model::body::BodyId::from_index(0);
+        let none = ControlSpec::new(carrier);
+        let spec =
+            match (&self.spec, self.channels.is_empty()) {
+                (_, true) => &none,
+                (Some(s), false) => s,
+                (None, false) => return Err(ControlError::NotLinearizable(
+                    "the scenario has a controller of a kind the linear analysis does not know \
+                     (added with Scenario::controller)"
+                        .into(),
+                )),
+            };
+        ClosedLoop::new(&self.system, spec)
     }
 
     /// Number of controllers.
@@ -129,16 +183,21 @@ impl Scenario {
         self.channels.len()
     }
 
-    /// Runs from the initial state for `options.duration_s`: closed loop with the controllers
-    /// (each at its own rate, zero-order hold), open loop sampled every
-    /// `options.open_loop_dt_s` without. The controllers keep their state, so a second call
-    /// continues from where they were.
+    /// Runs for `options.duration_s` from the initial state, then continues: closed loop with
+    /// the controllers (each at its own rate, zero-order hold), open loop sampled every
+    /// `options.open_loop_dt_s` without. Plant and controllers both keep their state, so a
+    /// second call continues the first (its trajectory's times start again at 0): the state
+    /// at the end of a run becomes the initial state of the next ([`Scenario::initial`]).
     pub fn run(&mut self) -> Result<ClosedLoopResult, ControlError> {
-        run_channels(
+        let r = run_channels(
             &self.system,
             self.initial.as_slice(),
             &mut self.channels,
             &self.options,
-        )
+        )?;
+        if let Some(last) = r.traj.y.last() {
+            self.set_initial(last.clone());
+        }
+        Ok(r)
     }
 }

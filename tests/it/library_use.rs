@@ -192,3 +192,47 @@ fn every_layers_error_reaches_the_crate_result_with_its_own_message() {
     assert_eq!(e.to_string(), "the ends must be finite with min < max");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn a_scenario_continues_its_run_and_is_analysed_as_its_closed_loop() -> freerotor::Result<()> {
+    let (sys, y0, spec, _) = crate::common::closed_loop_case(2);
+    let setup = || -> freerotor::Result<Scenario> {
+        let mut s = Scenario::new(sys.clone());
+        s.set_initial(y0.clone());
+        s.control_spec(&spec)?;
+        s.options.duration_s = 0.01;
+        Ok(s)
+    };
+    // two runs of 10 ms continue each other: the plant where the first ended, the controllers
+    // with their held commands; the same end state as one run of 20 ms (to the integrator's
+    // tolerance: the second run starts its steps afresh)
+    let mut twice = setup()?;
+    twice.run()?;
+    let second = twice.run()?;
+    let mut once = setup()?;
+    once.options.duration_s = 0.02;
+    let whole = once.run()?;
+    let (a, b) = (second.traj.y.last().unwrap(), whole.traj.y.last().unwrap());
+    let scale = b.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    for (x, y) in a.iter().zip(b) {
+        assert!((x - y).abs() <= 1e-6 * scale, "{x} vs {y}");
+    }
+    assert_eq!(twice.initial().as_slice(), a.as_slice());
+    // the scenario's closed loop is the spec's: the same modes at 1000 rad/s
+    let from_scenario = setup()?
+        .closed_loop()?
+        .modes(freerotor::control::Loop::Sampled, 1000.0)?;
+    let direct = ClosedLoop::new(&sys, &spec)?.modes(freerotor::control::Loop::Sampled, 1000.0)?;
+    assert_eq!(from_scenario.least_decay_1_s(), direct.least_decay_1_s());
+    // a controller the analysis does not know: refused with the reason
+    let mut custom = setup()?;
+    let att = freerotor::control::attitude::AttitudeController::new(
+        spec.attitude
+            .clone()
+            .expect("case 2 has an attitude controller"),
+    );
+    custom.controller(att);
+    let e = custom.closed_loop().unwrap_err().to_string();
+    assert!(e.contains("does not know"), "{e}");
+    Ok(())
+}
