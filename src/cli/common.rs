@@ -123,9 +123,15 @@ pub fn raise_limit(limit: Limit) -> &'static str {
 /// The message of one error of a chain as the command line prints it: its own, and for a
 /// budget's refusal the option that raises the limit ([`raise_limit`]).
 pub fn message(e: &(dyn std::error::Error + 'static)) -> String {
-    match e.downcast_ref::<BudgetError>() {
-        Some(b) => format!("{b}: {}", raise_limit(b.limit())),
-        None => e.to_string(),
+    use freerotor::numerics::integrate::IntegrateError;
+    if let Some(b) = e.downcast_ref::<BudgetError>() {
+        return format!("{b}: {}", raise_limit(b.limit()));
+    }
+    match e.downcast_ref::<IntegrateError>() {
+        Some(i @ IntegrateError::StepBudget { .. }) => {
+            format!("{i}: {}", raise_limit(Limit::Steps))
+        }
+        _ => e.to_string(),
     }
 }
 

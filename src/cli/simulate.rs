@@ -303,6 +303,14 @@ fn fixed(cfg: &Config, model: Equations, out: &Path, format: Format) -> Result<(
         }
     }
     if let Some((t, msg)) = &traj.stopped {
+        let msg = if msg.contains("step budget") {
+            format!(
+                "{msg}; {}",
+                crate::common::raise_limit(freerotor::numerics::budget::Limit::Steps)
+            )
+        } else {
+            msg.clone()
+        };
         bail!(
             "run stopped at t = {t} s: {msg} (samples up to then are in {})",
             csv.display()

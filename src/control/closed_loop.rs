@@ -575,8 +575,7 @@ impl<'s, 'c> Stepper<'s, 'c> {
                     t_s,
                     format!(
                         "the step budget ran out at t = {t_s} s after {} right-hand-side \
-                         evaluations (the motion became faster than its start promised; \
-                         --max-steps raises the budget)",
+                         evaluations (the motion became faster than its start promised)",
                         self.opts.max_rhs_evaluations
                     ),
                 ));
@@ -594,7 +593,7 @@ impl<'s, 'c> Stepper<'s, 'c> {
                 self.t,
                 format!(
                     "the step budget ran out: {} right-hand-side evaluations before t = {} s (the \
-                     motion became faster than its start promised; --max-steps raises the budget)",
+                     motion became faster than its start promised)",
                     self.res.n_eval, t_next
                 ),
             ));

@@ -107,7 +107,7 @@ pub enum IntegrateError {
     /// The step budget (accepted and rejected steps) ran out.
     #[error(
         "the step budget of {max_steps} steps ran out at t = {t_s} s (the motion became faster \
-         than its start promised; on the command line --max-steps raises the budget)"
+         than its start promised)"
     )]
     StepBudget {
         /// The budget.

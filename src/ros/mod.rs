@@ -324,6 +324,9 @@ pub struct Plan {
     pub builtin: Vec<String>,
     /// Controllers whose commands come over ROS 2.
     pub external: Vec<String>,
+    /// The same controllers by what they are (the attitude controller's wrench, or damper `i`
+    /// of the `[control]` section), in the order of [`Plan::external`].
+    pub external_ids: Vec<crate::control::ControllerId>,
     /// Age after which a held external command is zeroed (real time), s.
     pub stale_after_s: f64,
     /// Stamps older than this are rejected, s.
@@ -649,38 +652,54 @@ pub fn plan(
         ));
     }
     let remaps = parse_remaps(&options.remaps)?;
-    let mut builtin = Vec::new();
-    if let Some(s) = spec {
-        if s.attitude.is_some() {
-            builtin.push("attitude".to_string());
-        }
-        builtin.extend(s.dampers.iter().map(|d| d.name.clone()));
-    }
-    let mut external = Vec::new();
-    for e in &options.external {
-        if e == "all" {
-            external.push("attitude".to_string());
-            if let Some(s) = spec {
-                external.extend(s.dampers.iter().map(|d| d.name.clone()));
-            }
-        } else if e == "attitude" || spec.is_some_and(|s| s.dampers.iter().any(|d| &d.name == e)) {
-            external.push(e.clone());
-        } else {
-            let dampers: Vec<&str> = spec
-                .map(|s| s.dampers.iter().map(|d| d.name.as_str()).collect())
-                .unwrap_or_default();
-            return Err(opt_err(
+    use crate::control::ControllerId;
+    let dampers: Vec<&str> = spec
+        .map(|s| s.dampers.iter().map(|d| d.name.as_str()).collect())
+        .unwrap_or_default();
+    // each name resolved once to the controller it is
+    let resolve_name = |e: &str| -> Result<ControllerId, RosError> {
+        let damper = dampers.iter().position(|d| *d == e);
+        match (e == "attitude", damper) {
+            (true, Some(_)) => Err(opt_err(
+                "--external",
+                "`attitude` names both the attitude controller and a damper named `attitude`; \
+                 rename the damper in the [control] section"
+                    .to_string(),
+            )),
+            (true, None) => Ok(ControllerId::Attitude),
+            (false, Some(i)) => Ok(ControllerId::Damper(i)),
+            (false, None) => Err(opt_err(
                 "--external",
                 format!(
                     "`{e}` names no controller; allowed: attitude, all{}",
                     dampers.iter().map(|d| format!(", {d}")).collect::<String>()
                 ),
-            ));
+            )),
+        }
+    };
+    let mut external_ids: Vec<ControllerId> = Vec::new();
+    for e in &options.external {
+        if e == "all" {
+            external_ids.push(ControllerId::Attitude);
+            external_ids.extend((0..dampers.len()).map(ControllerId::Damper));
+        } else {
+            external_ids.push(resolve_name(e)?);
         }
     }
-    external.sort();
-    external.dedup();
-    builtin.retain(|b| !external.contains(b));
+    external_ids.sort();
+    external_ids.dedup();
+    let name = |id: ControllerId| match id {
+        ControllerId::Attitude => "attitude".to_string(),
+        ControllerId::Damper(i) => dampers[i].to_string(),
+    };
+    let external: Vec<String> = external_ids.iter().map(|&id| name(id)).collect();
+    let builtin: Vec<String> = spec
+        .map(|s| s.controller_ids())
+        .unwrap_or_default()
+        .into_iter()
+        .filter(|id| !external_ids.contains(id))
+        .map(name)
+        .collect();
     let fastest = spec
         .map(|s| {
             s.attitude
@@ -811,8 +830,8 @@ pub fn plan(
         "publish",
         reliable,
     );
-    for e in &external {
-        if e == "attitude" {
+    for (e, id) in external.iter().zip(&external_ids) {
+        if *id == ControllerId::Attitude {
             push(
                 keys::WRENCH.into(),
                 "geometry_msgs/msg/WrenchStamped",
@@ -830,8 +849,8 @@ pub fn plan(
     }
     let within = |v: f64| v.clamp(-bound, bound);
     let mut limits = BTreeMap::new();
-    for e in &external {
-        if e == "attitude" {
+    for (e, id) in external.iter().zip(&external_ids) {
+        if *id == ControllerId::Attitude {
             let torque = spec
                 .and_then(|s| s.attitude.as_ref())
                 .map(|a| a.max_torque_n_m)
@@ -895,6 +914,7 @@ pub fn plan(
         localhost_only,
         builtin,
         external,
+        external_ids,
         stale_after_s: options.stale_after_s,
         max_stamp_age_s: options.max_stamp_age_s,
         max_stamp_lead_s: options.max_stamp_lead_s,
@@ -929,19 +949,22 @@ pub fn plant_channels(
         }
     };
     let Some(spec) = spec else {
-        let ext = plan.external.iter().any(|e| e == "attitude");
+        let ext = plan
+            .external_ids
+            .contains(&crate::control::ControllerId::Attitude);
         return Ok((
             vec![held(crate::model::body::BodyId::from_index(0))],
             vec![ext],
         ));
     };
     let mut spec = spec.clone();
-    for d in spec.dampers.iter_mut() {
-        if plan.external.contains(&d.name) {
+    use crate::control::ControllerId;
+    for (i, d) in spec.dampers.iter_mut().enumerate() {
+        if plan.external_ids.contains(&ControllerId::Damper(i)) {
             d.rate_hz = plan.rate_hz;
         }
     }
-    let ext_att = plan.external.iter().any(|e| e == "attitude");
+    let ext_att = plan.external_ids.contains(&ControllerId::Attitude);
     let mut ch = channels(&spec)?;
     let mut external = Vec::with_capacity(ch.len());
     let mut k = 0;
@@ -952,8 +975,8 @@ pub fn plant_channels(
         external.push(ext_att);
         k = 1;
     }
-    for d in &spec.dampers {
-        external.push(plan.external.contains(&d.name));
+    for i in 0..spec.dampers.len() {
+        external.push(plan.external_ids.contains(&ControllerId::Damper(i)));
         k += 1;
     }
     debug_assert_eq!(k, ch.len());
@@ -974,6 +997,39 @@ pub fn plant_channels(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn external_controllers_resolve_to_what_they_are_not_to_a_reserved_name() {
+        let (cfg, spec) = crate::config::control::load_with_control(std::path::Path::new(
+            "config/closed_loop_case2.toml",
+        ))
+        .unwrap();
+        let (sys, mut spec) = (cfg.system.unwrap(), spec.unwrap());
+        spec.dampers[0].name = "attitude".into();
+        let with = |ext: &[&str]| RosOptions {
+            external: ext.iter().map(|e| e.to_string()).collect(),
+            ..RosOptions::default()
+        };
+        // a damper named `attitude` beside the attitude controller: `--external attitude` is
+        // ambiguous and refused with the reason; `all` takes both, each on its own topic
+        let e = plan(&sys, Some(&spec), 1.0, &with(&["attitude"])).unwrap_err();
+        assert!(e.to_string().contains("rename the damper"), "{e}");
+        let p = plan(&sys, Some(&spec), 1.0, &with(&["all"])).unwrap();
+        use crate::control::ControllerId;
+        assert_eq!(
+            p.external_ids,
+            [ControllerId::Attitude, ControllerId::Damper(0)]
+        );
+        assert!(p.builtin.is_empty());
+        let (ch, ext) = plant_channels(Some(&spec), &p).unwrap();
+        assert_eq!(ext[..2], [true, true]);
+        assert!(ch.len() >= 2);
+        // a damper by its name
+        spec.attitude = None;
+        spec.dampers[0].name = "centre".into();
+        let p = plan(&sys, Some(&spec), 1.0, &with(&["centre"])).unwrap();
+        assert_eq!(p.external_ids, [ControllerId::Damper(0)]);
+    }
 
     #[test]
     fn names_resolve_under_namespace_and_remaps() {
