@@ -120,8 +120,10 @@ pub struct RawDamper {
 pub struct RawActuator {
     /// Name.
     pub name: Option<Spanned<String>>,
-    /// m, body coordinates on both bodies.
+    /// m, the carrier's body coordinates (and the other body's, without `other_point_m`).
     pub point_m: Spanned<Triple>,
+    /// m, the other body's coordinates of the same point (default: `point_m`).
+    pub other_point_m: Option<Spanned<Triple>>,
     /// Carrier axes.
     pub direction: Spanned<Triple>,
     /// N.
@@ -136,7 +138,7 @@ leaves!(RawControl: sensor, attitude, damper);
 leaves!(RawSensor: seed, noise_attitude_rad, noise_rate_rad_s, noise_displacement_m, noise_velocity_m_s, bias_attitude_rad, bias_rate_rad_s, bias_displacement_m, bias_velocity_m_s);
 leaves!(RawAttitude: rate_hz, delay_samples, direction, kp_n_m, kd_n_m_s, max_torque_n_m);
 leaves!(RawDamper: rate_hz, delay_samples, c_nr_n_s_m, cancel_rotating_n_s_m, rho, sigma, weights, f_total_n, qp_max_iter, bandwidth_hz, quantum_n, actuator);
-leaves!(RawActuator: point_m, direction, min_n, max_n, slew_n_s);
+leaves!(RawActuator: point_m, other_point_m, direction, min_n, max_n, slew_n_s);
 
 fn arr_str(a: &[f64; 3]) -> String {
     format!("[{}, {}, {}]", a[0], a[1], a[2])
@@ -394,6 +396,16 @@ pub fn validate(ctx: &Ctx, raw: RawControl, sys: &System) -> Result<ControlSpec,
             for (c, x) in a.point_m.get_ref().iter().enumerate() {
                 ctx.quantity(&format!("{}[{c}]", ka("point_m")), x, Quantity::Coordinate)?;
             }
+            let q = match &a.other_point_m {
+                Some(q) => {
+                    for (c, x) in q.get_ref().iter().enumerate() {
+                        let key = format!("{}[{c}]", ka("other_point_m"));
+                        ctx.quantity(&key, x, Quantity::Coordinate)?;
+                    }
+                    q.get_ref().values()
+                }
+                None => p,
+            };
             let min_n = match &a.min_n {
                 Some(v) => force_limit(ctx, &ka("min_n"), v)?,
                 None => f64::NEG_INFINITY,
@@ -451,6 +463,7 @@ pub fn validate(ctx: &Ctx, raw: RawControl, sys: &System) -> Result<ControlSpec,
             actuators.push(ActuatorSpec {
                 name,
                 point_m: Vector3::new(p[0], p[1], p[2]),
+                other_point_m: Vector3::new(q[0], q[1], q[2]),
                 direction: unit(ctx, &ka("direction"), &a.direction)?,
                 min_n,
                 max_n,

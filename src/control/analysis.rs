@@ -180,8 +180,9 @@ pub fn linear_controllers(
         });
     }
     for (di, d) in spec.dampers.iter().enumerate() {
-        let (pts, _) = d.points();
-        if pts.iter().any(|p| p.x.abs() > 1e-12 || p.y.abs() > 1e-12) {
+        let (pts, _) = d.point_pairs();
+        let off_axis = |p: &Vector3<f64>| p.x.abs() > 1e-12 || p.y.abs() > 1e-12;
+        if pts.iter().any(|(p, q)| off_axis(p) || off_axis(q)) {
             return Err(ControlError::NotLinearizable(format!(
                 "damper `{}`: actuator points off the spin axis make the linearized loop \
                  time-periodic",
@@ -196,8 +197,8 @@ pub fn linear_controllers(
         let ez = crate::model::scalar::skew(&Vector3::z()) * omega;
         let ezm = DMatrix::from_iterator(3, 3, ez.iter().copied());
         for (k, p) in pts.iter().enumerate() {
-            let (ja, va) = point_jacobians(nd, d.carrier.index(), p, omega);
-            let (jb, vb) = point_jacobians(nd, d.other.index(), p, omega);
+            let (ja, va) = point_jacobians(nd, d.carrier.index(), &p.0, omega);
+            let (jb, vb) = point_jacobians(nd, d.other.index(), &p.1, omega);
             let dj = &jb - &ja;
             let dv = &vb - &va;
             let dv_rot = &dv - &ezm * &dj;
@@ -552,13 +553,13 @@ fn passive_dampers(
                 d.name
             )));
         }
-        let (pts, _) = d.points();
-        for (k, p) in pts.iter().enumerate() {
-            let anchor = |body| Anchor::Body(body, *p);
+        let (pts, _) = d.point_pairs();
+        for (k, (p, q)) in pts.iter().enumerate() {
+            let (a, b) = (Anchor::Body(d.carrier, *p), Anchor::Body(d.other, *q));
             out.dampers.push(Damper {
                 name: format!("{}_passive{k}", d.name),
-                a: anchor(d.carrier),
-                b: anchor(d.other),
+                a: a.clone(),
+                b: b.clone(),
                 damping_n_s_m: e.lateral_n_s_m(),
                 frame: if rotating {
                     DampingFrame::Body(d.carrier)
@@ -569,8 +570,8 @@ fn passive_dampers(
             if d.cancel_rotating_n_s_m != 0.0 && !rotating {
                 out.dampers.push(Damper {
                     name: format!("{}_cancel{k}", d.name),
-                    a: anchor(d.carrier),
-                    b: anchor(d.other),
+                    a,
+                    b,
                     damping_n_s_m: -e.lateral_gain * d.cancel_rotating_n_s_m,
                     frame: DampingFrame::Body(d.carrier),
                 });

@@ -49,8 +49,12 @@ use nalgebra::{DMatrix, DVector, Vector3};
 pub struct ActuatorSpec {
     /// Name used in outputs.
     pub name: String,
-    /// Point of action, body coordinates on both bodies, m.
+    /// Point of action on the carrier, its body coordinates, m.
     pub point_m: Vector3<f64>,
+    /// The same point of action on the other body, its body coordinates, m (the point the
+    /// actuator pushes against: at a chain joint, the other segment's end of the joint; equal
+    /// to [`ActuatorSpec::point_m`] where both bodies share the point's coordinates).
+    pub other_point_m: Vector3<f64>,
     /// Unit direction, carrier axes.
     pub direction: Vector3<f64>,
     /// Lower force limit, N (may be `−∞`).
@@ -107,8 +111,9 @@ pub struct DamperSpec {
 }
 
 impl ActuatorSpec {
-    /// An actuator at `point_m` (body coordinates on both bodies, m) pushing along `direction`
-    /// (carrier axes, normalized here), without force or slew limits.
+    /// An actuator at `point_m` (body coordinates on both bodies, m; see
+    /// [`ActuatorSpec::with_other_point_m`] for a point with other coordinates on the other body)
+    /// pushing along `direction` (carrier axes, normalized here), without force or slew limits.
     ///
     /// ```
     /// use freerotor::prelude::*;
@@ -123,6 +128,7 @@ impl ActuatorSpec {
         Self {
             name: name.into(),
             point_m: Vector3::from(point_m),
+            other_point_m: Vector3::from(point_m),
             direction: Vector3::from(direction).normalize(),
             min_n: f64::NEG_INFINITY,
             max_n: f64::INFINITY,
@@ -142,6 +148,14 @@ impl ActuatorSpec {
     /// The same actuator with a slew-rate limit, N/s.
     pub fn with_slew_n_s(self, slew_n_s: f64) -> Self {
         Self { slew_n_s, ..self }
+    }
+
+    /// The same actuator with its point of action on the other body at `other_point_m` (that
+    /// body's coordinates, m): a chain joint's interface is the point `(0, 0, +h/2)` of the
+    /// lower segment and `(0, 0, −h/2)` of the upper one.
+    pub fn with_other_point_m(mut self, other_point_m: [f64; 3]) -> Self {
+        self.other_point_m = Vector3::from(other_point_m);
+        self
     }
 }
 
@@ -256,13 +270,24 @@ impl DamperSpec {
 
     /// The distinct actuator points and, per actuator, the index of its point.
     pub fn points(&self) -> (Vec<Vector3<f64>>, Vec<usize>) {
-        let mut pts: Vec<Vector3<f64>> = Vec::new();
+        let (pairs, of) = self.point_pairs();
+        (pairs.into_iter().map(|p| p.0).collect(), of)
+    }
+
+    /// The distinct points of action as pairs (on the carrier, on the other body, each in its
+    /// body's coordinates), in the order of [`DamperSpec::points`], and the pair of each
+    /// actuator.
+    pub fn point_pairs(&self) -> (Vec<(Vector3<f64>, Vector3<f64>)>, Vec<usize>) {
+        let mut pts: Vec<(Vector3<f64>, Vector3<f64>)> = Vec::new();
         let mut of = Vec::with_capacity(self.actuators.len());
         for a in &self.actuators {
-            let i = match pts.iter().position(|p| (p - a.point_m).norm() <= 1e-12) {
+            let same = |p: &(Vector3<f64>, Vector3<f64>)| {
+                (p.0 - a.point_m).norm() <= 1e-12 && (p.1 - a.other_point_m).norm() <= 1e-12
+            };
+            let i = match pts.iter().position(same) {
                 Some(i) => i,
                 None => {
-                    pts.push(a.point_m);
+                    pts.push((a.point_m, a.other_point_m));
                     pts.len() - 1
                 }
             };
@@ -328,12 +353,13 @@ impl DamperSpec {
 
     /// The sensor points (the distinct actuator points).
     pub fn sensor_points(&self) -> Vec<SensorPoint> {
-        self.points()
+        self.point_pairs()
             .0
             .into_iter()
-            .map(|p| SensorPoint {
+            .map(|(p, q)| SensorPoint {
                 other: self.other,
                 point_m: p,
+                other_point_m: q,
             })
             .collect()
     }
@@ -448,7 +474,7 @@ pub struct ActiveDamper {
     static_regularization: bool,
     dt_s: f64,
     point_of: Vec<usize>,
-    points: Vec<Vector3<f64>>,
+    points: Vec<(Vector3<f64>, Vector3<f64>)>,
     f: DVector<f64>,
     /// `BᵀW f`, one per actuator (written in place every step).
     btw_f: DVector<f64>,
@@ -678,7 +704,7 @@ impl ActiveDamper {
                 message: "Clarabel does not allow in-place data updates for this problem".into(),
             });
         }
-        let (points, point_of) = spec.points();
+        let (points, point_of) = spec.point_pairs();
         let f = DVector::zeros(3 * points.len());
         let shortcut_maps = Shortcut::new(&btw, &h, spec.sigma);
         let shortcut = if spec.qp_shortcut {
@@ -989,8 +1015,8 @@ impl Controller for ActiveDamper {
                 continue;
             }
             let f = rt * fb; // inertial, on the other body
-            let sa = anchor_state(&Anchor::Body(BodyId::from_index(ia), *p), kin);
-            let sb = anchor_state(&Anchor::Body(BodyId::from_index(ib), *p), kin);
+            let sa = anchor_state(&Anchor::Body(BodyId::from_index(ia), p.0), kin);
+            let sb = anchor_state(&Anchor::Body(BodyId::from_index(ib), p.1), kin);
             ext[ib].force_n += f;
             ext[ib].torque_n_m += sb.lever.cross(&f);
             ext[ia].force_n -= f;

@@ -27,8 +27,10 @@ use nalgebra::{Matrix3, Vector3};
 pub struct SensorPoint {
     /// The body measured against the carrier.
     pub other: BodyId,
-    /// Body coordinates of the point on both bodies, m.
+    /// Body coordinates of the point on the carrier, m.
     pub point_m: Vector3<f64>,
+    /// Body coordinates of the same point on the other body, m.
+    pub other_point_m: Vector3<f64>,
 }
 
 /// Constant sensor errors, carrier axes (0: none): added to every sample after the noise.
@@ -112,7 +114,7 @@ pub fn measure_exact(
     out.rel_vel_m_s.resize(points.len(), Vector3::zeros());
     for (i, p) in points.iter().enumerate() {
         let a = anchor_state(&Anchor::Body(carrier, p.point_m), kin);
-        let b = anchor_state(&Anchor::Body(p.other, p.point_m), kin);
+        let b = anchor_state(&Anchor::Body(p.other, p.other_point_m), kin);
         let r = ka.r * (b.pos - a.pos);
         out.rel_disp_m[i] = r;
         out.rel_vel_m_s[i] = ka.r * (b.vel - a.vel) - wb.cross(&r);

@@ -162,6 +162,7 @@ fn unconstrained_shortcut_equals_clarabel() {
     let act = |name: &str, d: [f64; 3]| ActuatorSpec {
         name: name.into(),
         point_m: Vector3::zeros(),
+        other_point_m: Vector3::zeros(),
         direction: Vector3::from(d),
         min_n: f64::NEG_INFINITY,
         max_n: f64::INFINITY,
@@ -269,6 +270,7 @@ fn static_regularization_off_solves_as_well() {
     let act = |name: &str, d: [f64; 3]| ActuatorSpec {
         name: name.into(),
         point_m: Vector3::zeros(),
+        other_point_m: Vector3::zeros(),
         direction: Vector3::from(d),
         min_n: -10.0,
         max_n: 10.0,

@@ -50,6 +50,65 @@ fn ideal_damper_equals_passive_nonrotating_damper() {
     }
 }
 
+#[test]
+fn an_ideal_damper_at_a_chain_joint_equals_a_passive_damper_between_the_joints_two_ends() {
+    // a free chain's segments are 0.1 m long: the joint between the first two is the point
+    // (0, 0, +0.05) of the first and (0, 0, −0.05) of the second; actuators there, each end in
+    // its own body's coordinates, make the ideal loop a non-rotating damper between those ends
+    use freerotor::control::damper::{ActuatorSpec, DamperSpec};
+    let sys = freerotor::reference::chain::free_chain(4);
+    let (lower, upper) = (BodyId::from_index(0), BodyId::from_index(1));
+    let c_nr = 40.0;
+    let mut d = DamperSpec::new("joint", lower, upper, c_nr, 1000.0);
+    for (name, dir) in [
+        ("x", [1.0, 0.0, 0.0]),
+        ("y", [0.0, 1.0, 0.0]),
+        ("z", [0.0, 0.0, 1.0]),
+    ] {
+        d = d.actuator(
+            ActuatorSpec::new(name, [0.0, 0.0, 0.05], dir).with_other_point_m([0.0, 0.0, -0.05]),
+        );
+    }
+    let spec = ControlSpec::new(lower).with_damper(d);
+    let mut passive = sys.clone();
+    passive.dampers.push(Damper {
+        name: "nr".into(),
+        a: Anchor::Body(lower, Vector3::new(0.0, 0.0, 0.05)),
+        b: Anchor::Body(upper, Vector3::new(0.0, 0.0, -0.05)),
+        damping_n_s_m: c_nr,
+        frame: DampingFrame::Inertial,
+    });
+    let cl = closed_loop_model(&sys, &spec, OMEGA, 1.0).unwrap();
+    let pm = LinearModel::new(&passive, OMEGA).unwrap();
+    let dc = (&cl.c - &pm.c).amax() / pm.c.amax();
+    let dk = (&cl.kc - &pm.kc).amax() / pm.kc.amax().max(1.0);
+    assert!(dc < 1e-12 && dk < 1e-12, "{dc:e} {dk:e}");
+    // and the one engine's modes of the loop are those of the passive system
+    let closed = ClosedLoop::new(&sys, &spec)
+        .unwrap()
+        .modes(Loop::Continuous, OMEGA)
+        .unwrap();
+    let open = modes(&passive, OMEGA).unwrap();
+    let lam = |m: &freerotor::analysis::linear::Mode| {
+        num_complex::Complex64::new(m.frequency_rad_s, m.decay_rate_1_s)
+    };
+    let a: Vec<_> = closed.modes.modes.iter().map(lam).collect();
+    let b: Vec<_> = open.modes.iter().map(lam).collect();
+    match_eigs(&a, &b, 1e-8);
+    // the same actuators with one point for both bodies are another damper
+    let mut d1 = DamperSpec::new("joint", lower, upper, c_nr, 1000.0);
+    for (name, dir) in [
+        ("x", [1.0, 0.0, 0.0]),
+        ("y", [0.0, 1.0, 0.0]),
+        ("z", [0.0, 0.0, 1.0]),
+    ] {
+        d1 = d1.actuator(ActuatorSpec::new(name, [0.0, 0.0, 0.05], dir));
+    }
+    let other =
+        closed_loop_model(&sys, &ControlSpec::new(lower).with_damper(d1), OMEGA, 1.0).unwrap();
+    assert!((&other.c - &pm.c).amax() > 1e-6 * pm.c.amax());
+}
+
 fn forward_translational(ms: &freerotor::analysis::linear::ModeSet) -> f64 {
     ms.modes
         .iter()
@@ -135,47 +194,54 @@ fn paper_table3_closed_loop_linear_stability() {
 #[test]
 fn linear_controller_maps_match_nonlinear_laws() {
     use freerotor::control::attitude::AttitudeController;
-    let (cfg, spec) = load(4);
-    let sys = cfg.system.unwrap();
-    let lin = linear_controllers(&sys, &spec, OMEGA, 1.0).unwrap();
-    let y0 = freerotor::analysis::linear::reference_state(&sys, OMEGA, 0.0);
-    let att = AttitudeController::new(spec.attitude.clone().unwrap());
-    let mut d = spec.dampers[1].clone();
-    d.compensate_hold = false;
-    let pts = d.sensor_points();
-    let eval = |y: &[f64]| -> Vec<f64> {
-        let kin = kin_of(y, 2);
-        let mut m = Measurement::default();
-        measure_exact(0.0, &y[..6], &kin, BodyId::from_index(0), &[], &mut m);
-        let tau = att.law(&m);
-        measure_exact(0.0, &y[..6], &kin, BodyId::from_index(0), &pts, &mut m);
-        let mut f = DVector::zeros(3 * pts.len());
-        d.target(&m, &mut f);
-        // carrier axes → inertial
-        let mut out = vec![tau.x, tau.y, tau.z];
-        for k in 0..pts.len() {
-            let v = kin[0].r.transpose() * Vector3::new(f[3 * k], f[3 * k + 1], f[3 * k + 2]);
-            out.extend_from_slice(&[v.x, v.y, v.z]);
+    // as configured, and with each actuator's point on the other body 0.1 m lower in that
+    // body's coordinates (the two ends of a joint's interface)
+    for shift in [0.0, -0.1] {
+        let (cfg, mut spec) = load(4);
+        for a in &mut spec.dampers[1].actuators {
+            a.other_point_m.z += shift;
         }
-        out
-    };
-    let h = 1e-6;
-    for j in 0..24 {
-        let (mut yp, mut ym) = (y0.clone(), y0.clone());
-        yp[j] += h;
-        ym[j] -= h;
-        let (fp, fm) = (eval(&yp), eval(&ym));
-        for i in 0..fp.len() {
-            let num = (fp[i] - fm[i]) / (2.0 * h);
-            let ana = if i < 3 {
-                lin[0].f[(i, j)]
-            } else {
-                lin[2].f[(i - 3, j)]
-            };
-            assert!(
-                (num - ana).abs() < 1e-6 * (1.0 + ana.abs()),
-                "row {i} col {j}: numerical {num}, analysis {ana}"
-            );
+        let sys = cfg.system.unwrap();
+        let lin = linear_controllers(&sys, &spec, OMEGA, 1.0).unwrap();
+        let y0 = freerotor::analysis::linear::reference_state(&sys, OMEGA, 0.0);
+        let att = AttitudeController::new(spec.attitude.clone().unwrap());
+        let mut d = spec.dampers[1].clone();
+        d.compensate_hold = false;
+        let pts = d.sensor_points();
+        let eval = |y: &[f64]| -> Vec<f64> {
+            let kin = kin_of(y, 2);
+            let mut m = Measurement::default();
+            measure_exact(0.0, &y[..6], &kin, BodyId::from_index(0), &[], &mut m);
+            let tau = att.law(&m);
+            measure_exact(0.0, &y[..6], &kin, BodyId::from_index(0), &pts, &mut m);
+            let mut f = DVector::zeros(3 * pts.len());
+            d.target(&m, &mut f);
+            // carrier axes → inertial
+            let mut out = vec![tau.x, tau.y, tau.z];
+            for k in 0..pts.len() {
+                let v = kin[0].r.transpose() * Vector3::new(f[3 * k], f[3 * k + 1], f[3 * k + 2]);
+                out.extend_from_slice(&[v.x, v.y, v.z]);
+            }
+            out
+        };
+        let h = 1e-6;
+        for j in 0..24 {
+            let (mut yp, mut ym) = (y0.clone(), y0.clone());
+            yp[j] += h;
+            ym[j] -= h;
+            let (fp, fm) = (eval(&yp), eval(&ym));
+            for i in 0..fp.len() {
+                let num = (fp[i] - fm[i]) / (2.0 * h);
+                let ana = if i < 3 {
+                    lin[0].f[(i, j)]
+                } else {
+                    lin[2].f[(i - 3, j)]
+                };
+                assert!(
+                    (num - ana).abs() < 1e-6 * (1.0 + ana.abs()),
+                    "shift {shift}: row {i} col {j}: numerical {num}, analysis {ana}"
+                );
+            }
         }
     }
 }

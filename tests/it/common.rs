@@ -177,6 +177,7 @@ pub fn actuator(name: &str, p: [f64; 3], d: [f64; 3]) -> ActuatorSpec {
     ActuatorSpec {
         name: name.into(),
         point_m: Vector3::from(p),
+        other_point_m: Vector3::from(p),
         direction: Vector3::from(d),
         min_n: f64::NEG_INFINITY,
         max_n: f64::INFINITY,
