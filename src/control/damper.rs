@@ -65,6 +65,10 @@ pub struct ActuatorSpec {
     pub slew_n_s: f64,
 }
 
+/// A point of action on both bodies of a damper: its carrier's body coordinates and the other
+/// body's, m.
+pub type PointPair = (Vector3<f64>, Vector3<f64>);
+
 /// Settings of an active damper.
 #[derive(Clone, Debug, PartialEq)]
 pub struct DamperSpec {
@@ -277,11 +281,11 @@ impl DamperSpec {
     /// The distinct points of action as pairs (on the carrier, on the other body, each in its
     /// body's coordinates), in the order of [`DamperSpec::points`], and the pair of each
     /// actuator.
-    pub fn point_pairs(&self) -> (Vec<(Vector3<f64>, Vector3<f64>)>, Vec<usize>) {
-        let mut pts: Vec<(Vector3<f64>, Vector3<f64>)> = Vec::new();
+    pub fn point_pairs(&self) -> (Vec<PointPair>, Vec<usize>) {
+        let mut pts: Vec<PointPair> = Vec::new();
         let mut of = Vec::with_capacity(self.actuators.len());
         for a in &self.actuators {
-            let same = |p: &(Vector3<f64>, Vector3<f64>)| {
+            let same = |p: &PointPair| {
                 (p.0 - a.point_m).norm() <= 1e-12 && (p.1 - a.other_point_m).norm() <= 1e-12
             };
             let i = match pts.iter().position(same) {
@@ -474,7 +478,7 @@ pub struct ActiveDamper {
     static_regularization: bool,
     dt_s: f64,
     point_of: Vec<usize>,
-    points: Vec<(Vector3<f64>, Vector3<f64>)>,
+    points: Vec<PointPair>,
     f: DVector<f64>,
     /// `BᵀW f`, one per actuator (written in place every step).
     btw_f: DVector<f64>,
