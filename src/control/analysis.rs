@@ -16,7 +16,7 @@
 //!   `a` (`s` the spin sense), `Q_rot,a = τ`.
 //!
 //! With `compensate_hold` the damper's discrete-time target is turned by `R3(Ω T (d + ½))`
-//! (`d` the configured delay; extra delay added by [`delay_margins`] is not compensated).
+//! (`d` the configured delay; extra delay added by [`ClosedLoop::delay_margins`](super::ClosedLoop::delay_margins) is not compensated).
 //!
 //! *Continuous time* (ideal: no sampling, no delay): the gains enter the matrices,
 //! `C_cl = C − ∂Q/∂q̇`, `K_c,cl = K_c − ∂Q/∂q`, and [`crate::analysis::linear::modes_of`] gives the
