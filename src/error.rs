@@ -30,6 +30,7 @@ use crate::numerics::budget::BudgetError;
 use crate::numerics::integrate::IntegrateError;
 use crate::output::OutputError;
 use crate::reference::eqs16_24::Eqs16To24Error;
+use crate::reference::runs::RunError;
 use crate::reproduce::figures::FigureError;
 use crate::ros::{Reject, RosError};
 use crate::study::design::DesignError;
@@ -75,6 +76,9 @@ pub enum Error {
     /// An output could not be written.
     #[error(transparent)]
     Output(#[from] OutputError),
+    /// A model's run in time failed.
+    #[error(transparent)]
+    Run(#[from] RunError),
     /// A figure of the paper could not be run.
     #[error(transparent)]
     Figure(#[from] FigureError),

@@ -20,10 +20,7 @@ use freerotor::numerics::stats::percentile;
 use freerotor::output::files::{trajectory_csv, write_atomic, CsvText};
 use freerotor::output::plot::{write_svg, Panel, Series};
 use freerotor::reference::fixed_rotor::{FixedRotor, LinearFixedRotor};
-use freerotor::reproduce::{
-    self,
-    figures::{self, ModelRun},
-};
+use freerotor::reproduce::{self, figures};
 use serde_json::json;
 use std::path::{Path, PathBuf};
 
@@ -376,7 +373,7 @@ fn apply_sets(sys: &System, y: &mut [f64], sets: &[String]) -> Result<()> {
 fn diag_columns(
     sys: &System,
     form: Option<Formulation>,
-    run: &ModelRun,
+    run: &freerotor::reference::runs::ModelRun,
 ) -> Vec<(String, Vec<f64>)> {
     let f = form.unwrap_or(Formulation::Nonlinear);
     let d: Vec<_> = run.traj.y.iter().map(|y| sys.diagnostics(f, y)).collect();
@@ -394,7 +391,7 @@ fn diag_columns(
 /// Writes the runs' CSV files and the figure SVG; returns the summary JSON.
 pub fn write_runs(
     sys: &System,
-    runs: &[ModelRun],
+    runs: &[freerotor::reference::runs::ModelRun],
     out: &Path,
     stem: &str,
     title: &str,
@@ -549,9 +546,10 @@ fn bodies(
             );
         }
     }
-    let run = figures::run_models(sys, &y0, &cfg.sim, cfg.phi_y_limit_rad, &[model])?
-        .pop()
-        .context("no run")?;
+    let run =
+        freerotor::reference::runs::run_models(sys, &y0, &cfg.sim, cfg.phi_y_limit_rad, &[model])?
+            .pop()
+            .context("no run")?;
     let stopped = run.traj.stopped.clone();
     let v = write_runs(
         sys,
