@@ -27,14 +27,13 @@
 //! Brent's method for one parameter, Nelder–Mead for several. Infeasible designs are ranked by
 //! a penalty on their constraint violation, so the search moves toward the feasible set.
 
-use crate::analysis::linear::modes_of;
 use crate::analysis::plant::aliased_distance;
+use crate::analysis::plant::LinearPlant;
 use crate::control::analysis::{
-    closed_loop_model, discrete_modes, effective_damping, hyperperiod, linear_controllers,
-    passive_equivalent, passive_rotating,
+    effective_damping, linear_controllers, passive_equivalent, passive_rotating,
 };
 use crate::control::closed_loop::{run_closed_loop, LoopOptions};
-use crate::control::{ControlError, ControlSpec};
+use crate::control::{ClosedLoop, ControlError, ControlSpec};
 use crate::model::system::System;
 use num_complex::Complex64 as C64;
 use serde::Serialize;
@@ -346,32 +345,26 @@ pub fn describe(params: &[Parameter], values: &[f64]) -> String {
         .join(", ")
 }
 
-/// Modes of one loop at one speed: whirl speeds, and the alias of their frequencies.
+/// Modes of one loop at one speed: whirl speeds (every eigenvalue of the sampled loop), and
+/// the alias of their frequencies.
 fn loop_modes(
-    sys: &System,
-    spec: &ControlSpec,
+    cl: &ClosedLoop,
     omega: f64,
     sampled: bool,
     extra: &[usize],
 ) -> Result<(Vec<C64>, f64), ControlError> {
-    let has = !spec.dampers.is_empty() || spec.attitude.is_some();
-    if sampled && has {
-        let th = hyperperiod(spec).unwrap_or(f64::NAN);
-        let m = discrete_modes(sys, spec, omega, 1.0, extra)?;
-        Ok((
-            m.into_iter().map(|m| m.lambda).collect(),
-            2.0 * std::f64::consts::PI / th,
-        ))
-    } else {
-        let lm = closed_loop_model(sys, spec, omega, 1.0)?;
-        let ms = modes_of(sys, &lm, omega)?;
-        Ok((
-            ms.modes
+    match cl.sampled_with(1.0, extra) {
+        Some(s) if sampled => Ok((s.eigenvalues(omega)?, std::f64::consts::TAU / s.period_s())),
+        _ => Ok((
+            cl.continuous()
+                .modes_at(omega)?
+                .modes
+                .modes
                 .iter()
                 .map(|m| C64::new(m.frequency_rad_s, m.decay_rate_1_s))
                 .collect(),
             f64::INFINITY,
-        ))
+        )),
     }
 }
 
@@ -458,9 +451,10 @@ impl Evaluator<'_> {
         extra: &[usize],
     ) -> Result<Vec<(f64, f64, f64)>, DesignError> {
         let speeds = &self.problem.speeds_rad_s;
+        let cl = ClosedLoop::new(sys, spec).map_err(self.analysis_err(values, speeds[0]))?;
         per_speed(speeds.len(), |i| {
             let w = speeds[i];
-            let (l, alias) = loop_modes(sys, spec, w, self.problem.sampled, extra)
+            let (l, alias) = loop_modes(&cl, w, self.problem.sampled, extra)
                 .map_err(self.analysis_err(values, w))?;
             let all = l.iter().map(|x| x.im).fold(f64::INFINITY, f64::min);
             let mut reached = (f64::INFINITY, f64::NAN);
@@ -1003,8 +997,10 @@ fn unreached_modes(
             .len();
         let none = vec![0usize; nc];
         let speeds = &problem.speeds_rad_s;
+        let cl =
+            ClosedLoop::new(&pt.system, &pt.control).map_err(bare.analysis_err(v, speeds[0]))?;
         probe_modes.push(per_speed(speeds.len(), |i| {
-            loop_modes(&pt.system, &pt.control, speeds[i], problem.sampled, &none)
+            loop_modes(&cl, speeds[i], problem.sampled, &none)
                 .map_err(bare.analysis_err(v, speeds[i]))
         })?);
     }
