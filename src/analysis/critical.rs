@@ -74,7 +74,7 @@ pub fn critical_speeds(sys: &System) -> Result<Vec<(ModeKind, f64)>, LinearError
 /// speed equals `k ω` (`k = 1`: synchronous forward whirl; negative `k`: backward). With
 /// `λ = kω` the undamped complex equation becomes `(K − ω² (k² M − k J_p-terms)) x = 0`, i.e.
 /// `M_eff = diag(k² m, k² J_t − k J_p)` per body.
-pub fn critical_speeds_order(
+pub(crate) fn critical_speeds_order(
     sys: &System,
     k_order: f64,
 ) -> Result<Vec<(ModeKind, f64)>, LinearError> {

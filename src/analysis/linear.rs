@@ -31,8 +31,10 @@
 pub use super::assembly::{
     eigenvalues, numerical_state_matrix, reference_state, LinearError, LinearModel,
 };
-pub use super::critical::{critical_speeds, critical_speeds_order, natural_frequencies};
-pub use super::modes::{mac, whirl_speed, Direction, Family, Mode, ModeKind, ModeSet, RigidCounts};
+pub(crate) use super::critical::critical_speeds_order;
+pub use super::critical::{critical_speeds, natural_frequencies};
+pub(crate) use super::modes::whirl_speed;
+pub use super::modes::{mac, Direction, Family, Mode, ModeKind, ModeSet, RigidCounts};
 pub use super::selection::ModeSelection;
 pub use super::sim::LinearSim;
 pub use super::solver::{

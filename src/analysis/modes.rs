@@ -120,7 +120,7 @@ pub struct RigidCounts {
 }
 
 /// Converts an eigenvalue `s` of `ẋ = A x` to the paper's whirl speed `λ = Im s − i Re s`.
-pub fn whirl_speed(s: C64) -> C64 {
+pub(crate) fn whirl_speed(s: C64) -> C64 {
     C64::new(s.im, -s.re)
 }
 

@@ -128,7 +128,7 @@ impl LinearPlant for ModeSolver {
 }
 
 /// Distance of whirl speeds with frequencies compared modulo `alias` (none where infinite).
-pub fn aliased_distance(x: C64, y: C64, alias: f64) -> f64 {
+pub(crate) fn aliased_distance(x: C64, y: C64, alias: f64) -> f64 {
     let mut df = x.re - y.re;
     if alias.is_finite() {
         df -= alias * (df / alias).round();
@@ -137,7 +137,7 @@ pub fn aliased_distance(x: C64, y: C64, alias: f64) -> f64 {
 }
 
 /// Greedy pairing of `a` with `b`: nearest pairs first, where `ok`.
-pub fn pair_nearest(
+pub(crate) fn pair_nearest(
     a: &[C64],
     b: &[C64],
     dist: impl Fn(C64, C64) -> f64,

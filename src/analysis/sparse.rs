@@ -311,7 +311,7 @@ impl SparseModel {
 
     /// As [`SparseModel::new`], on up to `threads` threads (the check at a second spin angle
     /// beside the assembly); the same model.
-    pub fn new_on(sys: &System, omega: f64, threads: usize) -> Result<Self, LinearError> {
+    pub(crate) fn new_on(sys: &System, omega: f64, threads: usize) -> Result<Self, LinearError> {
         let x = probe_vectors(sys.n_dof());
         let nd = sys.n_dof();
         let rows_of = |keep: std::ops::Range<usize>| -> Result<_, LinearError> {
@@ -392,7 +392,7 @@ impl SparseModel {
     }
 
     /// The non-zero entries of a dense model.
-    pub fn from_dense(lm: &LinearModel) -> Self {
+    pub(crate) fn from_dense(lm: &LinearModel) -> Self {
         let n = lm.m.nrows();
         let of = |a: &DMatrix<f64>| {
             Entries::from_sorted(
@@ -418,7 +418,7 @@ impl SparseModel {
     /// `K` and circulatory `K_c` (at the model's own speed): what linear feedback of
     /// displacements and velocities adds to the plant (a closed loop's controllers). Entries
     /// at one place are summed, each after the model's own.
-    pub fn with_added(
+    pub(crate) fn with_added(
         &self,
         c: &[((usize, usize), f64)],
         k: &[((usize, usize), f64)],
@@ -461,7 +461,7 @@ impl SparseModel {
 
     /// Largest entry magnitude of `M⁻¹(K + w K_c)` and `M⁻¹(C + w G)` (the lower blocks of
     /// the state matrix at speed `w`, for a model built at 1 rad/s).
-    pub fn state_amax(&self, w: f64) -> f64 {
+    pub(crate) fn state_amax(&self, w: f64) -> f64 {
         let mut top: f64 = 0.0;
         for (a, b) in [(Part::K, Part::Kc), (Part::C, Part::G)] {
             let (a, b) = (self.part(a), self.part(b));

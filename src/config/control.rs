@@ -207,7 +207,11 @@ fn body(ctx: &Ctx, key: &str, v: &Spanned<String>, sys: &System) -> Result<BodyI
 }
 
 /// Validates a raw `[control]` section.
-pub fn validate(ctx: &Ctx, raw: RawControl, sys: &System) -> Result<ControlSpec, ConfigError> {
+pub(crate) fn validate(
+    ctx: &Ctx,
+    raw: RawControl,
+    sys: &System,
+) -> Result<ControlSpec, ConfigError> {
     let carrier = body(ctx, "control.carrier", &raw.carrier, sys)?;
     let mut noise = NoiseSpec::default();
     if let Some(s) = &raw.sensor {

@@ -474,7 +474,7 @@ impl Ctx<'_> {
     }
 
     /// A range error at a byte span, with the offending value already formatted.
-    pub fn invalid_at(
+    pub(crate) fn invalid_at(
         &self,
         key: &str,
         span: std::ops::Range<usize>,
@@ -541,7 +541,7 @@ impl Ctx<'_> {
     }
 
     /// A finite number `≥ 0`.
-    pub fn non_negative(&self, key: &str, v: &Spanned<f64>) -> Result<f64, ConfigError> {
+    pub(crate) fn non_negative(&self, key: &str, v: &Spanned<f64>) -> Result<f64, ConfigError> {
         let x = self.finite(key, v)?;
         if x >= 0.0 {
             Ok(x)
@@ -552,7 +552,7 @@ impl Ctx<'_> {
 }
 
 /// Checks principal moments for physical realizability (each ≤ the sum of the other two).
-pub fn check_triangle(
+pub(crate) fn check_triangle(
     ctx: &Ctx,
     key: &str,
     at: &Spanned<f64>,

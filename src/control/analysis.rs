@@ -107,7 +107,7 @@ fn blockdiag_rot(p: usize, angle: f64) -> DMatrix<f64> {
 }
 
 /// `L₁` and `L₂` of a damper for effort weight `alpha` (and smoothing `sigma`).
-pub fn qp_maps(d: &DamperSpec, alpha: f64, sigma: f64) -> (DMatrix<f64>, DMatrix<f64>) {
+pub(crate) fn qp_maps(d: &DamperSpec, alpha: f64, sigma: f64) -> (DMatrix<f64>, DMatrix<f64>) {
     let b = d.b_matrix();
     let m = b.ncols();
     let w = DMatrix::from_diagonal(&d.w_diag());

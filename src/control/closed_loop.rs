@@ -457,12 +457,12 @@ impl<'s, 'c> Stepper<'s, 'c> {
     }
 
     /// Whether channel `i` samples at the current instant.
-    pub fn is_due(&self, i: usize) -> bool {
+    pub(crate) fn is_due(&self, i: usize) -> bool {
         (self.k_next[i] as f64 * self.periods[i] - self.t).abs() <= self.tol
     }
 
     /// Whether the run has reached its end (no further [`Stepper::advance`]).
-    pub fn at_end(&self) -> bool {
+    pub(crate) fn at_end(&self) -> bool {
         self.t >= self.opts.duration_s - self.tol || self.res.stopped.is_some()
     }
 

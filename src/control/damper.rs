@@ -281,7 +281,7 @@ impl DamperSpec {
     /// The distinct points of action as pairs (on the carrier, on the other body, each in its
     /// body's coordinates), in the order of [`DamperSpec::points`], and the pair of each
     /// actuator.
-    pub fn point_pairs(&self) -> (Vec<PointPair>, Vec<usize>) {
+    pub(crate) fn point_pairs(&self) -> (Vec<PointPair>, Vec<usize>) {
         let mut pts: Vec<PointPair> = Vec::new();
         let mut of = Vec::with_capacity(self.actuators.len());
         for a in &self.actuators {
@@ -313,7 +313,7 @@ impl DamperSpec {
     }
 
     /// The stacked weight `W` (`3P` diagonal entries).
-    pub fn w_diag(&self) -> DVector<f64> {
+    pub(crate) fn w_diag(&self) -> DVector<f64> {
         let p = self.points().0.len();
         DVector::from_fn(3 * p, |i, _| self.weights[i % 3])
     }
@@ -340,7 +340,7 @@ impl DamperSpec {
     }
 
     /// `BᵀW` and the QP's Hessian over two, `H = BᵀWB + (ρ + σ) I` (`P = 2H`).
-    pub fn hessian(&self) -> (DMatrix<f64>, DMatrix<f64>) {
+    pub(crate) fn hessian(&self) -> (DMatrix<f64>, DMatrix<f64>) {
         let m = self.actuators.len();
         let b = self.b_matrix();
         let btw = b.transpose() * DMatrix::from_diagonal(&self.w_diag());

@@ -195,7 +195,11 @@ impl ClosedLoop {
     /// The sampled loop with every damper's `c_nr` multiplied by `c_scale` and `extra_delay[i]`
     /// samples of delay added to controller `i` (in the order of
     /// [`ClosedLoop::controllers`]; missing entries add none).
-    pub fn sampled_with(&self, c_scale: f64, extra_delay: &[usize]) -> Option<SampledLoop<'_>> {
+    pub(crate) fn sampled_with(
+        &self,
+        c_scale: f64,
+        extra_delay: &[usize],
+    ) -> Option<SampledLoop<'_>> {
         let period = hyperperiod(&self.spec)?;
         let n = self.controllers().len();
         let mut extra = extra_delay.to_vec();
@@ -291,7 +295,7 @@ pub struct SampledLoop<'a> {
 
 impl SampledLoop<'_> {
     /// The hyperperiod of the control rates, s.
-    pub fn period_s(&self) -> f64 {
+    pub(crate) fn period_s(&self) -> f64 {
         self.period_s
     }
 

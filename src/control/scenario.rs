@@ -98,7 +98,7 @@ impl Scenario {
     }
 
     /// [`Scenario::controller`] for a boxed controller.
-    pub fn boxed_controller(&mut self, c: Box<dyn Controller>) -> &mut Self {
+    pub(crate) fn boxed_controller(&mut self, c: Box<dyn Controller>) -> &mut Self {
         self.spec = None;
         self.push(c)
     }

@@ -90,7 +90,7 @@ pub struct Measurement {
 impl Measurement {
     /// The relative velocity of point `i` as seen in the inertial frame, carrier axes:
     /// `ṙ + Ω × r = R_a (v_b − v_a)`.
-    pub fn inertial_rel_vel(&self, i: usize) -> Vector3<f64> {
+    pub(crate) fn inertial_rel_vel(&self, i: usize) -> Vector3<f64> {
         self.rel_vel_m_s[i] + self.rate_body_rad_s.cross(&self.rel_disp_m[i])
     }
 }

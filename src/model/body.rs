@@ -263,7 +263,7 @@ impl RigidBody {
 
     /// Angular momentum about the origin of the inertial frame, inertial components:
     /// `m X × Ẋ + Rᵀ J Ω`.
-    pub fn angular_momentum(&self, kin: &Kinematics<f64>) -> Vector3<f64> {
+    pub(crate) fn angular_momentum(&self, kin: &Kinematics<f64>) -> Vector3<f64> {
         let omega_b = kin.r * kin.omega;
         let [jx, jy, jz] = self.inertia_kg_m2;
         let h_b = Vector3::new(jx * omega_b.x, jy * omega_b.y, jz * omega_b.z);
@@ -272,7 +272,7 @@ impl RigidBody {
 }
 
 /// Generalized forces `Q = [F, Eᵀ τ]` of a wrench on one body (virtual work).
-pub fn generalized_from_wrench<T: Scalar>(
+pub(crate) fn generalized_from_wrench<T: Scalar>(
     kin: &Kinematics<T>,
     force: &Vector3<T>,
     torque: &Vector3<T>,

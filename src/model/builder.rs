@@ -230,7 +230,7 @@ fn twin_name(pos: JointPosition) -> &'static str {
 
 impl System {
     /// The checks of [`SystemBuilder::build`], for a system assembled by hand.
-    pub fn validate(&self) -> Result<(), ModelError> {
+    pub(crate) fn validate(&self) -> Result<(), ModelError> {
         let n = self.bodies.len();
         for (i, b) in self.bodies.iter().enumerate() {
             let ok = b.mass_kg.is_finite()

@@ -112,7 +112,7 @@ pub struct AnchorState<T: Scalar> {
 
 /// Evaluates an anchor with the bodies' kinematics.
 #[inline]
-pub fn anchor_state<T: Scalar>(a: &Anchor, kin: &[Kinematics<T>]) -> AnchorState<T> {
+pub(crate) fn anchor_state<T: Scalar>(a: &Anchor, kin: &[Kinematics<T>]) -> AnchorState<T> {
     match a {
         Anchor::Ground(p) => AnchorState {
             pos: vre(p),
@@ -150,7 +150,7 @@ impl<T: Scalar> Wrenches<T> {
     }
     /// Adds force `f` applied at the anchor with lever arm `lever`.
     #[inline(always)]
-    pub fn add_at(&mut self, body: Option<BodyId>, f: &Vector3<T>, lever: &Vector3<T>) {
+    pub(crate) fn add_at(&mut self, body: Option<BodyId>, f: &Vector3<T>, lever: &Vector3<T>) {
         if let Some(b) = body {
             self.force[b.index()] += f;
             self.torque[b.index()] += cross(lever, f);
@@ -158,7 +158,7 @@ impl<T: Scalar> Wrenches<T> {
     }
     /// Adds a pure torque.
     #[inline(always)]
-    pub fn add_torque(&mut self, body: Option<BodyId>, t: &Vector3<T>) {
+    pub(crate) fn add_torque(&mut self, body: Option<BodyId>, t: &Vector3<T>) {
         if let Some(b) = body {
             self.torque[b.index()] += t;
         }
@@ -176,7 +176,7 @@ impl Spring {
 
     /// Adds the exact spring forces to `w`.
     #[inline]
-    pub fn add_exact<T: Scalar>(&self, kin: &[Kinematics<T>], w: &mut Wrenches<T>) {
+    pub(crate) fn add_exact<T: Scalar>(&self, kin: &[Kinematics<T>], w: &mut Wrenches<T>) {
         let a = anchor_state(&self.a, kin);
         let b = anchor_state(&self.b, kin);
         let f = (b.pos - a.pos) * T::re(self.stiffness_n_m); // force on a
@@ -215,7 +215,7 @@ impl Damper {
 
     /// Adds the exact damper forces `Q = −∂F/∂q̇` to `wr`; returns the dissipated power.
     #[inline]
-    pub fn add_exact<T: Scalar>(&self, kin: &[Kinematics<T>], wr: &mut Wrenches<T>) -> T {
+    pub(crate) fn add_exact<T: Scalar>(&self, kin: &[Kinematics<T>], wr: &mut Wrenches<T>) -> T {
         let (a, b, d, w) = self.exact_w(kin);
         let f = w * T::re(self.damping_n_s_m); // force on a
         wr.add_at(self.a.body(), &f, &a.lever);
@@ -338,7 +338,7 @@ impl Spring {
 
     /// Adds the semi-linearized spring forces.
     #[inline]
-    pub fn add_semi<T: Scalar>(&self, kin: &[Kinematics<T>], w: &mut Wrenches<T>) {
+    pub(crate) fn add_semi<T: Scalar>(&self, kin: &[Kinematics<T>], w: &mut Wrenches<T>) {
         match semi_roles(&self.a, &self.b, None) {
             None => self.add_exact(kin, w),
             Some((ia, pa, ib, pb)) => {
@@ -356,7 +356,7 @@ impl Damper {
     /// Adds the semi-linearized damper forces; returns the dissipated power. Ground dampers
     /// and dampers rotating with a third body stay exact.
     #[inline]
-    pub fn add_semi<T: Scalar>(&self, kin: &[Kinematics<T>], w: &mut Wrenches<T>) -> T {
+    pub(crate) fn add_semi<T: Scalar>(&self, kin: &[Kinematics<T>], w: &mut Wrenches<T>) -> T {
         let Some((ia, pa, ib, pb)) = semi_roles(&self.a, &self.b, Some(self.frame)) else {
             return self.add_exact(kin, w);
         };
@@ -502,7 +502,7 @@ impl Spring {
     /// Adds the spring forces of the paper's semi-linearization (module docs); ground springs
     /// stay exact. `rest` are the bodies' rest positions (empty: all at the origin).
     #[inline]
-    pub fn add_paper<T: Scalar>(
+    pub(crate) fn add_paper<T: Scalar>(
         &self,
         kin: &[Kinematics<T>],
         rest: &[Vector3<f64>],
@@ -518,7 +518,11 @@ impl Spring {
 
     /// Potential of the paper's semi-linearization: `½ k |d⁰ + δd|²` with the separation
     /// expanded to first order (the exact potential to second order when `d⁰ = 0`).
-    pub fn energy_paper<T: Scalar>(&self, kin: &[Kinematics<T>], rest: &[Vector3<f64>]) -> T {
+    pub(crate) fn energy_paper<T: Scalar>(
+        &self,
+        kin: &[Kinematics<T>],
+        rest: &[Vector3<f64>],
+    ) -> T {
         match semi_roles(&self.a, &self.b, None) {
             None => self.energy(kin),
             Some((ia, pa, ib, pb)) => {
@@ -537,7 +541,7 @@ impl Damper {
     /// Adds the damper forces of the paper's semi-linearization (module docs); returns the power
     /// they take out of the bodies. Ground dampers stay exact.
     #[inline]
-    pub fn add_paper<T: Scalar>(
+    pub(crate) fn add_paper<T: Scalar>(
         &self,
         kin: &[Kinematics<T>],
         rest: &[Vector3<f64>],

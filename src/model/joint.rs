@@ -40,7 +40,7 @@ impl JointPosition {
     ];
 
     /// Whether this is an axial position (`k`, `c`) rather than a radial one (`k_t`, `c_t`).
-    pub fn is_axial(self) -> bool {
+    pub(crate) fn is_axial(self) -> bool {
         matches!(self, JointPosition::AxialTop | JointPosition::AxialBottom)
     }
 
@@ -168,7 +168,7 @@ impl Figure3Joint {
     /// [`Figure3Joint::add_to`] at the interface height `z_m` on the spin axis (inertial, the
     /// bodies at their rest positions), with the chain names `<lower>-<upper>.k_top`, …,
     /// `<lower>-<upper>.c_top`, ….
-    pub fn add_at_height(&self, sys: &mut System, lower: BodyId, upper: BodyId, z_m: f64) {
+    pub(crate) fn add_at_height(&self, sys: &mut System, lower: BodyId, upper: BodyId, z_m: f64) {
         let lever = |b: BodyId| Vector3::new(0.0, 0.0, z_m - sys.rest_position(b.index()).z);
         let (la, lb) = (lever(lower), lever(upper));
         let tag = format!(

@@ -41,7 +41,7 @@ impl Scalar for Complex64 {
 
 /// Embeds a real vector.
 #[inline(always)]
-pub fn vre<T: Scalar>(v: &Vector3<f64>) -> Vector3<T> {
+pub(crate) fn vre<T: Scalar>(v: &Vector3<f64>) -> Vector3<T> {
     Vector3::new(T::re(v.x), T::re(v.y), T::re(v.z))
 }
 

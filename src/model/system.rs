@@ -274,7 +274,7 @@ impl System {
         2 * self.n_dof() + 1
     }
     /// Index of a body by name.
-    pub fn body_index(&self, name: &str) -> Option<usize> {
+    pub(crate) fn body_index(&self, name: &str) -> Option<usize> {
         self.bodies.iter().position(|b| b.name == name)
     }
     /// Whether any element is attached to the ground.
@@ -367,7 +367,7 @@ impl System {
 
     /// [`System::rhs`] with the external wrenches computed by `external` from the kinematics of
     /// `y` (it receives `ext` zeroed), so that the kinematics are evaluated once per call.
-    pub fn rhs_with_external<F>(
+    pub(crate) fn rhs_with_external<F>(
         &self,
         form: Formulation,
         y: &[f64],
@@ -422,7 +422,7 @@ impl System {
     /// `n_dof`, the system's own elements ignored), with `power` as the rate of the dissipated
     /// work: for equations whose forces are written in generalized coordinates, such as
     /// eqs. (16)–(24) as printed.
-    pub fn rhs_from_generalized_forces(
+    pub(crate) fn rhs_from_generalized_forces(
         &self,
         y: &[f64],
         q_gen: &[f64],
@@ -498,7 +498,7 @@ impl System {
     }
 
     /// Total angular momentum about the inertial origin, kg m²/s.
-    pub fn angular_momentum(&self, y: &[f64]) -> Vector3<f64> {
+    pub(crate) fn angular_momentum(&self, y: &[f64]) -> Vector3<f64> {
         let mut ws = Workspace::<f64>::new(self.bodies.len());
         self.kinematics(y, &mut ws);
         self.bodies

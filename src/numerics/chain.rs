@@ -150,7 +150,7 @@ impl ChainQuadratic {
     /// A chain of `n` bodies of `b` coordinates each from its parts, row-major `b × b` blocks
     /// one after another: the transports `R_j` (`n − 1`), the bodies' own parts of `D` and
     /// `E` (`n` each) and the joints' parts of `D` and `E` (`n − 1` each).
-    pub fn from_parts(
+    pub(crate) fn from_parts(
         b: usize,
         n: usize,
         transport: Vec<C64>,

@@ -4,14 +4,14 @@ use nalgebra::{DMatrix, Schur};
 use num_complex::Complex64 as C64;
 
 /// Roots of the real polynomial `p[0] xⁿ + … + p[n]`.
-pub fn poly_roots(p: &[f64]) -> Vec<C64> {
+pub(crate) fn poly_roots(p: &[f64]) -> Vec<C64> {
     let pc: Vec<C64> = p.iter().map(|&x| C64::new(x, 0.0)).collect();
     poly_roots_c(&pc)
 }
 
 /// Roots of the complex polynomial `p[0] xⁿ + … + p[n]`: eigenvalues of the companion matrix
 /// (complex Schur), each polished by Newton steps on the polynomial.
-pub fn poly_roots_c(p: &[C64]) -> Vec<C64> {
+pub(crate) fn poly_roots_c(p: &[C64]) -> Vec<C64> {
     let mut start = 0;
     while start < p.len() && p[start].norm() == 0.0 {
         start += 1;
@@ -166,7 +166,7 @@ impl Band {
     }
 
     /// A band matrix holding `entries` (positions inside the band).
-    pub fn from_entries(
+    pub(crate) fn from_entries(
         n: usize,
         kl: usize,
         ku: usize,
@@ -210,7 +210,7 @@ impl Band {
     }
 
     /// `y = A x`.
-    pub fn mul(&self, x: &[C64], y: &mut [C64]) {
+    pub(crate) fn mul(&self, x: &[C64], y: &mut [C64]) {
         for (i, yi) in y.iter_mut().enumerate().take(self.n) {
             let (j0, r) = self.row(i);
             *yi = r.iter().zip(&x[j0..]).map(|(a, b)| a * b).sum();

@@ -28,7 +28,7 @@ fn kind_colour(kind: ModeKind, d: Direction) -> &'static str {
 }
 
 /// Round ticks covering `[lo, hi]`: steps of 1, 2 or 5 × 10^k, about five of them.
-pub fn nice_ticks(lo: f64, hi: f64) -> Vec<f64> {
+pub(crate) fn nice_ticks(lo: f64, hi: f64) -> Vec<f64> {
     let span = hi - lo;
     if !(span > 0.0 && span.is_finite()) {
         return vec![lo];
@@ -176,7 +176,7 @@ impl Axes {
 }
 
 /// A histogram as bars, with the required value (if any) as a red line.
-pub fn histogram_svg(
+pub(crate) fn histogram_svg(
     title: &str,
     x_title: &str,
     h: &crate::study::uncertainty::Histogram,

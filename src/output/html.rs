@@ -10,7 +10,8 @@ use crate::study::{branch_label, grid_bracket, PointResult, Report};
 use serde_json::{json, Value};
 use std::fmt::Write;
 
-pub use super::view::{frequency_max, plant_groups, BranchView, View, HEAVY_ZETA, MAX_PLANTS};
+pub(crate) use super::view::frequency_max;
+pub use super::view::{plant_groups, BranchView, View, HEAVY_ZETA, MAX_PLANTS};
 
 /// The plotly.js bundle the report folder carries (plotly.js-cartesian-dist-min, MIT licence in
 /// `assets/plotly/LICENSE`).
@@ -591,7 +592,7 @@ fn uncertainty_data(r: &Report) -> Value {
 }
 
 /// The page (`index.html`); it loads [`PLOTLY_FILE`] from its folder.
-pub fn report_html(r: &Report) -> String {
+pub(crate) fn report_html(r: &Report) -> String {
     let groups = plant_groups(r);
     let f_max = frequency_max(r);
     let mut s = String::new();
@@ -786,7 +787,7 @@ section{{margin-top:28px}} .row{{display:flex;flex-wrap:wrap;gap:8px}} .plot{{wi
 
 /// Every file of the report page: `index.html`, the plotly.js bundle and the SVG figures, as
 /// (path in the folder, contents).
-pub fn report_files(r: &Report) -> Vec<(String, Vec<u8>)> {
+pub(crate) fn report_files(r: &Report) -> Vec<(String, Vec<u8>)> {
     let mut files = vec![
         ("index.html".to_string(), report_html(r).into_bytes()),
         (PLOTLY_FILE.to_string(), PLOTLY_JS.as_bytes().to_vec()),

@@ -319,7 +319,7 @@ pub fn merge_into(dirs: &[PathBuf], out: &Path) -> Result<Report, StudyError> {
 }
 
 /// Tidy CSV: one row per point, speed and branch.
-pub fn modes_csv(r: &Report) -> String {
+pub(crate) fn modes_csv(r: &Report) -> String {
     let mut s = String::from("point,label,loop,speed_rad_s,branch,kind,direction,frequency_rad_s,decay_rate_1_s,damping_ratio,log_decrement\n");
     let dir = |d: Direction| match d {
         Direction::Forward => "forward",
@@ -435,7 +435,7 @@ pub fn write_report(r: &Report, out: &Path) -> Result<(), StudyError> {
 
 /// Tidy CSV of an uncertainty study: one row per point (the base design, then the samples),
 /// its parameter values and margins, and each requirement's value and verdict.
-pub fn samples_csv(r: &Report) -> String {
+pub(crate) fn samples_csv(r: &Report) -> String {
     let Some(u) = &r.study.uncertainty else {
         return String::new();
     };

@@ -20,12 +20,6 @@ pub fn color(i: usize) -> (u8, u8, u8) {
     PALETTE[i % PALETTE.len()]
 }
 
-/// The colour of series `i` as an SVG/CSS hex colour, `#1f77b4`.
-pub fn color_hex(i: usize) -> String {
-    let (r, g, b) = color(i);
-    format!("#{r:02x}{g:02x}{b:02x}")
-}
-
 /// An axis tick label for the value `v` on the axis `[lo, hi]`: `0` at zero; plain decimals,
 /// as many as a tick spacing of a twentieth of the span needs, when the axis lies within
 /// 1e-3..1e5 in magnitude; otherwise scientific, with the mantissa's trailing zeros dropped
@@ -126,7 +120,7 @@ pub fn ratio_text(ratio: Option<f64>, bracket: Option<[f64; 2]>, operating: f64)
 
 /// The decimals a value bracketed by grid speeds `spacing` apart supports: the last printed
 /// digit's unit is at most the spacing (`0.404` → 1, `10` → 0).
-pub fn grid_decimals(spacing: f64) -> usize {
+pub(crate) fn grid_decimals(spacing: f64) -> usize {
     if spacing > 0.0 && spacing.is_finite() {
         (-spacing.log10()).ceil().clamp(0.0, 12.0) as usize
     } else {
@@ -206,12 +200,5 @@ mod tests {
         );
         assert_eq!(grid_decimals(0.404), 1);
         assert_eq!(grid_decimals(10.0), 0);
-    }
-
-    #[test]
-    fn palette_colours_as_hex() {
-        assert_eq!(color_hex(0), "#1f77b4");
-        assert_eq!(color_hex(7), "#e377c2");
-        assert_eq!(color_hex(10), color_hex(0));
     }
 }

@@ -24,7 +24,7 @@ pub(super) fn esc(s: &str) -> String {
 
 /// The top of the frequency range of interest: as the study says, or 1.5 × the highest
 /// excitation order × the top speed (no excitation in the range reaches above).
-pub fn frequency_max(r: &Report) -> f64 {
+pub(crate) fn frequency_max(r: &Report) -> f64 {
     r.study.frequency_max_rad_s.unwrap_or_else(|| {
         let k = r
             .study
@@ -95,7 +95,7 @@ impl View {
     }
 
     /// The view of an open-loop Campbell diagram.
-    pub fn of_campbell(c: &Campbell, f_max: f64) -> Self {
+    pub(crate) fn of_campbell(c: &Campbell, f_max: f64) -> Self {
         Self::of(
             c.branches
                 .iter()

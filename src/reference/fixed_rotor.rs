@@ -114,12 +114,12 @@ impl FixedRotor {
     }
 
     /// The 2×2 lateral stiffness matrix `K` of eq. (2), SI.
-    pub fn k_matrix(&self) -> Matrix2<f64> {
+    pub(crate) fn k_matrix(&self) -> Matrix2<f64> {
         self.shape() * self.stiffness_n_m
     }
 
     /// The 2×2 lateral damping matrix `C` of eq. (2), SI.
-    pub fn c_matrix(&self) -> Matrix2<f64> {
+    pub(crate) fn c_matrix(&self) -> Matrix2<f64> {
         self.shape() * self.damping_n_s_m
     }
 

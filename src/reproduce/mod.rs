@@ -69,7 +69,7 @@ pub fn table1_options() -> SimOptions {
 }
 
 /// Runs one fixed-rotor case in the nonlinear and linear-drag models.
-pub fn fixed_case(
+pub(crate) fn fixed_case(
     rotor: &FixedRotor,
     w0: f64,
     opts: &SimOptions,
@@ -233,7 +233,7 @@ pub struct TwinLinear {
 }
 
 /// Linear analysis of `sys` at 0 and 1000 rad/s.
-pub fn twin_linear(
+pub(crate) fn twin_linear(
     sys: &crate::model::system::System,
 ) -> Result<TwinLinear, crate::analysis::linear::LinearError> {
     use crate::analysis::linear::{critical_speeds, modes, natural_frequencies};

@@ -33,7 +33,7 @@ pub fn reliable_qos() -> QosProfile {
 }
 
 /// The ROS 2 sensor-data QoS: best effort, volatile, keep last 5.
-pub fn sensor_qos() -> QosProfile {
+pub(crate) fn sensor_qos() -> QosProfile {
     QosProfile::publisher_default()
         .reliability_best_effort()
         .durability(Durability::Volatile)
@@ -108,7 +108,7 @@ impl RosNode {
     /// a local endpoint of QoS `local`: remote writers when `writers` (offered against the
     /// local reader's request), else remote readers (the local writer's offer against
     /// theirs). Each as `(remote QoS, the policy that fails)`.
-    pub fn incompatible(
+    pub(crate) fn incompatible(
         &self,
         name: &str,
         local: &QosProfile,
@@ -213,7 +213,7 @@ impl RosNode {
 
 /// A QoS in words: reliability, durability, deadline, liveliness (the policies that decide
 /// whether two endpoints match; history is not announced in discovery).
-pub fn describe_qos(q: &QosProfile) -> String {
+pub(crate) fn describe_qos(q: &QosProfile) -> String {
     use ros2_client::qos::{Liveliness, Reliability};
     let rel = match q.reliability {
         Reliability::BestEffort => "best effort",

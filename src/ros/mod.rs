@@ -188,7 +188,7 @@ fn opt_err(option: &str, message: impl Into<String>) -> RosError {
 }
 
 /// Whether `s` is a valid ROS 2 name token (`[A-Za-z_][A-Za-z0-9_]*`, no `__`).
-pub fn is_token(s: &str) -> bool {
+pub(crate) fn is_token(s: &str) -> bool {
     let mut c = s.chars();
     matches!(c.next(), Some(ch) if ch.is_ascii_alphabetic() || ch == '_')
         && s.chars().all(|ch| ch.is_ascii_alphanumeric() || ch == '_')
@@ -197,7 +197,7 @@ pub fn is_token(s: &str) -> bool {
 
 /// A body or damper name made a ROS 2 name token: characters outside `[A-Za-z0-9_]` become
 /// `_`, a leading digit gets a `_` before it.
-pub fn token_of(name: &str) -> String {
+pub(crate) fn token_of(name: &str) -> String {
     let mut t: String = name
         .chars()
         .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })

@@ -127,7 +127,7 @@ impl From<nalgebra::Vector3<f64>> for Vector3 {
 
 impl Vector3 {
     /// The components.
-    pub fn to_array(self) -> [f64; 3] {
+    pub(crate) fn to_array(self) -> [f64; 3] {
         [self.x, self.y, self.z]
     }
 }

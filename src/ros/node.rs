@@ -410,7 +410,7 @@ fn kv(key: &str, value: impl ToString) -> msg::KeyValue {
 }
 
 /// Nanoseconds of the period instant `k` at `rate`.
-pub fn tick_ns(k: u64, rate_hz: f64) -> i64 {
+pub(crate) fn tick_ns(k: u64, rate_hz: f64) -> i64 {
     (k as f64 * 1e9 / rate_hz).round() as i64
 }
 
@@ -1272,7 +1272,7 @@ fn error_diagnostic(stamp: Time, message: &str) -> msg::DiagnosticArray {
 
 /// Writes `trajectory.csv` (time, state, held commands; every number in shortest round-trip
 /// form, so the file holds the exact doubles) and `summary.json`.
-pub fn write_results(
+pub(crate) fn write_results(
     out: &Path,
     sys: &System,
     res: &crate::control::ClosedLoopResult,

@@ -235,7 +235,7 @@ fn individual(out: &mut String, name: &str, fields: &[Field]) {
 
 /// The canonical JSON of the type description of `type_name` (`pkg/msg/Type`) that the hash is
 /// taken over, or `None` for a type not known here.
-pub fn type_description_json(type_name: &str) -> Option<String> {
+pub(crate) fn type_description_json(type_name: &str) -> Option<String> {
     let defs = definitions();
     let fields = defs.get(type_name)?;
     // every referenced type, once, sorted by name

@@ -68,7 +68,7 @@ pub enum StudyError {
 }
 
 /// The [`StudyError::Io`] of a file.
-pub fn io_error(path: &Path, e: std::io::Error) -> StudyError {
+pub(crate) fn io_error(path: &Path, e: std::io::Error) -> StudyError {
     StudyError::Io {
         path: path.display().to_string(),
         source: e,
@@ -125,7 +125,7 @@ impl SeparationRule {
 
 /// The amplification factor of a mode of damping ratio `zeta`, `1/(2ζ)` (the half-power
 /// estimate of API 684; infinite for a neutral or unstable mode).
-pub fn amplification_factor(zeta: f64) -> f64 {
+pub(crate) fn amplification_factor(zeta: f64) -> f64 {
     if zeta > 0.0 {
         1.0 / (2.0 * zeta)
     } else {
@@ -356,7 +356,7 @@ impl Study {
     }
 
     /// Checks that every point gives a valid system (before any work is started).
-    pub fn check_points(&self) -> Result<(), StudyError> {
+    pub(crate) fn check_points(&self) -> Result<(), StudyError> {
         for i in 0..self.n_points() {
             self.system_and_control(i)?;
         }
@@ -391,7 +391,7 @@ pub fn default_study() -> Study {
 }
 
 /// FNV-1a hash of bytes (study signatures).
-pub fn fnv(bytes: &[u8]) -> u64 {
+pub(crate) fn fnv(bytes: &[u8]) -> u64 {
     let mut h: u64 = 0xcbf29ce484222325;
     for b in bytes {
         h ^= *b as u64;
@@ -788,7 +788,7 @@ fn separations(c: &Campbell, [lo, hi]: [f64; 2], rule: Option<&SeparationRule>) 
 }
 
 /// "rotational forward", "axial", … of a branch.
-pub fn branch_label(kind: ModeKind, direction: Direction) -> String {
+pub(crate) fn branch_label(kind: ModeKind, direction: Direction) -> String {
     match direction {
         Direction::None => kind.name().to_string(),
         d => format!("{} {}", kind.name(), d.name()),

@@ -242,7 +242,7 @@ impl Place {
 impl Rerun {
     /// The base text with `values` (one per parameter) written in place, under `header`
     /// (comment lines).
-    pub fn config_text(&self, values: &[f64], header: &str) -> String {
+    pub(crate) fn config_text(&self, values: &[f64], header: &str) -> String {
         let edits = self
             .places
             .iter()
@@ -252,7 +252,7 @@ impl Rerun {
     }
 
     /// The one-design study of base file `base` (a name beside it), titled after `sample`.
-    pub fn study_text(&self, base: &str, sample: &str, header: &str) -> String {
+    pub(crate) fn study_text(&self, base: &str, sample: &str, header: &str) -> String {
         let mut out = String::new();
         for l in header.lines() {
             out.push_str("# ");
@@ -268,7 +268,7 @@ impl Rerun {
 
 /// `text` with the numbers at the byte ranges of `edits` replaced (each written as the number
 /// it replaces is: an integer stays one), under `header` as comment lines.
-pub fn with_numbers(
+pub(crate) fn with_numbers(
     text: &str,
     mut edits: Vec<(std::ops::Range<usize>, f64)>,
     header: &str,
@@ -289,7 +289,7 @@ pub fn with_numbers(
 }
 
 /// A number as TOML, an integer where the field holds one.
-pub fn number_text(old: &str, v: f64) -> String {
+pub(crate) fn number_text(old: &str, v: f64) -> String {
     let integer = !old.contains(['.', 'e', 'E']) && !old.contains("inf") && !old.contains("nan");
     if integer && v.fract() == 0.0 {
         format!("{}", v as i64)
@@ -324,7 +324,7 @@ impl Sampling {
 
     /// The base design's value of each parameter (1 for a factor; `None` where the fields it
     /// names differ or no base text is kept).
-    pub fn base_values(&self) -> Vec<Option<f64>> {
+    pub(crate) fn base_values(&self) -> Vec<Option<f64>> {
         self.parameters
             .iter()
             .enumerate()
@@ -368,7 +368,7 @@ pub struct Probability {
 }
 
 /// Wilson's score interval of a proportion `k / n` for the normal quantile `z`.
-pub fn wilson(k: usize, n: usize, z: f64) -> [f64; 2] {
+pub(crate) fn wilson(k: usize, n: usize, z: f64) -> [f64; 2] {
     if n == 0 {
         return [0.0, 1.0];
     }
@@ -553,7 +553,7 @@ fn ranks(v: &[f64]) -> Vec<f64> {
 
 /// Spearman's rank correlation of two series of equal length (`None` with fewer than 3 pairs or
 /// a constant series).
-pub fn spearman(x: &[f64], y: &[f64]) -> Option<f64> {
+pub(crate) fn spearman(x: &[f64], y: &[f64]) -> Option<f64> {
     if x.len() < 3 || x.len() != y.len() {
         return None;
     }
@@ -699,7 +699,7 @@ impl Summary {
 }
 
 /// The file stem of sample `i`'s own configuration: `sample_00017`.
-pub fn sample_name(i: usize) -> String {
+pub(crate) fn sample_name(i: usize) -> String {
     format!("sample_{i:05}")
 }
 
