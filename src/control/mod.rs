@@ -31,10 +31,10 @@ pub mod analysis;
 pub mod attitude;
 pub mod closed_loop;
 pub mod damper;
-pub mod external;
+pub(crate) mod external;
 pub mod plant;
 pub mod report;
-pub mod rng;
+pub(crate) mod rng;
 pub mod scenario;
 pub mod sensor;
 

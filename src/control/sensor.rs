@@ -10,9 +10,10 @@
 //!   carrier, `ṙ = R_a (v_b − v_a) − Ω_a × r` (an eddy-current probe spinning with the carrier
 //!   sees exactly these).
 //!
-//! Noise is white and Gaussian, from a seeded [`SplitMix64`]: a small rotation vector of standard
-//! deviation `attitude_rad` composed with `R_a`, and additive noise on the other channels. A
-//! constant bias per channel ([`SensorBias`], carrier axes) is added after the noise. A
+//! Noise is white and Gaussian, from a seeded SplitMix64 generator: a small rotation vector of
+//! standard deviation `attitude_rad` composed with `R_a`, and additive noise on the other
+//! channels. A constant bias per channel ([`SensorBias`], carrier axes) is added after the
+//! noise. A
 //! delay of `d` whole samples returns, at sample `k`, the sample taken at `k − d` (the first
 //! sample until `d` samples exist).
 

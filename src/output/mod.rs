@@ -2,7 +2,7 @@
 //! `svg`), the closed loop's files, the HTML report and the look they share.
 
 pub mod closed_loop;
-pub mod figures;
+pub(crate) mod figures;
 pub mod files;
 pub mod html;
 pub mod plot;

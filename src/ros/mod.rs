@@ -9,7 +9,7 @@
 //! `docs/ros2.md` describes the topics, the two modes and the conventions.
 
 pub mod msg;
-pub mod typehash;
+pub(crate) mod typehash;
 
 #[cfg(feature = "ros2")]
 pub mod client;
