@@ -318,20 +318,53 @@ fn real_time_steps_every_period_and_the_watchdog_zeroes_a_dead_controllers_comma
 
 /// The Python of the virtual environment with Eclipse Cyclone DDS's binding (`.ci/run` makes
 /// it: `python3 -m venv target/cyclone-venv`, `pip install cyclonedds`).
+/// The Python of a virtual environment with Cyclone DDS's binding (`FREEROTOR_CYCLONE_PYTHON`,
+/// or `target/cyclone-venv`, made and filled from PyPI on first use with the version .ci/run
+/// pins): the independent DDS peer of the interoperability tests. Set up once per test run.
 fn cyclone_python() -> String {
-    let p = std::env::var("FREEROTOR_CYCLONE_PYTHON").unwrap_or_else(|_| {
-        concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/target/cyclone-venv/bin/python"
-        )
-        .to_string()
-    });
-    assert!(
-        Path::new(&p).exists(),
-        "{p} not found: the interoperability tests need Cyclone DDS's Python binding \
-         (python3 -m venv target/cyclone-venv && target/cyclone-venv/bin/pip install cyclonedds)"
-    );
-    p
+    static PYTHON: std::sync::OnceLock<Result<String, String>> = std::sync::OnceLock::new();
+    let setup = || -> Result<String, String> {
+        if let Ok(p) = std::env::var("FREEROTOR_CYCLONE_PYTHON") {
+            return Ok(p);
+        }
+        let venv = concat!(env!("CARGO_MANIFEST_DIR"), "/target/cyclone-venv");
+        let python = format!("{venv}/bin/python");
+        let has_binding = |py: &str| {
+            Command::new(py)
+                .args(["-c", "import cyclonedds"])
+                .output()
+                .is_ok_and(|o| o.status.success())
+        };
+        if has_binding(&python) {
+            return Ok(python);
+        }
+        let run = |cmd: &mut Command| -> Result<(), String> {
+            let out = cmd.output().map_err(|e| format!("{cmd:?}: {e}"))?;
+            if out.status.success() {
+                Ok(())
+            } else {
+                Err(format!("{cmd:?}: {}", String::from_utf8_lossy(&out.stderr)))
+            }
+        };
+        if !Path::new(&python).exists() {
+            run(Command::new("python3").args(["-m", "venv", venv]))?;
+        }
+        run(Command::new(format!("{venv}/bin/pip")).args(["install", "-q", "cyclonedds==11.0.1"]))?;
+        if has_binding(&python) {
+            Ok(python)
+        } else {
+            Err(format!(
+                "{python} cannot import cyclonedds after its installation"
+            ))
+        }
+    };
+    match PYTHON.get_or_init(setup) {
+        Ok(p) => p.clone(),
+        Err(e) => panic!(
+            "the interoperability tests need Cyclone DDS's Python binding, which could not be \
+             set up: {e}"
+        ),
+    }
 }
 
 const PEER: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/ros/cyclone_peer.py");
