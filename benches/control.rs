@@ -189,6 +189,34 @@ fn closed_loop_campbell(c: &mut Criterion) {
     g.finish();
 }
 
+/// One design evaluation's linear analysis: the case-2 loop of the design study at 4 kHz,
+/// prepared, and its sampled loop's least decay rate at 101 speeds over 0–2000 rad/s, as
+/// configured and with one extra sample of delay on the damper (202 monodromies).
+fn design_evaluation(c: &mut Criterion) {
+    use freerotor::control::ClosedLoop;
+    let mut g = c.benchmark_group("design_evaluation");
+    g.sample_size(20);
+    let (cfg, spec) = load_with_control(Path::new("config/closed_loop_case2.toml")).unwrap();
+    let (sys, mut spec) = (cfg.system.unwrap(), spec.unwrap());
+    spec.dampers[0].rate_hz = 4000.0;
+    spec.dampers[0].c_nr_n_s_m = 1014.8;
+    let speeds: Vec<f64> = (0..101).map(|i| i as f64 * 20.0).collect();
+    g.bench_function("twin_case2_101_speeds_sampled_with_delay_margin", |b| {
+        b.iter(|| {
+            let cl = ClosedLoop::new(&sys, &spec).unwrap();
+            let mut least = f64::INFINITY;
+            for extra in [[0, 0], [0, 1]] {
+                let s = cl.sampled_with_delays(&extra).unwrap();
+                for &w in &speeds {
+                    least = least.min(s.least_decay_1_s(w).unwrap());
+                }
+            }
+            black_box(least)
+        })
+    });
+    g.finish();
+}
+
 fn closed_loop_chain_lowest_modes(c: &mut Criterion) {
     use freerotor::analysis::linear::{LateralPath, ModeSelection, ModeSolver};
     use freerotor::control::damper::{ActuatorSpec, DamperSpec};
@@ -227,6 +255,7 @@ criterion_group!(
     qp,
     closed_loop,
     closed_loop_campbell,
+    design_evaluation,
     closed_loop_chain_lowest_modes
 );
 criterion_main!(benches);

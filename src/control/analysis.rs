@@ -38,6 +38,7 @@ use super::ControlSpec;
 use super::ControllerId;
 use crate::analysis::linear::{whirl_speed, LinearModel};
 use crate::model::system::System;
+use crate::numerics::expm::{expm, mul, ExpScalar};
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 use num_complex::Complex64 as C64;
 
@@ -138,115 +139,156 @@ fn check_axisym(name: &str, m: &DMatrix<f64>, p: usize) -> Result<(), ControlErr
     Ok(())
 }
 
+/// The speed-independent parts of every controller of a spec, checked and prepared once: the
+/// attitude command's direction, the dampers' actuator points (on the spin axis), and per
+/// damper the QP's output maps `L₁` of continuous and discrete time and `L₂` (which must
+/// commute with rotations about the spin axis). [`ControllerMaps::at`] assembles the
+/// controllers' linear maps at any speed from them.
+#[derive(Clone, Debug)]
+pub(crate) struct ControllerMaps {
+    /// Per damper: `(L₁ continuous, L₁ discrete before the hold compensation's turn, L₂)`.
+    qp: Vec<(DMatrix<f64>, DMatrix<f64>, DMatrix<f64>)>,
+}
+
+impl ControllerMaps {
+    /// The maps of `spec`, or why its loop cannot be linearized about steady spin.
+    pub(crate) fn new(spec: &ControlSpec) -> Result<Self, ControlError> {
+        if let Some(a) = &spec.attitude {
+            if (a.direction - Vector3::z()).norm() > 1e-12 {
+                return Err(ControlError::NotLinearizable(
+                    "the attitude command must be the spin axis +Z of the reference state".into(),
+                ));
+            }
+        }
+        let mut qp = Vec::with_capacity(spec.dampers.len());
+        for d in &spec.dampers {
+            let (pts, _) = d.point_pairs();
+            let off_axis = |p: &Vector3<f64>| p.x.abs() > 1e-12 || p.y.abs() > 1e-12;
+            if pts.iter().any(|(p, q)| off_axis(p) || off_axis(q)) {
+                return Err(ControlError::NotLinearizable(format!(
+                    "damper `{}`: actuator points off the spin axis make the linearized loop \
+                     time-periodic",
+                    d.name
+                )));
+            }
+            if d.lag_alpha() > 0.0 && d.sigma > 0.0 {
+                return Err(ControlError::NotLinearizable(format!(
+                    "damper `{}`: an actuator lag (bandwidth_hz) with smoothing sigma > 0 (the QP \
+                     then remembers its command, the plant the lagged force: two states the \
+                     linear analysis does not hold)",
+                    d.name
+                )));
+            }
+            let (l1c, _) = qp_maps(d, d.rho, 0.0);
+            let (l1d, l2d) = qp_maps(d, d.rho + d.sigma, d.sigma);
+            for m in [&l1c, &l1d, &l2d] {
+                check_axisym(&d.name, m, pts.len())?;
+            }
+            qp.push((l1c, l1d, l2d));
+        }
+        Ok(Self { qp })
+    }
+
+    /// The linear map of every controller of `spec` (the spec these maps were made of) about
+    /// steady spin of `sys` at `omega` (rad/s), with `c_nr` of every damper multiplied by
+    /// `c_scale`: attitude first, then the dampers in order.
+    pub(crate) fn at(
+        &self,
+        sys: &System,
+        spec: &ControlSpec,
+        omega: f64,
+        c_scale: f64,
+    ) -> Vec<LinearController> {
+        let nd = sys.n_dof();
+        let mut out = Vec::with_capacity(1 + spec.dampers.len());
+        if let Some(a) = &spec.attitude {
+            let c = a.carrier.index();
+            let s = if omega < 0.0 { -1.0 } else { 1.0 };
+            let mut f = DMatrix::zeros(3, 2 * nd);
+            f[(0, 6 * c + 4)] = -a.kp_n_m * s;
+            f[(0, nd + 6 * c + 3)] = -a.kd_n_m_s;
+            f[(1, 6 * c + 3)] = a.kp_n_m * s;
+            f[(1, nd + 6 * c + 4)] = -a.kd_n_m_s;
+            let mut bq = DMatrix::zeros(nd, 3);
+            for r in 0..3 {
+                bq[(6 * c + 3 + r, r)] = 1.0;
+            }
+            out.push(LinearController {
+                id: ControllerId::Attitude,
+                name: "attitude".into(),
+                f,
+                l1_cont: DMatrix::identity(3, 3),
+                l1_disc: DMatrix::identity(3, 3),
+                l2_disc: DMatrix::zeros(3, 3),
+                s: DMatrix::zeros(3, 3),
+                bq,
+                period_s: 1.0 / a.rate_hz,
+                delay_samples: a.delay_samples,
+                lag_alpha: 0.0,
+            });
+        }
+        for (di, (d, (l1c, l1d, l2d))) in spec.dampers.iter().zip(&self.qp).enumerate() {
+            let (pts, _) = d.point_pairs();
+            let np = pts.len();
+            let mut f = DMatrix::zeros(3 * np, 2 * nd);
+            let mut bq = DMatrix::zeros(nd, 3 * np);
+            let c_nr = d.c_nr_n_s_m * c_scale;
+            let c_x = d.cancel_rotating_n_s_m;
+            let ez = crate::model::scalar::skew(&Vector3::z()) * omega;
+            let ezm = DMatrix::from_iterator(3, 3, ez.iter().copied());
+            for (k, p) in pts.iter().enumerate() {
+                let (ja, va) = point_jacobians(nd, d.carrier.index(), &p.0, omega);
+                let (jb, vb) = point_jacobians(nd, d.other.index(), &p.1, omega);
+                let dj = &jb - &ja;
+                let dv = &vb - &va;
+                let dv_rot = &dv - &ezm * &dj;
+                let fq = &dv * (-c_nr) + &dv_rot * c_x;
+                let fqd = &dj * (c_x - c_nr);
+                f.view_mut((3 * k, 0), (3, nd)).copy_from(&fq);
+                f.view_mut((3 * k, nd), (3, nd)).copy_from(&fqd);
+                bq.view_mut((0, 3 * k), (nd, 3)).copy_from(&dj.transpose());
+            }
+            let l1_disc = if d.compensate_hold {
+                // the target is turned by R3(Ω T (d + ½)) before the solve
+                let turn = omega * (d.delay_samples as f64 + 0.5) / d.rate_hz;
+                l1d * blockdiag_rot(np, turn)
+            } else {
+                l1d.clone()
+            };
+            let mut s = DMatrix::zeros(3 * np, 3 * np);
+            for k in 0..np {
+                // d/dt of a vector fixed in the carrier frame, inertial components: Ω e_z × g
+                s[(3 * k, 3 * k + 1)] = -omega;
+                s[(3 * k + 1, 3 * k)] = omega;
+            }
+            out.push(LinearController {
+                id: ControllerId::Damper(di),
+                name: d.name.clone(),
+                f,
+                l1_cont: l1c.clone(),
+                l1_disc,
+                l2_disc: l2d.clone(),
+                s,
+                bq,
+                period_s: 1.0 / d.rate_hz,
+                delay_samples: d.delay_samples,
+                lag_alpha: d.lag_alpha(),
+            });
+        }
+        out
+    }
+}
+
 /// The linear maps of every controller of `spec` about steady spin at `omega` (rad/s), with
-/// `c_nr` of every damper multiplied by `c_scale`.
+/// `c_nr` of every damper multiplied by `c_scale` (the maps of [`ControllerMaps`], prepared
+/// for this one speed).
 pub fn linear_controllers(
     sys: &System,
     spec: &ControlSpec,
     omega: f64,
     c_scale: f64,
 ) -> Result<Vec<LinearController>, ControlError> {
-    let nd = sys.n_dof();
-    let mut out = Vec::new();
-    if let Some(a) = &spec.attitude {
-        if (a.direction - Vector3::z()).norm() > 1e-12 {
-            return Err(ControlError::NotLinearizable(
-                "the attitude command must be the spin axis +Z of the reference state".into(),
-            ));
-        }
-        let c = a.carrier.index();
-        let s = if omega < 0.0 { -1.0 } else { 1.0 };
-        let mut f = DMatrix::zeros(3, 2 * nd);
-        f[(0, 6 * c + 4)] = -a.kp_n_m * s;
-        f[(0, nd + 6 * c + 3)] = -a.kd_n_m_s;
-        f[(1, 6 * c + 3)] = a.kp_n_m * s;
-        f[(1, nd + 6 * c + 4)] = -a.kd_n_m_s;
-        let mut bq = DMatrix::zeros(nd, 3);
-        for r in 0..3 {
-            bq[(6 * c + 3 + r, r)] = 1.0;
-        }
-        out.push(LinearController {
-            id: ControllerId::Attitude,
-            name: "attitude".into(),
-            f,
-            l1_cont: DMatrix::identity(3, 3),
-            l1_disc: DMatrix::identity(3, 3),
-            l2_disc: DMatrix::zeros(3, 3),
-            s: DMatrix::zeros(3, 3),
-            bq,
-            period_s: 1.0 / a.rate_hz,
-            delay_samples: a.delay_samples,
-            lag_alpha: 0.0,
-        });
-    }
-    for (di, d) in spec.dampers.iter().enumerate() {
-        let (pts, _) = d.point_pairs();
-        let off_axis = |p: &Vector3<f64>| p.x.abs() > 1e-12 || p.y.abs() > 1e-12;
-        if pts.iter().any(|(p, q)| off_axis(p) || off_axis(q)) {
-            return Err(ControlError::NotLinearizable(format!(
-                "damper `{}`: actuator points off the spin axis make the linearized loop \
-                 time-periodic",
-                d.name
-            )));
-        }
-        let np = pts.len();
-        let mut f = DMatrix::zeros(3 * np, 2 * nd);
-        let mut bq = DMatrix::zeros(nd, 3 * np);
-        let c_nr = d.c_nr_n_s_m * c_scale;
-        let c_x = d.cancel_rotating_n_s_m;
-        let ez = crate::model::scalar::skew(&Vector3::z()) * omega;
-        let ezm = DMatrix::from_iterator(3, 3, ez.iter().copied());
-        for (k, p) in pts.iter().enumerate() {
-            let (ja, va) = point_jacobians(nd, d.carrier.index(), &p.0, omega);
-            let (jb, vb) = point_jacobians(nd, d.other.index(), &p.1, omega);
-            let dj = &jb - &ja;
-            let dv = &vb - &va;
-            let dv_rot = &dv - &ezm * &dj;
-            let fq = &dv * (-c_nr) + &dv_rot * c_x;
-            let fqd = &dj * (c_x - c_nr);
-            f.view_mut((3 * k, 0), (3, nd)).copy_from(&fq);
-            f.view_mut((3 * k, nd), (3, nd)).copy_from(&fqd);
-            bq.view_mut((0, 3 * k), (nd, 3)).copy_from(&dj.transpose());
-        }
-        if d.lag_alpha() > 0.0 && d.sigma > 0.0 {
-            return Err(ControlError::NotLinearizable(format!(
-                "damper `{}`: an actuator lag (bandwidth_hz) with smoothing sigma > 0 (the QP \
-                 then remembers its command, the plant the lagged force: two states the \
-                 linear analysis does not hold)",
-                d.name
-            )));
-        }
-        let (l1c, _) = qp_maps(d, d.rho, 0.0);
-        let (mut l1d, l2d) = qp_maps(d, d.rho + d.sigma, d.sigma);
-        for m in [&l1c, &l1d, &l2d] {
-            check_axisym(&d.name, m, np)?;
-        }
-        if d.compensate_hold {
-            // the target is turned by R3(Ω T (d + ½)) before the solve
-            let turn = omega * (d.delay_samples as f64 + 0.5) / d.rate_hz;
-            l1d = &l1d * blockdiag_rot(np, turn);
-        }
-        let mut s = DMatrix::zeros(3 * np, 3 * np);
-        for k in 0..np {
-            // d/dt of a vector fixed in the carrier frame, inertial components: Ω e_z × g
-            s[(3 * k, 3 * k + 1)] = -omega;
-            s[(3 * k + 1, 3 * k)] = omega;
-        }
-        out.push(LinearController {
-            id: ControllerId::Damper(di),
-            name: d.name.clone(),
-            f,
-            l1_cont: l1c,
-            l1_disc: l1d,
-            l2_disc: l2d,
-            s,
-            bq,
-            period_s: 1.0 / d.rate_hz,
-            delay_samples: d.delay_samples,
-            lag_alpha: d.lag_alpha(),
-        });
-    }
-    Ok(out)
+    Ok(ControllerMaps::new(spec)?.at(sys, spec, omega, c_scale))
 }
 
 /// The continuous-time closed-loop matrices (ideal controllers) at `omega`.
@@ -294,6 +336,385 @@ fn gcd(a: u64, b: u64) -> u64 {
     }
 }
 
+/// The sampled loop's plant prepared once for any speed: its state matrix's parts at unit
+/// speed (`K`, `C` fixed, `G`, `K_c` proportional to the speed), and the controllers' maps.
+///
+/// The monodromy matrix is taken in the coordinates that diagonalize the quarter turn about
+/// the spin axis where the loop commutes with it (an axisymmetric plant and actuator layout,
+/// which the linearization requires, and isotropic supports): lateral pairs `(x, y)` of
+/// displacements, velocities, forces and torques become one co-rotating complex coordinate
+/// `(x − i y)/√2`, axial and torsional coordinates stay real. The loop's generator and resets
+/// are then block diagonal, a complex block for the lateral motion (its conjugate holds the
+/// other half of the eigenvalues) and a real one for the axial and torsional motion, each of
+/// about half the order: one matrix exponential and one eigen-solve of each block replace
+/// those of the whole augmented state. Where the blocks do not decouple (an anisotropic
+/// support), the whole real monodromy is solved.
+#[derive(Clone, Debug)]
+pub(crate) struct SampledModel {
+    maps: ControllerMaps,
+    /// `M⁻¹K`, `M⁻¹K_c`, `M⁻¹C`, `M⁻¹G` at +1 rad/s.
+    minv_k: DMatrix<f64>,
+    minv_kc: DMatrix<f64>,
+    minv_c: DMatrix<f64>,
+    minv_g: DMatrix<f64>,
+    /// `M⁻¹` (diagonal).
+    minv: DVector<f64>,
+}
+
+/// The quarter turn's coordinates of an augmented state: lateral pairs `(x, y)`, and axial
+/// coordinates.
+type QuarterTurn = (Vec<(usize, usize)>, Vec<usize>);
+
+/// The loop's augmented state over one base period: generator, the resets of each
+/// controller at its samples, and the index pairs of the quarter-turn coordinates.
+pub(crate) struct Augmented {
+    gen: DMatrix<f64>,
+    resets: Vec<DMatrix<f64>>,
+    ticks: Vec<u64>,
+    hyper: u64,
+    t0: f64,
+    /// Lateral pairs `(x, y)` and axial coordinates, when every coordinate is one of them.
+    split: Option<QuarterTurn>,
+}
+
+impl SampledModel {
+    /// The sampled loop of `spec` around `sys`.
+    pub(crate) fn new(sys: &System, spec: &ControlSpec) -> Result<Self, ControlError> {
+        let maps = ControllerMaps::new(spec)?;
+        let lm = LinearModel::new(sys, 1.0)?;
+        let minv = lm.m.diagonal().map(|v| 1.0 / v);
+        let scale = |a: &DMatrix<f64>| {
+            let mut a = a.clone();
+            for (i, mut r) in a.row_iter_mut().enumerate() {
+                r *= minv[i];
+            }
+            a
+        };
+        Ok(Self {
+            maps,
+            minv_k: scale(&lm.k),
+            minv_kc: scale(&lm.kc),
+            minv_c: scale(&lm.c),
+            minv_g: scale(&lm.g),
+            minv,
+        })
+    }
+
+    /// The controllers' maps.
+    pub(crate) fn maps(&self) -> &ControllerMaps {
+        &self.maps
+    }
+
+    /// The loop's augmented state at `omega`, every damper's `c_nr` multiplied by `c_scale`,
+    /// `extra_delay[c]` samples of delay added to controller `c`.
+    pub(crate) fn augmented(
+        &self,
+        sys: &System,
+        spec: &ControlSpec,
+        omega: f64,
+        c_scale: f64,
+        extra_delay: &[usize],
+    ) -> Result<Augmented, ControlError> {
+        let nd = sys.n_dof();
+        let nx = 2 * nd;
+        let mut ctrls = self.maps.at(sys, spec, omega, c_scale);
+        for (c, e) in ctrls.iter_mut().zip(extra_delay) {
+            c.delay_samples += e;
+        }
+        if ctrls.is_empty() {
+            return Err(ControlError::NotLinearizable("no controllers".into()));
+        }
+        let t0 = ctrls
+            .iter()
+            .map(|c| c.period_s)
+            .fold(f64::INFINITY, f64::min);
+        let mut ticks = Vec::new();
+        for c in &ctrls {
+            let r = c.period_s / t0;
+            if (r - r.round()).abs() > 1e-9 * r {
+                return Err(ControlError::NotLinearizable(format!(
+                    "the control periods are not commensurate ({} s against {} s)",
+                    c.period_s, t0
+                )));
+            }
+            ticks.push(r.round() as u64);
+        }
+        let hyper = ticks.iter().fold(1u64, |l, &n| l / gcd(l, n) * n);
+        if hyper > 10_000 {
+            return Err(ControlError::NotLinearizable(
+                "the hyperperiod of the control rates exceeds 10000 base periods".into(),
+            ));
+        }
+        // augmented state layout
+        let mut off = Vec::new();
+        let mut n = nx;
+        for c in &ctrls {
+            off.push(n);
+            n += c.f.nrows() * (1 + c.delay_samples);
+        }
+        let mut gen = DMatrix::zeros(n, n);
+        gen.view_mut((0, nd), (nd, nd)).fill_with_identity();
+        for j in 0..nd {
+            for i in 0..nd {
+                gen[(nd + i, j)] = -(self.minv_k[(i, j)] + omega * self.minv_kc[(i, j)]);
+                gen[(nd + i, nd + j)] = -(self.minv_c[(i, j)] + omega * self.minv_g[(i, j)]);
+            }
+        }
+        for (c, &o) in ctrls.iter().zip(&off) {
+            let no = c.f.nrows();
+            for j in 0..no {
+                for i in 0..nd {
+                    gen[(nd + i, o + j)] = self.minv[i] * c.bq[(i, j)];
+                }
+            }
+            for blk in 0..=c.delay_samples {
+                gen.view_mut((o + blk * no, o + blk * no), (no, no))
+                    .copy_from(&c.s);
+            }
+        }
+        let resets: Vec<DMatrix<f64>> = ctrls
+            .iter()
+            .zip(&off)
+            .map(|(c, &o)| {
+                let no = c.f.nrows();
+                let d = c.delay_samples;
+                let mut r = DMatrix::identity(n, n);
+                // clear the controller's rows
+                r.view_mut((o, 0), (no * (1 + d), n)).fill(0.0);
+                // the actuator lag: a share 1 − α of the new output, α of the held one
+                let a = c.lag_alpha;
+                if d == 0 {
+                    let lf = &c.l1_disc * &c.f * (1.0 - a);
+                    r.view_mut((o, 0), (no, nx)).copy_from(&lf);
+                } else {
+                    let last = o + d * no;
+                    r.view_mut((o, last), (no, no))
+                        .copy_from(&(&c.l1_disc * (1.0 - a)));
+                    for i in (2..=d).rev() {
+                        r.view_mut((o + i * no, o + (i - 1) * no), (no, no))
+                            .fill_with_identity();
+                    }
+                    r.view_mut((o + no, 0), (no, nx)).copy_from(&c.f);
+                }
+                let cur = r.view((o, o), (no, no))
+                    + &c.l2_disc * (1.0 - a)
+                    + DMatrix::<f64>::identity(no, no) * a;
+                r.view_mut((o, o), (no, no)).copy_from(&cur);
+                r
+            })
+            .collect();
+        // the quarter-turn coordinates: (X, Y) and (φx, φy) of each body, of displacements and
+        // velocities; (x, y) of each 3-vector of the controllers' outputs
+        let split = (nd % 6 == 0 && ctrls.iter().all(|c| c.f.nrows() % 3 == 0)).then(|| {
+            let (mut lat, mut ax) = (Vec::new(), Vec::new());
+            for base in [0, nd] {
+                for b in 0..nd / 6 {
+                    let o = base + 6 * b;
+                    lat.extend([(o, o + 1), (o + 3, o + 4)]);
+                    ax.extend([o + 2, o + 5]);
+                }
+            }
+            for o in (nx..n).step_by(3) {
+                lat.push((o, o + 1));
+                ax.push(o + 2);
+            }
+            (lat, ax)
+        });
+        Ok(Augmented {
+            gen,
+            resets,
+            ticks,
+            hyper,
+            t0,
+            split,
+        })
+    }
+}
+
+impl Augmented {
+    /// The monodromy matrix of the sampled loop over its hyperperiod (the whole real augmented
+    /// state), and the hyperperiod, s.
+    pub(crate) fn monodromy(&self) -> Result<(DMatrix<f64>, f64), ControlError> {
+        let a = self;
+        let phi = a.whole().monodromy(a)?;
+        Ok((
+            DMatrix::from_fn(phi.nrows(), phi.ncols(), |i, j| phi[(i, j)]),
+            a.hyper as f64 * a.t0,
+        ))
+    }
+
+    /// Non-rigid eigenvalues of the sampled loop (sorted by decay rate, least stable first).
+    pub(crate) fn modes(&self) -> Result<Vec<DiscreteMode>, ControlError> {
+        let a = self;
+        let th = a.hyper as f64 * a.t0;
+        let not_converged = || ControlError::NotLinearizable("eigenvalues did not converge".into());
+        let eig = match a.blocks() {
+            Some((lateral, axial)) => {
+                let lat = small_eigenvalues(&lateral.monodromy(a)?).ok_or_else(not_converged)?;
+                let ax = small_eigenvalues(&axial.monodromy(a)?).ok_or_else(not_converged)?;
+                let mut all = Vec::with_capacity(2 * lat.len() + ax.len());
+                all.extend(lat.iter().copied());
+                all.extend(lat.iter().map(|m| m.conj()));
+                all.extend(ax);
+                all
+            }
+            None => small_eigenvalues(&a.whole().monodromy(a)?).ok_or_else(not_converged)?,
+        };
+        let mut out: Vec<DiscreteMode> = eig
+            .into_iter()
+            .filter(|mu| (mu - C64::new(1.0, 0.0)).norm() > 1e-6 && mu.norm() > 1e-300)
+            .map(|mu| DiscreteMode {
+                mu,
+                lambda: whirl_speed(mu.ln() / th),
+            })
+            .collect();
+        out.sort_by(|a, b| a.lambda.im.total_cmp(&b.lambda.im));
+        Ok(out)
+    }
+}
+
+/// Eigenvalues of a dense matrix (`faer`'s Hessenberg reduction and shifted QR).
+fn small_eigenvalues<T>(m: &faer::Mat<T>) -> Option<Vec<C64>>
+where
+    T: ExpScalar + faer::traits::ComplexField<Real = f64>,
+{
+    m.eigenvalues().ok()
+}
+
+/// Whether `m` commutes with the quarter turn of the pairs `lat` (fixing `ax`), to rounding.
+fn commutes(m: &DMatrix<f64>, lat: &[(usize, usize)], ax: &[usize]) -> bool {
+    let tol = 1e-12 * m.amax().max(1e-300);
+    lat.iter().all(|&(a, b)| {
+        lat.iter().all(|&(c, d)| {
+            (m[(a, c)] - m[(b, d)]).abs() <= tol && (m[(a, d)] + m[(b, c)]).abs() <= tol
+        }) && ax.iter().all(|&k| {
+            m[(a, k)].abs() <= tol
+                && m[(b, k)].abs() <= tol
+                && m[(k, a)].abs() <= tol
+                && m[(k, b)].abs() <= tol
+        })
+    })
+}
+
+/// The rows a controller's reset rewrites, and their new values in terms of the whole state.
+struct RowReset<T: ExpScalar> {
+    rows: Vec<usize>,
+    map: faer::Mat<T>,
+}
+
+/// One block of the monodromy (the whole state, or the lateral or the axial coordinates): its
+/// generator and each controller's reset.
+struct MonodromyBlock<T: ExpScalar> {
+    gen: faer::Mat<T>,
+    resets: Vec<RowReset<T>>,
+}
+
+/// An entry function `(i, j) ↦ m_ij` of a matrix.
+type Entries<'a, T> = Box<dyn Fn(usize, usize) -> T + 'a>;
+
+impl<T: ExpScalar> MonodromyBlock<T> {
+    /// The block of the generator `g(i, j)` and the resets `r[c](i, j)`, of order `n`.
+    fn new(n: usize, g: impl Fn(usize, usize) -> T, resets: Vec<Entries<'_, T>>) -> Self {
+        let zero = T::from(0.0);
+        let one = T::from(1.0);
+        let resets = resets
+            .iter()
+            .map(|r| {
+                let rows: Vec<usize> = (0..n)
+                    .filter(|&i| (0..n).any(|j| r(i, j) != if i == j { one } else { zero }))
+                    .collect();
+                let map = faer::Mat::from_fn(rows.len(), n, |k, j| r(rows[k], j));
+                RowReset { rows, map }
+            })
+            .collect();
+        Self {
+            gen: faer::Mat::from_fn(n, n, g),
+            resets,
+        }
+    }
+
+    /// `Φ = Π (E R)` over the hyperperiod, the resets of the controllers due at each base
+    /// period before its step, `E = exp(G T₀)`.
+    fn monodromy(&self, a: &Augmented) -> Result<faer::Mat<T>, ControlError> {
+        let n = self.gen.nrows();
+        let t0 = T::from(a.t0);
+        let scaled = faer::Mat::from_fn(n, n, |i, j| t0 * self.gen[(i, j)]);
+        let e = expm(scaled.as_ref()).ok_or_else(|| {
+            ControlError::NotLinearizable(
+                "the sampled loop's generator has a non-finite entry".into(),
+            )
+        })?;
+        let mut phi = faer::Mat::<T>::identity(n, n);
+        for j in 0..a.hyper {
+            for (ci, &nt) in a.ticks.iter().enumerate() {
+                if j % nt == 0 {
+                    let r = &self.resets[ci];
+                    let new = mul(r.map.as_ref(), phi.as_ref());
+                    for (k, &row) in r.rows.iter().enumerate() {
+                        for c in 0..n {
+                            phi[(row, c)] = new[(k, c)];
+                        }
+                    }
+                }
+            }
+            phi = mul(e.as_ref(), phi.as_ref());
+        }
+        Ok(phi)
+    }
+}
+
+impl Augmented {
+    /// The whole real augmented state as one block.
+    fn whole(&self) -> MonodromyBlock<f64> {
+        let n = self.gen.nrows();
+        MonodromyBlock::new(
+            n,
+            |i, j| self.gen[(i, j)],
+            self.resets
+                .iter()
+                .map(|r| Box::new(move |i, j| r[(i, j)]) as Entries<'_, f64>)
+                .collect(),
+        )
+    }
+
+    /// The lateral block in the co-rotating coordinates `(e_x − i e_y)/√2` (complex) and the
+    /// axial block (real) of the generator and the resets, where they commute with the quarter
+    /// turn.
+    fn blocks(&self) -> Option<(MonodromyBlock<C64>, MonodromyBlock<f64>)> {
+        let (lat, ax) = self.split.as_ref()?;
+        if !std::iter::once(&self.gen)
+            .chain(&self.resets)
+            .all(|m| commutes(m, lat, ax))
+        {
+            return None;
+        }
+        let lateral = move |m: &DMatrix<f64>, p: usize, q: usize| {
+            let ((a, b), (c, d)) = (lat[p], lat[q]);
+            C64::new(m[(a, c)] + m[(b, d)], m[(b, c)] - m[(a, d)]) * 0.5
+        };
+        Some((
+            MonodromyBlock::new(
+                lat.len(),
+                |p, q| lateral(&self.gen, p, q),
+                self.resets
+                    .iter()
+                    .map(|r| Box::new(move |p, q| lateral(r, p, q)) as Entries<'_, C64>)
+                    .collect(),
+            ),
+            MonodromyBlock::new(
+                ax.len(),
+                |i, j| self.gen[(ax[i], ax[j])],
+                self.resets
+                    .iter()
+                    .map(|r| {
+                        Box::new(move |i: usize, j: usize| r[(ax[i], ax[j])]) as Entries<'_, f64>
+                    })
+                    .collect(),
+            ),
+        ))
+    }
+}
+
 /// The monodromy matrix of the sampled loop over its hyperperiod, and the hyperperiod (s).
 /// `extra_delay[c]` adds samples of delay to controller `c`.
 pub fn monodromy(
@@ -303,99 +724,9 @@ pub fn monodromy(
     c_scale: f64,
     extra_delay: &[usize],
 ) -> Result<(DMatrix<f64>, f64), ControlError> {
-    let lm = LinearModel::new(sys, omega)?;
-    let a = lm.state_matrix();
-    let nd = sys.n_dof();
-    let nx = 2 * nd;
-    let mut ctrls = linear_controllers(sys, spec, omega, c_scale)?;
-    for (c, e) in ctrls.iter_mut().zip(extra_delay) {
-        c.delay_samples += e;
-    }
-    if ctrls.is_empty() {
-        return Err(ControlError::NotLinearizable("no controllers".into()));
-    }
-    let t0 = ctrls
-        .iter()
-        .map(|c| c.period_s)
-        .fold(f64::INFINITY, f64::min);
-    let mut ticks = Vec::new();
-    for c in &ctrls {
-        let r = c.period_s / t0;
-        if (r - r.round()).abs() > 1e-9 * r {
-            return Err(ControlError::NotLinearizable(format!(
-                "the control periods are not commensurate ({} s against {} s)",
-                c.period_s, t0
-            )));
-        }
-        ticks.push(r.round() as u64);
-    }
-    let hyper = ticks.iter().fold(1u64, |l, &n| l / gcd(l, n) * n);
-    if hyper > 10_000 {
-        return Err(ControlError::NotLinearizable(
-            "the hyperperiod of the control rates exceeds 10000 base periods".into(),
-        ));
-    }
-    // augmented state layout
-    let mut off = Vec::new();
-    let mut n = nx;
-    for c in &ctrls {
-        off.push(n);
-        n += c.f.nrows() * (1 + c.delay_samples);
-    }
-    let mut gen = DMatrix::zeros(n, n);
-    gen.view_mut((0, 0), (nx, nx)).copy_from(&a);
-    let minv = DMatrix::from_diagonal(&lm.m.diagonal().map(|v| 1.0 / v));
-    for (c, &o) in ctrls.iter().zip(&off) {
-        let no = c.f.nrows();
-        let bx = &minv * &c.bq;
-        gen.view_mut((nd, o), (nd, no)).copy_from(&bx);
-        for blk in 0..=c.delay_samples {
-            gen.view_mut((o + blk * no, o + blk * no), (no, no))
-                .copy_from(&c.s);
-        }
-    }
-    let e = (gen * t0).exp();
-    let resets: Vec<DMatrix<f64>> = ctrls
-        .iter()
-        .zip(&off)
-        .map(|(c, &o)| {
-            let no = c.f.nrows();
-            let d = c.delay_samples;
-            let mut r = DMatrix::identity(n, n);
-            // clear the controller's rows
-            r.view_mut((o, 0), (no * (1 + d), n)).fill(0.0);
-            // the actuator lag: a share 1 − α of the new output, α of the held one
-            let a = c.lag_alpha;
-            if d == 0 {
-                let lf = &c.l1_disc * &c.f * (1.0 - a);
-                r.view_mut((o, 0), (no, nx)).copy_from(&lf);
-            } else {
-                let last = o + d * no;
-                r.view_mut((o, last), (no, no))
-                    .copy_from(&(&c.l1_disc * (1.0 - a)));
-                for i in (2..=d).rev() {
-                    r.view_mut((o + i * no, o + (i - 1) * no), (no, no))
-                        .fill_with_identity();
-                }
-                r.view_mut((o + no, 0), (no, nx)).copy_from(&c.f);
-            }
-            let cur = r.view((o, o), (no, no))
-                + &c.l2_disc * (1.0 - a)
-                + DMatrix::<f64>::identity(no, no) * a;
-            r.view_mut((o, o), (no, no)).copy_from(&cur);
-            r
-        })
-        .collect();
-    let mut phi = DMatrix::identity(n, n);
-    for j in 0..hyper {
-        for (ci, &nt) in ticks.iter().enumerate() {
-            if j % nt == 0 {
-                phi = &resets[ci] * phi;
-            }
-        }
-        phi = &e * phi;
-    }
-    Ok((phi, hyper as f64 * t0))
+    SampledModel::new(sys, spec)?
+        .augmented(sys, spec, omega, c_scale, extra_delay)?
+        .monodromy()
 }
 
 /// A closed-loop eigenvalue of the sampled loop.
@@ -416,19 +747,9 @@ pub fn discrete_modes(
     c_scale: f64,
     extra_delay: &[usize],
 ) -> Result<Vec<DiscreteMode>, ControlError> {
-    let (phi, th) = monodromy(sys, spec, omega, c_scale, extra_delay)?;
-    let eig = crate::numerics::linalg::real_eigenvalues_faer(&phi)
-        .ok_or_else(|| ControlError::NotLinearizable("eigenvalues did not converge".into()))?;
-    let mut out: Vec<DiscreteMode> = eig
-        .into_iter()
-        .filter(|mu| (mu - C64::new(1.0, 0.0)).norm() > 1e-6 && mu.norm() > 1e-300)
-        .map(|mu| DiscreteMode {
-            mu,
-            lambda: whirl_speed(mu.ln() / th),
-        })
-        .collect();
-    out.sort_by(|a, b| a.lambda.im.total_cmp(&b.lambda.im));
-    Ok(out)
+    SampledModel::new(sys, spec)?
+        .augmented(sys, spec, omega, c_scale, extra_delay)?
+        .modes()
 }
 
 /// The range of the multiplier `κ` of every damper's `c_nr` that keeps the loop stable,

@@ -18,8 +18,8 @@
 //!   the least decay rate ([`PlantModes::unpaired`]).
 
 use super::analysis::{
-    bias_response, discrete_modes, hyperperiod, linear_controllers, quantizer_gain, BiasResponse,
-    QuantizationLimit, StableRange,
+    bias_response, hyperperiod, quantizer_gain, BiasResponse, ControllerMaps, QuantizationLimit,
+    SampledModel, StableRange,
 };
 use super::{ControlError, ControlSpec, ControllerId};
 use crate::analysis::campbell::{campbell_of, Campbell, CampbellOptions};
@@ -64,6 +64,8 @@ pub struct ClosedLoop {
     /// The same built at −1 rad/s, for negative speeds (the attitude law takes the sense of the
     /// spin), on first use.
     reverse: OnceLock<ModeSolver>,
+    /// The sampled loop's plant and controllers, prepared for any speed.
+    sampled_model: SampledModel,
 }
 
 impl std::fmt::Debug for ClosedLoop {
@@ -82,11 +84,12 @@ fn closed_sparse(
     spec: &ControlSpec,
     omega0: f64,
     threads: usize,
+    maps: &ControllerMaps,
 ) -> Result<SparseModel, ControlError> {
     let sp = SparseModel::new_on(sys, omega0, threads)?;
     let nd = sys.n_dof();
     let (mut c, mut k, mut kc) = (Vec::new(), Vec::new(), Vec::new());
-    for ctl in linear_controllers(sys, spec, omega0, 1.0)? {
+    for ctl in maps.at(sys, spec, omega0, 1.0) {
         // Q = B_q L₁ F x, by the rows B_q touches and the columns F touches
         let p = &ctl.bq * &ctl.l1_cont;
         let rows: Vec<usize> = (0..nd)
@@ -130,7 +133,8 @@ impl ClosedLoop {
         threads: usize,
     ) -> Result<Self, ControlError> {
         let threads = threads.max(1);
-        let forward = Self::solver(sys, spec, 1.0, selection, threads)?;
+        let sampled_model = SampledModel::new(sys, spec)?;
+        let forward = Self::solver(sys, spec, 1.0, selection, threads, sampled_model.maps())?;
         Ok(Self {
             sys: sys.clone(),
             spec: spec.clone(),
@@ -138,6 +142,7 @@ impl ClosedLoop {
             threads,
             forward,
             reverse: OnceLock::new(),
+            sampled_model,
         })
     }
 
@@ -147,8 +152,9 @@ impl ClosedLoop {
         omega0: f64,
         selection: ModeSelection,
         threads: usize,
+        maps: &ControllerMaps,
     ) -> Result<ModeSolver, ControlError> {
-        let sp = closed_sparse(sys, spec, omega0, threads)?;
+        let sp = closed_sparse(sys, spec, omega0, threads, maps)?;
         Ok(ModeSolver::of_sparse(sys, sp, LateralPath::Auto)
             .with_selection(selection)
             .with_threads(threads))
@@ -177,7 +183,14 @@ impl ClosedLoop {
         if let Some(s) = self.reverse.get() {
             return Ok(s);
         }
-        let s = Self::solver(&self.sys, &self.spec, -1.0, self.selection, self.threads)?;
+        let s = Self::solver(
+            &self.sys,
+            &self.spec,
+            -1.0,
+            self.selection,
+            self.threads,
+            self.sampled_model.maps(),
+        )?;
         Ok(self.reverse.get_or_init(|| s))
     }
 
@@ -190,6 +203,13 @@ impl ClosedLoop {
     /// has no sample instants).
     pub fn sampled(&self) -> Option<SampledLoop<'_>> {
         self.sampled_with(1.0, &[])
+    }
+
+    /// The sampled loop with `extra_delay[i]` samples of delay added to controller `i` (in the
+    /// order of [`ClosedLoop::controllers`]; missing entries add none, and the added delay is
+    /// not compensated): what a delay margin asks of the loop.
+    pub fn sampled_with_delays(&self, extra_delay: &[usize]) -> Option<SampledLoop<'_>> {
+        self.sampled_with(1.0, extra_delay)
     }
 
     /// The sampled loop with every damper's `c_nr` multiplied by `c_scale` and `extra_delay[i]`
@@ -310,16 +330,20 @@ impl SampledLoop<'_> {
 
     /// Whirl speeds of the sampled loop at `omega`, least decay first (frequencies aliased).
     pub fn eigenvalues(&self, omega: f64) -> Result<Vec<C64>, ControlError> {
-        Ok(discrete_modes(
-            &self.cl.sys,
-            &self.cl.spec,
-            omega,
-            self.c_scale,
-            &self.extra_delay,
-        )?
-        .into_iter()
-        .map(|m| m.lambda)
-        .collect())
+        Ok(self
+            .cl
+            .sampled_model
+            .augmented(
+                &self.cl.sys,
+                &self.cl.spec,
+                omega,
+                self.c_scale,
+                &self.extra_delay,
+            )?
+            .modes()?
+            .into_iter()
+            .map(|m| m.lambda)
+            .collect())
     }
 }
 

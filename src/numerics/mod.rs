@@ -7,6 +7,7 @@ pub mod arnoldi;
 pub mod budget;
 pub mod chain;
 pub(crate) mod dop853;
+pub(crate) mod expm;
 pub mod integrate;
 pub mod linalg;
 pub mod stats;

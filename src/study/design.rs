@@ -353,7 +353,7 @@ fn loop_modes(
     sampled: bool,
     extra: &[usize],
 ) -> Result<(Vec<C64>, f64), ControlError> {
-    match cl.sampled_with(1.0, extra) {
+    match cl.sampled_with_delays(extra) {
         Some(s) if sampled => Ok((s.eigenvalues(omega)?, std::f64::consts::TAU / s.period_s())),
         _ => Ok((
             cl.continuous()
@@ -472,14 +472,24 @@ impl Evaluator<'_> {
             return Err(DesignError::Interrupted(self.record.lock().unwrap().len()));
         }
         let key: Vec<u64> = values.iter().map(|v| v.to_bits()).collect();
-        if let Some(e) = self
+        let cached = self
             .cache
             .lock()
             .unwrap_or_else(|e| e.into_inner())
             .get(&key)
-        {
-            let mut e = e.clone();
+            .cloned();
+        if let Some(mut e) = cached {
             self.summarize(&mut e);
+            if self.problem.budget.is_some() && e.peak_force_n.is_none() && e.violation == 0.0 {
+                // the speeds the search counts have changed: now it meets the linear
+                // constraints, and its force budget is checked
+                let pt = self.build(values)?;
+                self.run_budget(&pt, &mut e)?;
+                self.cache
+                    .lock()
+                    .unwrap_or_else(|e| e.into_inner())
+                    .insert(key, e.clone());
+            }
             return Ok(e);
         }
         let pb = &self.problem;
@@ -488,7 +498,6 @@ impl Evaluator<'_> {
             .map_err(self.analysis_err(values, pb.speeds_rad_s[0]))?;
         let none = vec![0usize; nc.len()];
         let d = self.decays(&pt.system, &pt.control, values, &none)?;
-        let mut violation = 0.0;
         let mut delayed = Vec::new();
         if pb.min_delay_margin_samples > 0 {
             let damper_names: Vec<&str> =
@@ -509,84 +518,24 @@ impl Evaluator<'_> {
                 .map(|x| x.1)
                 .collect();
         }
-        let (mut peak, mut budget_n, mut boxed, mut stopped) = (None, None, false, None);
-        if let Some(b) = &pb.budget {
-            let mut spec = pt.control.clone();
-            let dspec = &mut spec.dampers[b.damper];
-            let configured = dspec.f_total_n;
-            dspec.f_total_n = f64::INFINITY;
-            let opts = LoopOptions {
-                duration_s: b.duration_s,
-                // DOP853 takes 12 evaluations a step
-                max_rhs_evaluations: b.max_steps.saturating_mul(12),
-                ..pt.loop_options.clone()
-            };
-            let r = run_closed_loop(&pt.system, &pt.initial_state, &spec, &opts)
-                .map_err(self.analysis_err(values, f64::NAN))?;
-            let name = format!("{}.", spec.dampers[b.damper].name);
-            let cols: Vec<usize> = r
-                .command_names
-                .iter()
-                .enumerate()
-                .filter(|(_, n)| n.starts_with(&name))
-                .map(|(i, _)| i)
-                .collect();
-            let acts = &spec.dampers[b.damper].actuators;
-            let mut p = 0.0f64;
-            for row in &r.commands {
-                let n2: f64 = cols.iter().map(|&c| row[c] * row[c]).sum();
-                p = p.max(n2.sqrt());
-                for (j, &c) in cols.iter().enumerate() {
-                    let a = &acts[j];
-                    let u = row[c];
-                    if (a.max_n.is_finite() && u >= a.max_n * (1.0 - 1e-9))
-                        || (a.min_n.is_finite() && u <= a.min_n * (1.0 - 1e-9))
-                    {
-                        boxed = true;
-                    }
-                }
-            }
-            if let Some((t, why)) = &r.stopped {
-                stopped = Some(format!("at {t} s: {why}"));
-                violation += 1.0;
-            }
-            let budget = match b.size_within_n {
-                Some((lo, hi)) => {
-                    if p > hi {
-                        violation += p / hi - 1.0;
-                    }
-                    lo.max(p).min(hi)
-                }
-                None => {
-                    if p > configured {
-                        violation += p / configured - 1.0;
-                    }
-                    configured
-                }
-            };
-            if boxed {
-                violation += 0.1;
-            }
-            peak = Some(p);
-            budget_n = Some(budget);
-        }
         let mut e = Evaluation {
             values: values.to_vec(),
-            budget_n,
+            budget_n: None,
             least_decay_1_s: f64::NAN,
             worst_speed_rad_s: f64::NAN,
             worst_frequency_rad_s: f64::NAN,
             least_decay_all_1_s: d.iter().map(|x| x.0).fold(f64::INFINITY, f64::min),
             delayed_least_decay_1_s: None,
-            peak_force_n: peak,
-            box_limited: boxed,
-            run_stopped: stopped,
+            peak_force_n: None,
+            box_limited: false,
+            run_stopped: None,
             violation: f64::NAN,
             per_speed: d,
             delayed_per_speed: delayed,
-            budget_violation: violation,
+            budget_violation: 0.0,
         };
         self.summarize(&mut e);
+        self.run_budget(&pt, &mut e)?;
         self.cache
             .lock()
             .unwrap_or_else(|e| e.into_inner())
@@ -595,6 +544,86 @@ impl Evaluator<'_> {
         rec.push(e.clone());
         (self.progress)(rec.len());
         Ok(e)
+    }
+
+    /// The nonlinear force-budget run of a design that meets the linear constraints (and has
+    /// not had its run yet): its peak force, sized budget and violation added to `e`, and `e`
+    /// summarized again. A design that misses a linear constraint is infeasible whatever its
+    /// force: it gets no run (its `peak_force_n` stays `None`).
+    fn run_budget(&self, pt: &DesignPoint, e: &mut Evaluation) -> Result<(), DesignError> {
+        let Some(b) = &self.problem.budget else {
+            return Ok(());
+        };
+        if e.peak_force_n.is_some() || e.violation > 0.0 {
+            return Ok(());
+        }
+        let values = e.values.clone();
+        let values = &values[..];
+        let mut violation = 0.0;
+        let (mut boxed, mut stopped) = (false, None);
+        let mut spec = pt.control.clone();
+        let dspec = &mut spec.dampers[b.damper];
+        let configured = dspec.f_total_n;
+        dspec.f_total_n = f64::INFINITY;
+        let opts = LoopOptions {
+            duration_s: b.duration_s,
+            // DOP853 takes 12 evaluations a step
+            max_rhs_evaluations: b.max_steps.saturating_mul(12),
+            ..pt.loop_options.clone()
+        };
+        let r = run_closed_loop(&pt.system, &pt.initial_state, &spec, &opts)
+            .map_err(self.analysis_err(values, f64::NAN))?;
+        let name = format!("{}.", spec.dampers[b.damper].name);
+        let cols: Vec<usize> = r
+            .command_names
+            .iter()
+            .enumerate()
+            .filter(|(_, n)| n.starts_with(&name))
+            .map(|(i, _)| i)
+            .collect();
+        let acts = &spec.dampers[b.damper].actuators;
+        let mut p = 0.0f64;
+        for row in &r.commands {
+            let n2: f64 = cols.iter().map(|&c| row[c] * row[c]).sum();
+            p = p.max(n2.sqrt());
+            for (j, &c) in cols.iter().enumerate() {
+                let a = &acts[j];
+                let u = row[c];
+                if (a.max_n.is_finite() && u >= a.max_n * (1.0 - 1e-9))
+                    || (a.min_n.is_finite() && u <= a.min_n * (1.0 - 1e-9))
+                {
+                    boxed = true;
+                }
+            }
+        }
+        if let Some((t, why)) = &r.stopped {
+            stopped = Some(format!("at {t} s: {why}"));
+            violation += 1.0;
+        }
+        let budget = match b.size_within_n {
+            Some((lo, hi)) => {
+                if p > hi {
+                    violation += p / hi - 1.0;
+                }
+                lo.max(p).min(hi)
+            }
+            None => {
+                if p > configured {
+                    violation += p / configured - 1.0;
+                }
+                configured
+            }
+        };
+        if boxed {
+            violation += 0.1;
+        }
+        e.peak_force_n = Some(p);
+        e.budget_n = Some(budget);
+        e.box_limited = boxed;
+        e.run_stopped = stopped;
+        e.budget_violation = violation;
+        self.summarize(e);
+        Ok(())
     }
 
     /// The objective and the violation of `e` on the speeds the search counts now.

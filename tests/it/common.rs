@@ -119,21 +119,32 @@ pub fn match_eigs(a: &[C64], b: &[C64], tol: f64) {
     assert_eq!(za, zb, "different numbers of rigid-body eigenvalues");
     let a: Vec<C64> = a.iter().copied().filter(|v| v.norm() >= zero).collect();
     let b: Vec<C64> = b.iter().copied().filter(|v| v.norm() >= zero).collect();
-    let mut used = vec![false; b.len()];
-    for x in &a {
-        let (j, d) = b
-            .iter()
-            .enumerate()
-            .filter(|(j, _)| !used[*j])
-            .map(|(j, y)| (j, (x - y).norm()))
-            .min_by(|p, q| p.1.total_cmp(&q.1))
-            .unwrap();
-        used[j] = true;
+    for (x, y) in partners(&a, &b) {
+        let d = (x - y).norm();
         assert!(
             d <= tol * x.norm(),
             "eigenvalue {x} unmatched: nearest differs by {d:e}"
         );
     }
+}
+
+/// Each eigenvalue of `a` with its partner in `b` (`b` at least as long): the nearest not yet
+/// taken, in the order of `a`.
+pub fn partners(a: &[C64], b: &[C64]) -> Vec<(C64, C64)> {
+    let mut used = vec![false; b.len()];
+    a.iter()
+        .map(|x| {
+            let (j, _) = b
+                .iter()
+                .enumerate()
+                .filter(|(j, _)| !used[*j])
+                .map(|(j, y)| (j, (x - y).norm()))
+                .min_by(|p, q| p.1.total_cmp(&q.1))
+                .expect("a partner left");
+            used[j] = true;
+            (*x, b[j])
+        })
+        .collect()
 }
 
 /// A `[chain]` configuration: `n` segments on a carrier, joints with damping in `frame`.

@@ -47,6 +47,7 @@ mod recorded_outputs;
 mod report_browser;
 mod report_margins;
 mod rigid_body_mechanics;
+mod sampled_blocks;
 mod semi_linear_paper;
 mod sensor_realism;
 #[cfg(feature = "cli")]
