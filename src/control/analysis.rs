@@ -38,7 +38,9 @@ use super::ControlSpec;
 use super::ControllerId;
 use crate::analysis::linear::{whirl_speed, LinearModel};
 use crate::model::system::System;
-use crate::numerics::expm::{expm, mul, ExpScalar};
+use crate::numerics::expm::{expm, ExpScalar};
+use faer::linalg::matmul::matmul;
+use faer::{Accum, Par};
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 use num_complex::Complex64 as C64;
 
@@ -280,8 +282,8 @@ impl ControllerMaps {
 }
 
 /// The linear maps of every controller of `spec` about steady spin at `omega` (rad/s), with
-/// `c_nr` of every damper multiplied by `c_scale` (the maps of [`ControllerMaps`], prepared
-/// for this one speed).
+/// `c_nr` of every damper multiplied by `c_scale` (a [`ClosedLoop`](super::ClosedLoop) prepares
+/// the speed-independent parts once and assembles these at each speed).
 pub fn linear_controllers(
     sys: &System,
     spec: &ControlSpec,
@@ -349,9 +351,14 @@ fn gcd(a: u64, b: u64) -> u64 {
 /// about half the order: one matrix exponential and one eigen-solve of each block replace
 /// those of the whole augmented state. Where the blocks do not decouple (an anisotropic
 /// support), the whole real monodromy is solved.
-#[derive(Clone, Debug)]
+#[derive(Debug)]
 pub(crate) struct SampledModel {
     maps: ControllerMaps,
+    /// The axial blocks solved so far, with their eigenvalues: the axial and torsional motion
+    /// of an axisymmetric loop does not depend on the speed, so a Campbell diagram or a design
+    /// evaluation solves it once per delay and gain (reused only where the block is equal
+    /// entry for entry).
+    axial: AxialCache,
     /// `M⁻¹K`, `M⁻¹K_c`, `M⁻¹C`, `M⁻¹G` at +1 rad/s.
     minv_k: DMatrix<f64>,
     minv_kc: DMatrix<f64>,
@@ -359,6 +366,109 @@ pub(crate) struct SampledModel {
     minv_g: DMatrix<f64>,
     /// `M⁻¹` (diagonal).
     minv: DVector<f64>,
+    /// Whether the loop commutes with the quarter turn about the spin axis at every speed and
+    /// damper gain, so that its monodromy splits into the quarter-turn blocks.
+    quarter_turn: bool,
+    /// The exponentials of the blocks' generators solved so far (shared by loops that differ
+    /// only where the generator does not see: the damper gains enter the resets only).
+    exponentials: std::sync::Arc<Exponentials>,
+}
+
+/// Matrix exponentials `exp(G T₀)` of the blocks of sampled loops, by the exact entries of
+/// `G T₀`: the generator holds the plant at the speed and the held outputs, not the damper
+/// gains, so the loops of a design's candidates at one control rate share every exponential.
+#[derive(Debug, Default)]
+pub(crate) struct Exponentials {
+    real: ExpTable<f64>,
+    complex: ExpTable<C64>,
+}
+
+/// Exponentials of one scalar type, by the bits of the exponent's entries.
+type ExpTable<T> = std::sync::Mutex<std::collections::HashMap<Vec<u64>, faer::Mat<T>>>;
+
+/// A scalar whose exponentials [`Exponentials`] keeps.
+pub(crate) trait Recalled: ExpScalar {
+    fn table(e: &Exponentials) -> &ExpTable<Self>;
+    fn bits(self, out: &mut Vec<u64>);
+}
+
+impl Recalled for f64 {
+    fn table(e: &Exponentials) -> &ExpTable<f64> {
+        &e.real
+    }
+    fn bits(self, out: &mut Vec<u64>) {
+        out.push(self.to_bits());
+    }
+}
+
+impl Recalled for C64 {
+    fn table(e: &Exponentials) -> &ExpTable<C64> {
+        &e.complex
+    }
+    fn bits(self, out: &mut Vec<u64>) {
+        out.extend([self.re.to_bits(), self.im.to_bits()]);
+    }
+}
+
+impl Exponentials {
+    /// `exp(x)`, recalled or solved (`None` for a non-finite `x`).
+    fn exp<T: Recalled>(&self, x: &faer::Mat<T>) -> Option<faer::Mat<T>> {
+        let mut key = Vec::with_capacity(2 * x.nrows() * x.ncols() + 1);
+        key.push(x.nrows() as u64);
+        for j in 0..x.ncols() {
+            for i in 0..x.nrows() {
+                x[(i, j)].bits(&mut key);
+            }
+        }
+        let table = T::table(self);
+        if let Some(e) = table.lock().unwrap_or_else(|e| e.into_inner()).get(&key) {
+            return Some(e.clone());
+        }
+        let e = expm(x.as_ref())?;
+        let mut t = table.lock().unwrap_or_else(|e| e.into_inner());
+        if t.len() >= 20_000 {
+            t.clear();
+        }
+        t.insert(key, e.clone());
+        Some(e)
+    }
+}
+
+/// Axial blocks and their monodromy's eigenvalues.
+#[derive(Debug, Default)]
+pub(crate) struct AxialCache(std::sync::Mutex<Vec<AxialEntry>>);
+
+/// A solved axial block, its timing (base period's bits, hyperperiod) and eigenvalues.
+type AxialEntry = (MonodromyBlock<f64>, (u64, u64), Vec<C64>);
+
+impl AxialCache {
+    /// The eigenvalues of the axial block `b` of `a`'s monodromy, solved or recalled.
+    fn eigenvalues(&self, a: &Augmented, b: MonodromyBlock<f64>) -> Result<Vec<C64>, ControlError> {
+        let timing = (a.t0.to_bits(), a.hyper);
+        let ticks = |m: &MonodromyBlock<f64>| m.ticks.clone();
+        {
+            let cache = self.0.lock().unwrap_or_else(|e| e.into_inner());
+            if let Some((_, _, eig)) = cache
+                .iter()
+                .find(|(m, t, _)| *t == timing && ticks(m) == a.ticks && m.same(&b))
+            {
+                return Ok(eig.clone());
+            }
+        }
+        let eig = small_eigenvalues(&b.balanced_monodromy(a)?.0).ok_or_else(not_converged)?;
+        let mut cache = self.0.lock().unwrap_or_else(|e| e.into_inner());
+        if cache.len() >= 16 {
+            cache.remove(0);
+        }
+        let mut b = b;
+        b.ticks = a.ticks.clone();
+        cache.push((b, timing, eig.clone()));
+        Ok(eig)
+    }
+}
+
+fn not_converged() -> ControlError {
+    ControlError::NotLinearizable("eigenvalues did not converge".into())
 }
 
 /// The quarter turn's coordinates of an augmented state: lateral pairs `(x, y)`, and axial
@@ -375,6 +485,12 @@ pub(crate) struct Augmented {
     t0: f64,
     /// Lateral pairs `(x, y)` and axial coordinates, when every coordinate is one of them.
     split: Option<QuarterTurn>,
+    /// Whether the loop is known to commute with the quarter turn ([`SampledModel`]).
+    quarter_turn: bool,
+    /// The rows each controller's reset rewrites (its held output and delay line).
+    reset_rows: Vec<std::ops::Range<usize>>,
+    /// Where the exponentials of its blocks are recalled from.
+    exponentials: std::sync::Arc<Exponentials>,
 }
 
 impl SampledModel {
@@ -390,19 +506,47 @@ impl SampledModel {
             }
             a
         };
-        Ok(Self {
+        let mut model = Self {
             maps,
+            axial: AxialCache::default(),
             minv_k: scale(&lm.k),
             minv_kc: scale(&lm.kc),
             minv_c: scale(&lm.c),
             minv_g: scale(&lm.g),
             minv,
-        })
+            quarter_turn: false,
+            exponentials: Default::default(),
+        };
+        // The generator and the resets are affine in the speed on each side of standstill
+        // (the attitude law takes the sense of the spin) and in the damper gain, and the hold
+        // compensation's turn commutes with every turn about the axis: commuting at two
+        // speeds of each sense and two gains, they commute at all.
+        model.quarter_turn = !spec.controller_ids().is_empty()
+            && [(0.0, 1.0), (1.0, 1.0), (0.0, 0.5), (1.0, 0.5)]
+                .iter()
+                .chain(&[(-1.0, 1.0), (-2.0, 1.0), (-1.0, 0.5), (-2.0, 0.5)])
+                .all(|&(w, k)| {
+                    model
+                        .augmented(sys, spec, w, k, &[])
+                        .is_ok_and(|a| a.commutes())
+                });
+        Ok(model)
     }
 
     /// The controllers' maps.
     pub(crate) fn maps(&self) -> &ControllerMaps {
         &self.maps
+    }
+
+    /// The axial blocks solved so far.
+    pub(crate) fn axial_cache(&self) -> &AxialCache {
+        &self.axial
+    }
+
+    /// Recall the exponentials of the generators from (and add them to) `shared`, a table
+    /// other loops use too.
+    pub(crate) fn share_exponentials(&mut self, shared: std::sync::Arc<Exponentials>) {
+        self.exponentials = shared;
     }
 
     /// The loop's augmented state at `omega`, every damper's `c_nr` multiplied by `c_scale`,
@@ -527,6 +671,13 @@ impl SampledModel {
             hyper,
             t0,
             split,
+            quarter_turn: self.quarter_turn,
+            exponentials: self.exponentials.clone(),
+            reset_rows: ctrls
+                .iter()
+                .zip(&off)
+                .map(|(c, &o)| o..o + c.f.nrows() * (1 + c.delay_samples))
+                .collect(),
         })
     }
 }
@@ -543,22 +694,25 @@ impl Augmented {
         ))
     }
 
-    /// Non-rigid eigenvalues of the sampled loop (sorted by decay rate, least stable first).
-    pub(crate) fn modes(&self) -> Result<Vec<DiscreteMode>, ControlError> {
+    /// Non-rigid eigenvalues of the sampled loop (sorted by decay rate, least stable first),
+    /// axial blocks recalled from `cache` where they were solved before.
+    pub(crate) fn modes(&self, cache: &AxialCache) -> Result<Vec<DiscreteMode>, ControlError> {
         let a = self;
         let th = a.hyper as f64 * a.t0;
-        let not_converged = || ControlError::NotLinearizable("eigenvalues did not converge".into());
         let eig = match a.blocks() {
             Some((lateral, axial)) => {
-                let lat = small_eigenvalues(&lateral.monodromy(a)?).ok_or_else(not_converged)?;
-                let ax = small_eigenvalues(&axial.monodromy(a)?).ok_or_else(not_converged)?;
+                let lat = small_eigenvalues(&lateral.balanced_monodromy(a)?.0)
+                    .ok_or_else(not_converged)?;
+                let ax = cache.eigenvalues(a, axial)?;
                 let mut all = Vec::with_capacity(2 * lat.len() + ax.len());
                 all.extend(lat.iter().copied());
                 all.extend(lat.iter().map(|m| m.conj()));
                 all.extend(ax);
                 all
             }
-            None => small_eigenvalues(&a.whole().monodromy(a)?).ok_or_else(not_converged)?,
+            None => {
+                small_eigenvalues(&a.whole().balanced_monodromy(a)?.0).ok_or_else(not_converged)?
+            }
         };
         let mut out: Vec<DiscreteMode> = eig
             .into_iter()
@@ -573,12 +727,24 @@ impl Augmented {
     }
 }
 
-/// Eigenvalues of a dense matrix (`faer`'s Hessenberg reduction and shifted QR).
+/// The non-deadbeat eigenvalues of a monodromy matrix (`faer`'s Hessenberg reduction and
+/// shifted QR). A column of exact zeros is a state the first sample's resets overwrite without
+/// reading it (a held output that is computed afresh): `Φ` is then block triangular with a zero
+/// diagonal block there, whose eigenvalues are exact zeros (deadbeat states, of no decay
+/// rate). They are left out, and the eigen-solve takes the rest only.
 fn small_eigenvalues<T>(m: &faer::Mat<T>) -> Option<Vec<C64>>
 where
     T: ExpScalar + faer::traits::ComplexField<Real = f64>,
 {
-    m.eigenvalues().ok()
+    let zero = T::from(0.0);
+    let keep: Vec<usize> = (0..m.ncols())
+        .filter(|&j| (0..m.nrows()).any(|i| m[(i, j)] != zero))
+        .collect();
+    if keep.len() == m.ncols() {
+        return m.eigenvalues().ok();
+    }
+    let sub = faer::Mat::from_fn(keep.len(), keep.len(), |i, j| m[(keep[i], keep[j])]);
+    sub.eigenvalues().ok()
 }
 
 /// Whether `m` commutes with the quarter turn of the pairs `lat` (fixing `ax`), to rounding.
@@ -597,6 +763,7 @@ fn commutes(m: &DMatrix<f64>, lat: &[(usize, usize)], ax: &[usize]) -> bool {
 }
 
 /// The rows a controller's reset rewrites, and their new values in terms of the whole state.
+#[derive(Debug)]
 struct RowReset<T: ExpScalar> {
     rows: Vec<usize>,
     map: faer::Mat<T>,
@@ -604,25 +771,28 @@ struct RowReset<T: ExpScalar> {
 
 /// One block of the monodromy (the whole state, or the lateral or the axial coordinates): its
 /// generator and each controller's reset.
-struct MonodromyBlock<T: ExpScalar> {
+#[derive(Debug)]
+pub(crate) struct MonodromyBlock<T: ExpScalar> {
     gen: faer::Mat<T>,
     resets: Vec<RowReset<T>>,
+    /// The sample ticks of the controllers (as in [`Augmented`], kept with a cached block).
+    ticks: Vec<u64>,
 }
 
 /// An entry function `(i, j) ↦ m_ij` of a matrix.
 type Entries<'a, T> = Box<dyn Fn(usize, usize) -> T + 'a>;
 
-impl<T: ExpScalar> MonodromyBlock<T> {
-    /// The block of the generator `g(i, j)` and the resets `r[c](i, j)`, of order `n`.
-    fn new(n: usize, g: impl Fn(usize, usize) -> T, resets: Vec<Entries<'_, T>>) -> Self {
-        let zero = T::from(0.0);
-        let one = T::from(1.0);
+impl<T: Recalled> MonodromyBlock<T> {
+    /// The block of the generator `g(i, j)` and the resets `r[c](i, j)`, of order `n`, each
+    /// reset rewriting the rows given with it (the identity elsewhere).
+    fn new(
+        n: usize,
+        g: impl Fn(usize, usize) -> T,
+        resets: Vec<(Vec<usize>, Entries<'_, T>)>,
+    ) -> Self {
         let resets = resets
-            .iter()
-            .map(|r| {
-                let rows: Vec<usize> = (0..n)
-                    .filter(|&i| (0..n).any(|j| r(i, j) != if i == j { one } else { zero }))
-                    .collect();
+            .into_iter()
+            .map(|(rows, r)| {
                 let map = faer::Mat::from_fn(rows.len(), n, |k, j| r(rows[k], j));
                 RowReset { rows, map }
             })
@@ -630,40 +800,141 @@ impl<T: ExpScalar> MonodromyBlock<T> {
         Self {
             gen: faer::Mat::from_fn(n, n, g),
             resets,
+            ticks: Vec::new(),
         }
+    }
+
+    /// Whether `self` and `other` are the same block, entry for entry.
+    fn same(&self, other: &Self) -> bool {
+        let eq = |a: &faer::Mat<T>, b: &faer::Mat<T>| {
+            a.nrows() == b.nrows()
+                && a.ncols() == b.ncols()
+                && (0..a.ncols()).all(|j| (0..a.nrows()).all(|i| a[(i, j)] == b[(i, j)]))
+        };
+        eq(&self.gen, &other.gen)
+            && self.resets.len() == other.resets.len()
+            && self
+                .resets
+                .iter()
+                .zip(&other.resets)
+                .all(|(x, y)| x.rows == y.rows && eq(&x.map, &y.map))
     }
 
     /// `Φ = Π (E R)` over the hyperperiod, the resets of the controllers due at each base
     /// period before its step, `E = exp(G T₀)`.
     fn monodromy(&self, a: &Augmented) -> Result<faer::Mat<T>, ControlError> {
+        let (phi, d) = self.balanced_monodromy(a)?;
+        Ok(faer::Mat::from_fn(phi.nrows(), phi.ncols(), |i, j| {
+            T::from(d[i] / d[j]) * phi[(i, j)]
+        }))
+    }
+
+    /// The monodromy in balanced coordinates, `D⁻¹ Φ D` (the same eigenvalues), and `D`: the
+    /// generator is first balanced by powers of two (Parlett and Reinsch's iteration, as
+    /// LAPACK's `gebal` without permutations), which equalizes the rows and columns of the
+    /// stiffness and the velocity coordinates; its norm, and so the exponential's squarings,
+    /// and the eigenvalues' rounding error shrink with it.
+    fn balanced_monodromy(&self, a: &Augmented) -> Result<(faer::Mat<T>, Vec<f64>), ControlError> {
         let n = self.gen.nrows();
+        let mut g = self.gen.clone();
+        let mut d = vec![1.0f64; n];
+        for _ in 0..32 {
+            let mut converged = true;
+            for i in 0..n {
+                let c: f64 = (0..n).filter(|&j| j != i).map(|j| g[(j, i)].abs1()).sum();
+                let r: f64 = (0..n).filter(|&j| j != i).map(|j| g[(i, j)].abs1()).sum();
+                if c == 0.0 || r == 0.0 || !(c + r).is_finite() {
+                    continue;
+                }
+                let (mut cs, mut rs, mut f) = (c, r, 1.0f64);
+                while cs < 0.5 * rs {
+                    cs *= 2.0;
+                    rs *= 0.5;
+                    f *= 2.0;
+                }
+                while cs >= 2.0 * rs {
+                    cs *= 0.5;
+                    rs *= 2.0;
+                    f *= 0.5;
+                }
+                if cs + rs < 0.95 * (c + r) {
+                    converged = false;
+                    d[i] *= f;
+                    for j in 0..n {
+                        g[(j, i)] *= T::from(f);
+                        g[(i, j)] *= T::from(1.0 / f);
+                    }
+                }
+            }
+            if converged {
+                break;
+            }
+        }
         let t0 = T::from(a.t0);
-        let scaled = faer::Mat::from_fn(n, n, |i, j| t0 * self.gen[(i, j)]);
-        let e = expm(scaled.as_ref()).ok_or_else(|| {
+        let scaled = faer::Mat::from_fn(n, n, |i, j| t0 * g[(i, j)]);
+        let e = a.exponentials.exp(&scaled).ok_or_else(|| {
             ControlError::NotLinearizable(
                 "the sampled loop's generator has a non-finite entry".into(),
             )
         })?;
+        let resets: Vec<(&[usize], faer::Mat<T>)> = self
+            .resets
+            .iter()
+            .map(|r| {
+                let m = faer::Mat::from_fn(r.rows.len(), n, |k, j| {
+                    T::from(d[j] / d[r.rows[k]]) * r.map[(k, j)]
+                });
+                (&r.rows[..], m)
+            })
+            .collect();
+        let one = T::from(1.0);
         let mut phi = faer::Mat::<T>::identity(n, n);
+        let mut next = faer::Mat::<T>::zeros(n, n);
+        let mut rows_new = faer::Mat::<T>::zeros(n, n);
         for j in 0..a.hyper {
             for (ci, &nt) in a.ticks.iter().enumerate() {
                 if j % nt == 0 {
-                    let r = &self.resets[ci];
-                    let new = mul(r.map.as_ref(), phi.as_ref());
-                    for (k, &row) in r.rows.iter().enumerate() {
+                    let (rows, map) = &resets[ci];
+                    let mut new = rows_new.as_mut().subrows_mut(0, rows.len());
+                    matmul(
+                        &mut new,
+                        Accum::Replace,
+                        map.as_ref(),
+                        phi.as_ref(),
+                        one,
+                        Par::Seq,
+                    );
+                    for (k, &row) in rows.iter().enumerate() {
                         for c in 0..n {
                             phi[(row, c)] = new[(k, c)];
                         }
                     }
                 }
             }
-            phi = mul(e.as_ref(), phi.as_ref());
+            matmul(
+                next.as_mut(),
+                Accum::Replace,
+                e.as_ref(),
+                phi.as_ref(),
+                one,
+                Par::Seq,
+            );
+            std::mem::swap(&mut phi, &mut next);
         }
-        Ok(phi)
+        Ok((phi, d))
     }
 }
 
 impl Augmented {
+    /// Whether the generator and the resets commute with the quarter turn, to rounding.
+    fn commutes(&self) -> bool {
+        self.split.as_ref().is_some_and(|(lat, ax)| {
+            std::iter::once(&self.gen)
+                .chain(&self.resets)
+                .all(|m| commutes(m, lat, ax))
+        })
+    }
+
     /// The whole real augmented state as one block.
     fn whole(&self) -> MonodromyBlock<f64> {
         let n = self.gen.nrows();
@@ -672,7 +943,13 @@ impl Augmented {
             |i, j| self.gen[(i, j)],
             self.resets
                 .iter()
-                .map(|r| Box::new(move |i, j| r[(i, j)]) as Entries<'_, f64>)
+                .zip(&self.reset_rows)
+                .map(|(r, rows)| {
+                    (
+                        rows.clone().collect(),
+                        Box::new(move |i, j| r[(i, j)]) as Entries<'_, f64>,
+                    )
+                })
                 .collect(),
         )
     }
@@ -681,13 +958,10 @@ impl Augmented {
     /// axial block (real) of the generator and the resets, where they commute with the quarter
     /// turn.
     fn blocks(&self) -> Option<(MonodromyBlock<C64>, MonodromyBlock<f64>)> {
-        let (lat, ax) = self.split.as_ref()?;
-        if !std::iter::once(&self.gen)
-            .chain(&self.resets)
-            .all(|m| commutes(m, lat, ax))
-        {
+        if !self.quarter_turn {
             return None;
         }
+        let (lat, ax) = self.split.as_ref()?;
         let lateral = move |m: &DMatrix<f64>, p: usize, q: usize| {
             let ((a, b), (c, d)) = (lat[p], lat[q]);
             C64::new(m[(a, c)] + m[(b, d)], m[(b, c)] - m[(a, d)]) * 0.5
@@ -698,7 +972,15 @@ impl Augmented {
                 |p, q| lateral(&self.gen, p, q),
                 self.resets
                     .iter()
-                    .map(|r| Box::new(move |p, q| lateral(r, p, q)) as Entries<'_, C64>)
+                    .zip(&self.reset_rows)
+                    .map(|(r, rows)| {
+                        (
+                            (0..lat.len())
+                                .filter(|&p| rows.contains(&lat[p].0))
+                                .collect(),
+                            Box::new(move |p, q| lateral(r, p, q)) as Entries<'_, C64>,
+                        )
+                    })
                     .collect(),
             ),
             MonodromyBlock::new(
@@ -706,8 +988,13 @@ impl Augmented {
                 |i, j| self.gen[(ax[i], ax[j])],
                 self.resets
                     .iter()
-                    .map(|r| {
-                        Box::new(move |i: usize, j: usize| r[(ax[i], ax[j])]) as Entries<'_, f64>
+                    .zip(&self.reset_rows)
+                    .map(|(r, rows)| {
+                        (
+                            (0..ax.len()).filter(|&i| rows.contains(&ax[i])).collect(),
+                            Box::new(move |i: usize, j: usize| r[(ax[i], ax[j])])
+                                as Entries<'_, f64>,
+                        )
                     })
                     .collect(),
             ),
@@ -749,7 +1036,7 @@ pub fn discrete_modes(
 ) -> Result<Vec<DiscreteMode>, ControlError> {
     SampledModel::new(sys, spec)?
         .augmented(sys, spec, omega, c_scale, extra_delay)?
-        .modes()
+        .modes(&AxialCache::default())
 }
 
 /// The range of the multiplier `κ` of every damper's `c_nr` that keeps the loop stable,

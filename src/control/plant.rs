@@ -160,6 +160,16 @@ impl ClosedLoop {
             .with_threads(threads))
     }
 
+    /// The same loop recalling the matrix exponentials of its sampled loop from `shared` (and
+    /// adding its own): loops that differ only in their damper gains share them all.
+    pub(crate) fn with_shared_exponentials(
+        mut self,
+        shared: std::sync::Arc<super::analysis::Exponentials>,
+    ) -> Self {
+        self.sampled_model.share_exponentials(shared);
+        self
+    }
+
     /// The plant.
     pub fn system(&self) -> &System {
         &self.sys
@@ -340,7 +350,7 @@ impl SampledLoop<'_> {
                 self.c_scale,
                 &self.extra_delay,
             )?
-            .modes()?
+            .modes(self.cl.sampled_model.axial_cache())?
             .into_iter()
             .map(|m| m.lambda)
             .collect())

@@ -19,15 +19,22 @@ pub(crate) trait ExpScalar:
     + From<f64>
     + std::ops::Add<Output = Self>
     + std::ops::AddAssign
+    + std::ops::MulAssign
     + std::ops::Sub<Output = Self>
     + std::ops::Mul<Output = Self>
 {
     /// `|x|`.
     fn modulus(self) -> f64;
+    /// `|Re x| + |Im x|`, within `√2` of `|x|` and without its square root: the size LAPACK
+    /// balances and pivots by.
+    fn abs1(self) -> f64;
 }
 
 impl ExpScalar for f64 {
     fn modulus(self) -> f64 {
+        self.abs()
+    }
+    fn abs1(self) -> f64 {
         self.abs()
     }
 }
@@ -35,6 +42,9 @@ impl ExpScalar for f64 {
 impl ExpScalar for C64 {
     fn modulus(self) -> f64 {
         self.norm()
+    }
+    fn abs1(self) -> f64 {
+        self.re.abs() + self.im.abs()
     }
 }
 

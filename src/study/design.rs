@@ -29,6 +29,7 @@
 
 use crate::analysis::plant::aliased_distance;
 use crate::analysis::plant::LinearPlant;
+use crate::control::analysis::Exponentials;
 use crate::control::analysis::{
     effective_damping, linear_controllers, passive_equivalent, passive_rotating,
 };
@@ -254,9 +255,16 @@ impl Unreached {
         } else {
             f64::INFINITY
         };
-        self.lambdas
-            .iter()
-            .any(|u| aliased_distance(l, *u, a) <= UNMOVED * u.norm().max(1.0))
+        // squared distances: no square root per pair
+        self.lambdas.iter().any(|u| {
+            let mut df = l.re - u.re;
+            if a.is_finite() {
+                df -= a * (df / a).round();
+            }
+            let dd = l.im - u.im;
+            let r = UNMOVED * u.norm_sqr().max(1.0).sqrt();
+            df * df + dd * dd <= r * r
+        })
     }
 }
 
@@ -413,9 +421,19 @@ struct Evaluator<'a> {
     scoring: Mutex<Scoring>,
     stop: Option<&'a AtomicBool>,
     progress: &'a (dyn Fn(usize) + Sync),
+    /// The sampled loops' matrix exponentials, shared by every candidate's loop (they depend
+    /// on the plant, the speed and the control rates, not on the damper gains).
+    exponentials: std::sync::Arc<Exponentials>,
 }
 
 impl Evaluator<'_> {
+    /// The closed loop of a candidate, sharing the exponentials of the others.
+    fn closed_loop(&self, pt: &DesignPoint, values: &[f64]) -> Result<ClosedLoop, DesignError> {
+        Ok(ClosedLoop::new(&pt.system, &pt.control)
+            .map_err(self.analysis_err(values, self.problem.speeds_rad_s[0]))?
+            .with_shared_exponentials(self.exponentials.clone()))
+    }
+
     fn build(&self, values: &[f64]) -> Result<DesignPoint, DesignError> {
         let mut params: Vec<(String, f64)> = self
             .problem
@@ -433,10 +451,14 @@ impl Evaluator<'_> {
         })
     }
 
-    fn analysis_err(&self, values: &[f64], w: f64) -> impl Fn(ControlError) -> DesignError + '_ {
-        let v = describe(&self.problem.parameters, values);
+    fn analysis_err<'v>(
+        &'v self,
+        values: &'v [f64],
+        w: f64,
+    ) -> impl Fn(ControlError) -> DesignError + 'v {
+        // the values are described only when an error is
         move |source| DesignError::Analysis {
-            values: v.clone(),
+            values: describe(&self.problem.parameters, values),
             speed_rad_s: w,
             source,
         }
@@ -445,16 +467,14 @@ impl Evaluator<'_> {
     /// Least decay per speed: (all modes, reached modes, frequency of the least reached).
     fn decays(
         &self,
-        sys: &System,
-        spec: &ControlSpec,
+        cl: &ClosedLoop,
         values: &[f64],
         extra: &[usize],
     ) -> Result<Vec<(f64, f64, f64)>, DesignError> {
         let speeds = &self.problem.speeds_rad_s;
-        let cl = ClosedLoop::new(sys, spec).map_err(self.analysis_err(values, speeds[0]))?;
         per_speed(speeds.len(), |i| {
             let w = speeds[i];
-            let (l, alias) = loop_modes(&cl, w, self.problem.sampled, extra)
+            let (l, alias) = loop_modes(cl, w, self.problem.sampled, extra)
                 .map_err(self.analysis_err(values, w))?;
             let all = l.iter().map(|x| x.im).fold(f64::INFINITY, f64::min);
             let mut reached = (f64::INFINITY, f64::NAN);
@@ -497,7 +517,8 @@ impl Evaluator<'_> {
         let nc = linear_controllers(&pt.system, &pt.control, pb.speeds_rad_s[0], 1.0)
             .map_err(self.analysis_err(values, pb.speeds_rad_s[0]))?;
         let none = vec![0usize; nc.len()];
-        let d = self.decays(&pt.system, &pt.control, values, &none)?;
+        let cl = self.closed_loop(&pt, values)?;
+        let d = self.decays(&cl, values, &none)?;
         let mut delayed = Vec::new();
         if pb.min_delay_margin_samples > 0 {
             let damper_names: Vec<&str> =
@@ -513,7 +534,7 @@ impl Evaluator<'_> {
                 })
                 .collect();
             delayed = self
-                .decays(&pt.system, &pt.control, values, &extra)?
+                .decays(&cl, values, &extra)?
                 .into_iter()
                 .map(|x| x.1)
                 .collect();
@@ -562,6 +583,12 @@ impl Evaluator<'_> {
         let mut violation = 0.0;
         let (mut boxed, mut stopped) = (false, None);
         let mut spec = pt.control.clone();
+        // the QP's exact shortcut where its maps exist (Clarabel then solves only the steps
+        // where a limit binds): the same commands, to the solver's tolerance, at a fraction of
+        // the cost
+        for d in &mut spec.dampers {
+            d.qp_shortcut |= d.shortcut_maps().is_some();
+        }
         let dspec = &mut spec.dampers[b.damper];
         let configured = dspec.f_total_n;
         dspec.f_total_n = f64::INFINITY;
@@ -1008,6 +1035,7 @@ fn evaluator<'a>(
         }),
         stop,
         progress,
+        exponentials: Default::default(),
     };
     let (unreached, floor) = unreached_modes(&bare, &probes)?;
     Ok((Evaluator { unreached, ..bare }, floor))
@@ -1026,8 +1054,7 @@ fn unreached_modes(
             .len();
         let none = vec![0usize; nc];
         let speeds = &problem.speeds_rad_s;
-        let cl =
-            ClosedLoop::new(&pt.system, &pt.control).map_err(bare.analysis_err(v, speeds[0]))?;
+        let cl = bare.closed_loop(&pt, v)?;
         probe_modes.push(per_speed(speeds.len(), |i| {
             loop_modes(&cl, speeds[i], problem.sampled, &none)
                 .map_err(bare.analysis_err(v, speeds[i]))
@@ -1094,7 +1121,10 @@ fn compare(
             .map_err(err(pb.speeds_rad_s[0]))?
             .len();
         let none = vec![0usize; nc];
-        let v = ev.decays(s, c, &best.values, &none)?;
+        let cl = ClosedLoop::new(s, c)
+            .map_err(err(pb.speeds_rad_s[0]))?
+            .with_shared_exponentials(ev.exponentials.clone());
+        let v = ev.decays(&cl, &best.values, &none)?;
         Ok(LoopDecay {
             all_1_s: v.iter().map(|x| x.0).collect(),
             reached_1_s: v.iter().map(|x| x.1).collect(),
