@@ -107,7 +107,7 @@ impl LinearPlant for ModeSolver {
     }
 
     fn continues(&self) -> bool {
-        self.selection() == crate::analysis::linear::ModeSelection::All
+        self.continues_selection()
     }
 
     fn refine(

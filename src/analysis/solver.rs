@@ -622,12 +622,76 @@ impl Block {
         }
     }
 
-    /// Whether [`Block::selected_pairs`] solves this block densely for `sel`.
-    fn dense_sized(&self, sel: ModeSelection) -> bool {
+    /// The eigenvalues of the block's state matrix that `sel` asks for: a real block gives each
+    /// mode twice (its conjugate), a complex one once.
+    fn wanted_count(&self, sel: ModeSelection) -> usize {
         let dim = 2 * self.sqrt_m.len();
         let k = sel.count().unwrap_or(dim);
-        let want = if self.complex { k } else { 2 * k };
-        dim <= 4 * (want + 24)
+        if self.complex {
+            k
+        } else {
+            2 * k
+        }
+    }
+
+    /// Whether [`Block::selected_pairs`] solves this block densely for `sel`.
+    fn dense_sized(&self, sel: ModeSelection) -> bool {
+        2 * self.sqrt_m.len() <= 4 * (self.wanted_count(sel) + 24)
+    }
+
+    /// Whether a sweep finds the modes of `sel` of this block among all its eigenpairs
+    /// continued from the previous speed, as for every mode ([`Block::continued_pairs`]),
+    /// instead of solving each speed afresh: for the speed-dependent complex lateral block where
+    /// the selection asks for a large share of its eigenvalues (a tenth or more), or where the
+    /// block would be solved densely anyway. Continuing the whole spectrum costs `O(n ·
+    /// bandwidth²)` per pair and step; the Krylov–Schur iteration for `k` pairs costs the cube
+    /// of its basis (about `2 k`) per restart in the projected Schur form, and the dense solve
+    /// is `O(n³)` at every speed. Measured on
+    /// a 56-body free chain (224 eigenvalues, 100 speeds, BENCHMARKS.md): the iteration for 28
+    /// and more modes cost more than continuing all of them, and the dense solve (32 and more)
+    /// six times as much.
+    pub(super) fn continued_for(&self, sel: ModeSelection) -> bool {
+        self.complex
+            && self.cache.is_none()
+            && self.when == Use::Spinning
+            && (self.dense_sized(sel) || 2 * self.sqrt_m.len() <= 10 * self.wanted_count(sel))
+    }
+
+    /// The modes of `sel` at speed factor `r`, the next speed of the sweep `sw`: picked from all
+    /// the block's eigenpairs continued from the previous speed ([`Block::continued_for`]).
+    fn continued_selected_modes(
+        &self,
+        m: &[f64],
+        n: usize,
+        omega: f64,
+        r: f64,
+        sel: ModeSelection,
+        sw: &mut Sweep,
+    ) -> Result<BlockModes, LinearError> {
+        let (eig, vecs) = self.continued_pairs(r, sw)?;
+        let (eig, vecs, zero_below) = self.picked(r, sel, &eig, &vecs);
+        Ok(self.classify(m, n, omega, eig, vecs, Some(zero_below)))
+    }
+
+    /// The pairs of `sel` among all eigenpairs `eig`, `vecs` of the block at speed factor `r`
+    /// (a dense solve's, or the continued ones): the wanted nearest the selection's centre,
+    /// with the rigid-body zeros beside them (as [`Block::selected_pairs`] returns them).
+    fn picked(&self, r: f64, sel: ModeSelection, eig: &[C64], vecs: &[Vec<C64>]) -> SelectedPairs {
+        let p = self.pencil(r);
+        let anorm = self.w0.max(p.dmax).max(p.emax / self.w0);
+        let scale = eig.iter().map(|v| v.norm()).fold(0.0, f64::max).max(1.0);
+        let keep = nearest(eig, sel.target(), self.wanted_count(sel), 1e-7 * anorm);
+        let (mut e, mut v): (Vec<C64>, Vec<Vec<C64>>) =
+            keep.iter().map(|&i| (eig[i], vecs[i].clone())).unzip();
+        for (s, x) in eig
+            .iter()
+            .zip(vecs)
+            .filter(|(s, _)| s.norm() < 1e-7 * scale)
+        {
+            e.push(*s);
+            v.push(x.clone());
+        }
+        (e, v, 1e-7 * scale)
     }
 
     /// The eigenpairs of `sel` at speed factor `r`: those nearest the selection's centre (with
@@ -690,34 +754,13 @@ impl Block {
             self.pencil(r)
         };
         let anorm = self.w0.max(p.dmax).max(p.emax / self.w0);
-        let k = sel.count().unwrap_or(dim);
-        // a real block gives each mode twice (its conjugate), a complex one once
-        let want = if self.complex { k } else { 2 * k };
+        let want = self.wanted_count(sel);
         let c = sel.target();
         let zero_tol = if p.chain.is_some() { 0.0 } else { 1e-7 * anorm };
-        let wanted = |eig: &[C64], zero_tol: f64| -> Vec<usize> {
-            let mut idx: Vec<usize> = (0..eig.len())
-                .filter(|&i| eig[i].norm() >= zero_tol)
-                .collect();
-            idx.sort_by(|&a, &b| (eig[a] - c).norm().total_cmp(&(eig[b] - c).norm()));
-            idx.truncate(want);
-            idx
-        };
+        let wanted = |eig: &[C64], zero_tol: f64| nearest(eig, c, want, zero_tol);
         if self.dense_sized(sel) {
             let (eig, vecs) = self.dense_pairs(r)?;
-            let scale = eig.iter().map(|v| v.norm()).fold(0.0, f64::max).max(1.0);
-            let keep = wanted(&eig, 1e-7 * anorm);
-            let (mut e, mut v): (Vec<C64>, Vec<Vec<C64>>) =
-                keep.iter().map(|&i| (eig[i], vecs[i].clone())).unzip();
-            for (s, x) in eig
-                .iter()
-                .zip(&vecs)
-                .filter(|(s, _)| s.norm() < 1e-7 * scale)
-            {
-                e.push(*s);
-                v.push(x.clone());
-            }
-            return Ok((e, v, 1e-7 * scale));
+            return Ok(self.picked(r, sel, &eig, &vecs));
         }
         // with the rigid-body zeros removed exactly, the shift can sit at the low end of the
         // spectrum (a real shift keeps the order of the eigenvalues near the imaginary axis by
@@ -970,6 +1013,17 @@ impl Block {
         }
         out
     }
+}
+
+/// Indices of the `want` eigenvalues of `eig` nearest `c`, nearest first, among those of
+/// magnitude at least `zero_tol`.
+fn nearest(eig: &[C64], c: C64, want: usize, zero_tol: f64) -> Vec<usize> {
+    let mut idx: Vec<usize> = (0..eig.len())
+        .filter(|&i| eig[i].norm() >= zero_tol)
+        .collect();
+    idx.sort_by(|&a, &b| (eig[a] - c).norm().total_cmp(&(eig[b] - c).norm()));
+    idx.truncate(want);
+    idx
 }
 
 /// A free chain block's `C`, `G`, `K` and `K_c` in parts per body and per joint
@@ -1293,10 +1347,22 @@ impl ModeSolver {
     }
 
     /// The same solver computing only the modes of `selection` (for every speed; a sweep then
-    /// solves each speed afresh, without continuation).
+    /// solves each speed afresh, without continuation, unless the selection asks for a large
+    /// share of the lateral modes: see [`ModeSolver::continues_selection`]).
     pub fn with_selection(mut self, selection: ModeSelection) -> Self {
         self.selection = selection;
         self
+    }
+
+    /// Whether [`ModeSolver::sweep_at`] continues the lateral eigenpairs from one speed to the
+    /// next: for every mode, and for a selection that asks for a large share of the complex
+    /// lateral block's modes (a tenth or more, or as many as the block would be solved
+    /// densely for), which it then picks from the whole continued spectrum; continuing all of
+    /// them costs less than the Krylov iteration for that many, or a dense solve at every
+    /// speed. Otherwise a sweep solves each speed of a selection afresh.
+    pub fn continues_selection(&self) -> bool {
+        self.selection == ModeSelection::All
+            || self.blocks.iter().any(|b| b.continued_for(self.selection))
     }
 
     /// Which modes the solver computes.
@@ -1332,7 +1398,9 @@ impl ModeSolver {
     /// complex lateral sub-problem are continued from the previous speed of `sweep`
     /// (each refined by inverse iteration from its predicted value,
     /// the set accepted only if complete), the other sub-problems solved as in
-    /// [`ModeSolver::at_speed`]. Gives the modes of [`ModeSolver::at_speed`] (tested).
+    /// [`ModeSolver::at_speed`]; a selection's modes are picked from them where
+    /// [`ModeSolver::continues_selection`], solved afresh otherwise. Gives the modes of
+    /// [`ModeSolver::at_speed`] (tested).
     pub fn sweep_at(&self, omega: f64, sweep: &mut Sweep) -> Result<ModeSet, LinearError> {
         self.solve(omega, self.factor(omega), Some(sweep))
     }
@@ -1398,9 +1466,17 @@ impl ModeSolver {
                 let (lateral, others): (Vec<&Block>, Vec<&Block>) =
                     used.partition(|b| b.when != Use::Always);
                 for b in lateral {
-                    let limit = self.selection_limit(&out.modes);
-                    let opts = (sel, limit, in_sweep, self.threads);
-                    add(&mut out, b.selected_modes(&self.sp.m, n, omega, r, opts)?);
+                    let found = match sweep.as_deref_mut() {
+                        Some(sw) if b.continued_for(sel) => {
+                            b.continued_selected_modes(&self.sp.m, n, omega, r, sel, sw)?
+                        }
+                        _ => {
+                            let limit = self.selection_limit(&out.modes);
+                            let opts = (sel, limit, in_sweep, self.threads);
+                            b.selected_modes(&self.sp.m, n, omega, r, opts)?
+                        }
+                    };
+                    add(&mut out, found);
                 }
                 let limit = self.selection_limit(&out.modes);
                 let each = (self.threads / others.len().max(1)).max(1);

@@ -2,7 +2,9 @@
 //! solves of the same system: the same modes, to the normwise accuracy of the dense solver.
 
 use freerotor::analysis::campbell::{campbell_with, CampbellOptions};
-use freerotor::analysis::linear::{LateralPath, LinearModel, Mode, ModeSelection, ModeSolver};
+use freerotor::analysis::linear::{
+    LateralPath, LinearModel, Mode, ModeSelection, ModeSolver, Sweep,
+};
 use freerotor::reference::chain::free_chain;
 use num_complex::Complex64 as C64;
 
@@ -79,6 +81,48 @@ fn lowest_20_modes_of_a_500_body_chain_equal_dense_solves() {
             1e-9,
             &format!("nearest {f}"),
         );
+    }
+}
+
+#[test]
+fn lowest_k_modes_of_a_56_body_chain_along_a_sweep_are_the_lowest_k_of_all_modes() {
+    // every K from 1 to 60 (of the lateral block's 224 eigenvalues): the few by the Krylov
+    // iteration at each speed, a large share of them picked from the whole spectrum continued
+    // along the sweep, as for every mode; the same modes either way
+    let sys = free_chain(56);
+    let solver = || ModeSolver::for_system(&sys, LateralPath::Auto).unwrap();
+    let speeds = [10.0, 20.0, 45.0, 99.5];
+    let all: Vec<_> = speeds
+        .iter()
+        .map(|&w| solver().at_speed(w).unwrap())
+        .collect();
+    for k in 1..=60 {
+        let few = solver().with_selection(ModeSelection::Lowest(k));
+        let mut sw = Sweep::default();
+        for (&w, all) in speeds.iter().zip(&all) {
+            let got = few.sweep_at(w, &mut sw).unwrap();
+            assert_eq!(got.modes.len(), k, "lowest:{k} at {w} rad/s");
+            assert_eq!(got.rigid_body, all.rigid_body, "lowest:{k} at {w} rad/s");
+            same_as_nearest(
+                &all.modes,
+                &got.modes,
+                C64::new(0.0, 0.0),
+                1e-9,
+                &format!("lowest:{k} at {w} rad/s"),
+            );
+        }
+        // from 28 modes on the iteration costs more than continuing all of them (and from 32
+        // a dense solve at every speed was six times as much): those are continued
+        assert_eq!(
+            sw.continued > 0,
+            few.continues_selection(),
+            "lowest:{k}: {} continued, {} dense",
+            sw.continued,
+            sw.dense
+        );
+        if k >= 28 {
+            assert_eq!(sw.continued, speeds.len() - 1, "lowest:{k}");
+        }
     }
 }
 
