@@ -163,7 +163,7 @@ fn closed_loop(c: &mut Criterion) {
 }
 
 fn closed_loop_campbell(c: &mut Criterion) {
-    use freerotor::analysis::campbell::{campbell_of, CampbellOptions};
+    use freerotor::analysis::campbell::{campbell_of, campbell_with, CampbellOptions};
     use freerotor::control::ClosedLoop;
     let mut g = c.benchmark_group("closed_loop_campbell");
     g.sample_size(10);
@@ -174,6 +174,11 @@ fn closed_loop_campbell(c: &mut Criterion) {
         threads: 1,
         ..Default::default()
     };
+    // the reference that moves with the machine: the open loop's diagram of the same plant on
+    // the same grid
+    g.bench_function("twin_case2_1000_speeds_open_loop", |b| {
+        b.iter(|| black_box(campbell_with(&sys, &speeds, &[], &opts).unwrap()))
+    });
     g.bench_function("twin_case2_1000_speeds_continuous", |b| {
         b.iter(|| {
             let cl = ClosedLoop::new(&sys, &spec).unwrap();

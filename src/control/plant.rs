@@ -365,7 +365,36 @@ impl LinearPlant for SampledLoop<'_> {
     }
 
     fn modes_at(&self, omega: f64) -> Result<PlantModes, ControlError> {
-        let cont = self.cl.continuous().modes_at(omega)?.modes;
+        self.paired(omega, self.cl.continuous().modes_at(omega)?.modes)
+    }
+
+    fn sweep_at(&self, omega: f64, sweep: &mut Sweep) -> Result<PlantModes, ControlError> {
+        // the continuous loop's modes continued along the sweep, as its own diagram has them
+        self.paired(omega, self.cl.continuous().sweep_at(omega, sweep)?.modes)
+    }
+
+    fn continues(&self) -> bool {
+        self.cl.continuous().continues()
+    }
+
+    fn alias_rad_s(&self) -> Option<f64> {
+        Some(std::f64::consts::TAU / self.period_s)
+    }
+
+    fn decay_noise_1_s(&self, top_speed: f64) -> f64 {
+        // the monodromy's eigenvalues to about ε of its norm: ε / T_h in the decay rates
+        self.cl
+            .forward
+            .decay_noise_1_s(top_speed)
+            .max(10.0 * f64::EPSILON / self.period_s)
+    }
+}
+
+impl SampledLoop<'_> {
+    /// The sampled loop's eigenvalues at `omega`, each paired with the nearest mode of the
+    /// continuous loop's `cont` (frequencies compared modulo the aliasing), whose kind,
+    /// direction and shape it takes.
+    fn paired(&self, omega: f64, cont: ModeSet) -> Result<PlantModes, ControlError> {
         let sampled = self.eigenvalues(omega)?;
         let alias = std::f64::consts::TAU / self.period_s;
         let cl: Vec<C64> = cont
@@ -409,18 +438,6 @@ impl LinearPlant for SampledLoop<'_> {
             },
             unpaired,
         })
-    }
-
-    fn alias_rad_s(&self) -> Option<f64> {
-        Some(std::f64::consts::TAU / self.period_s)
-    }
-
-    fn decay_noise_1_s(&self, top_speed: f64) -> f64 {
-        // the monodromy's eigenvalues to about ε of its norm: ε / T_h in the decay rates
-        self.cl
-            .forward
-            .decay_noise_1_s(top_speed)
-            .max(10.0 * f64::EPSILON / self.period_s)
     }
 }
 
