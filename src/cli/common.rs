@@ -285,3 +285,59 @@ pub fn print_key_value_csv(v: &serde_json::Value) -> Result<()> {
     }
     print_csv(c)
 }
+
+/// `--timings`: print the time each phase of the command takes to standard error.
+#[derive(clap::Args, Clone, Copy)]
+pub struct TimingsFlag {
+    /// Print the time each phase takes to standard error when the command ends: reading (the
+    /// input files), building (what the run needs), the run, writing (the output files and the
+    /// summary)
+    #[arg(long)]
+    pub timings: bool,
+}
+
+/// The phases of a command timed one after the other (`--timings`).
+pub struct Timings {
+    on: bool,
+    start: std::time::Instant,
+    last: std::time::Instant,
+    phases: Vec<(&'static str, std::time::Duration)>,
+}
+
+impl Timings {
+    /// Starts timing (nothing is printed unless `flag` is set).
+    pub fn new(flag: TimingsFlag) -> Self {
+        let now = std::time::Instant::now();
+        Self {
+            on: flag.timings,
+            start: now,
+            last: now,
+            phases: Vec::new(),
+        }
+    }
+
+    /// Ends the phase `name`: the time since the previous phase ended (or since the start).
+    pub fn lap(&mut self, name: &'static str) {
+        let now = std::time::Instant::now();
+        self.phases.push((name, now - self.last));
+        self.last = now;
+    }
+
+    /// Prints the phases and their total to standard error, if asked for.
+    pub fn print(&self) {
+        if !self.on {
+            return;
+        }
+        let ms = |d: std::time::Duration| d.as_secs_f64() * 1e3;
+        let phases: Vec<String> = self
+            .phases
+            .iter()
+            .map(|(n, d)| format!("{n} {:.1} ms", ms(*d)))
+            .collect();
+        eprintln!(
+            "timings: {} (total {:.1} ms)",
+            phases.join(", "),
+            ms(self.last - self.start)
+        );
+    }
+}

@@ -1,6 +1,6 @@
 //! `freerotor report`: batch stability studies, run or sharded and merged.
 
-use crate::common::{print_csv, Format, MemoryLimit};
+use crate::common::{print_csv, Format, MemoryLimit, Timings, TimingsFlag};
 use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand};
 use freerotor::numerics::budget::Budget;
@@ -43,6 +43,8 @@ pub struct ReportArgs {
     format: Format,
     #[command(flatten)]
     limit: MemoryLimit,
+    #[command(flatten)]
+    timings: TimingsFlag,
 }
 
 #[derive(Subcommand)]
@@ -66,13 +68,18 @@ pub fn run(a: ReportArgs) -> Result<i32> {
     match a.merge {
         Some(ReportSub::Merge { dirs, out, format }) => merge(&dirs, &out, format),
         Some(ReportSub::Submit(s)) => crate::submit::run(s),
-        None => report(
-            a.study.as_deref(),
-            a.out,
-            a.shard.as_deref(),
-            a.format,
-            &a.limit.budget()?,
-        ),
+        None => {
+            let mut tm = Timings::new(a.timings);
+            let done = report(
+                a.study.as_deref(),
+                a.out,
+                a.shard.as_deref(),
+                a.format,
+                (&a.limit.budget()?, &mut tm),
+            );
+            tm.print();
+            done
+        }
     }
 }
 
@@ -436,12 +443,13 @@ fn report(
     out: Option<PathBuf>,
     shard: Option<&str>,
     format: Format,
-    budget: &Budget,
+    (budget, tm): (&Budget, &mut Timings),
 ) -> Result<i32> {
     let study: Study = match study_path {
         Some(p) => freerotor::config::study::load(p)?,
         None => study::default_study(),
     };
+    tm.lap("reading");
     // the largest point's dense eigen-analysis must fit before any point starts
     if let Some((i, n)) = (0..study.n_points())
         .map(|i| Ok((i, study.system_and_control(i)?.0.state_len())))
@@ -451,6 +459,7 @@ fn report(
     {
         budget.check_dense(n, &format!("study point {i} ({})", study.label(i)))?;
     }
+    tm.lap("building");
     let out = out.unwrap_or_else(|| {
         let stem = study_path
             .and_then(|p| p.file_name())
@@ -502,11 +511,14 @@ fn report(
         None => eprintln!("point {done}/{n} done"),
     };
     let store = freerotor::output::study::PointFolder::open(&out, &study)?;
+    // the folder's finished points, read and checked
+    tm.lap("reading points");
     let stop = crate::common::stop_on_ctrl_c_or_term();
     let run = study::run_until(&study, &store, shard, &progress, stop);
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
+    tm.lap("run");
     let run = match run {
         Err(study::StudyError::Interrupted { done, total }) => {
             eprintln!(
@@ -522,6 +534,7 @@ fn report(
         })?,
     };
     if shard.1 > 1 {
+        store.close()?;
         eprintln!(
             "shard {}/{}: {} points here ({} computed, {} resumed); join the shards with `freerotor report merge`",
             shard.0, shard.1, run.points_in_scope, run.computed, run.already_done
@@ -531,9 +544,10 @@ fn report(
         }
         return Ok(0);
     }
-    let r = freerotor::output::study::collect(std::slice::from_ref(&out))?;
-    freerotor::output::study::write_report(&r, &out)?;
+    // the points as their files read back, kept by the folder: not read again
+    let r = store.finish()?;
     summary(&r, &out, format, Some(&run))?;
+    tm.lap("writing");
     Ok(if r.pass { 0 } else { EXIT_MARGIN_FAIL })
 }
 

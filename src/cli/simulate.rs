@@ -3,22 +3,24 @@
 
 use crate::common::{
     check_system, ensure_finite, in_range, plant_formulation, print_csv, print_key_value_csv,
-    Format, RunLimits,
+    Format, RunLimits, Timings, TimingsFlag,
 };
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use freerotor::config::control::ControlSpec;
 use freerotor::config::ranges::Quantity;
 use freerotor::config::{self, Config, Start};
-use freerotor::control::closed_loop::{relative_lateral_amplitude, run_channels, ClosedLoopResult};
+use freerotor::control::closed_loop::{
+    channels, relative_lateral_amplitude, run_channels, ClosedLoopResult,
+};
 use freerotor::control::damper::QpStatus;
 use freerotor::model::system::{Diagnostics, Equations, Formulation, Model, System};
 use freerotor::model::units::rpm_to_rad_s;
 use freerotor::numerics::budget::Budget;
 use freerotor::numerics::integrate::{integrate, Trajectory};
 use freerotor::numerics::stats::percentile;
-use freerotor::output::files::{trajectory_csv, write_atomic, CsvText};
-use freerotor::output::plot::{write_svg, Panel, Series};
+use freerotor::output::files::{stage_trajectory_csv, AtomicBatch, CsvText};
+use freerotor::output::plot::{svg_text, Panel, Series};
 use freerotor::reference::fixed_rotor::{FixedRotor, LinearFixedRotor};
 use freerotor::reproduce::{self, figures};
 use serde_json::json;
@@ -70,20 +72,25 @@ pub struct SimulateArgs {
     format: Format,
     #[command(flatten)]
     limits: RunLimits,
+    #[command(flatten)]
+    timings: TimingsFlag,
 }
 
 /// Runs `freerotor simulate`.
 pub fn run(a: SimulateArgs) -> Result<i32> {
+    let mut tm = Timings::new(a.timings);
     let mut cfg = config::load(&a.config)?;
+    tm.lap("reading");
     let budget = a.limits.budget()?;
     // the same budget bounds the steps the integrator may take as it runs
     cfg.sim.max_steps = budget.max_steps.min(u64::from(u32::MAX)) as u32;
     let mut bar = None;
-    let done = run_inner(a, cfg, &budget, &mut bar);
+    let done = run_inner(a, cfg, &budget, &mut bar, &mut tm);
     // the bar's line is ended whatever happened
     if let Some(b) = bar {
         b.finish_and_clear();
     }
+    tm.print();
     done
 }
 
@@ -92,6 +99,7 @@ fn run_inner(
     mut cfg: Config,
     budget: &Budget,
     bar: &mut Option<indicatif::ProgressBar>,
+    tm: &mut Timings,
 ) -> Result<i32> {
     if let Some(d) = a.duration {
         cfg.sim.duration_s = in_range("--duration", d, Quantity::Duration)?;
@@ -148,11 +156,12 @@ fn run_inner(
                 &out,
                 (a.format, a.compare_open_loop),
                 budget,
+                tm,
             )
             .with_context(|| format!("{}: the closed-loop run", a.config.display()))?;
             return Ok(0);
         }
-        bodies(&cfg, &sys, a.model, &a.sets, &out, a.format, budget)
+        bodies(&cfg, &sys, a.model, &a.sets, &out, (a.format, budget), tm)
             .with_context(|| format!("{}: the run", a.config.display()))?;
         return Ok(0);
     }
@@ -175,7 +184,7 @@ fn run_inner(
             &[],
         )?;
     }
-    fixed(&cfg, a.model, &out, a.format)
+    fixed(&cfg, a.model, &out, a.format, tm)
         .with_context(|| format!("{}: the run", a.config.display()))?;
     Ok(0)
 }
@@ -232,27 +241,36 @@ fn energy_columns(r: &FixedRotor, traj: &Trajectory) -> Vec<(String, Vec<f64>)> 
     ]
 }
 
-fn fixed(cfg: &Config, model: Equations, out: &Path, format: Format) -> Result<()> {
+fn fixed(
+    cfg: &Config,
+    model: Equations,
+    out: &Path,
+    format: Format,
+    tm: &mut Timings,
+) -> Result<()> {
     let Some(r) = &cfg.fixed_rotor else {
         bail!("no system to simulate")
     };
+    tm.lap("building");
     let traj = run_fixed(cfg, r, model)?;
+    tm.lap("run");
     let names = r.system().state_names();
     let extra = energy_columns(r, &traj);
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     // one naming scheme with systems of bodies: trajectory_<model>.csv beside trajectory.svg
     let label = model.name();
+    let mut batch = AtomicBatch::new();
     let csv = out.join(format!("trajectory_{label}.csv"));
-    write_atomic(&csv, trajectory_csv(&traj, &names, &extra)?.as_bytes())
-        .with_context(|| format!("writing {}", csv.display()))?;
     let svg = out.join("trajectory.svg");
-    write_svg(
+    batch.write_beside(
         &svg,
-        &format!("fixed rotor, {label}"),
-        &fixed_panels(&[(label, &traj)]),
-        2,
-    )
-    .with_context(|| format!("writing {}", svg.display()))?;
+        || {
+            let title = format!("fixed rotor, {label}");
+            svg_text(&title, &fixed_panels(&[(label, &traj)]), 2)
+        },
+        |b| Ok::<_, anyhow::Error>(stage_trajectory_csv(b, &csv, &traj, &names, &extra)?),
+    )?;
+    commit(batch)?;
     let m = reproduce::fixed_metrics(&traj, cfg.speed_rad_s.max(1e-300));
     let e0 = extra[2].1[0] + traj.y[0][12];
     let e1 = extra[2].1.last().copied().unwrap_or(e0) + traj.last()[12];
@@ -299,6 +317,7 @@ fn fixed(cfg: &Config, model: Equations, out: &Path, format: Format) -> Result<(
             println!("  wrote {} and {}", csv.display(), svg.display());
         }
     }
+    tm.lap("writing");
     if let Some((t, msg)) = &traj.stopped {
         let msg = if msg.contains("step budget") {
             format!(
@@ -411,19 +430,23 @@ pub fn write_runs(
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let names = sys.state_names();
     let mut files = Vec::new();
-    for r in runs {
-        let p = out.join(format!("{stem}_{}.csv", r.model));
-        let csv = trajectory_csv(
-            &r.traj,
-            &names,
-            &diag_columns(sys, r.kind.diagnostics_formulation(), r),
-        )?;
-        write_atomic(&p, csv.as_bytes()).with_context(|| format!("writing {}", p.display()))?;
-        files.push(p.display().to_string());
-    }
+    let mut batch = AtomicBatch::new();
     let svg = out.join(format!("{stem}.svg"));
-    write_svg(&svg, title, &figures::panels(sys, runs), 2)
-        .with_context(|| format!("writing {}", svg.display()))?;
+    // the figure drawn while the tables are written
+    batch.write_beside(
+        &svg,
+        || svg_text(title, &figures::panels(sys, runs), 2),
+        |b| {
+            for r in runs {
+                let p = out.join(format!("{stem}_{}.csv", r.model));
+                let diag = diag_columns(sys, r.kind.diagnostics_formulation(), r);
+                stage_trajectory_csv(b, &p, &r.traj, &names, &diag)?;
+                files.push(p.display().to_string());
+            }
+            Ok::<_, anyhow::Error>(())
+        },
+    )?;
+    commit(batch)?;
     Ok(json!({
         "csv": files,
         "svg": svg.display().to_string(),
@@ -437,6 +460,13 @@ pub fn write_runs(
             "stopped": r.traj.stopped.as_ref().map(|s| s.1.clone()),
         })).collect::<Vec<_>>(),
     }))
+}
+
+/// Commits the files of `batch` (synced and renamed together, each folder synced once).
+fn commit(batch: AtomicBatch) -> Result<()> {
+    batch
+        .commit()
+        .map_err(|(p, e)| anyhow::Error::new(e).context(format!("writing {}", p.display())))
 }
 
 /// Prints the summary of [`write_runs`].
@@ -522,8 +552,8 @@ fn bodies(
     model: Equations,
     sets: &[String],
     out: &Path,
-    format: Format,
-    budget: &Budget,
+    (format, budget): (Format, &Budget),
+    tm: &mut Timings,
 ) -> Result<()> {
     let mut y0 = cfg
         .initial_state
@@ -546,10 +576,12 @@ fn bodies(
             );
         }
     }
+    tm.lap("building");
     let run =
         freerotor::reference::runs::run_models(sys, &y0, &cfg.sim, cfg.phi_y_limit_rad, &[model])?
             .pop()
             .context("no run")?;
+    tm.lap("run");
     let stopped = run.traj.stopped.clone();
     let v = write_runs(
         sys,
@@ -559,6 +591,7 @@ fn bodies(
         &format!("{} ({})", cfg.title, model.name()),
     )?;
     print_runs(&v, format)?;
+    tm.lap("writing");
     if let Some((t, msg)) = stopped {
         bail!("run stopped at t = {t} s: {msg}; the samples up to then are written");
     }
@@ -577,6 +610,7 @@ fn closed(
     out: &Path,
     (format, compare): (Format, bool),
     budget: &Budget,
+    tm: &mut Timings,
 ) -> Result<()> {
     let form = plant_formulation(model, "a closed loop")?;
     let model = model.name();
@@ -600,12 +634,16 @@ fn closed(
         &rates,
     )?;
     let opts = cfg.loop_options(form);
-    let closed = freerotor::control::run_closed_loop(sys, &y0, spec, &opts)?;
+    // the controllers (the dampers' QP data) built, then the run: `run_closed_loop` in two
+    let mut controllers = channels(spec)?;
+    tm.lap("building");
+    let closed = run_channels(sys, &y0, &mut controllers, &opts)?;
     let open = if compare {
         Some(run_channels(sys, &y0, &mut [], &opts)?)
     } else {
         None
     };
+    tm.lap("run");
     let other = spec
         .dampers
         .first()
@@ -694,6 +732,7 @@ fn closed(
             );
         }
     }
+    tm.lap("writing");
     if let Some((t, msg)) = &closed.stopped {
         bail!("closed-loop run stopped at t = {t} s: {msg}");
     }

@@ -1,9 +1,9 @@
 //! Files of a closed-loop run: the CSV time history with commands and QP statuses, and (cargo
 //! feature `svg`) the SVG of the relative whirl, open against closed loop.
 
-use super::files::{trajectory_csv, write_atomic};
+use super::files::{stage_trajectory_csv, AtomicBatch};
 #[cfg(feature = "svg")]
-use super::plot::{write_svg, Panel, Series};
+use super::plot::{svg_text, Panel, Series};
 use super::OutputError;
 use crate::control::closed_loop::ClosedLoopResult;
 #[cfg(feature = "svg")]
@@ -44,26 +44,33 @@ pub fn write_outputs(
             closed.qp_solve_s.iter().map(|r| r[d]).collect(),
         ));
     }
-    let csv = trajectory_csv(&closed.traj, &sys.state_names(), &extra)?;
-    let p = dir.join(format!("{stem}.csv"));
-    write_atomic(&p, csv.as_bytes()).map_err(io(&p))?;
+    // both files written as they are produced (the figure drawn meanwhile), synced together,
+    // their folder synced once
+    let mut batch = AtomicBatch::new();
+    let (csv, names) = (dir.join(format!("{stem}.csv")), sys.state_names());
+    let table = |b: &mut AtomicBatch| stage_trajectory_csv(b, &csv, &closed.traj, &names, &extra);
     #[cfg(feature = "svg")]
-    write_svg_of(dir, stem, sys, closed, open, bodies).map_err(|(p, e)| io(&p)(e))?;
+    batch.write_beside(
+        &dir.join(format!("{stem}.svg")),
+        || svg_of(sys, closed, open, bodies),
+        table,
+    )?;
     #[cfg(not(feature = "svg"))]
-    let _ = (open, bodies);
-    Ok(())
+    {
+        table(&mut batch)?;
+        let _ = (open, bodies);
+    }
+    batch.commit().map_err(|(p, e)| io(&p)(e))
 }
 
-/// The SVG of [`write_outputs`]; on failure, the path and the cause.
+/// The SVG text of [`write_outputs`].
 #[cfg(feature = "svg")]
-fn write_svg_of(
-    dir: &Path,
-    stem: &str,
+fn svg_of(
     sys: &System,
     closed: &ClosedLoopResult,
     open: Option<&ClosedLoopResult>,
     bodies: (usize, usize),
-) -> Result<(), (std::path::PathBuf, std::io::Error)> {
+) -> std::io::Result<String> {
     let (a, b) = bodies;
     let mut amp = vec![Series {
         label: "closed loop".into(),
@@ -132,6 +139,5 @@ fn write_svg_of(
             series: cmd,
         });
     }
-    let p = dir.join(format!("{stem}.svg"));
-    write_svg(&p, "closed loop against open loop", &panels, 1).map_err(|e| (p, e))
+    svg_text("closed loop against open loop", &panels, 1)
 }

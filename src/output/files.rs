@@ -5,7 +5,7 @@ use super::OutputError;
 use crate::numerics::integrate::Trajectory;
 use std::fmt::Write as _;
 use std::io::Write as _;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 
 /// Writes `bytes` to `path` atomically: a temporary file in the same folder (created, never
@@ -13,39 +13,272 @@ use std::sync::atomic::{AtomicU64, Ordering};
 /// itself is durable. A reader sees the old file or the whole new one, never a part. On every
 /// failure the temporary file is removed.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    static SEQ: AtomicU64 = AtomicU64::new(0);
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty());
-    if let Some(d) = dir {
-        std::fs::create_dir_all(d)?;
-    }
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().to_string())
-        .unwrap_or_else(|| "out".into());
-    let tmp = path.with_file_name(format!(
-        ".{name}.tmp{}.{}",
-        std::process::id(),
-        SEQ.fetch_add(1, Ordering::Relaxed)
-    ));
-    let written = (|| {
-        let mut f = std::fs::OpenOptions::new()
+    let mut f = AtomicFile::create(path)?;
+    f.write_all(bytes)?;
+    f.commit()?;
+    sync_dir(parent_or_here(path))
+}
+
+/// The folder of `path` (`.` for a bare file name).
+fn parent_or_here(path: &Path) -> &Path {
+    path.parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."))
+}
+
+/// A file written atomically as it is produced: through a buffer into a temporary file in the
+/// target's folder (created, never reused), then synced and renamed over the target by
+/// [`AtomicFile::commit`]. Until then readers see the old file (or none); a file dropped
+/// without being committed (a failure on the way) removes its temporary file. The rename is
+/// made durable by syncing the folder ([`write_atomic`] does at once, [`AtomicBatch`] once per
+/// folder for all its files).
+pub struct AtomicFile {
+    /// The open temporary file; `None` once handed to an [`AtomicBatch`] to sync.
+    w: Option<std::io::BufWriter<std::fs::File>>,
+    tmp: PathBuf,
+    path: PathBuf,
+    renamed: bool,
+}
+
+impl AtomicFile {
+    /// Starts writing `path` (its folder created if needed).
+    pub fn create(path: &Path) -> std::io::Result<Self> {
+        static SEQ: AtomicU64 = AtomicU64::new(0);
+        std::fs::create_dir_all(parent_or_here(path))?;
+        let name = path
+            .file_name()
+            .map(|n| n.to_string_lossy().to_string())
+            .unwrap_or_else(|| "out".into());
+        let tmp = path.with_file_name(format!(
+            ".{name}.tmp{}.{}",
+            std::process::id(),
+            SEQ.fetch_add(1, Ordering::Relaxed)
+        ));
+        let f = std::fs::OpenOptions::new()
             .write(true)
             .create_new(true)
             .open(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        drop(f);
-        std::fs::rename(&tmp, path)
-    })();
-    if let Err(e) = written {
-        // the temporary file may not exist (creation failed); nothing else to do about it
-        let _ = std::fs::remove_file(&tmp);
-        return Err(e);
+        Ok(Self {
+            w: Some(std::io::BufWriter::with_capacity(1 << 16, f)),
+            tmp,
+            path: path.into(),
+            renamed: false,
+        })
     }
-    sync_dir(dir.unwrap_or(Path::new(".")))
+
+    /// The open temporary file (an error once it is handed to a batch).
+    fn open(&mut self) -> std::io::Result<&mut std::io::BufWriter<std::fs::File>> {
+        self.w
+            .as_mut()
+            .ok_or_else(|| std::io::Error::other("the file is written already"))
+    }
+
+    /// Writes out the buffer and hands over the file (to be synced).
+    fn written(&mut self) -> std::io::Result<std::fs::File> {
+        let w = self
+            .w
+            .take()
+            .ok_or_else(|| std::io::Error::other("the file is written already"))?;
+        w.into_inner().map_err(std::io::IntoInnerError::into_error)
+    }
+
+    /// Syncs the file's data and renames it over the target; the folder is not synced (a
+    /// crash may lose the rename, never leave a part of the file).
+    pub fn commit(mut self) -> std::io::Result<()> {
+        self.written()?.sync_all()?;
+        self.rename()
+    }
+
+    /// [`AtomicFile::commit`] on a thread of its own (the caller goes on while the disk syncs;
+    /// inline when no thread can be started).
+    pub(crate) fn commit_in_background(self) -> Syncing {
+        background(move || self.commit())
+    }
+
+    fn rename(&mut self) -> std::io::Result<()> {
+        std::fs::rename(&self.tmp, &self.path)?;
+        self.renamed = true;
+        Ok(())
+    }
 }
 
-/// Syncs a folder's entries (the rename of [`write_atomic`]) to disk.
+impl std::io::Write for AtomicFile {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.open()?.write(buf)
+    }
+    fn write_all(&mut self, buf: &[u8]) -> std::io::Result<()> {
+        self.open()?.write_all(buf)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.open()?.flush()
+    }
+}
+
+impl Drop for AtomicFile {
+    fn drop(&mut self) {
+        if !self.renamed {
+            // the temporary file of a write that did not finish; nothing else to do about it
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+    }
+}
+
+/// A sync (or commit) under way on a thread of its own, or its result when it ran inline.
+#[derive(Debug)]
+pub(crate) enum Syncing {
+    Running(std::thread::JoinHandle<std::io::Result<()>>),
+    Done(std::io::Result<()>),
+}
+
+impl Syncing {
+    /// Waits for the sync; its result.
+    pub(crate) fn wait(self) -> std::io::Result<()> {
+        match self {
+            Syncing::Running(h) => h.join().unwrap_or_else(|p| std::panic::resume_unwind(p)),
+            Syncing::Done(r) => r,
+        }
+    }
+}
+
+/// `f` on a thread of its own, or inline when no thread can be started.
+fn background(f: impl FnOnce() -> std::io::Result<()> + Send + 'static) -> Syncing {
+    let f = std::sync::Arc::new(std::sync::Mutex::new(Some(f)));
+    let g = std::sync::Arc::clone(&f);
+    let run = move || match g.lock().ok().and_then(|mut f| f.take()) {
+        Some(f) => f(),
+        None => Ok(()),
+    };
+    match std::thread::Builder::new().name("sync".into()).spawn(run) {
+        Ok(h) => Syncing::Running(h),
+        Err(_) => Syncing::Done(match f.lock().ok().and_then(|mut f| f.take()) {
+            Some(f) => f(),
+            None => Ok(()),
+        }),
+    }
+}
+
+/// Syncs started at once beyond which [`AtomicBatch::add`] first waits for those under way.
+const MAX_SYNCS: usize = 32;
+
+/// Files written atomically together, with one sync per folder: each file's sync starts on a
+/// thread of its own as soon as the file is added (the next file is produced meanwhile, and the
+/// disk's cache flushes of syncs under way together are merged, where one after the other each
+/// waits for its own); [`AtomicBatch::commit`] waits for them, renames each file over its
+/// target and syncs each folder once, instead of a file and a folder sync per file one after
+/// the other. Dropped without being committed, the batch removes its temporary files.
+#[derive(Default)]
+pub struct AtomicBatch {
+    files: Vec<AtomicFile>,
+    syncing: Vec<(PathBuf, Syncing)>,
+    failed: Option<(PathBuf, std::io::Error)>,
+    dirs: Vec<PathBuf>,
+}
+
+impl AtomicBatch {
+    /// An empty batch.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Adds a file written with [`AtomicFile::create`] and the `Write` calls; its sync starts.
+    pub fn add(&mut self, mut f: AtomicFile) -> std::io::Result<()> {
+        let file = f.written()?;
+        if self.syncing.len() >= MAX_SYNCS {
+            self.wait();
+        }
+        self.syncing
+            .push((f.path.clone(), background(move || file.sync_all())));
+        self.files.push(f);
+        Ok(())
+    }
+
+    /// Adds `path` with the contents `bytes`.
+    pub fn write(&mut self, path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+        let mut f = AtomicFile::create(path)?;
+        f.write_all(bytes)?;
+        self.add(f)
+    }
+
+    /// Adds `path` with the text `produce` returns, produced on a thread of its own while
+    /// `beside` adds other files (on two cores a figure is drawn while a table is written).
+    pub fn write_beside<E: From<OutputError>>(
+        &mut self,
+        path: &Path,
+        produce: impl FnOnce() -> std::io::Result<String> + Send,
+        beside: impl FnOnce(&mut Self) -> Result<(), E>,
+    ) -> Result<(), E> {
+        let io = |e| OutputError::Io {
+            path: path.display().to_string(),
+            source: e,
+        };
+        let text = std::thread::scope(|s| {
+            let text = s.spawn(produce);
+            beside(self)?;
+            Ok::<_, E>(text.join().unwrap_or_else(|p| std::panic::resume_unwind(p)))
+        })?;
+        let text = text.map_err(io)?;
+        Ok(self.write(path, text.as_bytes()).map_err(io)?)
+    }
+
+    /// Also syncs the folder `dir` at [`AtomicBatch::commit`] (for files renamed into it
+    /// before, [`AtomicFile::commit`]).
+    pub fn sync_folder(&mut self, dir: &Path) {
+        if !self.dirs.iter().any(|d| d == dir) {
+            self.dirs.push(dir.into());
+        }
+    }
+
+    /// Waits for the syncs under way, keeping the first failure.
+    fn wait(&mut self) {
+        for (p, s) in self.syncing.drain(..) {
+            if let Err(e) = s.wait() {
+                self.failed.get_or_insert((p, e));
+            }
+        }
+    }
+
+    /// Waits for every file's sync, renames each over its target, then syncs each folder once
+    /// (the folders at the same time); on failure, the error with the path of the file (or
+    /// folder) it concerns.
+    pub fn commit(mut self) -> Result<(), (PathBuf, std::io::Error)> {
+        self.wait();
+        if let Some(e) = self.failed.take() {
+            return Err(e);
+        }
+        let mut dirs = std::mem::take(&mut self.dirs);
+        for f in &mut self.files {
+            f.rename().map_err(|e| (f.path.clone(), e))?;
+            let d = parent_or_here(&f.path).to_path_buf();
+            if !dirs.contains(&d) {
+                dirs.push(d);
+            }
+        }
+        sync_folders(&dirs)
+    }
+}
+
+/// Syncs the folders `dirs` (their entries: renames made into them) at the same time; the
+/// first failure, if any.
+pub(crate) fn sync_dirs(dirs: &[PathBuf]) -> std::io::Result<()> {
+    sync_folders(dirs).map_err(|(_, e)| e)
+}
+
+/// [`sync_dirs`], a failure with the folder's path.
+fn sync_folders(dirs: &[PathBuf]) -> Result<(), (PathBuf, std::io::Error)> {
+    let syncs: Vec<_> = dirs
+        .iter()
+        .map(|d| {
+            let d = d.clone();
+            (d.clone(), background(move || sync_dir(&d)))
+        })
+        .collect();
+    for (d, s) in syncs {
+        s.wait().map_err(|e| (d, e))?;
+    }
+    Ok(())
+}
+
+/// Syncs a folder's entries (the renames of [`AtomicFile::commit`]) to disk.
 #[cfg(unix)]
 fn sync_dir(dir: &Path) -> std::io::Result<()> {
     std::fs::File::open(dir)?.sync_all()
@@ -58,19 +291,42 @@ fn sync_dir(_dir: &Path) -> std::io::Result<()> {
 }
 
 /// CSV text built through the `csv` crate: fields quoted where they need it (a comma, a quote,
-/// a line break), records ended by `\n`, every record as long as the header.
-pub struct CsvText {
-    w: csv::Writer<Vec<u8>>,
+/// a line break), records ended by `\n`, every record as long as the header. Built in memory
+/// ([`CsvText::with_capacity`], [`CsvText::finish`]) or written as it is produced into any
+/// writer ([`CsvText::to_writer`], e.g. an [`AtomicFile`]).
+pub struct CsvText<W: std::io::Write = Vec<u8>> {
+    w: csv::Writer<W>,
     buf: String,
 }
 
 impl CsvText {
     /// An empty text with room for about `capacity` bytes.
     pub fn with_capacity(capacity: usize) -> Self {
+        Self::to_writer(Vec::with_capacity(capacity))
+    }
+
+    /// The text.
+    pub fn finish(self) -> Result<String, OutputError> {
+        let bytes = self.into_inner()?;
+        // every field came from a &str
+        String::from_utf8(bytes).map_err(|e| OutputError::Csv(std::io::Error::other(e).into()))
+    }
+}
+
+impl<W: std::io::Write> CsvText<W> {
+    /// CSV written into `w` as it is produced (the `csv` crate's buffer in between).
+    pub fn to_writer(w: W) -> Self {
         Self {
-            w: csv::WriterBuilder::new().from_writer(Vec::with_capacity(capacity)),
+            w: csv::WriterBuilder::new().from_writer(w),
             buf: String::new(),
         }
+    }
+
+    /// Writes out what is buffered and returns the writer.
+    pub fn into_inner(self) -> Result<W, OutputError> {
+        self.w
+            .into_inner()
+            .map_err(|e| OutputError::Csv(e.into_error().into()))
     }
 
     /// Appends one field to the current record.
@@ -111,16 +367,6 @@ impl CsvText {
     {
         Ok(self.w.write_record(fields)?)
     }
-
-    /// The text.
-    pub fn finish(self) -> Result<String, OutputError> {
-        let bytes = self
-            .w
-            .into_inner()
-            .map_err(|e| OutputError::Csv(e.into_error().into()))?;
-        // every field came from a &str
-        String::from_utf8(bytes).map_err(|e| OutputError::Csv(std::io::Error::other(e).into()))
-    }
 }
 
 /// CSV text of a trajectory: first column `t`, then `names` (one per state component), then
@@ -132,6 +378,35 @@ pub fn trajectory_csv(
     extra: &[(String, Vec<f64>)],
 ) -> Result<String, OutputError> {
     let mut c = CsvText::with_capacity(traj.t.len() * (names.len() + extra.len() + 1) * 20);
+    trajectory_rows(&mut c, traj, names, extra)?;
+    c.finish()
+}
+
+/// [`trajectory_csv`] written atomically to `path` as it is produced (no text of the whole
+/// file in memory), added to `batch` (synced and renamed when the batch is committed).
+pub fn stage_trajectory_csv(
+    batch: &mut AtomicBatch,
+    path: &Path,
+    traj: &Trajectory,
+    names: &[String],
+    extra: &[(String, Vec<f64>)],
+) -> Result<(), OutputError> {
+    let io = |e| OutputError::Io {
+        path: path.display().to_string(),
+        source: e,
+    };
+    let mut c = CsvText::to_writer(AtomicFile::create(path).map_err(io)?);
+    trajectory_rows(&mut c, traj, names, extra)?;
+    batch.add(c.into_inner()?).map_err(io)
+}
+
+/// The header and rows of [`trajectory_csv`].
+fn trajectory_rows<W: std::io::Write>(
+    c: &mut CsvText<W>,
+    traj: &Trajectory,
+    names: &[String],
+    extra: &[(String, Vec<f64>)],
+) -> Result<(), OutputError> {
     c.field("t")?;
     for n in names.iter().chain(extra.iter().map(|(n, _)| n)) {
         c.field(n)?;
@@ -152,7 +427,7 @@ pub fn trajectory_csv(
         }
         c.end()?;
     }
-    c.finish()
+    Ok(())
 }
 
 /// One row of a side-by-side comparison with the paper (JSON shape of `reproduce`).

@@ -16,7 +16,7 @@ pub use super::view::{plant_groups, BranchView, View, HEAVY_ZETA, MAX_PLANTS};
 /// The plotly.js bundle the report folder carries (plotly.js-cartesian-dist-min, MIT licence in
 /// `assets/plotly/LICENSE`).
 pub const PLOTLY_FILE: &str = "plotly-cartesian.min.js";
-const PLOTLY_JS: &str = include_str!("../../assets/plotly/plotly-cartesian.min.js");
+pub(crate) const PLOTLY_JS: &str = include_str!("../../assets/plotly/plotly-cartesian.min.js");
 const REPORT_JS: &str = include_str!("../../assets/report.js");
 
 /// `v` to 7 significant digits (the diagrams' data; report.json keeps every digit).
@@ -785,13 +785,10 @@ section{{margin-top:28px}} .row{{display:flex;flex-wrap:wrap;gap:8px}} .plot{{wi
     s
 }
 
-/// Every file of the report page: `index.html`, the plotly.js bundle and the SVG figures, as
-/// (path in the folder, contents).
+/// The files of the report page but the plotly.js bundle ([`PLOTLY_JS`], written once per
+/// folder): `index.html` and the SVG figures, as (path in the folder, contents).
 pub(crate) fn report_files(r: &Report) -> Vec<(String, Vec<u8>)> {
-    let mut files = vec![
-        ("index.html".to_string(), report_html(r).into_bytes()),
-        (PLOTLY_FILE.to_string(), PLOTLY_JS.as_bytes().to_vec()),
-    ];
+    let mut files = vec![("index.html".to_string(), report_html(r).into_bytes())];
     files.extend(super::figures::figures(r));
     files
 }

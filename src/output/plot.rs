@@ -84,9 +84,15 @@ fn range(vals: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
-/// Writes a figure of `panels` laid out in `cols` columns to `path` (SVG).
+/// Writes a figure of `panels` laid out in `cols` columns to `path` (SVG, [`svg_text`]).
 #[cfg(feature = "svg")]
 pub fn write_svg(path: &Path, title: &str, panels: &[Panel], cols: usize) -> std::io::Result<()> {
+    crate::output::files::write_atomic(path, svg_text(title, panels, cols)?.as_bytes())
+}
+
+/// The SVG text of a figure of `panels` laid out in `cols` columns.
+#[cfg(feature = "svg")]
+pub fn svg_text(title: &str, panels: &[Panel], cols: usize) -> std::io::Result<String> {
     let cols = cols.max(1);
     let rows = panels.len().div_ceil(cols);
     let (w, h) = (560 * cols as u32, 380 * rows as u32 + 40);
@@ -166,5 +172,5 @@ pub fn write_svg(path: &Path, title: &str, panels: &[Panel], cols: usize) -> std
         }
         root.present().map_err(|e| err(e.to_string()))?;
     }
-    crate::output::files::write_atomic(path, svg.as_bytes())
+    Ok(svg)
 }

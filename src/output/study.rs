@@ -3,9 +3,10 @@
 //! of one or several (shard) folders, and the report files `report.json`, `modes.csv` and
 //! `index.html`.
 
-use super::files::write_atomic;
+use super::files::{sync_dirs, AtomicBatch, AtomicFile, Syncing};
 use crate::analysis::linear::Direction;
 use crate::study::{io_error as io, Header, PointResult, PointStore, Report, Study, StudyError};
+use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
 /// Path of the file of point `i` in the output folder `out`.
@@ -124,7 +125,6 @@ impl FolderLock {
                 .open(&path)
             {
                 Ok(mut f) => {
-                    use std::io::Write;
                     f.write_all(me.as_bytes()).map_err(|e| io(&path, e))?;
                     if let Ok(mut h) = held_here().lock() {
                         h.insert(path.clone());
@@ -180,8 +180,10 @@ fn held_here() -> &'static std::sync::Mutex<std::collections::HashSet<PathBuf>> 
 }
 
 /// Writes `study.json` of `header` into `out`, or checks that the one there is of the same
-/// study (an error names the folder otherwise).
-fn own_folder(out: &Path, header: &Header) -> Result<(), StudyError> {
+/// study (an error names the folder otherwise); returns the header as the file reads back and,
+/// when it is written, its commit under way (the folder's entry is not synced: a crash before
+/// it is loses only this file, which the next run writes again).
+fn own_folder(out: &Path, header: &Header) -> Result<(Header, Option<Syncing>), StudyError> {
     let hpath = out.join("study.json");
     if hpath.exists() {
         let old: Header =
@@ -195,22 +197,49 @@ fn own_folder(out: &Path, header: &Header) -> Result<(), StudyError> {
                 header.signature
             )));
         }
-        Ok(())
+        Ok((old, None))
     } else {
         let text = serde_json::to_string_pretty(header)
             .map_err(|e| StudyError::Mismatch(e.to_string()))?;
-        write_atomic(&hpath, text.as_bytes()).map_err(|e| io(&hpath, e))
+        let mut f = AtomicFile::create(&hpath).map_err(|e| io(&hpath, e))?;
+        f.write_all(text.as_bytes()).map_err(|e| io(&hpath, e))?;
+        let back = serde_json::from_str(&text)
+            .map_err(|e| StudyError::Mismatch(format!("{}: {e}", hpath.display())))?;
+        Ok((back, Some(f.commit_in_background())))
     }
 }
 
 /// An output folder of point files, the [`PointStore`] of `freerotor report`: owned by one
 /// study (its `study.json`), locked while this process writes it, its point files checked.
+/// The folder keeps its points as their files read back (those read when it was opened and
+/// those saved since), so that [`PointFolder::finish`] reports them without reading the files
+/// again: the report is the one [`collect`] of the folder gives.
 #[derive(Debug)]
 pub struct PointFolder {
     out: PathBuf,
-    signature: String,
-    done: std::collections::BTreeSet<usize>,
+    header: Header,
+    points: std::sync::Mutex<std::collections::BTreeMap<usize, PointResult>>,
+    pending: std::sync::Mutex<Pending>,
     _lock: FolderLock,
+}
+
+/// The writes of a [`PointFolder`] not finished yet: the commits under way (`study.json`, the
+/// point files: synced and renamed on threads of their own while the next points are
+/// analysed) and the folders whose entries they change, not synced yet.
+#[derive(Debug, Default)]
+struct Pending {
+    commits: Vec<(PathBuf, Syncing)>,
+    dirs: Vec<PathBuf>,
+}
+
+impl Pending {
+    fn push(&mut self, file: PathBuf, commit: Syncing) {
+        let dir = file.parent().map(Path::to_path_buf).unwrap_or_default();
+        if !self.dirs.contains(&dir) {
+            self.dirs.push(dir);
+        }
+        self.commits.push((file, commit));
+    }
 }
 
 impl PointFolder {
@@ -220,44 +249,108 @@ impl PointFolder {
     pub fn open(out: &Path, study: &Study) -> Result<Self, StudyError> {
         let lock = FolderLock::take(out)?;
         std::fs::create_dir_all(out.join("points")).map_err(|e| io(out, e))?;
-        let header = study.header();
-        own_folder(out, &header)?;
+        // before study.json is written: its temporary file is renamed on a thread of its own
         remove_stale_temporaries(out);
         remove_stale_temporaries(&out.join("points"));
-        let mut done = std::collections::BTreeSet::new();
+        let (header, commit) = own_folder(out, &study.header())?;
+        let mut pending = Pending::default();
+        if let Some(c) = commit {
+            pending.push(out.join("study.json"), c);
+        }
+        let mut points = std::collections::BTreeMap::new();
         for p in point_files(out)? {
-            done.insert(read_point(&p, &header.signature)?.index);
+            let r = read_point(&p, &header.signature)?;
+            points.insert(r.index, r);
         }
         Ok(Self {
             out: out.into(),
-            signature: header.signature,
-            done,
+            header,
+            points: std::sync::Mutex::new(points),
+            pending: std::sync::Mutex::new(pending),
             _lock: lock,
         })
+    }
+
+    /// Waits for the commits under way; the folders to sync, or the first failure.
+    fn settle(&self) -> Result<Vec<PathBuf>, StudyError> {
+        let p = std::mem::take(&mut *self.pending.lock().unwrap_or_else(|e| e.into_inner()));
+        let mut failed = None;
+        for (path, c) in p.commits {
+            if let Err(e) = c.wait() {
+                failed.get_or_insert(io(&path, e));
+            }
+        }
+        failed.map_or(Ok(p.dirs), Err)
+    }
+
+    /// Finishes the folder's writes (a shard's: no report) and releases its lock.
+    pub fn close(self) -> Result<(), StudyError> {
+        sync_dirs(&self.settle()?).map_err(|e| io(&self.out, e))
+    }
+
+    /// The report of the folder's points, its files written into the folder
+    /// ([`write_report`], the folders of the points saved synced with them) while the folder
+    /// is still locked; then the lock is released.
+    pub fn finish(self) -> Result<Report, StudyError> {
+        let points = std::mem::take(&mut *self.points.lock().unwrap_or_else(|e| e.into_inner()));
+        let r = Report::assemble(self.header.clone(), points.into_values().collect())?;
+        let mut batch = AtomicBatch::new();
+        for d in self.settle()? {
+            batch.sync_folder(&d);
+        }
+        write_report_in(batch, &r, &self.out)?;
+        Ok(r)
     }
 }
 
 impl PointStore for PointFolder {
     fn is_done(&self, i: usize) -> bool {
-        self.done.contains(&i)
+        self.points.lock().is_ok_and(|m| m.contains_key(&i))
     }
+    /// Writes the point's file atomically (synced and renamed on a thread of its own; the
+    /// `points/` folder itself is synced once, with the report's files or when the folder is
+    /// closed or dropped: a point whose file a crash lost is computed again) and keeps the
+    /// point as the file reads back.
     fn save(&self, r: &PointResult) -> Result<(), StudyError> {
         let p = point_file(&self.out, r.index);
         let file = PointFile {
-            signature: self.signature.clone(),
+            signature: self.header.signature.clone(),
             index: r.index,
             result: r.clone(),
         };
         let text = serde_json::to_string(&file).map_err(|e| StudyError::Mismatch(e.to_string()))?;
         // a file that would not read back (a non-finite number written as null) would wedge
         // every later resume: refused here, with the reason, and not written
-        if let Err(e) = serde_json::from_str::<PointFile>(&text) {
-            return Err(StudyError::Mismatch(format!(
-                "point {} ({}): its results do not survive JSON ({e}; a non-finite value?); not written",
-                r.index, r.label
-            )));
+        let back = match serde_json::from_str::<PointFile>(&text) {
+            Ok(f) => f.result,
+            Err(e) => {
+                return Err(StudyError::Mismatch(format!(
+                    "point {} ({}): its results do not survive JSON ({e}; a non-finite value?); not written",
+                    r.index, r.label
+                )))
+            }
+        };
+        let mut f = AtomicFile::create(&p).map_err(|e| io(&p, e))?;
+        std::io::Write::write_all(&mut f, text.as_bytes()).map_err(|e| io(&p, e))?;
+        let commit = f.commit_in_background();
+        self.pending
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .push(p, commit);
+        if let Ok(mut m) = self.points.lock() {
+            m.insert(back.index, back);
         }
-        write_atomic(&p, text.as_bytes()).map_err(|e| io(&p, e))
+        Ok(())
+    }
+}
+
+impl Drop for PointFolder {
+    fn drop(&mut self) {
+        // the entries not synced yet (a shard, an interrupted or failed run): best effort, a
+        // point lost is computed again
+        if let Ok(dirs) = self.settle() {
+            let _ = sync_dirs(&dirs);
+        }
     }
 }
 
@@ -296,20 +389,24 @@ pub fn collect(dirs: &[PathBuf]) -> Result<Report, StudyError> {
 pub fn merge_into(dirs: &[PathBuf], out: &Path) -> Result<Report, StudyError> {
     let r = collect(dirs)?;
     let _lock = FolderLock::take(out)?;
-    own_folder(out, &r.study)?;
+    if let (_, Some(c)) = own_folder(out, &r.study)? {
+        c.wait().map_err(|e| io(&out.join("study.json"), e))?;
+    }
     let pd = out.join("points");
     std::fs::create_dir_all(&pd).map_err(|e| io(&pd, e))?;
     remove_stale_temporaries(out);
     remove_stale_temporaries(&pd);
+    let mut copies = AtomicBatch::new();
     for d in dirs {
         for src in point_files(d)? {
             let dst = pd.join(src.file_name().unwrap_or_default());
             if !dst.exists() {
                 let bytes = std::fs::read(&src).map_err(|e| io(&src, e))?;
-                write_atomic(&dst, &bytes).map_err(|e| io(&dst, e))?;
+                copies.write(&dst, &bytes).map_err(|e| io(&dst, e))?;
             }
         }
     }
+    copies.commit().map_err(|(p, e)| io(&p, e))?;
     // points already in `out` are checked as well (the report below is of `dirs`)
     for p in point_files(out)? {
         read_point(&p, &r.study.signature)?;
@@ -318,9 +415,9 @@ pub fn merge_into(dirs: &[PathBuf], out: &Path) -> Result<Report, StudyError> {
     Ok(r)
 }
 
-/// Tidy CSV: one row per point, speed and branch.
-pub(crate) fn modes_csv(r: &Report) -> String {
-    let mut s = String::from("point,label,loop,speed_rad_s,branch,kind,direction,frequency_rad_s,decay_rate_1_s,damping_ratio,log_decrement\n");
+/// Tidy CSV: one row per point, speed and branch, written into `s` as it is formed.
+fn write_modes_csv(s: &mut impl std::io::Write, r: &Report) -> std::io::Result<()> {
+    s.write_all(b"point,label,loop,speed_rad_s,branch,kind,direction,frequency_rad_s,decay_rate_1_s,damping_ratio,log_decrement\n")?;
     let dir = |d: Direction| match d {
         Direction::Forward => "forward",
         Direction::Backward => "backward",
@@ -330,14 +427,16 @@ pub(crate) fn modes_csv(r: &Report) -> String {
         let label = p.label.replace('"', "'");
         let mut row = |lp: &str, si: usize, id: usize, kind: &str, d: &str, f: f64, dr: f64| {
             let z = dr / f.hypot(dr);
-            // empty for a mode that does not oscillate
-            let ld = crate::study::log_decrement(f, dr)
-                .map(|x| format!("{x:.6e}"))
-                .unwrap_or_default();
-            s.push_str(&format!(
-                "{},\"{}\",{lp},{},{id},{kind},{d},{f:.9e},{dr:.9e},{z:.6e},{ld}\n",
+            write!(
+                s,
+                "{},\"{}\",{lp},{},{id},{kind},{d},{f:.9e},{dr:.9e},{z:.6e},",
                 p.index, label, p.campbell.speeds_rad_s[si],
-            ));
+            )?;
+            // empty for a mode that does not oscillate
+            match crate::study::log_decrement(f, dr) {
+                Some(x) => writeln!(s, "{x:.6e}"),
+                None => writeln!(s),
+            }
         };
         for b in &p.campbell.branches {
             for (j, &si) in b.speed_index.iter().enumerate() {
@@ -349,7 +448,7 @@ pub(crate) fn modes_csv(r: &Report) -> String {
                     dir(b.direction),
                     b.frequency_rad_s[j],
                     b.decay_rate_1_s[j],
-                );
+                )?;
             }
         }
         // the closed loop: each loop's diagram with its own branch numbers, continuous
@@ -370,29 +469,57 @@ pub(crate) fn modes_csv(r: &Report) -> String {
                             dir(b.direction),
                             b.frequency_rad_s[j],
                             b.decay_rate_1_s[j],
-                        );
+                        )?;
                     }
                 }
             }
         }
     }
-    s
+    Ok(())
 }
 
-/// Writes `report.json`, `modes.csv`, `index.html`, the plotly.js bundle it loads and the SVG
-/// figures for print (`figures/`) into `out`.
+/// Writes `report.json`, `modes.csv`, `index.html`, the plotly.js bundle it loads (once: not
+/// again when the folder has it already) and the SVG figures for print (`figures/`) into `out`:
+/// each file written as it is produced, all synced and renamed together, each folder synced
+/// once.
 pub fn write_report(r: &Report, out: &Path) -> Result<(), StudyError> {
-    let w = |name: &str, bytes: &[u8]| {
+    write_report_in(AtomicBatch::new(), r, out)
+}
+
+/// [`write_report`] with the files (and folders to sync) of `batch`.
+fn write_report_in(mut batch: AtomicBatch, r: &Report, out: &Path) -> Result<(), StudyError> {
+    // the page and the figures drawn while report.json and modes.csv are written
+    let (pages, tables) = std::thread::scope(|s| {
+        let pages = s.spawn(|| super::html::report_files(r));
+        let tables = stream(&mut batch, &out.join("report.json"), |f| {
+            Ok(serde_json::to_writer_pretty(f, r)?)
+        })
+        .and_then(|()| {
+            stream(&mut batch, &out.join("modes.csv"), |f| {
+                write_modes_csv(f, r)
+            })
+        });
+        let pages = pages
+            .join()
+            .unwrap_or_else(|p| std::panic::resume_unwind(p));
+        (pages, tables)
+    });
+    tables?;
+    let mut w = |name: &str, bytes: &[u8]| {
         let p = out.join(name);
-        write_atomic(&p, bytes).map_err(|e| io(&p, e))
+        batch.write(&p, bytes).map_err(|e| io(&p, e))
     };
-    let json = serde_json::to_string_pretty(r).map_err(|e| StudyError::Mismatch(e.to_string()))?;
-    w("report.json", json.as_bytes())?;
-    w("modes.csv", modes_csv(r).as_bytes())?;
     let figures = out.join("figures");
     std::fs::create_dir_all(&figures).map_err(|e| io(&figures, e))?;
-    for (name, bytes) in super::html::report_files(r) {
+    for (name, bytes) in pages {
         w(&name, &bytes)?;
+    }
+    let bundle = out.join(super::html::PLOTLY_FILE);
+    let js = super::html::PLOTLY_JS.as_bytes();
+    let there = std::fs::metadata(&bundle).is_ok_and(|m| m.len() == js.len() as u64)
+        && std::fs::read(&bundle).is_ok_and(|b| b == js);
+    if !there {
+        w(super::html::PLOTLY_FILE, js)?;
     }
     if let (Some(u), Some(sum)) = (&r.study.uncertainty, &r.uncertainty) {
         w("samples.csv", samples_csv(r).as_bytes())?;
@@ -430,7 +557,18 @@ pub fn write_report(r: &Report, out: &Path) -> Result<(), StudyError> {
             }
         }
     }
-    Ok(())
+    batch.commit().map_err(|(p, e)| io(&p, e))
+}
+
+/// Adds the file `path` to `batch`, its contents written by `write` as they are produced.
+fn stream(
+    batch: &mut AtomicBatch,
+    path: &Path,
+    write: impl FnOnce(&mut AtomicFile) -> std::io::Result<()>,
+) -> Result<(), StudyError> {
+    let mut f = AtomicFile::create(path).map_err(|e| io(path, e))?;
+    write(&mut f).map_err(|e| io(path, e))?;
+    batch.add(f).map_err(|e| io(path, e))
 }
 
 /// Tidy CSV of an uncertainty study: one row per point (the base design, then the samples),
