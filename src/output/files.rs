@@ -377,13 +377,15 @@ pub fn trajectory_csv(
     names: &[String],
     extra: &[(String, Vec<f64>)],
 ) -> Result<String, OutputError> {
-    let mut c = CsvText::with_capacity(traj.t.len() * (names.len() + extra.len() + 1) * 20);
-    trajectory_rows(&mut c, traj, names, extra)?;
-    c.finish()
+    let w = Vec::with_capacity(traj.t.len() * (names.len() + extra.len() + 1) * 20);
+    let bytes = trajectory_rows(w, traj, names, extra)?;
+    // every field came from a &str
+    String::from_utf8(bytes).map_err(|e| OutputError::Csv(std::io::Error::other(e).into()))
 }
 
 /// [`trajectory_csv`] written atomically to `path` as it is produced (no text of the whole
-/// file in memory), added to `batch` (synced and renamed when the batch is committed).
+/// file in memory), added to `batch` (its sync started, the rename when the batch is
+/// committed).
 pub fn stage_trajectory_csv(
     batch: &mut AtomicBatch,
     path: &Path,
@@ -395,39 +397,54 @@ pub fn stage_trajectory_csv(
         path: path.display().to_string(),
         source: e,
     };
-    let mut c = CsvText::to_writer(AtomicFile::create(path).map_err(io)?);
-    trajectory_rows(&mut c, traj, names, extra)?;
-    batch.add(c.into_inner()?).map_err(io)
+    let f = trajectory_rows(AtomicFile::create(path).map_err(io)?, traj, names, extra)?;
+    batch.add(f).map_err(io)
 }
 
-/// The header and rows of [`trajectory_csv`].
+/// The header and rows of [`trajectory_csv`] written into `w`: the header through the `csv`
+/// crate (names are quoted where they need it), the rows directly (numbers never need it).
 fn trajectory_rows<W: std::io::Write>(
-    c: &mut CsvText<W>,
+    w: W,
     traj: &Trajectory,
     names: &[String],
     extra: &[(String, Vec<f64>)],
-) -> Result<(), OutputError> {
+) -> Result<W, OutputError> {
+    let mut c = CsvText::to_writer(w);
     c.field("t")?;
     for n in names.iter().chain(extra.iter().map(|(n, _)| n)) {
         c.field(n)?;
     }
     c.end()?;
+    let mut w = c.into_inner()?;
+    let mut line: Vec<u8> = Vec::with_capacity(32 * (names.len() + extra.len() + 1));
+    let mut rb = ryu::Buffer::new();
+    let mut num = |line: &mut Vec<u8>, x: f64| {
+        line.push(b',');
+        if x.is_finite() {
+            line.extend_from_slice(rb.format_finite(x).as_bytes());
+        } else {
+            // `inf`, `-inf` and `NaN` as Rust writes them
+            let _ = std::io::Write::write_fmt(line, format_args!("{x}"));
+        }
+    };
     for (i, (t, y)) in traj.t.iter().zip(&traj.y).enumerate() {
-        c.fmt(format_args!("{t:.9e}"))?;
+        line.clear();
+        line.extend_from_slice(super::number::exp(*t, 9).as_str().as_bytes());
         for v in y.iter().take(names.len()) {
-            c.num(*v)?;
+            num(&mut line, *v);
         }
         for (_, col) in extra {
             // NaN marks a value missing at this sample (a controller that did not sample):
             // an empty field, which CSV readers (pandas among them) take as missing
             match col[i] {
-                x if x.is_nan() => c.field("")?,
-                x => c.num(x)?,
+                x if x.is_nan() => line.push(b','),
+                x => num(&mut line, x),
             }
         }
-        c.end()?;
+        line.push(b'\n');
+        w.write_all(&line).map_err(|e| OutputError::Csv(e.into()))?;
     }
-    Ok(())
+    Ok(w)
 }
 
 /// One row of a side-by-side comparison with the paper (JSON shape of `reproduce`).

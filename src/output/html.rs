@@ -24,8 +24,7 @@ fn r7(v: f64) -> Value {
     if !v.is_finite() {
         return Value::Null;
     }
-    let t: f64 = format!("{v:.6e}").parse().unwrap_or(v);
-    json!(t)
+    json!(super::number::round_digits(v, 6))
 }
 
 fn r7s(v: impl IntoIterator<Item = f64>) -> Value {

@@ -5,6 +5,7 @@ pub mod closed_loop;
 pub(crate) mod figures;
 pub mod files;
 pub mod html;
+mod number;
 pub mod plot;
 pub mod study;
 pub mod style;

@@ -4,6 +4,7 @@
 //! `index.html`.
 
 use super::files::{sync_dirs, AtomicBatch, AtomicFile, Syncing};
+use super::number::exp;
 use crate::analysis::linear::Direction;
 use crate::study::{io_error as io, Header, PointResult, PointStore, Report, Study, StudyError};
 use std::io::Write as _;
@@ -427,14 +428,16 @@ fn write_modes_csv(s: &mut impl std::io::Write, r: &Report) -> std::io::Result<(
         let label = p.label.replace('"', "'");
         let mut row = |lp: &str, si: usize, id: usize, kind: &str, d: &str, f: f64, dr: f64| {
             let z = dr / f.hypot(dr);
+            // `{:.9e}` and `{:.6e}`, the fast way
+            let (fe, de, ze) = (exp(f, 9), exp(dr, 9), exp(z, 6));
             write!(
                 s,
-                "{},\"{}\",{lp},{},{id},{kind},{d},{f:.9e},{dr:.9e},{z:.6e},",
+                "{},\"{}\",{lp},{},{id},{kind},{d},{fe},{de},{ze},",
                 p.index, label, p.campbell.speeds_rad_s[si],
             )?;
             // empty for a mode that does not oscillate
             match crate::study::log_decrement(f, dr) {
-                Some(x) => writeln!(s, "{x:.6e}"),
+                Some(x) => writeln!(s, "{}", exp(x, 6)),
                 None => writeln!(s),
             }
         };
