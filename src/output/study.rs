@@ -231,15 +231,33 @@ pub struct PointFolder {
 struct Pending {
     commits: Vec<(PathBuf, Syncing)>,
     dirs: Vec<PathBuf>,
+    /// The first commit that failed among those waited for.
+    failed: Option<StudyError>,
 }
+
+/// Commits under way beyond which a new one first waits for them (a study of many points
+/// keeps a bounded number of threads).
+const MAX_COMMITS: usize = 32;
 
 impl Pending {
     fn push(&mut self, file: PathBuf, commit: Syncing) {
+        if self.commits.len() >= MAX_COMMITS {
+            self.wait();
+        }
         let dir = file.parent().map(Path::to_path_buf).unwrap_or_default();
         if !self.dirs.contains(&dir) {
             self.dirs.push(dir);
         }
         self.commits.push((file, commit));
+    }
+
+    /// Waits for the commits under way, keeping the first failure.
+    fn wait(&mut self) {
+        for (path, c) in self.commits.drain(..) {
+            if let Err(e) = c.wait() {
+                self.failed.get_or_insert(io(&path, e));
+            }
+        }
     }
 }
 
@@ -274,14 +292,9 @@ impl PointFolder {
 
     /// Waits for the commits under way; the folders to sync, or the first failure.
     fn settle(&self) -> Result<Vec<PathBuf>, StudyError> {
-        let p = std::mem::take(&mut *self.pending.lock().unwrap_or_else(|e| e.into_inner()));
-        let mut failed = None;
-        for (path, c) in p.commits {
-            if let Err(e) = c.wait() {
-                failed.get_or_insert(io(&path, e));
-            }
-        }
-        failed.map_or(Ok(p.dirs), Err)
+        let mut p = std::mem::take(&mut *self.pending.lock().unwrap_or_else(|e| e.into_inner()));
+        p.wait();
+        p.failed.map_or(Ok(p.dirs), Err)
     }
 
     /// Finishes the folder's writes (a shard's: no report) and releases its lock.
