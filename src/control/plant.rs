@@ -239,6 +239,7 @@ impl ClosedLoop {
             c_scale,
             extra_delay: extra,
             period_s: period,
+            continuous_modes: None,
         })
     }
 
@@ -260,9 +261,17 @@ impl ClosedLoop {
         orders: &[f64],
         opts: &CampbellOptions,
     ) -> Result<ClosedLoopCampbell, ControlError> {
-        let continuous = campbell_of(&self.continuous(), speeds, orders, opts)?;
+        // the continuous loop's modes, solved once per speed for both diagrams
+        let recorded = Recorded {
+            inner: self.continuous(),
+            modes: Default::default(),
+        };
+        let continuous = campbell_of(&recorded, speeds, orders, opts)?;
         let sampled = match self.sampled() {
-            Some(s) => Some(campbell_of(&s, speeds, &[], opts)?),
+            Some(mut s) => {
+                s.continuous_modes = Some(&recorded);
+                Some(campbell_of(&s, speeds, &[], opts)?)
+            }
             None => None,
         };
         Ok(ClosedLoopCampbell::new(continuous, sampled))
@@ -321,6 +330,63 @@ pub struct SampledLoop<'a> {
     c_scale: f64,
     extra_delay: Vec<usize>,
     period_s: f64,
+    /// The continuous loop's modes already solved at speeds of the grid (by the bits of the
+    /// speed), which the pairing takes instead of solving them again.
+    continuous_modes: Option<&'a Recorded<'a>>,
+}
+
+/// The continuous loop, keeping the modes it solves along a diagram's grid for the sampled
+/// loop's pairing.
+struct Recorded<'a> {
+    inner: ContinuousLoop<'a>,
+    modes: std::sync::Mutex<std::collections::HashMap<u64, ModeSet>>,
+}
+
+impl Recorded<'_> {
+    fn keep(&self, omega: f64, m: &PlantModes) {
+        self.modes
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .insert(omega.to_bits(), m.modes.clone());
+    }
+}
+
+impl LinearPlant for Recorded<'_> {
+    type Error = ControlError;
+
+    fn n_bodies(&self) -> usize {
+        self.inner.n_bodies()
+    }
+
+    fn modes_at(&self, omega: f64) -> Result<PlantModes, ControlError> {
+        let m = self.inner.modes_at(omega)?;
+        self.keep(omega, &m);
+        Ok(m)
+    }
+
+    fn sweep_at(&self, omega: f64, sweep: &mut Sweep) -> Result<PlantModes, ControlError> {
+        let m = self.inner.sweep_at(omega, sweep)?;
+        self.keep(omega, &m);
+        Ok(m)
+    }
+
+    fn continues(&self) -> bool {
+        self.inner.continues()
+    }
+
+    fn refine(
+        &self,
+        omega: f64,
+        kind: ModeKind,
+        lambda: C64,
+        shape: &[C64],
+    ) -> Option<(C64, Vec<C64>)> {
+        self.inner.refine(omega, kind, lambda, shape)
+    }
+
+    fn decay_noise_1_s(&self, top_speed: f64) -> f64 {
+        self.inner.decay_noise_1_s(top_speed)
+    }
 }
 
 impl SampledLoop<'_> {
@@ -365,10 +431,16 @@ impl LinearPlant for SampledLoop<'_> {
     }
 
     fn modes_at(&self, omega: f64) -> Result<PlantModes, ControlError> {
+        if let Some(m) = self.recalled(omega) {
+            return self.paired(omega, m);
+        }
         self.paired(omega, self.cl.continuous().modes_at(omega)?.modes)
     }
 
     fn sweep_at(&self, omega: f64, sweep: &mut Sweep) -> Result<PlantModes, ControlError> {
+        if let Some(m) = self.recalled(omega) {
+            return self.paired(omega, m);
+        }
         // the continuous loop's modes continued along the sweep, as its own diagram has them
         self.paired(omega, self.cl.continuous().sweep_at(omega, sweep)?.modes)
     }
@@ -391,6 +463,16 @@ impl LinearPlant for SampledLoop<'_> {
 }
 
 impl SampledLoop<'_> {
+    /// The continuous loop's modes at `omega` as its diagram solved them, if it did.
+    fn recalled(&self, omega: f64) -> Option<ModeSet> {
+        self.continuous_modes?
+            .modes
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .get(&omega.to_bits())
+            .cloned()
+    }
+
     /// The sampled loop's eigenvalues at `omega`, each paired with the nearest mode of the
     /// continuous loop's `cont` (frequencies compared modulo the aliasing), whose kind,
     /// direction and shape it takes.
