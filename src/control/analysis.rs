@@ -369,9 +369,11 @@ pub(crate) struct SampledModel {
     /// Whether the loop commutes with the quarter turn about the spin axis at every speed and
     /// damper gain, so that its monodromy splits into the quarter-turn blocks.
     quarter_turn: bool,
-    /// The exponentials of the blocks' generators solved so far (shared by loops that differ
-    /// only where the generator does not see: the damper gains enter the resets only).
-    exponentials: std::sync::Arc<Exponentials>,
+    /// The exponentials of the blocks' generators solved so far, where a table is shared by
+    /// loops that differ only where the generator does not see (the damper gains enter the
+    /// resets only); `None`: each solved afresh (a loop on its own sees each generator once,
+    /// one per speed).
+    exponentials: Option<std::sync::Arc<Exponentials>>,
 }
 
 /// Matrix exponentials `exp(G T₀)` of the blocks of sampled loops, by the exact entries of
@@ -489,8 +491,8 @@ pub(crate) struct Augmented {
     quarter_turn: bool,
     /// The rows each controller's reset rewrites (its held output and delay line).
     reset_rows: Vec<std::ops::Range<usize>>,
-    /// Where the exponentials of its blocks are recalled from.
-    exponentials: std::sync::Arc<Exponentials>,
+    /// Where the exponentials of its blocks are recalled from, if anywhere.
+    exponentials: Option<std::sync::Arc<Exponentials>>,
 }
 
 impl SampledModel {
@@ -515,7 +517,7 @@ impl SampledModel {
             minv_g: scale(&lm.g),
             minv,
             quarter_turn: false,
-            exponentials: Default::default(),
+            exponentials: None,
         };
         // The generator and the resets are affine in the speed on each side of standstill
         // (the attitude law takes the sense of the spin) and in the damper gain, and the hold
@@ -546,7 +548,7 @@ impl SampledModel {
     /// Recall the exponentials of the generators from (and add them to) `shared`, a table
     /// other loops use too.
     pub(crate) fn share_exponentials(&mut self, shared: std::sync::Arc<Exponentials>) {
-        self.exponentials = shared;
+        self.exponentials = Some(shared);
     }
 
     /// The loop's augmented state at `omega`, every damper's `c_nr` multiplied by `c_scale`,
@@ -872,7 +874,11 @@ impl<T: Recalled> MonodromyBlock<T> {
         }
         let t0 = T::from(a.t0);
         let scaled = faer::Mat::from_fn(n, n, |i, j| t0 * g[(i, j)]);
-        let e = a.exponentials.exp(&scaled).ok_or_else(|| {
+        let e = match &a.exponentials {
+            Some(table) => table.exp(&scaled),
+            None => expm(scaled.as_ref()),
+        }
+        .ok_or_else(|| {
             ControlError::NotLinearizable(
                 "the sampled loop's generator has a non-finite entry".into(),
             )
