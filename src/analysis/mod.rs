@@ -4,7 +4,7 @@
 //! below it, each using only those before it in this list: `assembly` (the dense model and the
 //! assembly behind every form of it), `sparse` (the model by entries), `modes` (the mode
 //! types), `selection` (which modes), `shift_invert` (the operators of the iterative solves),
-//! `solver` (the mode solver), `continuation` (its blocks' eigenpairs continued along a sweep
+//! `corotating` (the lateral motion's co-rotating complex coordinates), `solver` (the mode solver), `continuation` (its blocks' eigenpairs continued along a sweep
 //! and refined one at a time), `critical` (natural frequencies, critical speeds) and `sim` (the
 //! model as a time-domain system). [`plant`] is what a Campbell diagram asks of a linear plant,
 //! open or closed loop; [`campbell`] is the one Campbell engine over it.
@@ -12,6 +12,7 @@
 mod assembly;
 pub mod campbell;
 mod continuation;
+mod corotating;
 mod critical;
 pub mod linear;
 mod modes;

@@ -440,20 +440,17 @@ impl Exponentials {
 #[derive(Debug, Default)]
 pub(crate) struct AxialCache(std::sync::Mutex<Vec<AxialEntry>>);
 
-/// A solved axial block, its timing (base period's bits, hyperperiod) and eigenvalues.
-type AxialEntry = (MonodromyBlock<f64>, (u64, u64), Vec<C64>);
+/// A solved axial block, its timing (base period's bits, hyperperiod, the controllers' sample
+/// ticks) and eigenvalues.
+type AxialEntry = (MonodromyBlock<f64>, (u64, u64, Vec<u64>), Vec<C64>);
 
 impl AxialCache {
     /// The eigenvalues of the axial block `b` of `a`'s monodromy, solved or recalled.
     fn eigenvalues(&self, a: &Augmented, b: MonodromyBlock<f64>) -> Result<Vec<C64>, ControlError> {
-        let timing = (a.t0.to_bits(), a.hyper);
-        let ticks = |m: &MonodromyBlock<f64>| m.ticks.clone();
+        let timing = (a.t0.to_bits(), a.hyper, a.ticks.clone());
         {
             let cache = self.0.lock().unwrap_or_else(|e| e.into_inner());
-            if let Some((_, _, eig)) = cache
-                .iter()
-                .find(|(m, t, _)| *t == timing && ticks(m) == a.ticks && m.same(&b))
-            {
+            if let Some((_, _, eig)) = cache.iter().find(|(m, t, _)| *t == timing && m.same(&b)) {
                 return Ok(eig.clone());
             }
         }
@@ -462,8 +459,6 @@ impl AxialCache {
         if cache.len() >= 16 {
             cache.remove(0);
         }
-        let mut b = b;
-        b.ticks = a.ticks.clone();
         cache.push((b, timing, eig.clone()));
         Ok(eig)
     }
@@ -777,8 +772,6 @@ struct RowReset<T: ExpScalar> {
 pub(crate) struct MonodromyBlock<T: ExpScalar> {
     gen: faer::Mat<T>,
     resets: Vec<RowReset<T>>,
-    /// The sample ticks of the controllers (as in [`Augmented`], kept with a cached block).
-    ticks: Vec<u64>,
 }
 
 /// An entry function `(i, j) ↦ m_ij` of a matrix.
@@ -802,7 +795,6 @@ impl<T: Recalled> MonodromyBlock<T> {
         Self {
             gen: faer::Mat::from_fn(n, n, g),
             resets,
-            ticks: Vec::new(),
         }
     }
 
