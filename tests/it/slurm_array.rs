@@ -19,8 +19,10 @@ use crate::common::{freerotor_bin as bin, fresh_temp_dir as tmp};
 /// The study the array computes, relative to the repository: the uncertainty study of twin
 /// case 2 (the base design and 1000 samples).
 const STUDY: &str = "config/twin_case2_uncertainty.study.toml";
-/// Samples of the finer copy whose task is cancelled (32 points, 8 per task).
-const SAMPLES_CANCELLED: i64 = 31;
+/// Samples of the finer copy whose task is cancelled (64 points, 16 per task: the first point
+/// file of a task can show a few points after the point was computed, its commit being on a
+/// thread of its own).
+const SAMPLES_CANCELLED: i64 = 63;
 /// Array tasks (shards).
 const TASKS: usize = 4;
 /// Array tasks of the submission one task of which is cancelled (each has several points more
