@@ -9,26 +9,32 @@ use freerotor::study::design::{describe, design, Design, DesignError, Evaluation
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 
-/// Chooses an active damper's parameters (its c_nr, and optionally its control rate and force
-/// budget) to maximize the least closed-loop decay rate over a speed range.
+/// Designs the closed loop: the parameters of its active dampers and of its attitude law
+/// (any numeric field of the base: c_nr, control rate, force budget, the attitude gains k_p,
+/// k_d, k_r and the ramp) to maximize the least closed-loop decay rate over a speed range.
 ///
 /// The design file (config/*.design.toml, keys in docs/config.md) names a base configuration
 /// with a [control] section, the parameters and their allowed values, the speed range, the loop
-/// analysed (sampled at the control rates, or continuous) and the constraints: a delay margin
-/// of at least d samples, and a force budget that an initial disturbance does not exceed in a
-/// nonlinear run (or sized: the least allowed budget it does not exceed).
+/// analysed (sampled at the control rates, or continuous) and the constraints a designer
+/// states: the least decay rate of every mode at every speed (default 0: stable over the
+/// range), a delay margin in samples (every damper) or in seconds (every controller), the
+/// stability with lagged actuators, a force budget that an initial disturbance does not exceed
+/// in a nonlinear run (or sized), and, with an [uncertainty] table, the probability of keeping
+/// the decay rate over its samples (a robust design, judged by the lower end of its interval).
 ///
-/// The objective counts the modes the parameters move; modes no allowed design moves (the
-/// attitude controller's pointing modes, for a damper between two centres of mass) are
-/// reported apart, and with them whether any allowed design can be stable over the whole
-/// range. Intervals are scanned on a grid, then refined with Brent's method (one parameter)
-/// or Nelder-Mead (several), from the argmin crate; listed values are enumerated.
+/// The objective counts the modes the parameters move; modes no allowed design moves are
+/// reported apart. Intervals are scanned on a grid, then refined with Brent's method (one
+/// parameter) or Nelder-Mead (several), from the argmin crate; listed values are enumerated.
+/// Each designed value is printed to the digits its sensitivity justifies: the interval where
+/// the objective stays within 1 % (and 5 %) of the optimum.
 ///
 /// Writes into the output folder: designed.toml (the base with the designed values, ready for
-/// `freerotor simulate` or `modes`), design.json (the design, its constraints, the per-speed
-/// comparison and every evaluation), least_decay.csv (per speed: the design, the base, passive
-/// non-rotating and rotating dampers of the design's effective coefficient, no damper),
-/// evaluations.csv and least_decay.svg. Exit status 3 when no design meets the constraints.
+/// `freerotor simulate` or `modes`), design.json (the design, its constraints and violations,
+/// the sensitivity, the per-speed comparison and every evaluation), least_decay.csv (per speed:
+/// the design, the base, passive non-rotating and rotating dampers of the design's effective
+/// coefficient, no damper), evaluations.csv and least_decay.svg. When the best design misses any
+/// constraint: exit status 3, no designed.toml, and least_violation.toml instead (headed NOT A
+/// DESIGN, with each constraint it misses and by how much).
 ///
 /// Example: freerotor design config/design_case2.design.toml --out out/design2
 #[derive(Args)]
@@ -148,18 +154,64 @@ pub fn run(a: DesignArgs) -> Result<i32> {
                 .unwrap_or_default(),
         d.verdict
     );
+    // a design that misses a constraint is not a design: it is kept apart, named so, and no
+    // designed.toml (not even one of an earlier run) is left in the folder
+    let (name, header) = if d.best.feasible() {
+        ("designed.toml", header)
+    } else {
+        let missed: Vec<String> = d
+            .best
+            .violations
+            .iter()
+            .map(|v| {
+                format!(
+                    "MISSES {}: {}; reaches {}",
+                    v.constraint, v.required, v.achieved
+                )
+            })
+            .collect();
+        (
+            "least_violation.toml",
+            format!(
+                "NOT A DESIGN: the least violation of the constraints found.\n{header}\n{}",
+                missed.join("\n")
+            ),
+        )
+    };
     let designed = file.designed_text(&d.best, &header);
     // it must load as the base does
-    freerotor::config::parse(&out.join("designed.toml").display().to_string(), &designed)
+    freerotor::config::parse(&out.join(name).display().to_string(), &designed)
         .context("the designed configuration does not load (a bug: please report it)")?;
-    write_atomic(&out.join("designed.toml"), designed.as_bytes())?;
+    for stale in ["designed.toml", "least_violation.toml"] {
+        if stale != name {
+            match std::fs::remove_file(out.join(stale)) {
+                Ok(()) => {}
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+                Err(e) => {
+                    return Err(e)
+                        .with_context(|| format!("removing {}", out.join(stale).display()))
+                }
+            }
+        }
+    }
+    write_atomic(&out.join(name), designed.as_bytes())?;
     let json = serde_json::json!({
         "title": pb.title,
         "base": file.base_path,
         "loop": if pb.sampled { "sampled" } else { "continuous" },
         "parameters": pb.parameters,
         "constraints": {
-            "min_delay_margin_samples": pb.min_delay_margin_samples,
+            "min_decay_rate_1_s": pb.constraints.min_decay_rate_1_s,
+            "min_delay_margin_samples": pb.constraints.min_delay_margin_samples,
+            "min_delay_margin_s": pb.constraints.min_delay_margin_s,
+            "actuator_bandwidth_hz": pb.constraints.actuator_bandwidth_hz,
+            "robust": pb.constraints.robust.as_ref().map(|r| serde_json::json!({
+                "required_probability": r.min_probability,
+                "samples": r.sampling.samples,
+                "seed": r.sampling.seed,
+                "confidence": r.sampling.confidence,
+                "parameters": r.sampling.parameters,
+            })),
             "budget": pb.budget,
         },
         "design": d,
@@ -177,13 +229,24 @@ pub fn run(a: DesignArgs) -> Result<i32> {
     match a.format {
         Format::Json => println!("{}", serde_json::to_string_pretty(&json)?),
         Format::Csv => print!("{}", decay_csv(&d)?),
-        Format::Text => print!("{}", summary(&d, pb, &out)),
+        Format::Text => print!("{}", summary(&d, pb, &out, name)),
     }
     Ok(if d.best.feasible() {
         0
     } else {
         EXIT_INFEASIBLE
     })
+}
+
+/// A number to four significant digits.
+fn g4(x: f64) -> String {
+    if x.is_finite() && x != 0.0 {
+        format!("{:.3e}", x)
+            .parse::<f64>()
+            .map_or_else(|_| x.to_string(), |v| v.to_string())
+    } else {
+        x.to_string()
+    }
 }
 
 /// A number with 6 decimals, or `none` where there is none (no moved mode at any speed).
@@ -195,7 +258,12 @@ fn f6(x: f64) -> String {
     }
 }
 
-fn summary(d: &Design, pb: &freerotor::study::design::DesignProblem, out: &Path) -> String {
+fn summary(
+    d: &Design,
+    pb: &freerotor::study::design::DesignProblem,
+    out: &Path,
+    written: &str,
+) -> String {
     use std::fmt::Write;
     let mut s = String::new();
     let b = &d.best;
@@ -213,7 +281,30 @@ fn summary(d: &Design, pb: &freerotor::study::design::DesignProblem, out: &Path)
         d.evaluations.len(),
         d.scan_evaluations
     );
-    let _ = writeln!(s, "designed: {}", describe(&pb.parameters, &b.values));
+    let _ = writeln!(
+        s,
+        "{}: {}",
+        if b.feasible() {
+            "designed"
+        } else {
+            "least violation (NOT a design)"
+        },
+        describe(&pb.parameters, &b.values)
+    );
+    for p in &d.sensitivity {
+        let _ = writeln!(
+            s,
+            "  {} = {} to the {} digit{} that matter: the objective stays within 1 % over {}..{} and within 5 % over {}..{}",
+            p.path,
+            p.shown,
+            p.digits,
+            if p.digits == 1 { "" } else { "s" },
+            g4(p.within_1_percent[0]),
+            g4(p.within_1_percent[1]),
+            g4(p.within_5_percent[0]),
+            g4(p.within_5_percent[1]),
+        );
+    }
     let _ = writeln!(
         s,
         "  least decay rate of the modes the parameters move: {} 1/s at {} rad/s (whirl {} rad/s)",
@@ -226,11 +317,42 @@ fn summary(d: &Design, pb: &freerotor::study::design::DesignProblem, out: &Path)
         "  least decay rate of every mode: {} 1/s",
         f6(b.least_decay_all_1_s)
     );
-    if pb.min_delay_margin_samples > 0 {
+    let c = &pb.constraints;
+    let _ = writeln!(
+        s,
+        "  least decay rate >= {} 1/s at every speed: {}",
+        c.min_decay_rate_1_s,
+        if b.least_decay_all_1_s >= c.min_decay_rate_1_s {
+            "holds"
+        } else {
+            "FAILS"
+        }
+    );
+    if let (Some(f), Some(x)) = (c.actuator_bandwidth_hz, b.lagged_least_decay_1_s) {
         let _ = writeln!(
             s,
-            "  delay margin >= {} samples: {} (least decay rate with the extra delay {})",
-            pb.min_delay_margin_samples,
+            "  stable with {f} Hz actuators: {} (least decay rate with them {} 1/s)",
+            if x >= 0.0 { "holds" } else { "FAILS" },
+            f6(x)
+        );
+    }
+    if let (Some(r), Some((met, n))) = (&c.robust, b.robust_met) {
+        let low = r.lower_bound(met, n);
+        let _ = writeln!(
+            s,
+            "  robust: {met} of {n} uncertainty samples keep the decay rate; probability >= {} (lower end of its {} interval) against {} required: {}",
+            f6(low),
+            r.sampling.confidence,
+            r.min_probability,
+            if low >= r.min_probability { "holds" } else { "FAILS" }
+        );
+    }
+    if c.min_delay_margin_samples > 0 || c.min_delay_margin_s > 0.0 {
+        let _ = writeln!(
+            s,
+            "  delay margin ({} samples on every damper, {} s on every controller): {} (least decay rate with the extra delay {})",
+            c.min_delay_margin_samples,
+            c.min_delay_margin_s,
             if b.delayed_least_decay_1_s.is_none_or(|x| x > 0.0) {
                 "holds"
             } else {
@@ -260,8 +382,18 @@ fn summary(d: &Design, pb: &freerotor::study::design::DesignProblem, out: &Path)
     if !b.feasible() {
         let _ = writeln!(
             s,
-            "  NO design meets the constraints; the least violation is shown"
+            "  NO design meets the constraints; the least violation is shown:"
         );
+        for v in &b.violations {
+            let _ = writeln!(
+                s,
+                "    {} misses by {}: asks {}; reaches {}",
+                v.constraint,
+                g4(v.short_by),
+                v.required,
+                v.achieved
+            );
+        }
     }
     if d.floor.least_decay_1_s.is_finite() {
         let _ = writeln!(
@@ -300,7 +432,7 @@ fn summary(d: &Design, pb: &freerotor::study::design::DesignProblem, out: &Path)
     }
     let _ = writeln!(
         s,
-        "wrote {}/designed.toml, design.json, least_decay.csv, evaluations.csv, least_decay.svg",
+        "wrote {}/{written}, design.json, least_decay.csv, evaluations.csv, least_decay.svg",
         out.display()
     );
     s
@@ -359,15 +491,7 @@ fn evaluations_csv(d: &Design, params: &[freerotor::study::design::Parameter]) -
     let opt = |x: Option<f64>| x.map(num).unwrap_or_default();
     for (i, e) in d.evaluations.iter().enumerate() {
         let e: &Evaluation = e;
-        let mut row = vec![
-            i.to_string(),
-            if i < d.scan_evaluations {
-                "scan"
-            } else {
-                "search"
-            }
-            .to_string(),
-        ];
+        let mut row = vec![i.to_string(), e.stage.clone()];
         row.extend(e.values.iter().map(|v| format!("{v}")));
         row.extend([
             opt(e.budget_n),

@@ -38,7 +38,7 @@ freerotor reproduce fig2 --out out/fig2     Figure 2 as SVG + CSV\n  \
 freerotor simulate config/closed_loop_case2.toml --compare-open-loop --out out/cl2   active damper: whirl open vs closed loop\n  \
 freerotor report config/twin_case2_sweep.study.toml --out out/sweep   batch stability report\n  \
 freerotor report submit config/twin_case2_sweep.study.toml --out /scratch/sweep --slurm --tasks 4   the same on a Slurm cluster\n  \
-freerotor design config/design_case2.design.toml --out out/design2   choose an active damper's c_nr\n  \
+freerotor design config/design_case2.design.toml --out out/design2   design the loop from standstill\n  \
 freerotor ros config/closed_loop_case2.toml --check    the plant as a ROS 2 node (dry run)"
 )]
 struct Cli {

@@ -71,6 +71,10 @@ pub struct RawAttitude {
     pub kp_n_m: Spanned<f64>,
     /// N m s/rad.
     pub kd_n_m_s: Spanned<f64>,
+    /// N m (restoring pointing gain).
+    pub kr_n_m: Option<Spanned<f64>>,
+    /// rad/s (the precession gain's ramp).
+    pub blend_rad_s: Option<Spanned<f64>>,
     /// N m.
     pub max_torque_n_m: Option<Spanned<f64>>,
 }
@@ -136,7 +140,7 @@ pub struct RawActuator {
 
 leaves!(RawControl: sensor, attitude, damper);
 leaves!(RawSensor: seed, noise_attitude_rad, noise_rate_rad_s, noise_displacement_m, noise_velocity_m_s, bias_attitude_rad, bias_rate_rad_s, bias_displacement_m, bias_velocity_m_s);
-leaves!(RawAttitude: rate_hz, delay_samples, direction, kp_n_m, kd_n_m_s, max_torque_n_m);
+leaves!(RawAttitude: rate_hz, delay_samples, direction, kp_n_m, kd_n_m_s, kr_n_m, blend_rad_s, max_torque_n_m);
 leaves!(RawDamper: rate_hz, delay_samples, c_nr_n_s_m, cancel_rotating_n_s_m, rho, sigma, weights, f_total_n, qp_max_iter, bandwidth_hz, quantum_n, actuator);
 leaves!(RawActuator: point_m, other_point_m, direction, min_n, max_n, slew_n_s);
 
@@ -278,6 +282,14 @@ pub(crate) fn validate(
                 direction,
                 kp_n_m: ctx.quantity(&k("kp_n_m"), &a.kp_n_m, Quantity::Gain)?,
                 kd_n_m_s: ctx.quantity(&k("kd_n_m_s"), &a.kd_n_m_s, Quantity::Gain)?,
+                kr_n_m: match &a.kr_n_m {
+                    Some(v) => ctx.quantity(&k("kr_n_m"), v, Quantity::Gain)?,
+                    None => 0.0,
+                },
+                blend_rad_s: match &a.blend_rad_s {
+                    Some(v) => ctx.quantity(&k("blend_rad_s"), v, Quantity::SpinRamp)?,
+                    None => 0.0,
+                },
                 max_torque_n_m,
                 rate_hz: rate(ctx, &k("rate_hz"), &a.rate_hz)?,
                 delay_samples: delay(ctx, &k("delay_samples"), &a.delay_samples)?,

@@ -6,7 +6,8 @@ use super::study::{config_builder, read_base, speed_grid, Ctx};
 use crate::config::{self, ConfigError};
 use crate::model::system::Formulation;
 use crate::study::design::{
-    Allowed, BudgetCheck, DesignPoint, DesignProblem, Evaluation, Parameter,
+    Allowed, BudgetCheck, Constraints, DesignPoint, DesignProblem, Evaluation, Parameter,
+    RobustCheck,
 };
 use crate::study::StudyError;
 use serde::Deserialize;
@@ -28,6 +29,7 @@ struct RawDesign {
     constraints: Option<RawConstraints>,
     budget: Option<RawBudget>,
     search: Option<RawSearch>,
+    uncertainty: Option<super::study::RawUncertainty>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -52,7 +54,10 @@ struct RawParameter {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RawConstraints {
+    min_decay_rate_1_s: Option<Spanned<f64>>,
     min_delay_margin_samples: Option<Spanned<i64>>,
+    min_delay_margin_s: Option<Spanned<f64>>,
+    actuator_bandwidth_hz: Option<Spanned<f64>>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -193,7 +198,7 @@ pub fn parse(path: &Path, src: &str) -> Result<DesignFile, StudyError> {
             &format!("at most {MAX_INTERVALS} with from/to; give the others as values = [...]"),
         ));
     }
-    let mut min_delay = 0;
+    let mut constraints = Constraints::default();
     if let Some(c) = &raw.constraints {
         if let Some(d) = &c.min_delay_margin_samples {
             let v = *d.get_ref();
@@ -205,7 +210,59 @@ pub fn parse(path: &Path, src: &str) -> Result<DesignFile, StudyError> {
                     "0 ..= 20 samples",
                 ));
             }
-            min_delay = v as usize;
+            constraints.min_delay_margin_samples = v as usize;
+        }
+        if let Some(v) = &c.min_decay_rate_1_s {
+            let x = ctx.finite("constraints.min_decay_rate_1_s", v)?;
+            if !(-1.0e6..=1.0e6).contains(&x) {
+                return Err(ctx.bad(
+                    "constraints.min_decay_rate_1_s",
+                    v,
+                    "out of range",
+                    "-1e6 ..= 1e6 1/s (0, the default: stable)",
+                ));
+            }
+            constraints.min_decay_rate_1_s = x;
+        }
+        if let Some(v) = &c.min_delay_margin_s {
+            let x = ctx.finite("constraints.min_delay_margin_s", v)?;
+            if !(0.0..=1.0).contains(&x) {
+                return Err(ctx.bad(
+                    "constraints.min_delay_margin_s",
+                    v,
+                    "out of range",
+                    "0 ..= 1 s (0: none)",
+                ));
+            }
+            constraints.min_delay_margin_s = x;
+        }
+        if let Some(v) = &c.actuator_bandwidth_hz {
+            let x = ctx.finite("constraints.actuator_bandwidth_hz", v)?;
+            if !(x > 0.0 && x <= 1.0e9) {
+                return Err(ctx.bad(
+                    "constraints.actuator_bandwidth_hz",
+                    v,
+                    "out of range",
+                    "> 0 up to 1e9 Hz",
+                ));
+            }
+            if let Some(d) = base
+                .config
+                .control
+                .as_ref()
+                .and_then(|c| c.dampers.iter().find(|d| d.sigma > 0.0))
+            {
+                return Err(ctx.bad(
+                    "constraints.actuator_bandwidth_hz",
+                    v,
+                    &format!(
+                        "damper `{}` has sigma > 0: the linear analysis does not hold a lag with smoothing",
+                        d.name
+                    ),
+                    "a base whose dampers have sigma = 0",
+                ));
+            }
+            constraints.actuator_bandwidth_hz = Some(x);
         }
     }
     let mut budget = None;
@@ -282,6 +339,37 @@ pub fn parse(path: &Path, src: &str) -> Result<DesignFile, StudyError> {
             duration_s: duration,
             size_within_n: size,
             max_steps: crate::numerics::budget::Budget::default().max_steps,
+        });
+    }
+    if let Some(u) = &raw.uncertainty {
+        let (sampling, upl) = super::study::sampling(&ctx, &base, u, src)?;
+        let Some(q) = sampling.required_probability else {
+            return Err(ctx.bad(
+                "uncertainty.samples",
+                &u.samples,
+                "a robust design needs the probability it must reach",
+                "uncertainty.required_probability = p, 0 < p <= 1",
+            ));
+        };
+        let rerun = sampling
+            .rerun
+            .as_ref()
+            .expect("the sampling of a file keeps its places");
+        let samples = (1..=sampling.samples)
+            .map(|i| {
+                let v = sampling.values(i);
+                rerun
+                    .places
+                    .iter()
+                    .map(|pl| (sampling.parameters[pl.parameter].path.clone(), pl.value(&v)))
+                    .collect()
+            })
+            .collect();
+        places.extend(upl);
+        constraints.robust = Some(RobustCheck {
+            min_probability: q,
+            sampling,
+            samples,
         });
     }
     let scan_points = match raw.search.as_ref().and_then(|s| s.scan_points.as_ref()) {
@@ -369,7 +457,7 @@ pub fn parse(path: &Path, src: &str) -> Result<DesignFile, StudyError> {
         speeds_rad_s: speeds,
         sampled,
         parameters,
-        min_delay_margin_samples: min_delay,
+        constraints,
         budget,
         scan_points,
         insensitive_1_s: insensitive,

@@ -26,8 +26,8 @@ struct RawStudy {
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
-struct RawUncertainty {
-    samples: Spanned<i64>,
+pub(crate) struct RawUncertainty {
+    pub(crate) samples: Spanned<i64>,
     seed: Option<Spanned<i64>>,
     confidence: Option<Spanned<f64>>,
     required_probability: Option<Spanned<f64>>,
@@ -774,7 +774,7 @@ impl Base {
 
 /// The `[uncertainty]` table: the sampling it describes and the places of its parameters in the
 /// base.
-fn sampling(
+pub(crate) fn sampling(
     ctx: &Ctx<'_>,
     base: &Base,
     u: &RawUncertainty,

@@ -12,8 +12,10 @@
 //!   `α = ρ` in continuous time and `α = ρ + σ`, `L₂` active, in discrete time. The forces enter
 //!   as `Q = Σ_p D_pᵀ g_p`. `L₁` and `L₂` must commute with rotations about the spin axis
 //!   (an axisymmetric actuator layout), else the loop is time-periodic and is refused.
-//! * **attitude**: `τ_x = −k_p s φy_a − k_d φ̇x_a`, `τ_y = k_p s φx_a − k_d φ̇y_a` on the carrier
-//!   `a` (`s` the spin sense), `Q_rot,a = τ`.
+//! * **attitude**: `τ_x = −k_p' s φy_a − k_r φx_a − k_d φ̇x_a`,
+//!   `τ_y = k_p' s φx_a − k_r φy_a − k_d φ̇y_a` on the carrier `a` (`s` the spin sense, `k_p'` the
+//!   precession gain at the speed, [`super::attitude::AttitudeSpec::precession_gain`]),
+//!   `Q_rot,a = τ`.
 //!
 //! With `compensate_hold` the damper's discrete-time target is turned by `R3(Ω T (d + ½))`
 //! (`d` the configured delay; extra delay added by [`ClosedLoop::delay_margins`](super::ClosedLoop::delay_margins) is not compensated).
@@ -152,6 +154,20 @@ pub(crate) struct ControllerMaps {
     qp: Vec<(DMatrix<f64>, DMatrix<f64>, DMatrix<f64>)>,
 }
 
+/// The attitude law's target map `τ = F x` about steady spin, carrier `c` of a plant of `nd`
+/// coordinates: signed precession gain `kp_s = β k_p s`, restoring gain `kr`, rate gain `kd`
+/// (see [`super::attitude`]).
+pub(crate) fn attitude_target(c: usize, nd: usize, kp_s: f64, kr: f64, kd: f64) -> DMatrix<f64> {
+    let mut f = DMatrix::zeros(3, 2 * nd);
+    f[(0, 6 * c + 3)] = -kr;
+    f[(0, 6 * c + 4)] = -kp_s;
+    f[(0, nd + 6 * c + 3)] = -kd;
+    f[(1, 6 * c + 3)] = kp_s;
+    f[(1, 6 * c + 4)] = -kr;
+    f[(1, nd + 6 * c + 4)] = -kd;
+    f
+}
+
 impl ControllerMaps {
     /// The maps of `spec`, or why its loop cannot be linearized about steady spin.
     pub(crate) fn new(spec: &ControlSpec) -> Result<Self, ControlError> {
@@ -206,11 +222,7 @@ impl ControllerMaps {
         if let Some(a) = &spec.attitude {
             let c = a.carrier.index();
             let s = if omega < 0.0 { -1.0 } else { 1.0 };
-            let mut f = DMatrix::zeros(3, 2 * nd);
-            f[(0, 6 * c + 4)] = -a.kp_n_m * s;
-            f[(0, nd + 6 * c + 3)] = -a.kd_n_m_s;
-            f[(1, 6 * c + 3)] = a.kp_n_m * s;
-            f[(1, nd + 6 * c + 4)] = -a.kd_n_m_s;
+            let f = attitude_target(c, nd, a.precession_gain(omega) * s, a.kr_n_m, a.kd_n_m_s);
             let mut bq = DMatrix::zeros(nd, 3);
             for r in 0..3 {
                 bq[(6 * c + 3 + r, r)] = 1.0;
@@ -514,19 +526,27 @@ impl SampledModel {
             quarter_turn: false,
             exponentials: None,
         };
-        // The generator and the resets are affine in the speed on each side of standstill
-        // (the attitude law takes the sense of the spin) and in the damper gain, and the hold
-        // compensation's turn commutes with every turn about the axis: commuting at two
-        // speeds of each sense and two gains, they commute at all.
+        // The generator and the resets are affine in the speed on each piece where the
+        // attitude law's gains are (each sense of the spin, and below and above the
+        // precession gain's ramp) and in the damper gain, and the hold compensation's turn
+        // commutes with every turn about the axis: commuting at two speeds of each piece and
+        // two gains, they commute at all.
+        let ramp = spec.attitude.as_ref().map_or(0.0, |a| a.blend_rad_s);
+        let mut pieces = vec![(0.0, 1.0), (-1.0, -2.0)];
+        if ramp > 0.0 {
+            pieces = vec![(0.0, ramp), (ramp, 2.0 * ramp), (-0.5 * ramp, -ramp)];
+            pieces.push((-ramp, -2.0 * ramp));
+        }
         model.quarter_turn = !spec.controller_ids().is_empty()
-            && [(0.0, 1.0), (1.0, 1.0), (0.0, 0.5), (1.0, 0.5)]
-                .iter()
-                .chain(&[(-1.0, 1.0), (-2.0, 1.0), (-1.0, 0.5), (-2.0, 0.5)])
-                .all(|&(w, k)| {
-                    model
-                        .augmented(sys, spec, w, k, &[])
-                        .is_ok_and(|a| a.commutes())
-                });
+            && pieces.iter().all(|&(w0, w1)| {
+                [(w0, 1.0), (w1, 1.0), (w0, 0.5), (w1, 0.5)]
+                    .iter()
+                    .all(|&(w, k)| {
+                        model
+                            .augmented(sys, spec, w, k, &[])
+                            .is_ok_and(|a| a.commutes())
+                    })
+            });
         Ok(model)
     }
 
@@ -1275,7 +1295,9 @@ pub(crate) fn bias_response(
     for c in &ctrls {
         let dg = if let (ControllerId::Attitude, Some(a)) = (c.id, &spec.attitude) {
             let s = if omega < 0.0 { -1.0 } else { 1.0 };
-            let tau = -ez.cross(&b.attitude_rad) * (a.kp_n_m * s)
+            // an attitude bias reads as a tilt of −b_att
+            let tilt = b.attitude_rad - ez * b.attitude_rad.z;
+            let tau = -ez.cross(&b.attitude_rad) * (a.precession_gain(omega) * s) + tilt * a.kr_n_m
                 - (b.rate_rad_s - ez * b.rate_rad_s.z) * a.kd_n_m_s;
             DVector::from_column_slice(tau.as_slice())
         } else if let ControllerId::Damper(di) = c.id {

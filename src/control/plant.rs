@@ -3,9 +3,11 @@
 //!
 //! * **Continuous loop** (ideal controllers): linear feedback of displacements and velocities
 //!   only adds to the plant's matrices, `C_cl = C − ∂Q/∂q̇`, `K_cl = K − ∂Q/∂q` for the attitude
-//!   law's pointing stiffness (independent of the speed) and `K_c,cl = K_c − ∂Q/∂q` for the
-//!   dampers' (proportional to the speed: their targets are inertial velocities of points of
-//!   spinning bodies). The loop is therefore a [`ModeSolver`] built on the plant's sparse model
+//!   law's pointing stiffness (independent of the speed, except the precession term on its
+//!   ramp from standstill, which grows as the speed and joins `K_c`) and `K_c,cl = K_c − ∂Q/∂q`
+//!   for the dampers' (proportional to the speed: their targets are inertial velocities of
+//!   points of spinning bodies). The matrices are affine in the speed on each piece of the
+//!   speed axis (each sense, and below and above the ramp's end), each piece with its solver. The loop is therefore a [`ModeSolver`] built on the plant's sparse model
 //!   with the controllers' entries added, and it has everything the open loop has: continuation
 //!   along the speed grid, modes of interest by shift-invert Krylov iteration on long chains,
 //!   one eigenpair refined for the thresholds.
@@ -18,8 +20,8 @@
 //!   the least decay rate ([`PlantModes::unpaired`]).
 
 use super::analysis::{
-    bias_response, hyperperiod, quantizer_gain, BiasResponse, ControllerMaps, QuantizationLimit,
-    SampledModel, StableRange,
+    attitude_target, bias_response, hyperperiod, quantizer_gain, BiasResponse, ControllerMaps,
+    QuantizationLimit, SampledModel, StableRange,
 };
 use super::{ControlError, ControlSpec, ControllerId};
 use crate::analysis::campbell::{campbell_of, Campbell, CampbellOptions};
@@ -28,6 +30,7 @@ use crate::analysis::linear::{
 };
 use crate::analysis::plant::{aliased_distance, pair_nearest, LinearPlant, PlantModes};
 use crate::model::system::System;
+use nalgebra::DMatrix;
 use num_complex::Complex64 as C64;
 use serde::{Deserialize, Serialize};
 use std::sync::OnceLock;
@@ -59,11 +62,10 @@ pub struct ClosedLoop {
     spec: ControlSpec,
     selection: ModeSelection,
     threads: usize,
-    /// The continuous loop built at +1 rad/s (the speeds ≥ 0).
-    forward: ModeSolver,
-    /// The same built at −1 rad/s, for negative speeds (the attitude law takes the sense of the
-    /// spin), on first use.
-    reverse: OnceLock<ModeSolver>,
+    /// The continuous loop's solvers, built at ±1 rad/s, one per piece of the speed axis on
+    /// which its matrices are affine in the speed ([`Piece`]); the first speed's on
+    /// construction, the others on first use.
+    solvers: [OnceLock<ModeSolver>; 4],
     /// The sampled loop's plant and controllers, prepared for any speed.
     sampled_model: SampledModel,
 }
@@ -78,18 +80,79 @@ impl std::fmt::Debug for ClosedLoop {
     }
 }
 
-/// The continuous loop's sparse model at speed `omega0` (±1 rad/s).
+/// A piece of the speed axis on which the continuous loop's matrices are affine in the speed:
+/// each sense of the spin (the attitude law takes it), and below and above the speed where the
+/// attitude law's precession gain reaches its full value (below, that gain grows with the
+/// speed like the gyroscopic terms; with no ramp, one piece per sense).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct Piece {
+    reverse: bool,
+    ramped: bool,
+}
+
+impl Piece {
+    fn of(spec: &ControlSpec, omega: f64) -> Self {
+        let ramp = spec.attitude.as_ref().map_or(0.0, |a| a.blend_rad_s);
+        Piece {
+            reverse: omega < 0.0,
+            ramped: ramp > 0.0 && omega.abs() < ramp,
+        }
+    }
+    fn index(self) -> usize {
+        2 * usize::from(self.reverse) + usize::from(self.ramped)
+    }
+    /// The speed the piece's model is built at, rad/s.
+    fn omega0(self) -> f64 {
+        if self.reverse {
+            -1.0
+        } else {
+            1.0
+        }
+    }
+}
+
+/// The continuous loop's sparse model on `piece` (built at ±1 rad/s).
 fn closed_sparse(
     sys: &System,
     spec: &ControlSpec,
-    omega0: f64,
+    piece: Piece,
     threads: usize,
     maps: &ControllerMaps,
 ) -> Result<SparseModel, ControlError> {
+    let omega0 = piece.omega0();
     let sp = SparseModel::new_on(sys, omega0, threads)?;
     let nd = sys.n_dof();
     let (mut c, mut k, mut kc) = (Vec::new(), Vec::new(), Vec::new());
     for ctl in maps.at(sys, spec, omega0, 1.0) {
+        if let (ControllerId::Attitude, Some(a)) = (ctl.id, &spec.attitude) {
+            // τ = F x on the carrier's rotations: the restoring and rate terms do not depend
+            // on the speed, the precession term is constant on a full piece and grows as
+            // the speed on a ramped one (`k_p ω / Ω_b`), as `K_c` does
+            let cr = a.carrier.index();
+            let kp_full = if piece.ramped { 0.0 } else { a.kp_n_m * omega0 };
+            let fixed = attitude_target(cr, nd, kp_full, a.kr_n_m, a.kd_n_m_s);
+            let ramp = if piece.ramped {
+                attitude_target(cr, nd, a.kp_n_m * omega0 / a.blend_rad_s, 0.0, 0.0)
+            } else {
+                DMatrix::zeros(3, 2 * nd)
+            };
+            for r in 0..3 {
+                for j in 0..2 * nd {
+                    let i = 6 * cr + 3 + r;
+                    if fixed[(r, j)] != 0.0 {
+                        if j >= nd {
+                            c.push(((i, j - nd), -fixed[(r, j)]));
+                        } else {
+                            k.push(((i, j), -fixed[(r, j)]));
+                        }
+                    }
+                    if ramp[(r, j)] != 0.0 {
+                        kc.push(((i, j), -ramp[(r, j)]));
+                    }
+                }
+            }
+            continue;
+        }
         // Q = B_q L₁ F x, by the rows B_q touches and the columns F touches
         let p = &ctl.bq * &ctl.l1_cont;
         let rows: Vec<usize> = (0..nd)
@@ -106,8 +169,6 @@ fn closed_sparse(
                 }
                 if j >= nd {
                     c.push(((i, j - nd), -g));
-                } else if ctl.id == ControllerId::Attitude {
-                    k.push(((i, j), -g));
                 } else {
                     kc.push(((i, j), -g));
                 }
@@ -134,14 +195,22 @@ impl ClosedLoop {
     ) -> Result<Self, ControlError> {
         let threads = threads.max(1);
         let sampled_model = SampledModel::new(sys, spec)?;
-        let forward = Self::solver(sys, spec, 1.0, selection, threads, sampled_model.maps())?;
+        let first = Piece::of(spec, 0.0);
+        let solvers: [OnceLock<ModeSolver>; 4] = Default::default();
+        let _ = solvers[first.index()].set(Self::solver(
+            sys,
+            spec,
+            first,
+            selection,
+            threads,
+            sampled_model.maps(),
+        )?);
         Ok(Self {
             sys: sys.clone(),
             spec: spec.clone(),
             selection,
             threads,
-            forward,
-            reverse: OnceLock::new(),
+            solvers,
             sampled_model,
         })
     }
@@ -149,12 +218,12 @@ impl ClosedLoop {
     fn solver(
         sys: &System,
         spec: &ControlSpec,
-        omega0: f64,
+        piece: Piece,
         selection: ModeSelection,
         threads: usize,
         maps: &ControllerMaps,
     ) -> Result<ModeSolver, ControlError> {
-        let sp = closed_sparse(sys, spec, omega0, threads, maps)?;
+        let sp = closed_sparse(sys, spec, piece, threads, maps)?;
         Ok(ModeSolver::of_sparse(sys, sp, LateralPath::Auto)
             .with_selection(selection)
             .with_threads(threads))
@@ -187,21 +256,27 @@ impl ClosedLoop {
 
     /// The continuous loop's solver for speed `omega`.
     fn solver_at(&self, omega: f64) -> Result<&ModeSolver, ControlError> {
-        if omega >= 0.0 {
-            return Ok(&self.forward);
-        }
-        if let Some(s) = self.reverse.get() {
+        let piece = Piece::of(&self.spec, omega);
+        let slot = &self.solvers[piece.index()];
+        if let Some(s) = slot.get() {
             return Ok(s);
         }
         let s = Self::solver(
             &self.sys,
             &self.spec,
-            -1.0,
+            piece,
             self.selection,
             self.threads,
             self.sampled_model.maps(),
         )?;
-        Ok(self.reverse.get_or_init(|| s))
+        Ok(slot.get_or_init(|| s))
+    }
+
+    /// The solver built on construction (the one of standstill's piece).
+    fn first_solver(&self) -> &ModeSolver {
+        self.solvers[Piece::of(&self.spec, 0.0).index()]
+            .get()
+            .expect("the first piece's solver is built with the loop")
     }
 
     /// The continuous loop (ideal controllers) as a plant.
@@ -304,7 +379,7 @@ impl LinearPlant for ContinuousLoop<'_> {
     }
 
     fn continues(&self) -> bool {
-        self.cl.forward.continues()
+        self.cl.first_solver().continues()
     }
 
     fn refine(
@@ -318,7 +393,7 @@ impl LinearPlant for ContinuousLoop<'_> {
     }
 
     fn decay_noise_1_s(&self, top_speed: f64) -> f64 {
-        self.cl.forward.decay_noise_1_s(top_speed)
+        self.cl.first_solver().decay_noise_1_s(top_speed)
     }
 }
 
@@ -456,7 +531,7 @@ impl LinearPlant for SampledLoop<'_> {
     fn decay_noise_1_s(&self, top_speed: f64) -> f64 {
         // the monodromy's eigenvalues to about ε of its norm: ε / T_h in the decay rates
         self.cl
-            .forward
+            .first_solver()
             .decay_noise_1_s(top_speed)
             .max(10.0 * f64::EPSILON / self.period_s)
     }

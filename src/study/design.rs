@@ -118,6 +118,79 @@ pub struct BudgetCheck {
     pub max_steps: u64,
 }
 
+/// What a design must meet besides its force budget ([`DesignProblem::constraints`]).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Constraints {
+    /// Least decay rate of every mode at every speed of the range, 1/s (0, the default: the
+    /// loop is stable over the range).
+    pub min_decay_rate_1_s: f64,
+    /// Extra whole samples of delay every damper must tolerate (0: none): the modes the
+    /// parameters reach stay stable with them.
+    pub min_delay_margin_samples: usize,
+    /// Extra delay every controller must tolerate, s, each rounding it up to whole samples of
+    /// its own rate (0: none): the reached modes stay stable with it.
+    pub min_delay_margin_s: f64,
+    /// Every damper's actuators given this bandwidth (a first-order lag), Hz, the loop must
+    /// stay stable over the range (`None`: no such constraint).
+    pub actuator_bandwidth_hz: Option<f64>,
+    /// The probability of meeting the decay constraint over the samples of an uncertainty
+    /// (`None`: the nominal design only).
+    pub robust: Option<RobustCheck>,
+}
+
+impl Default for Constraints {
+    fn default() -> Self {
+        Self {
+            min_decay_rate_1_s: 0.0,
+            min_delay_margin_samples: 0,
+            min_delay_margin_s: 0.0,
+            actuator_bandwidth_hz: None,
+            robust: None,
+        }
+    }
+}
+
+/// A robust design's constraint: over the samples of an uncertainty (the base's fields drawn
+/// as an uncertainty study draws them), the probability that a sample's loop keeps the decay
+/// constraint at every speed must reach `min_probability`, judged as an uncertainty study
+/// judges it: by the lower end of its confidence interval.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct RobustCheck {
+    /// Required share of the samples, in `(0, 1]`.
+    pub min_probability: f64,
+    /// How the samples are drawn (seed, distributions).
+    pub sampling: super::uncertainty::Sampling,
+    /// Per sample (1, 2, …): the fields it sets in the configuration, as the design's builder
+    /// takes them after the parameters and the disturbance.
+    #[serde(skip)]
+    pub samples: Vec<Vec<(String, f64)>>,
+}
+
+impl RobustCheck {
+    /// The lower end of Wilson's interval (at the sampling's confidence) of the probability
+    /// estimated from `met` of `n` samples: what must reach [`RobustCheck::min_probability`].
+    pub fn lower_bound(&self, met: usize, n: usize) -> f64 {
+        use statrs::distribution::ContinuousCDF;
+        let z = statrs::distribution::Normal::standard()
+            .inverse_cdf(0.5 + 0.5 * self.sampling.confidence);
+        super::uncertainty::wilson(met, n, z)[0]
+    }
+}
+
+/// A constraint a design misses, and by how much.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Violation {
+    /// The constraint's key (`min_decay_rate_1_s`, `min_delay_margin`,
+    /// `actuator_bandwidth_hz`, `budget`, `required_probability`, `frozen_speeds`).
+    pub constraint: String,
+    /// What it asks, with units.
+    pub required: String,
+    /// What the design reaches, with units.
+    pub achieved: String,
+    /// By how much it misses, in the constraint's own unit.
+    pub short_by: f64,
+}
+
 /// A design problem.
 #[derive(Clone)]
 pub struct DesignProblem {
@@ -129,8 +202,8 @@ pub struct DesignProblem {
     pub sampled: bool,
     /// Design parameters.
     pub parameters: Vec<Parameter>,
-    /// Required delay margin of every damper, samples (0: none).
-    pub min_delay_margin_samples: usize,
+    /// The constraints besides the force budget.
+    pub constraints: Constraints,
     /// Force-budget constraint.
     pub budget: Option<BudgetCheck>,
     /// Grid points per continuous parameter for one parameter (for `k` parameters,
@@ -203,12 +276,25 @@ pub struct Evaluation {
     /// Least decay rate of the reached modes over the speeds with the extra delay on every
     /// damper (`None` without a delay constraint), 1/s.
     pub delayed_least_decay_1_s: Option<f64>,
+    /// Least decay rate of every mode over the speeds with every damper's actuators at the
+    /// constraint's bandwidth (`None` without that constraint), 1/s.
+    pub lagged_least_decay_1_s: Option<f64>,
+    /// Robust design: samples whose loop keeps the decay constraint at every speed, and
+    /// samples evaluated (`None` without a robust constraint, or before the design met the
+    /// others).
+    pub robust_met: Option<(usize, usize)>,
+    /// The constraints it misses (empty: feasible).
+    pub violations: Vec<Violation>,
     /// Peak force norm of the damper in the nonlinear run, N (`None` without a budget check).
     pub peak_force_n: Option<f64>,
     /// Whether an actuator reached its box limit in that run.
     pub box_limited: bool,
     /// Why the nonlinear run stopped early, if it did.
     pub run_stopped: Option<String>,
+    /// Which part of the search asked for it: `scan` (the grid), `refine` (the optimizer),
+    /// `probe` (the moves about the first optimum that find the insensitive speeds), `rescan`
+    /// and `rerefine` (the second stage), `sensitivity` (the intervals about the optimum).
+    pub stage: String,
     /// Constraint violation (0: feasible), 1/s for the delay margin plus relative excess of
     /// the budget.
     pub violation: f64,
@@ -219,9 +305,15 @@ pub struct Evaluation {
     /// Per speed: least decay rate of the reached modes with the extra delay.
     #[serde(skip)]
     pub delayed_per_speed: Vec<f64>,
+    /// Per speed: least decay rate of every mode with the lagged actuators.
+    #[serde(skip)]
+    pub lagged_per_speed: Vec<f64>,
     /// The budget's share of the violation.
     #[serde(skip)]
     budget_violation: f64,
+    /// The budget's violations.
+    #[serde(skip)]
+    budget_violations: Vec<Violation>,
 }
 
 impl Evaluation {
@@ -327,6 +419,8 @@ pub struct Floor {
 pub struct Design {
     /// The best design found.
     pub best: Evaluation,
+    /// How much each continuous parameter of it matters.
+    pub sensitivity: Vec<ParameterSensitivity>,
     /// Every evaluation, in order.
     pub evaluations: Vec<Evaluation>,
     /// Evaluations on the scan grids (the rest are the optimizer's).
@@ -424,6 +518,10 @@ struct Evaluator<'a> {
     /// The sampled loops' matrix exponentials, shared by every candidate's loop (they depend
     /// on the plant, the speed and the control rates, not on the damper gains).
     exponentials: std::sync::Arc<Exponentials>,
+    /// The same for each robust sample's plant.
+    robust_tables: Mutex<Vec<Arc<Exponentials>>>,
+    /// The search's current stage (recorded with each evaluation).
+    stage: Mutex<&'static str>,
 }
 
 impl Evaluator<'_> {
@@ -434,7 +532,8 @@ impl Evaluator<'_> {
             .with_shared_exponentials(self.exponentials.clone()))
     }
 
-    fn build(&self, values: &[f64]) -> Result<DesignPoint, DesignError> {
+    /// The builder's fields of a design: its parameters, then the disturbance.
+    fn params_of(&self, values: &[f64]) -> Vec<(String, f64)> {
         let mut params: Vec<(String, f64)> = self
             .problem
             .parameters
@@ -445,6 +544,11 @@ impl Evaluator<'_> {
         if let Some(b) = &self.problem.budget {
             params.extend(b.disturbance.iter().cloned());
         }
+        params
+    }
+
+    fn build(&self, values: &[f64]) -> Result<DesignPoint, DesignError> {
+        let params = self.params_of(values);
         (self.problem.build)(&params).map_err(|source| DesignError::Build {
             values: describe(&self.problem.parameters, values),
             source,
@@ -477,9 +581,12 @@ impl Evaluator<'_> {
             let (l, alias) = loop_modes(cl, w, self.problem.sampled, extra)
                 .map_err(self.analysis_err(values, w))?;
             let all = l.iter().map(|x| x.im).fold(f64::INFINITY, f64::min);
+            // the sampled loop's deadbeat eigenvalues (held outputs and delay lines that a
+            // sample resets: |μ| below e⁻²⁵ over the hyperperiod) are not modes
+            let deadbeat = DEADBEAT * alias / std::f64::consts::TAU;
             let mut reached = (f64::INFINITY, f64::NAN);
             for x in &l {
-                if !self.unreached[i].holds(*x, alias) && x.im < reached.0 {
+                if x.im < deadbeat && !self.unreached[i].holds(*x, alias) && x.im < reached.0 {
                     reached = (x.im, x.re);
                 }
             }
@@ -487,7 +594,18 @@ impl Evaluator<'_> {
         })
     }
 
+    fn set_stage(&self, stage: &'static str) {
+        *self.stage.lock().unwrap_or_else(|e| e.into_inner()) = stage;
+    }
+
+    /// A design's objective and every constraint.
     fn evaluate(&self, values: &[f64]) -> Result<Evaluation, DesignError> {
+        self.evaluate_with(values, true)
+    }
+
+    /// A design's objective and the constraints of its linear analysis; the costly ones (the
+    /// nonlinear budget run, the robust samples) only if `costly`.
+    fn evaluate_with(&self, values: &[f64], costly: bool) -> Result<Evaluation, DesignError> {
         if self.stop.is_some_and(|s| s.load(Ordering::Relaxed)) {
             return Err(DesignError::Interrupted(self.record.lock().unwrap().len()));
         }
@@ -500,11 +618,11 @@ impl Evaluator<'_> {
             .cloned();
         if let Some(mut e) = cached {
             self.summarize(&mut e);
-            if self.problem.budget.is_some() && e.peak_force_n.is_none() && e.violation == 0.0 {
+            if costly && e.violation == 0.0 && self.incomplete(&e) {
                 // the speeds the search counts have changed: now it meets the linear
-                // constraints, and its force budget is checked
+                // constraints, and the costly ones are checked
                 let pt = self.build(values)?;
-                self.run_budget(&pt, &mut e)?;
+                self.complete(&pt, &mut e)?;
                 self.cache
                     .lock()
                     .unwrap_or_else(|e| e.into_inner())
@@ -514,29 +632,31 @@ impl Evaluator<'_> {
         }
         let pb = &self.problem;
         let pt = self.build(values)?;
-        let nc = linear_controllers(&pt.system, &pt.control, pb.speeds_rad_s[0], 1.0)
-            .map_err(self.analysis_err(values, pb.speeds_rad_s[0]))?;
-        let none = vec![0usize; nc.len()];
+        let ids = pt.control.controller_ids();
+        let none = vec![0usize; ids.len()];
         let cl = self.closed_loop(&pt, values)?;
         let d = self.decays(&cl, values, &none)?;
+        let extra = delay_margin_samples(&pt.control, &pb.constraints);
         let mut delayed = Vec::new();
-        if pb.min_delay_margin_samples > 0 {
-            let damper_names: Vec<&str> =
-                pt.control.dampers.iter().map(|d| d.name.as_str()).collect();
-            let extra: Vec<usize> = nc
-                .iter()
-                .map(|c| {
-                    if damper_names.contains(&c.name.as_str()) {
-                        pb.min_delay_margin_samples
-                    } else {
-                        0
-                    }
-                })
-                .collect();
+        if extra.iter().any(|x| *x > 0) {
             delayed = self
                 .decays(&cl, values, &extra)?
                 .into_iter()
                 .map(|x| x.1)
+                .collect();
+        }
+        let mut lagged = Vec::new();
+        if let Some(f) = pb.constraints.actuator_bandwidth_hz {
+            let mut spec = pt.control.clone();
+            for dm in &mut spec.dampers {
+                dm.bandwidth_hz = f;
+            }
+            let lcl = ClosedLoop::new(&pt.system, &spec)
+                .map_err(self.analysis_err(values, pb.speeds_rad_s[0]))?;
+            lagged = self
+                .decays(&lcl, values, &none)?
+                .into_iter()
+                .map(|x| x.0)
                 .collect();
         }
         let mut e = Evaluation {
@@ -547,16 +667,28 @@ impl Evaluator<'_> {
             worst_frequency_rad_s: f64::NAN,
             least_decay_all_1_s: d.iter().map(|x| x.0).fold(f64::INFINITY, f64::min),
             delayed_least_decay_1_s: None,
+            lagged_least_decay_1_s: None,
+            robust_met: None,
+            violations: Vec::new(),
+            stage: self
+                .stage
+                .lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .to_string(),
             peak_force_n: None,
             box_limited: false,
             run_stopped: None,
             violation: f64::NAN,
             per_speed: d,
             delayed_per_speed: delayed,
+            lagged_per_speed: lagged,
             budget_violation: 0.0,
+            budget_violations: Vec::new(),
         };
         self.summarize(&mut e);
-        self.run_budget(&pt, &mut e)?;
+        if costly {
+            self.complete(&pt, &mut e)?;
+        }
         self.cache
             .lock()
             .unwrap_or_else(|e| e.into_inner())
@@ -567,15 +699,100 @@ impl Evaluator<'_> {
         Ok(e)
     }
 
+    /// Whether a costly check (the force-budget run, the robust samples) is still to be made.
+    fn incomplete(&self, e: &Evaluation) -> bool {
+        (self.problem.budget.is_some() && e.peak_force_n.is_none())
+            || (self.problem.constraints.robust.is_some() && e.robust_met.is_none())
+    }
+
+    /// The costly checks of a design that meets the cheap ones: the force-budget run, then,
+    /// if it still meets every constraint, the robust samples.
+    fn complete(&self, pt: &DesignPoint, e: &mut Evaluation) -> Result<(), DesignError> {
+        self.run_budget(pt, e, false)?;
+        self.run_robust(e, false)
+    }
+
+    /// The costly checks of a design whatever it misses already (the search's least
+    /// violation, so that it names every constraint it misses).
+    fn complete_anyway(&self, e: &mut Evaluation) -> Result<(), DesignError> {
+        let pt = self.build(&e.values)?;
+        self.run_budget(&pt, e, true)?;
+        self.run_robust(e, true)
+    }
+
+    /// The robust constraint of a design that meets every other one (and has not had it
+    /// yet): how many of the samples keep the decay constraint at every speed.
+    fn run_robust(&self, e: &mut Evaluation, anyway: bool) -> Result<(), DesignError> {
+        let Some(r) = &self.problem.constraints.robust else {
+            return Ok(());
+        };
+        if e.robust_met.is_some() || (e.violation > 0.0 && !anyway) {
+            return Ok(());
+        }
+        let pb = self.problem;
+        let values = e.values.clone();
+        let min = pb.constraints.min_decay_rate_1_s;
+        let speeds = &pb.speeds_rad_s;
+        let tables = self.robust_exponentials(r.samples.len());
+        let met = per_speed(r.samples.len(), |k| {
+            if self.stop.is_some_and(|s| s.load(Ordering::Relaxed)) {
+                return Ok(false);
+            }
+            let mut params = self.params_of(&values);
+            params.extend(r.samples[k].iter().cloned());
+            let pt = (pb.build)(&params).map_err(|source| DesignError::Build {
+                values: format!(
+                    "{} (uncertainty sample {})",
+                    describe(&pb.parameters, &values),
+                    k + 1
+                ),
+                source,
+            })?;
+            let cl = ClosedLoop::new(&pt.system, &pt.control)
+                .map_err(self.analysis_err(&values, speeds[0]))?
+                .with_shared_exponentials(tables[k].clone());
+            let none = vec![0usize; pt.control.controller_ids().len()];
+            for &w in speeds {
+                let (l, _) =
+                    loop_modes(&cl, w, pb.sampled, &none).map_err(self.analysis_err(&values, w))?;
+                if l.iter().any(|x| x.im < min) {
+                    return Ok(false);
+                }
+            }
+            Ok(true)
+        })?;
+        if self.stop.is_some_and(|s| s.load(Ordering::Relaxed)) {
+            return Err(DesignError::Interrupted(self.record.lock().unwrap().len()));
+        }
+        e.robust_met = Some((met.iter().filter(|m| **m).count(), met.len()));
+        self.summarize(e);
+        Ok(())
+    }
+
+    /// The shared exponentials of each robust sample's loop (the samples change the plant,
+    /// the candidates only the gains).
+    fn robust_exponentials(&self, n: usize) -> Vec<Arc<Exponentials>> {
+        let mut t = self.robust_tables.lock().unwrap_or_else(|e| e.into_inner());
+        if t.len() < n {
+            t.resize_with(n, Default::default);
+        }
+        t.clone()
+    }
+
     /// The nonlinear force-budget run of a design that meets the linear constraints (and has
     /// not had its run yet): its peak force, sized budget and violation added to `e`, and `e`
     /// summarized again. A design that misses a linear constraint is infeasible whatever its
     /// force: it gets no run (its `peak_force_n` stays `None`).
-    fn run_budget(&self, pt: &DesignPoint, e: &mut Evaluation) -> Result<(), DesignError> {
+    fn run_budget(
+        &self,
+        pt: &DesignPoint,
+        e: &mut Evaluation,
+        anyway: bool,
+    ) -> Result<(), DesignError> {
         let Some(b) = &self.problem.budget else {
             return Ok(());
         };
-        if e.peak_force_n.is_some() || e.violation > 0.0 {
+        if e.peak_force_n.is_some() || (e.violation > 0.0 && !anyway) {
             return Ok(());
         }
         let values = e.values.clone();
@@ -623,47 +840,83 @@ impl Evaluator<'_> {
                 }
             }
         }
+        let mut named = Vec::new();
         if let Some((t, why)) = &r.stopped {
             stopped = Some(format!("at {t} s: {why}"));
             violation += 1.0;
+            named.push(Violation {
+                constraint: "budget".into(),
+                required: format!("the nonlinear run over {} s", b.duration_s),
+                achieved: format!("stopped at {t} s: {why}"),
+                short_by: b.duration_s - t,
+            });
+        }
+        let limit = b.size_within_n.map_or(configured, |(_, hi)| hi);
+        if p > limit {
+            violation += p / limit - 1.0;
+            named.push(Violation {
+                constraint: "budget".into(),
+                required: format!("peak force at most {limit} N"),
+                achieved: format!("{p} N"),
+                short_by: p - limit,
+            });
         }
         let budget = match b.size_within_n {
-            Some((lo, hi)) => {
-                if p > hi {
-                    violation += p / hi - 1.0;
-                }
-                lo.max(p).min(hi)
-            }
-            None => {
-                if p > configured {
-                    violation += p / configured - 1.0;
-                }
-                configured
-            }
+            Some((lo, hi)) => lo.max(p).min(hi),
+            None => configured,
         };
         if boxed {
             violation += 0.1;
+            named.push(Violation {
+                constraint: "budget".into(),
+                required: "no actuator at its box limit".into(),
+                achieved: "an actuator reached its limit".into(),
+                short_by: 0.0,
+            });
         }
         e.peak_force_n = Some(p);
         e.budget_n = Some(budget);
         e.box_limited = boxed;
         e.run_stopped = stopped;
         e.budget_violation = violation;
+        e.budget_violations = named;
         self.summarize(e);
         Ok(())
     }
 
-    /// The objective and the violation of `e` on the speeds the search counts now.
+    /// The objective and the violations of `e` on the speeds the search counts now.
     fn summarize(&self, e: &mut Evaluation) {
         let sc = self.scoring.lock().unwrap_or_else(|e| e.into_inner());
-        let speeds = &self.problem.speeds_rad_s;
+        let pb = self.problem;
+        let c = &pb.constraints;
+        let speeds = &pb.speeds_rad_s;
         let (mut least, mut at, mut freq) = (f64::INFINITY, f64::NAN, f64::NAN);
         for (i, (_, r, f)) in e.per_speed.iter().enumerate() {
             if sc.active[i] && *r < least {
                 (least, at, freq) = (*r, speeds[i], *f);
             }
         }
+        let mut violations = Vec::new();
         let mut violation = e.budget_violation;
+        // every mode, every speed
+        let (mut all, mut all_at) = (f64::INFINITY, f64::NAN);
+        for (i, (a, _, _)) in e.per_speed.iter().enumerate() {
+            if *a < all {
+                (all, all_at) = (*a, speeds[i]);
+            }
+        }
+        if all < c.min_decay_rate_1_s {
+            violation += c.min_decay_rate_1_s - all;
+            violations.push(Violation {
+                constraint: "min_decay_rate_1_s".into(),
+                required: format!(
+                    "every mode's decay rate at least {} 1/s at every speed",
+                    c.min_decay_rate_1_s
+                ),
+                achieved: format!("{all} 1/s at {all_at} rad/s"),
+                short_by: c.min_decay_rate_1_s - all,
+            });
+        }
         e.delayed_least_decay_1_s = None;
         if !e.delayed_per_speed.is_empty() {
             let jd = e
@@ -674,17 +927,124 @@ impl Evaluator<'_> {
                 .map(|(x, _)| *x)
                 .fold(f64::INFINITY, f64::min);
             // the margin holds where the loop is stable with and without the extra delay
-            violation += (-least.min(jd)).max(0.0);
+            let short = (-least.min(jd)).max(0.0);
+            if short > 0.0 {
+                violation += short;
+                violations.push(Violation {
+                    constraint: "min_delay_margin".into(),
+                    required: delay_margin_words(c),
+                    achieved: format!(
+                        "least decay rate of the reached modes {} 1/s with the extra delay, {least} 1/s without",
+                        jd
+                    ),
+                    short_by: short,
+                });
+            }
             e.delayed_least_decay_1_s = Some(jd);
         }
+        e.lagged_least_decay_1_s = None;
+        if let (Some(f), false) = (c.actuator_bandwidth_hz, e.lagged_per_speed.is_empty()) {
+            let jl = e
+                .lagged_per_speed
+                .iter()
+                .copied()
+                .fold(f64::INFINITY, f64::min);
+            if jl < 0.0 {
+                violation += -jl;
+                violations.push(Violation {
+                    constraint: "actuator_bandwidth_hz".into(),
+                    required: format!("stable at every speed with actuators of {f} Hz bandwidth"),
+                    achieved: format!("least decay rate {jl} 1/s with them"),
+                    short_by: -jl,
+                });
+            }
+            e.lagged_least_decay_1_s = Some(jl);
+        }
+        let mut frozen_short = 0.0;
         for &(i, v) in &sc.frozen {
-            violation += (v - self.problem.insensitive_1_s - e.per_speed[i].1).max(0.0);
+            frozen_short += (v - pb.insensitive_1_s - e.per_speed[i].1).max(0.0);
+        }
+        if frozen_short > 0.0 {
+            violation += frozen_short;
+            violations.push(Violation {
+                constraint: "frozen_speeds".into(),
+                required: format!(
+                    "the speeds left to the floor fall by at most {} 1/s",
+                    pb.insensitive_1_s
+                ),
+                achieved: format!("they fall by {frozen_short} 1/s more in all"),
+                short_by: frozen_short,
+            });
+        }
+        violations.extend(e.budget_violations.iter().cloned());
+        if let (Some(r), Some((met, n))) = (&c.robust, e.robust_met) {
+            // as an uncertainty study judges it: the lower end of the probability's interval
+            let low = r.lower_bound(met, n);
+            if low < r.min_probability {
+                violation += ROBUST_WEIGHT * (r.min_probability - low);
+                violations.push(Violation {
+                    constraint: "required_probability".into(),
+                    required: format!(
+                        "the probability that every decay rate is at least {} 1/s at every speed at least {} (the lower end of its {} interval over {n} uncertainty samples)",
+                        c.min_decay_rate_1_s, r.min_probability, r.sampling.confidence
+                    ),
+                    achieved: format!("{met} of {n} samples, interval from {low}"),
+                    short_by: r.min_probability - low,
+                });
+            }
         }
         e.least_decay_1_s = least;
         e.worst_speed_rad_s = at;
         e.worst_frequency_rad_s = freq;
         e.violation = violation;
+        e.violations = violations;
     }
+}
+
+/// Decay over one hyperperiod (`−ln |μ|`) from which a sampled loop's eigenvalue is deadbeat.
+const DEADBEAT: f64 = 25.0;
+
+/// Weight of a unit of missing probability against a unit (1/s) of the other violations.
+const ROBUST_WEIGHT: f64 = 10.0;
+
+/// The extra delay of each controller of `spec` (attitude first, then the dampers) that the
+/// delay-margin constraints ask for, whole samples.
+fn delay_margin_samples(spec: &ControlSpec, c: &Constraints) -> Vec<usize> {
+    let of = |rate_hz: f64| -> usize {
+        if c.min_delay_margin_s > 0.0 {
+            // a hair below a whole number of samples is that number
+            (c.min_delay_margin_s * rate_hz * (1.0 - 1e-12)).ceil() as usize
+        } else {
+            0
+        }
+    };
+    spec.attitude
+        .iter()
+        .map(|a| of(a.rate_hz))
+        .chain(
+            spec.dampers
+                .iter()
+                .map(|d| of(d.rate_hz).max(c.min_delay_margin_samples)),
+        )
+        .collect()
+}
+
+/// The delay-margin constraints in words.
+fn delay_margin_words(c: &Constraints) -> String {
+    let mut w = Vec::new();
+    if c.min_delay_margin_samples > 0 {
+        w.push(format!(
+            "{} extra samples of delay on every damper",
+            c.min_delay_margin_samples
+        ));
+    }
+    if c.min_delay_margin_s > 0.0 {
+        w.push(format!(
+            "{} s of extra delay on every controller (whole samples of its rate)",
+            c.min_delay_margin_s
+        ));
+    }
+    format!("the reached modes stable with {}", w.join(" and "))
 }
 
 /// Maps a unit coordinate to a parameter value.
@@ -789,7 +1149,7 @@ pub fn design(
     } else {
         ((problem.scan_points as f64).powf(1.0 / k as f64).round() as usize).max(3)
     };
-    let mut best = search(&ev, &base_values, &continuous, per_dim)?;
+    let mut best = search(&ev, &base_values, &continuous, per_dim, ("scan", "refine"))?;
     let scans = combos(params) * per_dim.pow(k as u32);
     if k > 0 {
         let h = 1.0 / (per_dim - 1) as f64;
@@ -797,6 +1157,7 @@ pub fn design(
             .iter()
             .map(|&i| to_unit(&params[i].allowed, best.values[i]))
             .collect();
+        ev.set_stage("probe");
         let mut moved = vec![0.0f64; problem.speeds_rad_s.len()];
         for d in 0..k {
             for sign in [-1.0, 1.0] {
@@ -829,7 +1190,13 @@ pub fn design(
                     .map(|i| (i, best.per_speed[i].1))
                     .collect();
             }
-            let second = search(&ev, &best.values, &continuous, per_dim)?;
+            let second = search(
+                &ev,
+                &best.values,
+                &continuous,
+                per_dim,
+                ("rescan", "rerefine"),
+            )?;
             let mut first = best.clone();
             ev.summarize(&mut first);
             best = if better(&first, &second) {
@@ -853,6 +1220,14 @@ pub fn design(
             }
         }
     }
+    if !best.feasible() {
+        ev.complete_anyway(&mut best)?;
+    }
+    ev.set_stage("sensitivity");
+    let sensitivity = continuous
+        .iter()
+        .map(|&i| sensitivity_of(&ev, &best, i))
+        .collect::<Result<Vec<_>, _>>()?;
     let mut evaluations = std::mem::take(&mut *ev.record.lock().unwrap_or_else(|e| e.into_inner()));
     for e in evaluations.iter_mut() {
         ev.summarize(e);
@@ -884,6 +1259,7 @@ pub fn design(
     };
     Ok(Design {
         best,
+        sensitivity,
         evaluations,
         scan_evaluations: scans,
         floor,
@@ -891,6 +1267,103 @@ pub fn design(
         comparison,
         stable_over_range,
         verdict,
+    })
+}
+
+/// How far one continuous parameter of the optimum may move, the others held, before the
+/// objective falls by 1 % and by 5 % of its magnitude: the digits of the designed value that
+/// matter.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ParameterSensitivity {
+    /// The parameter's path.
+    pub path: String,
+    /// Its designed value.
+    pub value: f64,
+    /// The interval about it (within the allowed ones) where the objective stays within 1 %
+    /// of the optimum's.
+    pub within_1_percent: [f64; 2],
+    /// The same within 5 %.
+    pub within_5_percent: [f64; 2],
+    /// The value rounded to the significant digits the 1 % interval justifies.
+    pub shown: f64,
+    /// Those digits.
+    pub digits: usize,
+}
+
+/// Unit-coordinate steps of the march along a parameter, and bisections of each end.
+const SENSITIVITY_STEP: f64 = 0.02;
+const SENSITIVITY_BISECTIONS: usize = 12;
+
+/// The sensitivity of the optimum `best` to its continuous parameter `i` (the objective
+/// alone, from the linear analysis: the costly constraints are not run again).
+fn sensitivity_of(
+    ev: &Evaluator<'_>,
+    best: &Evaluation,
+    i: usize,
+) -> Result<ParameterSensitivity, DesignError> {
+    let a = &ev.problem.parameters[i].allowed;
+    let t0 = to_unit(a, best.values[i]);
+    let f0 = best.least_decay_1_s;
+    let at = |t: f64| -> Result<f64, DesignError> {
+        let mut v = best.values.clone();
+        v[i] = from_unit(a, t);
+        Ok(ev.evaluate_with(&v, false)?.least_decay_1_s)
+    };
+    let mut ends = [[t0; 2]; 2];
+    for (k, frac) in [0.01, 0.05].into_iter().enumerate() {
+        let keeps = |f: f64| f.is_finite() && f >= f0 - frac * f0.abs();
+        for (side, dir) in [-1.0f64, 1.0].into_iter().enumerate() {
+            // march out until the objective falls below the level or the end is reached
+            let (mut inside, mut outside) = (t0, None);
+            let mut t = t0;
+            loop {
+                let next = (t + dir * SENSITIVITY_STEP).clamp(0.0, 1.0);
+                if next == t {
+                    break;
+                }
+                if keeps(at(next)?) {
+                    inside = next;
+                    t = next;
+                } else {
+                    outside = Some(next);
+                    break;
+                }
+            }
+            if let Some(mut out) = outside {
+                for _ in 0..SENSITIVITY_BISECTIONS {
+                    let mid = 0.5 * (inside + out);
+                    if keeps(at(mid)?) {
+                        inside = mid;
+                    } else {
+                        out = mid;
+                    }
+                }
+            }
+            ends[k][side] = inside;
+        }
+    }
+    let interval = |e: [f64; 2]| {
+        let (x, y) = (from_unit(a, e[0]), from_unit(a, e[1]));
+        [x.min(y), x.max(y)]
+    };
+    let w1 = interval(ends[0]);
+    let value = best.values[i];
+    let width = w1[1] - w1[0];
+    let digits = if width > 0.0 && value != 0.0 {
+        (((value.abs() / width).log10().ceil()) as i64 + 1).clamp(1, 17) as usize
+    } else {
+        17
+    };
+    let shown = format!("{:.*e}", digits - 1, value)
+        .parse::<f64>()
+        .unwrap_or(value);
+    Ok(ParameterSensitivity {
+        path: ev.problem.parameters[i].path.clone(),
+        value,
+        within_1_percent: w1,
+        within_5_percent: interval(ends[1]),
+        shown,
+        digits,
     })
 }
 
@@ -912,6 +1385,7 @@ fn search(
     start: &[f64],
     continuous: &[usize],
     per_dim: usize,
+    stages: (&'static str, &'static str),
 ) -> Result<Evaluation, DesignError> {
     let params = &ev.problem.parameters;
     let listed: Vec<usize> = (0..params.len())
@@ -933,6 +1407,7 @@ fn search(
             continuous: continuous.to_vec(),
             error: Mutex::new(None),
         };
+        ev.set_stage(stages.0);
         let mut scan_best: Option<(Vec<f64>, Evaluation)> = None;
         for g in 0..per_dim.pow(k as u32) {
             let mut t = vec![0.0; k];
@@ -954,6 +1429,7 @@ fn search(
             continue;
         }
         let h = 1.0 / (per_dim - 1) as f64;
+        ev.set_stage(stages.1);
         let found: Vec<f64> = if k == 1 {
             let (a, b) = ((t0[0] - h).max(0.0), (t0[0] + h).min(1.0));
             let solver = argmin::solver::brent::BrentOpt::new(a, b).set_tolerance(1e-8, 1e-7);
@@ -1036,6 +1512,8 @@ fn evaluator<'a>(
         stop,
         progress,
         exponentials: Default::default(),
+        robust_tables: Mutex::new(Vec::new()),
+        stage: Mutex::new("scan"),
     };
     let (unreached, floor) = unreached_modes(&bare, &probes)?;
     Ok((Evaluator { unreached, ..bare }, floor))

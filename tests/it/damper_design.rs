@@ -12,19 +12,32 @@ fn config(name: &str) -> PathBuf {
         .join(name)
 }
 
-/// The shipped case-2 design study with its speed grid changed (`from`, `points`).
-fn case2_with_speeds(from: f64, points: usize) -> freerotor::config::design::DesignFile {
-    let path = config("design_case2.design.toml");
-    let text = std::fs::read_to_string(&path)
+/// The shipped damper-only case-2 design study (the precession law's base) with its speed grid
+/// changed (`from`, `points`) and, where given, its least decay rate required.
+fn case2_with_speeds(
+    from: f64,
+    points: usize,
+    min_decay: Option<f64>,
+) -> freerotor::config::design::DesignFile {
+    let path = config("design_case2_damper_only.design.toml");
+    let mut text = std::fs::read_to_string(&path)
         .unwrap()
         .replace("from_rad_s = 0.0", &format!("from_rad_s = {from:?}"))
         .replace("points = 101", &format!("points = {points}"));
+    if let Some(m) = min_decay {
+        text = text.replace(
+            "[constraints]\n",
+            &format!("[constraints]\nmin_decay_rate_1_s = {m:?}\n"),
+        );
+    }
     parse(&path, &text).unwrap()
 }
 
 #[test]
 fn case2_design_is_at_least_every_c_nr_of_a_50_value_grid_within_the_constraints() {
-    let file = case2_with_speeds(0.0, 41);
+    // the pointing modes below 171 rad/s are unstable whatever c_nr: the damper's design is
+    // compared with the grid under the delay and budget constraints, any decay rate allowed
+    let file = case2_with_speeds(0.0, 41, Some(-100.0));
     let pb = &file.problem;
     let d = design(pb, None, &|_| {}).unwrap();
     assert!(d.best.feasible(), "the case-2 design meets its constraints");
@@ -97,7 +110,7 @@ fn case2_design_is_at_least_every_c_nr_of_a_50_value_grid_within_the_constraints
 #[test]
 fn case2_design_above_the_pointing_instability_is_stable_over_the_range() {
     // above 171 rad/s the pointing modes are stable: the verdict turns
-    let file = case2_with_speeds(200.0, 19);
+    let file = case2_with_speeds(200.0, 19, None);
     let d = design(&file.problem, None, &|_| {}).unwrap();
     assert!(d.floor.least_decay_1_s > 0.0, "{:?}", d.floor);
     assert!(d.stable_over_range, "{}", d.verdict);
@@ -110,12 +123,13 @@ fn case2_design_above_the_pointing_instability_is_stable_over_the_range() {
 fn design_command_writes_a_config_that_loads_with_the_designed_values() {
     let dir = crate::common::fresh_temp_dir("design-cli");
     let base = config("closed_loop_case2.toml");
-    let text = std::fs::read_to_string(config("design_case2.design.toml"))
+    let text = std::fs::read_to_string(config("design_case2_damper_only.design.toml"))
         .unwrap()
         .replace(
             "base = \"closed_loop_case2.toml\"",
             &format!("base = {:?}", base.display().to_string()),
         )
+        .replace("from_rad_s = 0.0", "from_rad_s = 200.0")
         .replace("points = 101", "points = 11")
         .replace("values = [1000.0, 2000.0, 4000.0]", "values = [4000.0]");
     let f = dir.join("small.design.toml");
@@ -203,6 +217,12 @@ fn design_file_errors_name_the_key_the_line_and_the_range() {
         "constraints.min_delay_margin_samples",
         "0 ..= 20",
     );
+    bad(
+        "min_decay_rate_1_s = 0.05",
+        "min_decay_rate_1_s = 1e9",
+        "constraints.min_decay_rate_1_s",
+        "-1e6 ..= 1e6",
+    );
     // a listed value the base's validation refuses: the design file's entry and the base's key
     let e = parse(
         &path,
@@ -218,12 +238,12 @@ fn design_file_errors_name_the_key_the_line_and_the_range() {
             .map(|s| s.to_string())
             .unwrap_or_default()
     );
-    assert!(chain.contains("parameter[1]"), "{chain}");
+    assert!(chain.contains("parameter[2]"), "{chain}");
     assert!(chain.contains("rate_hz"), "{chain}");
     // a base without an active damper
     let e = parse(
         &path,
-        &good.replace("closed_loop_case2.toml", "twin_case2.toml"),
+        &good.replace("closed_loop_case2_from_rest.toml", "twin_case2.toml"),
     )
     .unwrap_err()
     .to_string();

@@ -9,6 +9,7 @@
 
 mod active_damper;
 mod actuator_lag;
+mod attitude_from_rest;
 mod campbell_fast_paths;
 mod chain_config;
 #[cfg(feature = "cli")]
@@ -25,6 +26,7 @@ mod config_one_pass;
 mod control_config;
 mod controller_ids;
 mod damper_design;
+mod design_constraints;
 mod fixed_rotor;
 mod free_rotor_invariants;
 #[cfg(feature = "cli")]
