@@ -132,6 +132,7 @@ fn fig2(out: &Path, format: Format, stride: usize) -> Result<()> {
         system: None,
         initial_state: None,
         control: None,
+        spin_up: None,
     };
     let nl = run_fixed(&cfg, &r, Equations::Formulation(Formulation::Nonlinear))?;
     let lin = run_fixed(&cfg, &r, Equations::LinearDrag)?;

@@ -205,7 +205,13 @@ pub fn run(a: RosArgs) -> Result<i32> {
     check_system(a.model, &sys)?;
     let spec = spec.filter(|s| s.enabled);
     let p = plan(&sys, spec.as_ref(), cfg.sim.duration_s, &options)?;
-    let (mut channels, external) = plant_channels(spec.as_ref(), &p)?;
+    let (mut channels, mut external) = plant_channels(spec.as_ref(), &p)?;
+    // a [spin_up] section: its torque an input of the plant's loop after the controllers (so
+    // that their noise streams are those of `simulate`), stepped by the plant itself
+    if let Some(s) = &cfg.spin_up {
+        channels.push(freerotor::control::spin_up::channel(s, &sys)?);
+        external.push(false);
+    }
     if a.check {
         let mut v = serde_json::to_value(&p)?;
         v["config"] = serde_json::json!(config.display().to_string());

@@ -14,6 +14,7 @@ use freerotor::control::closed_loop::{
     channels, relative_lateral_amplitude, run_channels, ClosedLoopResult,
 };
 use freerotor::control::damper::QpStatus;
+use freerotor::control::spin_up;
 use freerotor::model::system::{Diagnostics, Equations, Formulation, Model, System};
 use freerotor::model::units::rpm_to_rad_s;
 use freerotor::numerics::budget::Budget;
@@ -146,11 +147,12 @@ fn run_inner(
             bail!("--model linear-drag applies to the fixed rotor only");
         }
         check_system(a.model, &sys)?;
-        if let Some(spec) = cfg.control.clone().filter(|s| s.enabled) {
+        let spec = cfg.control.clone().filter(|s| s.enabled);
+        if spec.is_some() || cfg.spin_up.is_some() {
             closed(
                 &cfg,
                 &sys,
-                &spec,
+                spec.as_ref(),
                 a.model,
                 &a.sets,
                 &out,
@@ -598,13 +600,14 @@ fn bodies(
     Ok(())
 }
 
-/// A configuration with `[control]`: the closed loop (nonlinear or semi-linearized plant),
-/// with `compare` beside the same run open loop.
+/// A configuration with `[control]` or `[spin_up]`: the closed loop (nonlinear or
+/// semi-linearized plant; the spin torque an input of it, after the controllers), with
+/// `compare` beside the same run open loop (without controllers, with the spin torque).
 #[allow(clippy::too_many_arguments)]
 fn closed(
     cfg: &Config,
     sys: &System,
-    spec: &ControlSpec,
+    spec: Option<&ControlSpec>,
     model: Equations,
     sets: &[String],
     out: &Path,
@@ -619,11 +622,15 @@ fn closed(
         .clone()
         .unwrap_or_else(|| vec![0.0; sys.state_len()]);
     apply_sets(sys, &mut y0, sets)?;
+    // without [control] (or with it disabled): a loop of the spin torque alone
+    let none = ControlSpec::new(freerotor::model::body::BodyId::from_index(0));
+    let spec = spec.unwrap_or(&none);
     let rates: Vec<f64> = spec
         .attitude
         .iter()
         .map(|a| a.rate_hz)
         .chain(spec.dampers.iter().map(|d| d.rate_hz))
+        .chain(cfg.spin_up.iter().map(|s| s.rate_hz))
         .collect();
     budget.check_run(
         cfg.sim.duration_s,
@@ -636,19 +643,35 @@ fn closed(
     let opts = cfg.loop_options(form);
     // the controllers (the dampers' QP data) built, then the run: `run_closed_loop` in two
     let mut controllers = channels(spec)?;
+    let spin_channel = || {
+        cfg.spin_up
+            .as_ref()
+            .map(|s| spin_up::channel(s, sys))
+            .transpose()
+    };
+    controllers.extend(spin_channel()?);
     tm.lap("building");
     let closed = run_channels(sys, &y0, &mut controllers, &opts)?;
     let open = if compare {
-        Some(run_channels(sys, &y0, &mut [], &opts)?)
+        let mut inputs: Vec<_> = spin_channel()?.into_iter().collect();
+        Some(run_channels(sys, &y0, &mut inputs, &opts)?)
     } else {
         None
     };
     tm.lap("run");
-    let other = spec
-        .dampers
-        .first()
-        .map(|d| d.other)
-        .unwrap_or(spec.carrier);
+    let watch = spin_up::Watch::of(sys, cfg.control.as_ref().filter(|s| s.enabled));
+    let (carrier, other) = watch.pair.unwrap_or((watch.carrier, watch.carrier));
+    let spun = cfg.spin_up.as_ref().map(|s| {
+        let h = spin_up::SpinUpHistory::of(sys, &closed, s, &watch);
+        let summary = h.summary(sys, s);
+        (h, summary)
+    });
+    if let Some((_, s)) = &spun {
+        ensure_finite(
+            &format!("{model} spin-up"),
+            s.numbers().iter().map(|(k, v)| (k.as_str(), *v)),
+        )?;
+    }
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     freerotor::output::closed_loop::write_outputs(
         out,
@@ -656,7 +679,9 @@ fn closed(
         sys,
         &closed,
         open.as_ref(),
-        (spec.carrier.index(), other.index()),
+        (carrier.index(), other.index()),
+        spun.as_ref()
+            .map(|(history, summary)| freerotor::output::spin_up::SpinUpFiles { history, summary }),
     )?;
     let amp = |r: &ClosedLoopResult| {
         let a = relative_lateral_amplitude(sys, &r.traj, spec.carrier.index(), other.index());
@@ -706,11 +731,19 @@ fn closed(
         "svg": out.join("closed_loop.svg").display().to_string(),
         "stopped": closed.stopped.as_ref().map(|s| s.1.clone()),
     });
+    let mut v = v;
+    if let Some((_, s)) = &spun {
+        v["spin_up"] = serde_json::to_value(s)?;
+        v["spin_up_json"] = json!(out.join("spin_up.json").display().to_string());
+    }
     match format {
         Format::Json => println!("{}", serde_json::to_string_pretty(&v)?),
         Format::Csv => print_key_value_csv(&v)?,
         Format::Text => {
             println!("closed loop ({model} plant), {} s:", cfg.sim.duration_s);
+            if let Some((_, s)) = &spun {
+                print_spin_up(s, &out.join("spin_up.json"));
+            }
             if let Some((o0, o1)) = open_amp {
                 println!("  relative whirl amplitude, open loop:   {o0:.3e} m -> {o1:.3e} m");
             }
@@ -737,4 +770,54 @@ fn closed(
         bail!("closed-loop run stopped at t = {t} s: {msg}");
     }
     Ok(())
+}
+
+/// The spin-up's summary lines: speeds, stop, critical crossings, and each peak with the time
+/// and the spin speed at which it happened.
+fn print_spin_up(s: &spin_up::SpinUpSummary, json: &Path) {
+    println!(
+        "  spin-up of {}: {:.3} -> {:.3} rad/s (max {:.3}), angular impulse {:.6e} N m s",
+        s.speed_body,
+        s.initial_speed_rad_s,
+        s.final_speed_rad_s,
+        s.max_speed_rad_s,
+        s.angular_impulse_n_m_s
+    );
+    match (s.stop_at_rad_s, s.reached_at_s) {
+        (Some(w), Some(t)) => println!("    torque off at {w} rad/s, reached at t = {t:.4} s"),
+        (Some(w), None) => println!("    torque off at {w} rad/s: NOT reached within the run"),
+        _ => {}
+    }
+    for c in &s.critical_crossings {
+        match c.t_s {
+            Some(t) => println!(
+                "    critical speed {:.3} rad/s crossed at t = {t:.4} s",
+                c.critical_speed_rad_s
+            ),
+            None => println!(
+                "    critical speed {:.3} rad/s not reached",
+                c.critical_speed_rad_s
+            ),
+        }
+    }
+    let line = |what: &str, unit: &str, p: &Option<spin_up::Peak>| {
+        if let Some(p) = p {
+            println!(
+                "    max {what:<34} {:.4e} {unit:<3} at t = {:.4} s, {:.3} rad/s",
+                p.value, p.t_s, p.speed_rad_s
+            );
+        }
+    };
+    line("relative lateral whirl", "m", &s.relative_lateral_m);
+    line("relative tilt", "rad", &s.relative_tilt_rad);
+    line("carrier tilt", "rad", &s.carrier_tilt_rad);
+    line(
+        "pointing error of the spin axis",
+        "rad",
+        &s.pointing_error_rad,
+    );
+    for p in s.force_norm_n.iter().chain(&s.actuator_n) {
+        line(&format!("force {}", p.name), "N", &Some(p.peak));
+    }
+    println!("    wrote {}", json.display());
 }

@@ -8,6 +8,7 @@ pub mod control;
 pub mod design;
 pub mod error;
 pub mod ranges;
+pub mod spin_up;
 pub mod study;
 pub mod sweep;
 
@@ -93,6 +94,8 @@ pub struct RawConfig {
     pub simulation: Option<RawSimulation>,
     /// `[control]`: controllers and actuators (raw mirror in [`control`]).
     pub control: Option<Spanned<control::RawControl>>,
+    /// `[spin_up]`: a spin torque that spins the rotor up (raw mirror in [`spin_up`]).
+    pub spin_up: Option<Spanned<spin_up::RawSpinUp>>,
 }
 
 /// `[fixed_rotor]`.
@@ -364,7 +367,7 @@ pub struct RawSimulation {
     pub rate_atol_scale_1_s: Option<Spanned<f64>>,
 }
 
-leaves!(RawConfig: fixed_rotor, body, spring, damper, chain, initial, simulation, control);
+leaves!(RawConfig: fixed_rotor, body, spring, damper, chain, initial, simulation, control, spin_up);
 leaves!(RawFixedRotor: mass_kg, jt_kg_m2, jp_kg_m2, a_m, b_m, stiffness_n_m, damping_n_s_m, eccentricity_m);
 leaves!(RawBody: mass_kg, jt_kg_m2, jp_kg_m2, inertia_kg_m2, position_m);
 leaves!(RawChain: n_segments, length_m, total_mass_kg, total_jp_kg_m2, total_jt_kg_m2, joint, carrier);
@@ -427,6 +430,9 @@ pub struct Config {
     /// The controllers of `[control]` (validated against [`Config::system`]), when the file has
     /// that section; `enabled = false` keeps them here with [`ControlSpec::enabled`] false.
     pub control: Option<ControlSpec>,
+    /// The spin-up of `[spin_up]` (validated against [`Config::system`]), when the file has
+    /// that section: a run of the file is then a spin-up in the closed loop.
+    pub spin_up: Option<crate::control::spin_up::SpinUpSpec>,
 }
 
 /// Validation context: the file name and text, to turn spans into lines.
@@ -841,6 +847,25 @@ fn validate(ctx: &Ctx, raw: RawConfig) -> Result<Config, ConfigError> {
         }
         (_, None) => None,
     };
+    let spin_up =
+        match (&system, raw.spin_up) {
+            (Some(sys), Some(su)) => Some(spin_up::validate(
+                ctx,
+                su.get_ref(),
+                su.span(),
+                sys,
+                control.as_ref().map(|c| c.carrier),
+            )?),
+            (None, Some(su)) => return Err(ctx.invalid_at(
+                "spin_up",
+                su.span(),
+                "[spin_up]",
+                "[spin_up] needs a general system of [[body]] tables (the fixed rotor's speed is \
+                 held by its bearings)",
+                "a [spin_up] section in a file with [[body]] tables or a [chain]",
+            )),
+            (_, None) => None,
+        };
     Ok(Config {
         title: raw.title.unwrap_or_default(),
         fixed_rotor,
@@ -852,6 +877,7 @@ fn validate(ctx: &Ctx, raw: RawConfig) -> Result<Config, ConfigError> {
         system,
         initial_state,
         control,
+        spin_up,
     })
 }
 

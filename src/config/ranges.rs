@@ -41,6 +41,8 @@ pub enum Quantity {
     ControlRate,
     /// A controller gain (N m, N m s/rad) or a torque, N m (zero: off).
     Gain,
+    /// A torque of either sign, N m (a spin-up's torque: negative spins down).
+    Torque,
     /// A force or a force limit, N (either sign).
     Force,
     /// The standard deviation of sensor noise (rad, rad/s, m, m/s; zero: none).
@@ -82,6 +84,7 @@ impl Quantity {
             AbsTol => (1e-300, 1.0, false, ""),
             ControlRate => (1e-3, 1e6, false, "Hz"),
             Gain => (1e-12, 1e12, true, "N m"),
+            Torque => (-1e12, 1e12, false, "N m"),
             Force => (-1e9, 1e9, false, "N"),
             Noise => (1e-15, 1e3, true, ""),
         };

@@ -24,6 +24,9 @@
 //!   configuration file by `crate::config::control`).
 //! * [`scenario`]: a system, its initial state, controllers and settings set up in Rust and run
 //!   to a trajectory ([`Scenario`]).
+//! * [`spin_up`]: a spin torque about the spin axis (a sampled input of the loop beside the
+//!   controllers) that spins the rotor up from rest through its critical speeds, and the largest
+//!   whirl, tilt, pointing error and actuator forces on the way.
 //!
 //! Every controller implements [`Controller`]. The equations are in `docs/control.md`.
 
@@ -37,6 +40,7 @@ pub mod report;
 pub(crate) mod rng;
 pub mod scenario;
 pub mod sensor;
+pub mod spin_up;
 
 use crate::model::body::BodyId;
 use crate::model::body::Kinematics;
@@ -75,6 +79,9 @@ pub enum ControlError {
         /// Its rate, Hz.
         rate_hz: f64,
     },
+    /// A spin-up specification is inconsistent with the system or with itself.
+    #[error("spin-up: {0}")]
+    BadSpinUp(String),
     /// The integrator failed.
     #[error(transparent)]
     Integrate(#[from] crate::numerics::integrate::IntegrateError),

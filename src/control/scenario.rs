@@ -25,6 +25,7 @@ use super::attitude::{AttitudeController, AttitudeSpec};
 use super::closed_loop::{channels, run_channels, Channel, ClosedLoopResult, LoopOptions};
 use super::damper::{ActiveDamper, DamperSpec};
 use super::sensor::{NoiseSpec, Sensor};
+use super::spin_up::SpinUpSpec;
 use super::{ClosedLoop, ControlError, ControlSpec, Controller};
 use crate::model::state::State;
 use crate::model::system::System;
@@ -37,6 +38,8 @@ pub struct Scenario {
     /// The controllers added from specifications (attitude, dampers), which the linear
     /// analysis knows; `None` once a controller of another kind is added.
     spec: Option<ControlSpec>,
+    /// How many of the channels are inputs without a place in the linear analysis (spin-ups).
+    n_inputs: usize,
     /// Sensor noise of the controllers added after it is set (each gets its own stream).
     pub noise: NoiseSpec,
     /// Duration, tolerances, formulation and singularity guard.
@@ -63,6 +66,7 @@ impl Scenario {
             initial,
             channels: Vec::new(),
             spec: None,
+            n_inputs: 0,
             noise: NoiseSpec::default(),
             options: LoopOptions::default(),
         }
@@ -119,7 +123,7 @@ impl Scenario {
     /// The specification of the controllers added so far, started on `carrier` with the first
     /// (`None` once a controller of another kind was added).
     fn spec_mut(&mut self, carrier: crate::model::body::BodyId) -> Option<&mut ControlSpec> {
-        if self.channels.is_empty() {
+        if self.channels.len() == self.n_inputs {
             self.spec = Some(ControlSpec::new(carrier));
         }
         let spec = self.spec.as_mut()?;
@@ -158,6 +162,16 @@ impl Scenario {
         Ok(self)
     }
 
+    /// Adds the spin torque of `spec` ([`super::spin_up`]) as an input of the loop, after the
+    /// controllers' channels; fails when `spec` does not fit the system. The linear analysis
+    /// ([`Scenario::closed_loop`]) is about steady spin and leaves the spin-up out.
+    pub fn spin_up(&mut self, spec: &SpinUpSpec) -> Result<&mut Self, ControlError> {
+        let ch = super::spin_up::channel(spec, &self.system)?;
+        self.channels.push(ch);
+        self.n_inputs += 1;
+        Ok(self)
+    }
+
     /// The scenario's closed loop linearized about steady spin, for its analysis (modes of
     /// both loops, Campbell diagrams, margins: [`ClosedLoop`]); refused when a controller of a
     /// kind the analysis does not know was added ([`Scenario::controller`]). Without
@@ -166,7 +180,7 @@ impl Scenario {
         let carrier = crate::model::body::BodyId::from_index(0);
         let none = ControlSpec::new(carrier);
         let spec =
-            match (&self.spec, self.channels.is_empty()) {
+            match (&self.spec, self.channels.len() == self.n_inputs) {
                 (_, true) => &none,
                 (Some(s), false) => s,
                 (None, false) => return Err(ControlError::NotLinearizable(

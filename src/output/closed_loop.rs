@@ -13,7 +13,9 @@ use std::path::Path;
 
 /// Writes `<stem>.csv` (state, commands, QP status and solve time per step) and, with the
 /// cargo feature `svg`, `<stem>.svg` (relative whirl amplitude of the first damper's bodies,
-/// open against closed loop when an open-loop run is given, and the commands) into `dir`.
+/// open against closed loop when an open-loop run is given, and the commands) into `dir`;
+/// with a spin-up, also its speed column in the CSV and its files
+/// ([`super::spin_up::SpinUpFiles::stage`]), all committed together.
 pub fn write_outputs(
     dir: &Path,
     stem: &str,
@@ -21,6 +23,7 @@ pub fn write_outputs(
     closed: &ClosedLoopResult,
     open: Option<&ClosedLoopResult>,
     bodies: (usize, usize),
+    spin_up: Option<super::spin_up::SpinUpFiles>,
 ) -> Result<(), OutputError> {
     let io = |p: &Path| {
         let p = p.display().to_string();
@@ -44,11 +47,20 @@ pub fn write_outputs(
             closed.qp_solve_s.iter().map(|r| r[d]).collect(),
         ));
     }
+    if let Some(s) = &spin_up {
+        extra.extend(s.columns());
+    }
     // both files written as they are produced (the figure drawn meanwhile), synced together,
     // their folder synced once
     let mut batch = AtomicBatch::new();
     let (csv, names) = (dir.join(format!("{stem}.csv")), sys.state_names());
-    let table = |b: &mut AtomicBatch| stage_trajectory_csv(b, &csv, &closed.traj, &names, &extra);
+    let table = |b: &mut AtomicBatch| {
+        stage_trajectory_csv(b, &csv, &closed.traj, &names, &extra)?;
+        match &spin_up {
+            Some(s) => s.stage(b, dir),
+            None => Ok(()),
+        }
+    };
     #[cfg(feature = "svg")]
     batch.write_beside(
         &dir.join(format!("{stem}.svg")),

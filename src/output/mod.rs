@@ -1,5 +1,5 @@
 //! The output layer: atomic files, CSV and comparison rows, SVG plots (cargo feature
-//! `svg`), the closed loop's files, the HTML report and the look they share.
+//! `svg`), the closed loop's files (and a spin-up's), the HTML report and the look they share.
 
 pub mod closed_loop;
 pub(crate) mod figures;
@@ -7,6 +7,7 @@ pub mod files;
 pub mod html;
 mod number;
 pub mod plot;
+pub mod spin_up;
 pub mod study;
 pub mod style;
 mod view;
