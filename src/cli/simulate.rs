@@ -788,6 +788,9 @@ fn print_spin_up(s: &spin_up::SpinUpSummary, json: &Path) {
         (Some(w), None) => println!("    torque off at {w} rad/s: NOT reached within the run"),
         _ => {}
     }
+    if let Some(why) = &s.critical_speeds_unavailable {
+        println!("    critical speeds unknown: {why}");
+    }
     for c in &s.critical_crossings {
         match c.t_s {
             Some(t) => println!(

@@ -464,6 +464,9 @@ pub struct SpinUpSummary {
     pub angular_impulse_n_m_s: f64,
     /// The system's undamped critical speeds within reach and when the run crossed them.
     pub critical_crossings: Vec<CriticalCrossing>,
+    /// Why the critical speeds are not known, when the linear model of the system cannot be
+    /// built (an unbalanced rotor: its reference state of steady spin is not a steady motion).
+    pub critical_speeds_unavailable: Option<String>,
     /// Largest relative lateral displacement of the pair's centres of mass, m.
     pub relative_lateral_m: Option<Peak>,
     /// Largest relative tilt of the pair, rad.
@@ -586,8 +589,11 @@ impl SpinUpHistory {
             .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
                 (a.min(x.abs()), b.max(x.abs()))
             });
-        let critical_crossings = crate::analysis::linear::critical_speeds(sys)
-            .unwrap_or_default()
+        let (critical, unavailable) = match crate::analysis::linear::critical_speeds(sys) {
+            Ok(c) => (c, None),
+            Err(e) => (Vec::new(), Some(e.to_string())),
+        };
+        let critical_crossings = critical
             .into_iter()
             .map(|(_, c)| c)
             .filter(|&c| c > lo && c <= 2.0 * hi)
@@ -619,6 +625,7 @@ impl SpinUpHistory {
             reached_at_s,
             angular_impulse_n_m_s: impulse,
             critical_crossings,
+            critical_speeds_unavailable: unavailable,
             relative_lateral_m: self.peak(&self.relative_lateral_m),
             relative_tilt_rad: self.peak(&self.relative_tilt_rad),
             carrier_tilt_rad: self.peak(&self.carrier_tilt_rad),

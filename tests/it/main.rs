@@ -52,6 +52,7 @@ mod semi_linear_paper;
 mod sensor_realism;
 #[cfg(feature = "cli")]
 mod slurm_array;
+mod spin_up;
 mod study_analysis;
 #[cfg(feature = "cli")]
 mod study_errors;
