@@ -283,15 +283,25 @@ fn spin_torque_impulse_is_the_change_of_angular_momentum() {
     let h1 = sys.angular_momentum_cm(r.traj.y.last().unwrap());
     let dh = h1 - h0;
     println!("ΔH = {dh:?}, impulse {exact}");
-    assert!((dh.z - exact).abs() < 1e-8 * exact, "{} vs {exact}", dh.z);
+    // each body's axis b within `tilt` of Z: ∫τ b_z dt in [J cos(tilt), J], |∫τ b_⊥ dt| ≤ J sin(tilt)
     let tilt = r
         .traj
         .y
         .iter()
         .flat_map(|y| [0, 1].map(|i| (y[6 * i + 3].cos() * y[6 * i + 4].cos()).acos()))
         .fold(0.0, f64::max);
-    assert!(tilt > 0.0);
-    assert!(dh.xy().norm() <= exact * tilt.sin() + 1e-12, "{dh:?}");
+    println!("largest tilt of a body's axis {tilt:.3e} rad");
+    assert!(
+        tilt > 1e-5,
+        "the axes move: the check is not about a fixed axis"
+    );
+    let tol = 1e-9 * exact;
+    assert!(
+        dh.z <= exact + tol && dh.z >= exact * tilt.cos() - tol,
+        "{} vs {exact}",
+        dh.z
+    );
+    assert!(dh.xy().norm() <= exact * tilt.sin() + tol, "{dh:?}");
     // the speed rose by about the impulse over the polar moments
     let polar: f64 = sys.bodies.iter().map(|b| b.inertia_kg_m2[2]).sum();
     let w = s.final_speed_rad_s - s.initial_speed_rad_s;
@@ -336,7 +346,7 @@ fn spin_torque_stops_at_the_stop_speed_from_either_side() {
 #[test]
 fn spin_up_config_errors_name_key_and_line() {
     let base = std::fs::read_to_string(CASE).unwrap();
-    let start = base.find("[spin_up]").unwrap();
+    let start = base.find("\n[spin_up]\n").unwrap() + 1;
     let end = start + base[start..].find("\n\n").unwrap();
     let cases: [(&str, &str, &str); 7] = [
         (
