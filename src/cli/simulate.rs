@@ -637,7 +637,14 @@ fn closed(
         cfg.sim.sample_dt_s,
         // the closed (and the open) loop, and the commands
         (1 + compare as usize) * y0.len() + 3 * rates.len(),
-        sys.fastest_rate_rad_s(&y0),
+        // a spin-up runs at its top speed at the end: nutation up to twice it
+        cfg.spin_up
+            .as_ref()
+            .map_or(0.0, |s| {
+                let w0 = y0[sys.n_dof() + 6 * s.speed_body().index() + 5];
+                2.0 * s.speed_bound_rad_s(sys, w0, cfg.sim.duration_s)
+            })
+            .max(sys.fastest_rate_rad_s(&y0)),
         &rates,
     )?;
     let opts = cfg.loop_options(form);

@@ -29,12 +29,16 @@ pub struct RawSpinUp {
     /// Ramp: its duration, s.
     pub duration_s: Option<Spanned<f64>>,
     /// `[[t_s, torque_n_m], ...]`.
-    pub profile: Option<Spanned<Vec<Spanned<Vec<Spanned<f64>>>>>>,
+    pub profile: Option<Spanned<Vec<RawPoint>>>,
     /// Spin speed at which the torque stops, rad/s.
     pub stop_at_rad_s: Option<Spanned<f64>>,
     /// Sample rate of the torque's zero-order hold, Hz.
     pub rate_hz: Option<Spanned<f64>>,
 }
+
+/// One point `[t_s, torque_n_m]` of a torque table, as written (its length checked on
+/// validation, with its line).
+pub type RawPoint = Spanned<Vec<Spanned<f64>>>;
 
 leaves!(RawSpinUp: shares, torque_n_m, to_rad_s, duration_s, profile, stop_at_rad_s, rate_hz);
 

@@ -102,7 +102,7 @@ fn table_impulse(p: &[(f64, f64)], a: f64, b: f64) -> f64 {
     for w in p.windows(2) {
         let (lo, hi) = (w[0].0.max(a), w[1].0.min(b));
         if hi > lo {
-            sum += 0.5 * (table_at(&w[..], lo) + table_at(&w[..], hi)) * (hi - lo);
+            sum += 0.5 * (table_at(w, lo) + table_at(w, hi)) * (hi - lo);
         }
     }
     sum
@@ -146,6 +146,32 @@ impl SpinUpSpec {
         match self.profile {
             TorqueProfile::Ramp { to_rad_s, .. } => Some(to_rad_s),
             _ => self.stop_at_rad_s,
+        }
+    }
+
+    /// A bound on the spin speed a run of `duration_s` from the speed `w0_rad_s` can reach,
+    /// rad/s: the stop speed (or a ramp's), else `|w0| + ∫|τ| dt / ΣJ_z` over the run, plus one
+    /// hold interval's gain. For what a run will cost before it starts.
+    pub fn speed_bound_rad_s(&self, sys: &System, w0_rad_s: f64, duration_s: f64) -> f64 {
+        let polar: f64 = sys.bodies.iter().map(|b| b.inertia_kg_m2[2]).sum();
+        let dt = 1.0 / self.rate_hz;
+        let (impulse, peak) = match &self.profile {
+            TorqueProfile::Constant { torque_n_m } => {
+                (torque_n_m.abs() * (duration_s + dt), torque_n_m.abs())
+            }
+            TorqueProfile::Ramp { to_rad_s, .. } => {
+                return to_rad_s.abs().max(w0_rad_s.abs()) + (to_rad_s - w0_rad_s).abs() * dt
+            }
+            TorqueProfile::Table(p) => {
+                let abs: Vec<(f64, f64)> = p.iter().map(|(t, v)| (*t, v.abs())).collect();
+                let peak = abs.iter().map(|x| x.1).fold(0.0, f64::max);
+                (table_impulse(&abs, 0.0, duration_s + dt), peak)
+            }
+        };
+        let free = w0_rad_s.abs() + impulse / polar;
+        match self.stop_at_rad_s {
+            Some(s) => free.min(s.abs().max(w0_rad_s.abs()) + peak * dt / polar),
+            None => free,
         }
     }
 
