@@ -43,6 +43,8 @@ pub enum Quantity {
     Gain,
     /// A spin rate over which a controller gain ramps in, rad/s (zero: no ramp).
     SpinRamp,
+    /// A torque of either sign, N m (a spin-up's torque: negative spins down).
+    Torque,
     /// A force or a force limit, N (either sign).
     Force,
     /// The standard deviation of sensor noise (rad, rad/s, m, m/s; zero: none).
@@ -85,6 +87,7 @@ impl Quantity {
             ControlRate => (1e-3, 1e6, false, "Hz"),
             Gain => (1e-12, 1e12, true, "N m"),
             SpinRamp => (1e-6, 1e6, true, "rad/s"),
+            Torque => (-1e12, 1e12, false, "N m"),
             Force => (-1e9, 1e9, false, "N"),
             Noise => (1e-15, 1e3, true, ""),
         };
