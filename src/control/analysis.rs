@@ -301,13 +301,19 @@ pub fn closed_loop_model(
     c_scale: f64,
 ) -> Result<LinearModel, ControlError> {
     let mut lm = LinearModel::new(sys, omega)?;
-    let nd = sys.n_dof();
-    for c in linear_controllers(sys, spec, omega, c_scale)? {
+    close_continuous(&mut lm, &linear_controllers(sys, spec, omega, c_scale)?);
+    Ok(lm)
+}
+
+/// Closes the continuous loop of `ctrls` around `lm`: the feedback `Q = B_q L₁ F x` (ideal
+/// controllers) enters as `C_cl = C − ∂Q/∂q̇`, `K_c,cl = K_c − ∂Q/∂q`.
+pub(crate) fn close_continuous(lm: &mut LinearModel, ctrls: &[LinearController]) {
+    let nd = lm.m.nrows();
+    for c in ctrls {
         let k = &c.bq * &c.l1_cont * &c.f; // Q = k x
         lm.kc -= k.view((0, 0), (nd, nd));
         lm.c -= k.view((0, nd), (nd, nd));
     }
-    Ok(lm)
 }
 
 /// Hyperperiod of the control rates of `spec` (the least common multiple of the periods, as
@@ -486,6 +492,8 @@ pub(crate) struct Augmented {
     quarter_turn: bool,
     /// The rows each controller's reset rewrites (its held output and delay line).
     reset_rows: Vec<std::ops::Range<usize>>,
+    /// The rows of each controller's held output `g_c` (the first of its reset rows).
+    held_rows: Vec<std::ops::Range<usize>>,
     /// Where the exponentials of its blocks are recalled from, if anywhere.
     exponentials: Option<std::sync::Arc<Exponentials>>,
 }
@@ -674,6 +682,11 @@ impl SampledModel {
                 .iter()
                 .zip(&off)
                 .map(|(c, &o)| o..o + c.f.nrows() * (1 + c.delay_samples))
+                .collect(),
+            held_rows: ctrls
+                .iter()
+                .zip(&off)
+                .map(|(c, &o)| o..o + c.f.nrows())
                 .collect(),
         })
     }
@@ -997,6 +1010,56 @@ impl Augmented {
                     .collect(),
             ),
         ))
+    }
+}
+
+/// A sampled loop whose controllers all sample at one rate, over one sample period `T`, for
+/// its transfer functions (`super::sensitivity`): the augmented state just before a sample
+/// `ζ⁻`, the propagator `E = exp(G T)` of the generator, the resets of every controller in one
+/// matrix `R` (they rewrite disjoint rows and read only the plant and their own rows, so their
+/// order does not matter), and the rows of each controller's held output. The loop is
+/// `ζ⁻_{k+1} = E R ζ⁻_k`.
+pub(crate) struct OneRate {
+    /// Sample period `T`, s.
+    pub(crate) period_s: f64,
+    /// `E = exp(G T)`.
+    pub(crate) propagator: DMatrix<f64>,
+    /// All the resets of a sample, `R`.
+    pub(crate) reset: DMatrix<f64>,
+    /// Per controller (in the order of [`ControllerMaps::at`]), the rows of its held output.
+    pub(crate) held_rows: Vec<std::ops::Range<usize>>,
+}
+
+impl Augmented {
+    /// The loop over one sample period where every controller samples at the base rate
+    /// (`None` where the rates differ: the loop is then periodic over the hyperperiod only).
+    pub(crate) fn one_rate(&self) -> Result<Option<OneRate>, ControlError> {
+        if self.ticks.iter().any(|&t| t != 1) {
+            return Ok(None);
+        }
+        let n = self.gen.nrows();
+        let scaled = faer::Mat::from_fn(n, n, |i, j| self.gen[(i, j)] * self.t0);
+        let e = match &self.exponentials {
+            Some(table) => table.exp(&scaled),
+            None => expm(scaled.as_ref()),
+        }
+        .ok_or_else(|| {
+            ControlError::NotLinearizable(
+                "the sampled loop's generator has a non-finite entry".into(),
+            )
+        })?;
+        let mut reset = DMatrix::identity(n, n);
+        for (r, rows) in self.resets.iter().zip(&self.reset_rows) {
+            for i in rows.clone() {
+                reset.row_mut(i).copy_from(&r.row(i));
+            }
+        }
+        Ok(Some(OneRate {
+            period_s: self.t0,
+            propagator: DMatrix::from_fn(n, n, |i, j| e[(i, j)]),
+            reset,
+            held_rows: self.held_rows.clone(),
+        }))
     }
 }
 

@@ -20,6 +20,9 @@
 //! * [`plant`]: the closed loop as a linear plant ([`ClosedLoop`]): continuous and sampled,
 //!   analysed by the one Campbell engine of the open loop, controllers named by
 //!   [`ControllerId`].
+//! * [`sensitivity`]: the sensitivity functions of the continuous and the sampled loop, broken
+//!   at the plant input, with their peaks and ISO 14839-3 zones
+//!   ([`ClosedLoop::sensitivity`]).
 //! * [`ControlSpec`]: the controllers of a loop (read from the `[control]` section of a
 //!   configuration file by `crate::config::control`).
 //! * [`scenario`]: a system, its initial state, controllers and settings set up in Rust and run
@@ -37,6 +40,7 @@ pub mod report;
 pub(crate) mod rng;
 pub mod scenario;
 pub mod sensor;
+pub mod sensitivity;
 
 use crate::model::body::BodyId;
 use crate::model::body::Kinematics;
@@ -75,6 +79,9 @@ pub enum ControlError {
         /// Its rate, Hz.
         rate_hz: f64,
     },
+    /// A sensitivity function was asked for badly, or is unbounded.
+    #[error(transparent)]
+    Sensitivity(#[from] sensitivity::SensitivityError),
     /// The integrator failed.
     #[error(transparent)]
     Integrate(#[from] crate::numerics::integrate::IntegrateError),

@@ -574,6 +574,29 @@ impl ClosedLoopCampbell {
     }
 }
 
+impl ClosedLoop {
+    /// The sensitivity functions of loop `of` at spin speed `speed_rad_s` over `frequencies`
+    /// (rad/s, positive, strictly ascending), the loop broken at the plant input (the
+    /// controllers' outputs): per channel `S_ii` and its peak, `σ̄(S)` and its peak, and their
+    /// ISO 14839-3 zones ([`super::sensitivity`]). The sampled loop needs one common control
+    /// rate.
+    pub fn sensitivity(
+        &self,
+        speed_rad_s: f64,
+        frequencies: &[f64],
+        of: Loop,
+    ) -> Result<super::sensitivity::Sensitivity, ControlError> {
+        super::sensitivity::sensitivity(
+            &self.sys,
+            &self.spec,
+            &self.sampled_model,
+            speed_rad_s,
+            frequencies,
+            of,
+        )
+    }
+}
+
 /// A delay margin of one controller.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct DelayMargin {
