@@ -39,8 +39,8 @@ pub mod plant;
 pub mod report;
 pub(crate) mod rng;
 pub mod scenario;
-pub mod sensor;
 pub mod sensitivity;
+pub mod sensor;
 
 use crate::model::body::BodyId;
 use crate::model::body::Kinematics;

@@ -352,10 +352,11 @@ fn refine(
     grid: &[f64],
     vals: &[f64],
 ) -> Result<Peak, SensitivityError> {
-    let (i, &v) = vals
-        .iter()
-        .enumerate()
-        .fold((0, &f64::NEG_INFINITY), |a, b| if *b.1 > *a.1 { b } else { a });
+    let (i, &v) =
+        vals.iter().enumerate().fold(
+            (0, &f64::NEG_INFINITY),
+            |a, b| if *b.1 > *a.1 { b } else { a },
+        );
     let mut best = (grid[i], v);
     let interior = i > 0 && i + 1 < grid.len();
     if interior {

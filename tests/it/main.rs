@@ -35,6 +35,7 @@ mod input_limits;
 mod launch_files;
 mod layers;
 mod library_use;
+mod loop_sensitivity;
 mod mode_tracking;
 mod modes_of_interest;
 mod paper_eqs16_24;
