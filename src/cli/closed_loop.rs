@@ -366,3 +366,300 @@ pub fn campbell(
     }
     Ok(())
 }
+
+/// A frequency grid `FROM:TO:N` (rad/s, `0 < FROM < TO`, `N` ≥ 2 frequencies, evenly spaced on
+/// a logarithmic scale).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FrequencyGrid {
+    from: f64,
+    to: f64,
+    n: usize,
+}
+
+impl std::str::FromStr for FrequencyGrid {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let bad = || {
+            format!(
+                "`{s}`: expected FROM:TO:N (rad/s, 0 < FROM < TO, 2 ≤ N ≤ 100000 frequencies, \
+                 log-spaced), e.g. 1:3000:400"
+            )
+        };
+        let p: Vec<&str> = s.split(':').collect();
+        let [a, b, n] = p.as_slice() else {
+            return Err(bad());
+        };
+        let (from, to): (f64, f64) = (a.parse().map_err(|_| bad())?, b.parse().map_err(|_| bad())?);
+        let n: usize = n.parse().map_err(|_| bad())?;
+        let ordered = from.is_finite() && to.is_finite() && 0.0 < from && from < to;
+        if !(ordered && (2..=100_000).contains(&n)) {
+            return Err(bad());
+        }
+        Ok(Self { from, to, n })
+    }
+}
+
+impl FrequencyGrid {
+    /// The default grid of a loop: 1 rad/s (or less, below the fastest controller's Nyquist
+    /// frequency) to that Nyquist frequency, 400 frequencies.
+    fn default_for(spec: &ControlSpec) -> Option<Self> {
+        let fastest = spec
+            .attitude
+            .iter()
+            .map(|a| a.rate_hz)
+            .chain(spec.dampers.iter().map(|d| d.rate_hz))
+            .fold(0.0, f64::max);
+        let to = std::f64::consts::PI * fastest;
+        (to.is_finite() && to > 0.0).then(|| Self {
+            from: (1e-3 * to).min(1.0),
+            to,
+            n: 400,
+        })
+    }
+
+    fn frequencies(&self) -> Vec<f64> {
+        let (a, b) = (self.from.ln(), self.to.ln());
+        (0..self.n)
+            .map(|i| {
+                if i + 1 == self.n {
+                    self.to
+                } else if i == 0 {
+                    self.from
+                } else {
+                    (a + (b - a) * i as f64 / (self.n - 1) as f64).exp()
+                }
+            })
+            .collect()
+    }
+}
+
+/// The tidy CSV of sensitivity functions: a row per speed, loop, channel and frequency
+/// (`sigma_max` is the whole matrix's largest singular value).
+pub fn sensitivity_csv(all: &[freerotor::control::sensitivity::Sensitivity]) -> Result<String> {
+    let rows: usize = all
+        .iter()
+        .map(|s| s.frequencies_rad_s.len() * (1 + s.channels.len()))
+        .sum();
+    let mut c = CsvText::with_capacity(80 * (rows + 1));
+    c.record([
+        "speed_rad_s",
+        "loop",
+        "channel",
+        "frequency_rad_s",
+        "magnitude",
+        "magnitude_db",
+    ])?;
+    for s in all {
+        let mut curves: Vec<(&str, Vec<f64>)> = s
+            .channels
+            .iter()
+            .enumerate()
+            .map(|(i, ch)| (ch.name.as_str(), s.magnitude(i)))
+            .collect();
+        curves.push(("sigma_max", s.largest_singular_value()));
+        for (name, mag) in &curves {
+            for (w, m) in s.frequencies_rad_s.iter().zip(mag) {
+                c.fmt(format_args!("{}", s.speed_rad_s))?;
+                c.field(s.of.name())?;
+                c.field(name)?;
+                c.fmt(format_args!("{w:.12e}"))?;
+                c.fmt(format_args!("{m:.12e}"))?;
+                c.fmt(format_args!("{:.12e}", 20.0 * m.log10()))?;
+                c.end()?;
+            }
+        }
+    }
+    Ok(c.finish()?)
+}
+
+/// The figure of sensitivity functions: a panel per speed and loop, `|S_ii|` of each channel
+/// and `σ̄(S)` (dashed) in dB over the frequency (log scale), with the ISO 14839-3 zone
+/// bounds (9.5, 12 and 14 dB, dashed).
+fn sensitivity_panels(
+    all: &[freerotor::control::sensitivity::Sensitivity],
+) -> Vec<freerotor::output::plot::Panel> {
+    use freerotor::output::plot::{Panel, Series};
+    all.iter()
+        .map(|s| {
+            let x: Vec<f64> = s.frequencies_rad_s.iter().map(|w| w.log10()).collect();
+            let db = |v: Vec<f64>| v.into_iter().map(|m| 20.0 * m.log10()).collect();
+            let mut series: Vec<Series> = s
+                .channels
+                .iter()
+                .enumerate()
+                .map(|(i, ch)| Series {
+                    label: ch.name.clone(),
+                    x: x.clone(),
+                    y: db(s.magnitude(i)),
+                    dashed: false,
+                })
+                .collect();
+            series.push(Series {
+                label: "σ̄(S)".into(),
+                x: x.clone(),
+                y: db(s.largest_singular_value()),
+                dashed: true,
+            });
+            for (zone, bound) in [("A", 3.0f64), ("B", 4.0), ("C", 5.0)] {
+                series.push(Series {
+                    label: format!("zone {zone} limit"),
+                    x: vec![x[0], x[x.len() - 1]],
+                    y: vec![20.0 * bound.log10(); 2],
+                    dashed: true,
+                });
+            }
+            Panel {
+                title: format!(
+                    "{} loop at {} rad/s: zone {}",
+                    s.of.name(),
+                    s.speed_rad_s,
+                    s.zone().name()
+                ),
+                x_label: "log10 frequency (rad/s)".into(),
+                y_label: "|S| (dB)".into(),
+                series,
+            }
+        })
+        .collect()
+}
+
+fn peak_json(p: &freerotor::control::sensitivity::Peak) -> serde_json::Value {
+    serde_json::json!({
+        "magnitude": p.magnitude,
+        "magnitude_db": p.magnitude_db(),
+        "frequency_rad_s": p.frequency_rad_s,
+        "at_grid_end": p.at_grid_end,
+        "zone": p.zone.name(),
+    })
+}
+
+/// `freerotor modes CONFIG --sensitivity` of a `[control]` file: the sensitivity functions of
+/// the continuous and the sampled loop at each speed, their peaks and ISO 14839-3 zones
+/// printed, `sensitivity.csv` and `sensitivity.svg` written into `out`.
+pub fn sensitivity(
+    sys: &System,
+    spec: &ControlSpec,
+    speeds: &[f64],
+    grid: Option<FrequencyGrid>,
+    out: &std::path::Path,
+    format: crate::common::Format,
+) -> Result<()> {
+    use crate::common::Format;
+    use anyhow::Context;
+    use freerotor::control::sensitivity::SensitivityError;
+    use freerotor::control::{ClosedLoop, ControlError, Loop};
+    let grid = match grid.or_else(|| FrequencyGrid::default_for(spec)) {
+        Some(g) => g,
+        None => anyhow::bail!("--sensitivity: the [control] section has no controller"),
+    };
+    let w = grid.frequencies();
+    let cl = ClosedLoop::new(sys, spec)?;
+    let mut all = Vec::new();
+    let mut notes = Vec::new();
+    for &speed in speeds {
+        for of in [Loop::Continuous, Loop::Sampled] {
+            match cl.sensitivity(speed, &w, of) {
+                Ok(s) => all.push(s),
+                Err(e @ ControlError::Sensitivity(SensitivityError::SeveralRates { .. })) => {
+                    if speed == speeds[0] {
+                        notes.push(format!("no sampled sensitivity: {e}"));
+                    }
+                }
+                Err(e) => {
+                    return Err(e).with_context(|| {
+                        format!("the {} loop's sensitivity at {speed} rad/s", of.name())
+                    })
+                }
+            }
+        }
+    }
+    crate::common::ensure_finite(
+        "the sensitivity functions",
+        all.iter()
+            .flat_map(|s| s.peaks.iter().chain([&s.mimo_peak]))
+            .map(|p| ("peak", p.magnitude)),
+    )?;
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let csv = sensitivity_csv(&all)?;
+    let csv_path = out.join("sensitivity.csv");
+    freerotor::output::files::write_atomic(&csv_path, csv.as_bytes())
+        .with_context(|| format!("writing {}", csv_path.display()))?;
+    let svg_path = out.join("sensitivity.svg");
+    freerotor::output::plot::write_svg(
+        &svg_path,
+        "sensitivity at the plant input (ISO 14839-3 zones)",
+        &sensitivity_panels(&all),
+        2,
+    )
+    .with_context(|| format!("writing {}", svg_path.display()))?;
+    match format {
+        Format::Text => {
+            for n in &notes {
+                println!("{n}");
+            }
+            for s in &all {
+                let period = s
+                    .period_s
+                    .map_or(String::new(), |t| format!(", T = {} ms", 1e3 * t));
+                println!(
+                    "sensitivity at the plant input, {} loop at {} rad/s{period}, {} frequencies \
+                     over {:.4}–{:.4} rad/s: zone {}",
+                    s.of.name(),
+                    s.speed_rad_s,
+                    s.frequencies_rad_s.len(),
+                    grid.from,
+                    grid.to,
+                    s.zone().name()
+                );
+                let rows = s
+                    .channels
+                    .iter()
+                    .map(|c| c.name.as_str())
+                    .zip(&s.peaks)
+                    .chain(std::iter::once(("sigma_max", &s.mimo_peak)));
+                for (name, p) in rows {
+                    println!(
+                        "  {name:<24} peak {:9.4} ({:+7.2} dB) at {:12.4} rad/s{}  zone {}",
+                        p.magnitude,
+                        p.magnitude_db(),
+                        p.frequency_rad_s,
+                        if p.at_grid_end {
+                            " (grid end)"
+                        } else {
+                            "           "
+                        },
+                        p.zone.name()
+                    );
+                }
+            }
+            println!("wrote {} and {}", csv_path.display(), svg_path.display());
+        }
+        Format::Json => {
+            let j: Vec<serde_json::Value> = all
+                .iter()
+                .map(|s| {
+                    serde_json::json!({
+                        "speed_rad_s": s.speed_rad_s,
+                        "loop": s.of.name(),
+                        "period_s": s.period_s,
+                        "zone": s.zone().name(),
+                        "channels": s.channels.iter().zip(&s.peaks).map(|(c, p)| {
+                            serde_json::json!({"channel": c.name, "controller": c.controller,
+                                               "component": c.component, "peak": peak_json(p)})
+                        }).collect::<Vec<_>>(),
+                        "sigma_max": peak_json(&s.mimo_peak),
+                    })
+                })
+                .collect();
+            println!(
+                "{}",
+                serde_json::to_string_pretty(&serde_json::json!({
+                    "sensitivity": j,
+                    "notes": notes,
+                }))?
+            );
+        }
+        Format::Csv => print!("{csv}"),
+    }
+    Ok(())
+}

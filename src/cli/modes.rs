@@ -49,6 +49,11 @@ use std::path::PathBuf;
 ///     delay_margins            extra samples of delay each controller tolerates
 /// The CSV has a loop column: open, closed (continuous) or sampled.
 ///
+/// --sensitivity (a file with [control]) prints instead the peaks of the sensitivity
+/// functions at the plant input, per channel (a controller output: attitude.tau_x, or
+/// <damper>.p<k>.f_x, inertial components) and for the whole matrix (sigma_max, its largest
+/// singular value), with their ISO 14839-3 zones, for the continuous and the sampled loop.
+///
 /// Example: freerotor modes config/closed_loop_case2.toml --speed 1000
 #[derive(Args)]
 #[command(verbatim_doc_comment)]
@@ -75,6 +80,21 @@ pub struct ModesArgs {
     /// rates, thresholds; CSV: a row per speed, branch and loop)
     #[arg(long, value_name = "FROM:TO:N")]
     campbell: Option<crate::closed_loop::Grid>,
+    /// A file with [control]: the sensitivity functions at the plant input (the loop broken
+    /// at the controllers' outputs) of the continuous and the sampled loop at each speed,
+    /// their peaks and ISO 14839-3 zones (A below 3 = 9.5 dB, B below 4 = 12 dB, C below 5 =
+    /// 14 dB, D above); writes sensitivity.csv (speed_rad_s, loop, channel, frequency_rad_s,
+    /// magnitude, magnitude_db) and sensitivity.svg into --out. The sampled loop needs one
+    /// common control rate.
+    #[arg(long, conflicts_with = "campbell")]
+    sensitivity: bool,
+    /// With --sensitivity: the frequencies FROM:TO:N (rad/s, N log-spaced), default from 1
+    /// rad/s to the fastest controller's Nyquist frequency, 400 frequencies
+    #[arg(long, value_name = "FROM:TO:N", requires = "sensitivity")]
+    frequencies: Option<crate::closed_loop::FrequencyGrid>,
+    /// With --sensitivity: the output folder; default out/<config file name>
+    #[arg(long, value_name = "DIR", requires = "sensitivity")]
+    out: Option<PathBuf>,
     /// Output format
     #[arg(long, value_enum, default_value_t = Format::Text)]
     format: Format,
@@ -159,6 +179,24 @@ pub fn run(a: ModesArgs) -> Result<i32> {
             crate::closed_loop::campbell(sys, spec, grid, a.format).with_context(|| {
                 format!("{}: the closed-loop Campbell diagram", a.config.display())
             })?;
+            return Ok(0);
+        }
+        if a.sensitivity {
+            let Some(spec) = control else {
+                bail!(
+                    "--sensitivity: {} has no [control] section (no loop to break)",
+                    a.config.display()
+                );
+            };
+            if w.is_empty() {
+                w.push(cfg.speed_rad_s);
+            }
+            budget.check_dense(sys.state_len(), &format!("{} bodies", sys.n_bodies()))?;
+            let out = a.out.clone().unwrap_or_else(|| {
+                std::path::Path::new("out").join(a.config.file_stem().unwrap_or_default())
+            });
+            crate::closed_loop::sensitivity(sys, spec, &w, a.frequencies, &out, a.format)
+                .with_context(|| format!("{}: the loop's sensitivity", a.config.display()))?;
             return Ok(0);
         }
         if control.is_some() && w.is_empty() {

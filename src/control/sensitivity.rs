@@ -41,8 +41,13 @@
 //! of the grid is flagged: the supremum may lie beyond).
 //!
 //! **ISO 14839-3** (active magnetic bearings, stability margin by the sensitivity peak): zone A
-//! below 3 (9.5 dB), B below 4 (12 dB), C below 5 (14 dB), D from 5 up ([`Zone`]). The loop's
-//! zone is that of `σ̄(S)`'s peak, which bounds every channel's.
+//! below 3 (9.5 dB), B below 4 (12 dB), C below 5 (14 dB), D from 5 up ([`Zone`]). The
+//! standard grades each control axis by its own sensitivity: the loop's zone is its worst
+//! channel's. The peak of `σ̄(S)` gets a zone too, the MIMO reading: it bounds every channel's
+//! and also counts how an input at one controller's output drives another's (dampers that
+//! see the same motion), but it mixes the channels' units (N m for the attitude torque, N for
+//! the damper forces) and so depends on them where the attitude controller and a damper
+//! interact.
 
 use super::analysis::{close_continuous, ControllerMaps, LinearController, SampledModel};
 use super::{ControlError, ControlSpec, ControllerId, Loop};
@@ -222,12 +227,11 @@ impl Sensitivity {
         self.values.iter().map(sigma_max).collect()
     }
 
-    /// The loop's ISO 14839-3 zone: that of `σ̄(S)`'s peak (the worst channel's at least).
+    /// The loop's ISO 14839-3 zone: its worst channel's (the standard grades each control
+    /// axis by its own sensitivity; [`Sensitivity::mimo_peak`] carries the zone of `σ̄(S)`,
+    /// stricter, and dependent on the channels' units).
     pub fn zone(&self) -> Zone {
-        self.peaks
-            .iter()
-            .map(|p| p.zone)
-            .fold(self.mimo_peak.zone, Zone::max)
+        self.peaks.iter().map(|p| p.zone).fold(Zone::A, Zone::max)
     }
 }
 

@@ -274,7 +274,11 @@ fn a_loop_stabilizing_supercritical_whirl_peaks_as_its_closed_form() {
         assert_eq!(p.zone, Zone::of(exact));
     }
     assert!(s.mimo_peak.magnitude > s.peaks[0].magnitude);
-    assert_eq!(s.zone(), Zone::of(s.mimo_peak.magnitude));
+    assert_eq!(
+        s.zone(),
+        Zone::of(s.peaks[0].magnitude.max(s.peaks[1].magnitude))
+    );
+    assert!(s.zone() < s.mimo_peak.zone);
 }
 
 #[test]
@@ -315,7 +319,9 @@ fn iso_zone_boundaries_are_applied() {
         (f64::NAN, Zone::D),
     ] {
         assert_eq!(Zone::of(p), z, "peak {p}");
-        assert!(!(p < z.upper_bound()) || Zone::of(p) <= z);
+        if p.is_finite() {
+            assert!(p < z.upper_bound());
+        }
     }
     // through the sampled loop: c_nr set so that the delayed loop's peak is a chosen value
     let rate = 100.0;
