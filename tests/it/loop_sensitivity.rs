@@ -118,6 +118,7 @@ fn continuous_velocity_feedback_on_a_mass_matches_its_closed_form() {
             let v = s.values[k][(ch, ch)];
             assert!(close(v, exact, 1e-9), "ω = {wk}: {v} against {exact}");
         }
+        assert_eq!(s.diagonal(1)[k], s.values[k][(1, 1)]);
         // x and y do not couple at standstill
         assert!(s.values[k][(0, 1)].norm() <= 1e-12);
     }
