@@ -410,3 +410,110 @@ fn bad_requests_are_clear_errors() {
         Err(ControlError::Sensitivity(SensitivityError::NoChannels))
     ));
 }
+
+/// `freerotor modes --sensitivity`: the peaks it prints are the library's, each zone the
+/// peak's, and `sensitivity.csv` is tidy, a row per speed, loop, channel and frequency, never
+/// above the refined peak.
+#[cfg(feature = "cli")]
+#[test]
+fn modes_sensitivity_prints_peaks_and_writes_a_tidy_csv() {
+    use std::collections::HashMap;
+    use std::process::Command;
+    let out = crate::common::fresh_temp_dir("loop_sensitivity_cli");
+    let run = |args: &[&str]| {
+        Command::new(crate::common::freerotor_bin())
+            .args(args)
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .output()
+            .expect("freerotor runs")
+    };
+    let o = run(&[
+        "modes",
+        "config/closed_loop_case2.toml",
+        "--speed",
+        "1000",
+        "--speed",
+        "500",
+        "--sensitivity",
+        "--frequencies",
+        "10:3000:60",
+        "--out",
+        out.to_str().unwrap(),
+        "--format",
+        "json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let loops = j["sensitivity"].as_array().unwrap();
+    assert_eq!(loops.len(), 4, "two speeds, two loops");
+    // the library's peaks
+    let (cfg, spec) = freerotor::config::control::load_with_control(std::path::Path::new(
+        "config/closed_loop_case2.toml",
+    ))
+    .unwrap();
+    let cl = ClosedLoop::new(&cfg.system.unwrap(), &spec.unwrap()).unwrap();
+    let (a, b) = (10f64.ln(), 3000f64.ln());
+    let w: Vec<f64> = (0..60)
+        .map(|i| match i {
+            0 => 10.0,
+            59 => 3000.0,
+            _ => (a + (b - a) * i as f64 / 59.0).exp(),
+        })
+        .collect();
+    let mut peaks: HashMap<(String, String, String), f64> = HashMap::new();
+    for l in loops {
+        let speed = l["speed_rad_s"].as_f64().unwrap();
+        let of = match l["loop"].as_str().unwrap() {
+            "continuous" => Loop::Continuous,
+            _ => Loop::Sampled,
+        };
+        let s = cl.sensitivity(speed, &w, of).unwrap();
+        assert_eq!(l["zone"], s.zone().name());
+        let chans = l["channels"].as_array().unwrap();
+        assert_eq!(chans.len(), s.channels.len());
+        for (c, (ch, p)) in chans.iter().zip(s.channels.iter().zip(&s.peaks)) {
+            assert_eq!(c["channel"], ch.name.as_str());
+            let m = c["peak"]["magnitude"].as_f64().unwrap();
+            assert!((m - p.magnitude).abs() <= 1e-12 * m);
+            assert_eq!(c["peak"]["zone"], Zone::of(m).name());
+            peaks.insert((speed.to_string(), of.name().into(), ch.name.clone()), m);
+        }
+        let m = l["sigma_max"]["magnitude"].as_f64().unwrap();
+        assert!((m - s.mimo_peak.magnitude).abs() <= 1e-12 * m);
+        peaks.insert((speed.to_string(), of.name().into(), "sigma_max".into()), m);
+    }
+    let csv = std::fs::read_to_string(out.join("sensitivity.csv")).unwrap();
+    let mut r = csv::Reader::from_reader(csv.as_bytes());
+    assert_eq!(
+        r.headers().unwrap().iter().collect::<Vec<_>>(),
+        [
+            "speed_rad_s",
+            "loop",
+            "channel",
+            "frequency_rad_s",
+            "magnitude",
+            "magnitude_db"
+        ]
+    );
+    let mut n = 0;
+    for rec in r.records() {
+        let rec = rec.unwrap();
+        let key = (rec[0].to_string(), rec[1].to_string(), rec[2].to_string());
+        let peak = peaks[&key];
+        let (m, db): (f64, f64) = (rec[4].parse().unwrap(), rec[5].parse().unwrap());
+        assert!(
+            m <= peak * (1.0 + 1e-11),
+            "{key:?}: {m} above the peak {peak}"
+        );
+        assert!((db - 20.0 * m.log10()).abs() < 1e-9);
+        n += 1;
+    }
+    assert_eq!(n, 60 * peaks.len());
+    let svg = std::fs::read_to_string(out.join("sensitivity.svg")).unwrap();
+    assert!(svg.starts_with("<svg") && svg.contains("zone"));
+    // a file without controllers has no loop to break
+    let o = run(&["modes", "config/twin_case2.toml", "--sensitivity"]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("no [control] section"));
+    let _ = std::fs::remove_dir_all(&out);
+}
