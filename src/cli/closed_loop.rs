@@ -400,36 +400,8 @@ impl std::str::FromStr for FrequencyGrid {
 }
 
 impl FrequencyGrid {
-    /// The default grid of a loop: 1 rad/s (or less, below the fastest controller's Nyquist
-    /// frequency) to that Nyquist frequency, 400 frequencies.
-    fn default_for(spec: &ControlSpec) -> Option<Self> {
-        let fastest = spec
-            .attitude
-            .iter()
-            .map(|a| a.rate_hz)
-            .chain(spec.dampers.iter().map(|d| d.rate_hz))
-            .fold(0.0, f64::max);
-        let to = std::f64::consts::PI * fastest;
-        (to.is_finite() && to > 0.0).then(|| Self {
-            from: (1e-3 * to).min(1.0),
-            to,
-            n: 400,
-        })
-    }
-
     fn frequencies(&self) -> Vec<f64> {
-        let (a, b) = (self.from.ln(), self.to.ln());
-        (0..self.n)
-            .map(|i| {
-                if i + 1 == self.n {
-                    self.to
-                } else if i == 0 {
-                    self.from
-                } else {
-                    (a + (b - a) * i as f64 / (self.n - 1) as f64).exp()
-                }
-            })
-            .collect()
+        freerotor::control::sensitivity::log_frequencies(self.from, self.to, self.n)
     }
 }
 
@@ -548,11 +520,13 @@ pub fn sensitivity(
     use anyhow::Context;
     use freerotor::control::sensitivity::SensitivityError;
     use freerotor::control::{ClosedLoop, ControlError, Loop};
-    let grid = match grid.or_else(|| FrequencyGrid::default_for(spec)) {
-        Some(g) => g,
+    let w = match grid
+        .map(|g| g.frequencies())
+        .or_else(|| freerotor::control::sensitivity::default_frequencies(spec))
+    {
+        Some(w) => w,
         None => anyhow::bail!("--sensitivity: the [control] section has no controller"),
     };
-    let w = grid.frequencies();
     let cl = ClosedLoop::new(sys, spec)?;
     let mut all = Vec::new();
     let mut notes = Vec::new();
@@ -607,8 +581,8 @@ pub fn sensitivity(
                     s.of.name(),
                     s.speed_rad_s,
                     s.frequencies_rad_s.len(),
-                    grid.from,
-                    grid.to,
+                    w[0],
+                    w[w.len() - 1],
                     s.zone().name()
                 );
                 let rows = s

@@ -235,6 +235,36 @@ impl Sensitivity {
     }
 }
 
+/// Frequencies log-spaced from `from` to `to` rad/s (`n ≥ 2`, both ends exact).
+pub fn log_frequencies(from: f64, to: f64, n: usize) -> Vec<f64> {
+    let (a, b) = (from.ln(), to.ln());
+    (0..n)
+        .map(|i| {
+            if i + 1 == n {
+                to
+            } else if i == 0 {
+                from
+            } else {
+                (a + (b - a) * i as f64 / (n - 1) as f64).exp()
+            }
+        })
+        .collect()
+}
+
+/// The default grid of a loop: 400 frequencies log-spaced from 1 rad/s (or a thousandth of
+/// the Nyquist frequency, if lower) to the fastest controller's Nyquist frequency `π f`
+/// (`None` without a controller).
+pub fn default_frequencies(spec: &ControlSpec) -> Option<Vec<f64>> {
+    let fastest = spec
+        .attitude
+        .iter()
+        .map(|a| a.rate_hz)
+        .chain(spec.dampers.iter().map(|d| d.rate_hz))
+        .fold(0.0, f64::max);
+    let to = std::f64::consts::PI * fastest;
+    (to.is_finite() && to > 0.0).then(|| log_frequencies((1e-3 * to).min(1.0), to, 400))
+}
+
 fn sigma_max(s: &DMatrix<C64>) -> f64 {
     s.singular_values().iter().copied().fold(0.0, f64::max)
 }
