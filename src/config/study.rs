@@ -79,6 +79,7 @@ struct RawSweep {
 #[serde(deny_unknown_fields)]
 struct RawMargins {
     min_decay_rate_1_s: Option<Spanned<f64>>,
+    min_decay_rate_over_range_1_s: Option<Spanned<f64>>,
     min_damping_ratio: Option<Spanned<f64>>,
     min_threshold_ratio: Option<Spanned<f64>>,
     min_log_decrement: Option<Spanned<f64>>,
@@ -343,6 +344,10 @@ pub fn parse(path: &Path, src: &str) -> Result<Study, StudyError> {
     if let Some(m) = &raw.margins {
         if let Some(v) = &m.min_decay_rate_1_s {
             req.min_decay_rate_1_s = Some(ctx.finite("margins.min_decay_rate_1_s", v)?);
+        }
+        if let Some(v) = &m.min_decay_rate_over_range_1_s {
+            req.min_decay_rate_over_range_1_s =
+                Some(ctx.finite("margins.min_decay_rate_over_range_1_s", v)?);
         }
         if let Some(v) = &m.min_damping_ratio {
             let z = ctx.finite("margins.min_damping_ratio", v)?;

@@ -1373,7 +1373,7 @@ fn sensitivity_of(
 }
 
 /// The peaks of a loop's sensitivity functions at one speed ([`ClosedLoop::sensitivity`]).
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
 pub struct LoopSensitivity {
     /// Spin speed, rad/s.
     pub speed_rad_s: f64,

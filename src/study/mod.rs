@@ -80,6 +80,11 @@ pub(crate) fn io_error(path: &Path, e: std::io::Error) -> StudyError {
 pub struct Requirements {
     /// Least decay rate of any mode, 1/s.
     pub min_decay_rate_1_s: Option<f64>,
+    /// Least decay rate of every mode at every speed of the study's range, 1/s: of the
+    /// closed loop (the lesser of the continuous and the sampled loop) in a study with
+    /// controllers, of the plant otherwise.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub min_decay_rate_over_range_1_s: Option<f64>,
     /// Least damping ratio of any mode.
     pub min_damping_ratio: Option<f64>,
     /// Least ratio of the lowest instability threshold to the operating speed.
@@ -557,6 +562,15 @@ pub struct ClosedLoopMargins {
     /// resolution leaves (describing function), N.
     #[serde(default)]
     pub quantization_command_n: Option<f64>,
+    /// Least decay rate of every mode at every speed of the range, the lesser of the
+    /// continuous and the sampled loop, 1/s (`None` where neither the point's diagrams nor a
+    /// requirement asked for it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub least_decay_over_range_1_s: Option<f64>,
+    /// The loop's sensitivity functions at the plant input at the operating speed: their
+    /// peaks and ISO 14839-3 zones (sampled with one control rate, else continuous).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sensitivity: Option<crate::study::design::LoopSensitivity>,
 }
 
 /// The closed loop of a point over the study's speed range (linearized, constraints inactive):
@@ -915,6 +929,21 @@ pub fn analyse(study: &Study, i: usize) -> Result<PointResult, StudyError> {
                     }
                     worst
                 },
+                least_decay_over_range_1_s: match study.requirements.min_decay_rate_over_range_1_s {
+                    None => None,
+                    Some(_) => {
+                        let mut least = f64::INFINITY;
+                        for &w in &study.speeds_rad_s {
+                            for l in [Loop::Continuous, Loop::Sampled] {
+                                least = least.min(loop_.least_decay(l, w).map_err(ctl)?);
+                            }
+                        }
+                        Some(least)
+                    }
+                },
+                // a loop whose sensitivity is unbounded at a grid frequency (a pole on the
+                // axis) has no peak to report
+                sensitivity: crate::study::design::LoopSensitivity::of(&loop_, op, true).ok(),
             })
         }
     };
@@ -929,8 +958,37 @@ pub fn analyse(study: &Study, i: usize) -> Result<PointResult, StudyError> {
         ),
         _ => None,
     };
+    let mut checks_over_range = None;
+    let mut closed_loop = closed_loop;
+    if let (Some(m), Some(rg)) = (closed_loop.as_mut(), range.as_ref()) {
+        if m.least_decay_over_range_1_s.is_none() {
+            m.least_decay_over_range_1_s = Some(
+                rg.least_continuous
+                    .0
+                    .min(rg.least_sampled.map_or(f64::INFINITY, |x| x.0)),
+            );
+        }
+    }
     let r = &study.requirements;
+    if let Some(req) = r.min_decay_rate_over_range_1_s {
+        let actual = match &closed_loop {
+            Some(m) => m.least_decay_over_range_1_s.unwrap_or(f64::NEG_INFINITY),
+            // the plant: every branch at every speed of the diagram
+            None => c
+                .branches
+                .iter()
+                .flat_map(|b| b.decay_rate_1_s.iter().copied())
+                .fold(f64::INFINITY, f64::min),
+        };
+        checks_over_range = Some((
+            "min_decay_rate_over_range_1_s".to_string(),
+            req,
+            actual,
+            actual >= req,
+        ));
+    }
     let mut checks = Vec::new();
+    checks.extend(checks_over_range);
     let (decay_req, zeta_req) = match &closed_loop {
         Some(c) => (
             c.sampled_min_decay_rate_1_s.min(c.min_decay_rate_1_s),

@@ -164,3 +164,73 @@ fn probability_twenty_samples_cannot_prove_exits_3_and_is_named() {
             + "\n[uncertainty]\nsamples = 20\nseed = 7\nconfidence = 0.95\nrequired_probability = 0.9\n\n[[uncertainty.parameter]]\npath = \"spring[*].stiffness_n_m\"\ndistribution = \"normal\"\nrelative_sd = 0.1\n"
     });
 }
+
+#[test]
+fn robust_design_over_200_samples_meets_its_probability_in_a_separate_uncertainty_study() {
+    let dir = fresh_temp_dir("design-robust-check");
+    let src = std::fs::read_to_string(config("design_case2_robust.design.toml")).unwrap();
+    let base = config("closed_loop_case2_from_rest.toml");
+    let f = dir.join("robust.design.toml");
+    std::fs::write(
+        &f,
+        src.replace(
+            "base = \"closed_loop_case2_from_rest.toml\"",
+            &format!("base = {:?}", base.display().to_string()),
+        ),
+    )
+    .unwrap();
+    let out = dir.join("design");
+    let r = std::process::Command::new(freerotor_bin())
+        .args([
+            "design",
+            f.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(
+        r.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&r.stdout)
+    );
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("design.json")).unwrap()).unwrap();
+    let met = &json["design"]["best"]["robust_met"];
+    let (k, n) = (met[0].as_u64().unwrap(), met[1].as_u64().unwrap());
+    assert_eq!(n, 200);
+    // the designed file, studied on its own: the same samples (the design file's
+    // [uncertainty] tables as written), the same speeds, the decay constraint as a margin
+    let unc = &src[src.find("[uncertainty]").unwrap()..];
+    let study = format!(
+        "title = \"the robust design, studied\"\nbase = \"designed.toml\"\n\n[speed]\nfrom_rad_s = 0.0\nto_rad_s = 2000.0\npoints = 101\noperating_rad_s = 1000.0\n\n[margins]\nmin_decay_rate_over_range_1_s = 0.08\n\n{unc}"
+    );
+    let sf = out.join("check.study.toml");
+    std::fs::write(&sf, study).unwrap();
+    let rep = dir.join("study");
+    let r = std::process::Command::new(freerotor_bin())
+        .args([
+            "report",
+            sf.to_str().unwrap(),
+            "--out",
+            rep.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(
+        r.status.code(),
+        Some(0),
+        "the study of the designed file passes: {}{}",
+        String::from_utf8_lossy(&r.stdout),
+        String::from_utf8_lossy(&r.stderr)
+    );
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(rep.join("report.json")).unwrap()).unwrap();
+    let all = &report["uncertainty"]["probabilities"][0];
+    assert_eq!(all["samples"].as_u64(), Some(200), "{all}");
+    // the study counts the samples the design counted
+    assert_eq!(all["met"].as_u64(), Some(k), "{all}");
+    assert!(k < n, "some samples miss the margin: {k} of {n}");
+    assert!(all["interval"][0].as_f64().unwrap() >= 0.85, "{all}");
+}
