@@ -310,9 +310,9 @@ pub(crate) fn validate(
                 "a body other than control.carrier",
             ));
         }
-        let opt_nn = |s: &str, v: &Option<Spanned<f64>>| -> Result<f64, ConfigError> {
+        let opt_q = |s: &str, v: &Option<Spanned<f64>>, q: Quantity| -> Result<f64, ConfigError> {
             v.as_ref()
-                .map(|v| ctx.non_negative(&k(s), v))
+                .map(|v| ctx.quantity(&k(s), v, q))
                 .unwrap_or(Ok(0.0))
         };
         let weights = match &d.weights {
@@ -514,9 +514,13 @@ pub(crate) fn validate(
             other,
             actuators,
             c_nr_n_s_m: ctx.quantity(&k("c_nr_n_s_m"), &d.c_nr_n_s_m, Quantity::Damping)?,
-            cancel_rotating_n_s_m: opt_nn("cancel_rotating_n_s_m", &d.cancel_rotating_n_s_m)?,
-            rho: opt_nn("rho", &d.rho)?,
-            sigma: opt_nn("sigma", &d.sigma)?,
+            cancel_rotating_n_s_m: opt_q(
+                "cancel_rotating_n_s_m",
+                &d.cancel_rotating_n_s_m,
+                Quantity::Damping,
+            )?,
+            rho: opt_q("rho", &d.rho, Quantity::QpWeight)?,
+            sigma: opt_q("sigma", &d.sigma, Quantity::QpWeight)?,
             weights,
             f_total_n,
             rate_hz: rate(ctx, &k("rate_hz"), &d.rate_hz)?,

@@ -43,6 +43,9 @@ pub enum Quantity {
     Gain,
     /// A spin rate over which a controller gain ramps in, rad/s (zero: no ramp).
     SpinRamp,
+    /// A weight of a damper's QP (its effort and smoothing weights `rho`, `sigma`, relative to
+    /// the unit weight of the target; zero: none).
+    QpWeight,
     /// A torque of either sign, N m (a spin-up's torque: negative spins down).
     Torque,
     /// A force or a force limit, N (either sign).
@@ -87,6 +90,7 @@ impl Quantity {
             ControlRate => (1e-3, 1e6, false, "Hz"),
             Gain => (1e-12, 1e12, true, "N m"),
             SpinRamp => (1e-6, 1e6, true, "rad/s"),
+            QpWeight => (1e-12, 1e6, true, ""),
             Torque => (-1e12, 1e12, false, "N m"),
             Force => (-1e9, 1e9, false, "N"),
             Noise => (1e-15, 1e3, true, ""),

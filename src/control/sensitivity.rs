@@ -265,6 +265,61 @@ pub fn default_frequencies(spec: &ControlSpec) -> Option<Vec<f64>> {
     (to.is_finite() && to > 0.0).then(|| log_frequencies((1e-3 * to).min(1.0), to, 400))
 }
 
+/// The peaks of a loop's sensitivity functions at one speed ([`crate::control::ClosedLoop::sensitivity`]).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LoopSensitivity {
+    /// Spin speed, rad/s.
+    pub speed_rad_s: f64,
+    /// Which loop: `sampled`, or `continuous` (asked for, or a sampled loop of several control
+    /// rates, whose sensitivity is not defined here).
+    #[serde(rename = "loop")]
+    pub of: String,
+    /// Per channel (a controller output component): its name and the peak of `|S_ii|`.
+    pub channels: Vec<(String, Peak)>,
+    /// The peak of `σ̄(S)`.
+    pub mimo_peak: Peak,
+    /// The loop's zone: its worst channel's.
+    pub zone: Zone,
+}
+
+impl LoopSensitivity {
+    /// The peaks of `cl`'s sensitivity at `speed` on the default grid, the sampled loop where
+    /// `sampled` and defined (one control rate), else the continuous one.
+    pub fn of(
+        cl: &crate::control::ClosedLoop,
+        speed: f64,
+        sampled: bool,
+    ) -> Result<Self, ControlError> {
+        let w = default_frequencies(cl.spec()).ok_or(ControlError::NoChannels)?;
+        let s = match cl.sensitivity(
+            speed,
+            &w,
+            if sampled {
+                Loop::Sampled
+            } else {
+                Loop::Continuous
+            },
+        ) {
+            Err(ControlError::Sensitivity(SensitivityError::SeveralRates { .. })) => {
+                cl.sensitivity(speed, &w, Loop::Continuous)?
+            }
+            r => r?,
+        };
+        Ok(Self {
+            speed_rad_s: speed,
+            of: s.of.name().to_string(),
+            channels: s
+                .channels
+                .iter()
+                .map(|c| c.name.clone())
+                .zip(s.peaks.iter().copied())
+                .collect(),
+            mimo_peak: s.mimo_peak,
+            zone: s.zone(),
+        })
+    }
+}
+
 fn sigma_max(s: &DMatrix<C64>) -> f64 {
     s.singular_values().iter().copied().fold(0.0, f64::max)
 }

@@ -423,7 +423,7 @@ pub struct Design {
     pub sensitivity: Vec<ParameterSensitivity>,
     /// The designed loop's sensitivity functions at the plant input at five speeds of the
     /// range and the worst one: their peaks and ISO 14839-3 zones (a margin, reported).
-    pub loop_sensitivity: Vec<LoopSensitivity>,
+    pub loop_sensitivity: Vec<crate::control::sensitivity::LoopSensitivity>,
     /// Every evaluation, in order.
     pub evaluations: Vec<Evaluation>,
     /// Evaluations on the scan grids (the rest are the optimizer's).
@@ -1372,65 +1372,12 @@ fn sensitivity_of(
     })
 }
 
-/// The peaks of a loop's sensitivity functions at one speed ([`ClosedLoop::sensitivity`]).
-#[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
-pub struct LoopSensitivity {
-    /// Spin speed, rad/s.
-    pub speed_rad_s: f64,
-    /// Which loop: `sampled`, or `continuous` (asked for, or a sampled loop of several control
-    /// rates, whose sensitivity is not defined here).
-    #[serde(rename = "loop")]
-    pub of: String,
-    /// Per channel (a controller output component): its name and the peak of `|S_ii|`.
-    pub channels: Vec<(String, crate::control::sensitivity::Peak)>,
-    /// The peak of `σ̄(S)`.
-    pub mimo_peak: crate::control::sensitivity::Peak,
-    /// The loop's zone: its worst channel's.
-    pub zone: crate::control::sensitivity::Zone,
-}
-
-impl LoopSensitivity {
-    /// The peaks of `cl`'s sensitivity at `speed` on the default grid, the sampled loop where
-    /// `sampled` and defined (one control rate), else the continuous one.
-    pub fn of(cl: &ClosedLoop, speed: f64, sampled: bool) -> Result<Self, ControlError> {
-        use crate::control::sensitivity::{default_frequencies, SensitivityError};
-        use crate::control::Loop;
-        let w = default_frequencies(cl.spec()).ok_or(ControlError::NoChannels)?;
-        let s = match cl.sensitivity(
-            speed,
-            &w,
-            if sampled {
-                Loop::Sampled
-            } else {
-                Loop::Continuous
-            },
-        ) {
-            Err(ControlError::Sensitivity(SensitivityError::SeveralRates { .. })) => {
-                cl.sensitivity(speed, &w, Loop::Continuous)?
-            }
-            r => r?,
-        };
-        Ok(Self {
-            speed_rad_s: speed,
-            of: s.of.name().to_string(),
-            channels: s
-                .channels
-                .iter()
-                .map(|c| c.name.clone())
-                .zip(s.peaks.iter().copied())
-                .collect(),
-            mimo_peak: s.mimo_peak,
-            zone: s.zone(),
-        })
-    }
-}
-
 /// The designed loop's sensitivity peaks at the first, a quarter, half, three quarters and
 /// the last speed of the range, and at the worst speed.
 fn sensitivity_margins(
     ev: &Evaluator<'_>,
     best: &Evaluation,
-) -> Result<Vec<LoopSensitivity>, DesignError> {
+) -> Result<Vec<crate::control::sensitivity::LoopSensitivity>, DesignError> {
     let pb = ev.problem;
     let n = pb.speeds_rad_s.len();
     let mut speeds: Vec<f64> = [0, n / 4, n / 2, 3 * n / 4, n - 1]
@@ -1446,7 +1393,10 @@ fn sensitivity_margins(
     let cl = ev.closed_loop(&pt, &best.values)?;
     speeds
         .iter()
-        .map(|&w| LoopSensitivity::of(&cl, w, pb.sampled).map_err(ev.analysis_err(&best.values, w)))
+        .map(|&w| {
+            crate::control::sensitivity::LoopSensitivity::of(&cl, w, pb.sampled)
+                .map_err(ev.analysis_err(&best.values, w))
+        })
         .collect()
 }
 

@@ -570,7 +570,7 @@ pub struct ClosedLoopMargins {
     /// The loop's sensitivity functions at the plant input at the operating speed: their
     /// peaks and ISO 14839-3 zones (sampled with one control rate, else continuous).
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub sensitivity: Option<crate::study::design::LoopSensitivity>,
+    pub sensitivity: Option<crate::control::sensitivity::LoopSensitivity>,
 }
 
 /// The closed loop of a point over the study's speed range (linearized, constraints inactive):
@@ -943,7 +943,8 @@ pub fn analyse(study: &Study, i: usize) -> Result<PointResult, StudyError> {
                 },
                 // a loop whose sensitivity is unbounded at a grid frequency (a pole on the
                 // axis) has no peak to report
-                sensitivity: crate::study::design::LoopSensitivity::of(&loop_, op, true).ok(),
+                sensitivity: crate::control::sensitivity::LoopSensitivity::of(&loop_, op, true)
+                    .ok(),
             })
         }
     };

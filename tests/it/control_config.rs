@@ -183,7 +183,14 @@ fn bad_controller_settings_name_key_and_line() {
             "rho = 1.0e-3",
             "rho = -1.0",
             "control.damper[0].rho",
-            ">= 0",
+            "0 or 1e-12 ..= 1e6",
+        ),
+        // a coefficient that would overflow the analysis: refused at its line
+        (
+            "cancel_rotating_n_s_m = 0.0",
+            "cancel_rotating_n_s_m = 1e308",
+            "control.damper[0].cancel_rotating_n_s_m",
+            "0 or 1e-9 ..= 1e9 N s/m",
         ),
     ];
     for (from, to, key, allowed) in cases {

@@ -114,11 +114,13 @@ fn mutate(text: &str, r: &mut impl Rng) -> (String, String) {
     (l.join("\n") + "\n", what)
 }
 
-/// Whether a study asks for more than 1000 samples (a valid long run).
+/// Whether a study or a design asks for more than 1000 samples or speeds (a valid long run:
+/// its cost grows with them by design).
 fn many_samples(text: &str) -> bool {
     text.lines().any(|l| {
         let mut kv = l.split('#').next().unwrap_or("").splitn(2, '=');
-        kv.next().is_some_and(|k| k.trim() == "samples")
+        kv.next()
+            .is_some_and(|k| k.trim() == "samples" || k.trim() == "points")
             && kv
                 .next()
                 .and_then(|v| v.trim().parse::<f64>().ok())
@@ -127,14 +129,16 @@ fn many_samples(text: &str) -> bool {
 }
 
 /// The shipped file, made quick to run as a fuzz case (studies: three speeds, four samples;
-/// designs: three speeds, three scan points, a 20 ms budget run; a chain base: eight segments).
+/// designs: three speeds, three scan points, a 20 ms budget run, four robust samples; a chain
+/// base: eight segments).
 fn quick(name: &str, text: &str) -> String {
     let mut t = String::new();
     for line in text.lines() {
         let key = line.split('=').next().unwrap_or("").trim();
         if (name.ends_with(".study.toml") || name.ends_with(".design.toml")) && key == "points" {
             t += "points = 3\n";
-        } else if name.ends_with(".study.toml") && key == "samples" {
+        } else if key == "samples" {
+            // a study's, or a robust design's
             t += "samples = 4\n";
         } else if name.ends_with(".design.toml") && key == "scan_points" {
             t += "scan_points = 3\n";
@@ -341,9 +345,10 @@ fn fuzzed_configs_and_studies_never_panic_hang_or_print_non_finite_numbers() {
                     let case_file = dir.join(format!("case_{name}"));
                     for c in 0..cases {
                         let (text, what) = mutate(&base, &mut r);
-                        if study && many_samples(&text) {
-                            // a valid study of thousands of samples is a long run by design
-                            // (10 000 samples: 40 s, BENCHMARKS.md), not a hang: not a case
+                        if many_samples(&text) {
+                            // a valid study or design of thousands of samples or speeds is a
+                            // long run by design (10 000 samples: 40 s, BENCHMARKS.md), not a
+                            // hang: not a case
                             continue;
                         }
                         // a mutated study keeps its base beside it under its own name

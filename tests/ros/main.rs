@@ -730,3 +730,40 @@ fn an_input_never_delivered_is_an_error_and_a_stale_one_a_warning_while_it_lasts
         "{s}"
     );
 }
+
+/// The spin-up from rest through the critical speed (`config/spin_up_case2.toml`: the spin
+/// torque an input of the plant's loop, the attitude law that holds from standstill and the
+/// damper driven by the example controller over DDS) equals the same loop in process.
+#[test]
+fn lockstep_spin_up_over_ros2_equals_the_in_process_spin_up() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let cfg_path = concat!(env!("CARGO_MANIFEST_DIR"), "/config/spin_up_case2.toml");
+    let dir = tmp("spin-up");
+    let script = format!(
+        "{PLANT} ros {cfg_path} --external all --out {out} --timeout 30 > {out}/plant.json 2> {out}/plant.err & P=$!; \
+         {CONTROLLER} {cfg_path} > {out}/controller.json; \
+         wait $P",
+        out = dir.display()
+    );
+    in_netns(&script);
+    let (cfg, spec) = load_with_control(Path::new(cfg_path)).unwrap();
+    let opts = cfg.loop_options(Formulation::Nonlinear);
+    let sys = cfg.system.clone().unwrap();
+    let mut ch = channels(&spec.unwrap()).unwrap();
+    ch.push(freerotor::control::spin_up::channel(cfg.spin_up.as_ref().unwrap(), &sys).unwrap());
+    let res = run_channels(&sys, cfg.initial_state.as_ref().unwrap(), &mut ch, &opts).unwrap();
+    let csv = read_csv(&dir.join("trajectory.csv"));
+    let worst = compare(&csv, &res.traj.t, &res.traj.y);
+    assert!(
+        worst <= 1e-12,
+        "spin-up over ROS 2 vs in process: {worst:e}"
+    );
+    // and it spun up: body1's spin rate from rest to the stop speed
+    let col = csv
+        .names
+        .iter()
+        .position(|c| c == "body1.theta_dot")
+        .unwrap();
+    let (first, last) = (csv.rows[0][col], csv.rows.last().unwrap()[col]);
+    assert!(first.abs() < 1.0 && last > 990.0, "spin {first} -> {last}");
+}
