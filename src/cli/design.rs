@@ -3,8 +3,9 @@
 use crate::common::{stop_on_ctrl_c, Format, RunLimits};
 use anyhow::{Context, Result};
 use clap::Args;
+use freerotor::output::design::{least_decay_panels, write_design_page};
 use freerotor::output::files::{write_atomic, CsvText};
-use freerotor::output::plot::{write_svg, Panel, Series};
+use freerotor::output::plot::write_svg;
 use freerotor::study::design::{describe, design, Design, DesignError, Evaluation};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -32,7 +33,10 @@ use std::path::{Path, PathBuf};
 /// `freerotor simulate` or `modes`), design.json (the design, its constraints and violations,
 /// the sensitivity, the per-speed comparison and every evaluation), least_decay.csv (per speed:
 /// the design, the base, passive non-rotating and rotating dampers of the design's effective
-/// coefficient, no damper), evaluations.csv and least_decay.svg. When the best design misses any
+/// coefficient, no damper), evaluations.csv, least_decay.svg (an alternative far off the
+/// design's axis is drawn in a panel of every alternative, its real range named in the design's
+/// panel) and index.html, the interactive page of all of it (with plotly-cartesian.min.js, written
+/// once per folder; NOT A DESIGN in a banner when infeasible). When the best design misses any
 /// constraint: exit status 3, no designed.toml, and least_violation.toml instead (headed NOT A
 /// DESIGN, with each constraint it misses and by how much).
 ///
@@ -225,7 +229,14 @@ pub fn run(a: DesignArgs) -> Result<i32> {
         &out.join("evaluations.csv"),
         evaluations_csv(&d, &pb.parameters)?.as_bytes(),
     )?;
-    write_svg(&out.join("least_decay.svg"), &pb.title, &panels(&d), 1)?;
+    write_svg(
+        &out.join("least_decay.svg"),
+        &pb.title,
+        &least_decay_panels(&d),
+        2,
+    )?;
+    write_design_page(&out, pb, &d, &file.base_path)
+        .with_context(|| format!("writing {}", out.join("index.html").display()))?;
     match a.format {
         Format::Json => println!("{}", serde_json::to_string_pretty(&json)?),
         Format::Csv => print!("{}", decay_csv(&d)?),
@@ -403,6 +414,36 @@ fn summary(
         );
     }
     let _ = writeln!(s, "{}", d.verdict);
+    if !d.loop_sensitivity.is_empty() {
+        let _ = writeln!(
+            s,
+            "loop sensitivity at the plant input (ISO 14839-3: zone A below 3, B below 4, C below 5, D above):"
+        );
+        let mut ls: Vec<_> = d.loop_sensitivity.iter().collect();
+        ls.sort_by(|a, b| a.speed_rad_s.total_cmp(&b.speed_rad_s));
+        for l in ls {
+            let worst = l
+                .channels
+                .iter()
+                .max_by(|a, b| a.1.magnitude.total_cmp(&b.1.magnitude));
+            let _ = writeln!(
+                s,
+                "  at {} rad/s ({} loop): zone {}, {}",
+                g4(l.speed_rad_s),
+                l.of,
+                l.zone.name(),
+                worst.map_or_else(
+                    || "no channel".to_string(),
+                    |(n, p)| format!(
+                        "worst channel {n} peak {} at {} rad/s{}",
+                        g4(p.magnitude),
+                        g4(p.frequency_rad_s),
+                        if p.at_grid_end { " (grid end)" } else { "" }
+                    )
+                )
+            );
+        }
+    }
     let _ = writeln!(
         s,
         "against the alternatives (the attitude controller kept):"
@@ -432,7 +473,7 @@ fn summary(
     }
     let _ = writeln!(
         s,
-        "wrote {}/{written}, design.json, least_decay.csv, evaluations.csv, least_decay.svg",
+        "wrote {}/{written}, design.json, least_decay.csv, evaluations.csv, least_decay.svg, index.html",
         out.display()
     );
     s
@@ -507,32 +548,4 @@ fn evaluations_csv(d: &Design, params: &[freerotor::study::design::Parameter]) -
         c.record(&row)?;
     }
     Ok(c.finish()?)
-}
-
-fn panels(d: &Design) -> Vec<Panel> {
-    let mk = |title: &str, f: &dyn Fn(&freerotor::study::design::LoopDecay) -> Vec<f64>| Panel {
-        title: title.into(),
-        x_label: "spin speed [rad/s]".into(),
-        y_label: "least decay rate [1/s]".into(),
-        series: d
-            .comparison
-            .loops
-            .iter()
-            .enumerate()
-            .map(|(i, (n, l))| Series {
-                label: n.replace('_', " "),
-                x: d.speeds_rad_s.clone(),
-                y: f(l),
-                dashed: i > 1,
-            })
-            .collect(),
-    };
-    vec![
-        mk("(a) modes the design parameters move", &|l| {
-            l.reached_1_s.clone()
-        }),
-        mk("(b) every mode (below zero: unstable)", &|l| {
-            l.all_1_s.clone()
-        }),
-    ]
 }

@@ -9,6 +9,7 @@ use super::view::esc;
 use crate::study::{branch_label, grid_bracket, PointResult, Report};
 use serde_json::{json, Value};
 use std::fmt::Write;
+use std::path::Path;
 
 pub(crate) use super::view::frequency_max;
 pub use super::view::{plant_groups, BranchView, View, HEAVY_ZETA, MAX_PLANTS};
@@ -17,6 +18,17 @@ pub use super::view::{plant_groups, BranchView, View, HEAVY_ZETA, MAX_PLANTS};
 /// `assets/plotly/LICENSE`).
 pub const PLOTLY_FILE: &str = "plotly-cartesian.min.js";
 pub(crate) const PLOTLY_JS: &str = include_str!("../../assets/plotly/plotly-cartesian.min.js");
+
+/// Whether the folder `dir` lacks this build's plotly.js bundle ([`PLOTLY_FILE`]): absent, or
+/// another version. A page's writer writes it then, and only then (once per folder).
+pub(crate) fn plotly_bundle_missing(dir: &Path) -> bool {
+    let bundle = dir.join(PLOTLY_FILE);
+    let js = PLOTLY_JS.as_bytes();
+    let there = std::fs::metadata(&bundle).is_ok_and(|m| m.len() == js.len() as u64)
+        && std::fs::read(&bundle).is_ok_and(|b| b == js);
+    !there
+}
+
 const REPORT_JS: &str = include_str!("../../assets/report.js");
 
 /// `v` to 7 significant digits (the diagrams' data; report.json keeps every digit).

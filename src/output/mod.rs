@@ -1,7 +1,9 @@
 //! The output layer: atomic files, CSV and comparison rows, SVG plots (cargo feature
-//! `svg`), the closed loop's files (and a spin-up's), the HTML report and the look they share.
+//! `svg`), the closed loop's files (and a spin-up's), the HTML report of a study and the page and
+//! figure of a design, and the look they share.
 
 pub mod closed_loop;
+pub mod design;
 pub(crate) mod figures;
 pub mod files;
 pub mod html;

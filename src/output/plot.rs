@@ -1,5 +1,6 @@
 //! Line-plot figures: the panels and series of a figure (always), and their SVG through
-//! plotters' SVG backend ([`write_svg`], cargo feature `svg`).
+//! plotters' SVG backend ([`write_svg`], cargo feature `svg`). A non-finite value of a series
+//! is a gap in its curve.
 
 #[cfg(feature = "svg")]
 use super::style::{self, tick_label};
@@ -15,7 +16,7 @@ pub struct Series {
     pub label: String,
     /// Abscissae.
     pub x: Vec<f64>,
-    /// Ordinates.
+    /// Ordinates (a non-finite one is a gap).
     pub y: Vec<f64>,
     /// Dashed (true) or solid.
     pub dashed: bool,
@@ -126,24 +127,46 @@ pub fn svg_text(title: &str, panels: &[Panel], cols: usize) -> std::io::Result<S
             for (i, s) in panel.series.iter().enumerate() {
                 let (r, g, b) = style::color(i);
                 let color = RGBColor(r, g, b);
-                let pts = decimate(
-                    s.x.iter()
-                        .zip(&s.y)
-                        .filter(|(a, b)| a.is_finite() && b.is_finite())
-                        .map(|(a, b)| (*a, *b))
-                        .collect(),
-                    MAX_POINTS,
-                );
+                // a non-finite value is a gap: the curve is drawn in pieces between them (a
+                // lone point as a dot), never joined across it
+                let mut pieces: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
+                for (a, b) in s.x.iter().zip(&s.y) {
+                    if a.is_finite() && b.is_finite() {
+                        if let Some(p) = pieces.last_mut() {
+                            p.push((*a, *b));
+                        }
+                    } else if pieces.last().is_some_and(|p| !p.is_empty()) {
+                        pieces.push(Vec::new());
+                    }
+                }
+                pieces.retain(|p| !p.is_empty());
                 let style = ShapeStyle::from(&color).stroke_width(if s.dashed { 1 } else { 2 });
-                let series = if s.dashed {
-                    chart.draw_series(DashedLineSeries::new(pts, 6, 4, style))
-                } else {
-                    chart.draw_series(LineSeries::new(pts, style))
-                };
-                series
-                    .map_err(|e| err(e.to_string()))?
-                    .label(s.label.clone())
-                    .legend({
+                for p in pieces.iter().filter(|p| p.len() == 1) {
+                    chart
+                        .draw_series(std::iter::once(Circle::new(p[0], 2, style.filled())))
+                        .map_err(|e| err(e.to_string()))?;
+                }
+                let mut lines: Vec<Vec<(f64, f64)>> = pieces
+                    .into_iter()
+                    .filter(|p| p.len() > 1)
+                    .map(|p| decimate(p, MAX_POINTS))
+                    .collect();
+                // the legend's entry goes with the first line (an empty one: a series with no
+                // value in this panel still has its entry)
+                if lines.is_empty() {
+                    lines.push(Vec::new());
+                }
+                for (k, pts) in lines.into_iter().enumerate() {
+                    let series = if s.dashed {
+                        chart.draw_series(DashedLineSeries::new(pts, 6, 4, style))
+                    } else {
+                        chart.draw_series(LineSeries::new(pts, style))
+                    }
+                    .map_err(|e| err(e.to_string()))?;
+                    if k > 0 {
+                        continue;
+                    }
+                    series.label(s.label.clone()).legend({
                         // the legend's sample drawn as the series is: two dashes or one line
                         let (gap_from, gap_to) = if s.dashed { (7, 11) } else { (9, 9) };
                         let width = if s.dashed { 1 } else { 2 };
@@ -159,6 +182,7 @@ pub fn svg_text(title: &str, panels: &[Panel], cols: usize) -> std::io::Result<S
                                 )
                         }
                     });
+                }
             }
             if panel.series.len() > 1 {
                 chart

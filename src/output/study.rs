@@ -530,12 +530,8 @@ fn write_report_in(mut batch: AtomicBatch, r: &Report, out: &Path) -> Result<(),
     for (name, bytes) in pages {
         w(&name, &bytes)?;
     }
-    let bundle = out.join(super::html::PLOTLY_FILE);
-    let js = super::html::PLOTLY_JS.as_bytes();
-    let there = std::fs::metadata(&bundle).is_ok_and(|m| m.len() == js.len() as u64)
-        && std::fs::read(&bundle).is_ok_and(|b| b == js);
-    if !there {
-        w(super::html::PLOTLY_FILE, js)?;
+    if super::html::plotly_bundle_missing(out) {
+        w(super::html::PLOTLY_FILE, super::html::PLOTLY_JS.as_bytes())?;
     }
     if let (Some(u), Some(sum)) = (&r.study.uncertainty, &r.uncertainty) {
         w("samples.csv", samples_csv(r).as_bytes())?;
