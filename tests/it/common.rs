@@ -1,7 +1,7 @@
 //! Reference models and helpers shared by the test modules.
 //!
-//! (System, exact answer) pairs, random states, chain configurations, and ideal actuators and
-//! dampers.
+//! (System, exact answer) pairs, random states, chain configurations, ideal actuators and
+//! dampers, and a headless browser for the report pages ([`browser`]).
 #![allow(dead_code)]
 
 use freerotor::config::control::ControlSpec;
@@ -328,4 +328,307 @@ pub fn closed_loop_modes(
     Ok(ClosedLoop::new(sys, spec)?
         .modes(Loop::Continuous, w)?
         .modes)
+}
+
+/// Pages in a real browser: a headless Chromium driven through the DevTools protocol, the
+/// network switched off (the report pages of studies and of designs).
+pub mod browser {
+    use serde_json::{json, Value};
+    use std::io::{BufRead, BufReader};
+    use std::net::TcpStream;
+    use std::path::{Path, PathBuf};
+    use std::process::{Child, Command, Stdio};
+    use std::time::{Duration, Instant};
+    use tungstenite::stream::MaybeTlsStream;
+    use tungstenite::{Message, WebSocket};
+
+    /// The Chromium on PATH, if any.
+    pub fn chromium() -> Option<PathBuf> {
+        ["chromium", "chromium-browser", "google-chrome"]
+            .iter()
+            .find_map(|n| {
+                std::env::var_os("PATH").and_then(|p| {
+                    std::env::split_paths(&p)
+                        .map(|d| d.join(n))
+                        .find(|c| c.exists())
+                })
+            })
+    }
+
+    /// A headless Chromium with its DevTools endpoint; killed on drop.
+    pub struct Browser {
+        child: Child,
+        ws: WebSocket<MaybeTlsStream<TcpStream>>,
+        next_id: u64,
+        /// Every event received so far (method, params, session).
+        events: Vec<Value>,
+    }
+
+    impl Drop for Browser {
+        fn drop(&mut self) {
+            let _ = self.child.kill();
+            let _ = self.child.wait();
+        }
+    }
+
+    impl Browser {
+        pub fn start(exe: &Path, profile: &Path) -> Browser {
+            let mut child = Command::new(exe)
+                .args([
+                    "--headless",
+                    "--no-sandbox",
+                    "--disable-gpu",
+                    "--disable-quic",
+                    "--no-first-run",
+                    "--disable-background-networking",
+                    "--disable-component-update",
+                    "--disable-sync",
+                    "--remote-debugging-port=0",
+                    "--remote-allow-origins=*",
+                ])
+                .arg(format!("--user-data-dir={}", profile.display()))
+                .arg("about:blank")
+                .stdout(Stdio::null())
+                .stderr(Stdio::piped())
+                .spawn()
+                .expect("chromium starts");
+            // the endpoint is announced on the standard error; the rest of it is drained
+            let (tx, rx) = std::sync::mpsc::channel();
+            let err = child.stderr.take().unwrap();
+            std::thread::spawn(move || {
+                for line in BufReader::new(err).lines().map_while(Result::ok) {
+                    if let Some(i) = line.find("ws://") {
+                        let _ = tx.send(line[i..].trim().to_string());
+                    }
+                }
+            });
+            let url = rx
+                .recv_timeout(Duration::from_secs(30))
+                .expect("chromium announces its DevTools endpoint");
+            let (ws, _) = tungstenite::connect(url.as_str()).expect("DevTools websocket");
+            if let MaybeTlsStream::Plain(s) = ws.get_ref() {
+                s.set_read_timeout(Some(Duration::from_secs(60))).unwrap();
+            }
+            Browser {
+                child,
+                ws,
+                next_id: 1,
+                events: Vec::new(),
+            }
+        }
+
+        /// Sends a command (to a page session, or to the browser) and returns its result.
+        pub fn call(&mut self, session: Option<&str>, method: &str, params: Value) -> Value {
+            let id = self.next_id;
+            self.next_id += 1;
+            let mut msg = json!({"id": id, "method": method, "params": params});
+            if let Some(s) = session {
+                msg["sessionId"] = json!(s);
+            }
+            self.ws.send(Message::text(msg.to_string())).unwrap();
+            loop {
+                let m = match self.ws.read() {
+                    Ok(m) => m,
+                    // A socket read with a timeout fails with EINTR when the process is stopped and
+                    // resumed (a host stall, a debugger), even with no signal handler: read again.
+                    Err(tungstenite::Error::Io(e))
+                        if e.kind() == std::io::ErrorKind::Interrupted =>
+                    {
+                        continue;
+                    }
+                    Err(e) => panic!("DevTools gave no answer to {method}: {e}"),
+                };
+                let Message::Text(t) = m else { continue };
+                let v: Value = serde_json::from_str(t.as_str()).unwrap();
+                if v["id"] == json!(id) {
+                    assert!(v.get("error").is_none(), "{method} failed: {}", v["error"]);
+                    return v["result"].clone();
+                }
+                if v.get("method").is_some() {
+                    self.events.push(v);
+                }
+            }
+        }
+
+        /// Evaluates JavaScript in a page and returns its value.
+        pub fn eval(&mut self, session: &str, expr: &str) -> Value {
+            let r = self.call(
+                Some(session),
+                "Runtime.evaluate",
+                json!({"expression": expr, "returnByValue": true, "awaitPromise": true}),
+            );
+            assert!(
+                r.get("exceptionDetails").is_none(),
+                "{expr}: {}",
+                r["exceptionDetails"]
+            );
+            r["result"]["value"].clone()
+        }
+
+        /// Polls `expr` until it is true (or fails after `secs`).
+        pub fn wait_for(&mut self, session: &str, expr: &str, secs: u64) {
+            let t0 = Instant::now();
+            while self.eval(session, expr) != json!(true) {
+                assert!(
+                    t0.elapsed() < Duration::from_secs(secs),
+                    "timed out waiting for {expr}"
+                );
+                std::thread::sleep(Duration::from_millis(100));
+            }
+        }
+
+        /// The console errors, uncaught exceptions and failed loads of a session.
+        pub fn errors(&self, session: &str) -> Vec<String> {
+            self.events
+                .iter()
+                .filter(|e| e["sessionId"] == json!(session))
+                .filter_map(|e| {
+                    let p = &e["params"];
+                    match e["method"].as_str()? {
+                        "Runtime.exceptionThrown" => {
+                            Some(format!("exception: {}", p["exceptionDetails"]))
+                        }
+                        "Runtime.consoleAPICalled" if p["type"] == "error" => {
+                            Some(format!("console.error: {}", p["args"]))
+                        }
+                        "Log.entryAdded" if p["entry"]["level"] == "error" => {
+                            Some(format!("log: {}", p["entry"]["text"]))
+                        }
+                        _ => None,
+                    }
+                })
+                .collect()
+        }
+    }
+
+    impl Browser {
+        /// Opens `page` (a file) in a new tab, the network off and a 1500 x 2200 viewport, waits
+        /// until it is loaded and its script has drawn every plot (`document.body.dataset.plotsDone`
+        /// is `true`), and returns (target, session).
+        pub fn open(&mut self, page: &Path) -> (String, String) {
+            let target = self.call(None, "Target.createTarget", json!({"url": "about:blank"}));
+            let target = target["targetId"].as_str().unwrap().to_string();
+            let attached = self.call(
+                None,
+                "Target.attachToTarget",
+                json!({"targetId": target, "flatten": true}),
+            );
+            let s = attached["sessionId"].as_str().unwrap().to_string();
+            for m in [
+                "Runtime.enable",
+                "Log.enable",
+                "Page.enable",
+                "Network.enable",
+            ] {
+                self.call(Some(&s), m, json!({}));
+            }
+            // no network at view time: every request beyond the folder fails (and is logged)
+            self.call(
+            Some(&s),
+            "Network.emulateNetworkConditions",
+            json!({"offline": true, "latency": 0, "downloadThroughput": 0, "uploadThroughput": 0}),
+        );
+            self.call(
+                Some(&s),
+                "Emulation.setDeviceMetricsOverride",
+                json!({"width": 1500, "height": 2200, "deviceScaleFactor": 1, "mobile": false}),
+            );
+            let url = format!("file://{}", page.display());
+            self.call(Some(&s), "Page.navigate", json!({"url": url}));
+            self.wait_for(
+                &s,
+                "document.readyState === 'complete' && document.body.dataset.plotsDone === 'true'",
+                60,
+            );
+            (target, s)
+        }
+
+        /// Every `.plot` of the page holds a rendered plotly figure with data; returns their ids.
+        pub fn assert_plots_rendered(&mut self, session: &str, name: &str) -> Vec<String> {
+            let plots = self.eval(
+            session,
+            "[...document.querySelectorAll('.plot')].map(d => ({id: d.id, svg: !!d.querySelector('.main-svg'), traces: (d.data || []).length}))",
+        );
+            let plots = plots.as_array().unwrap();
+            assert!(!plots.is_empty(), "{name}: no plots");
+            for p in plots {
+                assert!(
+                    p["svg"] == json!(true) && p["traces"].as_u64().unwrap() > 0,
+                    "{name}: plot {} did not render: {p}",
+                    p["id"]
+                );
+            }
+            plots
+                .iter()
+                .map(|p| p["id"].as_str().unwrap().to_string())
+                .collect()
+        }
+
+        /// Saves a screenshot of the whole page of `session` as PNG at `path`.
+        pub fn screenshot(&mut self, session: &str, path: &Path) {
+            let shot = self.call(
+                Some(session),
+                "Page.captureScreenshot",
+                json!({"format": "png", "captureBeyondViewport": true}),
+            );
+            let png = base64_decode(shot["data"].as_str().unwrap());
+            std::fs::write(path, png).unwrap();
+        }
+
+        /// Closes the tab `target`.
+        pub fn close(&mut self, target: &str) {
+            self.call(None, "Target.closeTarget", json!({"targetId": target}));
+        }
+    }
+
+    /// The Chromium to drive, or `None` after saying on the standard error why the test calling it
+    /// (`test`) is skipped: none on PATH. With `CI` set, no browser is a failure.
+    pub fn chromium_or_skip(test: &str) -> Option<PathBuf> {
+        let exe = chromium();
+        if exe.is_none() {
+            assert!(
+                std::env::var_os("CI").is_none(),
+                "CI is set and no chromium, chromium-browser or google-chrome is on PATH: CI must \
+             provide a browser for {test}"
+            );
+            use std::io::Write;
+            let _ = writeln!(
+                std::io::stderr(),
+                "{test} SKIPPED: no chromium on PATH (apt-get install chromium); with CI set \
+             this is a failure"
+            );
+        }
+        exe
+    }
+
+    /// Standard base64 (the screenshot's encoding).
+    pub fn base64_decode(s: &str) -> Vec<u8> {
+        let val = |c: u8| -> u32 {
+            match c {
+                b'A'..=b'Z' => (c - b'A') as u32,
+                b'a'..=b'z' => (c - b'a' + 26) as u32,
+                b'0'..=b'9' => (c - b'0' + 52) as u32,
+                b'+' => 62,
+                b'/' => 63,
+                _ => 0,
+            }
+        };
+        let bytes: Vec<u8> = s.bytes().filter(|c| !c.is_ascii_whitespace()).collect();
+        let mut out = Vec::with_capacity(bytes.len() * 3 / 4);
+        for chunk in bytes.chunks(4) {
+            let n = chunk.iter().filter(|&&c| c != b'=').count();
+            let mut acc = 0u32;
+            for (i, &c) in chunk.iter().enumerate() {
+                acc |= val(c) << (18 - 6 * i);
+            }
+            out.push((acc >> 16) as u8);
+            if n > 2 {
+                out.push((acc >> 8) as u8);
+            }
+            if n > 3 {
+                out.push(acc as u8);
+            }
+        }
+        out
+    }
 }

@@ -27,6 +27,8 @@ mod control_config;
 mod controller_ids;
 mod damper_design;
 mod design_constraints;
+#[cfg(feature = "cli")]
+mod design_report;
 mod fixed_rotor;
 mod free_rotor_invariants;
 #[cfg(feature = "cli")]
