@@ -382,7 +382,7 @@ fn sensitivity_plots(pb: &DesignProblem, d: &Design) -> Vec<Value> {
             };
             let mut lay = layout(
                 &format!(
-                    "{} = {} (the objective within 1 % over {} to {}, within 5 % over {} to {})",
+                    "{} = {}<br>the objective within 1 % over {} to {}, within 5 % over {} to {}",
                     s.path,
                     plain(s.shown),
                     sig(s.within_1_percent[0], 4),
@@ -395,6 +395,7 @@ fn sensitivity_plots(pb: &DesignProblem, d: &Design) -> Vec<Value> {
                 log_scale(&pb.parameters[i].allowed),
             );
             lay["title"]["font"]["size"] = json!(12);
+            lay["margin"]["t"] = json!(64);
             lay["shapes"] = json!([band(s.within_5_percent, 0.12), band(s.within_1_percent, 0.25)]);
             Some(json!({
                 "id": format!("sensitivity-{i}"),
@@ -885,27 +886,4 @@ pub fn write_design_page(
         super::files::write_atomic(&out.join(PLOTLY_FILE), PLOTLY_JS.as_bytes())?;
     }
     Ok(())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn far_off_series_are_those_that_would_squash_the_focus() {
-        let design = [9.0, 13.5];
-        let near = [0.8, 25.7];
-        let far = [-270.0, 13.5];
-        let gap = [f64::NAN, f64::INFINITY];
-        let f = far_off(&design, &[&design, &near, &far, &gap]);
-        assert_eq!(
-            f,
-            vec![FarOff {
-                index: 2,
-                range: [-270.0, 13.5]
-            }]
-        );
-        // no finite focus: nothing is far off
-        assert!(far_off(&gap, &[&far]).is_empty());
-    }
 }

@@ -317,6 +317,25 @@ fn least_decay_svg_has_its_labels_and_names_the_far_off_series() {
 }
 
 #[test]
+fn far_off_series_are_those_that_would_squash_the_design() {
+    use freerotor::output::design::{far_off, FarOff};
+    let design = [9.0, 13.5];
+    let near = [0.8, 25.7];
+    let far = [-270.0, 13.5];
+    let gap = [f64::NAN, f64::INFINITY];
+    let f = far_off(&design, &[&design, &near, &far, &gap]);
+    assert_eq!(
+        f,
+        vec![FarOff {
+            index: 2,
+            range: [-270.0, 13.5]
+        }]
+    );
+    // no finite value to focus on: nothing is far off
+    assert!(far_off(&gap, &[&far]).is_empty());
+}
+
+#[test]
 fn svg_curves_have_gaps_where_a_value_is_missing() {
     use freerotor::output::plot::{svg_text, Panel, Series};
     let panel = |y: Vec<f64>| Panel {
