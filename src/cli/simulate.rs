@@ -623,6 +623,7 @@ fn closed(
         .unwrap_or_else(|| vec![0.0; sys.state_len()]);
     apply_sets(sys, &mut y0, sets)?;
     // without [control] (or with it disabled): a loop of the spin torque alone
+    let control = spec;
     let none = ControlSpec::new(freerotor::model::body::BodyId::from_index(0));
     let spec = spec.unwrap_or(&none);
     let rates: Vec<f64> = spec
@@ -648,17 +649,21 @@ fn closed(
         &rates,
     )?;
     let opts = cfg.loop_options(form);
-    // the controllers (the dampers' QP data) built, then the run: `run_closed_loop` in two
-    let mut controllers = channels(spec)?;
     let spin_channel = || {
         cfg.spin_up
             .as_ref()
             .map(|s| spin_up::channel(s, sys))
             .transpose()
     };
-    controllers.extend(spin_channel()?);
     tm.lap("building");
-    let closed = run_channels(sys, &y0, &mut controllers, &opts)?;
+    // a spin-up by the one runner the studies call too; else the controllers' loop
+    let (closed, spun) = match &cfg.spin_up {
+        Some(s) => {
+            let r = spin_up::run(sys, &y0, control, s, &opts)?;
+            (r.result, Some((r.history, r.summary)))
+        }
+        None => (run_channels(sys, &y0, &mut channels(spec)?, &opts)?, None),
+    };
     let open = if compare {
         let mut inputs: Vec<_> = spin_channel()?.into_iter().collect();
         Some(run_channels(sys, &y0, &mut inputs, &opts)?)
@@ -666,13 +671,8 @@ fn closed(
         None
     };
     tm.lap("run");
-    let watch = spin_up::Watch::of(sys, cfg.control.as_ref().filter(|s| s.enabled));
+    let watch = spin_up::Watch::of(sys, control);
     let (carrier, other) = watch.pair.unwrap_or((watch.carrier, watch.carrier));
-    let spun = cfg.spin_up.as_ref().map(|s| {
-        let h = spin_up::SpinUpHistory::of(sys, &closed, s, &watch);
-        let summary = h.summary(sys, s);
-        (h, summary)
-    });
     if let Some((_, s)) = &spun {
         ensure_finite(
             &format!("{model} spin-up"),

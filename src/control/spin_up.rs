@@ -41,7 +41,8 @@
 //! # Ok::<(), freerotor::control::ControlError>(())
 //! ```
 
-use super::closed_loop::{fill_kinematics, Channel, ClosedLoopResult};
+use super::closed_loop::LoopOptions;
+use super::closed_loop::{channels, fill_kinematics, run_channels, Channel, ClosedLoopResult};
 use super::sensor::{Measurement, NoiseSpec, Sensor, SensorPoint};
 use super::{ControlError, ControlSpec, Controller, StepInfo};
 use crate::model::body::{BodyId, Kinematics};
@@ -361,6 +362,43 @@ pub fn channel(spec: &SpinUpSpec, sys: &System) -> Result<Channel, ControlError>
     Ok(Channel {
         controller: Box::new(c),
         sensor,
+    })
+}
+
+/// A spin-up run: the closed loop's result, its history sample by sample and its summary.
+#[derive(Clone, Debug)]
+pub struct SpinUpRun {
+    /// The loop's run (the spin torque's command column last).
+    pub result: ClosedLoopResult,
+    /// The run measured sample by sample.
+    pub history: SpinUpHistory,
+    /// Its peaks ([`SpinUpHistory::summary`]).
+    pub summary: SpinUpSummary,
+}
+
+/// Runs the spin-up `spec` of `sys` from `y0` inside the loop of `control` (its enabled
+/// controllers; `None`: the spin torque alone) with `opts`, and measures it: the one spin-up
+/// runner that `freerotor simulate` and the studies both call. The controllers' channels come
+/// first and the spin torque's after them ([`channel`]), watched as [`Watch::of`] says.
+pub fn run(
+    sys: &System,
+    y0: &[f64],
+    control: Option<&ControlSpec>,
+    spec: &SpinUpSpec,
+    opts: &LoopOptions,
+) -> Result<SpinUpRun, ControlError> {
+    let mut ch = match control {
+        Some(c) => channels(c)?,
+        None => Vec::new(),
+    };
+    ch.push(channel(spec, sys)?);
+    let result = run_channels(sys, y0, &mut ch, opts)?;
+    let history = SpinUpHistory::of(sys, &result, spec, &Watch::of(sys, control));
+    let summary = history.summary(sys, spec);
+    Ok(SpinUpRun {
+        result,
+        history,
+        summary,
     })
 }
 
