@@ -103,6 +103,7 @@ fn summary(
                 "margins": r.points.iter().map(|p| serde_json::json!({
                     "label": p.label,
                     "margins": p.margins,
+                "spin_up": p.spin_up,
                     "closed_loop_over_range": p.closed_loop.as_ref().map(|c| serde_json::json!({
                         "least_decay_continuous": c.least_continuous,
                         "least_decay_sampled": c.least_sampled,
@@ -247,11 +248,15 @@ fn summary(
                 }
                 if let Some(c) = &m.closed_loop {
                     println!(
-                        "{:indent$}closed loop at the operating speed: least decay {} 1/s, {} (sampled: {} 1/s)",
+                        "{:indent$}closed loop at the operating speed: least decay {} 1/s, {} (sampled: {} 1/s){}",
                         "",
                         sig(c.min_decay_rate_1_s, 4),
                         c.weakest_mode,
-                        sig(c.sampled_min_decay_rate_1_s, 4)
+                        sig(c.sampled_min_decay_rate_1_s, 4),
+                        c.sensitivity
+                            .as_ref()
+                            .map(sensitivity_text)
+                            .unwrap_or_default()
                     );
                     if let Some((f, share)) = c.bias_force_n {
                         println!(
@@ -310,6 +315,11 @@ fn summary(
                         eff.join(", ")
                     );
                 }
+                if let Some(su) = &p.spin_up {
+                    for l in spin_up_lines(su) {
+                        println!("{:indent$}{l}", "");
+                    }
+                }
             }
             if let Some(c) = computed {
                 println!(
@@ -321,6 +331,75 @@ fn summary(
         }
     }
     Ok(())
+}
+
+/// The closed-loop line's sensitivity part: the loop's ISO 14839-3 zone and its worst peak.
+fn sensitivity_text(s: &study::design::LoopSensitivity) -> String {
+    let worst = s
+        .channels
+        .iter()
+        .max_by(|a, b| a.1.magnitude.total_cmp(&b.1.magnitude));
+    match worst {
+        Some((name, p)) => format!(
+            "; sensitivity ({} loop) zone {}, worst peak {} ({} dB) at {} rad/s in {name}{}, MIMO peak {}",
+            s.of,
+            s.zone.name(),
+            sig(p.magnitude, 4),
+            sig(p.magnitude_db(), 3),
+            sig(p.frequency_rad_s, 4),
+            if p.at_grid_end { " (at the grid's end)" } else { "" },
+            sig(s.mimo_peak.magnitude, 4)
+        ),
+        None => format!("; sensitivity zone {}", s.zone.name()),
+    }
+}
+
+/// The text lines of a point's spin-up: the speeds, each peak with its time and speed, and
+/// where the run stopped early.
+fn spin_up_lines(su: &study::SpinUpResult) -> Vec<String> {
+    let s = &su.summary;
+    let at = |p: &freerotor::control::spin_up::Peak, unit: &str| {
+        format!(
+            "{} {unit} at {} rad/s (t = {} s)",
+            sig(p.value, 4),
+            sig(p.speed_rad_s, 4),
+            sig(p.t_s, 4)
+        )
+    };
+    let mut peaks = Vec::new();
+    for (what, unit, p) in [
+        ("relative whirl", "m", &s.relative_lateral_m),
+        ("relative tilt", "rad", &s.relative_tilt_rad),
+        ("carrier tilt", "rad", &s.carrier_tilt_rad),
+        ("pointing error", "rad", &s.pointing_error_rad),
+    ] {
+        if let Some(p) = p {
+            peaks.push(format!("{what} {}", at(p, unit)));
+        }
+    }
+    for p in &s.force_norm_n {
+        peaks.push(format!("force {} {}", p.name, at(&p.peak, "N")));
+    }
+    let mut v = vec![format!(
+        "spin-up of {}: {} -> {} rad/s{}; max {}",
+        s.speed_body,
+        sig(s.initial_speed_rad_s, 4),
+        sig(s.final_speed_rad_s, 4),
+        match (s.stop_at_rad_s, s.reached_at_s) {
+            (Some(w), Some(t)) =>
+                format!(" (torque off at {} rad/s, t = {} s)", sig(w, 4), sig(t, 4)),
+            (Some(w), None) => format!(" ({} rad/s NOT reached)", sig(w, 4)),
+            _ => String::new(),
+        },
+        peaks.join(", ")
+    )];
+    if let Some((t, why)) = &su.stopped {
+        v.push(format!(
+            "spin-up stopped early at t = {} s: {why}",
+            sig(*t, 4)
+        ));
+    }
+    v
 }
 
 /// The text summary of an uncertainty study: probabilities with their intervals, the spread of

@@ -5,7 +5,8 @@
 use crate::config::{self, sweep, ConfigError, RawConfig};
 use crate::model::system::System;
 use crate::study::{
-    fnv, grid, io_error as io, PointBuilder, Points, Requirements, Study, StudyError, Sweep,
+    fnv, grid, io_error as io, PointBuilder, PointSetup, Points, Requirements, SpinUpSetup, Study,
+    StudyError, Sweep,
 };
 use serde::Deserialize;
 use std::path::Path;
@@ -84,6 +85,8 @@ struct RawMargins {
     min_threshold_ratio: Option<Spanned<f64>>,
     min_log_decrement: Option<Spanned<f64>>,
     separation: Option<Spanned<toml::Value>>,
+    max_spin_up_whirl_m: Option<Spanned<f64>>,
+    max_spin_up_force_n: Option<Spanned<f64>>,
 }
 pub(crate) struct Ctx<'a> {
     pub(crate) path: &'a str,
@@ -406,10 +409,54 @@ pub fn parse(path: &Path, src: &str) -> Result<Study, StudyError> {
             });
         }
     }
+    if let Some(m) = &raw.margins {
+        let spin_up = |key: &str, v: &Spanned<f64>| -> Result<f64, StudyError> {
+            let x = ctx.finite(key, v)?;
+            if base.config.spin_up.is_none() {
+                return Err(ctx.bad(
+                    key,
+                    v,
+                    &format!("the base `{}` has no [spin_up] section to run", base.rel),
+                    "a spin-up margin with a base that spins the rotor up ([spin_up], docs/config.md)",
+                ));
+            }
+            if x <= 0.0 {
+                return Err(ctx.bad(key, v, "a largest peak must be positive", "> 0"));
+            }
+            Ok(x)
+        };
+        if let Some(v) = &m.max_spin_up_whirl_m {
+            let key = "margins.max_spin_up_whirl_m";
+            req.max_spin_up_whirl_m = Some(spin_up(key, v)?);
+            if base
+                .config
+                .system
+                .as_ref()
+                .is_some_and(|s| s.n_bodies() < 2)
+            {
+                return Err(ctx.bad(
+                    key,
+                    v,
+                    "the base has one body: no relative whirl of two centres of mass",
+                    "a base of two bodies or more",
+                ));
+            }
+        }
+        if let Some(v) = &m.max_spin_up_force_n {
+            req.max_spin_up_force_n = Some(spin_up("margins.max_spin_up_force_n", v)?);
+        }
+    }
+    // a base that spins up gives points with a spin-up run: its signature says so, so that the
+    // point files of a build that did not run it are not resumed as if they had
+    let runs = if base.config.spin_up.is_some() {
+        "\u{0}spin-up runs"
+    } else {
+        ""
+    };
     let signature = format!(
         "{:016x}",
         fnv(format!(
-            "{}\u{0}{}\u{0}{}",
+            "{}\u{0}{}\u{0}{}{runs}",
             env!("CARGO_PKG_VERSION"),
             src,
             base_text
@@ -681,8 +728,23 @@ fn grid_builder(
         .collect();
     let build = config_builder(study.clone(), base_name.clone(), base_text, base, places);
     Arc::new(move |params: &[(String, f64)]| {
-        let cfg = build(params)?;
-        let sys: System = cfg.system.ok_or_else(|| {
+        let mut cfg = build(params)?;
+        // the run `freerotor simulate` makes of the point's file, under its default step budget
+        cfg.sim.max_steps = crate::numerics::budget::Budget::default()
+            .max_steps
+            .min(u64::from(u32::MAX)) as u32;
+        let spin_up = match (&cfg.spin_up, &cfg.system) {
+            (Some(spec), Some(sys)) => Some(SpinUpSetup {
+                spec: spec.clone(),
+                initial_state: cfg
+                    .initial_state
+                    .clone()
+                    .unwrap_or_else(|| vec![0.0; sys.state_len()]),
+                options: cfg.loop_options(crate::model::system::Formulation::Nonlinear),
+            }),
+            _ => None,
+        };
+        let sys: System = cfg.system.take().ok_or_else(|| {
             let entries = (0..n)
                 .map(|k| {
                     format!(
@@ -701,7 +763,11 @@ fn grid_builder(
                 },
             })
         })?;
-        Ok((sys, cfg.control))
+        Ok(PointSetup {
+            system: sys,
+            control: cfg.control,
+            spin_up,
+        })
     })
 }
 

@@ -410,6 +410,65 @@ fn margins_table(r: &Report) -> String {
     s
 }
 
+/// The table of the listed points' spin-ups (empty for a study without them): each peak with
+/// its spin speed and time, the speeds reached and where a run stopped early.
+fn spin_up_table(r: &Report) -> String {
+    let shown: Vec<_> = r
+        .listed_points()
+        .into_iter()
+        .filter(|p| p.spin_up.is_some())
+        .collect();
+    if shown.is_empty() {
+        return String::new();
+    }
+    let mut s = String::from(
+        r#"<h2>Spin-up</h2><p class="note">Each point spun up in the nonlinear closed loop (the run of <code>freerotor simulate</code>): the largest value of each quantity on the way, with the spin speed and the time at which it happened.</p><table id="spin-up"><tr><th>point</th><th>spin speed [rad/s]</th><th>relative whirl [m]</th><th>relative tilt [rad]</th><th>carrier tilt [rad]</th><th>pointing error [rad]</th><th>actuator force norm [N]</th><th>run</th></tr>"#,
+    );
+    let peak = |p: &Option<crate::control::spin_up::Peak>| match p {
+        Some(p) => format!(
+            "{}<br>at {} rad/s, t = {} s",
+            num(p.value),
+            sig(p.speed_rad_s, 4),
+            sig(p.t_s, 4)
+        ),
+        None => "-".into(),
+    };
+    for p in shown {
+        let Some(su) = &p.spin_up else { continue };
+        let m = &su.summary;
+        let forces = if m.force_norm_n.is_empty() {
+            "-".to_string()
+        } else {
+            m.force_norm_n
+                .iter()
+                .map(|f| format!("{}: {}", esc(&f.name), peak(&Some(f.peak))))
+                .collect::<Vec<_>>()
+                .join("<br>")
+        };
+        let run = match &su.stopped {
+            Some((t, why)) => format!(
+                r#"<span class="fail">stopped at t = {} s: {}</span>"#,
+                sig(*t, 4),
+                esc(why)
+            ),
+            None => "ran its duration".into(),
+        };
+        let _ = write!(
+            s,
+            r#"<tr><td class="l">{}</td><td>{} → {}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td class="l">{forces}</td><td class="l">{run}</td></tr>"#,
+            esc(&p.label),
+            sig(m.initial_speed_rad_s, 4),
+            sig(m.final_speed_rad_s, 4),
+            peak(&m.relative_lateral_m),
+            peak(&m.relative_tilt_rad),
+            peak(&m.carrier_tilt_rad),
+            peak(&m.pointing_error_rad),
+        );
+    }
+    s.push_str("</table>");
+    s
+}
+
 /// The uncertainty section of the page: the parameters, the probabilities of meeting the
 /// margins, the histograms, the worst samples and the sensitivities.
 fn uncertainty_section(r: &Report) -> String {
@@ -665,6 +724,7 @@ section{{margin-top:28px}} .row{{display:flex;flex-wrap:wrap;gap:8px}} .plot{{wi
     );
     s.push_str(&uncertainty_section(r));
     s.push_str(&margins_table(r));
+    s.push_str(&spin_up_table(r));
     let _ = write!(
         s,
         r#"<p class="controls">Colour the branches by <select id="colour-by"><option value="kind">mode kind</option><option value="logdec">log decrement</option></select>. Hover a branch for its values; drag to zoom, double-click to reset; click a legend entry to hide or show that kind of mode. Campbell diagrams show whirl speeds up to {} rad/s (the frequency range of interest); the decay-rate axis is focused on the modes near neutral, heavily damped modes (damping ratio above {HEAVY_ZETA} at every speed) and modes above the frequency range are drawn apart on a log scale. Static SVG figures for print are in <code>figures/</code>.</p>"#,

@@ -14,6 +14,8 @@ pub mod uncertainty;
 use crate::analysis::campbell::{campbell_with, Branch, Campbell, CampbellOptions};
 use crate::analysis::linear::{modes, Direction, LinearError, ModeKind};
 use crate::config::error::ConfigError;
+use crate::control::closed_loop::LoopOptions;
+use crate::control::spin_up::{SpinUpSpec, SpinUpSummary};
 use crate::control::{ClosedLoopCampbell, ControlSpec, Loop};
 use crate::model::system::System;
 use serde::{Deserialize, Serialize};
@@ -96,6 +98,14 @@ pub struct Requirements {
     /// Required separation of the synchronous critical speeds from the operating speed range.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub separation: Option<SeparationRule>,
+    /// Largest relative lateral whirl of the centres of mass allowed during the spin-up, m
+    /// ([`SpinUpSummary::relative_lateral_m`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_spin_up_whirl_m: Option<f64>,
+    /// Largest norm of a damper's actuator commands allowed during the spin-up, N
+    /// ([`SpinUpSummary::force_norm_n`], the largest over the dampers).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_spin_up_force_n: Option<f64>,
 }
 
 /// The separation margin a synchronous critical speed must keep from the operating speed range.
@@ -185,13 +195,45 @@ pub struct StudyPoint {
     pub control: Option<ControlSpec>,
 }
 
-/// Builds the system (and controllers) of a grid point from its parameter values (sweep path,
-/// value), in sweep order.
+/// A point's spin-up: the run `freerotor simulate` makes of the point's configuration (its
+/// `[spin_up]` section, its initial state and its `[simulation]` settings).
+#[derive(Clone, Debug)]
+pub struct SpinUpSetup {
+    /// The spin torque.
+    pub spec: SpinUpSpec,
+    /// The initial state (layout of [`System::state_names`]).
+    pub initial_state: Vec<f64>,
+    /// Duration, tolerances and step budget of the run (the nonlinear plant).
+    pub options: LoopOptions,
+}
+
+/// What a point of a study is: its system, its controllers and, where its configuration spins
+/// the rotor up, the spin-up to run.
+#[derive(Clone, Debug)]
+pub struct PointSetup {
+    /// The system.
+    pub system: System,
+    /// Its controllers (enabled or not: [`Study::system_and_control`] keeps the enabled ones).
+    pub control: Option<ControlSpec>,
+    /// Its spin-up, run in the nonlinear closed loop beside the linear analyses.
+    pub spin_up: Option<SpinUpSetup>,
+}
+
+impl PointSetup {
+    /// A point of `system` and `control` without a spin-up.
+    pub fn new(system: System, control: Option<ControlSpec>) -> Self {
+        Self {
+            system,
+            control,
+            spin_up: None,
+        }
+    }
+}
+
+/// Builds the system, controllers and spin-up of a grid point from its parameter values (sweep
+/// path, value), in sweep order.
 pub type PointBuilder = Arc<
-    dyn Fn(
-            &[(String, f64)],
-        )
-            -> Result<(System, Option<ControlSpec>), Box<dyn std::error::Error + Send + Sync>>
+    dyn Fn(&[(String, f64)]) -> Result<PointSetup, Box<dyn std::error::Error + Send + Sync>>
         + Send
         + Sync,
 >;
@@ -349,21 +391,28 @@ impl Study {
         &self,
         i: usize,
     ) -> Result<(System, Option<ControlSpec>), StudyError> {
-        let (sys, control) = match &self.points {
-            Points::Systems(v) => (v[i].system.clone(), v[i].control.clone()),
+        let p = self.setup(i)?;
+        Ok((p.system, p.control))
+    }
+
+    /// Point `i`: its system, its enabled controllers and its spin-up.
+    pub fn setup(&self, i: usize) -> Result<PointSetup, StudyError> {
+        let mut p = match &self.points {
+            Points::Systems(v) => PointSetup::new(v[i].system.clone(), v[i].control.clone()),
             Points::Grid(build) => build(&self.params(i)).map_err(|e| StudyError::Point {
                 index: i,
                 params: self.label(i),
                 source: e,
             })?,
         };
-        Ok((sys, control.filter(|c| c.enabled)))
+        p.control = p.control.filter(|c| c.enabled);
+        Ok(p)
     }
 
     /// Checks that every point gives a valid system (before any work is started).
     pub(crate) fn check_points(&self) -> Result<(), StudyError> {
         for i in 0..self.n_points() {
-            self.system_and_control(i)?;
+            self.setup(i)?;
         }
         Ok(())
     }
@@ -433,7 +482,7 @@ impl Study {
     {
         let builder: PointBuilder = Arc::new(move |p: &[(String, f64)]| {
             build(p[0].1)
-                .map(|s| (s, None))
+                .map(|s| PointSetup::new(s, None))
                 .map_err(|e| Box::new(e) as _)
         });
         let mut s = Self::empty(title, speeds_rad_s, Points::Grid(builder));
@@ -640,10 +689,84 @@ pub struct PointResult {
     /// With controllers: the closed loop over the speed range.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub closed_loop: Option<ClosedLoopRange>,
+    /// Where the point's configuration has a `[spin_up]` section: its spin-up in the nonlinear
+    /// closed loop.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub spin_up: Option<SpinUpResult>,
     /// For a system of three bodies or more: the lateral shapes of its lowest lightly damped
     /// whirling modes at the operating speed, along the bodies.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub shapes: Vec<ModeShape>,
+}
+
+/// A point's spin-up from rest through its critical speeds in the nonlinear closed loop, by the
+/// runner of `freerotor simulate` ([`crate::control::spin_up::run`]).
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct SpinUpResult {
+    /// Its peaks with their times and speeds, the speed reached, the critical speeds crossed
+    /// (what `freerotor simulate` writes to `spin_up.json`).
+    pub summary: SpinUpSummary,
+    /// Where the run stopped before its end: the time, s, and why (`None`: it ran its
+    /// duration). A spin-up requirement of a run stopped early fails.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stopped: Option<(f64, String)>,
+}
+
+impl SpinUpResult {
+    /// The largest relative lateral whirl of the centres of mass, m (`None`: no pair of bodies).
+    pub fn whirl_m(&self) -> Option<f64> {
+        self.summary.relative_lateral_m.map(|p| p.value)
+    }
+
+    /// The largest norm of a damper's actuator commands, N, over the dampers (`None`: no
+    /// damper).
+    pub fn force_n(&self) -> Option<f64> {
+        self.summary
+            .force_norm_n
+            .iter()
+            .map(|p| p.peak.value)
+            .reduce(f64::max)
+    }
+}
+
+/// Runs the spin-up of point `i` (system `sys`, enabled controllers `control`) and checks its
+/// numbers: a NaN or infinite peak is an error naming it, never a silent pass or fail.
+fn spin_up_of(
+    study: &Study,
+    i: usize,
+    sys: &System,
+    control: Option<&ControlSpec>,
+    setup: &SpinUpSetup,
+) -> Result<SpinUpResult, StudyError> {
+    let fail = |what: String| {
+        StudyError::Mismatch(format!(
+            "point {i} ({}): the spin-up: {what}",
+            study.label(i)
+        ))
+    };
+    let run = crate::control::spin_up::run(
+        sys,
+        &setup.initial_state,
+        control,
+        &setup.spec,
+        &setup.options,
+    )
+    .map_err(|e| fail(e.to_string()))?;
+    if let Some((name, x)) = run
+        .summary
+        .numbers()
+        .into_iter()
+        .find(|(_, x)| !x.is_finite())
+    {
+        return Err(fail(format!(
+            "`{name}` is not a finite number ({x}): the run overflowed (check the ranges in \
+             docs/config.md)"
+        )));
+    }
+    Ok(SpinUpResult {
+        summary: run.summary,
+        stopped: run.result.stopped,
+    })
 }
 
 /// A lateral mode shape along the bodies of a system at the operating speed.
@@ -811,7 +934,14 @@ pub(crate) fn branch_label(kind: ModeKind, direction: Direction) -> String {
 
 /// Analyses point `i`.
 pub fn analyse(study: &Study, i: usize) -> Result<PointResult, StudyError> {
-    let (sys, control) = study.system_and_control(i)?;
+    let PointSetup {
+        system: sys,
+        control,
+        spin_up,
+    } = study.setup(i)?;
+    let spin_up = spin_up
+        .map(|s| spin_up_of(study, i, &sys, control.as_ref(), &s))
+        .transpose()?;
     let lin = |e| StudyError::Linear {
         index: i,
         source: e,
@@ -1039,6 +1169,21 @@ pub fn analyse(study: &Study, i: usize) -> Result<PointResult, StudyError> {
         };
         checks.push(("min_threshold_ratio".into(), req, actual, pass));
     }
+    // the spin-up's peaks; a run stopped early proves no bound on them
+    if let Some(su) = &spin_up {
+        let done = su.stopped.is_none();
+        let bounds = [
+            ("max_spin_up_whirl_m", r.max_spin_up_whirl_m, su.whirl_m()),
+            ("max_spin_up_force_n", r.max_spin_up_force_n, su.force_n()),
+        ];
+        for (name, req, actual) in bounds {
+            if let Some(req) = req {
+                // no damper: no actuator force at all
+                let actual = actual.unwrap_or(0.0);
+                checks.push((name.into(), req, actual, done && actual <= req));
+            }
+        }
+    }
     let pass = checks.iter().all(|c| c.3);
     Ok(PointResult {
         index: i,
@@ -1067,6 +1212,7 @@ pub fn analyse(study: &Study, i: usize) -> Result<PointResult, StudyError> {
             pass,
         },
         closed_loop: range,
+        spin_up,
         shapes: if diagrams {
             mode_shapes(&sys, &op)
         } else {
