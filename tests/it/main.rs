@@ -56,6 +56,8 @@ mod sensor_realism;
 #[cfg(feature = "cli")]
 mod slurm_array;
 mod spin_up;
+#[cfg(feature = "cli")]
+mod spin_up_study;
 mod study_analysis;
 #[cfg(feature = "cli")]
 mod study_errors;
