@@ -334,7 +334,7 @@ fn summary(
 }
 
 /// The closed-loop line's sensitivity part: the loop's ISO 14839-3 zone and its worst peak.
-fn sensitivity_text(s: &study::design::LoopSensitivity) -> String {
+fn sensitivity_text(s: &freerotor::control::sensitivity::LoopSensitivity) -> String {
     let worst = s
         .channels
         .iter()
