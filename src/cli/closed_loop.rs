@@ -85,7 +85,12 @@ pub fn print_text(cl: &ClosedLoop) {
             }
         );
     }
-    let sampled_head = format!("closed, sampled T = {} ms", 1e3 * cl.sampled_period_s);
+    // without a controller there are no sample instants: no period to print
+    let sampled_head = if cl.sampled_period_s.is_finite() {
+        format!("closed, sampled T = {} ms", 1e3 * cl.sampled_period_s)
+    } else {
+        "closed, sampled: none".to_string()
+    };
     println!(
         "  {:<13} {:<8} {:>23}   {:>23}   {:>23}",
         "kind", "whirl", "open loop", "closed, continuous", sampled_head
