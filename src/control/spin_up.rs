@@ -37,7 +37,9 @@
 //! let run = s.run()?;
 //! let h = SpinUpHistory::of(&sys, &run, &spec, &Watch::of(&sys, None));
 //! let sum = h.summary(&sys, &spec);
-//! assert!(sum.reached_at_s.is_some() && sum.final_speed_rad_s >= 50.0);
+//! // reached, then the carrier's rate swings about it with the joint's torsion
+//! assert!(sum.reached_at_s.is_some());
+//! assert!((sum.final_speed_rad_s - 50.0).abs() < 1.0);
 //! # Ok::<(), freerotor::control::ControlError>(())
 //! ```
 
