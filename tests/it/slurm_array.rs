@@ -72,8 +72,22 @@ fn slurm_up() {
                  Slurm: packages slurm-wlm and munge, root):\n{}",
                 text(&o)
             );
+            // started here: stopped when the test process exits (the harness ends with
+            // `exit`, which runs the handlers registered with atexit)
+            // SAFETY: `stop_slurm` is an `extern "C" fn()` that neither unwinds nor returns
+            // anything; registering it has no other precondition
+            let _ = unsafe { libc::atexit(stop_slurm) };
         }
     });
+}
+
+/// Stops the Slurm daemons this test process started (`.ci/slurm-up --stop`).
+extern "C" fn stop_slurm() {
+    let _ = Command::new("bash")
+        .arg(repo().join(".ci/slurm-up"))
+        .arg("--stop")
+        .stdout(std::process::Stdio::null())
+        .status();
 }
 
 /// Runs `freerotor report submit STUDY --out OUT --slurm --tasks N`; the array and merge job
