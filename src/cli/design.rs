@@ -419,13 +419,9 @@ fn summary(
             s,
             "loop sensitivity at the plant input (ISO 14839-3: zone A below 3, B below 4, C below 5, D above):"
         );
-        let mut ls: Vec<_> = d.loop_sensitivity.iter().collect();
-        ls.sort_by(|a, b| a.speed_rad_s.total_cmp(&b.speed_rad_s));
-        for l in ls {
-            let worst = l
-                .channels
-                .iter()
-                .max_by(|a, b| a.1.magnitude.total_cmp(&b.1.magnitude));
+        // by speed, as the design gives them
+        for l in &d.loop_sensitivity {
+            let worst = l.worst_channel();
             let _ = writeln!(
                 s,
                 "  at {} rad/s ({} loop): zone {}, {}",

@@ -335,10 +335,7 @@ fn summary(
 
 /// The closed-loop line's sensitivity part: the loop's ISO 14839-3 zone and its worst peak.
 fn sensitivity_text(s: &freerotor::control::sensitivity::LoopSensitivity) -> String {
-    let worst = s
-        .channels
-        .iter()
-        .max_by(|a, b| a.1.magnitude.total_cmp(&b.1.magnitude));
+    let worst = s.worst_channel();
     match worst {
         Some((name, p)) => format!(
             "; sensitivity ({} loop) zone {}, worst peak {} ({} dB) at {} rad/s in {name}{}, MIMO peak {}",

@@ -283,6 +283,13 @@ pub struct LoopSensitivity {
 }
 
 impl LoopSensitivity {
+    /// The channel of the highest peak, and that peak (`None`: no channel).
+    pub fn worst_channel(&self) -> Option<&(String, Peak)> {
+        self.channels
+            .iter()
+            .max_by(|a, b| a.1.magnitude.total_cmp(&b.1.magnitude))
+    }
+
     /// The peaks of `cl`'s sensitivity at `speed` on the default grid, the sampled loop where
     /// `sampled` and defined (one control rate), else the continuous one.
     pub fn of(

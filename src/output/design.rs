@@ -829,13 +829,9 @@ section{{margin-top:28px}} .row{{display:flex;flex-wrap:wrap;gap:8px}} .plot{{wi
         s.push_str("<p>Not evaluated.</p>");
     } else {
         s.push_str(r#"<p class="note">The peaks of the designed loop's sensitivity functions at the plant input, per channel and of σ̄(S), at five speeds of the range and the worst one; zone A below 3, B below 4, C below 5, D above (the loop's zone is its worst channel's).</p><div class="row"><div class="plot" id="loop-sensitivity"></div></div><table id="zones"><tr><th>speed [rad/s]</th><th>loop</th><th>zone</th><th>worst channel</th><th>its peak</th><th>at [rad/s]</th><th>σ̄(S) peak</th></tr>"#);
-        let mut ls: Vec<_> = d.loop_sensitivity.iter().collect();
-        ls.sort_by(|a, b| a.speed_rad_s.total_cmp(&b.speed_rad_s));
-        for l in ls {
-            let worst = l
-                .channels
-                .iter()
-                .max_by(|a, b| a.1.magnitude.total_cmp(&b.1.magnitude));
+        // by speed, as the design gives them
+        for l in &d.loop_sensitivity {
+            let worst = l.worst_channel();
             let (wn, wp, wf) = worst.map_or(("-".to_string(), "-".into(), "-".into()), |c| {
                 (
                     c.0.clone(),

@@ -632,3 +632,36 @@ pub mod browser {
         out
     }
 }
+
+/// A shipped design file (`config/NAME`) with its base (`config/BASE`) by absolute path, on
+/// `points` speeds, `edit` applied to its text, written as `dir/d.design.toml`.
+pub fn shipped_design(
+    name: &str,
+    base: &str,
+    points: usize,
+    dir: &std::path::Path,
+    edit: &dyn Fn(String) -> String,
+) -> std::path::PathBuf {
+    let config = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("config");
+    let text = std::fs::read_to_string(config.join(name))
+        .unwrap()
+        .replace(
+            &format!("base = \"{base}\""),
+            &format!("base = {:?}", config.join(base).display().to_string()),
+        )
+        .replace("points = 101", &format!("points = {points}"));
+    let f = dir.join("d.design.toml");
+    std::fs::write(&f, edit(text)).unwrap();
+    f
+}
+
+/// `freerotor design FILE --out OUT`, its output.
+pub fn run_design_command(file: &std::path::Path, out: &std::path::Path) -> std::process::Output {
+    std::process::Command::new(freerotor_bin())
+        .arg("design")
+        .arg(file)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap()
+}

@@ -122,28 +122,18 @@ fn case2_design_above_the_pointing_instability_is_stable_over_the_range() {
 #[test]
 fn design_command_writes_a_config_that_loads_with_the_designed_values() {
     let dir = crate::common::fresh_temp_dir("design-cli");
-    let base = config("closed_loop_case2.toml");
-    let text = std::fs::read_to_string(config("design_case2_damper_only.design.toml"))
-        .unwrap()
-        .replace(
-            "base = \"closed_loop_case2.toml\"",
-            &format!("base = {:?}", base.display().to_string()),
-        )
-        .replace("from_rad_s = 0.0", "from_rad_s = 200.0")
-        .replace("points = 101", "points = 11")
-        .replace("values = [1000.0, 2000.0, 4000.0]", "values = [4000.0]");
-    let f = dir.join("small.design.toml");
-    std::fs::write(&f, text).unwrap();
+    let f = crate::common::shipped_design(
+        "design_case2_damper_only.design.toml",
+        "closed_loop_case2.toml",
+        11,
+        &dir,
+        &|t| {
+            t.replace("from_rad_s = 0.0", "from_rad_s = 200.0")
+                .replace("values = [1000.0, 2000.0, 4000.0]", "values = [4000.0]")
+        },
+    );
     let out = dir.join("out");
-    let r = std::process::Command::new(crate::common::freerotor_bin())
-        .args([
-            "design",
-            f.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
+    let r = crate::common::run_design_command(&f, &out);
     assert_eq!(
         r.status.code(),
         Some(0),

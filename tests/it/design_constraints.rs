@@ -3,7 +3,7 @@
 //! names the constraint and by how much, for each kind of constraint; the optimum's
 //! sensitivity intervals.
 
-use crate::common::{freerotor_bin, fresh_temp_dir};
+use crate::common::{freerotor_bin, fresh_temp_dir, run_design_command, shipped_design};
 use std::path::{Path, PathBuf};
 
 fn config(name: &str) -> PathBuf {
@@ -17,26 +17,15 @@ fn config(name: &str) -> PathBuf {
 /// fresh folder: (exit status, standard output, output folder).
 fn run_design(name: &str, edit: &dyn Fn(String) -> String) -> (Option<i32>, String, PathBuf) {
     let dir = fresh_temp_dir(name);
-    let base = config("closed_loop_case2_from_rest.toml");
-    let text = std::fs::read_to_string(config("design_case2.design.toml"))
-        .unwrap()
-        .replace(
-            "base = \"closed_loop_case2_from_rest.toml\"",
-            &format!("base = {:?}", base.display().to_string()),
-        )
-        .replace("points = 101", "points = 11");
-    let f = dir.join("d.design.toml");
-    std::fs::write(&f, edit(text)).unwrap();
+    let f = shipped_design(
+        "design_case2.design.toml",
+        "closed_loop_case2_from_rest.toml",
+        11,
+        &dir,
+        edit,
+    );
     let out = dir.join("out");
-    let r = std::process::Command::new(freerotor_bin())
-        .args([
-            "design",
-            f.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
+    let r = run_design_command(&f, &out);
     let stdout = String::from_utf8_lossy(&r.stdout).to_string();
     assert!(
         r.status.code().is_some(),
@@ -169,26 +158,15 @@ fn probability_twenty_samples_cannot_prove_exits_3_and_is_named() {
 fn robust_design_over_200_samples_meets_its_probability_in_a_separate_uncertainty_study() {
     let dir = fresh_temp_dir("design-robust-check");
     let src = std::fs::read_to_string(config("design_case2_robust.design.toml")).unwrap();
-    let base = config("closed_loop_case2_from_rest.toml");
-    let f = dir.join("robust.design.toml");
-    std::fs::write(
-        &f,
-        src.replace(
-            "base = \"closed_loop_case2_from_rest.toml\"",
-            &format!("base = {:?}", base.display().to_string()),
-        ),
-    )
-    .unwrap();
+    let f = shipped_design(
+        "design_case2_robust.design.toml",
+        "closed_loop_case2_from_rest.toml",
+        101,
+        &dir,
+        &|t| t,
+    );
     let out = dir.join("design");
-    let r = std::process::Command::new(freerotor_bin())
-        .args([
-            "design",
-            f.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
+    let r = run_design_command(&f, &out);
     assert_eq!(
         r.status.code(),
         Some(0),

@@ -6,16 +6,10 @@
 //! Screenshots are left in `target/report-screenshots/`.
 
 use crate::common::browser::{chromium_or_skip, Browser};
-use crate::common::{freerotor_bin, fresh_temp_dir};
+use crate::common::{fresh_temp_dir, run_design_command, shipped_design};
 use serde_json::Value;
 use std::collections::{HashMap, HashSet};
 use std::path::{Path, PathBuf};
-
-fn config(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("config")
-        .join(name)
-}
 
 /// A shipped design on 11 speeds, its base by absolute path, run by the command line into a
 /// fresh folder: the feasible one (`config/design_case2.design.toml`, the damper's c_nr and
@@ -34,34 +28,20 @@ fn run_design(name: &str, feasible: bool) -> (Option<i32>, String, PathBuf) {
             "closed_loop_case2.toml",
         )
     };
-    let mut text = std::fs::read_to_string(config(file))
-        .unwrap()
-        .replace(
-            &format!("base = \"{base}\""),
-            &format!("base = {:?}", config(base).display().to_string()),
-        )
-        .replace("points = 101", "points = 11");
-    if feasible {
+    let f = shipped_design(file, base, 11, &dir, &|text| {
+        if !feasible {
+            return text;
+        }
         // the damper alone (no k_r), at 2 or 4 kHz: a quick search
         let kr = "[[parameter]]\npath = \"control.attitude.kr_n_m\"\nfrom = 0.001\nto = 1.0\nspacing = \"log\"\n\n";
         assert!(text.contains(kr));
-        text = text.replace(kr, "").replace(
+        text.replace(kr, "").replace(
             "values = [1000.0, 2000.0, 4000.0]",
             "values = [2000.0, 4000.0]",
-        );
-    }
-    let f = dir.join("d.design.toml");
-    std::fs::write(&f, text).unwrap();
+        )
+    });
     let out = dir.join("out");
-    let r = std::process::Command::new(freerotor_bin())
-        .args([
-            "design",
-            f.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
+    let r = run_design_command(&f, &out);
     let stdout = String::from_utf8_lossy(&r.stdout).to_string();
     assert_eq!(
         r.status.code(),

@@ -27,6 +27,9 @@
 //! Brent's method for one parameter, Nelder–Mead for several. Infeasible designs are ranked by
 //! a penalty on their constraint violation, so the search moves toward the feasible set.
 
+mod constraints;
+mod sensitivity;
+
 use crate::analysis::plant::aliased_distance;
 use crate::analysis::plant::LinearPlant;
 use crate::control::analysis::Exponentials;
@@ -36,7 +39,11 @@ use crate::control::analysis::{
 use crate::control::closed_loop::{run_closed_loop, LoopOptions};
 use crate::control::{ClosedLoop, ControlError, ControlSpec};
 use crate::model::system::System;
+use constraints::{delay_margin_samples, delay_margin_words, ROBUST_WEIGHT};
+pub use constraints::{Constraints, RobustCheck, Violation};
 use num_complex::Complex64 as C64;
+pub use sensitivity::ParameterSensitivity;
+use sensitivity::{sensitivity_margins, sensitivity_of};
 use serde::Serialize;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
@@ -116,79 +123,6 @@ pub struct BudgetCheck {
     pub size_within_n: Option<(f64, f64)>,
     /// Integration steps a run may take before it stops (and counts as a violation).
     pub max_steps: u64,
-}
-
-/// What a design must meet besides its force budget ([`DesignProblem::constraints`]).
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct Constraints {
-    /// Least decay rate of every mode at every speed of the range, 1/s (0, the default: the
-    /// loop is stable over the range).
-    pub min_decay_rate_1_s: f64,
-    /// Extra whole samples of delay every damper must tolerate (0: none): the modes the
-    /// parameters reach stay stable with them.
-    pub min_delay_margin_samples: usize,
-    /// Extra delay every controller must tolerate, s, each rounding it up to whole samples of
-    /// its own rate (0: none): the reached modes stay stable with it.
-    pub min_delay_margin_s: f64,
-    /// Every damper's actuators given this bandwidth (a first-order lag), Hz, the loop must
-    /// stay stable over the range (`None`: no such constraint).
-    pub actuator_bandwidth_hz: Option<f64>,
-    /// The probability of meeting the decay constraint over the samples of an uncertainty
-    /// (`None`: the nominal design only).
-    pub robust: Option<RobustCheck>,
-}
-
-impl Default for Constraints {
-    fn default() -> Self {
-        Self {
-            min_decay_rate_1_s: 0.0,
-            min_delay_margin_samples: 0,
-            min_delay_margin_s: 0.0,
-            actuator_bandwidth_hz: None,
-            robust: None,
-        }
-    }
-}
-
-/// A robust design's constraint: over the samples of an uncertainty (the base's fields drawn
-/// as an uncertainty study draws them), the probability that a sample's loop keeps the decay
-/// constraint at every speed must reach `min_probability`, judged as an uncertainty study
-/// judges it: by the lower end of its confidence interval.
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct RobustCheck {
-    /// Required share of the samples, in `(0, 1]`.
-    pub min_probability: f64,
-    /// How the samples are drawn (seed, distributions).
-    pub sampling: super::uncertainty::Sampling,
-    /// Per sample (1, 2, …): the fields it sets in the configuration, as the design's builder
-    /// takes them after the parameters and the disturbance.
-    #[serde(skip)]
-    pub samples: Vec<Vec<(String, f64)>>,
-}
-
-impl RobustCheck {
-    /// The lower end of Wilson's interval (at the sampling's confidence) of the probability
-    /// estimated from `met` of `n` samples: what must reach [`RobustCheck::min_probability`].
-    pub fn lower_bound(&self, met: usize, n: usize) -> f64 {
-        use statrs::distribution::ContinuousCDF;
-        let z = statrs::distribution::Normal::standard()
-            .inverse_cdf(0.5 + 0.5 * self.sampling.confidence);
-        super::uncertainty::wilson(met, n, z)[0]
-    }
-}
-
-/// A constraint a design misses, and by how much.
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct Violation {
-    /// The constraint's key (`min_decay_rate_1_s`, `min_delay_margin`,
-    /// `actuator_bandwidth_hz`, `budget`, `required_probability`, `frozen_speeds`).
-    pub constraint: String,
-    /// What it asks, with units.
-    pub required: String,
-    /// What the design reaches, with units.
-    pub achieved: String,
-    /// By how much it misses, in the constraint's own unit.
-    pub short_by: f64,
 }
 
 /// A design problem.
@@ -422,7 +356,8 @@ pub struct Design {
     /// How much each continuous parameter of it matters.
     pub sensitivity: Vec<ParameterSensitivity>,
     /// The designed loop's sensitivity functions at the plant input at five speeds of the
-    /// range and the worst one: their peaks and ISO 14839-3 zones (a margin, reported).
+    /// range and the worst one, by ascending speed: their peaks and ISO 14839-3 zones (a
+    /// margin, reported).
     pub loop_sensitivity: Vec<crate::control::sensitivity::LoopSensitivity>,
     /// Every evaluation, in order.
     pub evaluations: Vec<Evaluation>,
@@ -1007,49 +942,6 @@ impl Evaluator<'_> {
 /// Decay over one hyperperiod (`−ln |μ|`) from which a sampled loop's eigenvalue is deadbeat.
 const DEADBEAT: f64 = 25.0;
 
-/// Weight of a unit of missing probability against a unit (1/s) of the other violations.
-const ROBUST_WEIGHT: f64 = 10.0;
-
-/// The extra delay of each controller of `spec` (attitude first, then the dampers) that the
-/// delay-margin constraints ask for, whole samples.
-fn delay_margin_samples(spec: &ControlSpec, c: &Constraints) -> Vec<usize> {
-    let of = |rate_hz: f64| -> usize {
-        if c.min_delay_margin_s > 0.0 {
-            // a hair below a whole number of samples is that number
-            (c.min_delay_margin_s * rate_hz * (1.0 - 1e-12)).ceil() as usize
-        } else {
-            0
-        }
-    };
-    spec.attitude
-        .iter()
-        .map(|a| of(a.rate_hz))
-        .chain(
-            spec.dampers
-                .iter()
-                .map(|d| of(d.rate_hz).max(c.min_delay_margin_samples)),
-        )
-        .collect()
-}
-
-/// The delay-margin constraints in words.
-fn delay_margin_words(c: &Constraints) -> String {
-    let mut w = Vec::new();
-    if c.min_delay_margin_samples > 0 {
-        w.push(format!(
-            "{} extra samples of delay on every damper",
-            c.min_delay_margin_samples
-        ));
-    }
-    if c.min_delay_margin_s > 0.0 {
-        w.push(format!(
-            "{} s of extra delay on every controller (whole samples of its rate)",
-            c.min_delay_margin_s
-        ));
-    }
-    format!("the reached modes stable with {}", w.join(" and "))
-}
-
 /// Maps a unit coordinate to a parameter value.
 fn from_unit(a: &Allowed, t: f64) -> f64 {
     match a {
@@ -1273,131 +1165,6 @@ pub fn design(
         stable_over_range,
         verdict,
     })
-}
-
-/// How far one continuous parameter of the optimum may move, the others held, before the
-/// objective falls by 1 % and by 5 % of its magnitude: the digits of the designed value that
-/// matter.
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct ParameterSensitivity {
-    /// The parameter's path.
-    pub path: String,
-    /// Its designed value.
-    pub value: f64,
-    /// The interval about it (within the allowed ones) where the objective stays within 1 %
-    /// of the optimum's.
-    pub within_1_percent: [f64; 2],
-    /// The same within 5 %.
-    pub within_5_percent: [f64; 2],
-    /// The value rounded to the significant digits the 1 % interval justifies.
-    pub shown: f64,
-    /// Those digits.
-    pub digits: usize,
-}
-
-/// Unit-coordinate steps of the march along a parameter, and bisections of each end.
-const SENSITIVITY_STEP: f64 = 0.02;
-const SENSITIVITY_BISECTIONS: usize = 12;
-
-/// The sensitivity of the optimum `best` to its continuous parameter `i` (the objective
-/// alone, from the linear analysis: the costly constraints are not run again).
-fn sensitivity_of(
-    ev: &Evaluator<'_>,
-    best: &Evaluation,
-    i: usize,
-) -> Result<ParameterSensitivity, DesignError> {
-    let a = &ev.problem.parameters[i].allowed;
-    let t0 = to_unit(a, best.values[i]);
-    let f0 = best.least_decay_1_s;
-    let at = |t: f64| -> Result<f64, DesignError> {
-        let mut v = best.values.clone();
-        v[i] = from_unit(a, t);
-        Ok(ev.evaluate_with(&v, false)?.least_decay_1_s)
-    };
-    let mut ends = [[t0; 2]; 2];
-    for (k, frac) in [0.01, 0.05].into_iter().enumerate() {
-        let keeps = |f: f64| f.is_finite() && f >= f0 - frac * f0.abs();
-        for (side, dir) in [-1.0f64, 1.0].into_iter().enumerate() {
-            // march out until the objective falls below the level or the end is reached
-            let (mut inside, mut outside) = (t0, None);
-            let mut t = t0;
-            loop {
-                let next = (t + dir * SENSITIVITY_STEP).clamp(0.0, 1.0);
-                if next == t {
-                    break;
-                }
-                if keeps(at(next)?) {
-                    inside = next;
-                    t = next;
-                } else {
-                    outside = Some(next);
-                    break;
-                }
-            }
-            if let Some(mut out) = outside {
-                for _ in 0..SENSITIVITY_BISECTIONS {
-                    let mid = 0.5 * (inside + out);
-                    if keeps(at(mid)?) {
-                        inside = mid;
-                    } else {
-                        out = mid;
-                    }
-                }
-            }
-            ends[k][side] = inside;
-        }
-    }
-    let interval = |e: [f64; 2]| {
-        let (x, y) = (from_unit(a, e[0]), from_unit(a, e[1]));
-        [x.min(y), x.max(y)]
-    };
-    let w1 = interval(ends[0]);
-    let value = best.values[i];
-    let width = w1[1] - w1[0];
-    let digits = if width > 0.0 && value != 0.0 {
-        (((value.abs() / width).log10().ceil()) as i64 + 1).clamp(1, 17) as usize
-    } else {
-        17
-    };
-    let shown = format!("{:.*e}", digits - 1, value)
-        .parse::<f64>()
-        .unwrap_or(value);
-    Ok(ParameterSensitivity {
-        path: ev.problem.parameters[i].path.clone(),
-        value,
-        within_1_percent: w1,
-        within_5_percent: interval(ends[1]),
-        shown,
-        digits,
-    })
-}
-
-/// The designed loop's sensitivity peaks at the first, a quarter, half, three quarters and
-/// the last speed of the range, and at the worst speed.
-fn sensitivity_margins(
-    ev: &Evaluator<'_>,
-    best: &Evaluation,
-) -> Result<Vec<crate::control::sensitivity::LoopSensitivity>, DesignError> {
-    let pb = ev.problem;
-    let n = pb.speeds_rad_s.len();
-    let mut speeds: Vec<f64> = [0, n / 4, n / 2, 3 * n / 4, n - 1]
-        .iter()
-        .map(|&i| pb.speeds_rad_s[i])
-        .collect();
-    if best.worst_speed_rad_s.is_finite() {
-        speeds.push(best.worst_speed_rad_s);
-    }
-    speeds.sort_by(f64::total_cmp);
-    speeds.dedup();
-    let pt = ev.build(&best.values)?;
-    let cl = ev.closed_loop(&pt, &best.values)?;
-    speeds
-        .iter()
-        .map(|&w| {
-            crate::control::sensitivity::LoopSensitivity::of(&cl, w, pb.sampled)
-                .map_err(ev.analysis_err(&best.values, w))
-        })
-        .collect()
 }
 
 /// Number of combinations of the listed values.
