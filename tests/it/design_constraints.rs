@@ -85,6 +85,25 @@ fn shipped_whole_loop_design_is_feasible_and_writes_designed_toml() {
             assert!(x >= 0.05, "{l:?} at {w}: {x}");
         }
     }
+    // and over the whole range: its closed-loop Campbell diagram has no threshold in either loop
+    let speeds: Vec<f64> = (0..=200).map(|i| i as f64 * 10.0).collect();
+    let c = cl
+        .campbell(
+            &speeds,
+            &[],
+            &freerotor::prelude::CampbellOptions::default(),
+        )
+        .unwrap();
+    for d in [&c.continuous, c.sampled.as_ref().unwrap()] {
+        assert!(d.thresholds.is_empty(), "thresholds {:?}", d.thresholds);
+    }
+    for x in c
+        .least_decay_continuous_1_s
+        .iter()
+        .chain(&c.least_decay_sampled_1_s)
+    {
+        assert!(*x > 0.0, "{x}");
+    }
     // the printed value has the digits its 1 % interval justifies
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("design.json")).unwrap()).unwrap();
